@@ -1,0 +1,6 @@
+"""hexlin: vibration transmission of hexapod isolation platforms and parallel manipulators."""
+from .errors import ModelError
+from .model import Link, Manipulator, Payload, Strut
+
+__all__ = ["ModelError", "Link", "Manipulator", "Payload", "Strut"]
+__version__ = "0.1.0"

@@ -1,0 +1,182 @@
+"""The radially symmetric hexapod of Sec. 4.4 and the paper's models as presets.
+
+Conventions (checked against Table 4, see NOTES-ON-THE-PAPER.md): bipod ``b = 0, 1, 2``
+has azimuth ``psi_b = 2 pi b / 3``; its two links ``s = +1, -1`` have unit direction
+(pin towards base) ``Rz(psi_b) Rx(gamma - pi) Rz(pi/2 + s beta/2) e_x`` and pins at
+``Rz(psi_b + s phi_t/2) [0, r_t, 0] + [0, 0, cm_below]``. The paper prints
+``psi_i = (i - 1) pi/3`` per link, which does not give a cubic Hexapod 1; its linear
+dynamics happen to be the same (3-fold symmetry), its drawings are not.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import ModelError
+from .model import Link, Manipulator, Payload, Strut, _number
+
+#: Table 2 struts (Sec. 2.3), used by every preset.
+TABLE2_STRUT = Strut(L=0.3, k=5.0e3, c=7.2, eta_t=0.7, m_t=0.6, I_t=2.5e-3,
+                     eta_b=0.2, m_b=0.4, I_b=1.9e-3)
+
+#: The payload of Sec. 5.2 (mass of Table 2, principal inertia of Sec. 5.2).
+SEC52_PAYLOAD = Payload(mass=25.0, inertia=[0.7608, 0.7608, 0.48])
+
+#: Table 3 geometries (with L = 0.3 m from Table 2 and the CM 30 mm below the pins).
+TABLE3 = {
+    "hexapod1": dict(r_t=0.245, beta=math.pi / 2, gamma=math.atan(math.sqrt(2.0)), phi_t=0.0),
+    "hexapod2": dict(r_t=0.245, beta=math.pi / 2, gamma=math.pi / 2, phi_t=0.0),
+    "hexapod3": dict(r_t=0.245, beta=2 * math.pi / 5, gamma=3 * math.pi / 5, phi_t=math.pi / 6),
+}
+
+PRESETS = ("hexapod1", "hexapod2", "hexapod3", "bipod")
+
+
+def _rz(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rx(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _layout(beta: float, gamma: float, phi_t: float):
+    """Unit pin azimuth vectors ``a`` and strut directions ``n`` of the six links."""
+    a, n = [], []
+    for b in range(3):
+        psi = 2 * math.pi * b / 3
+        for sign in (+1.0, -1.0):
+            n.append(_rz(psi) @ _rx(gamma - math.pi) @ _rz(math.pi / 2 + sign * beta / 2)
+                     @ np.array([1.0, 0.0, 0.0]))
+            a.append(_rz(psi + sign * phi_t / 2) @ np.array([0.0, 1.0, 0.0]))
+    return np.array(a), np.array(n)
+
+
+def _positive_root(a2: float, a1: float, a0: float, what: str) -> float:
+    """Largest real root of ``a2 x^2 + a1 x + a0`` if positive, else a ModelError."""
+    disc = a1 * a1 - 4 * a2 * a0
+    if a2 <= 0 or disc < 0:
+        raise ModelError(f"hexapod: no geometry with these values gives {what}")
+    root = (-a1 + math.sqrt(disc)) / (2 * a2)
+    if not root > 0:
+        raise ModelError(f"hexapod: no geometry with these values gives a positive {what}")
+    return root
+
+
+def resolve_lengths(beta: float, gamma: float, phi_t: float, *, L=None, r_t=None, r_b=None):
+    """Complete ``(L, r_t, r_b)`` from any two of them (Fig. 9: any two suffice).
+
+    Returns
+    -------
+    tuple of float
+        ``(L, r_t, r_b)``; ``r_b`` is the base-joint radius about the z axis.
+    """
+    given = {k: v for k, v in (("L", L), ("r_t", r_t), ("r_b", r_b)) if v is not None}
+    for key, value in given.items():
+        given[key] = _number(value, f"hexapod.{key}", strict=True)
+    if len(given) < 2:
+        raise ModelError("hexapod: give two of L, r_t, r_b (got "
+                         + (", ".join(given) or "none") + ")")
+    a, n = _layout(beta, gamma, phi_t)
+    a0, nxy = a[0][:2], n[0][:2]
+    if "L" in given and "r_t" in given:
+        L, r_t = given["L"], given["r_t"]
+    elif "r_t" in given:  # r_t, r_b -> L: |r_t a + L n_xy| = r_b
+        r_t = given["r_t"]
+        L = _positive_root(nxy @ nxy, 2 * r_t * (a0 @ nxy), r_t ** 2 - given["r_b"] ** 2,
+                           "a strut length L")
+    else:  # L, r_b -> r_t
+        L = given["L"]
+        r_t = _positive_root(1.0, 2 * L * (a0 @ nxy), L ** 2 * (nxy @ nxy) - given["r_b"] ** 2,
+                             "a top radius r_t")
+    radius = float(np.linalg.norm(r_t * a0 + L * nxy))
+    if "r_b" in given and len(given) == 3 and not math.isclose(radius, given["r_b"], rel_tol=1e-9):
+        raise ModelError(f"hexapod.r_b: {given['r_b']!r} is inconsistent with L = {L!r} and "
+                         f"r_t = {r_t!r}, which give r_b = {radius!r}; give only two of them")
+    return L, r_t, radius
+
+
+def hexapod_links(strut: Strut, *, beta: float, gamma: float, phi_t: float = 0.0,
+                  cm_below: float = 0.0, L=None, r_t=None, r_b=None,
+                  bc: str = "pin-slider") -> tuple:
+    """The six links of a radially symmetric hexapod (Sec. 4.4).
+
+    Parameters
+    ----------
+    strut : Strut
+        Strut properties; its ``L`` is used when only one of ``r_t``, ``r_b`` is given,
+        and replaced by the resolved length otherwise.
+    beta : float
+        Planar angle between the two links of a bipod (rad).
+    gamma : float
+        Angle between a bipod's plane and the top platform (rad).
+    phi_t : float
+        Angular separation of a bipod's two pins in the top plane (rad).
+    cm_below : float
+        Height of the pin plane above the payload CM (m).
+    L, r_t, r_b : float, optional
+        Strut length, pin radius, base-joint radius: any two of them.
+    bc : str
+        Boundary condition of every link.
+
+    Returns
+    -------
+    tuple of Link
+    """
+    beta = _number(beta, "hexapod.beta", minimum=None)
+    gamma = _number(gamma, "hexapod.gamma", minimum=None)
+    phi_t = _number(phi_t, "hexapod.phi_t", minimum=None)
+    cm_below = _number(cm_below, "hexapod.cm_below", minimum=None)
+    if L is None and (r_t is None or r_b is None):
+        L = strut.L
+    L, r_t, _ = resolve_lengths(beta, gamma, phi_t, L=L, r_t=r_t, r_b=r_b)
+    strut = Strut.from_dict({"L": L}, strut)
+    a, n = _layout(beta, gamma, phi_t)
+    lift = np.array([0.0, 0.0, cm_below])
+    return tuple(Link(pin=r_t * a[i] + lift, direction=n[i], strut=strut, bc=bc)
+                 for i in range(6))
+
+
+def bipod_links(strut: Strut, angle: float = math.pi / 2, bc: str = "pin-pin") -> tuple:
+    """The planar bipod of Sec. 2.3 in the x-z plane, both pins at the payload CM.
+
+    Link 1 points down-left, link 2 down-right, ``angle`` apart (symmetric about -z).
+    """
+    half = _number(angle, "bipod.angle", strict=True) / 2
+    return (Link(pin=[0, 0, 0], direction=[-math.sin(half), 0, -math.cos(half)], strut=strut,
+                 bc=bc),
+            Link(pin=[0, 0, 0], direction=[math.sin(half), 0, -math.cos(half)], strut=strut,
+                 bc=bc))
+
+
+#: The motions a planar bipod in the x-z plane cannot resist.
+PLANAR_BIPOD_LOCKS = ("y", "rx", "ry", "rz")
+
+
+def preset(name: str) -> Manipulator:
+    """One of the paper's models by name.
+
+    Parameters
+    ----------
+    name : str
+        ``hexapod1`` (cubic), ``hexapod2`` (conic), ``hexapod3`` (general): Table 3 with
+        the Table 2 struts, the Sec. 5.2 payload and pin-slider links; ``bipod``: the
+        Table 2 pin-pin bipod of Sec. 2.3 (point-mass payload: rotations and out-of-plane
+        translation locked).
+
+    Returns
+    -------
+    Manipulator
+    """
+    if name in TABLE3:
+        links = hexapod_links(TABLE2_STRUT, cm_below=0.03, bc="pin-slider", **TABLE3[name])
+        return Manipulator(payload=SEC52_PAYLOAD, links=links, name=name)
+    if name == "bipod":
+        return Manipulator(payload=SEC52_PAYLOAD, links=bipod_links(TABLE2_STRUT),
+                           locked=PLANAR_BIPOD_LOCKS, name=name)
+    raise ModelError(f"model: unknown preset {name!r}; valid presets: {', '.join(PRESETS)} "
+                     "or a path to a .toml file")

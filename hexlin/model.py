@@ -1,0 +1,382 @@
+"""What the user describes: payload, struts, links and the manipulator.
+
+Everything here is plain validated data in SI units (m, kg, N, s, rad). The space
+frame has its origin at the payload centre of mass (CM) at rest and z pointing away
+from the base. Nothing in this module knows about equations of motion.
+
+Examples
+--------
+>>> from hexlin.model import Payload, Strut, Link, Manipulator
+>>> strut = Strut(L=0.3, k=5e3, c=7.2, eta_t=0.7, m_t=0.6, I_t=2.5e-3,
+...               eta_b=0.2, m_b=0.4, I_b=1.9e-3)
+>>> strut.m_s
+1.0
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from .errors import ModelError
+
+#: The ideal boundary conditions of a link: top joint - base joint.
+#: ``pin-slider``: universal joint at the payload, planar joint at the base (the strut
+#: keeps its direction and slides in the plane normal to it, Sec. 3-4 of the paper).
+#: ``pin-pin``: universal joint at the payload, spherical joint at the base (the strut
+#: turns about its base joint: the all-rotational hexapod).
+BOUNDARY_CONDITIONS = ("pin-slider", "pin-pin")
+
+#: Names of the six payload motions (small displacements in the space frame).
+MOTIONS = ("x", "y", "z", "rx", "ry", "rz")
+
+STRUT_FIELDS = ("L", "k", "c", "eta_t", "m_t", "I_t", "eta_b", "m_b", "I_b")
+
+
+def _number(value: Any, name: str, *, minimum: float | None = 0.0, strict: bool = False,
+            maximum: float | None = None) -> float:
+    """Return ``value`` as a finite float or raise a ModelError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ModelError(f"{name}: must be a number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ModelError(f"{name}: must be a finite number, got {x!r}")
+    if minimum is not None:
+        if strict and not x > minimum:
+            raise ModelError(f"{name}: must be a finite number > {minimum:g}, got {x!r}")
+        if not strict and not x >= minimum:
+            raise ModelError(f"{name}: must be a finite number >= {minimum:g}, got {x!r}")
+    if maximum is not None and x > maximum:
+        raise ModelError(f"{name}: must be between {minimum:g} and {maximum:g}, got {x!r}")
+    return x
+
+
+def _vector(value: Any, name: str, size: int = 3) -> np.ndarray:
+    """Return ``value`` as a finite float vector of ``size`` entries or raise."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple, np.ndarray)):
+        raise ModelError(f"{name}: must be a list of {size} numbers, got {value!r}")
+    if len(value) != size:
+        raise ModelError(f"{name}: must be a list of {size} numbers, got {len(value)} entries")
+    return np.array([_number(v, f"{name}[{i}]", minimum=None) for i, v in enumerate(value)])
+
+
+def _prefixed(prefix: str, error: ModelError) -> ModelError:
+    return ModelError(f"{prefix}{error}")
+
+
+def rotation_321(psi: float, theta: float, phi: float) -> np.ndarray:
+    """Rotation matrix of the 3-2-1 Tait-Bryan angles (paper, eq. for R-hat).
+
+    ``R = Rz(psi) @ Ry(theta) @ Rx(phi)``; maps body-frame components to the space frame.
+    """
+    cA, sA, cB, sB, cC, sC = (math.cos(psi), math.sin(psi), math.cos(theta), math.sin(theta),
+                              math.cos(phi), math.sin(phi))
+    rz = np.array([[cA, -sA, 0.0], [sA, cA, 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[cB, 0.0, sB], [0.0, 1.0, 0.0], [-sB, 0.0, cB]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cC, -sC], [0.0, sC, cC]])
+    return rz @ ry @ rx
+
+
+@dataclass(frozen=True)
+class Strut:
+    """One strut: two rigid pieces joined by an axial spring ``k`` and dashpot ``c``.
+
+    Parameters
+    ----------
+    L : float
+        Nominal length, pin to base joint (m).
+    k, c : float
+        Axial stiffness (N/m) and viscous damping (N s/m).
+    eta_t, eta_b : float
+        CM positions of the top and bottom pieces, as fractions of ``L`` measured
+        from the BASE joint (in [0, 1]).
+    m_t, m_b : float
+        Masses of the top piece (moves with the pin) and bottom piece (kg).
+    I_t, I_b : float
+        Transverse moments of inertia of each piece about its own CM (kg m^2). The
+        spin inertia about the strut axis is neglected.
+    """
+
+    L: float
+    k: float
+    c: float = 0.0
+    eta_t: float = 0.5
+    m_t: float = 0.0
+    I_t: float = 0.0
+    eta_b: float = 0.5
+    m_b: float = 0.0
+    I_b: float = 0.0
+
+    def __post_init__(self):
+        for name in STRUT_FIELDS:
+            value = getattr(self, name)
+            if name in ("L", "k"):
+                v = _number(value, f"strut.{name}", strict=True)
+            elif name.startswith("eta"):
+                v = _number(value, f"strut.{name}", maximum=1.0)
+            else:
+                v = _number(value, f"strut.{name}")
+            object.__setattr__(self, name, v)
+
+    @property
+    def m_s(self) -> float:
+        """Total strut mass ``m_t + m_b`` (kg)."""
+        return self.m_t + self.m_b
+
+    @property
+    def eta_s(self) -> float:
+        """CM position of the whole strut as a fraction of L from the base (Sec. 4.3)."""
+        return (self.eta_t * self.m_t + self.eta_b * self.m_b) / self.m_s if self.m_s else 0.0
+
+    @property
+    def is_massless(self) -> bool:
+        """True when both pieces have zero mass and inertia."""
+        return self.m_t == self.m_b == self.I_t == self.I_b == 0.0
+
+    def massless(self) -> "Strut":
+        """The same strut with m_t = m_b = I_t = I_b = 0."""
+        return dataclasses.replace(self, m_t=0.0, I_t=0.0, m_b=0.0, I_b=0.0)
+
+    def to_dict(self) -> dict:
+        """The strut as a plain dict of its Table 2 fields."""
+        return {name: getattr(self, name) for name in STRUT_FIELDS}
+
+    @classmethod
+    def from_dict(cls, data: Mapping, defaults: "Strut | None" = None) -> "Strut":
+        """Build a strut from a mapping, taking missing fields from ``defaults``."""
+        if not isinstance(data, Mapping):
+            raise ModelError(f"strut: must be a table of strut properties, got {data!r}")
+        unknown = sorted(set(data) - set(STRUT_FIELDS))
+        if unknown:
+            raise ModelError(f"strut.{unknown[0]}: unknown strut property; valid: "
+                             + ", ".join(STRUT_FIELDS))
+        merged = defaults.to_dict() if defaults is not None else {}
+        merged.update(data)
+        missing = [name for name in ("L", "k") if name not in merged]
+        if missing:
+            raise ModelError(f"strut.{missing[0]}: missing (required strut property)")
+        return cls(**merged)
+
+
+@dataclass(frozen=True)
+class Payload:
+    """The isolated equipment: a rigid body.
+
+    Parameters
+    ----------
+    mass : float
+        Mass m_p (kg), > 0.
+    inertia : array_like
+        Inertia tensor about the CM in the body frame (kg m^2): three principal
+        moments or a full symmetric 3x3 matrix; must be positive definite.
+    orientation : array_like, optional
+        3-2-1 Tait-Bryan angles (psi, theta, phi) of the body frame at rest (rad).
+    """
+
+    mass: float
+    inertia: Any
+    orientation: Any = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "mass", _number(self.mass, "payload.mass", strict=True))
+        inertia = self.inertia
+        if isinstance(inertia, (list, tuple, np.ndarray)) and len(inertia) == 3 and all(
+                np.ndim(row) == 0 for row in inertia):
+            matrix = np.diag(_vector(inertia, "payload.inertia"))
+        elif isinstance(inertia, (list, tuple, np.ndarray)) and len(inertia) == 3:
+            matrix = np.array([_vector(row, f"payload.inertia[{i}]")
+                               for i, row in enumerate(inertia)])
+        else:
+            raise ModelError("payload.inertia: must be 3 principal moments or a 3x3 list, "
+                             f"got {inertia!r}")
+        if not np.allclose(matrix, matrix.T, rtol=1e-12, atol=1e-15 * np.abs(matrix).max()):
+            raise ModelError(f"payload.inertia: must be symmetric, got {matrix.tolist()}")
+        eigenvalues = np.linalg.eigvalsh(matrix)
+        if not eigenvalues.min() > 0:
+            raise ModelError("payload.inertia: must be positive definite, got principal "
+                             f"moments {eigenvalues.tolist()}")
+        object.__setattr__(self, "inertia", matrix)
+        object.__setattr__(self, "orientation",
+                           tuple(_vector(self.orientation, "payload.orientation")))
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """R-hat at rest: body-frame components to space-frame components."""
+        return rotation_321(*self.orientation)
+
+    @property
+    def inertia_space(self) -> np.ndarray:
+        """Inertia tensor about the CM in space-frame components, R I R^T."""
+        r = self.rotation
+        return r @ self.inertia @ r.T
+
+    def to_dict(self) -> dict:
+        """The payload as plain data."""
+        return {"mass": self.mass, "inertia": self.inertia.tolist(),
+                "orientation": list(self.orientation)}
+
+
+@dataclass(frozen=True)
+class Link:
+    """One link of the manipulator.
+
+    Parameters
+    ----------
+    pin : array_like
+        Top (pin) joint at rest, space frame, relative to the payload CM (m).
+    direction : array_like
+        Direction from the pin towards the base joint; normalised here.
+    strut : Strut
+        The strut properties of this link.
+    bc : str
+        ``"pin-slider"`` or ``"pin-pin"``.
+    """
+
+    pin: Any
+    direction: Any
+    strut: Strut
+    bc: str = "pin-slider"
+
+    def __post_init__(self):
+        object.__setattr__(self, "pin", _vector(self.pin, "pin"))
+        direction = _vector(self.direction, "direction")
+        norm = float(np.linalg.norm(direction))
+        if not norm > 1e-12:
+            raise ModelError(f"direction: must be a nonzero vector, got {direction.tolist()}")
+        object.__setattr__(self, "direction", direction / norm)
+        if not isinstance(self.strut, Strut):
+            raise ModelError(f"strut: must be a Strut, got {self.strut!r}")
+        if self.bc not in BOUNDARY_CONDITIONS:
+            raise ModelError(f"bc: must be one of {', '.join(BOUNDARY_CONDITIONS)}, "
+                             f"got {self.bc!r}")
+
+    @property
+    def base_joint(self) -> np.ndarray:
+        """Base joint position at rest, ``pin + L * direction`` (space frame, m)."""
+        return self.pin + self.strut.L * self.direction
+
+    def to_dict(self) -> dict:
+        """The link as plain data (strut fully resolved)."""
+        return {"pin": self.pin.tolist(), "direction": self.direction.tolist(), "bc": self.bc,
+                "strut": self.strut.to_dict()}
+
+
+@dataclass(frozen=True)
+class Manipulator:
+    """A payload on any number of links: the model every analysis takes.
+
+    Parameters
+    ----------
+    payload : Payload
+    links : sequence of Link
+    reference_point : array_like, optional
+        Point G about which base moments are reported (space frame, m). Default:
+        the centroid of the base joints.
+    locked : sequence of str, optional
+        Payload motions held fixed by an external guide, from
+        ``x, y, z, rx, ry, rz`` (small motions in the space frame). The planar bipod
+        locks ``y, rx, ry, rz``. Reactions of a lock do not reach the base outputs.
+    name : str, optional
+        A label used in reports and plots.
+    """
+
+    payload: Payload
+    links: tuple
+    reference_point: Any = None
+    locked: tuple = ()
+    name: str = "model"
+
+    def __post_init__(self):
+        if not isinstance(self.payload, Payload):
+            raise ModelError(f"payload: must be a Payload, got {self.payload!r}")
+        links = tuple(self.links)
+        if not links:
+            raise ModelError("links: at least one link is required, got none")
+        for i, link in enumerate(links):
+            if not isinstance(link, Link):
+                raise ModelError(f"links[{i}]: must be a Link, got {link!r}")
+        object.__setattr__(self, "links", links)
+        if self.reference_point is None:
+            g = np.mean([link.base_joint for link in links], axis=0)
+        else:
+            g = _vector(self.reference_point, "reference_point")
+        object.__setattr__(self, "reference_point", g)
+        locked = tuple(self.locked)
+        for name in locked:
+            if name not in MOTIONS:
+                raise ModelError(f"locked: unknown motion {name!r}; valid: {', '.join(MOTIONS)}")
+        if len(set(locked)) != len(locked):
+            raise ModelError(f"locked: motions listed twice in {list(locked)}")
+        object.__setattr__(self, "locked", tuple(m for m in MOTIONS if m in locked))
+        if not isinstance(self.name, str):
+            raise ModelError(f"name: must be a string, got {self.name!r}")
+
+    @property
+    def free_motions(self) -> tuple:
+        """The payload motions that are not locked, in ``MOTIONS`` order."""
+        return tuple(m for m in MOTIONS if m not in self.locked)
+
+    @property
+    def bcs(self) -> tuple:
+        """The distinct boundary conditions used by the links."""
+        return tuple(sorted({link.bc for link in self.links}))
+
+    def with_bc(self, bc: str) -> "Manipulator":
+        """The same manipulator with every link given boundary condition ``bc``."""
+        if bc not in BOUNDARY_CONDITIONS:
+            raise ModelError(f"bc: must be one of {', '.join(BOUNDARY_CONDITIONS)}, got {bc!r}")
+        return dataclasses.replace(
+            self, links=tuple(dataclasses.replace(link, bc=bc) for link in self.links))
+
+    def massless(self) -> "Manipulator":
+        """The same manipulator with massless struts (m_t = m_b = I_t = I_b = 0)."""
+        return dataclasses.replace(self, links=tuple(
+            dataclasses.replace(link, strut=link.strut.massless()) for link in self.links))
+
+    def to_dict(self) -> dict:
+        """The fully resolved model as plain data (the ``model`` key of bode.json)."""
+        return {"name": self.name, "payload": self.payload.to_dict(),
+                "reference_point": self.reference_point.tolist(), "locked": list(self.locked),
+                "links": [link.to_dict() for link in self.links]}
+
+
+def links_from_dicts(entries: Iterable, strut: Strut | None, bc: str) -> tuple:
+    """Build links from ``[[links]]`` tables, each field validated with its index.
+
+    Parameters
+    ----------
+    entries : iterable of mapping
+        Each has ``pin``, ``direction``, optional ``bc`` and any strut field override.
+    strut : Strut or None
+        Default strut properties.
+    bc : str
+        Default boundary condition.
+    """
+    links = []
+    for i, entry in enumerate(entries):
+        prefix = f"links[{i}]."
+        if not isinstance(entry, Mapping):
+            raise ModelError(f"links[{i}]: must be a table with pin and direction, got {entry!r}")
+        unknown = sorted(set(entry) - {"pin", "direction", "bc", *STRUT_FIELDS})
+        if unknown:
+            raise ModelError(f"{prefix}{unknown[0]}: unknown link field; valid: pin, direction, "
+                             "bc and the strut properties " + ", ".join(STRUT_FIELDS))
+        for key in ("pin", "direction"):
+            if key not in entry:
+                raise ModelError(f"{prefix}{key}: missing (required link field)")
+        overrides = {k: v for k, v in entry.items() if k in STRUT_FIELDS}
+        try:
+            link_strut = Strut.from_dict(overrides, strut)
+            links.append(Link(pin=entry["pin"], direction=entry["direction"], strut=link_strut,
+                              bc=entry.get("bc", bc)))
+        except ModelError as error:
+            raise _prefixed(prefix, error) from None
+    return tuple(links)
+
+
+__all__ = ["BOUNDARY_CONDITIONS", "MOTIONS", "STRUT_FIELDS", "Strut", "Payload", "Link",
+           "Manipulator", "links_from_dicts", "rotation_321", "ModelError"]

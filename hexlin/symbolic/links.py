@@ -1,0 +1,270 @@
+"""SymPy derivation of one generic link for each ideal boundary condition.
+
+A link is a strut of two rigid pieces (Sec. 2.3): the top piece (``m_t``, ``I_t``, CM
+``eta_t L`` from the base joint) is fixed to the pin end of the axial spring ``k`` and
+dashpot ``c``; the bottom piece (``m_b``, ``I_b``, CM ``eta_b L`` from the base) is fixed
+to the base end. Spin about the strut axis is neglected (U joint at the payload).
+
+For both ideal boundary conditions the strut's configuration follows from the pin
+position alone, so the link is described by the pin displacement ``u`` (space frame)
+and its rates ``v = u'``, ``a = u''``:
+
+``pin-slider``
+    Planar base joint normal to the strut (Sec. 3): the strut keeps its direction
+    ``n``; the top piece moves with the pin, the bottom piece and the base joint move
+    with the transverse part ``(E - n n^T) u``. Spring compression ``n . u``.
+``pin-pin``
+    Spherical base joint fixed at ``B0 = P0 + L n``: the strut turns about it with
+    direction ``e = (B0 - P)/|B0 - P|``; compression ``L - |B0 - P|``. The paper derives
+    this only in 2D (Sec. 2.3) and simulated the 3D case in ADAMS.
+
+From the kinetic energy ``T``, spring energy ``V`` and Rayleigh dissipation ``D`` of the
+strut, Lagrange's equations in ``u`` give the force the pin applies to the strut,
+``Lambda = M_s(u) a + h(u, v)``; the strut applies ``f_pin = -Lambda`` to the payload
+(for the pin-slider BC this is exactly the paper's eq. for ``f_P,i``). A free-body
+balance of the strut gives the wrench on the base: force ``Lambda - p'`` (``p`` the
+strut's linear momentum) and the joint's reaction couple from the angular momentum
+about the base joint. The payload's Newton-Euler equations then close the system (see
+:mod:`hexlin.linear` and :mod:`hexlin.timedomain`).
+
+Linearisation about rest (no preload) gives, per link, ``M_s``, ``C_s = dh/dv``,
+``K_s = dh/du`` and the base-wrench maps; with the pin Jacobian ``J = [E, -[d x]]`` of
+the payload coordinates ``q = [translation, small rotation]`` (space frame) they become
+the link's mass, damping and stiffness contributions ``J^T M_s J`` ... and its output
+rows. Everything is turned into vectorised numpy functions once per process
+(``lambdify`` with ``cse``), taking arrays of link parameters.
+"""
+
+from __future__ import annotations
+
+import functools
+from types import SimpleNamespace
+
+import numpy as np
+import sympy as sp
+
+from ..model import BOUNDARY_CONDITIONS
+
+#: Parameter order of every numeric link function: direction n, pin d (space frame,
+#: relative to the payload CM), reference point G, then the Table 2 strut fields.
+PARAMETERS = ("n1", "n2", "n3", "d1", "d2", "d3", "g1", "g2", "g3",
+              "L", "k", "c", "eta_t", "m_t", "I_t", "eta_b", "m_b", "I_b")
+
+
+def skew(w) -> sp.Matrix:
+    """The paper's skew-symmetric operator: ``skew(w) @ z == w x z``."""
+    return sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+
+
+def _symbols():
+    p = SimpleNamespace(**{name: sp.Symbol(name, real=True) for name in PARAMETERS})
+    p.L = sp.Symbol("L", positive=True)
+    p.n = sp.Matrix([p.n1, p.n2, p.n3])
+    p.d = sp.Matrix([p.d1, p.d2, p.d3])
+    p.g = sp.Matrix([p.g1, p.g2, p.g3])
+    p.u = sp.Matrix(sp.symbols("u1:4", real=True))
+    p.v = sp.Matrix(sp.symbols("v1:4", real=True))
+    p.a = sp.Matrix(sp.symbols("a1:4", real=True))
+    return p
+
+
+def _rate(expr: sp.Matrix, p) -> sp.Matrix:
+    """Time derivative of an expression in ``u`` and ``v`` (chain rule)."""
+    return expr.jacobian(p.u) * p.v + expr.jacobian(p.v) * p.a
+
+
+def strut_kinematics(bc: str, p) -> SimpleNamespace:
+    """Positions of the pin, base joint and piece CMs, strut direction and compression.
+
+    All positions are measured from the pin's rest position ``P0`` (space frame).
+    """
+    n, u, L = p.n, p.u, p.L
+    if bc == "pin-slider":
+        e = n
+        base = L * n + u - n * (n.dot(u))
+        compression = n.dot(u)
+    elif bc == "pin-pin":
+        chord = L * n - u
+        # |L n - u| with n . n = 1 used, so that the rest length is exactly L
+        length = sp.sqrt(L ** 2 - 2 * L * n.dot(u) + u.dot(u))
+        e = chord / length
+        base = L * n
+        compression = L - length
+    else:
+        raise ValueError(bc)
+    pin = u
+    top = pin + (1 - p.eta_t) * L * e
+    bottom = base - p.eta_b * L * e
+    return SimpleNamespace(pin=pin, base=base, e=e, top=top, bottom=bottom,
+                           compression=compression)
+
+
+def _unit_direction(expr, p):
+    """Simplify an expression polynomial in ``n`` using ``n . n = 1``."""
+    numerator, denominator = sp.fraction(sp.cancel(sp.together(expr)))
+    unit = [p.n1 ** 2 + p.n2 ** 2 + p.n3 ** 2 - 1]
+    reduce = lambda e: sp.reduced(sp.expand(e), unit, p.n1, p.n2, p.n3)[1]  # noqa: E731
+    return sp.factor(reduce(numerator) / reduce(denominator))
+
+
+def _pieces(bc: str, p):
+    """Kinematics of the strut as Jacobians in ``u`` (Kane / Newton-Euler form)."""
+    kin = strut_kinematics(bc, p)
+    jac = {name: getattr(kin, name).jacobian(p.u) for name in ("pin", "base", "top", "bottom")}
+    jac["omega"] = skew(kin.e) * kin.e.jacobian(p.u)  # omega = e x e' (no spin)
+    grad = sp.Matrix([kin.compression]).jacobian(p.u).T
+    return kin, jac, grad
+
+
+@functools.lru_cache(maxsize=None)
+def derive(bc: str) -> SimpleNamespace:
+    """Linearised equations of one generic link with boundary condition ``bc``.
+
+    The strut's Newton-Euler equations in virtual-power (Kane) form: with piece
+    velocities ``J_j v`` and strut angular velocity ``J_omega v``, the force of the pin on
+    the strut is ``Lambda = sum_j m_j J_j^T r_j'' + (I_t + I_b) J_omega^T omega'
+    + (k delta + c delta') grad(delta)``. At rest (no preload) this is
+    ``M0 a + C0 v + K0 u``.
+
+    Returns
+    -------
+    types.SimpleNamespace
+        ``symbols``; 3x3 ``M0``, ``C0``, ``K0``; base maps ``force_uva`` and
+        ``couple_uva`` (tuples of three 3x3 matrices multiplying ``u, v, a``); the link's
+        contributions in payload coordinates (``mass``, ``damping``, ``stiffness``, 6x6;
+        ``wrench_q``, ``wrench_v``, ``wrench_a``, 9x6: base force, joint couple on the
+        base and moment of the base force about G); ``velocity_jacobians`` of the pieces
+        in payload coordinates and their ``rest_positions`` (for momentum checks).
+    """
+    if bc not in BOUNDARY_CONDITIONS:
+        raise ValueError(f"unknown boundary condition {bc!r}")
+    p = _symbols()
+    kin, jac, grad = _pieces(bc, p)
+    rest = {s: 0 for s in p.u}
+    at_rest = lambda m: m.subs(rest).applyfunc(lambda e: _unit_direction(e, p))  # noqa: E731
+    J0 = {name: at_rest(m) for name, m in jac.items()}
+    grad0 = at_rest(grad)
+    inertia = p.I_t + p.I_b
+    M0 = at_rest(p.m_t * J0["top"].T * J0["top"] + p.m_b * J0["bottom"].T * J0["bottom"]
+                 + inertia * J0["omega"].T * J0["omega"])
+    K0, C0 = p.k * grad0 * grad0.T, p.c * grad0 * grad0.T
+    zero = sp.zeros(3, 3)
+    lam_uva = (K0, C0, M0)
+    # Base force = Lambda - (rate of the strut's linear momentum); linear part:
+    momentum_a = p.m_t * J0["top"] + p.m_b * J0["bottom"]
+    force_uva = (K0, C0, at_rest(M0 - momentum_a))
+    # Couple of the base on the strut from the angular momentum about the base joint;
+    # the base receives minus it. Arms at rest times first-order accelerations.
+    arms = {name: at_rest(getattr(kin, name) - kin.base) for name in ("pin", "top", "bottom")}
+    h_rate_a = (skew(arms["top"]) * p.m_t * J0["top"] + skew(arms["bottom"]) * p.m_b
+                * J0["bottom"] + inertia * J0["omega"])
+    couple_uva = tuple(at_rest(-(h_rate if i == 2 else zero) + skew(arms["pin"]) * lam)
+                       for i, (lam, h_rate) in enumerate(zip(lam_uva, (zero, zero, h_rate_a))))
+
+    # Payload coordinates q = [dx, dy, dz, phi_x, phi_y, phi_z] (space frame, small
+    # rotation about the CM): the pin moves by u = J q.
+    J = sp.Matrix.hstack(sp.eye(3), -skew(p.d))
+    arm_G = skew(p.d + p.L * p.n - p.g)
+    wrench = [sp.Matrix.vstack(F * J, Cp * J, arm_G * F * J)
+              for F, Cp in zip(force_uva, couple_uva)]
+    velocity_jacobians = {name: J0[name] * J for name in ("top", "bottom", "omega")}
+    positions = {name: at_rest(getattr(kin, name)) + p.d for name in ("top", "bottom", "base")}
+    return SimpleNamespace(
+        bc=bc, symbols=p, M0=M0, C0=C0, K0=K0, force_uva=force_uva, couple_uva=couple_uva,
+        J=J, mass=J.T * M0 * J, damping=J.T * C0 * J, stiffness=J.T * K0 * J,
+        wrench_q=wrench[0], wrench_v=wrench[1], wrench_a=wrench[2],
+        velocity_jacobians=velocity_jacobians, rest_positions=positions)
+
+
+@functools.lru_cache(maxsize=None)
+def derive_nonlinear(bc: str) -> SimpleNamespace:
+    """Nonlinear equations of one generic link (no simplification; for lambdify).
+
+    Returns
+    -------
+    types.SimpleNamespace
+        ``M_s(u)`` and ``h(u, v)`` with ``Lambda = M_s a + h`` the force of the pin on
+        the strut (the payload receives ``-Lambda``); ``base_force(u, v, a)`` and
+        ``base_couple(u, v, a)`` on the base; kinetic and spring energies ``T``, ``V``.
+    """
+    p = derive(bc).symbols
+    kin, jac, grad = _pieces(bc, p)
+    kappa = {name: (m * p.v).jacobian(p.u) * p.v for name, m in jac.items()}
+    acc = {name: jac[name] * p.a + kappa[name] for name in jac}
+    inertia = p.I_t + p.I_b
+    delta_rate = (grad.T * p.v)[0]
+    M_s = (p.m_t * jac["top"].T * jac["top"] + p.m_b * jac["bottom"].T * jac["bottom"]
+           + inertia * jac["omega"].T * jac["omega"])
+    h = (p.m_t * jac["top"].T * kappa["top"] + p.m_b * jac["bottom"].T * kappa["bottom"]
+         + inertia * jac["omega"].T * kappa["omega"]
+         + (p.k * kin.compression + p.c * delta_rate) * grad)
+    lam = M_s * p.a + h
+    base_force = lam - p.m_t * acc["top"] - p.m_b * acc["bottom"]
+    arm = lambda r: r - kin.base  # noqa: E731
+    couple_on_strut = (arm(kin.top).cross(p.m_t * acc["top"])
+                       + arm(kin.bottom).cross(p.m_b * acc["bottom"])
+                       + inertia * acc["omega"] - arm(kin.pin).cross(lam))
+    omega = jac["omega"] * p.v
+    v_top, v_bottom = jac["top"] * p.v, jac["bottom"] * p.v
+    T = (p.m_t * v_top.dot(v_top) + p.m_b * v_bottom.dot(v_bottom)
+         + inertia * omega.dot(omega)) / 2
+    V = p.k * kin.compression ** 2 / 2
+    return SimpleNamespace(M_s=M_s, h=h, base_force=base_force, base_couple=-couple_on_strut,
+                           T=T, V=V)
+
+
+def _vectorised(args, matrices):
+    """lambdify a list of matrices into one function of arrays (cse, broadcasting).
+
+    The function returns a list of arrays of shape ``matrix.shape + broadcast shape``.
+    """
+    flat = [entry for m in matrices for entry in m]
+    raw = sp.lambdify(args, flat, modules="numpy", cse=True)
+    shapes = [m.shape for m in matrices]
+
+    def evaluate(*values):
+        values = [np.asarray(x, dtype=float) for x in values]
+        shape = np.broadcast_shapes(*(x.shape for x in values))
+        entries = raw(*values)
+        out, start = [], 0
+        for rows, cols in shapes:
+            block = entries[start:start + rows * cols]
+            start += rows * cols
+            out.append(np.array([np.broadcast_to(np.asarray(e, dtype=float), shape)
+                                 for e in block]).reshape(rows, cols, *shape))
+        return out
+
+    return evaluate
+
+
+@functools.lru_cache(maxsize=None)
+def numeric(bc: str) -> SimpleNamespace:
+    """Fast numeric functions of the generic link ``bc`` (built once per process).
+
+    Every function takes the :data:`PARAMETERS` as arrays (one entry per link, or
+    broadcastable) and returns arrays with the matrix indices first.
+
+    Returns
+    -------
+    types.SimpleNamespace
+        ``linear(*params)`` -> ``[mass, damping, stiffness, wrench_q, wrench_v,
+        wrench_a]``; ``momentum(*params)`` -> velocity Jacobians (top, bottom, omega,
+        3x6 each) and rest positions (top, bottom, 3x1 each); ``pin_dynamics(*params,
+        u, v)`` -> ``[M_s, h]``; ``base_wrench(*params, u, v, a)`` -> ``[force,
+        couple]``; ``energy(*params, u, v)`` -> ``[T, V]`` (1x1).
+    """
+    s = derive(bc)
+    nl = derive_nonlinear(bc)
+    p = s.symbols
+    params = [getattr(p, name) for name in PARAMETERS]
+    jac = s.velocity_jacobians
+    pos = s.rest_positions
+    return SimpleNamespace(
+        linear=_vectorised(params, [s.mass, s.damping, s.stiffness,
+                                    s.wrench_q, s.wrench_v, s.wrench_a]),
+        momentum=_vectorised(params, [jac["top"], jac["bottom"], jac["omega"],
+                                      pos["top"], pos["bottom"]]),
+        pin_dynamics=_vectorised([*params, *p.u, *p.v], [nl.M_s, nl.h]),
+        base_wrench=_vectorised([*params, *p.u, *p.v, *p.a], [nl.base_force, nl.base_couple]),
+        energy=_vectorised([*params, *p.u, *p.v], [sp.Matrix([nl.T]), sp.Matrix([nl.V])]),
+    )
