@@ -1,0 +1,167 @@
+"""Model files in (TOML), results out (JSON, CSV, PNG) with atomic writes.
+
+The TOML format (SI units, angles in radians) is documented in the README. Values are
+read as data only: nothing from a file is ever evaluated.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Mapping
+
+from .errors import ModelError
+from .geometry import PRESETS, hexapod_links, preset
+from .model import BOUNDARY_CONDITIONS, Manipulator, Payload, Strut, links_from_dicts
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+TOP_LEVEL_KEYS = ("name", "bc", "reference_point", "locked", "payload", "strut", "hexapod",
+                  "links")
+PAYLOAD_KEYS = ("mass", "inertia", "orientation")
+HEXAPOD_KEYS = ("L", "r_t", "r_b", "beta", "gamma", "phi_t", "cm_below")
+
+
+def _table(data: Mapping, key: str, required: bool = True):
+    if key not in data:
+        if required:
+            raise ModelError(f"{key}: missing (required table [{key}])")
+        return None
+    value = data[key]
+    if not isinstance(value, Mapping):
+        raise ModelError(f"{key}: must be a table, got {value!r}")
+    return value
+
+
+def _check_keys(data: Mapping, valid, where: str):
+    unknown = sorted(set(data) - set(valid))
+    if unknown:
+        prefix = f"{where}." if where else ""
+        raise ModelError(f"{prefix}{unknown[0]}: unknown key; valid keys: {', '.join(valid)}")
+
+
+def model_from_dict(data: Mapping, name: str = "model") -> Manipulator:
+    """Build a Manipulator from the parsed TOML structure (see README).
+
+    Parameters
+    ----------
+    data : mapping
+        Top-level keys ``bc``, ``reference_point``, ``locked``, ``name`` and tables
+        ``payload``, ``strut`` and either ``hexapod`` or ``links``.
+    name : str
+        Label used when ``data`` has no ``name``.
+
+    Returns
+    -------
+    Manipulator
+    """
+    if not isinstance(data, Mapping):
+        raise ModelError(f"model: must be a table, got {data!r}")
+    _check_keys(data, TOP_LEVEL_KEYS, "")
+    bc = data.get("bc", "pin-slider")
+    if bc not in BOUNDARY_CONDITIONS:
+        raise ModelError(f"bc: must be one of {', '.join(BOUNDARY_CONDITIONS)}, got {bc!r}")
+    payload_data = _table(data, "payload")
+    _check_keys(payload_data, PAYLOAD_KEYS, "payload")
+    for key in ("mass", "inertia"):
+        if key not in payload_data:
+            raise ModelError(f"payload.{key}: missing (required payload field)")
+    payload = Payload(**payload_data)
+    strut_data = _table(data, "strut", required=False)
+    strut = Strut.from_dict(strut_data) if strut_data is not None else None
+    has_hexapod, has_links = "hexapod" in data, "links" in data
+    if has_hexapod == has_links:
+        raise ModelError("hexapod/links: give exactly one of a [hexapod] table or [[links]] "
+                         f"tables, got {'both' if has_hexapod else 'neither'}")
+    if has_hexapod:
+        geometry = _table(data, "hexapod")
+        _check_keys(geometry, HEXAPOD_KEYS, "hexapod")
+        for key in ("beta", "gamma"):
+            if key not in geometry:
+                raise ModelError(f"hexapod.{key}: missing (required hexapod angle, rad)")
+        if strut is None:
+            raise ModelError("strut: missing (a [hexapod] needs a [strut] table)")
+        links = hexapod_links(strut, bc=bc, **geometry)
+    else:
+        entries = data["links"]
+        if not isinstance(entries, list) or not entries:
+            raise ModelError(f"links: must be a non-empty array of tables, got {entries!r}")
+        links = links_from_dicts(entries, strut, bc)
+    return Manipulator(payload=payload, links=links,
+                       reference_point=data.get("reference_point"),
+                       locked=_locked(data.get("locked", [])),
+                       name=data.get("name", name))
+
+
+def _locked(value):
+    if not isinstance(value, list):
+        raise ModelError(f"locked: must be a list of motion names, got {value!r}")
+    return tuple(value)
+
+
+def load_model(source: str | os.PathLike) -> Manipulator:
+    """A preset name (``hexapod1``, ``hexapod2``, ``hexapod3``, ``bipod``) or a TOML file.
+
+    Returns
+    -------
+    Manipulator
+    """
+    text = os.fspath(source)
+    if text in PRESETS:
+        return preset(text)
+    path = Path(text)
+    if path.suffix.lower() != ".toml" and not path.exists():
+        raise ModelError(f"model: {text!r} is neither a preset ({', '.join(PRESETS)}) "
+                         "nor a .toml file")
+    try:
+        with open(path, "rb") as stream:
+            data = tomllib.load(stream)
+    except FileNotFoundError:
+        raise ModelError(f"model: file {text!r} does not exist") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ModelError(f"model: {text!r} is not valid TOML: {error}") from None
+    except OSError as error:
+        raise ModelError(f"model: cannot read {text!r}: {error.strerror}") from None
+    return model_from_dict(data, name=path.stem)
+
+
+def atomic_write(path: str | os.PathLike, write) -> Path:
+    """Write a file through ``write(temporary_path)``, then rename it into place.
+
+    Nothing half-written is left behind if ``write`` fails.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_json(path, data) -> Path:
+    """Atomically write ``data`` as JSON (no NaN or Infinity allowed)."""
+    def write(tmp):
+        with open(tmp, "w") as stream:
+            json.dump(data, stream, indent=1, allow_nan=False)
+            stream.write("\n")
+    return atomic_write(path, write)
+
+
+def write_text(path, text: str) -> Path:
+    """Atomically write a text file."""
+    def write(tmp):
+        with open(tmp, "w") as stream:
+            stream.write(text)
+    return atomic_write(path, write)
