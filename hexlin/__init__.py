@@ -2,5 +2,5 @@
 from .errors import ModelError
 from .model import Link, Manipulator, Payload, Strut
 
-__all__ = ["ModelError", "Link", "Manipulator", "Payload", "Strut"]
+__all__ = ["Link", "Manipulator", "ModelError", "Payload", "Strut"]
 __version__ = "0.1.0"

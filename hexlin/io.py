@@ -10,8 +10,8 @@ import json
 import os
 import sys
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 from .errors import ModelError
 from .geometry import PRESETS, hexapod_links, preset

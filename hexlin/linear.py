@@ -132,10 +132,10 @@ class LinearModel:
     def _output_maps(self, links: bool):
         if not links:
             return self.Wq, self.Wv, self.Wa
-        pick = lambda W: W[:, :6, :].reshape(-1, self.n)  # noqa: E731
+        pick = lambda W: W[:, :6, :].reshape(-1, self.n)
         return pick(self.link_Wq), pick(self.link_Wv), pick(self.link_Wa)
 
-    def transfer_matrix(self, frequency_hz, links: bool = False) -> "FrequencyResponse":
+    def transfer_matrix(self, frequency_hz, links: bool = False) -> FrequencyResponse:
         """H(f), the base wrench per unit payload force/torque, on any frequency grid.
 
         Vectorised over frequency: one batched linear solve, no Python loop.
@@ -168,7 +168,7 @@ class LinearModel:
         return FrequencyResponse(frequency_hz=f, H=H, links=per_link,
                                  label=self.manipulator.name)
 
-    def modes(self) -> "Modes":
+    def modes(self) -> Modes:
         """Undamped natural frequencies and mode shapes (generalised eigenproblem K, M).
 
         Returns
@@ -256,7 +256,7 @@ def linearize(manipulator: Manipulator, joint_moments: bool = True) -> LinearMod
                  1e-3)
     Kf = K[np.ix_(free, free)]
     _check_constrained(Kf, manipulator.free_motions, length)
-    sub = lambda A: A[np.ix_(free, free)]  # noqa: E731
+    sub = lambda A: A[np.ix_(free, free)]
     return LinearModel(
         manipulator=manipulator, coordinates=manipulator.free_motions,
         M=sub(M), C=sub(C), K=Kf, B=B[free], Wq=totals[0][:, free], Wv=totals[1][:, free],

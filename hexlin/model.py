@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -137,7 +138,7 @@ class Strut:
         """True when both pieces have zero mass and inertia."""
         return self.m_t == self.m_b == self.I_t == self.I_b == 0.0
 
-    def massless(self) -> "Strut":
+    def massless(self) -> Strut:
         """The same strut with m_t = m_b = I_t = I_b = 0."""
         return dataclasses.replace(self, m_t=0.0, I_t=0.0, m_b=0.0, I_b=0.0)
 
@@ -146,7 +147,7 @@ class Strut:
         return {name: getattr(self, name) for name in STRUT_FIELDS}
 
     @classmethod
-    def from_dict(cls, data: Mapping, defaults: "Strut | None" = None) -> "Strut":
+    def from_dict(cls, data: Mapping, defaults: Strut | None = None) -> Strut:
         """Build a strut from a mapping, taking missing fields from ``defaults``."""
         if not isinstance(data, Mapping):
             raise ModelError(f"strut: must be a table of strut properties, got {data!r}")
@@ -325,14 +326,14 @@ class Manipulator:
         """The distinct boundary conditions used by the links."""
         return tuple(sorted({link.bc for link in self.links}))
 
-    def with_bc(self, bc: str) -> "Manipulator":
+    def with_bc(self, bc: str) -> Manipulator:
         """The same manipulator with every link given boundary condition ``bc``."""
         if bc not in BOUNDARY_CONDITIONS:
             raise ModelError(f"bc: must be one of {', '.join(BOUNDARY_CONDITIONS)}, got {bc!r}")
         return dataclasses.replace(
             self, links=tuple(dataclasses.replace(link, bc=bc) for link in self.links))
 
-    def massless(self) -> "Manipulator":
+    def massless(self) -> Manipulator:
         """The same manipulator with massless struts (m_t = m_b = I_t = I_b = 0)."""
         return dataclasses.replace(self, links=tuple(
             dataclasses.replace(link, strut=link.strut.massless()) for link in self.links))
@@ -378,5 +379,15 @@ def links_from_dicts(entries: Iterable, strut: Strut | None, bc: str) -> tuple:
     return tuple(links)
 
 
-__all__ = ["BOUNDARY_CONDITIONS", "MOTIONS", "STRUT_FIELDS", "Strut", "Payload", "Link",
-           "Manipulator", "links_from_dicts", "rotation_321", "ModelError"]
+__all__ = [
+    "BOUNDARY_CONDITIONS",
+    "MOTIONS",
+    "STRUT_FIELDS",
+    "Link",
+    "Manipulator",
+    "ModelError",
+    "Payload",
+    "Strut",
+    "links_from_dicts",
+    "rotation_321",
+]

@@ -68,11 +68,6 @@ def _symbols():
     return p
 
 
-def _rate(expr: sp.Matrix, p) -> sp.Matrix:
-    """Time derivative of an expression in ``u`` and ``v`` (chain rule)."""
-    return expr.jacobian(p.u) * p.v + expr.jacobian(p.v) * p.a
-
-
 def strut_kinematics(bc: str, p) -> SimpleNamespace:
     """Positions of the pin, base joint and piece CMs, strut direction and compression.
 
@@ -103,7 +98,7 @@ def _unit_direction(expr, p):
     """Simplify an expression polynomial in ``n`` using ``n . n = 1``."""
     numerator, denominator = sp.fraction(sp.cancel(sp.together(expr)))
     unit = [p.n1 ** 2 + p.n2 ** 2 + p.n3 ** 2 - 1]
-    reduce = lambda e: sp.reduced(sp.expand(e), unit, p.n1, p.n2, p.n3)[1]  # noqa: E731
+    reduce = lambda e: sp.reduced(sp.expand(e), unit, p.n1, p.n2, p.n3)[1]
     return sp.factor(reduce(numerator) / reduce(denominator))
 
 
@@ -116,7 +111,7 @@ def _pieces(bc: str, p):
     return kin, jac, grad
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def derive(bc: str) -> SimpleNamespace:
     """Linearised equations of one generic link with boundary condition ``bc``.
 
@@ -141,7 +136,7 @@ def derive(bc: str) -> SimpleNamespace:
     p = _symbols()
     kin, jac, grad = _pieces(bc, p)
     rest = {s: 0 for s in p.u}
-    at_rest = lambda m: m.subs(rest).applyfunc(lambda e: _unit_direction(e, p))  # noqa: E731
+    at_rest = lambda m: m.subs(rest).applyfunc(lambda e: _unit_direction(e, p))
     J0 = {name: at_rest(m) for name, m in jac.items()}
     grad0 = at_rest(grad)
     inertia = p.I_t + p.I_b
@@ -176,7 +171,7 @@ def derive(bc: str) -> SimpleNamespace:
         velocity_jacobians=velocity_jacobians, rest_positions=positions)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def derive_nonlinear(bc: str) -> SimpleNamespace:
     """Nonlinear equations of one generic link (no simplification; for lambdify).
 
@@ -200,7 +195,7 @@ def derive_nonlinear(bc: str) -> SimpleNamespace:
          + (p.k * kin.compression + p.c * delta_rate) * grad)
     lam = M_s * p.a + h
     base_force = lam - p.m_t * acc["top"] - p.m_b * acc["bottom"]
-    arm = lambda r: r - kin.base  # noqa: E731
+    arm = lambda r: r - kin.base
     couple_on_strut = (arm(kin.top).cross(p.m_t * acc["top"])
                        + arm(kin.bottom).cross(p.m_b * acc["bottom"])
                        + inertia * acc["omega"] - arm(kin.pin).cross(lam))
@@ -237,7 +232,7 @@ def _vectorised(args, matrices):
     return evaluate
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def numeric(bc: str) -> SimpleNamespace:
     """Fast numeric functions of the generic link ``bc`` (built once per process).
 
