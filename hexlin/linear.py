@@ -132,7 +132,8 @@ class LinearModel:
     def _output_maps(self, links: bool):
         if not links:
             return self.Wq, self.Wv, self.Wa
-        pick = lambda W: W[:, :6, :].reshape(-1, self.n)
+        def pick(W):
+            return W[:, :6, :].reshape(-1, self.n)
         return pick(self.link_Wq), pick(self.link_Wv), pick(self.link_Wa)
 
     def transfer_matrix(self, frequency_hz, links: bool = False) -> FrequencyResponse:
@@ -256,7 +257,8 @@ def linearize(manipulator: Manipulator, joint_moments: bool = True) -> LinearMod
                  1e-3)
     Kf = K[np.ix_(free, free)]
     _check_constrained(Kf, manipulator.free_motions, length)
-    sub = lambda A: A[np.ix_(free, free)]
+    def sub(A):
+        return A[np.ix_(free, free)]
     return LinearModel(
         manipulator=manipulator, coordinates=manipulator.free_motions,
         M=sub(M), C=sub(C), K=Kf, B=B[free], Wq=totals[0][:, free], Wv=totals[1][:, free],

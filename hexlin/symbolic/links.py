@@ -98,7 +98,8 @@ def _unit_direction(expr, p):
     """Simplify an expression polynomial in ``n`` using ``n . n = 1``."""
     numerator, denominator = sp.fraction(sp.cancel(sp.together(expr)))
     unit = [p.n1 ** 2 + p.n2 ** 2 + p.n3 ** 2 - 1]
-    reduce = lambda e: sp.reduced(sp.expand(e), unit, p.n1, p.n2, p.n3)[1]
+    def reduce(e):
+        return sp.reduced(sp.expand(e), unit, p.n1, p.n2, p.n3)[1]
     return sp.factor(reduce(numerator) / reduce(denominator))
 
 
@@ -136,7 +137,8 @@ def derive(bc: str) -> SimpleNamespace:
     p = _symbols()
     kin, jac, grad = _pieces(bc, p)
     rest = {s: 0 for s in p.u}
-    at_rest = lambda m: m.subs(rest).applyfunc(lambda e: _unit_direction(e, p))
+    def at_rest(m):
+        return m.subs(rest).applyfunc(lambda e: _unit_direction(e, p))
     J0 = {name: at_rest(m) for name, m in jac.items()}
     grad0 = at_rest(grad)
     inertia = p.I_t + p.I_b
@@ -195,7 +197,8 @@ def derive_nonlinear(bc: str) -> SimpleNamespace:
          + (p.k * kin.compression + p.c * delta_rate) * grad)
     lam = M_s * p.a + h
     base_force = lam - p.m_t * acc["top"] - p.m_b * acc["bottom"]
-    arm = lambda r: r - kin.base
+    def arm(r):
+        return r - kin.base
     couple_on_strut = (arm(kin.top).cross(p.m_t * acc["top"])
                        + arm(kin.bottom).cross(p.m_b * acc["bottom"])
                        + inertia * acc["omega"] - arm(kin.pin).cross(lam))
