@@ -16,6 +16,7 @@ Each link's contribution comes from the cached symbolic derivation in
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +30,9 @@ from .symbolic import links as symbolic_links
 OUTPUTS = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 #: Column labels of H: payload force and torque, body frame.
 INPUTS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+
+#: Largest condition number of the eigenvector matrix for the modal evaluation of H.
+MODAL_CONDITION_LIMIT = 1e6
 
 _MOTION_WORDS = {"x": "translation along x", "y": "translation along y",
                  "z": "translation along z", "rx": "rotation about x",
@@ -100,6 +104,16 @@ class LinearModel:
         """Number of degrees of freedom."""
         return len(self.coordinates)
 
+    def _first_order(self, Wq, Wv, Wa):
+        """First-order form x' = A x + B1 w, y = C1 x + D1 w with x = [q, q']."""
+        n = self.n
+        Minv = np.linalg.solve(self.M, np.hstack([self.K, self.C, self.B]))
+        Minv_K, Minv_C, Minv_B = Minv[:, :n], Minv[:, n:2 * n], Minv[:, 2 * n:]
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv_K, -Minv_C]])
+        B1 = np.vstack([np.zeros((n, 6)), Minv_B])
+        C1 = np.hstack([Wq - Wa @ Minv_K, Wv - Wa @ Minv_C])
+        return A, B1, C1, Wa @ Minv_B
+
     def state_space(self, links: bool = False):
         """The model as a python-control ``StateSpace``.
 
@@ -114,32 +128,39 @@ class LinearModel:
         """
         import control
 
-        Wq, Wv, Wa = self._output_maps(links)
-        Minv = np.linalg.solve(self.M, np.hstack([self.K, self.C, self.B]))
-        Minv_K, Minv_C, Minv_B = Minv[:, :self.n], Minv[:, self.n:2 * self.n], Minv[:, 2 * self.n:]
-        zero, eye = np.zeros((self.n, self.n)), np.eye(self.n)
-        A = np.block([[zero, eye], [-Minv_K, -Minv_C]])
-        Bs = np.vstack([np.zeros((self.n, 6)), Minv_B])
-        Cs = np.hstack([Wq - Wa @ Minv_K, Wv - Wa @ Minv_C])
-        Ds = Wa @ Minv_B
-        names = dict(inputs=[f"in_{x}" for x in INPUTS],
-                     states=[f"{c}" for c in self.coordinates] + [f"{c}_dot" for c in
-                                                                  self.coordinates])
+        A, B1, C1, D1 = self._first_order(*self._output_maps(links))
+        names = {"inputs": [f"in_{x}" for x in INPUTS],
+                 "states": list(self.coordinates) + [f"{c}_dot" for c in self.coordinates]}
         if not links:
             names["outputs"] = [f"base_{y}" for y in OUTPUTS]
-        return control.ss(A, Bs, Cs, Ds, **names)
+        return control.ss(A, B1, C1, D1, **names)
 
     def _output_maps(self, links: bool):
         if not links:
             return self.Wq, self.Wv, self.Wa
+
         def pick(W):
             return W[:, :6, :].reshape(-1, self.n)
         return pick(self.link_Wq), pick(self.link_Wv), pick(self.link_Wa)
 
-    def transfer_matrix(self, frequency_hz, links: bool = False) -> FrequencyResponse:
+    @functools.cached_property
+    def _modal(self):
+        """Eigen-decomposition of the first-order system, or None if ill-conditioned."""
+        A, B1, _, _ = self._first_order(self.Wq, self.Wv, self.Wa)
+        poles, V = np.linalg.eig(A)
+        if np.linalg.cond(V) > MODAL_CONDITION_LIMIT:
+            return None
+        return poles, V, np.linalg.solve(V, B1)
+
+    def transfer_matrix(self, frequency_hz, links: bool = False,
+                        method: str = "auto") -> FrequencyResponse:
         """H(f), the base wrench per unit payload force/torque, on any frequency grid.
 
-        Vectorised over frequency: one batched linear solve, no Python loop.
+        Vectorised over frequency, no Python loop: by default through the modal
+        (partial-fraction) form ``H(s) = C V (s - lambda)^-1 V^-1 B + D`` of the
+        first-order system, one small matrix product per grid; when the eigenvector
+        matrix is ill-conditioned (a near-defective system) it falls back to a batched
+        solve of ``(s^2 M + s C + K) X = B``.
 
         Parameters
         ----------
@@ -148,6 +169,8 @@ class LinearModel:
         links : bool
             If True, also return the per-link base force and joint couple
             (``FrequencyResponse.links``, shape ``(n_f, n_links, 6, 6)``).
+        method : {"auto", "modal", "solve"}
+            Force one of the two evaluations (they agree to round-off).
 
         Returns
         -------
@@ -156,17 +179,27 @@ class LinearModel:
         f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
         if f.ndim != 1 or not np.all(np.isfinite(f)) or not np.all(f > 0):
             raise ModelError("frequency_hz: must be finite frequencies > 0 Hz")
+        if method not in ("auto", "modal", "solve"):
+            raise ModelError(f"method: must be auto, modal or solve, got {method!r}")
+        maps = [self._output_maps(False)] + ([self._output_maps(True)] if links else [])
+        Wq, Wv, Wa = (np.vstack(parts) for parts in zip(*maps))
         s = 2j * np.pi * f
-        Z = (s[:, None, None] ** 2 * self.M + s[:, None, None] * self.C + self.K)
-        X = np.linalg.solve(Z, np.broadcast_to(self.B.astype(complex), (len(f), self.n, 6)))
-        W = (self.Wq + s[:, None, None] * self.Wv + s[:, None, None] ** 2 * self.Wa)
-        H = W @ X
-        per_link = None
-        if links:
-            Wl = self._output_maps(True)
-            Wl = Wl[0] + s[:, None, None] * Wl[1] + s[:, None, None] ** 2 * Wl[2]
-            per_link = (Wl @ X).reshape(len(f), -1, 6, 6)
-        return FrequencyResponse(frequency_hz=f, H=H, links=per_link,
+        modal = self._modal if method != "solve" else None
+        if method == "modal" and modal is None:
+            raise ModelError("method: the modal form is ill-conditioned for this model; "
+                             "use method='solve'")
+        if modal is not None:
+            poles, V, Bt = modal
+            _, _, C1, D1 = self._first_order(Wq, Wv, Wa)
+            residues = ((C1 @ V)[:, :, None] * Bt[None, :, :]).transpose(1, 0, 2)
+            Y = (1.0 / (s[:, None] - poles[None, :])) @ residues.reshape(len(poles), -1)
+            Y = Y.reshape(len(f), *D1.shape) + D1
+        else:
+            Z = s[:, None, None] ** 2 * self.M + s[:, None, None] * self.C + self.K
+            X = np.linalg.solve(Z, np.broadcast_to(self.B.astype(complex), (len(f), self.n, 6)))
+            Y = (Wq + s[:, None, None] * Wv + s[:, None, None] ** 2 * Wa) @ X
+        per_link = Y[:, 6:].reshape(len(f), -1, 6, 6) if links else None
+        return FrequencyResponse(frequency_hz=f, H=Y[:, :6], links=per_link,
                                  label=self.manipulator.name)
 
     def modes(self) -> Modes:
@@ -302,8 +335,13 @@ class FrequencyResponse:
         """The paper's H_ij (1-based indices) as a complex array over frequency."""
         return self.H[:, i - 1, j - 1]
 
-    def plot(self, entries=None, ax=None, **kwargs):
-        """Bode magnitude (dB) against frequency (Hz, log axis); see :mod:`hexlin.plot`."""
+    def plot(self, entries=None, **kwargs):
+        """Bode magnitude (dB) against frequency (Hz, log axis); see :mod:`hexlin.plot`.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
         from .plot import plot_transfer_matrix
         return plot_transfer_matrix([self], entries=entries, **kwargs)
 

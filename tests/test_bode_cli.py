@@ -1,0 +1,96 @@
+"""python -m hexlin.bode: the JSON contract, CSV, figure and errors."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hexlin.bode import main
+from hexlin.geometry import preset
+from hexlin.linear import linearize
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "hexlin.bode", *args], capture_output=True,
+                          text=True, cwd=cwd)
+
+
+def test_default_run_writes_the_contract(tmp_path):
+    result = run_cli("--points", "30", "--out", str(tmp_path / "out"))
+    assert result.returncode == 0, result.stderr
+    assert "Natural frequencies" in result.stdout and "pin-pin" in result.stdout
+    doc = json.loads((tmp_path / "out" / "bode.json").read_text())
+    assert doc["bc"] == "pin-slider" and doc["struts"] == "real"
+    f = np.array(doc["frequency_hz"])
+    assert len(f) == 30 and f[0] == 0.1 and f[-1] == 1000.0
+    assert np.allclose(np.diff(np.log10(f)), np.log10(f[1] / f[0]))
+    H_db = np.array(doc["H_db"])
+    assert H_db.shape == (6, 6, 30)
+    assert np.array(doc["H_phase_deg"]).shape == (6, 6, 30)
+    expected = linearize(preset("hexapod2")).transfer_matrix(f)
+    np.testing.assert_allclose(H_db, np.moveaxis(expected.magnitude_db(), 0, -1), atol=1e-9)
+    assert doc["natural_frequencies_hz"] == sorted(doc["natural_frequencies_hz"])
+    assert len(doc["model"]["links"]) == 6
+    assert "pin-pin" in doc["alternatives"]
+    assert (tmp_path / "out" / "bode.png").stat().st_size > 10000
+    with open(tmp_path / "out" / "bode.csv") as stream:
+        rows = list(csv.reader(stream))
+    assert len(rows) == 31 and rows[0][0] == "frequency_hz"
+
+
+def test_options_and_exact_zeros(tmp_path):
+    code = main(["bipod", "--bc", "pin-slider", "--massless", "--fmin", "1", "--fmax", "100",
+                 "--points", "5", "--entries", "11,33,13", "--out", str(tmp_path)])
+    assert code == 0
+    doc = json.loads((tmp_path / "bode.json").read_text())
+    assert doc["bc"] == "pin-slider" and doc["struts"] == "massless"
+    assert doc["frequency_hz"][0] == 1.0 and doc["frequency_hz"][-1] == 100.0
+    # the locked bipod transmits nothing for a y input: exact zeros are -400 dB
+    assert doc["H_db"][1][1] == [-400.0] * 5
+    assert "alternatives" not in doc
+
+
+def test_moments_option_gives_the_printed_definition(tmp_path):
+    assert main(["hexapod2", "--moments", "axial", "--points", "3", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "bode.json").read_text())
+    model = linearize(preset("hexapod2"), joint_moments=False)
+    expected = model.transfer_matrix(doc["frequency_hz"]).magnitude_db()
+    np.testing.assert_allclose(np.array(doc["H_db"])[3, 3], expected[:, 3, 3], atol=1e-9)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--fmin", "0"], "--fmin"),
+    (["--fmin", "10", "--fmax", "5"], "--fmax"),
+    (["--points", "1"], "--points"),
+    (["--entries", "17"], "--entries"),
+    (["--bc", "weld"], "--bc"),
+    (["nosuchmodel"], "neither a preset"),
+    (["--fmin", "nan"], "--fmin"),
+])
+def test_bad_input_is_one_line_and_nonzero(tmp_path, args, words):
+    result = run_cli(*args, "--out", str(tmp_path / "o"))
+    assert result.returncode != 0
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0], result.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_bad_model_file_is_one_line(tmp_path):
+    model = tmp_path / "m.toml"
+    model.write_text('[payload]\nmass = -1\ninertia = [1, 1, 1]\n[[links]]\npin = [0, 0, 0]\n'
+                     'direction = [0, 0, -1]\n')
+    result = run_cli(str(model), "--out", str(tmp_path / "o"))
+    assert result.returncode == 2
+    assert result.stderr.strip() == ("hexlin.bode: error: payload.mass: must be a finite "
+                                     "number > 0, got -1.0")
+
+
+def test_help_explains_every_option():
+    result = run_cli("--help")
+    assert result.returncode == 0
+    for option in ("--bc", "--massless", "--fmin", "--fmax", "--points", "--entries",
+                   "--moments", "--out"):
+        assert option in result.stdout
