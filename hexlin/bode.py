@@ -92,7 +92,19 @@ def parse_entries(text: str):
 
 
 def frequency_grid(fmin: float, fmax: float, points: int) -> np.ndarray:
-    """Log-spaced grid from ``fmin`` to ``fmax`` (Hz), both included."""
+    """Log-spaced grid from ``fmin`` to ``fmax`` (Hz), both included.
+
+    Parameters
+    ----------
+    fmin, fmax : float
+        Lowest and highest frequency (Hz), ``0 < fmin < fmax``.
+    points : int
+        Number of points, >= 2.
+
+    Returns
+    -------
+    ndarray
+    """
     if not (math.isfinite(fmin) and fmin > 0):
         raise ModelError(f"--fmin: must be a finite frequency > 0 Hz, got {fmin!r}")
     if not (math.isfinite(fmax) and fmax > fmin):
@@ -106,7 +118,21 @@ def frequency_grid(fmin: float, fmax: float, points: int) -> np.ndarray:
 
 
 def analyse(manipulator, frequency_hz, joint_moments=True) -> dict:
-    """One run: linear model, H on the grid and natural frequencies, as a JSON-ready dict."""
+    """One run: linear model, H on the grid and natural frequencies, as a JSON-ready dict.
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+    frequency_hz : ndarray
+        Frequency grid (Hz).
+    joint_moments : bool
+        Physical total base moment (True) or the paper's printed definition (False).
+
+    Returns
+    -------
+    dict
+        The ``bode.json`` keys, plus private ``_response`` and ``_modes`` objects.
+    """
     model = linearize(manipulator, joint_moments=joint_moments)
     response = model.transfer_matrix(frequency_hz)
     bcs = manipulator.bcs

@@ -70,6 +70,13 @@ def _positive_root(a2: float, a1: float, a0: float, what: str) -> float:
 def resolve_lengths(beta: float, gamma: float, phi_t: float, *, L=None, r_t=None, r_b=None):
     """Complete ``(L, r_t, r_b)`` from any two of them (Fig. 9: any two suffice).
 
+    Parameters
+    ----------
+    beta, gamma, phi_t : float
+        Hexapod angles of Sec. 4.4 (rad).
+    L, r_t, r_b : float, optional
+        Strut length, pin radius and base-joint radius (m); give two.
+
     Returns
     -------
     tuple of float
@@ -145,6 +152,19 @@ def bipod_links(strut: Strut, angle: float = math.pi / 2, bc: str = "pin-pin") -
     """The planar bipod of Sec. 2.3 in the x-z plane, both pins at the payload CM.
 
     Link 1 points down-left, link 2 down-right, ``angle`` apart (symmetric about -z).
+
+    Parameters
+    ----------
+    strut : Strut
+        Both links' strut.
+    angle : float
+        Planar angle between the struts (rad); pi/2 in the paper.
+    bc : str
+        Boundary condition of both links.
+
+    Returns
+    -------
+    tuple of Link
     """
     half = _number(angle, "bipod.angle", strict=True) / 2
     return (Link(pin=[0, 0, 0], direction=[-math.sin(half), 0, -math.cos(half)], strut=strut,

@@ -135,6 +135,17 @@ def atomic_write(path: str | os.PathLike, write) -> Path:
     """Write a file through ``write(temporary_path)``, then rename it into place.
 
     Nothing half-written is left behind if ``write`` fails.
+
+    Parameters
+    ----------
+    path : path-like
+        Final file name; its folder is created if needed.
+    write : callable
+        Called with the temporary path; must create the file there.
+
+    Returns
+    -------
+    pathlib.Path
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -154,7 +165,18 @@ def atomic_write(path: str | os.PathLike, write) -> Path:
 
 
 def write_json(path, data) -> Path:
-    """Atomically write ``data`` as JSON (no NaN or Infinity allowed)."""
+    """Atomically write ``data`` as JSON (no NaN or Infinity allowed).
+
+    Parameters
+    ----------
+    path : path-like
+    data : object
+        JSON-serialisable data.
+
+    Returns
+    -------
+    pathlib.Path
+    """
     def write(tmp):
         with open(tmp, "w") as stream:
             json.dump(data, stream, indent=1, allow_nan=False)
@@ -163,7 +185,17 @@ def write_json(path, data) -> Path:
 
 
 def write_text(path, text: str) -> Path:
-    """Atomically write a text file."""
+    """Atomically write a text file.
+
+    Parameters
+    ----------
+    path : path-like
+    text : str
+
+    Returns
+    -------
+    pathlib.Path
+    """
     def write(tmp):
         with open(tmp, "w") as stream:
             stream.write(text)

@@ -42,6 +42,13 @@ _MOTION_WORDS = {"x": "translation along x", "y": "translation along y",
 def link_parameters(manipulator: Manipulator, links=None) -> dict:
     """Numeric parameters of the links, grouped by boundary condition.
 
+    Parameters
+    ----------
+    manipulator : Manipulator
+        Supplies the links (unless given) and the reference point G.
+    links : sequence of Link, optional
+        Links to use instead of ``manipulator.links``.
+
     Returns
     -------
     dict
@@ -332,11 +339,28 @@ class FrequencyResponse:
         return np.degrees(np.angle(self.H))
 
     def entry(self, i: int, j: int) -> np.ndarray:
-        """The paper's H_ij (1-based indices) as a complex array over frequency."""
+        """The paper's H_ij as a complex array over frequency.
+
+        Parameters
+        ----------
+        i, j : int
+            1-based row (output) and column (input) indices.
+
+        Returns
+        -------
+        ndarray
+        """
         return self.H[:, i - 1, j - 1]
 
     def plot(self, entries=None, **kwargs):
         """Bode magnitude (dB) against frequency (Hz, log axis); see :mod:`hexlin.plot`.
+
+        Parameters
+        ----------
+        entries : sequence of (int, int), optional
+            1-based (row, column) pairs; default the diagonal.
+        **kwargs
+            Passed to :func:`hexlin.plot.plot_transfer_matrix`.
 
         Returns
         -------

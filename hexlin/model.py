@@ -73,6 +73,15 @@ def rotation_321(psi: float, theta: float, phi: float) -> np.ndarray:
     """Rotation matrix of the 3-2-1 Tait-Bryan angles (paper, eq. for R-hat).
 
     ``R = Rz(psi) @ Ry(theta) @ Rx(phi)``; maps body-frame components to the space frame.
+
+    Parameters
+    ----------
+    psi, theta, phi : float
+        Yaw (about z), pitch (about y) and roll (about x) angles (rad).
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
     """
     cA, sA, cB, sB, cC, sC = (math.cos(psi), math.sin(psi), math.cos(theta), math.sin(theta),
                               math.cos(phi), math.sin(phi))

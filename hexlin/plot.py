@@ -17,7 +17,17 @@ DIAGONAL = tuple((i, i) for i in range(1, 7))
 
 
 def entry_label(i: int, j: int) -> str:
-    """``H_ij (Fx -> Fx)`` style label for 1-based indices."""
+    """``H11: Fx in -> Fx out`` style label.
+
+    Parameters
+    ----------
+    i, j : int
+        1-based row (output) and column (input) indices.
+
+    Returns
+    -------
+    str
+    """
     return f"H{i}{j}: {INPUTS[j - 1]} in -> {OUTPUTS[i - 1]} out"
 
 
@@ -81,6 +91,11 @@ def plot_transfer_matrix(responses, entries=None, labels=None, markers=None, tit
 
 def plot_modes(modes, ax=None):
     """Bar chart of mode shapes over x, y, z, rx, ry, rz, one group per mode.
+
+    Parameters
+    ----------
+    modes : Modes
+    ax : matplotlib.axes.Axes, optional
 
     Returns
     -------

@@ -72,6 +72,19 @@ def strut_kinematics(bc: str, p) -> SimpleNamespace:
     """Positions of the pin, base joint and piece CMs, strut direction and compression.
 
     All positions are measured from the pin's rest position ``P0`` (space frame).
+
+    Parameters
+    ----------
+    bc : str
+        ``"pin-slider"`` or ``"pin-pin"``.
+    p : types.SimpleNamespace
+        The symbols (see ``_symbols``).
+
+    Returns
+    -------
+    types.SimpleNamespace
+        ``pin``, ``base``, ``top``, ``bottom`` positions, direction ``e`` and
+        ``compression``.
     """
     n, u, L = p.n, p.u, p.L
     if bc == "pin-slider":
