@@ -335,3 +335,30 @@ def test_a_non_identity_payload_orientation_rotates_the_inputs():
     # body-frame Fx now points along space y: column 1 of H1 equals column 2 of H0
     np.testing.assert_allclose(H1[:, 0], H0[:, 1], rtol=1e-10, atol=1e-14)
     np.testing.assert_allclose(H1[:, 3], H0[:, 4], rtol=1e-10, atol=1e-14)
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_manipulators())
+def test_mass_and_stiffness_equal_the_hand_derived_energies(manipulator):
+    """M from the kinetic energy of the hand-derived piece velocities, K from the springs."""
+    model = linearize(manipulator)
+    payload = manipulator.payload
+    M = np.zeros((6, 6))
+    M[:3, :3] = payload.mass * np.eye(3)
+    M[3:, 3:] = payload.inertia_space
+    K = np.zeros((6, 6))
+    C = np.zeros((6, 6))
+    for link in manipulator.links:
+        d = link.pin
+        J = np.hstack([np.eye(3), -np.array([[0, -d[2], d[1]], [d[2], 0, -d[0]],
+                                             [-d[1], d[0], 0]])])
+        V_top, V_bottom, W, _, _ = piece_kinematics(link)
+        st = link.strut
+        M += J.T @ (st.m_t * V_top.T @ V_top + st.m_b * V_bottom.T @ V_bottom
+                    + (st.I_t + st.I_b) * W.T @ W) @ J
+        nn = np.outer(link.direction, link.direction)
+        K += st.k * J.T @ nn @ J
+        C += st.c * J.T @ nn @ J
+    np.testing.assert_allclose(model.M, M, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(model.K, K, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(model.C, C, rtol=1e-12, atol=1e-12)
