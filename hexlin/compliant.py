@@ -1,0 +1,1164 @@
+"""Compliant joints: links whose base (and top) joints are springs, not ideal kinds.
+
+The paper's conclusions rest on ideal joints. A real planar joint (Sec. 6, Table 5) has
+finite shear, bending, torsion and axial stiffness; this module puts such joints into
+the linear model and returns the same :class:`hexlin.linear.LinearModel`, so transfer
+matrices, modes, state space and the CLI work unchanged.
+
+Model (maximal coordinates, small motions about rest, space frame)
+------------------------------------------------------------------
+* Bodies: the payload (6 motions of its CM) and, per link, the strut's top and bottom
+  pieces (6 motions of each piece's CM). Piece mass ``m``, transverse inertia ``I``
+  about its CM, no spin inertia about the strut axis (Table 2 gives none).
+* Joints are six-component connections between two bodies (or a body and the ground)
+  at a point, written in a joint frame ``(n, a, b)``: ``n`` the strut direction (pin
+  towards base), ``a = unit(n x z)`` (``unit(n x x)`` for a strut along z),
+  ``b = n x a``. Components, in this order: ``axial`` (translation along n),
+  ``shear_a``, ``shear_b`` (translations along a, b), ``bending_a``, ``bending_b``
+  (rotations about a, b) and ``torsion`` (rotation about n), each relative motion of
+  the strut-side body with respect to the payload / ground. A component is rigid
+  (a linear constraint), free, or a spring with optional viscous damping.
+* Per link: the top joint (payload - top piece, at the pin; default an ideal universal
+  joint: translations and torsion rigid, bending free), the strut's internal prismatic
+  joint (5 rigid components plus the axial spring ``k`` and dashpot ``c``) and the base
+  joint (bottom piece - ground, at the base joint).
+* Rigid components are eliminated exactly. The remaining coordinates are the free
+  payload motions and, per link, the deformations of its stiffest compliant joint
+  components (``link3.base_shear_a`` in m, ``link3.base_bending_b`` in rad, ...), with
+  the strut's position for a payload motion chosen so that those deformations stay
+  zero. Choosing the stiffest springs as coordinates keeps their large stiffness on
+  the diagonal, so very stiff joints do not lose precision by cancellation.
+* Joint reactions on the base are recovered exactly: the constraint forces from the
+  strut pieces' own equations of motion (a left inverse of the constraint matrix,
+  which exists unless rigid components form a rigid path from the payload to the
+  base), plus the spring and damper forces.
+
+Massless coordinates
+--------------------
+Zero spin inertia (and massless struts) make some coordinates massless, e.g. the spin
+of a strut whose top joint is soft in torsion. The frequency-domain solve does not mind
+a singular M, but modes and the state space do, so by default (``condense=True``) the
+massless coordinates are removed by static condensation. That is exact when they carry
+no damping. If they do (a dashpot in series with a spring and no mass between them:
+first-order dynamics), the Guyan reduction used is only approximate and a
+:class:`ConditioningWarning` says so; ``condense=False`` then keeps the exact model
+with a singular M (``transfer_matrix`` works; ``modes`` and ``state_space`` do not).
+Directions with no mass, damping or stiffness at all (the spin of a strut between two
+joints that are both free in torsion) carry nothing and are dropped.
+
+Limits
+------
+With the components set to exactly rigid / free, :data:`PLANAR` at the base (axial and
+bending rigid, shear and torsion free) and :data:`UNIVERSAL` at the top reproduce the
+ideal ``pin-slider`` link of :func:`hexlin.linear.linearize`, and :data:`SPHERICAL`
+(translations rigid, rotations free) the ideal ``pin-pin`` link, to round-off: the two
+engines are independent derivations (Lagrange in the pin displacement there, Newton-
+Euler with constraints here).
+
+TOML
+----
+A ``[joint]`` table sets the base joint of every link, a per-link ``joint = {...}``
+overrides it, and ``[top_joint]`` / ``top_joint = {...}`` do the same at the pin (see
+:func:`joint_from_dict`)::
+
+    [joint]                 # the Table 5 prototype at every base joint
+    axial = 140e3           # N/m; a number >= 0, "rigid" (or inf) or "free" (= 0)
+    shear = 500.0           # N/m; one value, or [shear_a, shear_b]
+    bending = 83.0          # N m/rad; one value or [bending_a, bending_b]
+    torsion = 1.83          # N m/rad
+    shear_damping = 0.0     # optional: axial_damping (N s/m), shear_damping (N s/m),
+                            # bending_damping, torsion_damping (N m s/rad)
+
+    [[links]]
+    pin = [...]
+    direction = [...]
+    joint = { kind = "planar", shear = 2000.0 }   # missing values from the ideal kind
+
+``kind`` (``planar``, ``spherical``, ``universal``) gives the ideal values of any
+component not listed; without it all four stiffnesses are required.
+
+Examples
+--------
+>>> from hexlin.geometry import preset
+>>> from hexlin.compliant import linearize_compliant, JointStiffness
+>>> joint = JointStiffness(axial=140e3, shear=500.0, bending=83.0, torsion=1.83)
+>>> model = linearize_compliant(preset("hexapod2"), base_joint=joint)
+>>> model.coordinates[:7]
+('x', 'y', 'z', 'rx', 'ry', 'rz', 'link1.base_axial')
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from .errors import ModelError
+from .linear import LinearModel, Modes
+from .model import MOTIONS, Manipulator, _number
+
+#: Joint-frame components, in the order of :attr:`JointStiffness.stiffness`.
+COMPONENTS = ("axial", "shear_a", "shear_b", "bending_a", "bending_b", "torsion")
+_ROTATIONAL = np.array([False, False, False, True, True, True])
+#: Above this Jacobi-scaled condition number of K a ConditioningWarning is issued
+#: (relative round-off of the results is then about cond * 2.2e-16 > 1e-6).
+CONDITION_LIMIT = 1e10
+
+
+class ConditioningWarning(RuntimeWarning):
+    """The result may be numerically unreliable (stiffness ratio, approximate condensation)."""
+
+
+def _stiffness(value, name: str) -> float:
+    """A stiffness: None, inf or "rigid" -> inf; "free" -> 0; else a number >= 0."""
+    if value is None or (isinstance(value, str) and value == "rigid"):
+        return math.inf
+    if isinstance(value, str) and value == "free":
+        return 0.0
+    if isinstance(value, str):
+        raise ModelError(f"{name}: must be a number >= 0, \"rigid\" or \"free\", got {value!r}")
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        if math.isinf(float(value)) and float(value) > 0:
+            return math.inf
+    return _number(value, name)
+
+
+def _pair(value, name: str, convert) -> tuple:
+    if isinstance(value, (list, tuple, np.ndarray)):
+        if len(value) != 2:
+            raise ModelError(f"{name}: must be one value or a pair [{name}_a, {name}_b], "
+                             f"got {len(value)} entries")
+        return (convert(value[0], f"{name}[0]"), convert(value[1], f"{name}[1]"))
+    v = convert(value, name)
+    return (v, v)
+
+
+def _damping(value, name: str) -> float:
+    return _number(value, name)
+
+
+@dataclass(frozen=True, init=False)
+class JointStiffness:
+    """A joint as stiffness (and damping) values in its frame ``(n, a, b)``.
+
+    Parameters
+    ----------
+    axial : float or None
+        Stiffness along the strut (N/m).
+    shear : float, pair or None
+        Stiffness across the strut, along ``a`` and ``b`` (N/m).
+    bending : float, pair or None
+        Rotational stiffness about ``a`` and ``b`` (N m/rad).
+    torsion : float or None
+        Rotational stiffness about the strut axis (N m/rad).
+    axial_damping, shear_damping, bending_damping, torsion_damping : float or pair
+        Viscous damping of the compliant components (N s/m, N m s/rad); default 0.
+        Not allowed on a rigid component.
+    name : str, optional
+        A label.
+
+    Notes
+    -----
+    ``None``, ``math.inf`` or ``"rigid"`` make a component an exact constraint; ``0`` or
+    ``"free"`` makes it free. The joint frame is ``n`` = strut direction (pin towards
+    base), ``a = unit(n x z)`` (``unit(n x x)`` if the strut is along z), ``b = n x a``.
+
+    Examples
+    --------
+    >>> JointStiffness(axial=None, shear=0.0, bending=None, torsion=0.0).kind
+    'planar'
+    """
+
+    stiffness: tuple
+    damping: tuple
+    name: str
+
+    def __init__(self, axial, shear, bending, torsion, *, axial_damping=0.0,
+                 shear_damping=0.0, bending_damping=0.0, torsion_damping=0.0, name=""):
+        k = (_stiffness(axial, "axial"), *_pair(shear, "shear", _stiffness),
+             *_pair(bending, "bending", _stiffness), _stiffness(torsion, "torsion"))
+        c = (_damping(axial_damping, "axial_damping"),
+             *_pair(shear_damping, "shear_damping", _damping),
+             *_pair(bending_damping, "bending_damping", _damping),
+             _damping(torsion_damping, "torsion_damping"))
+        for comp, kv, cv in zip(COMPONENTS, k, c):
+            if math.isinf(kv) and cv != 0.0:
+                group = comp.split("_")[0]
+                raise ModelError(f"{group}_damping: {comp} is rigid, so it cannot have "
+                                 f"damping (got {cv!r}); give a finite {group} stiffness "
+                                 "or zero damping")
+        if not isinstance(name, str):
+            raise ModelError(f"name: must be a string, got {name!r}")
+        object.__setattr__(self, "stiffness", k)
+        object.__setattr__(self, "damping", c)
+        object.__setattr__(self, "name", name)
+
+    @property
+    def rigid(self) -> tuple:
+        """Which components are exact constraints."""
+        return tuple(math.isinf(v) for v in self.stiffness)
+
+    @property
+    def kind(self) -> str:
+        """``planar``, ``spherical``, ``universal``, ``fixed`` or ``compliant``."""
+        for name, joint in (("planar", PLANAR), ("spherical", SPHERICAL),
+                            ("universal", UNIVERSAL), ("fixed", FIXED)):
+            if self.stiffness == joint.stiffness and not any(self.damping):
+                return name
+        return "compliant"
+
+    def replace(self, **changes) -> JointStiffness:
+        """A copy with some of the constructor arguments changed."""
+        k, c = self.stiffness, self.damping
+        args = dict(axial=k[0], shear=k[1:3], bending=k[3:5], torsion=k[5],
+                    axial_damping=c[0], shear_damping=c[1:3], bending_damping=c[3:5],
+                    torsion_damping=c[5], name=self.name)
+        args.update(changes)
+        return JointStiffness(**args)
+
+    def to_dict(self) -> dict:
+        """Plain data in the TOML format of :func:`joint_from_dict` (rigid as "rigid")."""
+        def out(v):
+            return "rigid" if math.isinf(v) else v
+        def group(values):
+            return out(values[0]) if values[0] == values[1] else [out(v) for v in values]
+        k, c = self.stiffness, self.damping
+        data = {"axial": out(k[0]), "shear": group(k[1:3]), "bending": group(k[3:5]),
+                "torsion": out(k[5])}
+        for key, values in (("axial_damping", c[0:1] * 2), ("shear_damping", c[1:3]),
+                            ("bending_damping", c[3:5]), ("torsion_damping", c[5:6] * 2)):
+            if any(values):
+                data[key] = group(values)
+        return data
+
+
+#: Ideal planar joint: axial and bending rigid, shear and torsion free (Sec. 3).
+PLANAR = JointStiffness(axial=None, shear=0.0, bending=None, torsion=0.0, name="planar")
+#: Ideal spherical joint: translations rigid, rotations free.
+SPHERICAL = JointStiffness(axial=None, shear=None, bending=0.0, torsion=0.0, name="spherical")
+#: Ideal universal joint: translations and torsion rigid, bending free.
+UNIVERSAL = JointStiffness(axial=None, shear=None, bending=0.0, torsion=None, name="universal")
+#: A clamp: everything rigid.
+FIXED = JointStiffness(axial=None, shear=None, bending=None, torsion=None, name="fixed")
+_KINDS = {"planar": PLANAR, "spherical": SPHERICAL, "universal": UNIVERSAL}
+_JOINT_FIELDS = ("kind", "axial", "shear", "bending", "torsion", "axial_damping",
+                 "shear_damping", "bending_damping", "torsion_damping", "name")
+_BC_BASE = {"pin-slider": PLANAR, "pin-pin": SPHERICAL}
+
+
+def joint_from_dict(data, where: str = "joint") -> JointStiffness:
+    """Validate a TOML ``[joint]`` table (or inline ``joint = {...}``) into a joint.
+
+    Parameters
+    ----------
+    data : mapping
+        Keys: ``kind`` (optional: ``planar``, ``spherical``, ``universal``: ideal values
+        for missing stiffnesses), ``axial``, ``shear``, ``bending``, ``torsion`` (a
+        number >= 0, ``inf`` or ``"rigid"``, ``"free"``; shear and bending may be a pair
+        ``[a, b]``), optional ``axial_damping``, ``shear_damping``, ``bending_damping``,
+        ``torsion_damping`` and ``name``.
+    where : str
+        Prefix of error messages, e.g. ``"links[2].joint"``.
+
+    Returns
+    -------
+    JointStiffness
+
+    Raises
+    ------
+    ModelError
+        Naming the field, e.g. ``joint.shear: must be a finite number >= 0, got -1.0``.
+
+    Examples
+    --------
+    >>> joint_from_dict({"kind": "planar", "shear": 500.0}).stiffness[:3]
+    (inf, 500.0, 500.0)
+    """
+    if not isinstance(data, Mapping):
+        raise ModelError(f"{where}: must be a table of joint stiffness values, got {data!r}")
+    unknown = sorted(set(data) - set(_JOINT_FIELDS))
+    if unknown:
+        raise ModelError(f"{where}.{unknown[0]}: unknown joint field; valid: "
+                         + ", ".join(_JOINT_FIELDS))
+    args = {}
+    if "kind" in data:
+        kind = data["kind"]
+        if kind not in _KINDS:
+            raise ModelError(f"{where}.kind: must be one of {', '.join(_KINDS)}, got {kind!r}")
+        base = _KINDS[kind]
+        args = dict(axial=base.stiffness[0], shear=base.stiffness[1:3],
+                    bending=base.stiffness[3:5], torsion=base.stiffness[5])
+    for key in ("axial", "shear", "bending", "torsion"):
+        if key in data:
+            args[key] = data[key]
+        elif key not in args:
+            raise ModelError(f"{where}.{key}: missing; give a stiffness, \"rigid\" or "
+                             "\"free\", or set kind = \"planar\" / \"spherical\" / "
+                             "\"universal\" for the ideal values")
+    for key in ("axial_damping", "shear_damping", "bending_damping", "torsion_damping",
+                "name"):
+        if key in data:
+            args[key] = data[key]
+    try:
+        return JointStiffness(**args)
+    except ModelError as error:
+        raise ModelError(f"{where}.{error}") from None
+
+
+def joint_frame(direction) -> np.ndarray:
+    """The joint frame ``[n, a, b]`` (columns) of a strut with direction ``n``."""
+    n = np.asarray(direction, dtype=float)
+    n = n / np.linalg.norm(n)
+    a = np.cross(n, [0.0, 0.0, 1.0])
+    if np.linalg.norm(a) < 1e-6:
+        a = np.cross(n, [1.0, 0.0, 0.0])
+    a /= np.linalg.norm(a)
+    return np.column_stack([n, a, np.cross(n, a)])
+
+
+def _skew(w) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _per_link(value, links, what: str, default) -> list:
+    """One JointStiffness per link from None, one joint, a sequence or {index: joint}."""
+    n = len(links)
+    if value is None:
+        return [default(link) for link in links]
+    if isinstance(value, JointStiffness):
+        return [value] * n
+    if isinstance(value, Mapping):
+        out = [default(link) for link in links]
+        for key, joint in value.items():
+            if isinstance(key, bool) or not isinstance(key, (int, np.integer)) \
+                    or not 0 <= key < n:
+                raise ModelError(f"{what}: link index must be an integer 0..{n - 1}, "
+                                 f"got {key!r}")
+            if not isinstance(joint, JointStiffness):
+                raise ModelError(f"{what}[{key}]: must be a JointStiffness, got {joint!r}")
+            out[int(key)] = joint
+        return out
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        if len(value) != n:
+            raise ModelError(f"{what}: must give one joint per link ({n}), got {len(value)}")
+        out = []
+        for i, (joint, link) in enumerate(zip(value, links)):
+            if joint is None:
+                joint = default(link)
+            if not isinstance(joint, JointStiffness):
+                raise ModelError(f"{what}[{i}]: must be a JointStiffness or None, got {joint!r}")
+            out.append(joint)
+        return out
+    raise ModelError(f"{what}: must be a JointStiffness, a list of them or "
+                     f"{{link index: JointStiffness}}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class CompliantModes(Modes):
+    """Modes of a compliant model: payload shapes plus the full mode vectors.
+
+    Attributes
+    ----------
+    coordinates : tuple of str
+        Names of all coordinates.
+    vectors : ndarray, shape (n, n)
+        Full mode vectors; rotations and joint rotations are scaled by the mean strut
+        length before the largest entry is set to +1, so translations and rotations
+        compare. ``shapes`` holds their payload rows (6, n), zero for locked motions.
+    """
+
+    coordinates: tuple = ()
+    vectors: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    def describe(self, j: int) -> str:
+        """Words for mode ``j``: its dominant coordinates."""
+        v = self.vectors[:, j]
+        order = np.argsort(-np.abs(v))
+        parts = [f"{v[i]:+.2f} {self.coordinates[i]}" for i in order[:3]
+                 if abs(v[i]) > 0.05]
+        return " ".join(parts)
+
+
+@dataclass(frozen=True)
+class CompliantModel(LinearModel):
+    """A :class:`hexlin.linear.LinearModel` whose coordinates include joint deformations.
+
+    Extra attributes
+    ----------------
+    base_joints, top_joints : tuple of JointStiffness
+        The joints used, per link.
+    bodies : tuple of str
+        ``payload``, ``link1.top``, ``link1.bottom``, ...
+    body_positions : ndarray, shape (n_bodies, 3)
+        CM of each body at rest (space frame).
+    body_mass : ndarray, shape (6 n_bodies, 6 n_bodies)
+        Mass matrix of the bodies (translation of each CM, small rotation).
+    body_map : ndarray, shape (6 n_bodies, n)
+        Motions of every body from the coordinates (``x = body_map @ q``).
+    condensed : tuple of str
+        Massless coordinates removed by static condensation.
+    condition_number : float
+        Jacobi-scaled condition number of K (see :data:`CONDITION_LIMIT`).
+    length_scale : float
+        Mean strut length, used to compare rotations with translations (m).
+    """
+
+    base_joints: tuple = ()
+    top_joints: tuple = ()
+    bodies: tuple = ()
+    body_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    body_mass: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    body_map: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    condensed: tuple = ()
+    condition_number: float = 1.0
+    length_scale: float = 1.0
+
+    @property
+    def _d(self) -> np.ndarray:
+        """Symmetric diagonal equilibration ``diag(K)^-1/2`` of the coordinates."""
+        d = np.sqrt(np.clip(np.diag(self.K), 0.0, None))
+        return 1.0 / np.where(d > 0, d, 1.0)
+
+    def _equilibrated(self) -> LinearModel:
+        """The same model in equilibrated coordinates ``q = d * q_tilde`` (exact)."""
+        d = self._d
+        return LinearModel(
+            manipulator=self.manipulator, coordinates=self.coordinates,
+            M=d[:, None] * self.M * d, C=d[:, None] * self.C * d, K=d[:, None] * self.K * d,
+            B=d[:, None] * self.B, Wq=self.Wq * d, Wv=self.Wv * d, Wa=self.Wa * d,
+            link_Wq=self.link_Wq * d, link_Wv=self.link_Wv * d, link_Wa=self.link_Wa * d,
+            joint_moments=self.joint_moments)
+
+    def transfer_matrix(self, frequency_hz, links: bool = False):
+        """H(f) as :meth:`hexlin.linear.LinearModel.transfer_matrix`, equilibrated.
+
+        The solve runs in coordinates scaled by ``diag(K)^-1/2`` (an exact change of
+        units), so stiff joints next to soft payload modes do not cost precision.
+        """
+        return LinearModel.transfer_matrix(self._equilibrated(), frequency_hz, links=links)
+
+    def _scale(self) -> np.ndarray:
+        return np.array([self.length_scale if _is_rotation(c) else 1.0
+                         for c in self.coordinates])
+
+    def modes(self) -> CompliantModes:
+        """Undamped modes of all coordinates (generalised eigenproblem K, M).
+
+        Returns
+        -------
+        CompliantModes
+            ``shapes`` over the payload motions, ``vectors`` over all coordinates.
+        """
+        # eigh(M, K) (K is positive definite, checked on construction) gives the soft
+        # modes to full relative precision even when stiff joints put other modes many
+        # decades higher; eigh(K, M) would lose eps * (f_max / f_min)^2 on them. The
+        # stiff modes are taken from eigh(K, M), which is accurate for them.
+        e = self._equilibrated()
+        try:
+            w2_stiff, v_stiff = scipy.linalg.eigh(e.K, e.M)
+        except np.linalg.LinAlgError:
+            raise ModelError("modes: the mass matrix is singular (massless coordinates "
+                             "kept with condense=False); use transfer_matrix, or "
+                             "condense=True") from None
+        mu, v_soft = scipy.linalg.eigh(e.M, e.K)
+        mu, v_soft = mu[::-1], v_soft[:, ::-1]  # ascending frequency
+        soft = mu > 1e-8 * mu.max()
+        w2 = np.where(soft, 1.0 / np.where(soft, mu, 1.0), w2_stiff)
+        vectors = self._d[:, None] * np.where(soft[None, :], v_soft, v_stiff)
+        w2 = np.clip(w2, 0.0, None)
+        vectors = vectors * self._scale()[:, None]
+        vectors /= np.abs(vectors).max(axis=0)
+        for j in range(self.n):
+            if vectors[np.abs(vectors[:, j]).argmax(), j] < 0:
+                vectors[:, j] *= -1
+        shapes = np.zeros((len(MOTIONS), self.n))
+        for i, c in enumerate(self.coordinates):
+            if c in MOTIONS:
+                shapes[MOTIONS.index(c)] = vectors[i]
+        return CompliantModes(frequencies_hz=np.sqrt(w2) / (2 * np.pi), shapes=shapes,
+                              label=self.manipulator.name, coordinates=self.coordinates,
+                              vectors=vectors)
+
+    def momenta(self, frequency_hz, response=None):
+        """Linear momentum and angular momentum about G per unit input, over frequency.
+
+        Parameters
+        ----------
+        frequency_hz : array_like
+            Frequencies (Hz).
+
+        Returns
+        -------
+        p, h : ndarray, shape (n_f, 3, 6), complex
+            Momentum of all bodies (space frame) and its moment about the reference
+            point G, per unit payload force/torque input (body frame).
+        """
+        f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
+        s = 2j * np.pi * f
+        e = self._equilibrated()
+        Z = s[:, None, None] ** 2 * e.M + s[:, None, None] * e.C + e.K
+        X = np.linalg.solve(Z, np.broadcast_to(e.B.astype(complex), (len(f), self.n, 6)))
+        V = s[:, None, None] * (self.body_map @ (self._d[:, None] * X))  # body velocities
+        MV = self.body_mass @ V
+        g = self.manipulator.reference_point
+        p = np.zeros((len(f), 3, 6), complex)
+        h = np.zeros((len(f), 3, 6), complex)
+        for b, r in enumerate(self.body_positions):
+            lin, ang = MV[:, 6 * b:6 * b + 3], MV[:, 6 * b + 3:6 * b + 6]
+            p += lin
+            h += np.einsum("ij,fjk->fik", _skew(r - g), lin) + ang
+        return p, h
+
+
+def _is_rotation(name: str) -> bool:
+    return name in ("rx", "ry", "rz") or "bending" in name or "torsion" in name
+
+
+def _select_rows(Y: np.ndarray, order, tol: float = 1e-8):
+    """Greedy choice of independent rows of Y in the given priority order.
+
+    Rows are dimensionless deformations per unit (orthonormal) strut motion, O(1) when
+    the deformation really depends on the motion; rows below ``tol`` are round-off.
+    """
+    chosen, basis = [], np.zeros((0, Y.shape[1]))
+    for i in order:
+        row = Y[i]
+        norm = np.linalg.norm(row)
+        if norm < tol or len(chosen) == Y.shape[1]:
+            continue
+        resid = row - basis.T @ (basis @ row) if len(basis) else row
+        if np.linalg.norm(resid) > tol * norm:
+            chosen.append(i)
+            basis = np.vstack([basis, resid / np.linalg.norm(resid)])
+    return chosen, basis
+
+
+def linearize_compliant(manipulator: Manipulator, base_joint=None, top_joint=None, *,
+                        joint_moments: bool = True, condense: bool = True) -> CompliantModel:
+    """Linear model of a manipulator whose joints are given as stiffness values.
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+        Geometry, struts and payload. A link's ``bc`` only sets its default base joint
+        (``pin-slider``: :data:`PLANAR`, ``pin-pin``: :data:`SPHERICAL`).
+    base_joint : JointStiffness, sequence or mapping, optional
+        The base joint of every link, one per link (``None`` entries: default), or
+        ``{link index: joint}`` overrides.
+    top_joint : JointStiffness, sequence or mapping, optional
+        The same for the top joint (default :data:`UNIVERSAL`).
+    joint_moments : bool
+        Include the base joints' couples in the total base moment (physical total).
+    condense : bool
+        Remove massless coordinates by static condensation (see the module notes).
+
+    Returns
+    -------
+    CompliantModel
+        A :class:`hexlin.linear.LinearModel`; coordinates are the free payload motions
+        followed by joint deformations such as ``link1.base_shear_a`` (m) or
+        ``link1.base_bending_b`` (rad) and ``link1.spring_compression`` (m).
+
+    Raises
+    ------
+    ModelError
+        If rigid components over-constrain a link or form a rigid path from payload to
+        base (the reactions are then not determined), or a motion is unrestrained.
+
+    Warns
+    -----
+    ConditioningWarning
+        If the stiffness ratios make K so ill-conditioned that results lose more than
+        about six digits, or if a damped massless coordinate is condensed approximately.
+    """
+    if not isinstance(manipulator, Manipulator):
+        raise ModelError(f"manipulator: must be a Manipulator, got {manipulator!r}")
+    links = manipulator.links
+    nl = len(links)
+    bases = _per_link(base_joint, links, "base_joint", lambda link: _BC_BASE[link.bc])
+    tops = _per_link(top_joint, links, "top_joint", lambda link: UNIVERSAL)
+    lref = float(np.mean([link.strut.L for link in links]))
+    nb = 1 + 2 * nl
+    N = 6 * nb
+    payload = manipulator.payload
+    g = manipulator.reference_point
+
+    # Bodies: payload, then (top, bottom) of each link; CM positions, masses.
+    names, positions = ["payload"], [np.zeros(3)]
+    M = np.zeros((N, N))
+    M[:3, :3] = payload.mass * np.eye(3)
+    M[3:6, 3:6] = payload.inertia_space
+    for i, link in enumerate(links):
+        s, n, b0 = link.strut, link.direction, link.base_joint
+        transverse = np.eye(3) - np.outer(n, n)
+        for j, (label, m, inertia, eta) in enumerate((("top", s.m_t, s.I_t, s.eta_t),
+                                                      ("bottom", s.m_b, s.I_b, s.eta_b))):
+            body = 1 + 2 * i + j
+            names.append(f"link{i + 1}.{label}")
+            positions.append(b0 - eta * s.L * n)
+            M[6 * body:6 * body + 3, 6 * body:6 * body + 3] = m * np.eye(3)
+            M[6 * body + 3:6 * body + 6, 6 * body + 3:6 * body + 6] = inertia * transverse
+    positions = np.array(positions)
+
+    def point(body, X):
+        J = np.zeros((3, N))
+        if body is not None:
+            J[:, 6 * body:6 * body + 3] = np.eye(3)
+            J[:, 6 * body + 3:6 * body + 6] = -_skew(X - positions[body])
+        return J
+
+    def rotation(body):
+        J = np.zeros((3, N))
+        if body is not None:
+            J[:, 6 * body + 3:6 * body + 6] = np.eye(3)
+        return J
+
+    def joint_rows(A, B, X, Q):
+        """Deformation components of joint (A -> B at X) in frame Q, rows over x."""
+        t = Q.T @ (point(B, X) - point(A, X))
+        r = Q.T @ (rotation(B) - rotation(A))
+        return np.vstack([t, r[[1, 2, 0]]])
+
+    # Column and row scaling: rotations (and rotational rows) times the length scale.
+    col = np.tile(np.r_[np.ones(3), np.full(3, 1.0 / lref)], nb)  # x = col * x_hat
+    row_scale = np.where(_ROTATIONAL, lref, 1.0)
+
+    springs = []  # (deformation row over x, stiffness, damping, name)
+    per_link = []
+    for i, link in enumerate(links):
+        s, Q = link.strut, joint_frame(link.direction)
+        top, bottom = 1 + 2 * i, 2 + 2 * i
+        prismatic = JointStiffness(axial=s.k, shear=None, bending=None, torsion=None,
+                                   axial_damping=s.c)
+        joints = (("top", tops[i], joint_rows(0, top, link.pin, Q)),
+                  ("spring", prismatic, joint_rows(bottom, top, link.base_joint, Q)),
+                  ("base", bases[i], joint_rows(None, bottom, link.base_joint, Q)))
+        constraints, candidates, base_rows = [], [], None
+        for label, joint, D in joints:
+            for c, comp in enumerate(COMPONENTS):
+                kv, cv = joint.stiffness[c], joint.damping[c]
+                scaled = D[c] * row_scale[c]
+                if math.isinf(kv):
+                    constraints.append((label, c, scaled))
+                else:
+                    springs.append((D[c], kv, cv, f"link{i + 1}.{label}_{comp}"))
+                    cname = "compression" if label == "spring" else comp
+                    # priority: stiffness, with rotations compared as k / L^2
+                    weight = kv / row_scale[c] ** 2 + 1e-300 * cv
+                    candidates.append((weight, f"link{i + 1}.{label}_{cname}", scaled,
+                                       c))
+            if label == "base":
+                base_rows = D
+        per_link.append(dict(Q=Q, constraints=constraints, candidates=candidates,
+                             base_rows=base_rows, base=bases[i], top=tops[i]))
+
+    # Elimination of the constraints, link by link.
+    free = [MOTIONS.index(m) for m in manipulator.free_motions]
+    pay_cols = np.arange(6)
+    coordinates = list(manipulator.free_motions)
+    blocks = []  # (link index, T_link rows over strut columns, columns for payload / extra)
+    n_extra_total = 0
+    exact_rows = {}  # name of a chosen deformation -> index of its coordinate
+    for i, info in enumerate(per_link):
+        scols = np.arange(6 + 12 * i, 18 + 12 * i)
+        A = np.array([r for _, _, r in info["constraints"]]) * col
+        A_s, A_p = A[:, scols], A[:, pay_cols]
+        rank = np.linalg.matrix_rank(A_s, tol=1e-10 * max(np.abs(A_s).max(), 1.0))
+        if rank < len(A):
+            rigid = sorted({f"{lab} {COMPONENTS[c]}" for lab, c, _ in info["constraints"]
+                            if lab != "spring"})
+            raise ModelError(
+                f"links[{i}]: the rigid joint components ({', '.join(rigid)}) "
+                "over-constrain the strut or form a rigid path from the payload to the "
+                "base, so its reactions are not determined; give one of them a finite "
+                "stiffness (for example torsion at the top or the base)")
+        null = scipy.linalg.null_space(A_s, rcond=1e-10)
+        r = null.shape[1]
+        cand = info["candidates"]
+        Y = np.array([c[2] * col for c in cand]).reshape(len(cand), N) if cand else \
+            np.zeros((0, N))
+        Ys = Y[:, scols] @ null if r else np.zeros((len(cand), 0))
+        order = sorted(range(len(cand)), key=lambda j: -cand[j][0])
+        chosen, _ = _select_rows(Ys, order) if r else ([], None)
+        n_mech = r - len(chosen)
+        rows = [A_s]
+        if chosen:
+            rows.append(Y[chosen][:, scols])
+        mech = None
+        if n_mech:
+            sel = Ys[chosen] if chosen else np.zeros((0, r))
+            mech_local = scipy.linalg.null_space(sel) if chosen else np.eye(r)
+            mech = null @ mech_local
+            rows.append(mech.T)
+        square = np.vstack(rows)
+        inv = np.linalg.inv(square)
+        # x_s_hat = inv @ [ -A_p x_p_hat ; z_hat - Y_p x_p_hat ; eta ]
+        rhs_p = np.vstack([-A_p, -(Y[chosen][:, pay_cols] if chosen else np.zeros((0, 6))),
+                           np.zeros((n_mech, 6))])
+        T_p = inv @ rhs_p
+        T_e = inv[:, len(A):]
+        for pos, j in enumerate(chosen):
+            exact_rows[cand[j][1]] = len(free) + n_extra_total + pos
+        names_extra = [cand[j][1] for j in chosen] + [f"link{i + 1}.mech{m + 1}"
+                                                       for m in range(n_mech)]
+        scale_extra = [row_scale[cand[j][3]] for j in chosen] + [1.0] * n_mech
+        blocks.append((scols, T_p, T_e, np.array(scale_extra), n_extra_total))
+        coordinates += names_extra
+        n_extra_total += len(names_extra)
+
+    n = len(free) + n_extra_total
+    T = np.zeros((N, n))
+    pay_scale = col[:6]
+    for k, m in enumerate(free):
+        T[m, k] = 1.0
+    for scols, T_p, T_e, sc, offset in blocks:
+        # physical: x_s = col_s * x_s_hat; x_p_hat = x_p / col_p; z_hat = sc * z
+        Ts = col[scols][:, None] * (T_p / pay_scale)[:, free]
+        T[scols, :len(free)] = Ts
+        if T_e.shape[1]:
+            T[scols, len(free) + offset:len(free) + offset + T_e.shape[1]] = (
+                col[scols][:, None] * T_e * sc)
+
+    # Constraint reactions from the strut pieces' equations, and the base outputs.
+    Bfull = np.zeros((N, 6))
+    R0 = payload.rotation
+    Bfull[:3, :3] = R0
+    Bfull[3:6, 3:6] = R0
+    # Springs in reduced coordinates. A chosen coordinate IS its spring's deformation:
+    # its row of D T is set to the exact unit vector, so that a huge stiffness never
+    # multiplies round-off (which would leak k * eps into the payload block).
+    n_all = T.shape[1]
+    KT, CT = np.zeros((N, n_all)), np.zeros((N, n_all))
+    Kr, Cr = np.zeros((n_all, n_all)), np.zeros((n_all, n_all))
+    deformation = {}
+    rows_k, rows_c = [], []  # dimensionless deformation rows of springs / dashpots
+    for D, kv, cv, sname in springs:
+        sname = sname.replace("spring_axial", "spring_compression")
+        DT = D @ T
+        if sname in exact_rows:
+            DT = np.zeros(n_all)
+            DT[exact_rows[sname]] = 1.0
+        deformation[sname] = DT
+        dim = DT * (lref if ("bending" in sname or "torsion" in sname) else 1.0)
+        if kv > 0 or cv > 0:
+            rows_k.append(dim)
+        if cv > 0:
+            rows_c.append(dim)
+        KT += kv * np.outer(D, DT)
+        CT += cv * np.outer(D, DT)
+        Kr += kv * np.outer(DT, DT)
+        Cr += cv * np.outer(DT, DT)
+    MT = M @ T
+    link_W = [np.zeros((nl, 9, n)) for _ in range(3)]
+    for i, info in enumerate(per_link):
+        scols = np.arange(6 + 12 * i, 18 + 12 * i)
+        cons = info["constraints"]
+        A_hat_s = np.array([r for _, _, r in cons])[:, scols] * col[scols]
+        left = np.linalg.pinv(A_hat_s.T)
+        row_sc = np.array([row_scale[c] for _, c, _ in cons])
+        lam = [row_sc[:, None] * (left @ (col[scols][:, None] * X[scols]))
+               for X in (KT, CT, MT)]  # multipliers from q, q', q''
+        # base reaction on the ground in the joint frame (q, v, a maps)
+        react = [np.zeros((6, n)) for _ in range(3)]
+        base = info["base"]
+        cidx = {(lab, c): j for j, (lab, c, _) in enumerate(cons)}
+        for c in range(6):
+            if ("base", c) in cidx:
+                j = cidx[("base", c)]
+                for w in range(3):
+                    react[w][c] = -lam[w][j]
+            else:
+                Dt = deformation.get(f"link{i + 1}.base_{COMPONENTS[c]}")
+                if Dt is None:
+                    Dt = info["base_rows"][c] @ T
+                react[0][c] = base.stiffness[c] * Dt
+                react[1][c] = base.damping[c] * Dt
+        Q = info["Q"]
+        arm = _skew(links[i].base_joint - g)
+        for w in range(3):
+            force = Q @ react[w][0:3]
+            couple = Q @ react[w][[5, 3, 4]]
+            link_W[w][i] = np.vstack([force, couple, arm @ force])
+    totals = []
+    for W in link_W:
+        moment = W[:, 6:9].sum(0) + (W[:, 3:6].sum(0) if joint_moments else 0.0)
+        totals.append(np.vstack([W[:, 0:3].sum(0), moment]))
+
+    Mr, Br = T.T @ MT, T.T @ Bfull
+    maps = dict(Wq=totals[0], Wv=totals[1], Wa=totals[2], link_Wq=link_W[0],
+                link_Wv=link_W[1], link_Wa=link_W[2], body_map=T)
+    kinds = np.array([lref if _is_rotation(c) else 1.0 for c in coordinates])
+    deform = (np.array(rows_k).reshape(-1, n_all), np.array(rows_c).reshape(-1, n_all))
+    Mr, Cr, Kr, Br, maps, coordinates, condensed = _condense(
+        Mr, Cr, Kr, Br, maps, coordinates, kinds, condense, deform)
+    cond = _check_stiffness(Kr, coordinates, lref)
+    return CompliantModel(
+        manipulator=manipulator, coordinates=tuple(coordinates), M=Mr, C=Cr, K=Kr, B=Br,
+        Wq=maps["Wq"], Wv=maps["Wv"], Wa=maps["Wa"], link_Wq=maps["link_Wq"],
+        link_Wv=maps["link_Wv"], link_Wa=maps["link_Wa"], joint_moments=joint_moments,
+        base_joints=tuple(bases), top_joints=tuple(tops), bodies=tuple(names),
+        body_positions=positions, body_mass=M, body_map=maps["body_map"],
+        condensed=condensed, condition_number=cond, length_scale=lref)
+
+
+def _transform(maps: dict, P: np.ndarray) -> dict:
+    out = {}
+    for key, W in maps.items():
+        out[key] = W @ P
+    return out
+
+
+def _condense(M, C, K, B, maps, coordinates, kinds, condense: bool, deform):
+    """Drop idle directions and statically condense massless ones (module notes).
+
+    ``deform`` holds the dimensionless deformation rows (per unit coordinate, rotations
+    times the length scale) of every spring or dashpot, and of the dashpots alone; the
+    idle and damped tests use them so that they do not depend on stiffness magnitudes.
+    """
+    n = len(coordinates)
+    Sinv = np.diag(1.0 / kinds)  # z = Sinv z_hat, z_hat in metres
+    Mh = Sinv @ M @ Sinv
+    scale = max(np.abs(np.diag(Mh)).max(), 1e-300)
+    w, V = np.linalg.eigh(Mh)
+    massless = V[:, w < 1e-12 * scale]
+    if massless.shape[1] == 0:
+        return M, C, K, B, maps, list(coordinates), ()
+    rows_kc, rows_c = (r @ Sinv for r in deform)
+    # idle: massless directions that deform no spring and no dashpot
+    if len(rows_kc):
+        _, sv, Vt = np.linalg.svd(rows_kc @ massless)
+        sv = np.r_[sv, np.zeros(massless.shape[1] - len(sv))]
+        U = Vt.T
+    else:
+        sv, U = np.zeros(massless.shape[1]), np.eye(massless.shape[1])
+    idle = massless @ U[:, sv < 1e-9]
+    active = massless @ U[:, sv >= 1e-9]
+    keep_idle = idle.shape[1]
+    damped = len(rows_c) and active.shape[1] and np.abs(rows_c @ active).max() > 1e-9
+    if not condense and active.shape[1]:
+        warnings.warn("massless coordinates kept (condense=False): M is singular, so "
+                      "modes() and state_space() are unavailable; transfer_matrix is exact",
+                      ConditioningWarning, stacklevel=3)
+        active = np.zeros((n, 0))
+        damped = False
+    Wm = np.hstack([active, idle])
+    # the coordinates that the massless directions replace: [E_keep, Wm] is invertible
+    _, _, piv = scipy.linalg.qr(Wm.T, pivoting=True)
+    drop = sorted(piv[:Wm.shape[1]])
+    keep = [j for j in range(n) if j not in drop]
+    Ph = np.zeros((n, n))
+    Ph[keep, np.arange(len(keep))] = 1.0
+    Ph[:, len(keep):] = Wm
+    # z = S^-1 z_hat, z_hat = Ph [S_keep z_keep; eta]
+    P = Sinv @ Ph @ scipy.linalg.block_diag(np.diag(kinds[keep]), np.eye(Wm.shape[1]))
+    Kt = P.T @ K @ P
+    na = len(keep)
+    na_act = active.shape[1]
+    e = slice(na, na + na_act)  # active massless; idle ones (after) are dropped
+    a = slice(0, na)
+    if na_act:
+        G = -np.linalg.solve(Kt[e, e], Kt[e, a])
+        if damped:
+            warnings.warn("condensing massless coordinates that carry damping "
+                          f"(among {', '.join(coordinates[j] for j in drop)}): the "
+                          "Guyan reduction is approximate above the spring/dashpot "
+                          "corner; use condense=False for the exact transfer_matrix",
+                          ConditioningWarning, stacklevel=3)
+    else:
+        G = np.zeros((0, na))
+    T2 = np.vstack([np.eye(na), G, np.zeros((keep_idle, na))])
+    Pt = P @ T2
+    Mc, Cc, Kc, Bc = Pt.T @ M @ Pt, Pt.T @ C @ Pt, Pt.T @ K @ Pt, Pt.T @ B
+    if na_act or keep_idle:
+        Mc = (Mc + Mc.T) / 2
+        Kc = (Kc + Kc.T) / 2
+        Cc = (Cc + Cc.T) / 2
+    new_maps = _transform(maps, Pt)
+    removed = tuple(coordinates[j] for j in drop)
+    return Mc, Cc, Kc, Bc, new_maps, [coordinates[j] for j in keep], removed
+
+
+def _check_stiffness(K, coordinates, lref) -> float:
+    """Raise for an unrestrained coordinate; warn on ill-conditioning; return cond."""
+    if K.shape[0] == 0:
+        return 1.0
+    scale = np.array([lref if _is_rotation(c) else 1.0 for c in coordinates])
+    Kh = K / np.outer(scale, scale)
+    d = np.diag(Kh).copy()
+    if not d.max() > 0:
+        raise ModelError("joints: nothing is restrained (all stiffness zero)")
+    zero = np.where(d <= 1e-24 * d.max())[0]  # a sum of spring terms: no cancellation
+    if len(zero):
+        raise ModelError(f"joints: the motion {coordinates[zero[0]]!r} is restrained by no "
+                         "stiffness (a mechanism), or by less than 1e-24 of the stiffest "
+                         "joint (beyond double precision); make a joint component rigid "
+                         "(None) instead of giving it an extreme value")
+    J = Kh / np.sqrt(np.outer(d, d))
+    w, V = np.linalg.eigh((J + J.T) / 2)
+    if w[0] <= 1e-14 * w[-1]:
+        j = int(np.abs(V[:, 0]).argmax())
+        raise ModelError(f"joints: a motion dominated by {coordinates[j]!r} is restrained "
+                         "by no stiffness (a mechanism), or only by stiffness below double "
+                         "precision next to extreme joint values; make a joint component "
+                         "rigid (None) rather than extreme, or lock the payload motion")
+    cond = float(w[-1] / w[0])
+    if cond > CONDITION_LIMIT:
+        j = int(np.abs(V[:, 0]).argmax())
+        warnings.warn(
+            f"joint stiffness ratios make K ill-conditioned (Jacobi-scaled condition "
+            f"number {cond:.1e}, softest motion dominated by {coordinates[j]!r}): results "
+            f"may carry relative errors of about {cond * 2.2e-16:.0e}. Use exact rigid "
+            "(None) or free (0) components instead of extreme values",
+            ConditioningWarning, stacklevel=3)
+    return cond
+
+
+def _dominant(modes: CompliantModes, j: int) -> str:
+    """The coordinate with the largest (length-scaled) entry in mode ``j``."""
+    return modes.coordinates[int(np.abs(modes.vectors[:, j]).argmax())]
+
+
+def _db(x):
+    return 20.0 * np.log10(np.abs(x))
+
+
+def _first_departure(f, curve, reference, threshold_db, f_min):
+    """Lowest frequency >= f_min where |20 log10 |curve/reference|| >= threshold."""
+    delta = np.abs(_db(curve) - _db(reference))
+    idx = np.where((delta >= threshold_db) & (f >= f_min))[0]
+    return float(f[idx[0]]) if len(idx) else None
+
+
+@dataclass(frozen=True)
+class PrototypeStudy:
+    """Hexapod 2 with the Table 5 joint at every base, against the ideal BCs.
+
+    Attributes
+    ----------
+    frequency_hz : ndarray
+    H : dict
+        ``{case: {"H11": complex array, "H33": complex array}}`` for the cases
+        ``prototype``, ``pin-slider``, ``pin-pin`` and the prototype with one
+        component set to its ideal slider value: ``shear ideal`` (0), ``bending
+        ideal`` (rigid), ``axial ideal`` (rigid), ``torsion ideal`` (0).
+    payload_band_hz : float
+        1.2 times the highest payload mode of the ideal pin-slider model; departures
+        below it are shifts of the payload resonances, not joint effects.
+    departure_hz : dict
+        ``{case: {"H11": f, "H33": f}}``: lowest frequency above ``payload_band_hz``
+        where the case differs from the ideal slider by 3 dB (None: never up to 1 kHz).
+    first_departure_hz : dict
+        The same without the payload-band limit.
+    excess_db : dict
+        ``{case: {"H11": (f_peak, dB), ...}}``: the largest excess over the ideal slider
+        above ``payload_band_hz`` and where it occurs.
+    strut_modes_hz : dict
+        ``tilt`` and ``axial`` strut-mode frequencies of the prototype model.
+    dominant : dict
+        ``{"H11": name, "H33": name}``: the joint component whose idealisation removes
+        most of the excess at the first departure (shear, bending, axial or torsion).
+    """
+
+    frequency_hz: np.ndarray
+    H: dict
+    payload_band_hz: float
+    departure_hz: dict
+    first_departure_hz: dict
+    excess_db: dict
+    strut_modes_hz: dict
+    dominant: dict
+
+
+def prototype_study(frequency_hz=None, joint=None, model: str = "hexapod2",
+                    threshold_db: float = 3.0) -> PrototypeStudy:
+    """Issue 6's question: how far is the Table 5 prototype from the ideal slider?
+
+    Parameters
+    ----------
+    frequency_hz : array_like, optional
+        Default: 601 log-spaced points from 1 Hz to 1 kHz.
+    joint : JointStiffness, optional
+        Base joint of every link (default: Table 5, no damping).
+    model : str
+        A preset name (default Hexapod 2, the paper's recommended conic hexapod).
+    threshold_db : float
+        Departure threshold (dB).
+
+    Returns
+    -------
+    PrototypeStudy
+    """
+    from .geometry import preset
+    from .linear import linearize
+    from .planar_joint import table5_joint
+
+    f = (np.logspace(0, 3, 601) if frequency_hz is None
+         else np.asarray(frequency_hz, dtype=float))
+    joint = table5_joint() if joint is None else joint
+    m = preset(model)
+    ideal = {"pin-slider": linearize(m.with_bc("pin-slider")),
+             "pin-pin": linearize(m.with_bc("pin-pin"))}
+    variants = {"prototype": joint, "shear ideal": joint.replace(shear=0.0),
+                "bending ideal": joint.replace(bending=None),
+                "axial ideal": joint.replace(axial=None),
+                "torsion ideal": joint.replace(torsion=0.0)}
+    models = {**ideal, **{k: linearize_compliant(m, base_joint=v)
+                          for k, v in variants.items()}}
+    H = {}
+    for name, lm in models.items():
+        full = lm.transfer_matrix(f).H
+        H[name] = {"H11": full[:, 0, 0], "H33": full[:, 2, 2]}
+    band = 1.2 * float(ideal["pin-slider"].natural_frequencies().max())
+    ref = H["pin-slider"]
+    departure, first, excess = {}, {}, {}
+    above = f >= band
+    for name in H:
+        departure[name], first[name], excess[name] = {}, {}, {}
+        for e in ("H11", "H33"):
+            departure[name][e] = _first_departure(f, H[name][e], ref[e], threshold_db, band)
+            first[name][e] = _first_departure(f, H[name][e], ref[e], threshold_db, 0.0)
+            d = (_db(H[name][e]) - _db(ref[e]))[above]
+            j = int(np.argmax(d))
+            excess[name][e] = (float(f[above][j]), float(d[j]))
+    proto = models["prototype"]
+    freqs = proto.modes()
+    kinds = [_dominant(freqs, j) for j in range(proto.n)]
+    tilt = [fq for fq, c in zip(freqs.frequencies_hz, kinds)
+            if "bending" in c or "shear" in c]
+    axial = [fq for fq, c in zip(freqs.frequencies_hz, kinds)
+             if c.endswith("base_axial") or c.endswith("spring_compression")]
+    strut_modes = {"tilt": float(min(tilt)) if tilt else None,
+                   "axial": float(min(axial)) if axial else None}
+    dominant = {}
+    for e in ("H11", "H33"):
+        f_dep = departure["prototype"][e]
+        if f_dep is None:
+            dominant[e] = None
+            continue
+        # excess (dB over the slider) around the departure, with each component ideal
+        window = (f >= f_dep) & (f <= 4.0 * f_dep)
+        def worst(name):
+            return float((_db(H[name][e]) - _db(ref[e]))[window].max())
+        scores = {c: worst(f"{c} ideal") for c in ("shear", "bending", "axial", "torsion")}
+        dominant[e] = min(scores, key=scores.get)
+    return PrototypeStudy(frequency_hz=f, H=H, payload_band_hz=band, departure_hz=departure,
+                          first_departure_hz=first, excess_db=excess,
+                          strut_modes_hz=strut_modes, dominant=dominant)
+
+
+@dataclass(frozen=True)
+class ShearSweep:
+    """Transmissibility against base-joint shear stiffness.
+
+    Attributes
+    ----------
+    shear : ndarray
+        Base-joint shear stiffness values (N/m).
+    frequency_hz : float
+        Frequency where the high-frequency level is read (Hz).
+    H11_db, H33_db : ndarray
+        |H_11|, |H_33| at ``frequency_hz`` (dB).
+    tilt_hz : ndarray
+        The strut-tilt mode ``f_t = sqrt((k_sh L^2 + k_b) / J_P) / 2 pi`` computed from
+        the model (lowest mode dominated by a base shear or bending coordinate), J_P
+        the strut's inertia about its pin.
+    tilt_formula_hz : ndarray
+        The same from the formula (a check).
+    band_db : dict
+        ``{"H11": array, "H33": array}``: the level at the geometric mean of the
+        payload band and the tilt mode (where a plateau would sit), dB.
+    plateau_db : dict
+        The ideal pin-pin plateau levels (at ``frequency_hz``), dB.
+    law_db : dict
+        ``{"H11": array, ...}``: the estimate ``plateau * (f_t / f)^2`` in dB.
+    slope_db_per_decade : dict
+        Least-squares slope of the level at ``frequency_hz`` against log10(shear) over
+        the sweep points with ``k_sh L^2 > 10 k_b`` and ``f_t < f / 3``.
+    """
+
+    shear: np.ndarray
+    frequency_hz: float
+    H11_db: np.ndarray
+    H33_db: np.ndarray
+    tilt_hz: np.ndarray
+    tilt_formula_hz: np.ndarray
+    band_db: dict
+    plateau_db: dict
+    law_db: dict
+    slope_db_per_decade: dict
+
+
+def shear_sweep(shear=None, frequency_hz: float = 1000.0, joint=None,
+                model: str = "hexapod2") -> ShearSweep:
+    """How the high-frequency level (the plateau's remains) scales with joint shear.
+
+    With a compliant shear the strut can tilt about its pin against ``k_sh L^2 + k_b``
+    (mode ``f_t``). Below ``f_t`` the base sees the pin-pin plateau; above it the
+    shear spring isolates, ``|H| ~ plateau * (f_t / f)^2``, so at a fixed frequency the
+    level grows by 20 dB per decade of ``k_sh`` once ``k_sh L^2 >> k_b``.
+
+    Parameters
+    ----------
+    shear : array_like, optional
+        Shear stiffness values (N/m); default 1e1 ... 1e6, 16 points.
+    frequency_hz : float
+        Where the level is read (Hz).
+    joint : JointStiffness, optional
+        The other components (default Table 5).
+    model : str
+        Preset name.
+
+    Returns
+    -------
+    ShearSweep
+    """
+    from .geometry import preset
+    from .linear import linearize
+    from .planar_joint import table5_joint
+
+    shear = np.logspace(1, 6, 16) if shear is None else np.asarray(shear, dtype=float)
+    joint = table5_joint() if joint is None else joint
+    m = preset(model)
+    s = m.links[0].strut
+    J_P = (s.I_t + s.I_b + s.m_t * ((1 - s.eta_t) * s.L) ** 2
+           + s.m_b * ((1 - s.eta_b) * s.L) ** 2)
+    k_b = joint.stiffness[3]
+    pinpin = linearize(m.with_bc("pin-pin")).transfer_matrix([frequency_hz]).H[0]
+    plateau = {"H11": float(_db(pinpin[0, 0])), "H33": float(_db(pinpin[2, 2]))}
+    band_hi = 1.2 * float(linearize(m).natural_frequencies().max())
+    h11, h33, tilt, band = [], [], [], {"H11": [], "H33": []}
+    for ks in shear:
+        lm = linearize_compliant(m, base_joint=joint.replace(shear=float(ks)))
+        modes = lm.modes()
+        strut = [fq for j, fq in enumerate(modes.frequencies_hz)
+                 if "shear" in _dominant(modes, j) or "bending" in _dominant(modes, j)]
+        f_t = float(min(strut))
+        tilt.append(f_t)
+        f_mid = math.sqrt(band_hi * max(f_t, band_hi))
+        H = lm.transfer_matrix([frequency_hz, f_mid]).H
+        h11.append(float(_db(H[0, 0, 0])))
+        h33.append(float(_db(H[0, 2, 2])))
+        band["H11"].append(float(_db(H[1, 0, 0])))
+        band["H33"].append(float(_db(H[1, 2, 2])))
+    tilt = np.array(tilt)
+    formula = np.sqrt((shear * s.L ** 2 + k_b) / J_P) / (2 * math.pi)
+    law = {e: plateau[e] + 40 * np.log10(formula / frequency_hz) for e in plateau}
+    use = (shear * s.L ** 2 > 10 * k_b) & (formula < frequency_hz / 3)
+    slope = {}
+    for e, y in (("H11", np.array(h11)), ("H33", np.array(h33))):
+        slope[e] = (float(np.polyfit(np.log10(shear[use]), y[use], 1)[0])
+                    if use.sum() >= 2 else None)
+    return ShearSweep(shear=shear, frequency_hz=float(frequency_hz), H11_db=np.array(h11),
+                      H33_db=np.array(h33), tilt_hz=tilt, tilt_formula_hz=formula,
+                      band_db={k: np.array(v) for k, v in band.items()}, plateau_db=plateau,
+                      law_db=law, slope_db_per_decade=slope)
+
+
+__all__ = ["COMPONENTS", "CONDITION_LIMIT", "FIXED", "PLANAR", "SPHERICAL", "UNIVERSAL",
+           "CompliantModel", "CompliantModes", "ConditioningWarning", "JointStiffness",
+           "PrototypeStudy", "ShearSweep", "joint_frame", "joint_from_dict",
+           "linearize_compliant", "prototype_study", "shear_sweep"]
