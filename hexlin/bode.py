@@ -137,7 +137,8 @@ def analyse(manipulator, frequency_hz, joint_moments=True) -> dict:
     response = model.transfer_matrix(frequency_hz)
     bcs = manipulator.bcs
     return {
-        "bc": bcs[0] if len(bcs) == 1 else "mixed",
+        "bc": "compliant" if manipulator.has_compliant_joints
+        else (bcs[0] if len(bcs) == 1 else "mixed"),
         "struts": "massless" if all(link.strut.is_massless for link in manipulator.links)
         else "real",
         "frequency_hz": response.frequency_hz.tolist(),

@@ -15,7 +15,8 @@ import math
 import numpy as np
 
 from .errors import ModelError
-from .model import Link, Manipulator, Payload, Strut, _number
+from ._validate import number as _number
+from .model import Link, Manipulator, Payload, Strut
 
 #: Table 2 struts (Sec. 2.3), used by every preset.
 TABLE2_STRUT = Strut(L=0.3, k=5.0e3, c=7.2, eta_t=0.7, m_t=0.6, I_t=2.5e-3,

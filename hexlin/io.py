@@ -6,6 +6,7 @@ read as data only: nothing from a file is ever evaluated.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
@@ -15,6 +16,7 @@ from pathlib import Path
 
 from .errors import ModelError
 from .geometry import PRESETS, hexapod_links, preset
+from .joints import joint_from_dict
 from .model import BOUNDARY_CONDITIONS, Manipulator, Payload, Strut, links_from_dicts
 
 if sys.version_info >= (3, 11):
@@ -22,8 +24,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-TOP_LEVEL_KEYS = ("name", "bc", "reference_point", "locked", "payload", "strut", "hexapod",
-                  "links")
+TOP_LEVEL_KEYS = ("name", "bc", "reference_point", "locked", "payload", "strut", "joint",
+                  "top_joint", "hexapod", "links")
 PAYLOAD_KEYS = ("mass", "inertia", "orientation")
 HEXAPOD_KEYS = ("L", "r_t", "r_b", "beta", "gamma", "phi_t", "cm_below")
 
@@ -75,6 +77,8 @@ def model_from_dict(data: Mapping, name: str = "model") -> Manipulator:
     payload = Payload(**payload_data)
     strut_data = _table(data, "strut", required=False)
     strut = Strut.from_dict(strut_data) if strut_data is not None else None
+    joints = {name: joint_from_dict(data[name], where=name) if name in data else None
+              for name in ("joint", "top_joint")}
     has_hexapod, has_links = "hexapod" in data, "links" in data
     if has_hexapod == has_links:
         raise ModelError("hexapod/links: give exactly one of a [hexapod] table or [[links]] "
@@ -87,12 +91,13 @@ def model_from_dict(data: Mapping, name: str = "model") -> Manipulator:
                 raise ModelError(f"hexapod.{key}: missing (required hexapod angle, rad)")
         if strut is None:
             raise ModelError("strut: missing (a [hexapod] needs a [strut] table)")
-        links = hexapod_links(strut, bc=bc, **geometry)
+        links = tuple(dataclasses.replace(link, **joints)
+                      for link in hexapod_links(strut, bc=bc, **geometry))
     else:
         entries = data["links"]
         if not isinstance(entries, list) or not entries:
             raise ModelError(f"links: must be a non-empty array of tables, got {entries!r}")
-        links = links_from_dicts(entries, strut, bc)
+        links = links_from_dicts(entries, strut, bc, **joints)
     return Manipulator(payload=payload, links=links,
                        reference_point=data.get("reference_point"),
                        locked=_locked(data.get("locked", [])),

@@ -274,7 +274,16 @@ def linearize(manipulator: Manipulator, joint_moments: bool = True) -> LinearMod
     ------
     ModelError
         If a free payload motion is resisted by no strut.
+
+    Notes
+    -----
+    Links with compliant joints (``Link.joint`` / ``Link.top_joint``) are assembled by
+    :func:`hexlin.compliant.linearize_compliant`, whose coordinates include the strut
+    pieces' joint deformations.
     """
+    if manipulator.has_compliant_joints:
+        from .compliant import linearize_compliant
+        return linearize_compliant(manipulator, joint_moments=joint_moments)
     nl = len(manipulator.links)
     mass, damping, stiffness = (np.zeros((nl, 6, 6)) for _ in range(3))
     link_W = [np.zeros((nl, 9, 6)) for _ in range(3)]

@@ -23,7 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from ._validate import number as _number
+from ._validate import vector as _vector
 from .errors import ModelError
+from .joints import JointStiffness, joint_from_dict
 
 #: The ideal boundary conditions of a link: top joint - base joint.
 #: ``pin-slider``: universal joint at the payload, planar joint at the base (the strut
@@ -36,33 +39,6 @@ BOUNDARY_CONDITIONS = ("pin-slider", "pin-pin")
 MOTIONS = ("x", "y", "z", "rx", "ry", "rz")
 
 STRUT_FIELDS = ("L", "k", "c", "eta_t", "m_t", "I_t", "eta_b", "m_b", "I_b")
-
-
-def _number(value: Any, name: str, *, minimum: float | None = 0.0, strict: bool = False,
-            maximum: float | None = None) -> float:
-    """Return ``value`` as a finite float or raise a ModelError naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ModelError(f"{name}: must be a number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise ModelError(f"{name}: must be a finite number, got {x!r}")
-    if minimum is not None:
-        if strict and not x > minimum:
-            raise ModelError(f"{name}: must be a finite number > {minimum:g}, got {x!r}")
-        if not strict and not x >= minimum:
-            raise ModelError(f"{name}: must be a finite number >= {minimum:g}, got {x!r}")
-    if maximum is not None and x > maximum:
-        raise ModelError(f"{name}: must be between {minimum:g} and {maximum:g}, got {x!r}")
-    return x
-
-
-def _vector(value: Any, name: str, size: int = 3) -> np.ndarray:
-    """Return ``value`` as a finite float vector of ``size`` entries or raise."""
-    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple, np.ndarray)):
-        raise ModelError(f"{name}: must be a list of {size} numbers, got {value!r}")
-    if len(value) != size:
-        raise ModelError(f"{name}: must be a list of {size} numbers, got {len(value)} entries")
-    return np.array([_number(v, f"{name}[{i}]", minimum=None) for i, v in enumerate(value)])
 
 
 def _prefixed(prefix: str, error: ModelError) -> ModelError:
@@ -244,12 +220,19 @@ class Link:
         The strut properties of this link.
     bc : str
         ``"pin-slider"`` or ``"pin-pin"``.
+    joint : hexlin.joints.JointStiffness, optional
+        A compliant base joint (stiffness in the joint frame) instead of the ideal one
+        of ``bc`` (planar for pin-slider, spherical for pin-pin).
+    top_joint : hexlin.joints.JointStiffness, optional
+        A compliant top joint instead of the ideal universal joint.
     """
 
     pin: Any
     direction: Any
     strut: Strut
     bc: str = "pin-slider"
+    joint: Any = None
+    top_joint: Any = None
 
     def __post_init__(self):
         object.__setattr__(self, "pin", _vector(self.pin, "pin"))
@@ -263,6 +246,10 @@ class Link:
         if self.bc not in BOUNDARY_CONDITIONS:
             raise ModelError(f"bc: must be one of {', '.join(BOUNDARY_CONDITIONS)}, "
                              f"got {self.bc!r}")
+        for name in ("joint", "top_joint"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, JointStiffness):
+                raise ModelError(f"{name}: must be a JointStiffness or None, got {value!r}")
 
     @property
     def base_joint(self) -> np.ndarray:
@@ -271,8 +258,12 @@ class Link:
 
     def to_dict(self) -> dict:
         """The link as plain data (strut fully resolved)."""
-        return {"pin": self.pin.tolist(), "direction": self.direction.tolist(), "bc": self.bc,
+        data = {"pin": self.pin.tolist(), "direction": self.direction.tolist(), "bc": self.bc,
                 "strut": self.strut.to_dict()}
+        for name in ("joint", "top_joint"):
+            if getattr(self, name) is not None:
+                data[name] = getattr(self, name).to_dict()
+        return data
 
 
 @dataclass(frozen=True)
@@ -331,6 +322,11 @@ class Manipulator:
         return tuple(m for m in MOTIONS if m not in self.locked)
 
     @property
+    def has_compliant_joints(self) -> bool:
+        """True if any link has a compliant base or top joint."""
+        return any(link.joint is not None or link.top_joint is not None for link in self.links)
+
+    @property
     def bcs(self) -> tuple:
         """The distinct boundary conditions used by the links."""
         return tuple(sorted({link.bc for link in self.links}))
@@ -354,27 +350,36 @@ class Manipulator:
                 "links": [link.to_dict() for link in self.links]}
 
 
-def links_from_dicts(entries: Iterable, strut: Strut | None, bc: str) -> tuple:
+def links_from_dicts(entries: Iterable, strut: Strut | None, bc: str, joint=None,
+                     top_joint=None) -> tuple:
     """Build links from ``[[links]]`` tables, each field validated with its index.
 
     Parameters
     ----------
     entries : iterable of mapping
-        Each has ``pin``, ``direction``, optional ``bc`` and any strut field override.
+        Each has ``pin``, ``direction``, optional ``bc``, ``joint``, ``top_joint`` (joint
+        tables, see :func:`hexlin.joints.joint_from_dict`) and any strut field override.
     strut : Strut or None
         Default strut properties.
     bc : str
         Default boundary condition.
+    joint, top_joint : JointStiffness, optional
+        Default compliant base and top joints.
     """
     links = []
     for i, entry in enumerate(entries):
         prefix = f"links[{i}]."
         if not isinstance(entry, Mapping):
             raise ModelError(f"links[{i}]: must be a table with pin and direction, got {entry!r}")
-        unknown = sorted(set(entry) - {"pin", "direction", "bc", *STRUT_FIELDS})
+        unknown = sorted(set(entry) - {"pin", "direction", "bc", "joint", "top_joint",
+                                       *STRUT_FIELDS})
         if unknown:
             raise ModelError(f"{prefix}{unknown[0]}: unknown link field; valid: pin, direction, "
-                             "bc and the strut properties " + ", ".join(STRUT_FIELDS))
+                             "bc, joint, top_joint and the strut properties "
+                             + ", ".join(STRUT_FIELDS))
+        joints = {name: (joint_from_dict(entry[name], where=f"links[{i}].{name}")
+                         if name in entry else default)
+                  for name, default in (("joint", joint), ("top_joint", top_joint))}
         for key in ("pin", "direction"):
             if key not in entry:
                 raise ModelError(f"{prefix}{key}: missing (required link field)")
@@ -382,7 +387,7 @@ def links_from_dicts(entries: Iterable, strut: Strut | None, bc: str) -> tuple:
         try:
             link_strut = Strut.from_dict(overrides, strut)
             links.append(Link(pin=entry["pin"], direction=entry["direction"], strut=link_strut,
-                              bc=entry.get("bc", bc)))
+                              bc=entry.get("bc", bc), **joints))
         except ModelError as error:
             raise _prefixed(prefix, error) from None
     return tuple(links)

@@ -63,7 +63,7 @@ import math
 from dataclasses import dataclass
 
 from .errors import ModelError
-from .model import _number
+from ._validate import number as _number
 
 #: Table 5 of the paper: the prototype's equivalent stiffness (SI units).
 TABLE5 = {"axial": 140.0e3, "shear": 0.5e3, "bending": 83.0, "torsion": 1.83}

@@ -233,3 +233,46 @@ def test_prototype_study_and_shear_sweep():
     assert sw.slope_db_per_decade["H33"] == pytest.approx(20.0, abs=1.0)
     big = sw.shear >= 1e4
     assert np.abs(sw.H11_db - sw.law_db["H11"])[big].max() < 1.5
+
+
+def test_toml_joint_tables_reach_the_compliant_engine(tmp_path):
+    """A [joint] table in a model file gives the same model as linearize_compliant."""
+    import numpy as np
+
+    from hexlin.compliant import linearize_compliant
+    from hexlin.geometry import preset
+    from hexlin.io import load_model
+    from hexlin.joints import JointStiffness
+    from hexlin.linear import linearize
+
+    path = tmp_path / "proto.toml"
+    path.write_text(
+        "[payload]\nmass = 25.0\ninertia = [0.7608, 0.7608, 0.48]\n"
+        "[strut]\nL = 0.3\nk = 5.0e3\nc = 7.2\neta_t = 0.7\nm_t = 0.6\nI_t = 2.5e-3\n"
+        "eta_b = 0.2\nm_b = 0.4\nI_b = 1.9e-3\n"
+        "[joint]\naxial = 140e3\nshear = 500.0\nbending = 83.0\ntorsion = 1.83\n"
+        "[hexapod]\nr_t = 0.245\nbeta = 1.5707963267948966\ngamma = 1.5707963267948966\n"
+        "cm_below = 0.03\n")
+    model = load_model(path)
+    joint = JointStiffness(axial=140e3, shear=500.0, bending=83.0, torsion=1.83)
+    assert all(link.joint == joint for link in model.links)
+    a = linearize(model)
+    b = linearize_compliant(preset("hexapod2"), base_joint=joint)
+    assert a.coordinates == b.coordinates
+    f = [1.0, 10.0, 100.0]
+    np.testing.assert_allclose(a.transfer_matrix(f).H, b.transfer_matrix(f).H, rtol=1e-12)
+    assert model.to_dict()["links"][0]["joint"]["shear"] == 500.0
+
+
+def test_bad_joint_field_names_the_link():
+    import pytest
+
+    from hexlin.errors import ModelError
+    from hexlin.io import model_from_dict
+
+    data = {"payload": {"mass": 1.0, "inertia": [1, 1, 1]},
+            "strut": {"L": 0.3, "k": 1e3},
+            "links": [{"pin": [0, 0, 0], "direction": [0, 0, -1],
+                       "joint": {"kind": "planar", "shear": -1.0}}]}
+    with pytest.raises(ModelError, match=r"links\[0\]\.joint\.shear"):
+        model_from_dict(data)

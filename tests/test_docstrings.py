@@ -9,7 +9,7 @@ import hexlin
 
 def public_objects():
     for info in pkgutil.walk_packages(hexlin.__path__, "hexlin."):
-        if info.name.endswith("__main__"):
+        if info.name.rsplit(".", 1)[-1].startswith("_"):
             continue
         module = importlib.import_module(info.name)
         for name, obj in vars(module).items():
