@@ -24,6 +24,8 @@ def number(value: Any, name: str, *, minimum: float | None = 0.0, strict: bool =
         if not strict and not x >= minimum:
             raise ModelError(f"{name}: must be a finite number >= {minimum:g}, got {x!r}")
     if maximum is not None and x > maximum:
+        if minimum is None:
+            raise ModelError(f"{name}: must be a finite number <= {maximum:g}, got {x!r}")
         raise ModelError(f"{name}: must be between {minimum:g} and {maximum:g}, got {x!r}")
     return x
 

@@ -23,6 +23,7 @@ import numpy as np
 import scipy.linalg
 
 from .errors import ModelError
+from .mobility import check_mobility
 from .model import MOTIONS, Manipulator
 from .symbolic import links as symbolic_links
 
@@ -306,6 +307,7 @@ def linearize(manipulator: Manipulator, joint_moments: bool = True) -> LinearMod
                  1e-3)
     Kf = K[np.ix_(free, free)]
     _check_constrained(Kf, manipulator.free_motions, length)
+    check_mobility(manipulator)
     def sub(A):
         return A[np.ix_(free, free)]
     return LinearModel(

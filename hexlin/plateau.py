@@ -1,0 +1,485 @@
+"""``python -m hexlin.plateau``: the closed-form shear plateau of a pin-pin bipod.
+
+A report on the planar bipod of Sec. 2.3 (two perpendicular pin-pin struts sharing one
+pin at a point-mass payload): the parameters, ``m_dyn``, ``I_s``, ``lambda`` and the
+plateau ``20 log10 |lambda|`` in dB, the transfer functions, the frequency above which
+the shear path dominates the massless roll-off and, on request, a lambda = 0 design.
+
+The model is a preset (default ``bipod``, the Table 2 bipod), a TOML file read by
+:func:`hexlin.io.load_model` (exactly two pin-pin links with the same strut,
+coincident pins and perpendicular directions) or either of these with parameters
+overridden on the command line: ``--k 4e3 --m_t 0.5`` (one option per parameter,
+named as in the paper: ``L k c eta_t m_t I_t eta_b m_b I_b m_p``; SI units).
+
+Examples
+--------
+::
+
+    python -m hexlin.plateau
+    python -m hexlin.plateau --format json --solve-zero I_t
+    python -m hexlin.plateau my_bipod.toml --m_p 40 --format latex --png fig3.png
+
+Bad input prints one line on stderr (the :class:`hexlin.ModelError` message) and
+exits with status 2; nothing is written then.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+import sympy as sp
+
+from .errors import ModelError
+from .io import atomic_write, load_model, write_text
+from .model import Manipulator
+from .symbolic import bipod
+
+FORMATS = ("text", "markdown", "latex", "json")
+
+#: Frequency grid of the Fig. 3 plot (Hz).
+FIG3_RANGE_HZ = (0.1, 1000.0)
+
+SHEAR_DOMINANCE_DEFINITION = (
+    "largest frequency at which |TF_shear| = |TF_ideal|, TF_ideal being the massless-strut "
+    "1-DOF bipod with the same k and c; above it the shear reaction alone exceeds the whole "
+    "force an ideal bipod would transmit")
+
+_DESCRIPTIONS = {
+    "L": "strut length, pin to base joint",
+    "k": "axial stiffness",
+    "c": "axial viscous damping",
+    "eta_t": "top-piece CM, fraction of L from the base joint",
+    "m_t": "top-piece mass",
+    "I_t": "top-piece transverse inertia about its CM",
+    "eta_b": "bottom-piece CM, fraction of L from the base joint",
+    "m_b": "bottom-piece mass",
+    "I_b": "bottom-piece transverse inertia about its CM",
+    "m_p": "payload mass",
+}
+
+
+# ------------------------------------------------------------------------ the model
+
+def bipod_parameters(manipulator: Manipulator) -> dict:
+    """The closed-form parameters of a bipod model, after checking it is one.
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+        Exactly two ``pin-pin`` links with the same strut, coincident pins and
+        perpendicular directions. The payload enters as a point mass (its mass);
+        Sec. 2.3 only covers in-plane translation.
+
+    Returns
+    -------
+    dict
+        ``{name: value}`` for every :data:`hexlin.symbolic.bipod.PARAMETERS` entry.
+
+    Raises
+    ------
+    ModelError
+        Naming the first requirement the model breaks.
+    """
+    links = manipulator.links
+    if len(links) != 2:
+        raise ModelError(f"links: a bipod has exactly two links, got {len(links)}")
+    first, second = links
+    if first.strut != second.strut:
+        field = next(name for name, value in first.strut.to_dict().items()
+                     if second.strut.to_dict()[name] != value)
+        raise ModelError(f"links[1].{field}: a bipod needs the same strut in both links, got "
+                         f"{getattr(second.strut, field)!r} against "
+                         f"{getattr(first.strut, field)!r} in links[0]")
+    tolerance = 1e-9 * first.strut.L
+    if not np.allclose(first.pin, second.pin, rtol=0.0, atol=tolerance):
+        raise ModelError(f"links[1].pin: a bipod's pins must coincide, got "
+                         f"{second.pin.tolist()} against {first.pin.tolist()} in links[0]")
+    for i, link in enumerate(links):
+        if link.bc != "pin-pin":
+            raise ModelError(f"links[{i}].bc: the closed forms of Sec. 2.3 are for pin-pin "
+                             f"links, got {link.bc!r}")
+    cosine = float(first.direction @ second.direction)
+    if abs(cosine) > 1e-9:
+        angle = math.degrees(math.acos(max(-1.0, min(1.0, cosine))))
+        raise ModelError(f"links: the closed forms of Sec. 2.3 need perpendicular struts, got "
+                         f"{angle:.6g} deg between the link directions")
+    return bipod.parameters_from_strut(first.strut, manipulator.payload.mass)
+
+
+# ----------------------------------------------------------------------- the report
+
+def _db(x: float):
+    return 20 * math.log10(abs(x)) if x != 0 else None
+
+
+def _numeric_tf(expr, values: dict, coefficients: dict):
+    p = bipod.symbols()
+    numbers = {p.lam: coefficients["lambda"], p.m_dyn: coefficients["m_dyn"],
+               p.k: values["k"], p.c: values["c"]}
+    return expr.subs({key: sp.Float(val, 7) for key, val in numbers.items()})
+
+
+def bipod_report(values: dict, *, alpha: float = 0.0, solve_zero: str | None = None,
+                 name: str = "bipod") -> dict:
+    """All the numbers and expressions of the plateau report (JSON-ready).
+
+    Parameters
+    ----------
+    values : dict
+        The :data:`hexlin.symbolic.bipod.PARAMETERS` (SI).
+    alpha : float
+        Input angle from strut 1 towards strut 2 (rad), for the base-joint TF vectors.
+    solve_zero : str, optional
+        A parameter to solve for so that lambda = 0 (one of
+        :data:`hexlin.symbolic.bipod.DESIGN_PARAMETERS`).
+    name : str
+        Model label.
+
+    Returns
+    -------
+    dict
+        Keys ``model``, ``parameters``, ``units``, ``m_dyn``, ``I_s``, ``lambda``,
+        ``plateau_db`` (None when lambda = 0), ``natural_frequency_hz``, ``k_bar``,
+        ``c_bar``, ``shear_dominance_hz`` (None when lambda = 0),
+        ``shear_dominance_undamped_hz``, ``shear_dominance_definition``, ``alpha``,
+        ``high_frequency_limits``, ``tf`` (per TF: ``expr``, ``latex``, ``numeric``,
+        ``numeric_latex``) and, when asked, ``lambda_zero``.
+    """
+    values = bipod.check_parameters(values)
+    coefficients = bipod.coefficients(values)
+    lam = coefficients["lambda"]
+    ideal = bipod.idealised(values, math.pi / 2, alpha)
+    r = bipod.derive()
+    tfs = {"axial": r.tf_axial, "shear": r.tf_shear, "total": r.tf_total}
+    tf = {}
+    for key, expr in tfs.items():
+        numeric = _numeric_tf(expr, values, coefficients)
+        tf[key] = {"expr": sp.sstr(expr), "latex": sp.latex(expr),
+                   "numeric": sp.sstr(numeric), "numeric_latex": sp.latex(numeric)}
+    tf["b1"] = {"expr": sp.sstr(list(r.tf_b1)), "latex": sp.latex(r.tf_b1)}
+    tf["b2"] = {"expr": sp.sstr(list(r.tf_b2)), "latex": sp.latex(r.tf_b2)}
+    m_dyn = coefficients["m_dyn"]
+    report = {
+        "model": name,
+        "parameters": values,
+        "units": {key: bipod.unit(key) for key in values},
+        "m_dyn": m_dyn,
+        "I_s": coefficients["I_s"],
+        "lambda": lam,
+        "plateau_db": _db(lam),
+        "natural_frequency_hz": math.sqrt((lam + 1) * values["k"] / m_dyn) / (2 * math.pi),
+        "k_bar": ideal["k_bar"],
+        "c_bar": ideal["c_bar"],
+        "ideal_natural_frequency_hz": ideal["natural_frequency_hz"],
+        "shear_dominance_hz": bipod.shear_dominance_frequency(values),
+        "shear_dominance_undamped_hz": bipod.shear_dominance_frequency(values,
+                                                                       damped_ideal=False),
+        "shear_dominance_definition": SHEAR_DOMINANCE_DEFINITION,
+        "alpha": alpha,
+        "high_frequency_limits": {"axial": sp.sstr(r.limit_axial),
+                                  "shear": sp.sstr(r.limit_shear)},
+        "tf": tf,
+    }
+    if solve_zero is not None:
+        design = bipod.solve_lambda_zero(solve_zero, values)
+        solved = bipod.coefficients(design.parameters)
+        report["lambda_zero"] = {
+            "parameter": design.parameter, "value": design.value,
+            "unit": bipod.unit(design.parameter), "previous": values[design.parameter],
+            "solutions": list(design.solutions), "lambda": design.lam,
+            "m_dyn": solved["m_dyn"], "I_s": solved["I_s"],
+            "closed_form": [sp.sstr(x) for x in bipod.lambda_zero_solutions(design.parameter)],
+        }
+    return report
+
+
+def _g(x, digits: int = 6) -> str:
+    return "none" if x is None else f"{x:.{digits}g}"
+
+
+def _pretty(label: str, expr) -> str:
+    return sp.pretty(sp.Eq(sp.Symbol(label), expr, evaluate=False), use_unicode=False)
+
+
+def format_text(report: dict) -> str:
+    """The report as plain text (pretty-printed expressions)."""
+    r = bipod.derive()
+    lines = [f"Closed-form pin-pin bipod (Sec. 2.3), model '{report['model']}'", "",
+             "Parameters"]
+    for key, value in report["parameters"].items():
+        lines.append(f"  {key:<6} = {value:<12.6g} {report['units'][key]:<7} "
+                     f"{_DESCRIPTIONS[key]}")
+    plateau = "none" if report["plateau_db"] is None else f"{report['plateau_db']:.2f}"
+    lines += [
+        "", "Results",
+        f"  m_dyn   = {report['m_dyn']:<10.6g} kg      m_p + m_t + eta_t m_t + eta_b m_b",
+        f"  I_s     = {report['I_s']:<10.6g} kg m^2  I_t + I_b + (m_t eta_t^2 + m_b eta_b^2) L^2",
+        f"  lambda  = {report['lambda']:<10.4e} -       m_dyn L^2 / (I_s + (m_p + m_t) L^2) - 1",
+        f"  plateau = {plateau:<10} dB      20 log10 |lambda| = lim |TF_shear|, f -> oo",
+        f"  f_n     = {report['natural_frequency_hz']:<10.6g} Hz      "
+        "sqrt((lambda + 1) k / m_dyn) / (2 pi)",
+        f"  massless idealisation: k_bar = {report['k_bar']:.6g} N/m, c_bar = "
+        f"{report['c_bar']:.6g} N s/m, f_n = {report['ideal_natural_frequency_hz']:.6g} Hz "
+        "(orthogonal struts: the same for every alpha)",
+        f"  shear dominance above {_g(report['shear_dominance_hz'])} Hz "
+        f"(undamped idealisation: {_g(report['shear_dominance_undamped_hz'])} Hz)",
+        f"    definition: {report['shear_dominance_definition']}",
+        "", "Transfer functions (force of the base on the bipod per unit input force; "
+        f"alpha = {report['alpha']:g} rad)",
+        _pretty("TF_axial", r.tf_axial), "", _pretty("TF_shear", r.tf_shear), "",
+        _pretty("TF_total", r.tf_total), "",
+        f"  TF_axial(s) = {report['tf']['axial']['numeric']}",
+        f"  TF_shear(s) = {report['tf']['shear']['numeric']}",
+        f"  TF_B1 = {report['tf']['b1']['expr']},  TF_B2 = {report['tf']['b2']['expr']}"
+        "  ([x_1, x_2] components)",
+        f"  limits f -> oo: TF_axial -> {report['high_frequency_limits']['axial']}, "
+        f"TF_shear -> {report['high_frequency_limits']['shear']}",
+    ]
+    lines += _design_lines(report, "  ")
+    return "\n".join(lines) + "\n"
+
+
+def _design_lines(report: dict, indent: str) -> list:
+    design = report.get("lambda_zero")
+    if design is None:
+        return []
+    others = ""
+    if len(design["solutions"]) > 1:
+        others = " (solutions: " + ", ".join(_g(x) for x in design["solutions"]) + ")"
+    return ["", "lambda = 0 design",
+            f"{indent}{design['parameter']} = {design['value']:.6g} {design['unit']} "
+            f"(was {design['previous']:.6g}){others}",
+            f"{indent}lambda = {design['lambda']:.3e}, m_dyn = {design['m_dyn']:.6g} kg, "
+            f"I_s = {design['I_s']:.6g} kg m^2",
+            f"{indent}closed form: {design['parameter']} = "
+            + " or ".join(design["closed_form"])]
+
+
+def format_markdown(report: dict) -> str:
+    """The report as Markdown (tables, LaTeX math in ``$...$``)."""
+    lines = [f"# Closed-form pin-pin bipod: `{report['model']}`", "",
+             "| parameter | value | unit | meaning |", "|---|---|---|---|"]
+    for key, value in report["parameters"].items():
+        lines.append(f"| `{key}` | {value:.6g} | {report['units'][key]} | "
+                     f"{_DESCRIPTIONS[key]} |")
+    plateau = "none" if report["plateau_db"] is None else f"{report['plateau_db']:.2f}"
+    lines += ["", "| result | value | unit |", "|---|---|---|",
+              f"| $m_{{dyn}}$ | {report['m_dyn']:.6g} | kg |",
+              f"| $I_s$ | {report['I_s']:.6g} | kg m^2 |",
+              f"| $\\lambda$ | {report['lambda']:.4e} | - |",
+              f"| plateau $20\\log_{{10}}\\lvert\\lambda\\rvert$ | {plateau} | dB |",
+              f"| $f_n$ | {report['natural_frequency_hz']:.6g} | Hz |",
+              f"| $\\bar k$ | {report['k_bar']:.6g} | N/m |",
+              f"| $\\bar c$ | {report['c_bar']:.6g} | N s/m |",
+              f"| shear dominance | {_g(report['shear_dominance_hz'])} | Hz |",
+              f"| shear dominance (undamped ideal) | "
+              f"{_g(report['shear_dominance_undamped_hz'])} | Hz |",
+              "", f"Shear dominance: {report['shear_dominance_definition']}.", "",
+              "## Transfer functions", ""]
+    for key in ("axial", "shear", "total"):
+        tf = report["tf"][key]
+        lines += [f"$$\\mathrm{{TF}}_\\mathrm{{{key}}}(s) = {tf['latex']} = "
+                  f"{tf['numeric_latex']}$$", ""]
+    lines += [f"$$\\mathrm{{TF}}_{{B_1}} = {report['tf']['b1']['latex']}, \\quad "
+              f"\\mathrm{{TF}}_{{B_2}} = {report['tf']['b2']['latex']}$$"]
+    lines += _design_lines(report, "- ")
+    return "\n".join(lines) + "\n"
+
+
+def format_latex(report: dict) -> str:
+    """The report as a LaTeX ``align*`` block (needs amsmath)."""
+    p = bipod.symbols()
+    r = bipod.derive()
+    rows = []
+    def unit(text):
+        return "" if text == "-" else f"\\ \\mathrm{{{text.replace(' ', '~')}}}"
+
+    for key, value in report["parameters"].items():
+        rows.append(f"{sp.latex(getattr(p, key))} &= {sp.latex(sp.Float(value, 6))}"
+                    f"{unit(report['units'][key])}")
+    rows += [f"m_{{dyn}} &= {sp.latex(r.m_dyn)} = {sp.latex(sp.Float(report['m_dyn'], 6))}"
+             f"{unit('kg')}",
+             f"I_{{s}} &= {sp.latex(r.I_s)} = {sp.latex(sp.Float(report['I_s'], 6))}"
+             f"{unit('kg m^2')}",
+             f"\\lambda &= {sp.latex(r.lam)} = {sp.latex(sp.Float(report['lambda'], 6))}"]
+    if report["plateau_db"] is not None:
+        rows.append(f"20 \\log_{{10}} |\\lambda| &= "
+                    f"{sp.latex(sp.Float(report['plateau_db'], 5))}\\ \\mathrm{{dB}}")
+    for key in ("axial", "shear", "total"):
+        tf = report["tf"][key]
+        rows.append(f"\\mathrm{{TF}}_\\mathrm{{{key}}}(s) &= {tf['latex']} "
+                    f"= {tf['numeric_latex']}")
+    rows.append(f"\\mathrm{{TF}}_{{B_1}} &= {report['tf']['b1']['latex']}, \\quad "
+                f"\\mathrm{{TF}}_{{B_2}} = {report['tf']['b2']['latex']}")
+    if report["shear_dominance_hz"] is not None:
+        rows.append(f"f_\\mathrm{{shear}} &= "
+                    f"{sp.latex(sp.Float(report['shear_dominance_hz'], 6))}\\ \\mathrm{{Hz}}")
+    design = report.get("lambda_zero")
+    if design is not None:
+        rows.append(f"{sp.latex(getattr(p, design['parameter']))}\\big|_{{\\lambda = 0}} &= "
+                    f"{sp.latex(sp.Float(design['value'], 6))}")
+    header = (f"% hexlin.plateau: closed-form pin-pin bipod (Sec. 2.3), model "
+              f"{report['model']}\n% shear dominance: {report['shear_dominance_definition']}\n")
+    return header + "\\begin{align*}\n" + " \\\\\n".join(rows) + "\n\\end{align*}\n"
+
+
+def format_json(report: dict) -> str:
+    """The report as JSON (no NaN or Infinity)."""
+    return json.dumps(report, indent=1, allow_nan=False) + "\n"
+
+
+FORMATTERS = {"text": format_text, "markdown": format_markdown, "latex": format_latex,
+              "json": format_json}
+
+
+# ------------------------------------------------------------------------ Fig. 3 plot
+
+def plot_fig3(values: dict, path=None, *, title: str | None = None):
+    """Fig. 3: axial, shear, total and idealised TFs (dB against Hz, log axis).
+
+    Parameters
+    ----------
+    values : dict
+        The bipod parameters.
+    path : path-like, optional
+        Write a PNG there (atomically); otherwise only return the figure.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    f = np.logspace(math.log10(FIG3_RANGE_HZ[0]), math.log10(FIG3_RANGE_HZ[1]), 2000)
+    tf = bipod.transfer_functions(values, f)
+
+    def db(x):
+        return 20 * np.log10(np.maximum(np.abs(x), 1e-20))
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    ax.semilogx(f, db(tf["ideal_undamped"]), "k:", label="F-F, idealised (massless, c = 0)")
+    ax.semilogx(f, db(tf["axial"]), "b-", lw=1, label=r"$F_{in}-F_{axial}$")
+    ax.semilogx(f, db(tf["shear"]), "r-", lw=1, label=r"$F_{in}-F_{shear}$")
+    ax.semilogx(f, db(tf["total_magnitude"]), "--", color="navy", lw=2.5,
+                label=r"$F_{in}-F_{total}$")
+    ax.set(xlim=FIG3_RANGE_HZ, ylim=(-120, 60), xlabel="Frequency (Hz)",
+           ylabel="Magnitude (dB)", title=title)
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    if path is not None:
+        try:
+            atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
+        finally:
+            plt.close(fig)
+    return fig
+
+
+# ------------------------------------------------------------------------------ CLI
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with errors as one line (exit status 2)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="python -m hexlin.plateau", allow_abbrev=False,
+        description="Closed-form shear plateau of a planar pin-pin bipod (Sec. 2.3 of the "
+        "paper): m_dyn, I_s, lambda, the plateau in dB, the transfer functions, the "
+        "frequency above which the shear path dominates and an optional lambda = 0 design.",
+        epilog="Parameters are set one option each, named as in the paper, in SI units, for "
+        "example --k 4e3 --m_t 0.5 --I_t 1.52e-2; they override the model's values. Shear "
+        "dominance frequency: " + SHEAR_DOMINANCE_DEFINITION + ". Errors: one line on "
+        "stderr, exit status 2.")
+    parser.add_argument("model", nargs="?", default="bipod",
+                        help="a preset name (default: bipod, the Table 2 bipod) or a TOML "
+                        "file with exactly two pin-pin links, the same strut, coincident "
+                        "pins and perpendicular directions")
+    group = parser.add_argument_group("bipod parameters (override the model's values)")
+    for key in bipod.PARAMETERS:
+        group.add_argument(f"--{key}", metavar="VALUE", default=None,
+                           help=f"{_DESCRIPTIONS[key]} ({bipod.unit(key)})")
+    parser.add_argument("--alpha", metavar="RAD", default="0",
+                        help="input angle from strut 1 towards strut 2 for the base-joint TF "
+                        "vectors (rad, default 0)")
+    parser.add_argument("--format", choices=FORMATS, default="text",
+                        help="report format (default: text)")
+    parser.add_argument("--solve-zero", metavar="PARAM", default=None,
+                        help="also solve for PARAM so that lambda = 0, the others fixed; "
+                        "one of " + ", ".join(bipod.DESIGN_PARAMETERS))
+    parser.add_argument("--png", metavar="PATH", default=None,
+                        help="write Fig. 3 (axial, shear, total and idealised TFs, dB vs Hz, "
+                        "0.1-1000 Hz) as a PNG, atomically")
+    parser.add_argument("-o", "--output", metavar="PATH", default=None,
+                        help="write the report to PATH (atomically) instead of stdout")
+    return parser
+
+
+def _number_option(option: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ModelError(f"--{option}: must be a number, got {text!r}") from None
+
+
+def run(argv=None) -> str:
+    """Parse ``argv``, build the report, write the PNG; return the formatted report.
+
+    Raises
+    ------
+    ModelError
+        For any invalid input.
+    """
+    args = _parser().parse_args(argv)
+    manipulator = load_model(args.model)
+    values = bipod_parameters(manipulator)
+    for key in bipod.PARAMETERS:
+        text = getattr(args, key)
+        if text is not None:
+            values[key] = _number_option(key, text)
+    values = bipod.check_parameters(values)
+    alpha = _number_option("alpha", args.alpha)
+    if not math.isfinite(alpha):
+        raise ModelError(f"--alpha: must be a finite angle (rad), got {args.alpha!r}")
+    if args.solve_zero is not None and args.solve_zero not in bipod.PARAMETERS:
+        raise ModelError(f"--solve-zero: unknown parameter {args.solve_zero!r}; valid: "
+                         + ", ".join(bipod.DESIGN_PARAMETERS))
+    report = bipod_report(values, alpha=alpha, solve_zero=args.solve_zero,
+                          name=manipulator.name)
+    text = FORMATTERS[args.format](report)
+    if args.png is not None:
+        plot_fig3(values, args.png, title=f"{manipulator.name}: lambda = {report['lambda']:.4g}")
+    if args.output is not None:
+        write_text(args.output, text)
+        return ""
+    return text
+
+
+def main(argv=None) -> int:
+    """Command-line entry point; returns the exit status (0, or 2 on bad input)."""
+    try:
+        text = run(argv)
+    except ModelError as error:
+        print(f"python -m hexlin.plateau: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:
+        where = f" {error.filename!r}" if error.filename else ""
+        print(f"python -m hexlin.plateau: error: cannot write{where}: "
+              f"{error.strerror or error}", file=sys.stderr)
+        return 2
+    sys.stdout.write(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
