@@ -67,6 +67,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="base moment about G: 'physical' (default) includes the planar joints' "
              "reaction couples; 'axial' is the paper's printed mu_r,G (moments of the axial "
              "forces only)")
+    parser.add_argument(
+        "--validate", type=int, default=0, metavar="N",
+        help="also integrate the nonlinear equations (ramped sine, Sec. 5.1) at N "
+             "log-spaced frequencies from fmin to fmax for every plotted entry; the points "
+             "are drawn as markers, added to bode.json under 'validation' and written to "
+             "bode_validation.csv (Ctrl-C keeps the points already computed)")
     parser.add_argument("--out", default="hexlin-output", type=Path,
                         help="output folder (default ./hexlin-output); bode.json, bode.csv "
                              "and bode.png are written there")
@@ -179,6 +185,8 @@ def run(argv=None) -> int:
     args = build_parser().parse_args(argv)
     entries = parse_entries(args.entries)
     grid = frequency_grid(args.fmin, args.fmax, args.points)
+    if args.validate < 0:
+        raise ModelError(f"--validate: must be an integer >= 0, got {args.validate!r}")
     manipulator = load_model(args.model or DEFAULT_MODEL)
     bc = args.bc or ("both" if args.model is None else "model")
     if args.massless:
@@ -193,6 +201,22 @@ def run(argv=None) -> int:
         variants = [manipulator.with_bc(bc)]
     joint_moments = args.moments == "physical"
     runs = [analyse(m, grid, joint_moments) for m in variants]
+    interrupted = False
+    markers, validation = [], []
+    if args.validate:
+        points = (frequency_grid(args.fmin, args.fmax, args.validate) if args.validate > 1
+                  else np.array([math.sqrt(args.fmin * args.fmax)]))
+        for m, r in zip(variants, runs):
+            records, complete = _validate(m, points, entries, joint_moments)
+            interrupted = interrupted or not complete
+            for record in records:
+                record["bc"] = r["bc"]
+            validation += records
+            for i, j in entries:
+                mine = [x for x in records if x["entry"] == f"H{i}{j}"]
+                markers.append({"entry": (i, j), "frequency_hz": [x["frequency_hz"] for x in mine],
+                                "db": [x["time_db"] for x in mine],
+                                "label": f"time domain, {r['bc']}"})
 
     document = _public(runs[0])
     document.update({
@@ -203,6 +227,8 @@ def run(argv=None) -> int:
                                                                 "natural_frequencies_hz",
                                                                 "model")}
                                     for r in runs[1:]}
+    if args.validate:
+        document["validation"] = validation
     struts = runs[0]["struts"]
     labels = [f"{manipulator.name}, {r['bc']}, {struts} struts" for r in runs]
 
@@ -211,7 +237,7 @@ def run(argv=None) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig = plot_transfer_matrix([r["_response"] for r in runs], entries=entries,
-                                   labels=labels, title=f"{manipulator.name}: |H| "
+                                   labels=labels, markers=markers, title=f"{manipulator.name}: |H| "
                                    f"({args.moments} moments about G)")
         fig.savefig(tmp, dpi=110, format="png")
         plt.close(fig)
@@ -219,13 +245,38 @@ def run(argv=None) -> int:
     out = args.out
     atomic_write(out / "bode.png", save_figure)
     write_text(out / "bode.csv", _csv_text(runs))
+    if args.validate:
+        write_text(out / "bode_validation.csv", _validation_csv(validation))
     write_json(out / "bode.json", document)
 
     for r, label in zip(runs, labels):
         print(f"Natural frequencies: {label}")
         print(r["_modes"].table())
     print(f"Wrote {out / 'bode.json'}, {out / 'bode.csv'} and {out / 'bode.png'}")
+    if interrupted:
+        print("hexlin.bode: interrupted: the time-domain points computed so far were written",
+              file=sys.stderr)
+        return 130
     return 0
+
+
+def _validate(manipulator, frequency_hz, entries, joint_moments):
+    """Time-domain points of ``entries``; returns (records, complete)."""
+    from .timedomain import validate
+
+    result = validate(manipulator, frequency_hz, sorted({j for _, j in entries}),
+                      outputs=sorted({i for i, _ in entries}), joint_moments=joint_moments)
+    return result.records([f"H{i}{j}" for i, j in entries]), result.complete
+
+
+def _validation_csv(records) -> str:
+    buffer = _stringio.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["bc", "entry", "frequency_hz", "time_db", "linear_db"])
+    for r in records:
+        writer.writerow([r["bc"], r["entry"], repr(r["frequency_hz"]), repr(r["time_db"]),
+                         repr(r["linear_db"])])
+    return buffer.getvalue()
 
 
 def main(argv=None) -> int:

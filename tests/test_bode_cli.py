@@ -94,3 +94,17 @@ def test_help_explains_every_option():
     for option in ("--bc", "--massless", "--fmin", "--fmax", "--points", "--entries",
                    "--moments", "--out"):
         assert option in result.stdout
+
+
+def test_validate_adds_time_domain_points(tmp_path):
+    result = run_cli("bipod", "--entries", "11", "--validate", "2", "--fmin", "1",
+                     "--fmax", "100", "--points", "20", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    doc = json.loads((tmp_path / "bode.json").read_text())
+    records = doc["validation"]
+    assert [r["frequency_hz"] for r in records] == [1.0, 100.0]
+    for r in records:
+        assert r["entry"] == "H11" and r["bc"] == "pin-pin"
+        assert abs(r["time_db"] - r["linear_db"]) < 0.1
+    with open(tmp_path / "bode_validation.csv") as stream:
+        assert len(list(csv.reader(stream))) == 3
