@@ -317,6 +317,24 @@ def linearize(manipulator: Manipulator, joint_moments: bool = True) -> LinearMod
         link_Wa=link_W[2][:, :, free], joint_moments=joint_moments)
 
 
+def magnitude_db(H) -> np.ndarray:
+    """20 log10 |H| of a complex array, with exact zeros as -400 dB.
+
+    Parameters
+    ----------
+    H : array_like
+        Complex transfer values.
+
+    Returns
+    -------
+    ndarray
+    """
+    mag = np.abs(np.asarray(H))
+    out = np.zeros(mag.shape)
+    np.log10(mag, out=out, where=mag > 0)
+    return np.where(mag > 0, 20 * out, -400.0)
+
+
 @dataclass(frozen=True)
 class FrequencyResponse:
     """The 6x6 transfer matrix on a frequency grid.
@@ -340,10 +358,7 @@ class FrequencyResponse:
 
     def magnitude_db(self) -> np.ndarray:
         """20 log10 |H|, with exact zeros as -400 dB (the JSON convention)."""
-        mag = np.abs(self.H)
-        out = np.full(mag.shape, -400.0)
-        np.log10(mag, out=out, where=mag > 0)
-        return np.where(mag > 0, 20 * out, -400.0)
+        return magnitude_db(self.H)
 
     def phase_deg(self) -> np.ndarray:
         """Phase of H in degrees, in (-180, 180]."""

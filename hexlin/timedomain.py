@@ -110,7 +110,7 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 
 from .errors import ModelError
-from .linear import INPUTS, OUTPUTS, LinearModel, link_parameters, linearize
+from .linear import INPUTS, OUTPUTS, LinearModel, link_parameters, linearize, magnitude_db
 from .model import MOTIONS, Manipulator, rotation_321
 from .symbolic import links as symbolic_links
 
@@ -1138,9 +1138,7 @@ def _run_task(task: dict) -> dict:
 # ----------------------------------------------------------------------------------
 
 def _db(x: np.ndarray) -> np.ndarray:
-    mag = np.abs(x)
-    with np.errstate(divide="ignore"):
-        return np.where(mag > 0, 20 * np.log10(np.where(mag > 0, mag, 1.0)), -400.0)
+    return magnitude_db(x)
 
 
 @dataclass
@@ -1218,33 +1216,18 @@ class ValidationResult:
         -------
         matplotlib.figure.Figure
         """
-        import matplotlib.pyplot as plt
+        from .plot import plot_transfer_matrix
 
         names = self.entries() if entries is None else list(entries)
-        ncols = min(3, len(names))
-        nrows = int(math.ceil(len(names) / ncols))
-        fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.2 * nrows),
-                                 squeeze=False)
+        pairs = [_parse_entry(name) for name in names]
         f = self.frequency_hz
-        grid = np.geomspace(f.min() / 2, f.max() * 2, n_points)
-        Hc = self.linear.transfer_matrix(grid).H if self.linear is not None else None
-        for ax, name in zip(axes.flat, names):
-            i, j = _parse_entry(name)
-            if Hc is not None:
-                ax.semilogx(grid, _db(Hc[:, i, j]), "-", lw=1.2, label="linear")
-            done = self.computed[:, j]
-            ax.semilogx(f[done], _db(self.H_time[done, i, j]), "o", mfc="none",
-                        label="time domain")
-            ax.set_title(name)
-            ax.set_xlabel("Frequency (Hz)")
-            ax.set_ylabel("|H| (dB)")
-            ax.grid(True, which="both", alpha=0.3)
-        for ax in list(axes.flat)[len(names):]:
-            ax.set_visible(False)
-        axes.flat[0].legend(fontsize="small")
-        fig.suptitle(self.label + ("" if self.complete else " (incomplete)"))
-        fig.tight_layout()
-        return fig
+        curves = self.linear.transfer_matrix(np.geomspace(f.min() / 2, f.max() * 2, n_points))
+        markers = [{"entry": (i + 1, j + 1), "frequency_hz": f[self.computed[:, j]],
+                    "db": _db(self.H_time[self.computed[:, j], i, j]), "label": "time domain"}
+                   for i, j in pairs]
+        return plot_transfer_matrix(
+            [curves], entries=[(i + 1, j + 1) for i, j in pairs], labels=["linear"],
+            markers=markers, title=self.label + ("" if self.complete else " (incomplete)"))
 
 
 def _parse_entry(name) -> tuple:
