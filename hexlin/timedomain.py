@@ -233,7 +233,7 @@ def _positive(value, name: str, *, integer: bool = False, allow_none: bool = Tru
 def _pin_dynamics_code(bc: str):
     """``M_s`` and ``h`` of :func:`hexlin.symbolic.links.derive_nonlinear`, lambdified.
 
-    The same symbolic expressions as ``numeric(bc).pin_dynamics`` (one source of the
+    The same symbolic expressions as ``numeric_nonlinear(bc).pin_dynamics`` (one source of the
     strut physics), split after common-subexpression elimination into the part that
     depends on the link parameters only (evaluated once per model) and the part that
     depends on the pin motion (evaluated at every right-hand-side call), without the
@@ -282,7 +282,7 @@ class _LinkGroup:
         self.bc, self.idx = bc, idx
         self.params = [np.asarray(x, dtype=float) for x in params]
         self.params_column = [x[:, None] for x in self.params]
-        self.numeric = symbolic_links.numeric(bc)
+        self.numeric = symbolic_links.numeric_nonlinear(bc)
         pre, self._main, constant, self._varying = _pin_dynamics_code(bc)
         n = len(idx)
         self._pre = [np.broadcast_to(np.asarray(x, dtype=float), (n,)).copy()

@@ -232,7 +232,7 @@ def test_symbolic_linearisation_equals_finite_differences(bc):
     n /= np.linalg.norm(n)
     params = [*n, *rng.normal(size=3) * 0.2, *rng.normal(size=3) * 0.2,
               0.3, 5e3, 7.2, 0.7, 0.6, 2.5e-3, 0.2, 0.4, 1.9e-3]
-    num = symbolic_links.numeric(bc)
+    num = symbolic_links.numeric_nonlinear(bc)
     lin = symbolic_links.derive(bc)
     values = {getattr(lin.symbols, name): v for name, v in zip(symbolic_links.PARAMETERS, params)}
     M0 = np.array(lin.M0.subs(values), dtype=float)

@@ -177,13 +177,10 @@ def derive(bc: str) -> SimpleNamespace:
     arm_G = skew(p.d + p.L * p.n - p.g)
     wrench = [sp.Matrix.vstack(F * J, Cp * J, arm_G * F * J)
               for F, Cp in zip(force_uva, couple_uva)]
-    velocity_jacobians = {name: J0[name] * J for name in ("top", "bottom", "omega")}
-    positions = {name: at_rest(getattr(kin, name)) + p.d for name in ("top", "bottom", "base")}
     return SimpleNamespace(
         bc=bc, symbols=p, M0=M0, C0=C0, K0=K0, force_uva=force_uva, couple_uva=couple_uva,
         J=J, mass=J.T * M0 * J, damping=J.T * C0 * J, stiffness=J.T * K0 * J,
-        wrench_q=wrench[0], wrench_v=wrench[1], wrench_a=wrench[2],
-        velocity_jacobians=velocity_jacobians, rest_positions=positions)
+        wrench_q=wrench[0], wrench_v=wrench[1], wrench_a=wrench[2])
 
 
 @functools.cache
@@ -250,31 +247,39 @@ def _vectorised(args, matrices):
 
 @functools.cache
 def numeric(bc: str) -> SimpleNamespace:
-    """Fast numeric functions of the generic link ``bc`` (built once per process).
-
-    Every function takes the :data:`PARAMETERS` as arrays (one entry per link, or
-    broadcastable) and returns arrays with the matrix indices first.
+    """Fast numeric functions of the linearised generic link ``bc`` (built once).
 
     Returns
     -------
     types.SimpleNamespace
         ``linear(*params)`` -> ``[mass, damping, stiffness, wrench_q, wrench_v,
-        wrench_a]``; ``momentum(*params)`` -> velocity Jacobians (top, bottom, omega,
-        3x6 each) and rest positions (top, bottom, 3x1 each); ``pin_dynamics(*params,
-        u, v)`` -> ``[M_s, h]``; ``base_wrench(*params, u, v, a)`` -> ``[force,
-        couple]``; ``energy(*params, u, v)`` -> ``[T, V]`` (1x1).
+        wrench_a]``, each with the matrix indices first and the link index last; the
+        arguments are the :data:`PARAMETERS` as arrays (one entry per link).
     """
     s = derive(bc)
+    params = [getattr(s.symbols, name) for name in PARAMETERS]
+    return SimpleNamespace(linear=_vectorised(params, [s.mass, s.damping, s.stiffness,
+                                                       s.wrench_q, s.wrench_v, s.wrench_a]))
+
+
+@functools.cache
+def numeric_nonlinear(bc: str) -> SimpleNamespace:
+    """Fast numeric functions of the nonlinear generic link ``bc`` (built once).
+
+    Every function takes the :data:`PARAMETERS` as arrays (one entry per link, or
+    broadcastable) followed by the pin motion, and returns arrays with the matrix
+    indices first.
+
+    Returns
+    -------
+    types.SimpleNamespace
+        ``pin_dynamics(*params, u, v)`` -> ``[M_s, h]``; ``base_wrench(*params, u, v,
+        a)`` -> ``[force, couple]``; ``energy(*params, u, v)`` -> ``[T, V]`` (1x1).
+    """
     nl = derive_nonlinear(bc)
-    p = s.symbols
+    p = derive(bc).symbols
     params = [getattr(p, name) for name in PARAMETERS]
-    jac = s.velocity_jacobians
-    pos = s.rest_positions
     return SimpleNamespace(
-        linear=_vectorised(params, [s.mass, s.damping, s.stiffness,
-                                    s.wrench_q, s.wrench_v, s.wrench_a]),
-        momentum=_vectorised(params, [jac["top"], jac["bottom"], jac["omega"],
-                                      pos["top"], pos["bottom"]]),
         pin_dynamics=_vectorised([*params, *p.u, *p.v], [nl.M_s, nl.h]),
         base_wrench=_vectorised([*params, *p.u, *p.v, *p.a], [nl.base_force, nl.base_couple]),
         energy=_vectorised([*params, *p.u, *p.v], [sp.Matrix([nl.T]), sp.Matrix([nl.V])]),
