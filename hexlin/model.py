@@ -358,7 +358,8 @@ def links_from_dicts(entries: Iterable, strut: Strut | None, bc: str, joint=None
     ----------
     entries : iterable of mapping
         Each has ``pin``, ``direction``, optional ``bc``, ``joint``, ``top_joint`` (joint
-        tables, see :func:`hexlin.joints.joint_from_dict`) and any strut field override.
+        tables, see :func:`hexlin.joints.joint_from_dict`), a ``strut`` table and any
+        strut field override.
     strut : Strut or None
         Default strut properties.
     bc : str
@@ -372,10 +373,10 @@ def links_from_dicts(entries: Iterable, strut: Strut | None, bc: str, joint=None
         if not isinstance(entry, Mapping):
             raise ModelError(f"links[{i}]: must be a table with pin and direction, got {entry!r}")
         unknown = sorted(set(entry) - {"pin", "direction", "bc", "joint", "top_joint",
-                                       *STRUT_FIELDS})
+                                       "strut", *STRUT_FIELDS})
         if unknown:
             raise ModelError(f"{prefix}{unknown[0]}: unknown link field; valid: pin, direction, "
-                             "bc, joint, top_joint and the strut properties "
+                             "bc, joint, top_joint, strut (a table) and the strut properties "
                              + ", ".join(STRUT_FIELDS))
         joints = {name: (joint_from_dict(entry[name], where=f"links[{i}].{name}")
                          if name in entry else default)
@@ -385,7 +386,11 @@ def links_from_dicts(entries: Iterable, strut: Strut | None, bc: str, joint=None
                 raise ModelError(f"{prefix}{key}: missing (required link field)")
         overrides = {k: v for k, v in entry.items() if k in STRUT_FIELDS}
         try:
-            link_strut = Strut.from_dict(overrides, strut)
+            if "strut" in entry:  # a nested table, as written by Manipulator.to_dict
+                link_strut = Strut.from_dict(entry["strut"], strut)
+                link_strut = Strut.from_dict(overrides, link_strut)
+            else:
+                link_strut = Strut.from_dict(overrides, strut)
             links.append(Link(pin=entry["pin"], direction=entry["direction"], strut=link_strut,
                               bc=entry.get("bc", bc), **joints))
         except ModelError as error:

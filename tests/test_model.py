@@ -192,3 +192,17 @@ def test_python_api_validation():
                     locked=["twist"])
     assert TABLE2_STRUT.massless().is_massless
     assert TABLE2_STRUT.eta_s == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("name", ["hexapod3", "bipod"])
+def test_the_resolved_model_in_bode_json_loads_back(name):
+    """The ``model`` key of bode.json is itself a valid model description."""
+    import json
+
+    original = preset(name).with_bc("pin-pin")
+    data = json.loads(json.dumps(original.to_dict()))
+    again = model_from_dict(data)
+    f = [0.5, 5.0, 500.0]
+    np.testing.assert_allclose(linearize(again).transfer_matrix(f).H,
+                               linearize(original).transfer_matrix(f).H, rtol=1e-13, atol=1e-16)
+    assert again.to_dict() == original.to_dict()
