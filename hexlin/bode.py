@@ -18,12 +18,14 @@ import numpy as np
 from . import __version__
 from .errors import ModelError
 from .geometry import PRESETS
-from .io import atomic_write, load_model, write_json, write_text
+from .io import atomic_write_all, json_writer, load_model, text_writer
 from .linear import INPUTS, OUTPUTS, linearize
 from .model import BOUNDARY_CONDITIONS
 from .plot import DIAGONAL, plot_transfer_matrix
 
 DEFAULT_MODEL = "hexapod2"
+#: Largest frequency grid accepted by --points (memory: 72 complex values per point).
+MAX_POINTS = 1_000_000
 
 
 class _Parser(argparse.ArgumentParser):
@@ -116,8 +118,8 @@ def frequency_grid(fmin: float, fmax: float, points: int) -> np.ndarray:
     if not (math.isfinite(fmax) and fmax > fmin):
         raise ModelError(f"--fmax: must be a finite frequency > fmin = {fmin!r} Hz, "
                          f"got {fmax!r}")
-    if points < 2:
-        raise ModelError(f"--points: must be an integer >= 2, got {points!r}")
+    if not 2 <= points <= MAX_POINTS:
+        raise ModelError(f"--points: must be an integer from 2 to {MAX_POINTS}, got {points!r}")
     grid = np.logspace(math.log10(fmin), math.log10(fmax), points)
     grid[0], grid[-1] = fmin, fmax
     return grid
@@ -191,6 +193,9 @@ def run(argv=None) -> int:
     bc = args.bc or ("both" if args.model is None else "model")
     if args.massless:
         manipulator = manipulator.massless()
+    if manipulator.has_compliant_joints and bc != "model":
+        raise ModelError(f"--bc: {bc!r} cannot be combined with compliant joints (the "
+                         "[joint] tables set the base joints); leave --bc out")
     if bc == "model":
         variants = [manipulator]
     elif bc == "both":
@@ -243,11 +248,16 @@ def run(argv=None) -> int:
         plt.close(fig)
 
     out = args.out
-    atomic_write(out / "bode.png", save_figure)
-    write_text(out / "bode.csv", _csv_text(runs))
+    if out.exists() and not out.is_dir():
+        raise ModelError(f"--out: {str(out)!r} exists and is not a folder")
+    writers = [(out / "bode.png", save_figure), (out / "bode.csv", text_writer(_csv_text(runs)))]
     if args.validate:
-        write_text(out / "bode_validation.csv", _validation_csv(validation))
-    write_json(out / "bode.json", document)
+        writers.append((out / "bode_validation.csv", text_writer(_validation_csv(validation))))
+    writers.append((out / "bode.json", json_writer(document)))
+    atomic_write_all(writers)
+    stale = out / "bode_validation.csv"
+    if not args.validate and stale.exists():  # from an earlier --validate run
+        stale.unlink()
 
     for r, label in zip(runs, labels):
         print(f"Natural frequencies: {label}")
@@ -285,6 +295,9 @@ def main(argv=None) -> int:
         return run(argv)
     except ModelError as error:
         print(f"hexlin.bode: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:
+        print(f"hexlin.bode: error: cannot write the outputs: {error}", file=sys.stderr)
         return 2
 
 

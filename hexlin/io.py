@@ -131,6 +131,8 @@ def load_model(source: str | os.PathLike) -> Manipulator:
         raise ModelError(f"model: file {text!r} does not exist") from None
     except tomllib.TOMLDecodeError as error:
         raise ModelError(f"model: {text!r} is not valid TOML: {error}") from None
+    except UnicodeDecodeError:
+        raise ModelError(f"model: {text!r} is not valid TOML: not UTF-8 text") from None
     except OSError as error:
         raise ModelError(f"model: cannot read {text!r}: {error.strerror}") from None
     return model_from_dict(data, name=path.stem)
@@ -169,6 +171,76 @@ def atomic_write(path: str | os.PathLike, write) -> Path:
     return path
 
 
+def atomic_write_all(writers) -> list:
+    """Write several files so that either all are replaced or none is.
+
+    Each file is first written to a temporary name beside its target; only when all
+    succeeded are they renamed into place.
+
+    Parameters
+    ----------
+    writers : sequence of (path-like, callable)
+        Target path and ``write(temporary_path)``.
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
+    for path, _ in writers:
+        if Path(path).is_dir():
+            raise IsADirectoryError(f"{os.fspath(path)!r} is a folder")
+    staged = []
+    try:
+        for path, write in writers:
+            path = Path(path)
+            tmp = path.parent / f".{path.name}.partial"
+            staged.append((tmp, path))
+            atomic_write(tmp, write)
+        for tmp, path in staged:
+            os.replace(tmp, path)
+    finally:
+        for tmp, _ in staged:
+            if tmp.exists():
+                tmp.unlink()
+    return [path for _, path in staged]
+
+
+def json_writer(data):
+    """A ``write(path)`` callable for :func:`atomic_write_all` that dumps JSON.
+
+    Parameters
+    ----------
+    data : object
+        JSON-serialisable data (no NaN or Infinity).
+
+    Returns
+    -------
+    callable
+    """
+    def write(tmp):
+        with open(tmp, "w") as stream:
+            json.dump(data, stream, indent=1, allow_nan=False)
+            stream.write("\n")
+    return write
+
+
+def text_writer(text: str):
+    """A ``write(path)`` callable for :func:`atomic_write_all` that writes text.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    callable
+    """
+    def write(tmp):
+        with open(tmp, "w") as stream:
+            stream.write(text)
+    return write
+
+
 def write_json(path, data) -> Path:
     """Atomically write ``data`` as JSON (no NaN or Infinity allowed).
 
@@ -182,11 +254,7 @@ def write_json(path, data) -> Path:
     -------
     pathlib.Path
     """
-    def write(tmp):
-        with open(tmp, "w") as stream:
-            json.dump(data, stream, indent=1, allow_nan=False)
-            stream.write("\n")
-    return atomic_write(path, write)
+    return atomic_write(path, json_writer(data))
 
 
 def write_text(path, text: str) -> Path:
@@ -201,7 +269,4 @@ def write_text(path, text: str) -> Path:
     -------
     pathlib.Path
     """
-    def write(tmp):
-        with open(tmp, "w") as stream:
-            stream.write(text)
-    return atomic_write(path, write)
+    return atomic_write(path, text_writer(text))

@@ -194,7 +194,7 @@ def joint_from_dict(data, where: str = "joint") -> JointStiffness:
     args = {}
     if "kind" in data:
         kind = data["kind"]
-        if kind not in _KINDS:
+        if not isinstance(kind, str) or kind not in _KINDS:
             raise ModelError(f"{where}.kind: must be one of {', '.join(_KINDS)}, got {kind!r}")
         base = _KINDS[kind]
         args = dict(axial=base.stiffness[0], shear=base.stiffness[1:3],

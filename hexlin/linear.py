@@ -303,6 +303,9 @@ def linearize(manipulator: Manipulator, joint_moments: bool = True) -> LinearMod
         moment = W[:, 6:9].sum(0) + (W[:, 3:6].sum(0) if joint_moments else 0.0)
         totals.append(np.vstack([force, moment]))
     free = [MOTIONS.index(m) for m in manipulator.free_motions]
+    if not free:
+        raise ModelError("locked: all six payload motions are locked, so ideal links have "
+                         "nothing left to move (compliant joints can still be analysed)")
     length = max(float(np.mean([np.linalg.norm(link.base_joint) for link in manipulator.links])),
                  1e-3)
     Kf = K[np.ix_(free, free)]

@@ -67,6 +67,16 @@ def rotation_321(psi: float, theta: float, phi: float) -> np.ndarray:
     return rz @ ry @ rx
 
 
+class _ValueEquality:
+    """Equality and hashing by value (the plain-data form), for classes holding arrays."""
+
+    def __eq__(self, other):
+        return type(other) is type(self) and self.to_dict() == other.to_dict()
+
+    def __hash__(self):
+        return hash(repr(self.to_dict()))
+
+
 @dataclass(frozen=True)
 class Strut:
     """One strut: two rigid pieces joined by an axial spring ``k`` and dashpot ``c``.
@@ -148,8 +158,8 @@ class Strut:
         return cls(**merged)
 
 
-@dataclass(frozen=True)
-class Payload:
+@dataclass(frozen=True, eq=False)
+class Payload(_ValueEquality):
     """The isolated equipment: a rigid body.
 
     Parameters
@@ -206,8 +216,8 @@ class Payload:
                 "orientation": list(self.orientation)}
 
 
-@dataclass(frozen=True)
-class Link:
+@dataclass(frozen=True, eq=False)
+class Link(_ValueEquality):
     """One link of the manipulator.
 
     Parameters
@@ -266,8 +276,8 @@ class Link:
         return data
 
 
-@dataclass(frozen=True)
-class Manipulator:
+@dataclass(frozen=True, eq=False)
+class Manipulator(_ValueEquality):
     """A payload on any number of links: the model every analysis takes.
 
     Parameters

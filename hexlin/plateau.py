@@ -102,6 +102,9 @@ def bipod_parameters(manipulator: Manipulator) -> dict:
         if link.bc != "pin-pin":
             raise ModelError(f"links[{i}].bc: the closed forms of Sec. 2.3 are for pin-pin "
                              f"links, got {link.bc!r}")
+        if link.joint is not None or link.top_joint is not None:
+            raise ModelError(f"links[{i}].joint: the closed forms of Sec. 2.3 are for ideal "
+                             "pin-pin joints; remove the compliant joint tables")
     cosine = float(first.direction @ second.direction)
     if abs(cosine) > 1e-9:
         angle = math.degrees(math.acos(max(-1.0, min(1.0, cosine))))

@@ -321,6 +321,10 @@ class NonlinearModel:
     def __init__(self, manipulator: Manipulator, joint_moments: bool = True):
         if not isinstance(manipulator, Manipulator):
             raise ModelError(f"model: must be a Manipulator, got {manipulator!r}")
+        if manipulator.has_compliant_joints:
+            raise ModelError("joint: the time-domain model covers the ideal pin-slider and "
+                             "pin-pin links only; remove the compliant [joint] tables to "
+                             "validate in the time domain")
         self.manipulator = manipulator
         self.joint_moments = bool(joint_moments)
         payload = manipulator.payload
@@ -1404,8 +1408,9 @@ def validate(model: Manipulator, frequencies_hz, inputs, outputs=None, executor=
             if complete:
                 own_pool.shutdown(wait=True)
             else:
+                processes = list((getattr(own_pool, "_processes", None) or {}).values())
                 own_pool.shutdown(wait=False, cancel_futures=True)
-                for process in list(getattr(own_pool, "_processes", {}).values()):
+                for process in processes:
                     process.terminate()
     H_linear = linear.transfer_matrix(f).H
     return ValidationResult(frequency_hz=f, inputs=cols, outputs=rows, H_time=H_time,

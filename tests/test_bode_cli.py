@@ -108,3 +108,30 @@ def test_validate_adds_time_domain_points(tmp_path):
         assert abs(r["time_db"] - r["linear_db"]) < 0.1
     with open(tmp_path / "bode_validation.csv") as stream:
         assert len(list(csv.reader(stream))) == 3
+
+
+def test_output_path_problems_are_one_line_and_replace_nothing(tmp_path):
+    target = tmp_path / "afile"
+    target.write_text("keep")
+    result = run_cli("--points", "3", "--out", str(target))
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert target.read_text() == "keep"
+    out = tmp_path / "o"
+    (out / "bode.json").mkdir(parents=True)
+    result = run_cli("--points", "3", "--out", str(out))
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in out.iterdir()) == ["bode.json"]  # nothing else written
+
+
+def test_compliant_models_reject_bc_and_time_domain(tmp_path):
+    model = tmp_path / "j.toml"
+    model.write_text(
+        "[payload]\nmass = 25.0\ninertia = [0.7608, 0.7608, 0.48]\n"
+        "[strut]\nL = 0.3\nk = 5.0e3\nc = 7.2\n"
+        "[joint]\nkind = \"planar\"\nshear = 500.0\n"
+        "[hexapod]\nr_t = 0.245\nbeta = 1.5707963267948966\ngamma = 1.5707963267948966\n")
+    for extra in (["--bc", "both"], ["--validate", "1"]):
+        result = run_cli(str(model), "--points", "3", *extra, "--out", str(tmp_path / "o"))
+        assert result.returncode == 2, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
+    assert main([str(model), "--points", "3", "--out", str(tmp_path / "ok")]) == 0

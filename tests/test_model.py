@@ -206,3 +206,20 @@ def test_the_resolved_model_in_bode_json_loads_back(name):
     np.testing.assert_allclose(linearize(again).transfer_matrix(f).H,
                                linearize(original).transfer_matrix(f).H, rtol=1e-13, atol=1e-16)
     assert again.to_dict() == original.to_dict()
+
+
+def test_more_bad_descriptions(tmp_path):
+    with pytest.raises(ModelError, match="locked: all six"):
+        linearize(model_from_dict({**GOOD, "locked": ["x", "y", "z", "rx", "ry", "rz"]}))
+    with pytest.raises(ModelError, match="joint.kind: must be one of"):
+        model_from_dict({**GOOD, "joint": {"kind": ["planar"]}})
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(b'name = "\xff\xfe"\n')
+    with pytest.raises(ModelError, match="not UTF-8"):
+        load_model(bad)
+
+
+def test_descriptions_compare_and_hash_by_value():
+    assert preset("hexapod2") == preset("hexapod2")
+    assert preset("hexapod2") != preset("hexapod1")
+    assert len({preset("hexapod3"), preset("hexapod3")}) == 1

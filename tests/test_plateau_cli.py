@@ -280,3 +280,21 @@ def test_bipod_parameters_rejects_non_bipods():
 def test_module_docstring_states_the_syntax():
     import hexlin.plateau as plateau
     assert "--k 4e3" in textwrap.dedent(plateau.__doc__)
+
+
+def test_compliant_joints_are_rejected(tmp_path):
+    import subprocess
+    import sys
+
+    model = tmp_path / "b.toml"
+    model.write_text(
+        "[payload]\nmass = 25.0\ninertia = [1, 1, 1]\n"
+        "[strut]\nL = 0.3\nk = 5.0e3\nc = 7.2\neta_t = 0.7\nm_t = 0.6\nI_t = 2.5e-3\n"
+        "eta_b = 0.2\nm_b = 0.4\nI_b = 1.9e-3\n"
+        "[joint]\nkind = \"spherical\"\nbending = 1.0\n"
+        "[[links]]\npin = [0, 0, 0]\ndirection = [-1, 0, -1]\nbc = \"pin-pin\"\n"
+        "[[links]]\npin = [0, 0, 0]\ndirection = [1, 0, -1]\nbc = \"pin-pin\"\n")
+    result = subprocess.run([sys.executable, "-m", "hexlin.plateau", str(model)],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "joint" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
