@@ -95,7 +95,8 @@ def parse_entries(text: str):
         if len(item) != 2 or not item.isdigit() or not all("1" <= c <= "6" for c in item):
             raise ModelError(f"--entries: {item!r} is not a row-column pair like 11 or 15 "
                              "(digits 1-6); or use 'diag' or 'all'")
-        entries.append((int(item[0]), int(item[1])))
+        if (int(item[0]), int(item[1])) not in entries:
+            entries.append((int(item[0]), int(item[1])))
     return entries
 
 

@@ -248,11 +248,13 @@ def _check_constrained(K: np.ndarray, coordinates, length: float) -> None:
     scale = np.array([1.0 if c in ("x", "y", "z") else length for c in coordinates])
     k_hat = K / np.outer(scale, scale)
     values, vectors = np.linalg.eigh(k_hat)
-    if values.max() <= 0 or values.min() < 1e-9 * values.max():
+    free = int(np.sum(values <= 1e-9 * max(values.max(), 0.0)))
+    if free:
         motion = _describe(vectors[:, 0] / scale, coordinates)
+        count = "" if free == 1 else f" ({free} independent motions are free, this among them)"
         raise ModelError(
-            f"links: the geometry leaves the payload's {motion} unconstrained (no strut "
-            "resists it); add or reorient links, or lock it (locked = [...] with "
+            f"links: the geometry leaves the payload's {motion} unconstrained{count} (no "
+            "strut resists it); add or reorient links, or lock it (locked = [...] with "
             f"{', '.join(MOTIONS)})")
 
 

@@ -34,7 +34,7 @@ import numpy as np
 import sympy as sp
 
 from .errors import ModelError
-from .io import atomic_write, load_model, write_text
+from .io import atomic_write, atomic_write_all, load_model, text_writer
 from .model import Manipulator
 from .symbolic import bipod
 
@@ -460,12 +460,21 @@ def run(argv=None) -> str:
     report = bipod_report(values, alpha=alpha, solve_zero=args.solve_zero,
                           name=manipulator.name)
     text = FORMATTERS[args.format](report)
+    writers = []
     if args.png is not None:
-        plot_fig3(values, args.png, title=f"{manipulator.name}: lambda = {report['lambda']:.4g}")
+        import matplotlib.pyplot as plt
+
+        fig = plot_fig3(values, None, title=f"{manipulator.name}: lambda = "
+                                            f"{report['lambda']:.4g}")
+        writers.append((args.png, lambda tmp: fig.savefig(tmp, format="png", dpi=120)))
     if args.output is not None:
-        write_text(args.output, text)
-        return ""
-    return text
+        writers.append((args.output, text_writer(text)))
+    try:
+        atomic_write_all(writers)  # the figure and the report, or neither
+    finally:
+        if args.png is not None:
+            plt.close(fig)
+    return "" if args.output is not None else text
 
 
 def main(argv=None) -> int:

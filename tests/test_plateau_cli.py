@@ -298,3 +298,12 @@ def test_compliant_joints_are_rejected(tmp_path):
                             capture_output=True, text=True)
     assert result.returncode == 2 and "joint" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_png_is_not_written_when_the_report_cannot_be(tmp_path):
+    from hexlin.plateau import main
+
+    png = tmp_path / "fig3.png"
+    (tmp_path / "blocked").mkdir()  # the report path is a folder: it cannot be written
+    assert main(["--png", str(png), "--output", str(tmp_path / "blocked")]) == 2
+    assert not png.exists()
