@@ -37,3 +37,26 @@ def vector(value: Any, name: str, size: int = 3) -> np.ndarray:
     if len(value) != size:
         raise ModelError(f"{name}: must be a list of {size} numbers, got {len(value)} entries")
     return np.array([number(v, f"{name}[{i}]", minimum=None) for i, v in enumerate(value)])
+
+
+def known_keys(data, valid, where: str = "", what: str = "key", listed=None) -> None:
+    """Raise a ModelError naming the first key of ``data`` that is not in ``valid``.
+
+    Parameters
+    ----------
+    data : mapping
+        The table read from a model description.
+    valid : iterable of str
+        Accepted keys.
+    where : str
+        Prefix of the field name, e.g. ``"payload"`` or ``"links[2]"``.
+    what : str
+        What a key is called in the message (``"key"``, ``"strut property"``, ...).
+    listed : str, optional
+        The text after "valid:"; default the valid keys joined by commas.
+    """
+    unknown = sorted(set(data) - set(valid))
+    if unknown:
+        prefix = f"{where}." if where else ""
+        raise ModelError(f"{prefix}{unknown[0]}: unknown {what}; valid: "
+                         + (listed if listed is not None else ", ".join(valid)))

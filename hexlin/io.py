@@ -14,6 +14,7 @@ import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 
+from ._validate import known_keys
 from .errors import ModelError
 from .geometry import PRESETS, hexapod_links, preset
 from .joints import joint_from_dict
@@ -42,10 +43,7 @@ def _table(data: Mapping, key: str, required: bool = True):
 
 
 def _check_keys(data: Mapping, valid, where: str):
-    unknown = sorted(set(data) - set(valid))
-    if unknown:
-        prefix = f"{where}." if where else ""
-        raise ModelError(f"{prefix}{unknown[0]}: unknown key; valid keys: {', '.join(valid)}")
+    known_keys(data, valid, where, what="key")
 
 
 def model_from_dict(data: Mapping, name: str = "model") -> Manipulator:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import known_keys
 from ._validate import number as _number
 from .errors import ModelError
 
@@ -187,10 +188,7 @@ def joint_from_dict(data, where: str = "joint") -> JointStiffness:
     """
     if not isinstance(data, Mapping):
         raise ModelError(f"{where}: must be a table of joint stiffness values, got {data!r}")
-    unknown = sorted(set(data) - set(_JOINT_FIELDS))
-    if unknown:
-        raise ModelError(f"{where}.{unknown[0]}: unknown joint field; valid: "
-                         + ", ".join(_JOINT_FIELDS))
+    known_keys(data, _JOINT_FIELDS, where, what="joint field")
     args = {}
     if "kind" in data:
         kind = data["kind"]

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ._validate import number as _number
+from ._validate import known_keys
 from ._validate import vector as _vector
 from .errors import ModelError
 from .joints import JointStiffness, joint_from_dict
@@ -146,10 +147,7 @@ class Strut:
         """Build a strut from a mapping, taking missing fields from ``defaults``."""
         if not isinstance(data, Mapping):
             raise ModelError(f"strut: must be a table of strut properties, got {data!r}")
-        unknown = sorted(set(data) - set(STRUT_FIELDS))
-        if unknown:
-            raise ModelError(f"strut.{unknown[0]}: unknown strut property; valid: "
-                             + ", ".join(STRUT_FIELDS))
+        known_keys(data, STRUT_FIELDS, "strut", what="strut property")
         merged = defaults.to_dict() if defaults is not None else {}
         merged.update(data)
         missing = [name for name in ("L", "k") if name not in merged]
@@ -382,12 +380,10 @@ def links_from_dicts(entries: Iterable, strut: Strut | None, bc: str, joint=None
         prefix = f"links[{i}]."
         if not isinstance(entry, Mapping):
             raise ModelError(f"links[{i}]: must be a table with pin and direction, got {entry!r}")
-        unknown = sorted(set(entry) - {"pin", "direction", "bc", "joint", "top_joint",
-                                       "strut", *STRUT_FIELDS})
-        if unknown:
-            raise ModelError(f"{prefix}{unknown[0]}: unknown link field; valid: pin, direction, "
-                             "bc, joint, top_joint, strut (a table) and the strut properties "
-                             + ", ".join(STRUT_FIELDS))
+        known_keys(entry, {"pin", "direction", "bc", "joint", "top_joint", "strut",
+                           *STRUT_FIELDS}, f"links[{i}]", what="link field",
+                   listed="pin, direction, bc, joint, top_joint, strut (a table) and the "
+                          "strut properties " + ", ".join(STRUT_FIELDS))
         joints = {name: (joint_from_dict(entry[name], where=f"links[{i}].{name}")
                          if name in entry else default)
                   for name, default in (("joint", joint), ("top_joint", top_joint))}
