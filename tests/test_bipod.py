@@ -316,6 +316,7 @@ def test_lambda_zero_design_random(values, parameter):
         grid = np.linspace(lo, hi, 20001)
         lam = np.array([bipod.coefficients({**values, parameter: x})["lambda"]
                         for x in grid[::400]])
+        lam = np.where(np.abs(lam) < 1e-12, 0.0, lam)   # round-off is not a sign change
         assert np.all(lam >= 0) or np.all(lam <= 0)     # no sign change: no root
         return
     assert abs(design.lam) < 1e-12
