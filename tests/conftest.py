@@ -1,13 +1,20 @@
 import math
+import os
 
 import numpy as np
 import pytest
+from hypothesis import settings
 from hypothesis import strategies as st
 
 from hexlin.geometry import TABLE2_STRUT
 from hexlin.model import Link, Manipulator, Payload, Strut
 
 PRESET_HEXAPODS = ("hexapod1", "hexapod2", "hexapod3")
+
+# CI runs the same examples every time (set CI=true); locally hypothesis explores freely.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 @pytest.fixture(autouse=True)
