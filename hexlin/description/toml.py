@@ -111,8 +111,8 @@ def _locked(value):
 MAX_FILE_BYTES = 16 * 2 ** 20
 
 
-def read_text(path, field: str, limit: int = MAX_FILE_BYTES) -> str:
-    """The UTF-8 text of a regular file, at most ``limit`` bytes, or a ModelError.
+def read_bytes(path, field: str, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of a regular file, at most ``limit`` of them, or a ModelError.
 
     A FIFO, a device (``/dev/zero``) or a folder is refused before anything is read.
 
@@ -127,7 +127,7 @@ def read_text(path, field: str, limit: int = MAX_FILE_BYTES) -> str:
 
     Returns
     -------
-    str
+    bytes
     """
     text = os.fspath(path)
     try:
@@ -140,7 +140,7 @@ def read_text(path, field: str, limit: int = MAX_FILE_BYTES) -> str:
         raise ModelError(f"{field}: {shown(text)} is not a regular file")
     if info.st_size > limit:
         raise ModelError(f"{field}: {shown(text)} has {info.st_size} bytes, more than the "
-                         f"{limit} a description may have")
+                         f"{limit} accepted")
     try:
         with open(text, "rb") as stream:
             data = stream.read(limit + 1)
@@ -148,10 +148,29 @@ def read_text(path, field: str, limit: int = MAX_FILE_BYTES) -> str:
         raise ModelError(f"{field}: cannot read {shown(text)}: {error.strerror}") from None
     if len(data) > limit:
         raise ModelError(f"{field}: {shown(text)} is larger than {limit} bytes")
+    return data
+
+
+def read_text(path, field: str, limit: int = MAX_FILE_BYTES) -> str:
+    """The UTF-8 text of a regular file, at most ``limit`` bytes (:func:`read_bytes`).
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    field : str
+        What the file is, for the message (``model``, ``sources``, ...).
+    limit : int
+        Largest size accepted (bytes).
+
+    Returns
+    -------
+    str
+    """
     try:
-        return data.decode("utf-8")
+        return read_bytes(path, field, limit).decode("utf-8")
     except UnicodeDecodeError:
-        raise ModelError(f"{field}: {shown(text)} is not UTF-8 text") from None
+        raise ModelError(f"{field}: {shown(os.fspath(path))} is not UTF-8 text") from None
 
 
 def parse_toml(text: str, path, field: str) -> dict:

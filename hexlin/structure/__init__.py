@@ -1,15 +1,18 @@
 """The isolator on a real structure (issue 15): structure descriptions and the coupling.
 
 :mod:`hexlin.structure.description` reads what the base stands on (a rigid body on an
-optional mount, mass, damping and stiffness matrices, or modal data);
+optional mount, mass, damping and stiffness matrices, from numpy, ``.npz`` or Nastran
+OP4 files, :func:`~hexlin.description.op4.read_op4`, or modal data);
 :mod:`hexlin.structure.frf` reads receptance FRFs (``.npz`` or UFF 58);
 :mod:`hexlin.structure.coupling` couples it to an isolator's linear model in the
 frequency domain and in the time domain.
 """
 
+from ..description.op4 import read_op4
 from .coupling import CoupledSystem, couple
 from .description import Structure, load_structure, matrices, modal, rigid, structure_from_dict
 from .frf import FRFStructure, frf, read_uff58, write_uff58
 
 __all__ = ["CoupledSystem", "FRFStructure", "Structure", "couple", "frf", "load_structure",
-           "matrices", "modal", "read_uff58", "rigid", "structure_from_dict", "write_uff58"]
+           "matrices", "modal", "read_op4", "read_uff58", "rigid", "structure_from_dict",
+           "write_uff58"]

@@ -14,8 +14,12 @@ Three kinds (the structure file's ``[structure] kind``):
   ``interface``: the six DOFs (0-based indices) that carry the translation x, y, z of
   the base point G and the rotation about x, y, z of the base there (world axes: one
   interface node at G, all base joints moving with it); optional ``outputs``: names of
-  other DOFs (an instrument), a table ``name = index``. The arrays come from numpy or
-  from an ``.npz`` file (keys ``M``, ``K``, ``C``). Instead of ``interface``,
+  other DOFs (an instrument), a table ``name = index``. The arrays come from numpy, from
+  an ``.npz`` file or from a Nastran OUTPUT4 file (``.op4``,
+  :func:`hexlin.description.op4.read_op4`): ``M``, ``K``, ``C`` if the file has them,
+  else Nastran's ``MAA``, ``KAA``, ``BAA`` or ``MHH``, ``KHH``, ``BHH``
+  (:data:`MATRIX_NAMES`), or the names given in ``[structure.matrix_names]``
+  (``M = "MGG"``, ...). Instead of ``interface``,
   ``joints`` lists the DOFs of each base joint (per-joint base ports,
   :mod:`hexlin.structure.ports`): a flexible base under the joints.
 - ``modal``: natural frequencies, modal damping and mass-normalised mode shapes at the
@@ -37,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..conventions import MOTIONS
+from ..description.op4 import read_op4
 from ..description.toml import read_toml
 from ..description.validate import indices
 from ..errors import ModelError, shown
@@ -46,9 +51,13 @@ from .frf import FRFStructure, load_frf
 KINDS = ("rigid", "matrices", "modal", "frf")
 #: Largest structure (DOF) accepted.
 MAX_DOF = 20_000
+#: The names of M, K and C looked for in a matrices file (``.npz`` or ``.op4``) without
+#: ``[structure.matrix_names]``, in this order: hexlin's own, then Nastran's a-set
+#: (``MAA``, ``KAA``, damping ``BAA``) and modal (``MHH``, ``KHH``, ``BHH``) matrices.
+MATRIX_NAMES = (("M", "K", "C"), ("MAA", "KAA", "BAA"), ("MHH", "KHH", "BHH"))
 _STRUCTURE_KEYS = {"rigid": ("kind", "name", "mass", "inertia", "cm", "mount"),
-                   "matrices": ("kind", "name", "file", "M", "K", "C", "modal_damping",
-                                "rayleigh", "interface", "joints", "outputs"),
+                   "matrices": ("kind", "name", "file", "matrix_names", "M", "K", "C",
+                                "modal_damping", "rayleigh", "interface", "joints", "outputs"),
                    "modal": ("kind", "name", "file", "modal_damping", "outputs"),
                    "frf": ("kind", "name", "file", "interface", "joints", "outputs")}
 
@@ -543,7 +552,7 @@ def structure_from_dict(data, name: str = "structure", folder=None) -> Structure
     name : str
         A label (the file's stem).
     folder : path-like, optional
-        Where a relative ``file`` (``.npz`` with M, K, C) is looked up.
+        Where a relative ``file`` (``.npz``, ``.op4`` or UFF) is looked up.
 
     Returns
     -------
@@ -603,16 +612,20 @@ def structure_from_dict(data, name: str = "structure", folder=None) -> Structure
         return modal(arrays["frequencies_hz"], table.get("modal_damping", 0.0),
                      interface=arrays.get("interface"), joints=arrays.get("joints"),
                      outputs=arrays.get("outputs"), output_names=names, name=name)
-    arrays = {}
+    arrays, found = {}, None
     if "file" in table:
-        arrays = _npz(table["file"], folder)
+        arrays, found = _matrix_file(table["file"], table.get("matrix_names"), folder)
+    elif "matrix_names" in table:
+        raise ModelError("structure.matrix_names: names the matrices of a file; give file "
+                         "(an .npz or .op4)")
     for key in ("M", "K", "C"):
         if key in table:
             arrays[key] = table[key]
     for key in ("M", "K"):
         if key not in arrays:
-            raise ModelError(f"structure.{key}: missing (a matrix in the file or in the "
-                             "npz 'file')")
+            where = ("a matrix in the structure file or in the .npz or .op4 'file'"
+                     if found is None else f"{found}: name them in [structure.matrix_names]")
+            raise ModelError(f"structure.{key}: missing ({where})")
     outputs = table.get("outputs")
     if outputs is not None and not isinstance(outputs, dict):
         raise ModelError(f"structure.outputs: must be a table name = DOF index, got "
@@ -629,22 +642,55 @@ def structure_from_dict(data, name: str = "structure", folder=None) -> Structure
                     name=name, joints=table.get("joints"))
 
 
-def _npz(value, folder, keys=("M", "K", "C")) -> dict:
+def _file(value, folder, suffixes) -> Path:
+    kinds = " or ".join(suffixes)
     if not isinstance(value, str):
-        raise ModelError(f"structure.file: must be the path of an .npz file, got {shown(value)}")
+        raise ModelError(f"structure.file: must be the path of an {kinds} file, got "
+                         f"{shown(value)}")
     path = Path(value)
     if not path.is_absolute() and folder is not None:
         path = Path(folder) / path
-    if path.suffix.lower() != ".npz":
-        raise ModelError(f"structure.file: must end in .npz, got {shown(value)}")
+    if path.suffix.lower() not in suffixes:
+        raise ModelError(f"structure.file: must end in {kinds}, got {shown(value)}")
     if not path.is_file():
         raise ModelError(f"structure.file: {shown(os.fspath(path))} does not exist")
+    return path
+
+
+def _npz(value, folder, keys=None) -> dict:
+    path = value if isinstance(value, Path) else _file(value, folder, (".npz",))
     try:
         with np.load(path, allow_pickle=False) as data:
-            return {k: np.array(data[k]) for k in data.files if k in keys}
+            return {k: np.array(data[k]) for k in data.files if keys is None or k in keys}
     except (OSError, ValueError) as error:
         raise ModelError(f"structure.file: cannot read {shown(os.fspath(path))} as .npz "
                          f"({str(error)[:100]})") from None
+
+
+def _matrix_file(value, names, folder) -> tuple:
+    """M, K (and C) of an .npz or .op4 file, picked by ``names`` or :data:`MATRIX_NAMES`;
+    and what the file holds, for a message."""
+    path = _file(value, folder, (".npz", ".op4"))
+    if path.suffix.lower() == ".op4":
+        arrays = read_op4(path, "structure.file")
+    else:
+        arrays = _npz(path, folder)
+    found = f"{path.name} has {', '.join(arrays) or 'no arrays'}"
+    if names is None:
+        complete = [r for r in MATRIX_NAMES if r[0] in arrays and r[1] in arrays]
+        partial = [r for r in MATRIX_NAMES if r[0] in arrays or r[1] in arrays]
+        roles = (complete or partial or [()])[0]
+        return {k: arrays[v] for k, v in zip("MKC", roles) if v in arrays}, found
+    if not isinstance(names, dict):
+        raise ModelError("structure.matrix_names: must be a table like { M = \"MAA\", K = "
+                         f"\"KAA\" }}, got {shown(names)}")
+    for role, name in names.items():
+        if role not in ("M", "K", "C"):
+            raise ModelError(f"structure.matrix_names.{role}: unknown (valid: M, K, C)")
+        if not isinstance(name, str) or name not in arrays:
+            raise ModelError(f"structure.matrix_names.{role}: {shown(name)} is not in the "
+                             f"file ({found})")
+    return {role: arrays[name] for role, name in names.items()}, found
 
 
 def load_structure(source) -> Structure:
