@@ -657,8 +657,11 @@ def test_example_panel_matrices_and_modes_agree_and_its_files_load(tmp_path):
     files = write_panel(tmp_path, n_modes=40)
     d = couple(iso, load_structure(files["matrices"])).transfer_matrix(F, inputs=inputs).H
     e = couple(iso, load_structure(files["modal"])).transfer_matrix(F[:3], inputs=inputs).H
+    c = couple(iso, panel_modal(40, residual=True)).transfer_matrix(F[:3], inputs=inputs).H
     assert np.abs(d - a).max() < 1e-12 * np.abs(a).max()
     assert np.allclose(e, c, rtol=1e-10, atol=1e-14 * np.abs(c).max())
+    bare = write_panel(tmp_path / "bare", n_modes=40, residual=False)
+    assert load_structure(bare["modal"]).residual is None
 
 
 @pytest.mark.parametrize("key", ["matrices", "per joint", "rigid free"])
@@ -702,3 +705,165 @@ def test_bode_cli_on_an_frf_structure(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert "structure.frequency_hz: the FRFs cover 1-100 Hz" in err
     assert not (tmp_path / "bad").exists()
+
+
+# --- residual flexibility of truncated modes --------------------------------------------------
+
+BAND = np.logspace(0, np.log10(150.0), 50)  # below the 10-mode set's highest mode (~300 Hz)
+
+
+@functools.lru_cache(maxsize=None)
+def _panel_reference(bc):
+    from hexlin.structure.examples import panel
+    return couple(model(bc), panel())
+
+
+@pytest.mark.parametrize("bc", ["pin-slider", "pin-pin"])
+def test_truncated_modes_plus_residual_error_is_reported_and_falls_as_modes_are_added(bc):
+    """The worst relative error of the coupled H (base wrench, instrument acceleration, payload
+    motion per payload wrench and instrument force) over 1-150 Hz against the panel's
+    matrices: with the exact residual it falls monotonically as modes are added and is at
+    least 10x below the truncated modes' alone; in the static limit the residual is exact."""
+    from hexlin.structure import truncation_error
+    from hexlin.structure.examples import panel, panel_modal
+    iso = model(bc)
+    spec = dict(inputs=["payload_wrench", "structure_force"],
+                outputs=["base_wrench", "structure_acceleration", "payload_motion"])
+    static = dict(inputs=spec["inputs"], outputs=["base_wrench", "structure_motion",
+                                                  "payload_motion"])
+    errors = {}
+    exact = couple(iso, panel())
+    reference = exact.transfer_matrix(BAND, **spec), exact.transfer_matrix([1e-7], **static)
+    for n in (10, 20, 40):
+        for residual in (False, True):
+            structure = panel_modal(n, residual=residual)
+            band = truncation_error(iso, structure, reference[0], BAND, **spec).max()
+            limit = truncation_error(iso, structure, reference[1], [1e-7], **static).max()
+            errors[n, residual] = band, limit
+            print(f"{bc}: {n} modes{' + residual' if residual else ''}: worst relative error "
+                  f"1-150 Hz {band:.2e}, static {limit:.2e}")
+    with_r = [errors[n, True][0] for n in (10, 20, 40)]
+    without = [errors[n, False][0] for n in (10, 20, 40)]
+    assert with_r[0] > with_r[1] > with_r[2], with_r
+    assert all(a <= b / 10 for a, b in zip(with_r, without)), (with_r, without)
+    assert max(errors[n, True][1] for n in (10, 20, 40)) < 1e-10
+    assert min(errors[n, False][1] for n in (10, 20, 40)) > 1e-2  # truncation alone: not
+
+
+@pytest.mark.parametrize("bc", ["pin-slider", "pin-pin"])
+def test_residual_coupling_is_reciprocal_and_its_accelerations_are_s2_times_motions(bc):
+    from hexlin.structure.examples import panel_modal
+    iso = model(bc)
+    system = couple(iso, panel_modal(10, residual=True))
+    inputs = ["payload_wrench", "structure_force"]
+    H = space_payload(system.transfer_matrix(F, inputs=inputs,
+                                             outputs=["payload_motion", "structure_motion"]).H,
+                      iso)
+    scale = np.abs(H).max(axis=(1, 2))[:, None, None]
+    assert (np.abs(H - np.swapaxes(H, 1, 2)) / scale).max() < 1e-10
+    # the residual's static term seen at the instrument is s^2 R f in its acceleration
+    for motion, acceleration in (("structure_motion", "structure_acceleration"),
+                                 ("payload_motion", "payload_acceleration")):
+        x = system.transfer_matrix(F, inputs=inputs, outputs=motion).H
+        a = system.transfer_matrix(F, inputs=inputs, outputs=acceleration).H
+        s2 = (2j * np.pi * F)[:, None, None] ** 2
+        assert np.abs(a - s2 * x).max() < 1e-12 * np.abs(a).max()
+
+
+def test_residual_poles_are_the_descriptor_pencils_and_converge_to_the_matrices():
+    """With a residual the coupled system is a descriptor system (massless attachment
+    coordinates): its finite poles make the coupled dynamic matrix singular, the coupled
+    natural frequencies below 150 Hz are 100x closer to the matrices' than without it, and
+    the regular state space is refused with one line."""
+    from hexlin.structure.examples import panel_modal
+    iso = model("pin-slider")
+    reference = _panel_reference("pin-slider").natural_frequencies()
+    reference = reference[reference < 150.0]
+    gaps = {}
+    for residual in (False, True):
+        system = couple(iso, panel_modal(20, residual=residual))
+        fn = system.natural_frequencies()
+        gaps[residual] = np.abs(fn[:len(reference)] / reference - 1).max()
+    assert gaps[True] < gaps[False] / 100 and gaps[True] < 5e-3, gaps
+    E, A = system._pencil
+    for lam in system.poles()[::9]:
+        sv = np.linalg.svd(lam * E - A, compute_uv=False)
+        assert sv[-1] < 1e-12 * sv[0]
+    assert np.all(system.damping_ratios() > 0)
+    with pytest.raises(ModelError, match="^structure.residual: a modal structure with residual "
+                                         "flexibility has no regular state space"):
+        system.state_space()
+    with pytest.raises(ModelError, match="^method: no modal form"):
+        system.transfer_matrix(F, method="modal")
+
+
+def test_complete_modes_with_zero_residual_and_a_residual_at_G():
+    """A zero residual changes nothing (complete modes: the matrices' answer to 1e-8); at G
+    (interface node) the residual of the truncated modes makes the static compliance exact."""
+    from hexlin.structure import modal
+    p = panel()
+    w2, phi = scipy.linalg.eigh(p.K, p.M)
+    rows = list(p.interface) + list(p.output_dofs.values())
+    iso = model("pin-pin")
+    full = couple(iso, matrices(p.M, p.K, modal_damping=0.02, interface=p.interface,
+                                outputs=p.output_dofs))
+
+    def as_modal(k, R):
+        return modal(np.sqrt(w2[:k]) / (2 * np.pi), 0.02, interface=phi[p.interface, :k],
+                     outputs=phi[list(p.output_dofs.values()), :k],
+                     output_names=list(p.output_dofs), residual=R)
+    spec = dict(inputs=["payload_wrench", "structure_force"],
+                outputs=["base_wrench", "structure_motion", "payload_motion"])
+    a = full.transfer_matrix(F, **spec).H
+    b = couple(iso, as_modal(9, np.zeros((8, 8)))).transfer_matrix(F, **spec).H
+    assert (np.abs(a - b).max(axis=(1, 2)) / np.abs(a).max(axis=(1, 2))).max() < 1e-8
+    R = np.linalg.inv(p.K)[np.ix_(rows, rows)] - (phi[rows, :3] / w2[:3]) @ phi[rows, :3].T
+    a0 = full.transfer_matrix([1e-7], **spec).H
+    c0 = couple(iso, as_modal(3, R)).transfer_matrix([1e-7], **spec).H
+    d0 = couple(iso, as_modal(3, None)).transfer_matrix([1e-7], **spec).H
+    row = np.abs(a0).max(axis=2, keepdims=True)  # outputs differ in units
+    assert (np.abs(c0 - a0) / row).max() < 1e-10
+    assert (np.abs(d0 - a0) / row).max() > 1e-2
+
+
+def test_residual_in_the_modal_npz(tmp_path):
+    from hexlin.structure.examples import panel_modal
+    m = panel_modal(12, residual=True)
+    np.savez(tmp_path / "modes.npz", frequencies_hz=np.sqrt(np.diag(m.K)) / (2 * np.pi),
+             joints=m.shapes["joints"].reshape(6, 6, -1), outputs=m.shapes["outputs"],
+             residual=m.residual)
+    (tmp_path / "modes.toml").write_text(
+        '[structure]\nkind = "modal"\nfile = "modes.npz"\nmodal_damping = 0.01\n'
+        'outputs = ["instrument_x", "instrument_y", "instrument_z"]\n')
+    loaded = load_structure(tmp_path / "modes.toml")
+    assert loaded.to_dict()["residual"] == "39 x 39"
+    Ha = couple(model("pin-pin"), m).transfer_matrix(F, outputs="base_wrench").H
+    Hb = couple(model("pin-pin"), loaded).transfer_matrix(F, outputs="base_wrench").H
+    assert np.array_equal(Ha, Hb)
+    bad = m.residual.copy()
+    bad[0, 0] = -abs(bad).max()
+    np.savez(tmp_path / "modes.npz", frequencies_hz=np.sqrt(np.diag(m.K)) / (2 * np.pi),
+             joints=m.shapes["joints"].reshape(6, 6, -1), outputs=m.shapes["outputs"],
+             residual=bad)
+    with pytest.raises(ModelError, match="^structure.residual: must be positive semi-definite"):
+        load_structure(tmp_path / "modes.toml")
+
+
+@pytest.mark.parametrize("residual, message", [
+    (np.array([[1.0, 2.0], [0.0, 1.0]]) * 1e-6, "must be symmetric; residual[0,1]"),
+    (np.diag([1e-6, -1e-6]), "must be positive semi-definite (a static compliance); smallest "
+                             "eigenvalue -1e-06"),
+    (np.eye(3), "must be 8 x 8 (the interface or joint rows, then the output rows), got 3 x 3"),
+    (np.full((8, 8), np.nan), "has non-finite entries"),
+    ("R", "must be a matrix of numbers"),
+])
+def test_bad_residual_is_one_line(residual, message):
+    from hexlin.structure import modal
+    if residual is not None and np.shape(residual) == (2, 2):
+        full = np.eye(8) * 1e-6
+        full[:2, :2] = residual
+        residual = full
+    with pytest.raises(ModelError) as error:
+        modal([1.0, 2.0], interface=np.ones((6, 2)), outputs=np.ones((2, 2)), residual=residual)
+    text = str(error.value)
+    assert "\n" not in text and text.startswith("structure.residual: " + message), text

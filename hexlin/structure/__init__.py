@@ -7,9 +7,10 @@ optional mount, mass, damping and stiffness matrices, or modal data);
 frequency domain and in the time domain.
 """
 
-from .coupling import CoupledSystem, couple
+from .coupling import CoupledSystem, couple, truncation_error
 from .description import Structure, load_structure, matrices, modal, rigid, structure_from_dict
 from .frf import FRFStructure, frf, read_uff58, write_uff58
 
 __all__ = ["CoupledSystem", "FRFStructure", "Structure", "couple", "frf", "load_structure",
-           "matrices", "modal", "read_uff58", "rigid", "structure_from_dict", "write_uff58"]
+           "matrices", "modal", "read_uff58", "rigid", "structure_from_dict", "truncation_error",
+           "write_uff58"]

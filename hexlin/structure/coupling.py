@@ -14,6 +14,12 @@ takes the struts' wrench as a load, ``Tz^T F_b`` (virtual work), so
 with ``f`` the external forces on the structure's output DOFs (``S`` picks them). This
 is solved on the whole frequency grid at once (batched numpy). The same coupling in the
 time domain (:meth:`CoupledSystem.state_space`) gives the coupled poles exactly.
+
+A modal structure's residual flexibility ``R = L L^T`` adds massless, undamped
+attachment coordinates ``c`` (unit stiffness, seen at the rows as ``L c``): the frequency
+solve carries it exactly; the time-domain system is then a descriptor system (singular
+mass), whose poles are the finite eigenvalues of its pencil, and it has no regular state
+space (refused with one line).
 """
 
 from __future__ import annotations
@@ -30,6 +36,8 @@ from .ports import joint_maps, joint_ports, wrench_about_G
 
 #: Poles smaller than this fraction of the largest are rigid-body motions (zero).
 RIGID_BODY_TOL = 1e-6
+#: Eigenvalues of a residual flexibility below this fraction of its largest are zero.
+RESIDUAL_RANK_TOL = 1e-13
 #: Input groups of a coupled system.
 COUPLED_INPUTS = ("payload_wrench", "structure_force")
 #: Output groups of a coupled system.
@@ -68,7 +76,13 @@ class CoupledSystem:
         if not self.per_joint:
             self.Tz = st.interface_map(model.manipulator.reference_point)
             self.Wsum = np.eye(6)
-            return
+        else:
+            self._joint_interface()
+        self._attach_residual()
+
+    def _joint_interface(self) -> None:
+        """The per-joint interface map ``Tz`` and the wrench about G from the joint loads."""
+        model, st = self.model, self.structure
         maps = joint_maps(model)
         nl = model.n_links
         widths = st.joint_widths()
@@ -85,6 +99,34 @@ class CoupledSystem:
         self.Tz = st.joint_map()
         self.Wsum = wrench_about_G(maps["arm"])
         self._maps = maps
+
+    def _attach_residual(self) -> None:
+        """The structure's matrices as coupled: ``M, C, K``, ``Tz`` and the output rows ``S``.
+
+        A residual flexibility ``R`` (modal structures) becomes ``r = rank R`` massless,
+        undamped attachment coordinates ``c`` with unit stiffness, seen at the rows as
+        ``L c`` with ``L L^T = R``: the rows move by ``Phi eta + L c`` and the receptance
+        over them is ``Phi diag(h) Phi^T + R`` exactly (no inverse of ``R`` is formed).
+        """
+        st = self.structure
+        self._M, self._C, self._K = (getattr(st, k, None) for k in ("M", "C", "K"))
+        self._S = st.output_map()
+        R = getattr(st, "residual", None)
+        self.residual_rank = 0
+        if R is None:
+            return
+        sigma, U = np.linalg.eigh(R)
+        keep = sigma > RESIDUAL_RANK_TOL * max(sigma.max(), 0.0)
+        L = U[:, keep] * np.sqrt(sigma[keep])
+        r, ni = L.shape[1], self.Tz.shape[0]
+        rows = ni + np.array(list(st.output_dofs.values()), int)
+        self.Tz = np.hstack([self.Tz, L[:ni]])
+        self._S = np.hstack([self._S, L[rows]])
+        zero = np.zeros((r, r))
+        self._M, self._C = (np.block([[X, np.zeros((st.n, r))], [np.zeros((r, st.n)), zero]])
+                            for X in (st.M, st.C))
+        self._K = np.block([[st.K, np.zeros((st.n, r))], [np.zeros((r, st.n)), np.eye(r)]])
+        self.residual_rank = r
 
     # --- signals ---------------------------------------------------------------------
 
@@ -176,8 +218,8 @@ class CoupledSystem:
         frf = self.structure.kind == "frf"
         if method == "modal" and (frf or self._modal is None):
             raise ModelError("method: no modal form for this coupled system (an frf "
-                             "structure, or an ill-conditioned eigenvector matrix); use "
-                             "method='solve'")
+                             "structure, a residual flexibility, or an ill-conditioned "
+                             "eigenvector matrix); use method='solve'")
         modal = not frf and (method == "modal" or (method == "auto" and len(f) > 50
                                                   and self._modal is not None))
         if modal:
@@ -216,7 +258,7 @@ class CoupledSystem:
             iso = self.model.transfer_matrix(f, inputs=["payload_wrench", "base_motion"],
                                              outputs=["payload_motion", "base_wrench"]).H
         Hpw, Hpz, Hbw, Hbz = iso[:, :6, :6], iso[:, :6, 6:], iso[:, 6:, :6], iso[:, 6:, 6:]
-        S = st.output_map()
+        S = self._S
         no = S.shape[0]
         ss = s[:, None, None]
         rhs = np.concatenate([T.T @ Hbw, np.broadcast_to(S.T.astype(complex),
@@ -226,7 +268,7 @@ class CoupledSystem:
                 Hs = st.at(f)
                 X = np.linalg.solve(np.eye(st.n) - Hs @ (T.T @ Hbz @ T), Hs @ rhs)
             else:
-                Z = ss ** 2 * st.M + ss * st.C + st.K - T.T @ Hbz @ T
+                Z = ss ** 2 * self._M + ss * self._C + self._K - T.T @ Hbz @ T
                 X = np.linalg.solve(Z, rhs)
         except np.linalg.LinAlgError:
             raise ModelError("frequency_hz: the coupled dynamic stiffness is singular at one "
@@ -242,6 +284,8 @@ class CoupledSystem:
     def _modal(self):
         """``(poles, C V, Lambda^-1 V^-1 B, H(0))`` of the coupled state space, or None when the
         eigenvector matrix is ill-conditioned (rigid-body or near-defective poles)."""
+        if self.residual_rank:
+            return None  # a descriptor system: solved instead
         A, B, C, D, _ = self._realisation
         lam, V = np.linalg.eig(A)
         if not np.linalg.cond(V) <= MODAL_CONDITION_LIMIT or np.abs(lam).min() == 0:
@@ -258,7 +302,22 @@ class CoupledSystem:
 
     @functools.cached_property
     def _realisation(self):
-        """First-order form ``x' = A x + B u``, ``y = C x + D u`` of the coupled system.
+        """First-order form ``(A, B, C, D, state names)`` of the coupled system."""
+        if self.residual_rank:
+            raise ModelError("structure.residual: a modal structure with residual flexibility "
+                             "has no regular state space (its attachment coordinates are "
+                             "massless: a descriptor system); transfer_matrix is exact, and "
+                             "poles and natural frequencies come from the descriptor pencil")
+        return self._first_order()
+
+    @functools.cached_property
+    def _pencil(self):
+        """``(E, A)`` of the coupled descriptor system (a structure with a residual)."""
+        return self._first_order(pencil=True)
+
+    def _first_order(self, pencil: bool = False):
+        """First-order form ``x' = A x + B u``, ``y = C x + D u`` of the coupled system
+        (``pencil``: the descriptor pencil ``(E, A)`` instead, for massless coordinates).
 
         The isolator's state space with base-acceleration inputs has states
         ``[q, q', z, z']``; here ``z = Tz x``, ``z' = Tz x'`` and the base acceleration is
@@ -269,25 +328,27 @@ class CoupledSystem:
             raise ModelError("structure.kind: an frf structure has no state space (poles, "
                              "natural frequencies, time domain); give matrices or modal data")
         if self.per_joint:
-            return self._joint_realisation()
+            return self._joint_realisation(pencil)
         model, st, T = self.model, self.structure, self.Tz
         iso = model.state_space(inputs=["payload_wrench", "base_acceleration"],
                                 outputs=["payload_motion", "base_wrench"])
         A, B, C, D = (np.asarray(x, float) for x in (iso.A, iso.B, iso.C, iso.D))
         ni = A.shape[0] - 12
-        n = st.n
-        S = st.output_map()
+        n = self._M.shape[0]
+        S = self._S
         no = S.shape[0]
         Ax, Az, Av = A[:ni, :ni], A[:ni, ni:ni + 6], A[:ni, ni + 6:]
         Bw, Ba = B[:ni, :6], B[:ni, 6:]
         Cp, Cb = C[:6], C[6:]
         Dp, Db = D[:6], D[6:]
         # base wrench = Cb [xi, T x, T x'] + Db_w w + Db_a T x''
-        Meff = st.M - T.T @ Db[:, 6:] @ T
+        Meff = self._M - T.T @ Db[:, 6:] @ T
         rhs = np.hstack([T.T @ Cb[:, :ni],
-                         -st.K + T.T @ Cb[:, ni:ni + 6] @ T,
-                         -st.C + T.T @ Cb[:, ni + 6:] @ T,
+                         -self._K + T.T @ Cb[:, ni:ni + 6] @ T,
+                         -self._C + T.T @ Cb[:, ni + 6:] @ T,
                          T.T @ Db[:, :6], S.T])
+        if pencil:
+            return self._descriptor(iso, ni, n, Meff, rhs)
         G = np.linalg.solve(Meff, rhs)
         Gxi, Gx, Gv, Gw, Gf = np.split(G, np.cumsum([ni, n, n, 6]), axis=1)
         N = ni + 2 * n
@@ -319,7 +380,23 @@ class CoupledSystem:
             [f"structure_q{i}_dot" for i in range(n)]
         return Ac, Bc, Cc, Dc, states
 
-    def _joint_realisation(self):
+    def _descriptor(self, iso, ni, n, Meff, rhs):
+        """The interface-at-G coupling with massless attachment coordinates (a residual):
+        the pencil ``(E, A)`` of the descriptor system ``E X' = A X + B u`` in
+        ``X = [xi, x, x', x'']`` (``x''`` an algebraic variable)."""
+        A, B = (np.asarray(x, float) for x in (iso.A, iso.B))
+        T = self.Tz
+        N = ni + 3 * n
+        E = np.eye(N)
+        E[ni + 2 * n:, ni + 2 * n:] = 0.0
+        Ad = np.zeros((N, N))
+        Ad[:ni] = np.hstack([A[:ni, :ni], A[:ni, ni:ni + 6] @ T, A[:ni, ni + 6:] @ T,
+                             B[:ni, 6:] @ T])
+        Ad[ni:ni + 2 * n, ni + n:] = np.eye(2 * n)
+        Ad[ni + 2 * n:] = np.hstack([rhs[:, :ni + 2 * n], -Meff])
+        return E, Ad
+
+    def _joint_realisation(self, pencil: bool = False):
         """The per-joint coupling as one second-order system in ``[q, x]``.
 
         ``M q'' + C q' + K q + sum_i Zv_i Tv_i x = B w`` and
@@ -328,22 +405,20 @@ class CoupledSystem:
         ``[q, x, q', x']``.
         """
         model, st, T, mp = self.model, self.structure, self.Tz, self._maps
-        n, ns, nl = model.n, st.n, model.n_links
-        S = st.output_map()
+        n, ns, nl = model.n, self._M.shape[0], model.n_links
+        S = self._S
         no = S.shape[0]
-        Wl = [W.reshape(6 * nl, n) for W in mp["W"]]
-        Dl = [np.zeros((6 * nl, 6 * nl)) for _ in range(3)]
-        for k in range(3):
-            for i in range(nl):
-                Dl[k][6 * i:6 * i + 6, 6 * i:6 * i + 6] = mp["D"][k][i]
+        Wl, Dl = self._joint_loads()
         Zv = [mp[key].reshape(n, 6 * nl) for key in ("Kv", "Cv", "Mv")]
         own = (model.K, model.C, model.M)
-        mine = (st.K, st.C, st.M)
+        mine = (self._K, self._C, self._M)
         K2, C2, M2 = (np.block([[own[k], Zv[k] @ T], [-T.T @ Wl[k], mine[k] - T.T @ Dl[k] @ T]])
                       for k in range(3))
         Bu = np.zeros((n + ns, 6 + no))
         Bu[:n, :6] = model.B
         Bu[n:, 6:] = S.T
+        if pencil:
+            return self._joint_descriptor(K2, C2, M2)
         G = np.linalg.solve(M2, np.hstack([K2, C2, Bu]))
         MK, MC, MB = G[:, :n + ns], G[:, n + ns:2 * (n + ns)], G[:, 2 * (n + ns):]
         N = n + ns
@@ -355,19 +430,50 @@ class CoupledSystem:
             c = np.hstack([Pq - Pa @ MK, Pv - Pa @ MC])
             d = Pa @ MB + (0 if Du is None else Du)
             return c, d
-        zero = np.zeros
-        Sp = np.hstack([mp["S"], zero((6, ns))])
-        Sx = np.hstack([zero((no, n)), S])
-        Ploads = [np.hstack([Wl[k], Dl[k] @ T]) for k in range(3)]
-        blocks = [rows(Sp, zero(Sp.shape), zero(Sp.shape)),
-                  rows(zero(Sp.shape), zero(Sp.shape), Sp),
-                  rows(*(self.Wsum @ P for P in Ploads)),
-                  rows(Sx, zero(Sx.shape), zero(Sx.shape)),
-                  rows(zero(Sx.shape), zero(Sx.shape), Sx)]
+        blocks = [rows(*b) for b in self._joint_output_blocks(ns, no)]
         Cc = np.vstack([b[0] for b in blocks])
         Dc = np.vstack([b[1] for b in blocks])
         names = list(model.coordinates) + [f"structure_q{i}" for i in range(ns)]
         return A, B, Cc, Dc, names + [f"{c}_dot" for c in names]
+
+    def _joint_loads(self):
+        """The joint loads ``L`` from ``q, q', q''`` (``Wl``) and from the joint motions
+        ``v, v', v''`` (``Dl``, block diagonal), three matrices each."""
+        mp, n, nl = self._maps, self.model.n, self.model.n_links
+        Wl = [W.reshape(6 * nl, n) for W in mp["W"]]
+        Dl = [np.zeros((6 * nl, 6 * nl)) for _ in range(3)]
+        for k in range(3):
+            for i in range(nl):
+                Dl[k][6 * i:6 * i + 6, 6 * i:6 * i + 6] = mp["D"][k][i]
+        return Wl, Dl
+
+    def _joint_output_blocks(self, ns, no) -> list:
+        """Per output group ``(Pq, Pv, Pa)``: the outputs from the positions, velocities
+        and accelerations of ``[q, x]``."""
+        mp, T, S = self._maps, self.Tz, self._S
+        n = self.model.n
+        Wl, Dl = self._joint_loads()
+        zero = np.zeros
+        Sp = np.hstack([mp["S"], zero((6, ns))])
+        Sx = np.hstack([zero((no, n)), S])
+        Ploads = [np.hstack([Wl[k], Dl[k] @ T]) for k in range(3)]
+        return [(Sp, zero(Sp.shape), zero(Sp.shape)),
+                (zero(Sp.shape), zero(Sp.shape), Sp),
+                tuple(self.Wsum @ P for P in Ploads),
+                (Sx, zero(Sx.shape), zero(Sx.shape)),
+                (zero(Sx.shape), zero(Sx.shape), Sx)]
+
+    def _joint_descriptor(self, K2, C2, M2):
+        """The per-joint coupling with massless attachment coordinates (a residual): the
+        pencil ``(E, A)`` of the descriptor system in ``[x, x', x'']`` (``x = [q, x_s]``,
+        ``x''`` algebraic)."""
+        N = len(K2)
+        E = np.eye(3 * N)
+        E[2 * N:, 2 * N:] = 0.0
+        A = np.zeros((3 * N, 3 * N))
+        A[:2 * N, N:] = np.eye(2 * N)
+        A[2 * N:] = np.hstack([-K2, -C2, -M2])
+        return E, A
 
     def state_space(self, inputs="payload_wrench", outputs="structure_acceleration"):
         """The coupled system as a python-control ``StateSpace``.
@@ -402,8 +508,23 @@ class CoupledSystem:
         -------
         ndarray, complex
         """
-        p = np.linalg.eigvals(self._realisation[0])
+        if self.residual_rank:
+            p = self._finite_poles()
+        else:
+            p = np.linalg.eigvals(self._realisation[0])
         return p[np.argsort(np.abs(p), kind="stable")]
+
+    def _finite_poles(self) -> np.ndarray:
+        """The finite generalised eigenvalues of the descriptor pencil: ``|lambda| <
+        (||A|| / ||E||) / sqrt(eps)``, the infinite ones (massless coordinates, the
+        algebraic accelerations) sit at ``1 / eps`` of that scale."""
+        import scipy.linalg
+
+        E, A = self._pencil
+        alpha, beta = scipy.linalg.eigvals(A, E, homogeneous_eigvals=True)
+        limit = np.linalg.norm(A, 1) / np.linalg.norm(E, 1) / np.sqrt(np.finfo(float).eps)
+        finite = np.abs(alpha) < np.abs(beta) * limit
+        return alpha[finite] / beta[finite]
 
     def natural_frequencies(self) -> np.ndarray:
         """Coupled natural frequencies (Hz): ``|lambda| / 2 pi`` of each oscillatory pole
@@ -435,6 +556,64 @@ class CoupledSystem:
         return -osc.real / np.abs(osc)
 
 
+def truncation_error(model, structure, reference, frequency_hz, inputs="payload_wrench",
+                     outputs="base_wrench") -> np.ndarray:
+    """How far a (truncated) structure's coupled H is from a reference's, per frequency.
+
+    The error at each frequency is ``max_ij |H_ij - H_ref,ij| / max_j |H_ref,ij|``: each
+    output row scaled by its own largest entry (the outputs differ in units), the worst
+    row. Use it to decide how many modes a modal structure needs, with or without its
+    residual flexibility, against the matrices it came from (or a measured FRF set).
+
+    Parameters
+    ----------
+    model : hexlin.LinearModel
+        The isolator.
+    structure : Structure, FRFStructure or path-like
+        The structure to judge.
+    reference : Structure, FRFStructure, path-like or FrequencyResponse
+        The one taken as exact, with the same signals (or its coupled H on
+        ``frequency_hz``, computed once for several structures).
+    frequency_hz : array_like
+        Frequencies (Hz), > 0.
+    inputs, outputs : str or sequence of str
+        Groups or single signals (see :class:`CoupledSystem`).
+
+    Returns
+    -------
+    ndarray, shape (len(frequency_hz),)
+
+    Examples
+    --------
+    >>> import hexlin, numpy as np
+    >>> from hexlin.structure import truncation_error
+    >>> from hexlin.structure.examples import panel, panel_modal
+    >>> iso = hexlin.linearize(hexlin.preset("hexapod2").with_bc("pin-pin"))
+    >>> f = np.logspace(0, 2, 50)
+    >>> bare = truncation_error(iso, panel_modal(20), panel(), f).max()
+    >>> with_residual = truncation_error(iso, panel_modal(20, residual=True), panel(), f).max()
+    >>> bool(with_residual < bare / 10)
+    True
+    """
+    H = CoupledSystem(model, structure).transfer_matrix(frequency_hz, inputs=inputs,
+                                                        outputs=outputs)
+    if isinstance(reference, FrequencyResponse):
+        ref = reference
+        if ref.H.shape[0] != len(H.frequency_hz) or not np.allclose(
+                ref.frequency_hz, H.frequency_hz, rtol=1e-12, atol=0):
+            raise ModelError("reference: its frequencies are not frequency_hz")
+    else:
+        ref = CoupledSystem(model, reference).transfer_matrix(frequency_hz, inputs=inputs,
+                                                               outputs=outputs)
+    if H.inputs != ref.inputs or H.outputs != ref.outputs:
+        raise ModelError("reference: its signals differ from the structure's (outputs "
+                         f"{', '.join(ref.outputs)} against {', '.join(H.outputs)})")
+    scale = np.abs(ref.H).max(axis=2, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        error = np.where(scale > 0, np.abs(H.H - ref.H) / scale, 0.0)
+    return error.max(axis=(1, 2))
+
+
 def couple(model, structure) -> CoupledSystem:
     """The isolator ``model`` standing on ``structure``.
 
@@ -462,4 +641,5 @@ def couple(model, structure) -> CoupledSystem:
     return CoupledSystem(model, structure)
 
 
-__all__ = ["COUPLED_INPUTS", "COUPLED_OUTPUTS", "CoupledSystem", "Structure", "couple"]
+__all__ = ["COUPLED_INPUTS", "COUPLED_OUTPUTS", "CoupledSystem", "Structure", "couple",
+           "truncation_error"]

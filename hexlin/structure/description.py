@@ -19,7 +19,8 @@ Three kinds (the structure file's ``[structure] kind``):
   ``joints`` lists the DOFs of each base joint (per-joint base ports,
   :mod:`hexlin.structure.ports`): a flexible base under the joints.
 - ``modal``: natural frequencies, modal damping and mass-normalised mode shapes at the
-  interface (or the joints) and the output DOFs (:func:`modal`), from an ``.npz``.
+  interface (or the joints) and the output DOFs (:func:`modal`), from an ``.npz``;
+  optionally the residual flexibility of the truncated modes (``residual``).
 - ``frf``: receptance FRFs (m/N ...) at the interface and output DOFs on a frequency
   grid, from an ``.npz`` or a UFF 58 file (:mod:`hexlin.structure.frf`).
 
@@ -108,6 +109,10 @@ class Structure:
         shapes at the interface (``"interface"``, 6 rows at G) or at the joints
         (``"joints"``, 6 rows per base joint) and at the outputs (``"outputs"``), each
         an array of rows over the modes. None for ``rigid`` and ``matrices``.
+    residual : ndarray or None
+        For a ``modal`` structure, the residual flexibility ``R`` of the truncated modes
+        (static receptance, SI) over its rows: the interface (or joint) rows, then the
+        output rows; symmetric positive semi-definite. None: no residual.
     """
 
     M: np.ndarray
@@ -120,6 +125,7 @@ class Structure:
     name: str = "structure"
     joints: tuple | None = None
     shapes: dict | None = None
+    residual: np.ndarray | None = None
 
     def __post_init__(self):
         M, K, C = (_square(getattr(self, k), k) for k in ("M", "K", "C"))
@@ -172,6 +178,12 @@ class Structure:
         object.__setattr__(self, "output_dofs", checked)
         if self.cm is not None:
             object.__setattr__(self, "cm", _vector3(self.cm, "structure.cm"))
+        if self.residual is not None:
+            if self.shapes is None:
+                raise ModelError("structure.residual: only a modal structure takes a residual "
+                                 "flexibility")
+            rows = sum(len(v) for k, v in self.shapes.items())
+            object.__setattr__(self, "residual", _residual(self.residual, rows))
 
     def _check_shapes(self, n: int) -> None:
         shapes = self.shapes
@@ -245,6 +257,8 @@ class Structure:
                 out["frequencies_hz"] = (np.sqrt(np.clip(np.diag(self.K), 0, None))
                                          / (2 * np.pi)).tolist()
                 out["joints" if self.per_joint else "interface"] = "mode shapes"
+                if self.residual is not None:
+                    out["residual"] = f"{len(self.residual)} x {len(self.residual)}"
             elif self.joints is None:
                 out["interface"] = list(self.interface)
             else:
@@ -316,6 +330,27 @@ def _symmetric(a, key: str) -> None:
         i, j = np.unravel_index(np.argmax(np.abs(a - a.T)), a.shape)
         raise ModelError(f"structure.{key}: must be symmetric; {key}[{i},{j}] = {a[i, j]:g} "
                          f"but {key}[{j},{i}] = {a[j, i]:g}")
+
+
+def _residual(value, rows: int) -> np.ndarray:
+    """The residual flexibility of a modal structure, validated (rows x rows, symmetric,
+    positive semi-definite)."""
+    try:
+        R = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError("structure.residual: must be a matrix of numbers (m/N, rad/(N m) "
+                         "...)") from None
+    if R.shape != (rows, rows):
+        raise ModelError(f"structure.residual: must be {rows} x {rows} (the interface or "
+                         f"joint rows, then the output rows), got {_shape(R)}")
+    if not np.all(np.isfinite(R)):
+        raise ModelError("structure.residual: has non-finite entries")
+    _symmetric(R, "residual")
+    if not _definite(R, strict=False):
+        raise ModelError("structure.residual: must be positive semi-definite (a static "
+                         "compliance); smallest eigenvalue "
+                         f"{np.linalg.eigvalsh(R).min():g}")
+    return (R + R.T) / 2
 
 
 def _definite(a, strict: bool) -> bool:
@@ -459,13 +494,15 @@ def matrices(M, K, C=None, modal_damping=None, rayleigh=None, interface=tuple(ra
 
 
 def modal(frequencies_hz, modal_damping=0.0, interface=None, joints=None, outputs=None,
-          output_names=None, name="structure") -> Structure:
+          output_names=None, name="structure", residual=None) -> Structure:
     """A structure from its normal modes (mass-normalised shapes at the DOFs that matter).
 
     In modal coordinates ``eta`` the structure is ``eta'' + 2 zeta omega eta' + omega^2
     eta = Phi^T f``; the complete set of modes of a matrix model gives the same coupled
-    result as the matrices (a test); a truncated set drops the higher modes' static
-    flexibility (residual flexibility is not added yet).
+    result as the matrices (a test). A truncated set drops the higher modes' static
+    flexibility unless it is given as ``residual``: the receptance over the structure's
+    rows is then ``Phi diag(1 / (omega_r^2 - omega^2 + 2 i zeta_r omega_r omega)) Phi^T
+    + R``.
 
     Parameters
     ----------
@@ -484,6 +521,12 @@ def modal(frequencies_hz, modal_damping=0.0, interface=None, joints=None, output
         Names of the output rows (default ``out0, out1, ...``).
     name : str
         A label.
+    residual : array_like, shape (n_rows, n_rows), optional
+        Residual flexibility ``R`` of the truncated modes: their static receptance (m/N,
+        rad/N, m/(N m), rad/(N m)) over the rows of the shapes, the interface (6) or the
+        joints (6 a joint, in order), then the outputs. Symmetric positive
+        semi-definite; for a model ``M, K`` (no rigid-body modes) ``R = S K^-1 S^T - Phi
+        Lambda^-1 Phi^T`` with ``S`` picking the rows. None: no residual.
 
     Returns
     -------
@@ -530,7 +573,7 @@ def modal(frequencies_hz, modal_damping=0.0, interface=None, joints=None, output
         raise ModelError(f"structure.output_names: {len(names)} names for {no} output rows")
     return Structure(M=np.eye(nm), C=np.diag(2 * zeta * w), K=np.diag(w ** 2),
                      kind="modal", output_dofs={k: i for i, k in enumerate(names)}, name=name,
-                     shapes=shapes)
+                     shapes=shapes, residual=residual)
 
 
 def structure_from_dict(data, name: str = "structure", folder=None) -> Structure:
@@ -590,9 +633,9 @@ def structure_from_dict(data, name: str = "structure", folder=None) -> Structure
     if kind == "modal":
         if "file" not in table:
             raise ModelError("structure.file: missing (an .npz with frequencies_hz and the "
-                             "mode shapes interface or joints, and outputs)")
+                             "mode shapes interface or joints, outputs and residual)")
         arrays = _npz(table["file"], folder, ("frequencies_hz", "interface", "joints",
-                                              "outputs"))
+                                              "outputs", "residual"))
         if "frequencies_hz" not in arrays:
             raise ModelError("structure.file: the npz has no frequencies_hz")
         names = table.get("outputs")
@@ -602,7 +645,8 @@ def structure_from_dict(data, name: str = "structure", folder=None) -> Structure
                              f"npz's outputs, got {shown(names)}")
         return modal(arrays["frequencies_hz"], table.get("modal_damping", 0.0),
                      interface=arrays.get("interface"), joints=arrays.get("joints"),
-                     outputs=arrays.get("outputs"), output_names=names, name=name)
+                     outputs=arrays.get("outputs"), output_names=names, name=name,
+                     residual=arrays.get("residual"))
     arrays = {}
     if "file" in table:
         arrays = _npz(table["file"], folder)

@@ -13,7 +13,8 @@ DOFs: six a node (x, y, z, rx, ry, rz, world axes, m and rad), grid nodes first
 (row by row in x, then y), then the base-joint nodes in link order, with the pinned
 corners' translations removed. :func:`panel` gives the matrices with a per-joint
 interface and the outputs ``instrument_x, instrument_y, instrument_z``;
-:func:`panel_modal` gives the same structure as its first modes (or all of them).
+:func:`panel_modal` gives the same structure as its first modes (or all of them),
+optionally with the truncated modes' residual flexibility (exact: the panel is grounded).
 """
 
 from __future__ import annotations
@@ -182,7 +183,7 @@ def panel(modal_damping=0.01, **geometry) -> Structure:
                     name="example panel")
 
 
-def panel_modal(n_modes=None, modal_damping=0.01, **geometry) -> Structure:
+def panel_modal(n_modes=None, modal_damping=0.01, residual=False, **geometry) -> Structure:
     """The example panel as its lowest ``n_modes`` modes (mass-normalised shapes at the
     joints and the instrument), from the same matrices as :func:`panel`.
 
@@ -192,6 +193,11 @@ def panel_modal(n_modes=None, modal_damping=0.01, **geometry) -> Structure:
         Modes kept (default all).
     modal_damping : float
         Damping ratio of every mode.
+    residual : bool
+        Whether to add the residual flexibility of the truncated modes, exact for this
+        model: ``R = S K^-1 S^T - Phi Lambda^-1 Phi^T`` over the joint rows (6 a joint)
+        and the instrument rows (the panel is pinned at its corners: K is positive
+        definite, no rigid-body modes, no inertia relief needed).
     **geometry
         Passed to :func:`panel_matrices`.
 
@@ -204,14 +210,28 @@ def panel_modal(n_modes=None, modal_damping=0.01, **geometry) -> Structure:
     last = n - 1 if n_modes is None else min(int(n_modes), n) - 1
     w2, phi = scipy.linalg.eigh(p["K"], p["M"], subset_by_index=[0, last])
     joints = np.stack([phi[j] for j in p["joints"]])
+    R = None
+    if residual:
+        rows = [d for j in p["joints"] for d in j] + list(p["instrument"])
+        pick = np.zeros((n, len(rows)))
+        pick[rows, np.arange(len(rows))] = 1.0
+        static = pick.T @ scipy.linalg.solve(p["K"], pick, assume_a="pos")
+        retained = phi[rows] / w2 @ phi[rows].T
+        R = static - retained
+        # what is left is the truncated modes' sum_r phi_r phi_r^T / omega_r^2: positive
+        # semi-definite, up to round-off of the subtraction (clipped, not hidden)
+        sigma, U = np.linalg.eigh((R + R.T) / 2)
+        R = (U * np.clip(sigma, 0, None)) @ U.T
     return modal(np.sqrt(np.clip(w2, 0, None)) / (2 * np.pi), modal_damping, joints=joints,
                  outputs=phi[p["instrument"]],
-                 output_names=[f"instrument_{c}" for c in "xyz"], name="example panel")
+                 output_names=[f"instrument_{c}" for c in "xyz"], name="example panel",
+                 residual=R)
 
 
-def write_panel(folder, n_modes=30, modal_damping=0.01) -> dict:
+def write_panel(folder, n_modes=30, modal_damping=0.01, residual=True) -> dict:
     """Write the example panel as structure files: ``panel.toml`` (matrices,
-    ``panel.npz``) and ``panel_modes.toml`` (its lowest modes, ``panel_modes.npz``).
+    ``panel.npz``) and ``panel_modes.toml`` (its lowest modes, ``panel_modes.npz``, with
+    the truncated modes' residual flexibility under the key ``residual``).
 
     Parameters
     ----------
@@ -221,6 +241,9 @@ def write_panel(folder, n_modes=30, modal_damping=0.01) -> dict:
         Modes kept in the modal files.
     modal_damping : float
         Damping ratio of every mode (both files).
+    residual : bool
+        Whether ``panel_modes.npz`` carries the residual flexibility (see
+        :func:`panel_modal`).
 
     Returns
     -------
@@ -241,11 +264,14 @@ def write_panel(folder, n_modes=30, modal_damping=0.01) -> dict:
         f'[structure]\nkind = "matrices"\nname = "example panel"\nfile = "panel.npz"\n'
         f"modal_damping = {modal_damping!r}\njoints = [{joints}]\n"
         f"outputs = {{ {outputs} }}\n")
-    m = panel_modal(n_modes, modal_damping)
+    m = panel_modal(n_modes, modal_damping, residual=residual)
+    extra = {} if m.residual is None else {"residual": m.residual}
     np.savez(folder / "panel_modes.npz", frequencies_hz=np.sqrt(np.diag(m.K)) / (2 * np.pi),
-             joints=m.shapes["joints"].reshape(-1, 6, m.n), outputs=m.shapes["outputs"])
+             joints=m.shapes["joints"].reshape(-1, 6, m.n), outputs=m.shapes["outputs"],
+             **extra)
     (folder / "panel_modes.toml").write_text(
-        f"# The example panel's lowest {m.n} modes (hexlin.structure.examples)\n"
+        f"# The example panel's lowest {m.n} modes"
+        f"{' and their residual flexibility' if extra else ''} (hexlin.structure.examples)\n"
         f'[structure]\nkind = "modal"\nname = "example panel"\nfile = "panel_modes.npz"\n'
         f"modal_damping = {modal_damping!r}\n"
         'outputs = ["instrument_x", "instrument_y", "instrument_z"]\n')
