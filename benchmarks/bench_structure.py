@@ -5,7 +5,7 @@ the six base-joint nodes) reduced to its lowest 60 modes, under Hexapod 2 with a
 per-joint interface (36 interface DOFs: six per base joint), 1000 frequencies. Prints
 the coupled H (payload wrench -> instrument acceleration, and -> base wrench) against
 the rigid-base 6 x 6 H of the same model (the target is a ratio <= 10; both with their
-eigendecomposition cached, the coupled one's first-call time printed too), the batched
+eigendecomposition cached, and both first calls with their eigendecompositions), the batched
 solve of the coupled dynamic stiffness (``method="solve"``), and the same
 coupling with the structure given as its receptance FRFs (frequency-based
 substructuring, one batched solve over the grid).
@@ -42,13 +42,20 @@ def main():
     as_frf = frf(f, H, joints=[list(range(6 * i, 6 * i + 6)) for i in range(6)],
                  outputs={"instrument_x": 36, "instrument_y": 37, "instrument_z": 38})
     for bc in ("pin-slider", "pin-pin"):
+        def first_calls():
+            """First H of a fresh rigid-base model and of a fresh coupled system."""
+            fresh = hexlin.linearize(hexlin.preset("hexapod2").with_bc(bc))
+            start = time.perf_counter()
+            fresh.transfer_matrix(f)  # with the model's eigendecomposition
+            middle = time.perf_counter()
+            couple(fresh, modes).transfer_matrix(f, outputs="structure_acceleration")
+            return middle - start, time.perf_counter() - middle
+        t_rigid_first, t_first = np.min([first_calls() for _ in range(5)], axis=0)
         model = hexlin.linearize(hexlin.preset("hexapod2").with_bc(bc))
         model.transfer_matrix(f)  # the eigendecomposition is cached per model
         t_rigid = best_of(lambda: model.transfer_matrix(f))
         system = couple(model, modes)
-        start = time.perf_counter()
         system.transfer_matrix(f, outputs="structure_acceleration")
-        t_first = time.perf_counter() - start  # with the coupled eigendecomposition
         t_acc = best_of(lambda: system.transfer_matrix(f, outputs="structure_acceleration"))
         t_wrench = best_of(lambda: system.transfer_matrix(f, outputs="base_wrench"))
         t_solve = best_of(lambda: system.transfer_matrix(f, outputs="structure_acceleration",
@@ -63,8 +70,9 @@ def main():
             return (np.abs(a - x).max(axis=(1, 2)) / np.abs(a).max(axis=(1, 2))).max()
         print(f"hexapod2 {bc}, 1000 frequencies: rigid-base 6x6 H {t_rigid * 1e3:.2f} ms; "
               f"coupled H (60 modes, 36 interface DOFs), payload wrench -> instrument "
-              f"acceleration {t_acc * 1e3:.2f} ms (ratio {t_acc / t_rigid:.1f}x; first call, "
-              f"with the coupled eigendecomposition, {t_first * 1e3:.0f} ms), -> base wrench "
+              f"acceleration {t_acc * 1e3:.2f} ms (ratio {t_acc / t_rigid:.1f}x; first calls, "
+              f"with the eigendecompositions: coupled {t_first * 1e3:.1f} ms against rigid-base "
+              f"{t_rigid_first * 1e3:.2f} ms, ratio {t_first / t_rigid_first:.1f}x), -> base wrench "
               f"{t_wrench * 1e3:.2f} ms (ratio {t_wrench / t_rigid:.1f}x); method='solve' "
               f"{t_solve * 1e3:.0f} ms (modal agrees to {err(c):.1e}); from FRFs "
               f"(substructuring, one batched solve) {t_frf * 1e3:.0f} ms (agrees to "

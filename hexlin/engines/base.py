@@ -90,6 +90,36 @@ _MOTION_WORDS = {"x": "translation along x", "y": "translation along y",
                  "ry": "rotation about y", "rz": "rotation about z"}
 
 
+def modal_solve(V, B):
+    """``V^-1 B`` for a partial-fraction form, or None when ``V`` is ill-conditioned.
+
+    One LU factorisation gives the solve and LAPACK's estimate of the condition number
+    of ``V`` in the 1-norm (``gecon``, O(n^2) after the factorisation, where a singular-value
+    decomposition would cost as much as the eigenproblem itself), compared against
+    :data:`MODAL_CONDITION_LIMIT`.
+
+    Parameters
+    ----------
+    V : ndarray, shape (n, n)
+        Eigenvector matrix (complex).
+    B : ndarray, shape (n, m)
+        Right-hand sides.
+
+    Returns
+    -------
+    ndarray, shape (n, m), or None
+    """
+    try:
+        lu, piv = scipy.linalg.lu_factor(V, check_finite=False)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    gecon, = scipy.linalg.get_lapack_funcs(("gecon",), (lu,))
+    rcond, info = gecon(lu, np.linalg.norm(V, 1), norm="1")
+    if info != 0 or not rcond * MODAL_CONDITION_LIMIT >= 1:
+        return None
+    return scipy.linalg.lu_solve((lu, piv), B, check_finite=False)
+
+
 def first_order(M, C, K, B, Wq, Wv, Wa):
     """The first-order form ``x' = A x + B1 w``, ``y = C1 x + D1 w`` with ``x = [q, q']``.
 

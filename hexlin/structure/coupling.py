@@ -29,7 +29,7 @@ import functools
 import numpy as np
 
 from ..conventions import MOTIONS, OUTPUTS, check_frequencies
-from ..engines.base import MODAL_CONDITION_LIMIT, FrequencyResponse
+from ..engines.base import FrequencyResponse, modal_solve
 from ..errors import ModelError, shown
 from .description import Structure, load_structure
 from .ports import joint_maps, joint_ports, wrench_about_G
@@ -288,7 +288,10 @@ class CoupledSystem:
             return None  # a descriptor system: solved instead
         A, B, C, D, _ = self._realisation
         lam, V = np.linalg.eig(A)
-        if not np.linalg.cond(V) <= MODAL_CONDITION_LIMIT or np.abs(lam).min() == 0:
+        if np.abs(lam).min() == 0:
+            return None
+        W = modal_solve(V, B.astype(complex))
+        if W is None:
             return None
         try:
             static = D - C @ np.linalg.solve(A, B)
@@ -296,7 +299,7 @@ class CoupledSystem:
             return None
         # H(s) = H(0) + sum_k r_k s / (lam_k (s - lam_k)): the static part exact (mode
         # acceleration), so cancellations at low frequency lose nothing
-        return lam, C @ V, np.linalg.solve(V, B) / lam[:, None], static
+        return lam, C @ V, W / lam[:, None], static
 
     # --- time domain -----------------------------------------------------------------
 
