@@ -553,14 +553,17 @@ def _receptance(structure, f):
     return H[:, rows][:, :, rows], len(rows) - len(structure.output_dofs)
 
 
-def _as_frf(structure, f):
+def _as_frf(structure, f, quantity="receptance"):
     from hexlin.structure import frf
     H, ni = _receptance(structure, f)
+    s = (2j * np.pi * np.asarray(f))[:, None, None]
+    H = {"receptance": H, "mobility": s * H, "accelerance": s ** 2 * H}[quantity]
     outputs = {k: ni + i for i, k in enumerate(structure.output_dofs)}
     if structure.per_joint:
-        return frf(f, H, joints=[list(range(6 * i, 6 * i + 6)) for i in range(ni // 6)],
-                   outputs=outputs)
-    return frf(f, H, interface=list(range(6)), outputs=outputs)
+        start = np.cumsum([0] + [len(j) for j in structure.joints])
+        return frf(f, H, joints=[list(range(a, b)) for a, b in zip(start[:-1], start[1:])],
+                   outputs=outputs, quantity=quantity)
+    return frf(f, H, interface=list(range(6)), outputs=outputs, quantity=quantity)
 
 
 @pytest.mark.parametrize("bc", ["pin-slider", "pin-pin"])
@@ -617,6 +620,85 @@ def test_frfs_are_interpolated_inside_their_grid_and_refused_outside():
         system.transfer_matrix([0.05, 10.0])
     with pytest.raises(ModelError, match="^structure.kind: an frf structure has no state"):
         system.natural_frequencies()
+
+
+def test_frfs_at_three_dof_joints_couple_spherical_base_joints_only():
+    """Measured FRFs rarely have rotations: translations at each joint suffice for
+    spherical base joints (pin-pin), the same answer as the matrices; a planar base joint
+    (pin-slider) resists tilt and is refused."""
+    base = flexible_base(joint_dofs=3)
+    inputs = ["payload_wrench", "structure_force"]
+    for outputs in ("base_wrench", "structure_acceleration", "payload_motion"):
+        a = couple(model("pin-pin"), base).transfer_matrix(F, inputs=inputs,
+                                                           outputs=outputs).H
+        b = couple(model("pin-pin"), _as_frf(base, F)).transfer_matrix(F, inputs=inputs,
+                                                                        outputs=outputs).H
+        assert (np.abs(a - b).max(axis=(1, 2)) / np.abs(a).max(axis=(1, 2))).max() < 1e-8
+    with pytest.raises(ModelError, match=r"^structure.joints\[0\]: the base joint of link 1 "
+                                         "resists rotation"):
+        couple(model("pin-slider"), _as_frf(base, F))
+
+
+def test_mobilities_and_accelerances_give_the_receptance_coupling(tmp_path):
+    p = panel()
+    reference = couple(model("pin-pin"), _as_frf(p, F)).transfer_matrix(
+        F, inputs=["payload_wrench", "structure_force"]).H
+    for quantity in ("mobility", "accelerance"):
+        given = _as_frf(p, F, quantity)
+        H = couple(model("pin-pin"), given).transfer_matrix(
+            F, inputs=["payload_wrench", "structure_force"]).H
+        assert np.abs(H - reference).max() <= 1e-12 * np.abs(reference).max()
+    s = (2j * np.pi * F)[:, None, None]
+    np.savez(tmp_path / "a.npz", frequency_hz=F, receptance=s ** 2 * _receptance(p, F)[0])
+    text = ('[structure]\nkind = "frf"\nfile = "a.npz"\nquantity = "accelerance"\n'
+            'interface = [0, 1, 2, 3, 4, 5]\noutputs = { instrument_x = 6, instrument_z = 7 }\n')
+    (tmp_path / "a.toml").write_text(text)
+    H = couple(model("pin-pin"), load_structure(tmp_path / "a.toml")).transfer_matrix(
+        F, inputs=["payload_wrench", "structure_force"]).H
+    assert np.abs(H - reference).max() <= 1e-12 * np.abs(reference).max()
+    (tmp_path / "a.toml").write_text(text.replace("accelerance", "inertance"))
+    with pytest.raises(ModelError, match="^structure.quantity: must be one of receptance, "
+                                         "mobility, accelerance, got 'inertance'$"):
+        load_structure(tmp_path / "a.toml")
+
+
+@pytest.mark.parametrize("labels, message", [
+    ({"ordinate_axis_units_lab": "g/N"}, r"^structure.file: record 10:1/10:1 is in units "
+                                         r"'g/N' \(ordinate_axis_units_lab\); hexlin reads SI"),
+    ({"orddenom_axis_units_lab": "lbf"}, r"^structure.file: record 10:1/10:1 is in units 'lbf'"),
+    ({"abscissa_axis_units_lab": "rad/s"}, r"^structure.file: record 10:1/10:1 has abscissa"),
+    ({"declare": "mobility"}, r"^structure.quantity: 'mobility' declared, but record "
+                              r"10:1/10:1 of s.uff holds accelerance"),
+])
+def test_uff_frfs_in_other_units_or_another_quantity_are_one_line(tmp_path, labels, message):
+    pyuff = pytest.importorskip("pyuff")
+    declare = labels.pop("declare", None)
+    p = panel()
+    H, _ = _receptance(p, F)
+    dofs = [(10, d) for d in range(1, 7)] + [(20, 1), (20, 3)]
+    s = 2j * np.pi * F
+    sets = [pyuff.prepare_58(func_type=4, rsp_node=a[0], rsp_dir=a[1], ref_node=b[0],
+                             ref_dir=b[1], data=s ** 2 * H[:, i, j], x=F, binary=1,
+                             ordinate_spec_data_type=12, orddenom_spec_data_type=13,
+                             abscissa_spec_data_type=18, **(labels if i == j == 0 else {}))
+            for i, a in enumerate(dofs) for j, b in enumerate(dofs) if j >= i]
+    pyuff.UFF(str(tmp_path / "s.uff")).write_sets(sets, mode="add")
+    text = ('[structure]\nkind = "frf"\nfile = "s.uff"\ninterface = [0, 1, 2, 3, 4, 5]\n' +
+            (f'quantity = "{declare}"\n' if declare else ""))
+    (tmp_path / "s.toml").write_text(text)
+    with pytest.raises(ModelError, match=message) as error:
+        load_structure(tmp_path / "s.toml")
+    assert "\n" not in str(error.value)
+    # SI labels and the right quantity read, and give the receptance coupling
+    (tmp_path / "s.toml").write_text(text.replace(f'quantity = "{declare}"',
+                                                  'quantity = "accelerance"'))
+    for r in sets[:1]:
+        r.update({"ordinate_axis_units_lab": "m/s^2/N", "orddenom_axis_units_lab": "N",
+                  "abscissa_axis_units_lab": "Hz"})
+    (tmp_path / "s.uff").unlink()
+    pyuff.UFF(str(tmp_path / "s.uff")).write_sets(sets, mode="add")
+    loaded = load_structure(tmp_path / "s.toml")
+    assert np.allclose(loaded.receptance[:, :6, :6], H[:, :6, :6], rtol=1e-6, atol=0)
 
 
 @pytest.mark.parametrize("kwargs, field", [

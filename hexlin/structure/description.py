@@ -60,7 +60,8 @@ _STRUCTURE_KEYS = {"rigid": ("kind", "name", "mass", "inertia", "cm", "mount"),
                    "matrices": ("kind", "name", "file", "matrix_names", "M", "K", "C",
                                 "modal_damping", "rayleigh", "interface", "joints", "outputs"),
                    "modal": ("kind", "name", "file", "modal_damping", "outputs"),
-                   "frf": ("kind", "name", "file", "interface", "joints", "outputs")}
+                   "frf": ("kind", "name", "file", "interface", "joints", "outputs",
+                           "quantity")}
 
 
 def _skew(v) -> np.ndarray:

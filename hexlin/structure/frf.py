@@ -4,8 +4,12 @@ The FRFs are **receptances**: displacement per force (m/N), rotation per force (
 displacement per moment (m/(N m)) and rotation per moment (rad/(N m)), SI units, on a
 frequency grid (Hz), as one complex matrix ``H_s[k]`` a frequency over the structure's
 DOFs: the interface (six DOFs at G: x, y, z, rx, ry, rz, world axes; or six DOFs per
-base joint, in link order) and the output DOFs (an instrument). Accelerances and
-mobilities in a UFF file are turned into receptances on reading.
+base joint, in link order, or three, the translations, for joints that resist no
+rotation) and the output DOFs (an instrument). Mobilities (m/s/N ...) and accelerances
+(m/s^2/N ...) are turned into receptances on reading: in a UFF file by the records'
+ordinate data types, in an ``.npz`` or the Python API as ``quantity`` says. Units are SI:
+a UFF record whose unit labels name anything else (``g/N``, ``in/lbf``, ``mm``) is
+refused, as is a declared ``quantity`` the records contradict.
 
 The coupling (:class:`hexlin.structure.CoupledSystem`) is frequency-based
 substructuring: with the isolator's base-port dynamic stiffness ``Z_i = -Tz^T H_bz Tz``
@@ -19,6 +23,7 @@ as given. A request outside the grid is refused.
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,6 +39,16 @@ UFF_DISPLACEMENT, UFF_VELOCITY, UFF_ACCELERATION = 8, 11, 12
 UFF_FORCE = (9, 13)
 #: UFF 58 function type of a frequency response function.
 UFF_FRF = 4
+#: UFF 58 abscissa data type of a frequency axis.
+UFF_FREQUENCY = 18
+#: What FRFs may be given as: response per force as displacement, velocity, acceleration.
+QUANTITIES = ("receptance", "mobility", "accelerance")
+#: The UFF ordinate data type of each quantity.
+_UFF_QUANTITY = {UFF_DISPLACEMENT: "receptance", UFF_VELOCITY: "mobility",
+                 UFF_ACCELERATION: "accelerance"}
+#: The symbols an SI unit label may use (lower case): metre, second, newton, radian,
+#: newton metre, hertz, and the ``NONE`` that unlabelled records carry.
+_SI_SYMBOLS = {"m", "s", "n", "rad", "nm", "hz", "none"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,10 +60,10 @@ class FRFStructure:
     frequency_hz : ndarray, shape (n_f,)
         The grid (Hz), increasing, > 0.
     receptance : ndarray, shape (n_f, n, n), complex
-        Rows and columns: the interface DOFs (6, or 6 per base joint), then the outputs
-        (m/N, rad/N, m/(N m), rad/(N m)).
+        Rows and columns: the interface DOFs (6, or 3 or 6 per base joint), then the
+        outputs (m/N, rad/N, m/(N m), rad/(N m)).
     n_interface : int
-        Number of interface rows (6 at G, or 6 n_joints).
+        Number of interface rows (6 at G, or the sum of ``widths``).
     per_joint : bool
         Whether the interface rows are per base joint.
     output_dofs : dict
@@ -56,6 +71,9 @@ class FRFStructure:
     name : str
     kind : str
         ``frf``.
+    widths : tuple of int, or None
+        Interface rows of each base joint (3: translations only, 6: and rotations), for
+        a per-joint interface; None: six each.
     """
 
     frequency_hz: np.ndarray
@@ -65,6 +83,7 @@ class FRFStructure:
     output_dofs: dict = field(default_factory=dict)
     name: str = "structure"
     kind: str = "frf"
+    widths: tuple | None = None
 
     @property
     def n(self) -> int:
@@ -72,8 +91,8 @@ class FRFStructure:
         return self.receptance.shape[1]
 
     def joint_widths(self) -> tuple:
-        """Interface DOFs of each base joint (six each)."""
-        return (6,) * (self.n_interface // 6)
+        """Interface DOFs of each base joint (3 or 6)."""
+        return self.widths if self.widths is not None else (6,) * (self.n_interface // 6)
 
     def interface_map(self, reference_point=None) -> np.ndarray:
         """Rows picking the interface DOFs (the interface is at G already).
@@ -90,7 +109,8 @@ class FRFStructure:
         return np.eye(self.n_interface, self.n)
 
     def joint_map(self) -> np.ndarray:
-        """Rows picking the per-joint interface DOFs.
+        """Rows picking the per-joint interface DOFs (6 rows a joint; the rotation rows of
+        a three-DOF joint are zero).
 
         Returns
         -------
@@ -98,7 +118,12 @@ class FRFStructure:
         """
         if not self.per_joint:
             raise ModelError("structure.joints: this structure has its interface at G")
-        return self.interface_map()
+        widths = self.joint_widths()
+        T = np.zeros((6 * len(widths), self.n))
+        start = np.cumsum((0,) + tuple(widths))
+        for i, width in enumerate(widths):
+            T[6 * i + np.arange(width), start[i] + np.arange(width)] = 1.0
+        return T
 
     def output_names(self) -> tuple:
         """Names of the ``structure_motion`` signals, in order."""
@@ -155,25 +180,32 @@ class FRFStructure:
 
 
 def frf(frequency_hz, receptance, interface=None, joints=None, outputs=None,
-        name="structure") -> FRFStructure:
-    """A structure from receptance FRFs (displacement per force, m/N and so on).
+        name="structure", quantity="receptance") -> FRFStructure:
+    """A structure from FRFs: receptances (displacement per force, m/N and so on), or
+    mobilities or accelerances turned into receptances.
 
     Parameters
     ----------
     frequency_hz : array_like, shape (n_f,)
         Increasing frequencies (Hz), > 0.
     receptance : array_like, shape (n_f, n, n)
-        Complex receptance over the structure's measured DOFs.
+        Complex FRFs over the structure's measured DOFs, as ``quantity`` says.
     interface : sequence of int, optional
         Six 0-based DOF indices: x, y, z, rx, ry, rz of the interface node at G (world
         axes).
     joints : sequence of sequence of int, optional
-        Instead of ``interface``: six DOFs (x, y, z, rx, ry, rz) per base joint, in link
-        order (per-joint ports, ideal joints).
+        Instead of ``interface``: per base joint, in link order, its six DOFs (x, y, z,
+        rx, ry, rz) or its three translations (x, y, z: the joint's rotation is not
+        carried, exact for spherical base joints, refused on coupling for joints that
+        resist rotation).
     outputs : dict, optional
         Name -> DOF index of the output DOFs (an instrument).
     name : str
         A label.
+    quantity : str
+        What ``receptance`` holds: ``receptance`` (m/N ...), ``mobility`` (m/s/N ...,
+        divided by ``i omega``) or ``accelerance`` (m/s^2/N ..., divided by
+        ``-omega^2``).
 
     Returns
     -------
@@ -195,6 +227,11 @@ def frf(frequency_hz, receptance, interface=None, joints=None, outputs=None,
                          f"got shape {' x '.join(map(str, H.shape))}")
     if not np.all(np.isfinite(H)):
         raise ModelError("structure.receptance: has non-finite entries")
+    if quantity not in QUANTITIES:
+        raise ModelError(f"structure.quantity: must be one of {', '.join(QUANTITIES)}, got "
+                         f"{shown(quantity)}")
+    w = (2 * np.pi * f)[:, None, None]
+    H = {"receptance": H, "mobility": H / (1j * w), "accelerance": -H / w ** 2}[quantity]
     n = H.shape[1]
     if (interface is None) == (joints is None):
         raise ModelError("structure.interface: give the interface DOFs at G (interface) or "
@@ -208,13 +245,14 @@ def frf(frequency_hz, receptance, interface=None, joints=None, outputs=None,
         if not isinstance(joints, (list, tuple, np.ndarray)) or len(joints) == 0:
             raise ModelError("structure.joints: must be a list (one entry per base joint) of "
                              f"six DOF indices, got {shown(joints)}")
-        rows = []
+        rows, widths = [], []
         for i, j in enumerate(joints):
             dofs = indices(j, n, f"structure.joints[{i}]")
-            if len(dofs) != 6:
+            if len(dofs) not in (3, 6):
                 raise ModelError(f"structure.joints[{i}]: must list 6 DOFs (x, y, z, rx, ry, "
-                                 f"rz) for an frf structure, got {len(dofs)}")
+                                 f"rz) or 3 (x, y, z), got {len(dofs)}")
             rows += dofs
+            widths.append(len(dofs))
     if outputs is not None and not isinstance(outputs, dict):
         raise ModelError(f"structure.outputs: must be a table name = DOF index, got "
                          f"{shown(outputs)}")
@@ -230,21 +268,34 @@ def frf(frequency_hz, receptance, interface=None, joints=None, outputs=None,
                          f"and output DOFs {pick}")
     return FRFStructure(frequency_hz=f, receptance=H[:, pick][:, :, pick],
                         n_interface=len(rows), per_joint=joints is not None,
-                        output_dofs={k: i for i, k in enumerate(names)}, name=name)
+                        output_dofs={k: i for i, k in enumerate(names)}, name=name,
+                        widths=tuple(widths) if joints is not None else None)
 
 
-def read_uff58(path):
+def _si_label(label, symbols=_SI_SYMBOLS) -> bool:
+    """Whether a UFF unit label uses SI symbols only (``m/s^2/N``, ``N*m``, ``NONE``)."""
+    text = str(label if label is not None else "").strip().lower()
+    return all(t in symbols for t in re.split(r"[\s/*^().\-\u00b7\u00b2\u00b3]+|\d+", text)
+               if t)
+
+
+def read_uff58(path, quantity=None):
     """Receptances from a UFF file of type-58 FRF records (through ``pyuff``).
 
     The DOFs are the (node, direction) pairs of the records' responses and references
     (direction 1-6: x, y, z, rx, ry, rz; a negative direction flips the sign), sorted
     by node and direction. Accelerance (ordinate type 12) and mobility (11) are turned
     into receptance; a missing ``(i, j)`` record is taken from ``(j, i)`` (reciprocity).
+    The abscissa must be frequency in Hz and the unit labels SI (or ``NONE``): a record
+    labelled ``g/N``, ``in/lbf`` or ``rad/s`` (abscissa) is refused, not converted.
 
     Parameters
     ----------
     path : path-like
         The ``.uff`` / ``.unv`` file.
+    quantity : str, optional
+        The quantity the records must hold (``receptance``, ``mobility`` or
+        ``accelerance``); a record of another ordinate type is refused. None: any.
 
     Returns
     -------
@@ -265,11 +316,27 @@ def read_uff58(path):
         if x.shape != f.shape or np.abs(x - f).max() > 1e-9 * f.max():
             raise ModelError(f"structure.file: the FRF records of {path.name} are on different "
                              "frequency grids")
+        label = f"record {r.get('rsp_node')}:{r.get('rsp_dir')}/{r.get('ref_node')}:" \
+                f"{r.get('ref_dir')}"
         num, den = r.get("ordinate_spec_data_type"), r.get("orddenom_spec_data_type")
         if den not in UFF_FORCE:
-            raise ModelError(f"structure.file: record {r['rsp_node']}:{r['rsp_dir']}/"
-                             f"{r['ref_node']}:{r['ref_dir']} is not per unit force "
+            raise ModelError(f"structure.file: {label} is not per unit force "
                              f"(denominator data type {shown(den)}, want 13)")
+        if r.get("abscissa_spec_data_type", 0) not in (0, UFF_FREQUENCY) or not _si_label(
+                r.get("abscissa_axis_units_lab"), {"hz", "none"}):
+            raise ModelError(f"structure.file: {label} has abscissa data type "
+                             f"{shown(r.get('abscissa_spec_data_type'))}, units "
+                             f"{shown(r.get('abscissa_axis_units_lab'))} (want frequency, 18, "
+                             "in Hz)")
+        for key in ("ordinate_axis_units_lab", "orddenom_axis_units_lab"):
+            if not _si_label(r.get(key)):
+                raise ModelError(f"structure.file: {label} is in units "
+                                 f"{shown(r.get(key))} ({key}); hexlin reads SI only (m, s, "
+                                 "N, rad): convert the file")
+        if quantity is not None and num in _UFF_QUANTITY and _UFF_QUANTITY[num] != quantity:
+            raise ModelError(f"structure.quantity: {shown(quantity)} declared, but {label} "
+                             f"of {path.name} holds {_UFF_QUANTITY[num]} (ordinate data type "
+                             f"{num})")
         data = np.asarray(r["data"], complex)
         w = 2 * np.pi * f
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -278,8 +345,7 @@ def read_uff58(path):
             elif num == UFF_VELOCITY:
                 data = data / (1j * w)
             elif num != UFF_DISPLACEMENT:
-                raise ModelError(f"structure.file: record {r['rsp_node']}:{r['rsp_dir']}/"
-                                 f"{r['ref_node']}:{r['ref_dir']} has ordinate data type "
+                raise ModelError(f"structure.file: {label} has ordinate data type "
                                  f"{shown(num)} (want 8 displacement, 11 velocity or 12 "
                                  "acceleration)")
         rsp, ref = (int(r["rsp_node"]), int(r["rsp_dir"])), (int(r["ref_node"]),
@@ -349,7 +415,9 @@ def load_frf(table, folder, name) -> FRFStructure:
     table : dict
         The ``[structure]`` table: ``file`` (``.npz`` with ``frequency_hz`` and
         ``receptance``, or a UFF 58 ``.uff`` / ``.unv``), ``interface`` or ``joints``,
-        optional ``outputs``.
+        optional ``outputs`` and ``quantity`` (what the npz's ``receptance`` holds:
+        ``receptance``, ``mobility`` or ``accelerance``; for a UFF file the records'
+        ordinate types say, and a declared quantity they contradict is refused).
     folder : path-like or None
         Where a relative ``file`` is looked up.
     name : str
@@ -367,8 +435,13 @@ def load_frf(table, folder, name) -> FRFStructure:
     if not path.is_absolute() and folder is not None:
         path = Path(folder) / path
     suffix = path.suffix.lower()
+    quantity = table.get("quantity", "receptance")
+    if quantity not in QUANTITIES:
+        raise ModelError(f"structure.quantity: must be one of {', '.join(QUANTITIES)}, got "
+                         f"{shown(quantity)}")
     if suffix in (".uff", ".unv"):
-        f, H, _ = read_uff58(path)
+        f, H, _ = read_uff58(path, table.get("quantity"))
+        quantity = "receptance"
     elif suffix == ".npz":
         if not path.is_file():
             raise ModelError(f"structure.file: {shown(os.fspath(path))} does not exist")
@@ -384,7 +457,7 @@ def load_frf(table, folder, name) -> FRFStructure:
     else:
         raise ModelError(f"structure.file: must end in .npz, .uff or .unv, got {shown(value)}")
     return frf(f, H, interface=table.get("interface"), joints=table.get("joints"),
-               outputs=table.get("outputs"), name=name)
+               outputs=table.get("outputs"), name=name, quantity=quantity)
 
 
 __all__ = ["FRFStructure", "frf", "load_frf", "read_uff58", "write_uff58"]
