@@ -10,14 +10,19 @@ against the hard-mounted source and margins against a requirement.
 >>> b = budget("hexapod2", example_path("wheel_sources.toml"), bc="both")  # doctest: +SKIP
 >>> b.results[0].band_rms["Fx"]                                             # doctest: +SKIP
 
-Command line: ``python -m hexlin.budget MODEL --sources SOURCES.toml --out DIR``.
+On a structure (``base=``, ``--base FILE``) the base wrench is the coupled one at G, the
+structure's accelerations (an instrument) are outputs too, and every result carries the
+rigid-base budget beside it (``rigid_base``).
+
+Command line: ``python -m hexlin.budget MODEL --sources SOURCES.toml [--base STRUCTURE.toml]
+--out DIR``.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from .core import DEFAULT_BAND_HZ, DEFAULT_POINTS, analyse, budget, frequency_grid
+from .core import DEFAULT_BAND_HZ, DEFAULT_POINTS, OnStructure, analyse, budget, frequency_grid
 from .requirement import Mask, Requirement, load_requirement, requirement_from_dict
 from .results import Budget, BudgetResult, TonalResult, WaterfallResult
 from .sources import (BroadbandSource, Line, TonalSource, WheelSource, equivalent_wrench,
@@ -42,7 +47,7 @@ def example_path(name: str) -> Path:
 
 
 __all__ = ["DEFAULT_BAND_HZ", "DEFAULT_POINTS", "BroadbandSource", "Budget", "BudgetResult",
-           "Line", "Mask", "Requirement", "TonalResult", "TonalSource", "WaterfallResult",
-           "WheelSource", "analyse", "budget", "equivalent_wrench", "example_path",
-           "frequency_grid", "load_requirement", "load_sources", "requirement_from_dict",
-           "sources_from_dict"]
+           "Line", "Mask", "OnStructure", "Requirement", "TonalResult", "TonalSource",
+           "WaterfallResult", "WheelSource", "analyse", "budget", "equivalent_wrench",
+           "example_path", "frequency_grid", "load_requirement", "load_sources",
+           "requirement_from_dict", "sources_from_dict"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
@@ -11,6 +12,7 @@ from ..description.toml import load_model
 from ..conventions import OUTPUTS
 from ..conventions import frequency_grid as log_grid
 from ..engines import LinearModel, linearize
+from ..engines.base import FrequencyResponse
 
 from . import spectra
 from .requirement import Requirement, load_requirement, requirement_from_dict
@@ -79,20 +81,23 @@ def _sources(sources):
     return sources
 
 
-def _requirement(requirement):
-    if requirement is None or isinstance(requirement, Requirement):
+def _requirement(requirement, outputs=OUTPUTS):
+    if requirement is None:
+        return None
+    if isinstance(requirement, Requirement):
+        requirement.check_outputs(outputs)
         return requirement
     if isinstance(requirement, dict):
-        return requirement_from_dict(requirement)
-    return load_requirement(requirement)
+        return requirement_from_dict(requirement, outputs=outputs)
+    return load_requirement(requirement, outputs=outputs)
 
 
-def _peak(w_result_freq, amplitude, speeds, source, band, modes):
+def _peak(w_result_freq, amplitude, speeds, source, band, modes, outputs=OUTPUTS):
     """Per output: the largest in-band line with its speed, harmonic and mode."""
     f = w_result_freq
     inside = (f >= band[0]) & (f <= band[1])
     peaks = {}
-    for k, axis in enumerate(OUTPUTS):
+    for k, axis in enumerate(outputs):
         a = np.where(inside, amplitude[..., k], -1.0)
         if not np.any(inside) or a.max() <= 0:
             peaks[axis] = None
@@ -104,6 +109,123 @@ def _peak(w_result_freq, amplitude, speeds, source, band, modes):
                        "component": line.component,
                        "nearest_mode": spectra.nearest_mode(float(f[s, i]), modes)}
     return peaks
+
+
+class _CoupledModes:
+    """The coupled natural frequencies, as :func:`spectra.nearest_mode` reads modes."""
+
+    def __init__(self, frequencies_hz, damping):
+        order = np.argsort(frequencies_hz, kind="stable")
+        self.frequencies_hz = np.asarray(frequencies_hz, float)[order]
+        self.damping = np.asarray(damping, float)[order]
+
+    def describe(self, j: int) -> str:
+        return f"coupled mode (isolator on the structure), damping ratio {self.damping[j]:.3g}"
+
+
+class OnStructure:
+    """An isolator model standing on a structure, as the budget evaluates it.
+
+    The plant from the payload wrench (body frame, at the CM) to the coupled base wrench
+    (``base_Fx ... base_Mz``: force and moment about G of the struts on the structure,
+    joint couples included; the budget's ``Fx ... Mz``) and the structure's
+    accelerations (the ``structure_acceleration`` group of
+    :class:`hexlin.structure.CoupledSystem`: ``structure_<name>_acceleration`` at each
+    output DOF, or ``structure_ax ... structure_arz`` of a rigid body's CM), with the
+    interface a :class:`hexlin.engines.base.LinearModel` offers the budget
+    (``transfer_matrix``, ``state_space``, ``modes``, ``manipulator``).
+
+    Parameters
+    ----------
+    model : LinearModel
+        The isolator (physical base moments).
+    structure : Structure, FRFStructure or path-like
+        What its base stands on (a structure TOML file is read).
+
+    Attributes
+    ----------
+    system : hexlin.structure.CoupledSystem
+    structure : Structure or FRFStructure
+    outputs : tuple of str
+        ``Fx ... Mz`` and the structure's acceleration signal names.
+    output_groups : tuple of int
+        ``(6, n_structure_outputs)``: outputs of one unit, compared together when
+        round-off is dropped (:func:`spectra.drop_roundoff`).
+    """
+
+    #: The coupled output groups the budget reads.
+    GROUPS = ("base_wrench", "structure_acceleration")
+
+    def __init__(self, model, structure):
+        from ..structure import couple
+
+        self.model = model
+        self.manipulator = model.manipulator
+        self.system = couple(model, structure)
+        self.structure = self.system.structure
+        self.structure_outputs = tuple(self.system.signals("output")["structure_acceleration"])
+        self.outputs = tuple(OUTPUTS) + self.structure_outputs
+        self.output_groups = (len(OUTPUTS), len(self.structure_outputs))
+        self.frf = self.structure.kind == "frf"
+
+    def check_band(self, band_hz) -> None:
+        """An frf structure must cover the band (one line naming its range otherwise).
+
+        Parameters
+        ----------
+        band_hz : (float, float)
+        """
+        if self.frf:
+            self.structure.at(np.asarray(band_hz, float))
+
+    def transfer_matrix(self, frequency_hz):
+        """The coupled H from the payload wrench to :attr:`outputs`.
+
+        On an frf structure, frequencies outside the FRFs' grid get H = 0 (wheel lines
+        outside the band: :meth:`check_band` makes the FRFs cover the band).
+
+        Parameters
+        ----------
+        frequency_hz : array_like
+            Frequencies (Hz), > 0.
+
+        Returns
+        -------
+        FrequencyResponse
+        """
+        f = np.asarray(frequency_hz, float)
+        if not self.frf:
+            return self.system.transfer_matrix(f, outputs=self.GROUPS)
+        grid = self.structure.frequency_hz
+        inside = (f >= grid[0] * (1 - 1e-12)) & (f <= grid[-1] * (1 + 1e-12))
+        H = np.zeros((len(f), len(self.outputs), 6), dtype=complex)
+        if np.any(inside):
+            H[inside] = self.system.transfer_matrix(f[inside], outputs=self.GROUPS).H
+        return FrequencyResponse(frequency_hz=f, H=H, outputs=tuple(
+            f"base_{c}" for c in OUTPUTS) + self.structure_outputs)
+
+    def state_space(self):
+        """The coupled ``control.StateSpace`` (None on an frf structure: no poles).
+
+        Returns
+        -------
+        control.StateSpace or None
+        """
+        if self.frf:
+            return None
+        return self.system.state_space(inputs="payload_wrench", outputs=list(self.GROUPS))
+
+    def modes(self) -> _CoupledModes:
+        """The coupled natural frequencies and damping ratios (none on an frf structure).
+
+        Returns
+        -------
+        object
+            With ``frequencies_hz`` and ``describe(j)``.
+        """
+        if self.frf:
+            return _CoupledModes([], [])
+        return _CoupledModes(self.system.natural_frequencies(), self.system.damping_ratios())
 
 
 def crossing_speeds(source: WheelSource, natural_frequencies_hz) -> np.ndarray:
@@ -132,8 +254,8 @@ def crossing_speeds(source: WheelSource, natural_frequencies_hz) -> np.ndarray:
 
 
 def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label: str = "",
-            bc: str = "", resonance_speeds: bool = True) -> BudgetResult:
-    """The budget of one linear model.
+            bc: str = "", resonance_speeds: bool = True, base=None) -> BudgetResult:
+    """The budget of one linear model, on rigid ground or on a structure.
 
     Parameters
     ----------
@@ -148,13 +270,38 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
         Labels of the result.
     resonance_speeds : bool
         Add to each wheel's sweep the speeds where a harmonic crosses a natural
-        frequency (:func:`crossing_speeds`).
+        frequency (:func:`crossing_speeds`; on a structure the coupled ones).
+    base : Structure, FRFStructure, path-like or OnStructure, optional
+        What the base stands on (None: rigid ground). Then the base outputs are the
+        coupled base wrench, the structure's accelerations are added as outputs
+        (:class:`OnStructure`), and the same model on rigid ground is analysed too, as
+        the result's ``rigid_base``.
 
     Returns
     -------
     BudgetResult
     """
+    if base is None:
+        return _analyse(model, sources, grid, band_hz, requirement, label, bc,
+                        resonance_speeds)
+    plant = base if isinstance(base, OnStructure) else OnStructure(model, base)
+    plant.check_band(band_hz)
+    if requirement is not None:
+        requirement.check_outputs(plant.outputs)
+    rigid = _analyse(model, sources, grid, band_hz,
+                     None if requirement is None else requirement.restricted(OUTPUTS),
+                     label, bc, resonance_speeds)
+    coupled = _analyse(plant, sources, grid, band_hz, requirement,
+                       f"{label} on {plant.structure.name}", bc, resonance_speeds)
+    return dataclasses.replace(coupled, rigid_base=rigid, base=plant.structure.to_dict())
+
+
+def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_speeds):
+    """:func:`analyse` of a LinearModel or an :class:`OnStructure` plant."""
     band = tuple(band_hz)
+    outputs = tuple(getattr(model, "outputs", OUTPUTS))
+    groups = getattr(model, "output_groups", None)
+    n_out = len(outputs)
     modes = model.modes()
     hard_matrix = spectra.hard_mount_matrix(model.manipulator)
     n_f = len(grid)
@@ -167,9 +314,10 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
         H = model.transfer_matrix(grid).H
         csd = spectra.output_csd(H, S_in)
     else:
-        csd = np.zeros((n_f, 6, 6), dtype=complex)
+        csd = np.zeros((n_f, n_out, n_out), dtype=complex)
     csd_hard = np.einsum("ab,fbc,dc->fad", hard_matrix, S_in, hard_matrix)
-    psd = spectra.drop_roundoff(np.real(np.einsum("fii->fi", csd)), spectra.ROUNDOFF ** 2)
+    psd = spectra.drop_roundoff(np.real(np.einsum("fii->fi", csd)), spectra.ROUNDOFF ** 2,
+                                groups)
     psd_hard = spectra.drop_roundoff(np.real(np.einsum("fii->fi", csd_hard)),
                                      spectra.ROUNDOFF ** 2)
     asd, asd_hard = np.sqrt(psd), np.sqrt(psd_hard)
@@ -178,9 +326,9 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
     bb_hard = spectra.band_rms(grid, psd_hard.T, band)
     # lines
     waterfalls, tonals = [], []
-    env = np.zeros((n_f, 6))
+    env = np.zeros((n_f, n_out))
     env_hard = np.zeros((n_f, 6))
-    line_power = np.zeros(6)
+    line_power = np.zeros(n_out)
     line_power_hard = np.zeros(6)
     for s in sources:
         if isinstance(s, WheelSource):
@@ -196,19 +344,21 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
                 source=s.name, speeds_rpm=speeds,
                 harmonics=np.array([x.harmonic for x in s.lines]),
                 components=tuple(x.component for x in s.lines), frequency_hz=f,
-                amplitude=amp, hard=hard, peaks=_peak(f, amp, speeds, s, band, modes)))
+                amplitude=amp, hard=hard, peaks=_peak(f, amp, speeds, s, band, modes, outputs),
+                outputs=outputs))
         elif isinstance(s, TonalSource):
             f = s.line_frequencies_hz()
             w = s.line_wrenches()
             amp = spectra.drop_roundoff(
-                np.abs(spectra.line_response(spectra.transfer_on(model, f), w)))
+                np.abs(spectra.line_response(spectra.transfer_on(model, f), w)), groups=groups)
             hard = spectra.drop_roundoff(np.abs(w @ hard_matrix.T))
             inside = ((f >= band[0]) & (f <= band[1]))[:, None]
             line_power += np.sum(np.where(inside, amp, 0.0) ** 2 / 2, axis=0)
             line_power_hard += np.sum(np.where(inside, hard, 0.0) ** 2 / 2, axis=0)
             tonals.append(TonalResult(source=s.name,
                                       harmonics=np.array([x.harmonic for x in s.lines]),
-                                      frequency_hz=f, amplitude=amp, hard=hard))
+                                      frequency_hz=f, amplitude=amp, hard=hard,
+                                      outputs=outputs))
         else:
             continue
         if isinstance(s, WheelSource):
@@ -219,31 +369,34 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
             env_hard = np.maximum(env_hard, spectra.envelope(f, hard, grid))
     total = np.sqrt(bb ** 2 + line_power)
     total_hard = np.sqrt(bb_hard ** 2 + line_power_hard)
-    il_band = spectra.insertion_loss_db(total_hard, total)
+    base = slice(0, len(OUTPUTS))  # the hard-mounted reference exists for the base only
+    il_band = spectra.insertion_loss_db(total_hard, total[base])
 
-    def per_axis(values):
-        return {axis: float(values[k]) for k, axis in enumerate(OUTPUTS)}
+    def per_axis(values, names=outputs):
+        return {axis: float(values[k]) for k, axis in enumerate(names)}
 
     margins, verdict = {}, None
     if requirement is not None:
         margins, verdict = _margins(requirement, grid, band, asd, env, total, waterfalls,
-                                    tonals, sources, bool(broadband))
+                                    tonals, sources, bool(broadband), outputs)
     return BudgetResult(
         label=label, bc=bc, band_hz=band, frequency_hz=np.asarray(grid),
         natural_frequencies_hz=np.sort(modes.frequencies_hz), asd=asd, asd_hard=asd_hard,
-        csd=csd, cumulative_rms=cum, insertion_loss_db=spectra.insertion_loss_db(asd_hard, asd),
+        csd=csd, cumulative_rms=cum,
+        insertion_loss_db=spectra.insertion_loss_db(asd_hard, asd[:, base]),
         envelope=env, envelope_hard=env_hard, band_rms=per_axis(total),
-        band_rms_hard=per_axis(total_hard), band_rms_broadband=per_axis(bb),
-        band_rms_lines=per_axis(np.sqrt(line_power)), insertion_loss_band_db=per_axis(il_band),
-        waterfalls=waterfalls, tonals=tonals, margins=margins, verdict=verdict,
-        model=model.manipulator.to_dict())
+        band_rms_hard=per_axis(total_hard, OUTPUTS), band_rms_broadband=per_axis(bb),
+        band_rms_lines=per_axis(np.sqrt(line_power)),
+        insertion_loss_band_db=per_axis(il_band, OUTPUTS), waterfalls=waterfalls,
+        tonals=tonals, margins=margins, verdict=verdict, model=model.manipulator.to_dict(),
+        outputs=outputs)
 
 
 def _margins(requirement, grid, band, asd, env, total, waterfalls, tonals, sources,
-             has_broadband):
+             has_broadband, outputs=OUTPUTS):
     margins = {}
     by_name = {s.name: s for s in sources}
-    for k, axis in enumerate(OUTPUTS):
+    for k, axis in enumerate(outputs):
         entry = {}
         mask = requirement.masks.get(axis)
         if mask is not None:
@@ -304,7 +457,7 @@ def _margins(requirement, grid, band, asd, env, total, waterfalls, tonals, sourc
 
 
 def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str = "model",
-           points: int = DEFAULT_POINTS, resonance_speeds: bool = True) -> Budget:
+           points: int = DEFAULT_POINTS, resonance_speeds: bool = True, base=None) -> Budget:
     """Microvibration budget: transmitted base force and moment of real sources.
 
     Parameters
@@ -314,7 +467,8 @@ def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str =
     sources : path-like or list of sources
         A sources TOML file (see the README) or source objects.
     requirement : path-like, dict or Requirement, optional
-        Masks per base output and band-RMS limits.
+        Masks per output and band-RMS limits (base outputs ``Fx ... Mz``; with ``base``
+        also the structure's outputs, e.g. ``structure_instrument_z_acceleration``).
     band_hz : (float, float)
         Band of the RMS values and of the analysis grid (Hz), default 1 to 1000.
     bc : {"model", "pin-slider", "pin-pin", "both"}
@@ -324,6 +478,14 @@ def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str =
     resonance_speeds : bool
         Add to each wheel's sweep the speeds at which a harmonic crosses a natural
         frequency of the model, so resonant crossings are not stepped over.
+    base : Structure, FRFStructure or path-like, optional
+        The structure the isolator stands on (a structure TOML file, README "The
+        isolator on a structure"); None (default): rigid ground. On a structure the
+        base force and moment are the coupled base wrench at G (the struts' wrench on
+        the structure), the structure's accelerations are outputs too
+        (``structure_<name>_acceleration``; a rigid body's ``structure_ax ...
+        structure_arz``), and each result carries the same model on rigid ground as
+        ``rigid_base`` for comparison.
 
     Returns
     -------
@@ -338,10 +500,24 @@ def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str =
     band = spectra.check_band(band_hz, "band_hz")
     grid = frequency_grid(band, points)
     srcs = _sources(sources)
-    req = _requirement(requirement)
+    structure = None
+    if base is not None:
+        from ..structure import load_structure
+
+        structure = load_structure(base)
+    variants = _variants(models, bc)
+    plants = [None] * len(variants)
+    outputs = OUTPUTS
+    if structure is not None:
+        plants = [OnStructure(lm, structure) for _, _, lm in variants]
+        outputs = plants[0].outputs
+        for plant in plants:
+            plant.check_band(band)
+    req = _requirement(requirement, outputs)
     if req is not None:
         req.check_band(band)
     results = [analyse(lm, srcs, grid, band, req, label=label, bc=name,
-                       resonance_speeds=resonance_speeds)
-               for label, name, lm in _variants(models, bc)]
-    return Budget(results=results, sources=srcs, band_hz=band, requirement=req)
+                       resonance_speeds=resonance_speeds, base=plant)
+               for (label, name, lm), plant in zip(variants, plants)]
+    return Budget(results=results, sources=srcs, band_hz=band, requirement=req,
+                  base=None if structure is None else structure.to_dict())

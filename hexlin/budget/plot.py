@@ -6,25 +6,46 @@ import numpy as np
 
 from ..conventions import OUTPUTS
 from ..errors import shown
+from ..plot import plain_text
 
 _UNITS = {"Fx": "N", "Fy": "N", "Fz": "N", "Mx": "N m", "My": "N m", "Mz": "N m"}
 
 
-def _grid(figsize=(13, 7)):
+def _unit(axis: str) -> str:
+    """Unit of an output: base force / moment, or a structure's acceleration."""
+    if axis in _UNITS:
+        return _UNITS[axis]
+    return "rad/s^2" if axis.startswith(("structure_arx", "structure_ary", "structure_arz")) \
+        else "m/s^2"
+
+
+def _title(axis: str) -> str:
+    return f"base {axis}" if axis in _UNITS else plain_text(axis)
+
+
+def _grid(n: int = 6, figsize=None):
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(2, 3, figsize=figsize, sharex=True, constrained_layout=True)
-    return fig, axes.ravel()
+    rows = -(-n // 3)
+    fig, axes = plt.subplots(rows, 3, figsize=figsize or (13, 3.5 * rows), sharex=True,
+                             constrained_layout=True, squeeze=False)
+    axes = axes.ravel()
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig, axes[:n]
 
 
 def plot_results(results, kind: str = "spectra", requirement=None, title: str | None = None):
-    """One subplot per base output, every result overlaid.
+    """One subplot per output, every result overlaid.
 
     Parameters
     ----------
     results : sequence of BudgetResult
     kind : {"spectra", "cumulative", "lines"}
-        Broadband ASD (solid) with the hard-mounted ASD (dashed); cumulative broadband
-        RMS; or the line envelope over speed (solid) with the hard-mounted one (dashed).
+        Broadband ASD (solid) with the hard-mounted ASD (black, dashed); cumulative
+        broadband RMS; or the line envelope over speed (solid) with the hard-mounted one
+        (black, dashed). A result on a structure draws its rigid-base result dashed in
+        its own colour (the hard-mounted one then dotted), and the structure's outputs
+        in panels of their own.
     requirement : Requirement, optional
         Masks of the matching kind are drawn in black.
     title : str, optional
@@ -35,32 +56,47 @@ def plot_results(results, kind: str = "spectra", requirement=None, title: str | 
     """
     if kind not in ("spectra", "cumulative", "lines"):
         raise ValueError(f"kind: must be spectra, cumulative or lines, got {shown(kind)}")
-    fig, axes = _grid()
-    for k, (ax, axis) in enumerate(zip(axes, OUTPUTS)):
+    outputs = list(OUTPUTS)
+    for r in results:
+        outputs += [a for a in r.outputs if a not in outputs]
+    fig, axes = _grid(len(outputs))
+    hard_style = "k:" if any(r.rigid_base is not None for r in results) else "k--"
+    for ax, axis in zip(axes, outputs):
         drawn_hard = False
         positive = False
+        base = axis in _UNITS
         for r in results:
+            if axis not in r.outputs:
+                continue
+            k = r.outputs.index(axis)
             f = r.frequency_hz
             if kind == "spectra":
-                y, hard = r.asd[:, k], r.asd_hard[:, k]
-                unit = f"{_UNITS[axis]}/sqrt(Hz)"
+                y, hard = r.asd[:, k], r.asd_hard[:, k] if base else None
+                unit = f"{_unit(axis)}/sqrt(Hz)"
             elif kind == "cumulative":
                 y, hard = r.cumulative_rms[:, k], None
-                unit = f"{_UNITS[axis]} RMS"
+                unit = f"{_unit(axis)} RMS"
             else:
-                y, hard = r.envelope[:, k], r.envelope_hard[:, k]
-                unit = f"{_UNITS[axis]} amplitude"
+                y, hard = r.envelope[:, k], r.envelope_hard[:, k] if base else None
+                unit = f"{_unit(axis)} amplitude"
             positive = positive or bool(np.any(y > 0)) or (hard is not None
                                                              and bool(np.any(hard > 0)))
-            (line,) = ax.plot(f, np.where(y > 0, y, np.nan), label=r.label)
+            (line,) = ax.plot(f, np.where(y > 0, y, np.nan), label=plain_text(r.label))
             if kind == "lines":  # tonal lines as markers (they fill one bin each)
                 for t in r.tonals:
                     a = t.amplitude[:, k]
                     keep = a > 0
                     positive = positive or bool(np.any(keep))
                     ax.plot(t.frequency_hz[keep], a[keep], "o", ms=4, color=line.get_color())
+            rigid = r.rigid_base
+            if rigid is not None and base:
+                ry = {"spectra": rigid.asd, "cumulative": rigid.cumulative_rms,
+                      "lines": rigid.envelope}[kind][:, k]
+                positive = positive or bool(np.any(ry > 0))
+                ax.plot(f, np.where(ry > 0, ry, np.nan), "--", lw=0.9,
+                        color=line.get_color(), label=f"{plain_text(rigid.label)}, rigid base")
             if hard is not None and not drawn_hard:
-                ax.plot(f, np.where(hard > 0, hard, np.nan), "k--", lw=0.8,
+                ax.plot(f, np.where(hard > 0, hard, np.nan), hard_style, lw=0.8,
                         label="hard-mounted")
                 drawn_hard = True
         want = {"spectra": "asd", "lines": "amplitude"}.get(kind)
@@ -73,10 +109,10 @@ def plot_results(results, kind: str = "spectra", requirement=None, title: str | 
             ax.set_yscale("log")
         else:
             ax.text(0.5, 0.5, "nothing transmitted", transform=ax.transAxes, ha="center")
-        ax.set_title(f"base {axis}")
+        ax.set_title(_title(axis), fontsize=9 if base else 8)
         ax.set_ylabel(unit)
         ax.grid(True, which="both", alpha=0.3)
-    for ax in axes[3:]:
+    for ax in axes[-3:]:
         ax.set_xlabel("frequency (Hz)")
     axes[0].legend(fontsize=7)
     if title:
@@ -92,7 +128,7 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     ----------
     result : WaterfallResult
     axis : str
-        Base output ``Fx`` ... ``Mz``.
+        Output: base ``Fx`` ... ``Mz`` or a structure's output.
     ax : matplotlib Axes, optional
     title : str, optional
     floor_db : float
@@ -103,7 +139,9 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     matplotlib.figure.Figure
     """
     import matplotlib.pyplot as plt
-    k = OUTPUTS.index(axis)
+    if axis not in result.outputs:
+        raise ValueError(f"axis: must be one of {', '.join(result.outputs)}, got {shown(axis)}")
+    k = result.outputs.index(axis)
     if ax is None:
         fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
     else:
@@ -119,16 +157,16 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     points = ax.scatter(speeds.ravel()[order], result.frequency_hz.ravel()[order],
                         c=level.ravel()[order], s=6, cmap="viridis", vmin=top - floor_db,
                         vmax=top)
-    fig.colorbar(points, ax=ax, label=f"base {axis} (dB re 1 {_UNITS[axis]})")
+    fig.colorbar(points, ax=ax, label=f"{_title(axis)} (dB re 1 {_unit(axis)})")
     ax.set_xlabel("wheel speed (rpm)")
     ax.set_ylabel("frequency (Hz)")
     ax.set_yscale("log")
-    ax.set_title(title or f"{result.source}: base {axis}")
+    ax.set_title(title or f"{result.source}: {_title(axis)}")
     return fig
 
 
 def plot_waterfalls(result, title: str | None = None):
-    """Campbell plots of the first wheel of a result, one subplot per base output.
+    """Campbell plots of the first wheel of a result, one subplot per output.
 
     Parameters
     ----------
@@ -140,9 +178,13 @@ def plot_waterfalls(result, title: str | None = None):
     matplotlib.figure.Figure
     """
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8), constrained_layout=True)
     w = result.waterfalls[0]
-    for ax, axis in zip(axes.ravel(), OUTPUTS):
-        plot_waterfall(w, axis=axis, ax=ax, title=f"base {axis}")
-    fig.suptitle(title or f"{result.label}: {w.source}")
+    rows = -(-len(w.outputs) // 3)
+    fig, axes = plt.subplots(rows, 3, figsize=(15, 4 * rows), constrained_layout=True,
+                             squeeze=False)
+    for ax in axes.ravel()[len(w.outputs):]:
+        ax.set_visible(False)
+    for ax, axis in zip(axes.ravel(), w.outputs):
+        plot_waterfall(w, axis=axis, ax=ax, title=_title(axis))
+    fig.suptitle(plain_text(title or f"{result.label}: {w.source}"))
     return fig

@@ -4,6 +4,8 @@
 
    name = "instrument interface"    # optional label
    [masks.Fx]                       # any of Fx, Fy, Fz, Mx, My, Mz (base, space frame, about G)
+                                    # or, on a structure (--base), one of its outputs,
+                                    # e.g. structure_instrument_z_acceleration (m/s^2)
    kind = "amplitude"               # "amplitude" (N or N m, against every line) or
                                     # "asd" (N/sqrt(Hz) or N m/sqrt(Hz), against the
                                     # broadband ASD)
@@ -11,7 +13,9 @@
    [band_rms]                       # optional limits on the band RMS (N, N m)
    Fz = 0.01
 
-A mask must cover the analysis band; the margin is ``20 log10(mask / level)`` dB.
+A mask must cover the analysis band; the margin is ``20 log10(mask / level)`` dB. On a
+structure, masks and limits on its outputs are in their units (m/s^2, m/s^2/sqrt(Hz);
+rad for rotations).
 """
 
 from __future__ import annotations
@@ -33,12 +37,13 @@ from .spectra import MASK_KINDS
 
 @dataclass(frozen=True)
 class Mask:
-    """A level against frequency for one base output.
+    """A level against frequency for one output.
 
     Attributes
     ----------
     axis : str
-        One of ``Fx, Fy, Fz, Mx, My, Mz``.
+        One of ``Fx, Fy, Fz, Mx, My, Mz`` or, on a structure, one of its outputs
+        (``structure_<name>_acceleration``).
     kind : str
         ``amplitude`` or ``asd``.
     points : ndarray, shape (n, 2)
@@ -62,7 +67,7 @@ class Mask:
 
 @dataclass(frozen=True)
 class Requirement:
-    """Masks per base output and optional band-RMS limits.
+    """Masks per output and optional band-RMS limits.
 
     Attributes
     ----------
@@ -70,7 +75,7 @@ class Requirement:
     masks : dict
         ``{axis: Mask}``.
     band_rms : dict
-        ``{axis: limit}`` in N or N m.
+        ``{axis: limit}`` in N or N m (a structure's outputs: m/s^2 or rad/s^2).
     """
 
     name: str = "requirement"
@@ -92,6 +97,34 @@ class Requirement:
                                  f"{f1:g} Hz but the band is {lo:g} to {hi:g} Hz; extend it "
                                  "to cover the band (or narrow --band)")
 
+    def check_outputs(self, outputs) -> None:
+        """Raise a ModelError naming the first mask or limit on an output not in ``outputs``.
+
+        Parameters
+        ----------
+        outputs : sequence of str
+            The outputs of the budget (``Fx ... Mz``, and a structure's outputs).
+        """
+        known_keys(self.masks, outputs, "requirement.masks", what="output")
+        known_keys(self.band_rms, outputs, "requirement.band_rms", what="output")
+
+    def restricted(self, outputs):
+        """The masks and limits on ``outputs`` only (None if none is left).
+
+        Parameters
+        ----------
+        outputs : sequence of str
+
+        Returns
+        -------
+        Requirement or None
+        """
+        masks = {a: m for a, m in self.masks.items() if a in outputs}
+        limits = {a: v for a, v in self.band_rms.items() if a in outputs}
+        if not masks and not limits:
+            return None
+        return Requirement(name=self.name, masks=masks, band_rms=limits)
+
     def to_dict(self) -> dict:
         """The requirement as plain data (as in the TOML file)."""
         return {"name": self.name,
@@ -100,7 +133,18 @@ class Requirement:
                 "band_rms": dict(self.band_rms)}
 
 
-def requirement_from_dict(data, name: str = "requirement") -> Requirement:
+def _known_outputs(table, outputs, where: str) -> None:
+    """Names in a ``masks`` or ``band_rms`` table must be outputs (one line otherwise)."""
+    if outputs is not None:
+        known_keys(table, outputs, where, what="output")
+        return
+    base = [k for k in table if not str(k).startswith("structure_")]
+    known_keys(dict.fromkeys(base), OUTPUTS, where, what="output",
+               listed=", ".join(OUTPUTS) + " or, on a structure, its outputs "
+               "(structure_<name>_acceleration)")
+
+
+def requirement_from_dict(data, name: str = "requirement", outputs=None) -> Requirement:
     """Build a Requirement from the parsed TOML structure (see the module docstring).
 
     Parameters
@@ -108,6 +152,11 @@ def requirement_from_dict(data, name: str = "requirement") -> Requirement:
     data : mapping
     name : str
         Label used when ``data`` has no ``name``.
+    outputs : sequence of str, optional
+        The valid output names (``Fx ... Mz`` and a structure's outputs, see
+        :class:`hexlin.budget.core.OnStructure`); default ``Fx ... Mz`` and any name
+        starting with ``structure_`` (checked against the structure when the budget
+        runs, :meth:`Requirement.check_outputs`).
 
     Returns
     -------
@@ -122,7 +171,7 @@ def requirement_from_dict(data, name: str = "requirement") -> Requirement:
     masks_data = data.get("masks", {})
     if not isinstance(masks_data, dict):
         raise ModelError(f"requirement.masks: must be a table of axes, got {masks_data!r:.60}")
-    known_keys(masks_data, OUTPUTS, "requirement.masks", what="axis")
+    _known_outputs(masks_data, outputs, "requirement.masks")
     masks = {}
     for axis, spec in masks_data.items():
         where = f"requirement.masks.{axis}"
@@ -151,7 +200,7 @@ def requirement_from_dict(data, name: str = "requirement") -> Requirement:
     limits_data = data.get("band_rms", {})
     if not isinstance(limits_data, dict):
         raise ModelError(f"requirement.band_rms: must be a table of axes, got {limits_data!r:.60}")
-    known_keys(limits_data, OUTPUTS, "requirement.band_rms", what="axis")
+    _known_outputs(limits_data, outputs, "requirement.band_rms")
     limits = {a: number(v, f"requirement.band_rms.{a}", strict=True)
               for a, v in limits_data.items()}
     if not masks and not limits:
@@ -160,12 +209,14 @@ def requirement_from_dict(data, name: str = "requirement") -> Requirement:
     return Requirement(name=label, masks=masks, band_rms=limits)
 
 
-def load_requirement(path) -> Requirement:
+def load_requirement(path, outputs=None) -> Requirement:
     """Read a requirement TOML file.
 
     Parameters
     ----------
     path : path-like
+    outputs : sequence of str, optional
+        The valid output names (see :func:`requirement_from_dict`).
 
     Returns
     -------
@@ -173,4 +224,4 @@ def load_requirement(path) -> Requirement:
     """
     path = Path(os.fspath(path))
     data = read_toml(path, "requirement")
-    return requirement_from_dict(data, name=path.stem)
+    return requirement_from_dict(data, name=path.stem, outputs=outputs)

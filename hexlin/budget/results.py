@@ -9,12 +9,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..conventions import OUTPUTS
+from . import spectra
 
 
-def _axes(array) -> dict:
-    """``{Fx: list, ...}`` from an array whose last axis is the 6 outputs."""
+def _axes(array, names=OUTPUTS) -> dict:
+    """``{Fx: list, ...}`` from an array whose last axis is the outputs ``names``."""
     a = np.asarray(array)
-    return {name: np.moveaxis(a, -1, 0)[k].tolist() for k, name in enumerate(OUTPUTS)}
+    return {name: np.moveaxis(a, -1, 0)[k].tolist() for k, name in enumerate(names)}
 
 
 @dataclass(frozen=True)
@@ -29,11 +30,17 @@ class WaterfallResult:
     components : tuple of str
         Wheel component of each line.
     frequency_hz : ndarray, shape (n_s, n_l)
-    amplitude, hard : ndarray, shape (n_s, n_l, 6)
-        Base force (N) and moment about G (N m) amplitudes, isolated and hard-mounted.
+    amplitude : ndarray, shape (n_s, n_l, n_out)
+        Amplitude of each output: base force (N) and moment about G (N m), then on a
+        structure its accelerations (m/s^2, rad/s^2).
+    hard : ndarray, shape (n_s, n_l, 6)
+        Base force and moment with the source hard-mounted (the wrench passed straight
+        to G).
     peaks : dict
         Per output: the largest in-band amplitude with its speed, frequency, harmonic,
         component and nearest mode.
+    outputs : tuple of str
+        Names of the outputs (``Fx ... Mz``, then a structure's outputs).
     """
 
     source: str
@@ -44,14 +51,15 @@ class WaterfallResult:
     amplitude: np.ndarray
     hard: np.ndarray
     peaks: dict
+    outputs: tuple = OUTPUTS
 
     def to_dict(self) -> dict:
         """Plain data for ``budget.json``."""
         return {"source": self.source, "speeds_rpm": self.speeds_rpm.tolist(),
                 "harmonics": self.harmonics.tolist(), "components": list(self.components),
                 "frequency_hz": self.frequency_hz.tolist(),
-                "amplitude": _axes(self.amplitude), "amplitude_hard": _axes(self.hard),
-                "peaks": self.peaks}
+                "amplitude": _axes(self.amplitude, self.outputs),
+                "amplitude_hard": _axes(self.hard), "peaks": self.peaks}
 
     def plot(self, axis: str = "Fx", ax=None, title: str | None = None):
         """Campbell (waterfall) plot: speed against frequency, colour = level in dB.
@@ -59,7 +67,7 @@ class WaterfallResult:
         Parameters
         ----------
         axis : str
-            Base output ``Fx`` ... ``Mz``.
+            Output: base ``Fx`` ... ``Mz`` or a structure's output.
         ax : matplotlib Axes, optional
         title : str, optional
 
@@ -80,7 +88,10 @@ class TonalResult:
     source : str
     harmonics : ndarray, shape (n_l,)
     frequency_hz : ndarray, shape (n_l,)
-    amplitude, hard : ndarray, shape (n_l, 6)
+    amplitude : ndarray, shape (n_l, n_out)
+    hard : ndarray, shape (n_l, 6)
+    outputs : tuple of str
+        Names of the outputs of ``amplitude``.
     """
 
     source: str
@@ -88,11 +99,13 @@ class TonalResult:
     frequency_hz: np.ndarray
     amplitude: np.ndarray
     hard: np.ndarray
+    outputs: tuple = OUTPUTS
 
     def to_dict(self) -> dict:
         """Plain data for ``budget.json``."""
         return {"source": self.source, "harmonics": self.harmonics.tolist(),
-                "frequency_hz": self.frequency_hz.tolist(), "amplitude": _axes(self.amplitude),
+                "frequency_hz": self.frequency_hz.tolist(),
+                "amplitude": _axes(self.amplitude, self.outputs),
                 "amplitude_hard": _axes(self.hard)}
 
 
@@ -107,22 +120,30 @@ class BudgetResult:
     frequency_hz : ndarray, shape (n_f,)
         The analysis grid (log-spaced over the band).
     natural_frequencies_hz : ndarray
-    asd, asd_hard : ndarray, shape (n_f, 6)
-        Broadband base ASD (N/sqrt(Hz), N m/sqrt(Hz)), isolated and hard-mounted.
-    csd : ndarray, shape (n_f, 6, 6)
-        Broadband base CSD ``H S H^H`` (not written to JSON).
-    cumulative_rms : ndarray, shape (n_f, 6)
+        Of the model (on a structure: the coupled ones, none for an frf structure).
+    asd : ndarray, shape (n_f, n_out)
+        Broadband ASD of every output (base: N/sqrt(Hz), N m/sqrt(Hz); a structure's
+        accelerations: m/s^2/sqrt(Hz), rad/s^2/sqrt(Hz)).
+    asd_hard : ndarray, shape (n_f, 6)
+        Broadband base ASD with the source hard-mounted.
+    csd : ndarray, shape (n_f, n_out, n_out)
+        Broadband output CSD ``H S H^H`` (not written to JSON).
+    cumulative_rms : ndarray, shape (n_f, n_out)
         Broadband RMS from the band start up to each frequency.
     insertion_loss_db : ndarray, shape (n_f, 6)
-        Broadband ``20 log10(ASD_hard / ASD)``.
-    envelope, envelope_hard : ndarray, shape (n_f, 6)
+        Broadband ``20 log10(ASD_hard / ASD)`` of the base outputs.
+    envelope : ndarray, shape (n_f, n_out)
         Largest line amplitude at each grid frequency: every wheel harmonic over its
         speed sweep (interpolated between sweep speeds), and tonal lines in the grid
         bin that holds them.
-    band_rms, band_rms_hard, band_rms_broadband, band_rms_lines : dict
-        Per output (N, N m): total, hard-mounted total, broadband part, line part.
+    envelope_hard : ndarray, shape (n_f, 6)
+        The same of the base outputs with the source hard-mounted.
+    band_rms, band_rms_broadband, band_rms_lines : dict
+        Per output: total, broadband part, line part (N, N m; m/s^2, rad/s^2).
+    band_rms_hard : dict
+        Per base output: the hard-mounted total.
     insertion_loss_band_db : dict
-        ``20 log10(band_rms_hard / band_rms)`` per output.
+        ``20 log10(band_rms_hard / band_rms)`` per base output.
     waterfalls : list of WaterfallResult
     tonals : list of TonalResult
     margins : dict
@@ -133,6 +154,15 @@ class BudgetResult:
         The resolved model as plain data (``Manipulator.to_dict()`` of the analysed
         model: name, payload, reference point, locked motions and every link with its
         boundary condition), the ``model`` key of the result in ``budget.json``.
+    outputs : tuple of str
+        The outputs, in the order of the last axis of the arrays: ``Fx ... Mz`` (the
+        base force and moment about G, on a structure the coupled ``base_Fx ...
+        base_Mz``), then a structure's ``structure_acceleration`` signals.
+    rigid_base : BudgetResult or None
+        On a structure: the same model and sources on rigid ground (the comparison;
+        its requirement is the base outputs' part). None on rigid ground.
+    base : dict or None
+        The structure as plain data (``Structure.to_dict()``), None on rigid ground.
     """
 
     label: str
@@ -157,9 +187,35 @@ class BudgetResult:
     margins: dict = field(default_factory=dict)
     verdict: str | None = None
     model: dict = field(default_factory=dict)
+    outputs: tuple = OUTPUTS
+    rigid_base: BudgetResult | None = None
+    base: dict | None = None
 
     def to_dict(self) -> dict:
         """Plain data for ``budget.json`` (see the README for the keys)."""
+        out = self._fields()
+        if self.rigid_base is not None:
+            rigid = self.rigid_base._fields()
+            del rigid["model"]
+            out.update(base=self.base, rigid_base=rigid, change_db=self.change_db)
+        return out
+
+    @property
+    def change_db(self) -> dict | None:
+        """On a structure: ``20 log10(band RMS / rigid-base band RMS)`` per base output
+        (dB, > 0: the structure raises the level; +-400 where one of them is zero);
+        None on rigid ground."""
+        if self.rigid_base is None:
+            return None
+        out = {}
+        for a in OUTPUTS:
+            level, rigid = self.band_rms[a], self.rigid_base.band_rms[a]
+            ratio = level / rigid if rigid > 0 else (np.inf if level > 0 else 1.0)
+            out[a] = float(spectra.db20(ratio))
+        return out
+
+    def _fields(self) -> dict:
+        names = self.outputs
         return {
             "label": self.label, "bc": self.bc, "band_hz": list(self.band_hz),
             "band_rms": self.band_rms, "band_rms_hard": self.band_rms_hard,
@@ -167,10 +223,11 @@ class BudgetResult:
             "insertion_loss_band_db": self.insertion_loss_band_db,
             "natural_frequencies_hz": self.natural_frequencies_hz.tolist(),
             "frequency_hz": self.frequency_hz.tolist(),
-            "asd": _axes(self.asd), "asd_hard": _axes(self.asd_hard),
-            "cumulative_rms": _axes(self.cumulative_rms),
+            "outputs": list(names),
+            "asd": _axes(self.asd, names), "asd_hard": _axes(self.asd_hard),
+            "cumulative_rms": _axes(self.cumulative_rms, names),
             "insertion_loss_db": _axes(self.insertion_loss_db),
-            "envelope": _axes(self.envelope), "envelope_hard": _axes(self.envelope_hard),
+            "envelope": _axes(self.envelope, names), "envelope_hard": _axes(self.envelope_hard),
             "waterfalls": [w.to_dict() for w in self.waterfalls],
             "tonals": [t.to_dict() for t in self.tonals],
             "margins": self.margins, "verdict": self.verdict, "model": self.model,
@@ -212,12 +269,16 @@ class Budget:
         The source objects.
     band_hz : tuple of float
     requirement : Requirement or None
+    base : dict or None
+        The structure the isolators stand on (``Structure.to_dict()``), None on rigid
+        ground.
     """
 
     results: list
     sources: list
     band_hz: tuple
     requirement: object = None
+    base: dict | None = None
 
     @property
     def verdict(self) -> dict | None:
@@ -232,10 +293,14 @@ class Budget:
         return {
             "band_hz": list(self.band_hz),
             "frequency_hz": self.results[0].frequency_hz.tolist() if self.results else [],
-            "outputs": list(OUTPUTS),
+            "outputs": list(self.results[0].outputs if self.results else OUTPUTS),
             "units": {"frequency": "Hz", "force": "N", "moment": "N m",
                       "asd": "N/sqrt(Hz), N m/sqrt(Hz)", "speed": "rpm",
-                      "margin": "dB, 20 log10(mask/level)"},
+                      "margin": "dB, 20 log10(mask/level)",
+                      **({} if self.base is None else
+                         {"acceleration": "m/s^2 (rad/s^2 for a rotation), ASD per sqrt(Hz)",
+                          "change": "dB, 20 log10(on the structure / on rigid ground)"})},
+            "base": self.base,
             "sources": [describe_source(s) for s in self.sources],
             "requirement": None if self.requirement is None else self.requirement.to_dict(),
             "verdict": self.verdict,
@@ -259,18 +324,34 @@ class Budget:
         return plot_results(self.results, kind=kind, requirement=self.requirement, **kwargs)
 
     def summary(self) -> str:
-        """A plain-text table: band RMS, insertion loss, worst margin per output."""
+        """A plain-text table: band RMS, insertion loss, worst margin per output; on a
+        structure also the rigid-base band RMS and the change against it (dB)."""
         lines = []
         for r in self.results:
+            rigid = r.rigid_base
             lines.append(f"{r.label}: band {r.band_hz[0]:g}-{r.band_hz[1]:g} Hz"
-                         + (f", verdict {r.verdict}" if r.verdict else ""))
-            lines.append(f"  {'axis':<4} {'band RMS':>11} {'hard RMS':>11} {'IL (dB)':>8} "
-                         f"{'margin (dB)':>11}")
-            for axis in OUTPUTS:
+                         + (f", verdict {r.verdict}" if r.verdict else "")
+                         + (f" (rigid base: {rigid.verdict})" if rigid is not None
+                            and rigid.verdict else ""))
+            width = max(4, *(len(a) for a in r.outputs))
+            compare = (f" {'rigid base':>11} {'change dB':>9}" if rigid is not None else "")
+            lines.append(f"  {'axis':<{width}} {'band RMS':>11}{compare} {'hard RMS':>11} "
+                         f"{'IL (dB)':>8} {'margin (dB)':>11}")
+            for axis in r.outputs:
                 m = r.margins.get(axis, {}).get("worst_margin_db")
                 mtext = f"{m:11.2f}" if m is not None else f"{'-':>11}"
-                lines.append(f"  {axis:<4} {r.band_rms[axis]:11.4g} {r.band_rms_hard[axis]:11.4g} "
+                base = axis in OUTPUTS
+                text = f"  {axis:<{width}} {r.band_rms[axis]:11.4g}"
+                if rigid is not None and base:
+                    text += f" {rigid.band_rms[axis]:11.4g} {r.change_db[axis]:9.2f}"
+                elif rigid is not None:
+                    text += f" {'-':>11} {'-':>9}"
+                if base:
+                    text += (f" {r.band_rms_hard[axis]:11.4g} "
                              f"{r.insertion_loss_band_db[axis]:8.2f} {mtext}")
+                else:
+                    text += f" {'-':>11} {'-':>8} {mtext}"
+                lines.append(text)
         return "\n".join(lines)
 
     def csv_tables(self) -> dict:
@@ -294,11 +375,18 @@ def _spectra_csv(results) -> str:
     prefix = len(results) > 1
     header, columns = ["frequency_hz"], []
     for r in results:
-        for quantity, array in (("asd", r.asd), ("asd_hard", r.asd_hard),
-                                ("cumulative_rms", r.cumulative_rms),
-                                ("insertion_loss_db", r.insertion_loss_db),
-                                ("envelope", r.envelope), ("envelope_hard", r.envelope_hard)):
-            for k, axis in enumerate(OUTPUTS):
+        quantities = [("asd", r.asd, r.outputs), ("asd_hard", r.asd_hard, OUTPUTS),
+                      ("cumulative_rms", r.cumulative_rms, r.outputs),
+                      ("insertion_loss_db", r.insertion_loss_db, OUTPUTS),
+                      ("envelope", r.envelope, r.outputs),
+                      ("envelope_hard", r.envelope_hard, OUTPUTS)]
+        if r.rigid_base is not None:
+            rigid = r.rigid_base
+            quantities += [("asd_rigid_base", rigid.asd, OUTPUTS),
+                           ("cumulative_rms_rigid_base", rigid.cumulative_rms, OUTPUTS),
+                           ("envelope_rigid_base", rigid.envelope, OUTPUTS)]
+        for quantity, array, names in quantities:
+            for k, axis in enumerate(names):
                 name = f"{axis}_{quantity}"
                 header.append(f"{r.label} {name}" if prefix else name)
                 columns.append(array[:, k])
@@ -310,8 +398,9 @@ def _spectra_csv(results) -> str:
 
 def _lines_csv(results) -> str:
     buffer, writer = _writer()
+    outputs = results[0].outputs if results else OUTPUTS
     writer.writerow(["result", "source", "speed_rpm", "harmonic", "component", "frequency_hz"]
-                    + list(OUTPUTS) + [f"{a}_hard" for a in OUTPUTS])
+                    + list(outputs) + [f"{a}_hard" for a in OUTPUTS])
     for r in results:
         for w in r.waterfalls:
             for k, speed in enumerate(w.speeds_rpm):
@@ -331,15 +420,25 @@ def _lines_csv(results) -> str:
 
 def _summary_csv(results) -> str:
     buffer, writer = _writer()
+    coupled = any(r.rigid_base is not None for r in results)
     writer.writerow(["result", "bc", "axis", "band_rms", "band_rms_hard", "band_rms_broadband",
-                     "band_rms_lines", "insertion_loss_band_db", "worst_margin_db", "verdict"])
+                     "band_rms_lines", "insertion_loss_band_db", "worst_margin_db", "verdict"]
+                    + (["band_rms_rigid_base", "change_db", "verdict_rigid_base"]
+                       if coupled else []))
     for r in results:
-        for axis in OUTPUTS:
+        for axis in r.outputs:
             m = r.margins.get(axis, {}).get("worst_margin_db")
-            writer.writerow([r.label, r.bc, axis, repr(r.band_rms[axis]),
-                             repr(r.band_rms_hard[axis]), repr(r.band_rms_broadband[axis]),
-                             repr(r.band_rms_lines[axis]), repr(r.insertion_loss_band_db[axis]),
-                             "" if m is None else repr(m), r.verdict or ""])
+            base = axis in OUTPUTS
+            row = [r.label, r.bc, axis, repr(r.band_rms[axis]),
+                   repr(r.band_rms_hard[axis]) if base else "",
+                   repr(r.band_rms_broadband[axis]), repr(r.band_rms_lines[axis]),
+                   repr(r.insertion_loss_band_db[axis]) if base else "",
+                   "" if m is None else repr(m), r.verdict or ""]
+            if coupled:
+                rigid = r.rigid_base
+                row += ([repr(rigid.band_rms[axis]), repr(r.change_db[axis]),
+                         rigid.verdict or ""] if rigid is not None and base else ["", "", ""])
+            writer.writerow(row)
     return buffer.getvalue()
 
 

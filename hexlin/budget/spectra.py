@@ -51,36 +51,39 @@ def transfer_on(model, frequency_hz) -> np.ndarray:
 
     Parameters
     ----------
-    model : LinearModel
+    model : LinearModel or the coupled plant of :func:`hexlin.budget.core.analyse`
+        Anything whose ``transfer_matrix(f).H`` maps the payload wrench to the outputs.
     frequency_hz : array_like
         Any shape.
 
     Returns
     -------
     ndarray, complex
-        Shape ``(*frequency_hz.shape, 6, 6)``: H at each frequency.
+        Shape ``(*frequency_hz.shape, n_out, 6)``: H at each frequency (``n_out = 6``
+        base outputs on rigid ground).
     """
     f = np.asarray(frequency_hz, dtype=float)
     flat = f.ravel()
-    out = np.zeros((flat.size, 6, 6), dtype=complex)
     positive = flat > 0
+    n_out = len(getattr(model, "outputs", OUTPUTS))
+    out = np.zeros((flat.size, n_out, 6), dtype=complex)
     if np.any(positive):
         unique, inverse = np.unique(flat[positive], return_inverse=True)
         out[positive] = model.transfer_matrix(unique).H[inverse]
-    return out.reshape(*f.shape, 6, 6)
+    return out.reshape(*f.shape, n_out, 6)
 
 
 def line_response(H, wrenches) -> np.ndarray:
-    """Complex base-wrench amplitudes of lines: ``H @ w`` over any leading shape.
+    """Complex output amplitudes of lines: ``H @ w`` over any leading shape.
 
     Parameters
     ----------
-    H : ndarray, shape (..., 6, 6)
+    H : ndarray, shape (..., n_out, 6)
     wrenches : ndarray, shape (..., 6)
 
     Returns
     -------
-    ndarray, shape (..., 6), complex
+    ndarray, shape (..., n_out), complex
     """
     return np.einsum("...ab,...b->...a", H, wrenches)
 
@@ -104,9 +107,12 @@ def modal_form(model):
     -------
     tuple or None
         ``(poles, CV, VinvB, D)``, or None when the eigenvector matrix is
-        ill-conditioned (then callers evaluate H itself).
+        ill-conditioned or the model has no state space (``state_space()`` returns
+        None: a coupled frf structure); then callers evaluate H itself.
     """
     ss = model.state_space()
+    if ss is None:  # a coupled frf structure: no state space
+        return None
     A, B, C, D = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C, ss.D))
     poles, V = np.linalg.eig(A)
     if np.linalg.cond(V) > MODAL_CONDITION_LIMIT:
@@ -135,7 +141,7 @@ def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None
 
     Returns
     -------
-    ndarray, shape (n_s, n_l, 6), complex
+    ndarray, shape (n_s, n_l, n_out), complex
     """
     f = np.asarray(frequency_hz, dtype=float)
     w = np.asarray(unit_wrenches, dtype=complex)
@@ -178,8 +184,9 @@ def waterfall(model, source, speeds_rpm=None):
     Returns
     -------
     frequency_hz : ndarray, shape (n_speeds, n_lines)
-    amplitude : ndarray, shape (n_speeds, n_lines, 6)
-        ``|H(f) w|`` per base output (N, N m), moments about G.
+    amplitude : ndarray, shape (n_speeds, n_lines, n_out)
+        ``|H(f) w|`` per output: base force (N) and moment about G (N m), then, on a
+        structure, its accelerations.
     hard : ndarray, shape (n_speeds, n_lines, 6)
         The same source hard-mounted (:func:`hard_mount_matrix`).
     """
@@ -187,7 +194,8 @@ def waterfall(model, source, speeds_rpm=None):
     speeds = source.speeds_rpm if speeds_rpm is None else np.asarray(speeds_rpm, dtype=float)
     omega2 = (speeds * (2.0 * np.pi / 60.0)) ** 2
     unit = np.array([line.wrench for line in source.lines])
-    amp = drop_roundoff(np.abs(response_to_lines(model, f, unit, omega2)))
+    amp = drop_roundoff(np.abs(response_to_lines(model, f, unit, omega2)),
+                        groups=getattr(model, "output_groups", None))
     hard_unit = np.abs(unit @ hard_mount_matrix(model.manipulator).T)
     hard = drop_roundoff(omega2[:, None, None] * hard_unit[None])
     return f, amp, hard
@@ -197,7 +205,7 @@ def waterfall(model, source, speeds_rpm=None):
 ROUNDOFF = 1e-10
 
 
-def drop_roundoff(amplitude, rtol: float = ROUNDOFF) -> np.ndarray:
+def drop_roundoff(amplitude, rtol: float = ROUNDOFF, groups=None) -> np.ndarray:
     """Zero the outputs below ``rtol`` times the largest output of the same line.
 
     A symmetric model transmits exactly nothing to some outputs (e.g. Fz from a radial
@@ -205,17 +213,23 @@ def drop_roundoff(amplitude, rtol: float = ROUNDOFF) -> np.ndarray:
 
     Parameters
     ----------
-    amplitude : ndarray, shape (..., 6)
+    amplitude : ndarray, shape (..., n_out)
     rtol : float
+    groups : sequence of int, optional
+        Sizes of consecutive output groups compared separately (outputs of different
+        units: the base wrench and a structure's accelerations); default one group.
 
     Returns
     -------
     ndarray
     """
     a = np.array(amplitude, dtype=float)
-    threshold = a.max(axis=-1, keepdims=True)
-    threshold *= rtol
-    a[a <= threshold] = 0.0
+    start = 0
+    for size in (groups or (a.shape[-1],)):
+        part = a[..., start:start + size]
+        start += size
+        if size:
+            part[part <= rtol * part.max(axis=-1, keepdims=True)] = 0.0
     return a
 
 
@@ -336,22 +350,23 @@ def envelope(line_frequency_hz, amplitude, grid_hz) -> np.ndarray:
     Parameters
     ----------
     line_frequency_hz : ndarray, shape (...)
-    amplitude : ndarray, shape (..., 6)
+    amplitude : ndarray, shape (..., n_out)
     grid_hz : ndarray, shape (n_f,)
 
     Returns
     -------
-    ndarray, shape (n_f, 6)
+    ndarray, shape (n_f, n_out)
     """
     g = np.asarray(grid_hz, dtype=float)
     mids = np.sqrt(g[1:] * g[:-1])
     lo = g[0] ** 2 / mids[0] if len(g) > 1 else g[0]
     hi = g[-1] ** 2 / mids[-1] if len(g) > 1 else g[-1]
     lf = np.asarray(line_frequency_hz, dtype=float).ravel()
-    amp = np.asarray(amplitude).reshape(-1, 6)
+    n_out = np.shape(amplitude)[-1]
+    amp = np.asarray(amplitude).reshape(-1, n_out)
     keep = (lf >= min(lo, g[0])) & (lf <= max(hi, g[-1]))
     index = np.searchsorted(mids, lf[keep])
-    out = np.zeros((len(g), 6))
+    out = np.zeros((len(g), n_out))
     np.maximum.at(out, index, amp[keep])
     return out
 
@@ -368,16 +383,17 @@ def sweep_envelope(line_frequency_hz, amplitude, grid_hz) -> np.ndarray:
     ----------
     line_frequency_hz : ndarray, shape (n_s, n_l)
         Line frequencies at each speed (Hz).
-    amplitude : ndarray, shape (n_s, n_l, 6)
+    amplitude : ndarray, shape (n_s, n_l, n_out)
     grid_hz : ndarray, shape (n_f,)
 
     Returns
     -------
-    ndarray, shape (n_f, 6)
+    ndarray, shape (n_f, n_out)
     """
     g = np.asarray(grid_hz, dtype=float)
     f = np.asarray(line_frequency_hz, dtype=float)
-    out = np.zeros((len(g), 6))
+    n_out = np.shape(amplitude)[-1]
+    out = np.zeros((len(g), n_out))
     for i in range(f.shape[1]):  # one interpolation per line, vectorised over the grid
         fi = f[:, i]
         order = np.argsort(fi)
@@ -386,7 +402,7 @@ def sweep_envelope(line_frequency_hz, amplitude, grid_hz) -> np.ndarray:
             out = np.maximum(out, envelope(fi, ai, g))
             continue
         inside = (g >= fi[0]) & (g <= fi[-1])
-        for k in range(6):
+        for k in range(n_out):
             out[inside, k] = np.maximum(out[inside, k], np.interp(g[inside], fi, ai[:, k]))
     return out
 

@@ -38,7 +38,8 @@ def build_parser() -> common.Parser:
     parser.add_argument("--sources", required=True, type=Path,
                         help="sources TOML file ([[sources]] tables, see the README)")
     parser.add_argument("--requirement", type=Path, default=None,
-                        help="requirement TOML file (masks per base output, band-RMS limits)")
+                        help="requirement TOML file (masks per base output, or per structure "
+                         "output with --base; band-RMS limits)")
     parser.add_argument("--bc", choices=BC_CHOICES, default="model",
                         help="boundary condition of every link: pin-slider, pin-pin, both "
                              "(one result each) or model (as the model says; default)")
@@ -48,6 +49,12 @@ def build_parser() -> common.Parser:
                              "(default 1 1000)")
     parser.add_argument("--points", type=int, default=DEFAULT_POINTS,
                         help=f"log-spaced grid points over the band (default {DEFAULT_POINTS})")
+    parser.add_argument("--base", default=None, type=Path, metavar="FILE",
+                        help="a structure file (.toml, README 'The isolator on a structure') "
+                             "the base stands on instead of rigid ground: base Fx ... Mz are "
+                             "then the coupled base wrench, the structure's accelerations "
+                             "(structure_<name>_acceleration) are outputs too, and the "
+                             "rigid-base budget is reported beside it")
     parser.add_argument("--out", default=Path("hexlin-output"), type=Path,
                         help="output folder (default ./hexlin-output)")
     return parser
@@ -74,17 +81,20 @@ def run(argv=None) -> int:
     if out.exists() and not out.is_dir():
         raise ModelError(f"--out: {shown(str(out))} exists and is not a folder")
     result = budget(args.models, args.sources, requirement=args.requirement,
-                    band_hz=(lo, hi), bc=args.bc, points=args.points)
+                    band_hz=(lo, hi), bc=args.bc, points=args.points, base=args.base)
+    hard = ("dashed: rigid base, dotted: hard-mounted" if args.base is not None
+            else "dashed: hard-mounted")
+    on = "" if result.base is None else f" on {result.base['name']}"
     writers = [(out / name, text_writer(text)) for name, text in result.csv_tables().items()]
     if any(isinstance(s, BroadbandSource) for s in result.sources):
         writers.append((out / "budget_spectra.png", figure_writer(
-            lambda: result.plot("spectra", title="broadband base ASD (dashed: hard-mounted)"))))
+            lambda: result.plot("spectra", title=f"broadband ASD{on} ({hard})"))))
         writers.append((out / "budget_cumulative.png", figure_writer(
-            lambda: result.plot("cumulative", title="cumulative broadband RMS"))))
+            lambda: result.plot("cumulative", title=f"cumulative broadband RMS{on}"
+                                + (" (dashed: rigid base)" if on else "")))))
     if any(not isinstance(s, BroadbandSource) for s in result.sources):
         writers.append((out / "budget_lines.png", figure_writer(
-            lambda: result.plot("lines", title="line envelope over speed "
-                                "(dashed: hard-mounted)"))))
+            lambda: result.plot("lines", title=f"line envelope over speed{on} ({hard})"))))
     for k, r in enumerate(result.results):
         if r.waterfalls:
             writers.append((out / f"budget_waterfall_{k + 1}.png", figure_writer(

@@ -1,0 +1,309 @@
+"""The microvibration budget on a flexible base (issue 15, item 3): ``budget(..., base=)``
+and ``python -m hexlin.budget ... --base STRUCTURE``.
+
+Each test checks the coupled budget against something computed another way: the rigid-base
+budget in the limit of a very heavy, stiffly mounted base; ``H S H^H`` and ``|H w|`` formed
+in the test from :meth:`hexlin.structure.CoupledSystem.transfer_matrix`; the resonance of a
+panel mode at the instrument; the RMS as the integral of the ASD.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from hexlin.budget import budget, example_path, sources_from_dict
+from hexlin.budget.sources import BroadbandSource
+from hexlin.cli.budget import main
+from hexlin.conventions import OUTPUTS
+from hexlin.description.geometry import preset
+from hexlin.engines import linearize
+from hexlin.structure import couple, rigid
+from hexlin.structure.examples import panel_modal, write_panel
+
+INSTRUMENT = tuple(f"structure_instrument_{c}_acceleration" for c in "xyz")
+
+
+@pytest.fixture(scope="module")
+def panel30():
+    return panel_modal(30)
+
+
+@pytest.fixture(scope="module")
+def pin_pin():
+    return linearize(preset("hexapod2").with_bc("pin-pin"))
+
+
+def asd_source(levels, band, position=(0.0, 0.0, 0.0)):
+    """A flat, uncorrelated ASD source (levels per payload input, N/sqrt(Hz))."""
+    S = np.zeros((2, 6, 6), dtype=complex)
+    for k, level in levels.items():
+        S[:, k, k] = level ** 2
+    return BroadbandSource(name="noise", kind="asd", parts=((np.array(band, float), S),),
+                           position=np.array(position))
+
+
+def tonal(frequencies_hz, force, name="tone"):
+    """Lines of equal force amplitude (body frame, N) at the given frequencies."""
+    f0 = float(frequencies_hz[0])
+    return sources_from_dict({"sources": [{
+        "kind": "tonal", "name": name, "fundamental_hz": f0, "position": [0.05, -0.02, 0.03],
+        "harmonics": [{"order": float(f / f0), "force": list(force)}
+                      for f in frequencies_hz]}]})[0]
+
+
+def relative(a, b):
+    """Largest difference per output, relative to that output's largest value."""
+    a, b = np.asarray(a), np.asarray(b)
+    scale = np.maximum(np.abs(b).reshape(-1, b.shape[-1]).max(axis=0), 1e-300)
+    return float((np.abs(a - b).reshape(-1, b.shape[-1]).max(axis=0) / scale).max())
+
+
+def test_heavy_stiffly_mounted_rigid_base_reproduces_the_rigid_base_budget():
+    """A 1e9 kg base on a 1e18 N/m mount (its modes near 5 kHz): the coupled base wrench
+    is the rigid-base one to round-off, for broadband, tonal and wheel sources."""
+    heavy = rigid(mass=1e9, inertia=[1e9, 1e9, 1e9], cm=[0.0, 0.0, -0.5],
+                  stiffness=[1e18] * 6, damping=[6e11] * 6, name="heavy base")
+    sources = example_path("all_sources.toml")
+    ground = budget("hexapod2", sources, points=300).results[0]
+    on = budget("hexapod2", sources, points=300, base=heavy).results[0]
+    assert on.outputs == OUTPUTS + tuple(f"structure_a{c}" for c in
+                                         ("x", "y", "z", "rx", "ry", "rz"))
+    assert on.rigid_base.band_rms == ground.band_rms  # the comparison is today's budget
+    assert relative(on.asd[:, :6], ground.asd) < 1e-6
+    assert relative(on.envelope[:, :6], ground.envelope) < 1e-6
+    for axis in OUTPUTS:
+        assert on.band_rms[axis] == pytest.approx(ground.band_rms[axis], rel=1e-6)
+        assert on.change_db[axis] == pytest.approx(0.0, abs=1e-5)
+    (w_on,), (w_ground,) = on.waterfalls, ground.waterfalls
+    assert np.allclose(w_on.speeds_rpm, w_ground.speeds_rpm, rtol=1e-9)
+    assert relative(w_on.amplitude[..., :6], w_ground.amplitude) < 1e-6
+    assert relative(on.tonals[0].amplitude[:, :6], ground.tonals[0].amplitude) < 1e-6
+    # the base's CM, loaded by the base force: a_z = s^2 F_z / (m s^2 + c s + k), tiny
+    # against the force (not round-off: each output group keeps its own scale)
+    t = on.tonals[0]
+    s = 2j * np.pi * t.frequency_hz
+    az = np.abs(s ** 2 / (1e9 * s ** 2 + 6e11 * s + 1e18)) * t.amplitude[:, 2]
+    k = on.outputs.index("structure_az")
+    assert np.all(t.amplitude[:, k] > 0)
+    assert t.amplitude[:, k] == pytest.approx(az, rel=1e-6)
+
+
+def test_coupled_base_wrench_and_instrument_are_H_of_the_coupling(pin_pin, panel30):
+    """Broadband: the budget's ASD is diag(H S H^H) with H from couple(...).transfer_matrix
+    formed here; lines: |H(f) w| with H solved on the coupled dynamic stiffness (the
+    budget evaluates lines from the coupled state space's modes)."""
+    band = (2.0, 800.0)
+    src = asd_source({0: 0.01, 2: 0.02, 4: 0.002}, band, position=(0.1, 0.0, 0.05))
+    line_f = [3.1, 41.0, 97.0, 310.0, 1200.0]  # the last one outside the band
+    tone = tonal(line_f, [0.02, -0.01, 0.05])
+    b = budget(pin_pin, [src, tone], band_hz=band, points=400, bc="model", base=panel30)
+    r = b.results[0]
+    system = couple(pin_pin, panel30)
+    outputs = ["base_wrench", "structure_acceleration"]
+    H = system.transfer_matrix(r.frequency_hz, outputs=outputs).H
+    S = src.csd(r.frequency_hz)
+    psd = np.real(np.einsum("fab,fbc,fac->fa", H, S, H.conj()))
+    assert r.outputs == OUTPUTS + INSTRUMENT
+    assert relative(r.asd, np.sqrt(psd)) < 1e-10
+    Hl = system.transfer_matrix(line_f, outputs=outputs, method="solve").H
+    expected = np.abs(np.einsum("fab,fb->fa", Hl, tone.line_wrenches()))
+    assert relative(r.tonals[0].amplitude, expected) < 1e-7
+    # a wheel: its lines through the coupled state space's modes, against the solve
+    wheel = sources_from_dict({"sources": [{
+        "kind": "wheel", "name": "w", "position": [0.1, 0.0, 0.05], "axis": [0.3, -0.2, 1.0],
+        "speeds_rpm": list(np.linspace(0.0, 6000.0, 13)), "radial_force": [[1.0, 2e-7]],
+        "axial_force": [[2.0, 1e-8]], "radial_torque": [[4.3, 5e-9]]}]})[0]
+    w = budget(pin_pin, [wheel], band_hz=band, points=50, bc="model",
+               base=panel30).results[0].waterfalls[0]
+    unit = np.array([line.wrench for line in wheel.lines])
+    positive = w.frequency_hz > 0
+    Hw = np.zeros(w.frequency_hz.shape + (9, 6), dtype=complex)
+    Hw[positive] = system.transfer_matrix(w.frequency_hz[positive], outputs=outputs,
+                                          method="solve").H
+    omega2 = (w.speeds_rpm * np.pi / 30) ** 2
+    expected = np.abs(np.einsum("slab,lb->sla", Hw, unit)) * omega2[:, None, None]
+    assert relative(w.amplitude, expected) < 1e-6
+    # the rigid-base comparison is the model on rigid ground
+    ground = budget(pin_pin, [src, tone], band_hz=band, points=400, bc="model").results[0]
+    assert r.rigid_base.band_rms == ground.band_rms
+    assert np.array_equal(r.rigid_base.asd, ground.asd)
+    assert r.natural_frequencies_hz == pytest.approx(np.sort(system.natural_frequencies()))
+
+
+def test_instrument_resonance_and_rms_is_the_integral_of_the_asd(pin_pin, panel30):
+    """A tonal at the coupled panel mode that drives the instrument (first bending, pin-pin)
+    is amplified against the same force 40 % off it either side (more than the f^2 of an
+    acceleration explains), the peak is named by that mode; the instrument's band RMS is
+    sqrt of the trapezoidal integral of its ASD."""
+    system = couple(pin_pin, panel30)
+    fn = system.natural_frequencies()
+    f_mode = fn[np.argmin(np.abs(np.log(fn / 38.0)))]
+    assert 30.0 < f_mode < 45.0
+    tone = tonal([f_mode / 1.4, f_mode, f_mode * 1.4], [0.0, 0.0, 0.05])
+    band = (1.0, 1000.0)
+    src = asd_source({2: 0.01}, band)
+    r = budget(pin_pin, [tone, src], band_hz=band, points=2000, bc="model",
+               base=panel30).results[0]
+    z = r.outputs.index("structure_instrument_z_acceleration")
+    below, at, above = r.tonals[0].amplitude[:, z]
+    assert at > 5 * max(below, above)
+    assert at > 2 * 1.4 ** 2 * below
+    f = r.frequency_hz
+    for k, name in enumerate(r.outputs):
+        integral = np.sqrt(np.trapezoid(r.asd[:, k] ** 2, f))
+        assert r.band_rms_broadband[name] == pytest.approx(integral, rel=1e-9)
+        assert r.cumulative_rms[-1, k] == pytest.approx(integral, rel=1e-9)
+    lines = np.sqrt(np.sum(r.tonals[0].amplitude[:, z] ** 2 / 2))
+    assert r.band_rms[INSTRUMENT[2]] == pytest.approx(
+        np.hypot(r.band_rms_broadband[INSTRUMENT[2]], lines), rel=1e-12)
+
+
+def test_wheel_on_the_panel_names_the_coupled_mode_and_meets_an_instrument_mask(panel30):
+    req = {"masks": {INSTRUMENT[2]: {"kind": "amplitude",
+                                     "points": [[1.0, 1e-6], [1000.0, 1e-6]]}},
+           "band_rms": {INSTRUMENT[2]: 10.0, "Fx": 10.0}}
+    b = budget("hexapod2", example_path("wheel_sources.toml"), requirement=req,
+               points=300, base=panel30)
+    r = b.results[0]
+    peak = r.waterfalls[0].peaks[INSTRUMENT[2]]
+    assert peak["nearest_mode"]["motion"].startswith("coupled mode")
+    worst = r.margins[INSTRUMENT[2]]["mask"]["worst"]
+    assert worst["level"] == pytest.approx(peak["amplitude"], rel=1e-12)
+    assert worst["margin_db"] == pytest.approx(20 * np.log10(1e-6 / peak["amplitude"]))
+    assert r.verdict == "fail" and r.margins[INSTRUMENT[2]]["band_rms"]["margin_db"] > 0
+    # the rigid-base comparison carries the base outputs' part of the requirement
+    assert set(r.rigid_base.margins) == {"Fx"} and r.rigid_base.verdict == "pass"
+    doc = json.loads(json.dumps(b.to_dict(), allow_nan=False))
+    assert doc["outputs"] == list(OUTPUTS + INSTRUMENT)
+    res = doc["results"][0]
+    assert res["base"]["kind"] == "modal" and set(res["rigid_base"]["band_rms"]) == set(OUTPUTS)
+    assert set(res["band_rms"]) == set(OUTPUTS + INSTRUMENT)
+    assert len(res["waterfalls"][0]["amplitude"][INSTRUMENT[0]]) == len(r.waterfalls[0].speeds_rpm)
+
+
+def test_requirement_on_an_output_the_structure_does_not_have(panel30):
+    from hexlin.errors import ModelError
+
+    req = {"masks": {"structure_camera_acceleration": {"kind": "asd",
+                                                       "points": [[1.0, 1.0], [1e3, 1.0]]}}}
+    with pytest.raises(ModelError, match="requirement.masks.structure_camera_acceleration: "
+                       "unknown output; valid: Fx, .*structure_instrument_z_acceleration"):
+        budget("hexapod2", [asd_source({0: 0.01}, (1, 1000))], requirement=req, points=50,
+               base=panel30)
+    with pytest.raises(ModelError, match="requirement.band_rms.structure_instrument_z_"
+                       "acceleration: unknown output; valid: Fx, Fy, Fz, Mx, My, Mz$"):
+        budget("hexapod2", [asd_source({0: 0.01}, (1, 1000))], points=50,
+               requirement={"band_rms": {INSTRUMENT[2]: 1.0}})
+    with pytest.raises(ModelError, match="requirement.masks.Fq: unknown output; valid: Fx"):
+        budget("hexapod2", [asd_source({0: 0.01}, (1, 1000))], points=50,
+               requirement={"masks": {"Fq": {"kind": "asd", "points": [[1, 1], [1e3, 1]]}}})
+
+
+# ----------------------------------------------------------------------------------
+# Command line
+# ----------------------------------------------------------------------------------
+
+SOURCES = ('[[sources]]\nkind = "tonal"\nname = "cooler"\nfundamental_hz = 50.0\n'
+           '[[sources.harmonics]]\norder = 1\nforce = [0.0, 0.0, 0.05]\n'
+           '[[sources]]\nkind = "asd"\nname = "bb"\nfile = "asd.csv"\n')
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("budget_base")
+    panel = write_panel(folder, n_modes=20)
+    (folder / "asd.csv").write_text("frequency_hz,Fx,Fz\n1.0,0.01,0.02\n1000.0,0.001,0.02\n")
+    (folder / "sources.toml").write_text(SOURCES)
+    (folder / "req.toml").write_text(
+        f'[masks.{INSTRUMENT[2]}]\nkind = "asd"\npoints = [[1.0, 1e-2], [1000.0, 1e-2]]\n'
+        '[band_rms]\nFz = 1.0\n')
+    return {"folder": folder, **panel}
+
+
+def test_cli_on_the_panel_writes_the_coupled_budget(files, tmp_path, capsys):
+    out = tmp_path / "out"
+    folder = files["folder"]
+    status = main(["hexapod2", "--sources", str(folder / "sources.toml"), "--base",
+                   str(files["matrices"]), "--requirement", str(folder / "req.toml"),
+                   "--points", "120", "--out", str(out)])
+    assert status == 0
+    printed = capsys.readouterr().out
+    assert "on example panel" in printed and "rigid base" in printed
+    names = {p.name for p in out.iterdir()}
+    assert {"budget.json", "budget_spectra.csv", "budget_lines.csv", "budget_summary.csv",
+            "budget_margins.csv", "budget_spectra.png", "budget_cumulative.png",
+            "budget_lines.png"} <= names
+    doc = json.loads((out / "budget.json").read_text())
+    r = doc["results"][0]
+    assert doc["base"]["kind"] == "matrices" and r["base"]["joints"]
+    assert set(r["margins"]) == {INSTRUMENT[2], "Fz"}
+    assert set(r["rigid_base"]["margins"]) == {"Fz"}
+    assert len(r["asd"][INSTRUMENT[2]]) == 120
+    assert r["band_rms"]["Fz"] > 0 and r["rigid_base"]["band_rms"]["Fz"] > 0
+    header = (out / "budget_spectra.csv").read_text().splitlines()[0].split(",")
+    assert f"{INSTRUMENT[2]}_asd" in header and "Fz_asd_rigid_base" in header
+
+
+@pytest.mark.parametrize("structure, field", [
+    ('[structure]\nkind = "rigid"\nmass = -1.0\ninertia = [1, 1, 1]\ncm = [0, 0, 0]\n',
+     "structure.mass"),
+    ('[structure]\nkind = "shell"\n', "structure.kind"),
+])
+def test_cli_bad_structure_is_one_line_exit_2_nothing_written(files, tmp_path, capsys,
+                                                              structure, field):
+    path = tmp_path / "bad.toml"
+    path.write_text(structure)
+    out = tmp_path / "out"
+    status = main(["hexapod2", "--sources", str(files["folder"] / "sources.toml"), "--base",
+                   str(path), "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1
+    assert err.startswith(f"hexlin.budget: error: {field}")
+    assert not out.exists()
+
+
+def test_cli_requirement_naming_an_output_that_is_not_there(files, tmp_path, capsys):
+    req = tmp_path / "req.toml"
+    req.write_text('[band_rms]\nstructure_camera_acceleration = 1.0\n')
+    out = tmp_path / "out"
+    status = main(["hexapod2", "--sources", str(files["folder"] / "sources.toml"), "--base",
+                   str(files["modal"]), "--requirement", str(req), "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1
+    assert err.startswith("hexlin.budget: error: requirement.band_rms.structure_camera_"
+                          "acceleration: unknown output; valid: Fx, Fy, Fz, Mx, My, Mz, "
+                          + ", ".join(INSTRUMENT))
+    assert not out.exists()
+
+
+def test_frf_structure_gives_the_modal_budget_and_must_cover_the_band(pin_pin):
+    """The panel's modes as receptance FRFs on the budget's grid: the same broadband and
+    tonal budget as the modal data (1e-8); a line outside the FRFs' range (outside the
+    band) is not evaluated (0); a band the FRFs do not cover is one line."""
+    from hexlin.budget import frequency_grid
+    from hexlin.errors import ModelError
+    from hexlin.structure import frf
+
+    modal = panel_modal(12)
+    band = (2.0, 500.0)
+    f = frequency_grid(band, 300)
+    s = (2j * np.pi * f)[:, None]
+    shapes = np.vstack([modal.shapes["joints"], modal.shapes["outputs"]])
+    modal_receptance = 1.0 / (s ** 2 * np.diag(modal.M) + s * np.diag(modal.C)
+                              + np.diag(modal.K))
+    H = np.einsum("im,fm,jm->fij", shapes, modal_receptance, shapes)
+    nj = modal.shapes["joints"].shape[0]
+    measured = frf(f, H, joints=[list(range(6 * i, 6 * i + 6)) for i in range(nj // 6)],
+                   outputs={k: nj + i for i, k in enumerate(modal.output_dofs)}, name="FRFs")
+    sources = [asd_source({0: 0.01, 2: 0.02}, band), tonal([f[40], f[200], 900.0],
+                                                         [0.0, 0.01, 0.05])]
+    a = budget(pin_pin, sources, band_hz=band, points=300, bc="model", base=modal).results[0]
+    b = budget(pin_pin, sources, band_hz=band, points=300, bc="model",
+               base=measured).results[0]
+    assert b.outputs == a.outputs and len(b.natural_frequencies_hz) == 0
+    assert relative(b.asd, a.asd) < 1e-8
+    assert relative(b.tonals[0].amplitude[:2], a.tonals[0].amplitude[:2]) < 1e-8
+    assert np.all(b.tonals[0].amplitude[2] == 0) and np.all(a.tonals[0].amplitude[2] > 0)
+    with pytest.raises(ModelError, match="structure.frequency_hz: the FRFs cover 2-500 Hz"):
+        budget(pin_pin, sources, band_hz=(1.0, 500.0), points=50, bc="model", base=measured)
