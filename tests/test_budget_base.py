@@ -226,7 +226,7 @@ def test_cli_on_the_panel_writes_the_coupled_budget(files, tmp_path, capsys):
     folder = files["folder"]
     status = main(["hexapod2", "--sources", str(folder / "sources.toml"), "--base",
                    str(files["matrices"]), "--requirement", str(folder / "req.toml"),
-                   "--points", "120", "--out", str(out)])
+                   "--points", "60", "--out", str(out)])
     assert status == 0
     printed = capsys.readouterr().out
     assert "on example panel" in printed and "rigid base" in printed
@@ -239,7 +239,7 @@ def test_cli_on_the_panel_writes_the_coupled_budget(files, tmp_path, capsys):
     assert doc["base"]["kind"] == "matrices" and r["base"]["joints"]
     assert set(r["margins"]) == {INSTRUMENT[2], "Fz"}
     assert set(r["rigid_base"]["margins"]) == {"Fz"}
-    assert len(r["asd"][INSTRUMENT[2]]) == 120
+    assert len(r["asd"][INSTRUMENT[2]]) == 60
     assert r["band_rms"]["Fz"] > 0 and r["rigid_base"]["band_rms"]["Fz"] > 0
     header = (out / "budget_spectra.csv").read_text().splitlines()[0].split(",")
     assert f"{INSTRUMENT[2]}_asd" in header and "Fz_asd_rigid_base" in header

@@ -157,7 +157,8 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     points = ax.scatter(speeds.ravel()[order], result.frequency_hz.ravel()[order],
                         c=level.ravel()[order], s=6, cmap="viridis", vmin=top - floor_db,
                         vmax=top)
-    fig.colorbar(points, ax=ax, label=f"{_title(axis)} (dB re 1 {_unit(axis)})")
+    fig.colorbar(points, ax=ax, label=(f"base {axis} " if axis in _UNITS else "")
+                 + f"(dB re 1 {_unit(axis)})")
     ax.set_xlabel("wheel speed (rpm)")
     ax.set_ylabel("frequency (Hz)")
     ax.set_yscale("log")
