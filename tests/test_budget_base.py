@@ -131,6 +131,27 @@ def test_coupled_base_wrench_and_instrument_are_H_of_the_coupling(pin_pin, panel
     assert r.natural_frequencies_hz == pytest.approx(np.sort(system.natural_frequencies()))
 
 
+def test_wheel_lines_on_the_234_dof_panel_from_the_balanced_modes(pin_pin):
+    """The example panel as matrices (stiff joint brackets: poles four decades above the
+    isolator's): the balanced coupled state space passes the modal form's conditioning
+    check, and its wheel lines agree with the coupled dynamic stiffness solved per line."""
+    from hexlin.budget import OnStructure, spectra
+    from hexlin.structure.examples import panel
+
+    plant = OnStructure(pin_pin, panel())
+    assert spectra.modal_form(plant) is not None
+    wheel = sources_from_dict({"sources": [{
+        "kind": "wheel", "name": "w", "position": [0.1, 0.0, 0.05], "axis": [0.0, 0.0, 1.0],
+        "speeds_rpm": [600.0, 2500.0, 4100.0, 6000.0], "radial_force": [[1.0, 2e-7]],
+        "radial_torque": [[5.2, 5e-9]]}]})[0]
+    f, amp, _ = spectra.waterfall(plant, wheel)
+    H = plant.system.transfer_matrix(f.ravel(), outputs=list(plant.GROUPS), method="solve").H
+    unit = np.array([line.wrench for line in wheel.lines])
+    omega2 = (wheel.speeds_rpm * np.pi / 30) ** 2
+    expected = np.abs(np.einsum("slab,lb->sla", H.reshape(*f.shape, 9, 6), unit))
+    assert relative(amp, expected * omega2[:, None, None]) < 1e-6
+
+
 def test_instrument_resonance_and_rms_is_the_integral_of_the_asd(pin_pin, panel30):
     """A tonal at the coupled panel mode that drives the instrument (first bending, pin-pin)
     is amplified against the same force 40 % off it either side (more than the f^2 of an
