@@ -12,7 +12,7 @@ from ..description.toml import load_model
 from ..conventions import OUTPUTS
 from ..conventions import frequency_grid as log_grid
 from ..engines import LinearModel, linearize
-from ..engines.base import FrequencyResponse
+from ..engines.base import FrequencyResponse, balance
 
 from . import spectra
 from .requirement import Requirement, load_requirement, requirement_from_dict
@@ -207,12 +207,10 @@ class OnStructure:
     def state_space(self):
         """The coupled ``control.StateSpace``, balanced (None on an frf structure: no poles).
 
-        The states are scaled by ``scipy.linalg.matrix_balance`` (a diagonal similarity:
-        the same H). A structure's stiff, light interface nodes put poles four decades
-        above the isolator's; unscaled, the eigenvector matrix of the 234-DOF example
-        panel has a condition number of 3e7 and the modal line evaluation
-        (:func:`spectra.modal_form`) would fall back to one solve per line frequency;
-        balanced it is 1e4.
+        The states are scaled by :func:`hexlin.engines.base.balance` (a diagonal
+        similarity: the same H); unbalanced, the modal line evaluation
+        (:func:`spectra.modal_form`) of the 234-DOF example panel would fall back to one
+        solve per line frequency.
 
         Returns
         -------
@@ -221,13 +219,11 @@ class OnStructure:
         if self.frf:
             return None
         import control
-        import scipy.linalg
 
         ss = self.system.state_space(inputs="payload_wrench", outputs=list(self.GROUPS))
         A, B, C, D = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C, ss.D))
-        A, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-        return control.ss(A, B / scale[:, None], C * scale[None, :], D,
-                          inputs=ss.input_labels, outputs=ss.output_labels)
+        return control.ss(*balance(A, B, C), D, inputs=ss.input_labels,
+                          outputs=ss.output_labels)
 
     def modes(self) -> _CoupledModes:
         """The coupled natural frequencies and damping ratios (none on an frf structure).

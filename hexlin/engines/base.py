@@ -90,6 +90,30 @@ _MOTION_WORDS = {"x": "translation along x", "y": "translation along y",
                  "ry": "rotation about y", "rz": "rotation about z"}
 
 
+def balance(A, B, C):
+    """``A, B, C`` of the same state space after a diagonal similarity that balances ``A``.
+
+    ``scipy.linalg.matrix_balance`` (no permutation) scales the states by powers of two,
+    so H is unchanged to round-off. A flexible structure's stiff, light interface nodes
+    put poles decades above the isolator's; unscaled, the eigenvector matrix of such a
+    coupled system is ill-conditioned (3e7 on the 234-DOF example panel, 1e4 balanced)
+    and the partial fractions would be refused.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    C : ndarray, shape (p, n)
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(A_b, B_b, C_b)`` with ``A_b = T^-1 A T``, ``B_b = T^-1 B``, ``C_b = C T``.
+    """
+    A, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    return A, B / scale[:, None], C * scale[None, :]
+
+
 def modal_solve(V, B):
     """``V^-1 B`` for a partial-fraction form, or None when ``V`` is ill-conditioned.
 

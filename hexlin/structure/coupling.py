@@ -287,6 +287,10 @@ class CoupledSystem:
         if self.residual_rank:
             return None  # a descriptor system: solved instead
         A, B, C, D, _ = self._realisation
+        # not balanced (engines.base.balance): on the 234-DOF example panel balancing
+        # lets the eigenvector matrix pass the condition limit, but the partial fractions
+        # then lose 1e-4 of the steep payload motion at 1 kHz to cancellation between
+        # fast poles, so there the direct solve stays
         lam, V = np.linalg.eig(A)
         if np.abs(lam).min() == 0:
             return None
@@ -297,6 +301,12 @@ class CoupledSystem:
             static = D - C @ np.linalg.solve(A, B)
         except np.linalg.LinAlgError:
             return None
+        # an acceleration's static part is exactly zero (D - C A^-1 B gives round-off,
+        # large against the accelerations at low frequency)
+        rows = self._rows()
+        no = len(self.signals("output")["structure_motion"])
+        static[rows["payload_acceleration"]:rows["payload_acceleration"] + 6] = 0.0
+        static[rows["structure_acceleration"]:rows["structure_acceleration"] + no] = 0.0
         # H(s) = H(0) + sum_k r_k s / (lam_k (s - lam_k)): the static part exact (mode
         # acceleration), so cancellations at low frequency lose nothing
         return lam, C @ V, W / lam[:, None], static
