@@ -315,7 +315,8 @@ def test_modal_line_evaluation_matches_transfer_matrix(hexapod2, monkeypatch):
     omega2 = (src.speeds_rpm * 2 * np.pi / 60) ** 2
     got = spectra.response_to_lines(hexapod2, f, unit, omega2)
     assert np.max(np.abs(got - expected)) <= 1e-12 * np.max(np.abs(expected))
-    monkeypatch.setattr(spectra, "MODAL_CONDITION_LIMIT", 0.0)  # force the fallback
+    from hexlin.engines import base
+    monkeypatch.setattr(base, "MODAL_CONDITION_LIMIT", 0.0)  # force the fallback
     assert spectra.modal_form(hexapod2) is None
     fallback = spectra.response_to_lines(hexapod2, f, unit, omega2)
     assert np.max(np.abs(fallback - expected)) <= 1e-12 * np.max(np.abs(expected))

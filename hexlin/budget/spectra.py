@@ -16,6 +16,7 @@ from scipy.integrate import cumulative_trapezoid
 from ..errors import ModelError, shown
 from ..conventions import OUTPUTS
 
+from ..engines.base import modal_solve
 from ..kinematics import skew
 
 
@@ -90,8 +91,6 @@ def line_response(H, wrenches) -> np.ndarray:
 
 #: Points (speeds x lines) per block of the modal line evaluation.
 _BLOCK_POINTS = 2048
-#: Largest condition number of the state eigenvector matrix for the modal line evaluation.
-MODAL_CONDITION_LIMIT = 1e6
 
 
 def modal_form(model):
@@ -115,9 +114,10 @@ def modal_form(model):
         return None
     A, B, C, D = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C, ss.D))
     poles, V = np.linalg.eig(A)
-    if np.linalg.cond(V) > MODAL_CONDITION_LIMIT:
+    VinvB = modal_solve(V, B.astype(complex))
+    if VinvB is None:
         return None
-    return poles, C @ V, np.linalg.solve(V, B), D
+    return poles, C @ V, VinvB, D
 
 
 def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None):

@@ -38,10 +38,8 @@ import numpy as np
 
 from ..errors import ModelError
 from ..conventions import magnitude_db
+from ..engines.base import MODAL_CONDITION_LIMIT
 
-#: Largest condition number of the eigenvector matrix for the modal form of H
-#: (as :data:`hexlin.linear.MODAL_CONDITION_LIMIT`, in the 1-norm).
-MODAL_CONDITION_LIMIT = 1e6
 
 ENTRIES = tuple(f"{i}{j}" for i in range(1, 7) for j in range(1, 7))
 DIAGONAL = tuple(f"{i}{i}" for i in range(1, 7))
