@@ -131,6 +131,29 @@ def test_coupled_base_wrench_and_instrument_are_H_of_the_coupling(pin_pin, panel
     assert r.natural_frequencies_hz == pytest.approx(np.sort(system.natural_frequencies()))
 
 
+def test_residual_flexibility_budget_evaluates_lines_through_the_coupled_H(pin_pin):
+    """A truncated modal panel with residual flexibility is a descriptor system (no
+    regular state space): the wheel's lines come from the coupled H itself, and the
+    coupled natural frequencies from the descriptor pencil."""
+    base = panel_modal(12, residual=True)
+    wheel = sources_from_dict({"sources": [{
+        "kind": "wheel", "name": "w", "position": [0.1, 0.0, 0.05], "axis": [0.0, 0.0, 1.0],
+        "speeds_rpm": list(np.linspace(0.0, 6000.0, 7)), "radial_force": [[1.0, 2e-7]]}]})[0]
+    r = budget(pin_pin, [wheel], band_hz=(2.0, 800.0), points=40, bc="model",
+               base=base).results[0]
+    system = couple(pin_pin, base)
+    assert r.natural_frequencies_hz == pytest.approx(np.sort(system.natural_frequencies()))
+    w = r.waterfalls[0]
+    positive = w.frequency_hz > 0
+    Hw = np.zeros(w.frequency_hz.shape + (9, 6), dtype=complex)
+    Hw[positive] = system.transfer_matrix(w.frequency_hz[positive], method="solve",
+                                          outputs=["base_wrench", "structure_acceleration"]).H
+    unit = np.array([line.wrench for line in wheel.lines])
+    omega2 = (w.speeds_rpm * np.pi / 30) ** 2
+    expected = np.abs(np.einsum("slab,lb->sla", Hw, unit)) * omega2[:, None, None]
+    assert relative(w.amplitude, expected) < 1e-10
+
+
 def test_wheel_lines_on_the_234_dof_panel_from_the_balanced_modes(pin_pin):
     """The example panel as matrices (stiff joint brackets: poles four decades above the
     isolator's): the balanced coupled state space passes the modal form's conditioning

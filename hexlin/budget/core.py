@@ -205,7 +205,9 @@ class OnStructure:
             f"base_{c}" for c in OUTPUTS) + self.structure_outputs)
 
     def state_space(self):
-        """The coupled ``control.StateSpace``, balanced (None on an frf structure: no poles).
+        """The coupled ``control.StateSpace``, balanced; None on an frf structure (no poles)
+        and with a residual flexibility (a descriptor system): then the lines are
+        evaluated through :meth:`transfer_matrix`, exactly.
 
         The states are scaled by :func:`hexlin.engines.base.balance` (a diagonal
         similarity: the same H); unbalanced, the modal line evaluation
@@ -216,7 +218,7 @@ class OnStructure:
         -------
         control.StateSpace or None
         """
-        if self.frf:
+        if self.frf or self.system.residual_rank:
             return None
         import control
 
