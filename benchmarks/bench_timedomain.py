@@ -13,7 +13,8 @@ Run with ``python benchmarks/bench_timedomain.py [--quick]``:
    and 180 s run, against the linear model and the printed 2.87 dB;
 5. (issue 14) the compiled right-hand side against the numpy one: per validation point
    (Hexapod 1 and 3, both BCs, 1, 10, 100 Hz, rtol 1e-9, ramped start, runs of the two
-   back ends interleaved), the whole Hexapod 1 diagonal on the process pool with both
+   back ends interleaved) the speed-up and how far apart the two H are against each
+   one's own error (a DOP853 reference at rtol 1e-12), the whole Hexapod 1 diagonal on the process pool with both
    back ends, the cold start of a fresh process with the derivation cache warm, the
    compliant-joint model (Hexapod 2 with the Table 5 base joint: the diagonal at 1, 10,
    31.6 and 100 Hz against the linear model) and the warm start against the ramp.
@@ -81,13 +82,21 @@ def diagonal_sweep(name, n_frequencies=20, backend="auto", progress=True):
 
 
 def per_point(names=("hexapod1", "hexapod3"), frequencies=(1.0, 10.0, 100.0), j=1,
-              repeats=2):
-    """Compiled against numpy per validation point, interleaved, best of ``repeats``."""
+              repeats=3):
+    """Compiled against numpy per validation point, interleaved, best of ``repeats``.
+
+    Beside the speed-up, how far apart the two back ends' H are at rtol 1e-9 against
+    each one's own integration error (a DOP853 run at rtol 1e-12 as the reference), and
+    how far the compiled H moves when rtol is changed by one part in 10^12 (LSODA's
+    discrete step and order decisions amplify round-off of the right-hand side).
+    """
     print("\nPer validation point (ramped start, rtol 1e-9, input Fy): integration wall "
-          "time, numpy / compiled (best of %d, interleaved)" % repeats)
+          "time, numpy / compiled (best of %d, interleaved); |dB| differences of H_jj"
+          % repeats)
     print(f"{'model':>9} {'BC':>10} {'f (Hz)':>7} {'nfev':>6} {'numpy (s)':>10} "
-          f"{'compiled (s)':>12} {'ratio':>6} {'total ratio':>11} {'|dH| (dB)':>10}")
-    ratios = []
+          f"{'compiled (s)':>12} {'ratio':>6} {'total ratio':>11} {'num-comp':>9} "
+          f"{'num-ref':>8} {'comp-ref':>8} {'rtol+1e-12':>10}")
+    ratios, gaps, errors = [], [], []
     for name in names:
         for bc in ("pin-slider", "pin-pin"):
             model = preset(name).with_bc(bc)
@@ -103,12 +112,21 @@ def per_point(names=("hexapod1", "hexapod3"), frequencies=(1.0, 10.0, 100.0), j=
                         w, t, _ = best[backend]
                         best[backend] = (min(w, run.wall_time), min(t, total), run)
                 (wn, tn, rn), (wc, tc, rc) = best["numpy"], best["compiled"]
+                ref = db(simulate(model, f, j + 1, method="DOP853", rtol=1e-12,
+                                  backend="compiled").H[j])
+                nudged = db(simulate(model, f, j + 1, rtol=1e-9 * (1 + 1e-12),
+                                     backend="compiled").H[j])
+                hn, hc = db(rn.H[j]), db(rc.H[j])
                 ratios.append(wn / wc)
+                gaps.append(abs(hn - hc))
+                errors += [abs(hn - ref), abs(hc - ref)]
                 print(f"{name:>9} {bc:>10} {f:7.1f} {rc.nfev:6d} {wn:10.3f} {wc:12.4f} "
-                      f"{wn / wc:6.1f} {tn / tc:11.1f} "
-                      f"{abs(db(rn.H[j]) - db(rc.H[j])):10.1e}")
+                      f"{wn / wc:6.1f} {tn / tc:11.1f} {abs(hn - hc):9.1e} "
+                      f"{abs(hn - ref):8.1e} {abs(hc - ref):8.1e} {abs(nudged - hc):10.1e}")
     print(f"  integration speed-up: min {min(ratios):.1f}x, median "
           f"{np.median(ratios):.1f}x, max {max(ratios):.1f}x")
+    print(f"  numpy against compiled: at most {max(gaps):.1e} dB; each path's own error "
+          f"against DOP853 at rtol 1e-12: {min(errors):.1e} to {max(errors):.1e} dB")
 
 
 def rhs_calls():

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 from hexlin.errors import ModelError
 from hexlin.symbolic import codegen
@@ -15,6 +16,7 @@ from hexlin.conventions import MOTIONS
 from hexlin.description.model import Link, Manipulator, Payload, Strut
 from hexlin.timedomain import (NonlinearModel, plan_run, ramped_sine, simulate,
                                steady_state, validate, validation_records)
+from hexlin.timedomain.run import integrate
 
 BCS = ("pin-slider", "pin-pin")
 
@@ -119,6 +121,29 @@ def test_undamped_unforced_model_conserves_energy(which, bc, backend):
     assert drift < 1e-6, drift
     # the motion is not trivial: the payload swings through its whole range
     assert energy[0] > 0 and np.ptp(sol.y[0]) > 1e-3
+
+
+@pytest.mark.parametrize("t_eval", [np.arange(64) / 64 + 2.0,
+                                    np.concatenate([[0.0, 0.01], 3.0 - np.geomspace(0.5, 1e-4, 40)])])
+def test_lsoda_driver_gives_the_states_of_solve_ivp_bit_for_bit(t_eval):
+    # a forced oscillator beside a stiff mode: LSODA switches to BDF (Jacobians) on the
+    # way; samples at t = 0, several per step, and in the last step (clipped to T)
+    def fun(t, y):
+        return np.array([y[1], -40.0 * y[0] - 0.3 * y[1] + math.sin(7.0 * t),
+                         -2e4 * (y[2] - math.cos(3.0 * t))])
+
+    T, y0, atol = 3.0, np.array([0.0, 0.1, 1.0]), 1e-9 * np.array([0.03, 0.2, 1.0])
+    sol = solve_ivp(fun, (0.0, T), y0, method="LSODA", t_eval=t_eval, rtol=1e-9, atol=atol,
+                    max_step=0.05)
+    y, nfev, message = integrate(fun, y0, T, t_eval, "LSODA", 1e-9, atol, 0.05)
+    assert sol.success and sol.njev > 0 and message is None
+    assert np.array_equal(y, sol.y)
+    assert 0 < nfev <= sol.nfev
+    # any other method is solve_ivp's
+    y, _, message = integrate(fun, y0, T, t_eval, "Radau", 1e-6, 1e-9, 0.05)
+    assert message is None and np.array_equal(y, solve_ivp(
+        fun, (0.0, T), y0, method="Radau", t_eval=t_eval, rtol=1e-6, atol=1e-9,
+        max_step=0.05).y)
 
 
 # --------------------------------------------------------------------------------------

@@ -29,11 +29,13 @@ fundamental through the polynomial). Then ``H = (c + i b) / amplitude``, the pha
 samples is exactly the DFT bin of the fundamental (a test checks it); the detrended fit
 is what lets high-frequency points run for a few dozen periods instead of thousands.
 
-Integration uses :func:`scipy.integrate.solve_ivp` with ``rtol = 1e-9`` and
+Integration uses :func:`scipy.integrate.solve_ivp`'s methods with ``rtol = 1e-9`` and
 ``max_step = 1 / (10 f)`` as in the paper, and absolute tolerances scaled to the
 expected amplitude of each state (from the linear model), since at 1 kHz the payload
 moves by nanometres. The default method is :data:`DEFAULT_METHOD` (see
-``benchmarks/bench_timedomain.py`` for the comparison).
+``benchmarks/bench_timedomain.py`` for the comparison); :func:`integrate` drives its
+ODEPACK routine without ``solve_ivp``'s per-step Python loop, with the same results bit
+for bit.
 
 Warm start (``start="steady"``, not the paper's procedure)
 ----------------------------------------------------------
@@ -69,7 +71,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import LSODA, solve_ivp
 
 from ..conventions import INPUTS, MOTIONS
 from ..description.model import Manipulator
@@ -377,6 +379,98 @@ def steady_start(nonlinear, linear: LinearModel, frequency_hz: float, input_inde
     return nonlinear.state_from_linear(q6, qdot6)
 
 
+def _lsoda_internals(solver):
+    """The ODEPACK wrapper under scipy's ``LSODA`` solver, or None if its layout is unknown."""
+    integrator = getattr(getattr(solver, "_lsoda_solver", None), "_integrator", None)
+    needed = ("call_args", "rwork", "iwork", "run", "success")
+    if (integrator is None or not all(hasattr(integrator, a) for a in needed)
+            or not hasattr(solver, "_dense_output_impl")):
+        return None
+    return integrator
+
+
+def integrate(fun, y0: np.ndarray, duration: float, t_eval: np.ndarray, method: str,
+              rtol: float, atol, max_step: float):
+    """The states at ``t_eval`` of ``y' = fun(t, y)`` from ``y(0) = y0``, as ``solve_ivp`` gives them.
+
+    For ``method="LSODA"`` the ODEPACK routine that ``solve_ivp`` wraps is driven
+    without ``solve_ivp``'s Python loop around every step: the first step is the one
+    ``solve_ivp`` takes (one step towards ``duration``, which is also the critical time
+    not to pass, so the initial step size is the same), then the solver runs inside
+    ODEPACK to the step that passes the next sample (``itask = 4``, the same step-size
+    decisions as ``solve_ivp``'s one step at a time, ``itask = 5``), where the samples
+    in that step are read from scipy's own LSODA dense output of the step. The states
+    are bit for bit those of ``solve_ivp(..., t_eval=t_eval)`` (a test checks); what
+    is left per step is the right-hand side and one Python call per evaluation (a
+    compiled validation point runs about twice as fast as through ``solve_ivp``).
+    Other methods, or a scipy whose LSODA wrapper has another layout, go through
+    ``solve_ivp``.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, y)`` -> ndarray, shape (n,).
+    y0 : ndarray, shape (n,)
+        State at t = 0.
+    duration : float
+        End of the run (s); the integrator never steps past it.
+    t_eval : ndarray, shape (ns,)
+        Increasing sample times in [0, duration).
+    method : str
+        ``solve_ivp`` method.
+    rtol : float
+        Relative tolerance.
+    atol : float or ndarray, shape (n,)
+        Absolute tolerances.
+    max_step : float
+        Largest step (s).
+
+    Returns
+    -------
+    y : ndarray, shape (n, ns)
+        States at ``t_eval``.
+    nfev : int
+        Right-hand-side evaluations.
+    message : str or None
+        Why the integration failed, None if it did not.
+    """
+    solver = integrator = None
+    if method == "LSODA":
+        solver = LSODA(fun, 0.0, y0, duration, rtol=rtol, atol=atol, max_step=max_step)
+        integrator = _lsoda_internals(solver)
+    if integrator is None:
+        sol = solve_ivp(fun, (0.0, duration), y0, method=method, t_eval=t_eval, rtol=rtol,
+                        atol=atol, max_step=max_step)
+        return sol.y, int(sol.nfev), None if sol.success else sol.message
+    rwork, iwork = integrator.rwork, integrator.iwork
+    # MXSTEP: steps allowed in one call (solve_ivp makes one per call, so it never binds)
+    iwork[5] = np.iinfo(np.int32).max
+    ys = np.empty((len(y0), len(t_eval)))
+    y, t, k, itask, tout = np.array(y0, dtype=float), 0.0, 0, 5, duration
+    uround = np.finfo(float).eps
+    while k < len(t_eval):
+        integrator.call_args[2] = itask
+        y, t = integrator.run(fun, lambda: None, y, t, tout, (), ())
+        if not integrator.success:
+            istate = getattr(integrator, "istate", None)
+            return ys, int(iwork[11]), (f"LSODA stopped with istate {istate}: "
+                                        + getattr(integrator, "messages", {}).get(istate, ""))
+        # the step reached TCUR (rwork[12]); solve_ivp's step ends at the critical time
+        # itself when ODEPACK says it was hit (the same test)
+        t_step, h = rwork[12], rwork[11]
+        if abs(t_step - duration) <= 100 * uround * (abs(t_step) + abs(h)):
+            t_step = duration
+        k_new = int(np.searchsorted(t_eval, t_step, side="right"))
+        if k_new > k:
+            # (t_old only bounds the interpolant; the last step began at t_step - HU)
+            solver.t_old, solver.t = t_step - rwork[10], t_step
+            ys[:, k:k_new] = solver._dense_output_impl()(t_eval[k:k_new])
+            k = k_new
+        itask = 4
+        tout = t_eval[min(k, len(t_eval) - 1)]
+    return ys, int(iwork[11]), None
+
+
 def simulate(model: Manipulator, frequency_hz: float, input, options: RunOptions | None = None,
              **changes) -> Run:
     """Integrate the nonlinear model under a ramped sine and extract the steady state.
@@ -428,20 +522,20 @@ def simulate(model: Manipulator, frequency_hz: float, input, options: RunOptions
     if fun is None:
         def fun(t, y):
             return nonlinear.rhs(t, y, forcing)
-    sol = solve_ivp(fun, (0.0, T), y0, method=method, t_eval=t_eval,
-                    rtol=rtol, atol=atol, max_step=options.max_step or 1.0 / (10 * f))
+    y, nfev, message = integrate(fun, y0, T, t_eval, method, rtol, atol,
+                                 options.max_step or 1.0 / (10 * f))
     wall = time.perf_counter() - start
-    if not sol.success:
-        raise ModelError(f"integration failed at {shown(f)} Hz, input {INPUTS[j]}: {sol.message}")
+    if message is not None:
+        raise ModelError(f"integration failed at {shown(f)} Hz, input {INPUTS[j]}: {message}")
     if tr > 0:
-        wrench = unit[:, None] * ramped_sine(sol.t, f, tr)[None, :]
+        wrench = unit[:, None] * ramped_sine(t_eval, f, tr)[None, :]
     else:
-        wrench = unit[:, None] * np.sin(w * sol.t)[None, :]
-    out = nonlinear.outputs(sol.y, wrench)
-    phasor, offset, residual = steady_state(sol.t, out, f, options.detrend)
+        wrench = unit[:, None] * np.sin(w * t_eval)[None, :]
+    out = nonlinear.outputs(y, wrench)
+    phasor, offset, residual = steady_state(t_eval, out, f, options.detrend)
     return Run(plan=plan, input_index=j, amplitude=amplitude, H=phasor / amplitude,
-               offset=offset, residual=residual, t=sol.t, y=sol.y, outputs=out,
-               nfev=int(sol.nfev), wall_time=wall, method=method)
+               offset=offset, residual=residual, t=t_eval, y=y, outputs=out,
+               nfev=nfev, wall_time=wall, method=method)
 
 
 def _run_task(task: dict) -> dict:
