@@ -383,8 +383,7 @@ def _lsoda_internals(solver):
     """The ODEPACK wrapper under scipy's ``LSODA`` solver, or None if its layout is unknown."""
     integrator = getattr(getattr(solver, "_lsoda_solver", None), "_integrator", None)
     needed = ("call_args", "rwork", "iwork", "run", "success")
-    if (integrator is None or not all(hasattr(integrator, a) for a in needed)
-            or not hasattr(solver, "_dense_output_impl")):
+    if integrator is None or not all(hasattr(integrator, a) for a in needed):
         return None
     return integrator
 
@@ -399,7 +398,8 @@ def integrate(fun, y0: np.ndarray, duration: float, t_eval: np.ndarray, method: 
     not to pass, so the initial step size is the same), then the solver runs inside
     ODEPACK to the step that passes the next sample (``itask = 4``, the same step-size
     decisions as ``solve_ivp``'s one step at a time, ``itask = 5``), where the samples
-    in that step are read from scipy's own LSODA dense output of the step. The states
+    in that step are read from the step's Nordsieck array exactly as scipy's LSODA dense
+    output does. The states
     are bit for bit those of ``solve_ivp(..., t_eval=t_eval)`` (a test checks); what
     is left per step is the right-hand side and one Python call per evaluation (a
     compiled validation point runs about twice as fast as through ``solve_ivp``).
@@ -445,7 +445,8 @@ def integrate(fun, y0: np.ndarray, duration: float, t_eval: np.ndarray, method: 
     rwork, iwork = integrator.rwork, integrator.iwork
     # MXSTEP: steps allowed in one call (solve_ivp makes one per call, so it never binds)
     iwork[5] = np.iinfo(np.int32).max
-    ys = np.empty((len(y0), len(t_eval)))
+    n = len(y0)
+    ys = np.empty((n, len(t_eval)))
     y, t, k, itask, tout = np.array(y0, dtype=float), 0.0, 0, 5, duration
     uround = np.finfo(float).eps
     while k < len(t_eval):
@@ -462,9 +463,14 @@ def integrate(fun, y0: np.ndarray, duration: float, t_eval: np.ndarray, method: 
             t_step = duration
         k_new = int(np.searchsorted(t_eval, t_step, side="right"))
         if k_new > k:
-            # (t_old only bounds the interpolant; the last step began at t_step - HU)
-            solver.t_old, solver.t = t_step - rwork[10], t_step
-            ys[:, k:k_new] = solver._dense_output_impl()(t_eval[k:k_new])
+            # scipy's LsodaDenseOutput of the step: the same operations on the same
+            # C-ordered copy of the Nordsieck array, without the objects around them
+            order = int(iwork[13])
+            yh = np.ascontiguousarray(rwork[20:20 + (order + 1) * n].reshape(order + 1, n).T)
+            if iwork[14] < order:
+                yh[:, -1] *= (h / rwork[10]) ** order
+            x = ((t_eval[k:k_new] - t_step) / h) ** np.arange(order + 1)[:, None]
+            ys[:, k:k_new] = np.dot(yh, x)
             k = k_new
         itask = 4
         tout = t_eval[min(k, len(t_eval) - 1)]
