@@ -95,8 +95,9 @@ def per_point(names=("hexapod1", "hexapod3"), frequencies=(1.0, 10.0, 100.0), j=
           % repeats)
     print(f"{'model':>9} {'BC':>10} {'f (Hz)':>7} {'nfev':>6} {'numpy (s)':>10} "
           f"{'compiled (s)':>12} {'ratio':>6} {'total ratio':>11} {'num-comp':>9} "
-          f"{'num-ref':>8} {'comp-ref':>8} {'rtol+1e-12':>10}")
-    ratios, gaps, errors = [], [], []
+          f"{'num-ref':>8} {'comp-ref':>8} {'rtol+1e-12':>10} | column: {'num-comp':>8} "
+          f"{'num-ref':>8} {'comp-ref':>8}")
+    ratios, gaps, errors, column_gaps, column_errors = [], [], [], [], []
     for name in names:
         for bc in ("pin-slider", "pin-pin"):
             model = preset(name).with_bc(bc)
@@ -112,8 +113,15 @@ def per_point(names=("hexapod1", "hexapod3"), frequencies=(1.0, 10.0, 100.0), j=
                         w, t, _ = best[backend]
                         best[backend] = (min(w, run.wall_time), min(t, total), run)
                 (wn, tn, rn), (wc, tc, rc) = best["numpy"], best["compiled"]
-                ref = db(simulate(model, f, j + 1, method="DOP853", rtol=1e-12,
-                                  backend="compiled").H[j])
+                reference = simulate(model, f, j + 1, method="DOP853", rtol=1e-12,
+                                     backend="compiled").H
+                ref = db(reference[j])
+                # every entry of the column not zero by symmetry (as tests/test_compiled.py)
+                big = np.abs(reference) > 1e-6 * np.abs(reference).max()
+                col = [np.abs(db(x[big]) - db(y[big])).max()
+                       for x, y in ((rn.H, rc.H), (rn.H, reference), (rc.H, reference))]
+                column_gaps.append(col[0])
+                column_errors += col[1:]
                 nudged = db(simulate(model, f, j + 1, rtol=1e-9 * (1 + 1e-12),
                                      backend="compiled").H[j])
                 hn, hc = db(rn.H[j]), db(rc.H[j])
@@ -122,11 +130,14 @@ def per_point(names=("hexapod1", "hexapod3"), frequencies=(1.0, 10.0, 100.0), j=
                 errors += [abs(hn - ref), abs(hc - ref)]
                 print(f"{name:>9} {bc:>10} {f:7.1f} {rc.nfev:6d} {wn:10.3f} {wc:12.4f} "
                       f"{wn / wc:6.1f} {tn / tc:11.1f} {abs(hn - hc):9.1e} "
-                      f"{abs(hn - ref):8.1e} {abs(hc - ref):8.1e} {abs(nudged - hc):10.1e}")
+                      f"{abs(hn - ref):8.1e} {abs(hc - ref):8.1e} {abs(nudged - hc):10.1e} |         "
+                      + " ".join(f"{c:8.1e}" for c in col))
     print(f"  integration speed-up: min {min(ratios):.1f}x, median "
           f"{np.median(ratios):.1f}x, max {max(ratios):.1f}x")
     print(f"  numpy against compiled: at most {max(gaps):.1e} dB; each path's own error "
-          f"against DOP853 at rtol 1e-12: {min(errors):.1e} to {max(errors):.1e} dB")
+          f"against DOP853 at rtol 1e-12: {min(errors):.1e} to {max(errors):.1e} dB "
+          f"(H_jj); over the column's entries not zero by symmetry: at most "
+          f"{max(column_gaps):.1e} dB apart, own errors up to {max(column_errors):.1e} dB")
 
 
 def rhs_calls():
