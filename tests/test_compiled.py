@@ -200,10 +200,12 @@ def test_compiled_compliant_rhs_equals_plain_python(manipulator, joints, seed):
 def test_H_of_the_compiled_path_equals_the_numpy_path(model, f, j, bc):
     """At rtol 1e-11 the two paths give H to 1e-8 dB. At the default rtol 1e-9 the
     integrator's own sensitivity is larger: perturbing rtol by 1e-12 (relative) moves
-    H of the numpy path by up to 4e-8 dB (Hexapod 1 pin-pin, 10 Hz), so there round-off
-    differences of the right-hand side are only held to 1e-6 dB."""
+    H of the numpy path by up to 4e-8 dB (Hexapod 1 pin-pin, 10 Hz), and the two paths
+    differ by up to 8e-8 dB here (the same point, Fz), so there round-off differences
+    of the right-hand side are held to 3e-7 dB (LSODA's order and step decisions; the
+    machine code numba generates, and so the round-off, may differ between CPUs)."""
     manipulator = preset(model).with_bc(bc)
-    for rtol, limit in ((1e-11, 1e-8), (1e-9, 1e-6)):
+    for rtol, limit in ((1e-11, 1e-8), (1e-9, 3e-7)):
         runs = [simulate(manipulator, f, j + 1, backend=b, rtol=rtol)
                 for b in ("compiled", "numpy")]
         a, b = runs[0].H, runs[1].H
