@@ -467,7 +467,7 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
 
 
 def unconstrained(K, coordinates, length):
-    """Vectorised :func:`hexlin.linear._check_constrained`: True where a motion is free.
+    """Vectorised ``hexlin.engines.ideal._check_constrained``: True where a motion is free.
 
     Parameters
     ----------

@@ -224,7 +224,7 @@ class Batch:
         Vectorised over designs: the modal (partial-fraction) form of the first-order
         system, ``H(s) = sum_k R_k / (s - lambda_k) + D``, with a batched solve of
         ``(s^2 M + s C + K) X = B`` for designs whose eigenvector matrix is
-        ill-conditioned (as :meth:`hexlin.linear.LinearModel.transfer_matrix`).
+        ill-conditioned (as :meth:`hexlin.engines.base.LinearModel.transfer_matrix`).
 
         Parameters
         ----------
