@@ -14,9 +14,9 @@ Run with ``python benchmarks/bench_timedomain.py [--quick]``:
 5. (issue 14) the compiled right-hand side against the numpy one: per validation point
    (Hexapod 1 and 3, both BCs, 1, 10, 100 Hz, rtol 1e-9, ramped start, runs of the two
    back ends interleaved) the speed-up and how far apart the two H are against each
-   one's own error (a DOP853 reference at rtol 1e-12), the whole Hexapod 1 diagonal on the process pool with both
-   back ends, the cold start of a fresh process with the derivation cache warm, the
-   compliant-joint model (Hexapod 2 with the Table 5 base joint: the diagonal at 1, 10,
+   one's own error (a DOP853 reference at rtol 1e-12), the whole Hexapod 1 diagonal on
+   the process pool with both back ends, the cold start of a fresh process with the
+   derivation cache warm, the compliant-joint model (Hexapod 2 with the Table 5 base joint: the diagonal at 1, 10,
    31.6 and 100 Hz against the linear model) and the warm start against the ramp.
 
 ``--compiled`` runs only section 5. Timings on a shared machine are noisy: compare the
@@ -130,7 +130,8 @@ def per_point(names=("hexapod1", "hexapod3"), frequencies=(1.0, 10.0, 100.0), j=
                 errors += [abs(hn - ref), abs(hc - ref)]
                 print(f"{name:>9} {bc:>10} {f:7.1f} {rc.nfev:6d} {wn:10.3f} {wc:12.4f} "
                       f"{wn / wc:6.1f} {tn / tc:11.1f} {abs(hn - hc):9.1e} "
-                      f"{abs(hn - ref):8.1e} {abs(hc - ref):8.1e} {abs(nudged - hc):10.1e} |         "
+                      f"{abs(hn - ref):8.1e} {abs(hc - ref):8.1e} {abs(nudged - hc):10.1e} "
+                      "|         "
                       + " ".join(f"{c:8.1e}" for c in col))
     print(f"  integration speed-up: min {min(ratios):.1f}x, median "
           f"{np.median(ratios):.1f}x, max {max(ratios):.1f}x")

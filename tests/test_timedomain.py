@@ -123,8 +123,8 @@ def test_undamped_unforced_model_conserves_energy(which, bc, backend):
     assert energy[0] > 0 and np.ptp(sol.y[0]) > 1e-3
 
 
-@pytest.mark.parametrize("t_eval", [np.arange(64) / 64 + 2.0,
-                                    np.concatenate([[0.0, 0.01], 3.0 - np.geomspace(0.5, 1e-4, 40)])])
+@pytest.mark.parametrize("t_eval", [
+    np.arange(64) / 64 + 2.0, np.concatenate([[0.0, 0.01], 3.0 - np.geomspace(0.5, 1e-4, 40)])])
 def test_lsoda_driver_gives_the_states_of_solve_ivp_bit_for_bit(t_eval):
     # a forced oscillator beside a stiff mode: LSODA switches to BDF (Jacobians) on the
     # way; samples at t = 0, several per step, and in the last step (clipped to T)

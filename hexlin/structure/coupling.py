@@ -342,7 +342,7 @@ class CoupledSystem:
                              "natural frequencies, time domain); give matrices or modal data")
         if self.per_joint:
             return self._joint_realisation(pencil)
-        model, st, T = self.model, self.structure, self.Tz
+        model, T = self.model, self.Tz
         iso = model.state_space(inputs=["payload_wrench", "base_acceleration"],
                                 outputs=["payload_motion", "base_wrench"])
         A, B, C, D = (np.asarray(x, float) for x in (iso.A, iso.B, iso.C, iso.D))
@@ -417,7 +417,7 @@ class CoupledSystem:
         ``L = W(q) + D(Tv x)`` (:func:`hexlin.structure.ports.joint_maps`); states
         ``[q, x, q', x']``.
         """
-        model, st, T, mp = self.model, self.structure, self.Tz, self._maps
+        model, T, mp = self.model, self.Tz, self._maps
         n, ns, nl = model.n, self._M.shape[0], model.n_links
         S = self._S
         no = S.shape[0]

@@ -390,7 +390,7 @@ def _lsoda_internals(solver):
 
 def integrate(fun, y0: np.ndarray, duration: float, t_eval: np.ndarray, method: str,
               rtol: float, atol, max_step: float):
-    """The states at ``t_eval`` of ``y' = fun(t, y)`` from ``y(0) = y0``, as ``solve_ivp`` gives them.
+    """The states at ``t_eval`` of ``y' = fun(t, y)``, ``y(0) = y0``, as ``solve_ivp`` gives them.
 
     For ``method="LSODA"`` the ODEPACK routine that ``solve_ivp`` wraps is driven
     without ``solve_ivp``'s Python loop around every step: the first step is the one
