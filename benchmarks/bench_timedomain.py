@@ -16,8 +16,9 @@ Run with ``python benchmarks/bench_timedomain.py [--quick]``:
    back ends interleaved) the speed-up and how far apart the two H are against each
    one's own error (a DOP853 reference at rtol 1e-12), the whole Hexapod 1 diagonal on
    the process pool with both back ends, the cold start of a fresh process with the
-   derivation cache warm, the compliant-joint model (Hexapod 2 with the Table 5 base joint: the diagonal at 1, 10,
-   31.6 and 100 Hz against the linear model) and the warm start against the ramp.
+   derivation cache warm, the compliant-joint model (Hexapod 2 with the Table 5 base
+   joint: the diagonal at 1, 10, 31.6 and 100 Hz against the linear model) and the warm
+   start against the ramp.
 
 ``--compiled`` runs only section 5. Timings on a shared machine are noisy: compare the
 ratios printed, measured in the same run.
