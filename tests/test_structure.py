@@ -852,6 +852,28 @@ def test_residual_coupling_is_reciprocal_and_its_accelerations_are_s2_times_moti
         assert np.abs(a - s2 * x).max() < 1e-12 * np.abs(a).max()
 
 
+def test_residual_structure_couples_as_the_frfs_of_its_receptance():
+    """Modes plus residual against the FRF structure of the same receptance over the rows,
+    ``Phi diag(h) Phi^T + R``, formed here from the shapes (joints and outputs)."""
+    from hexlin.structure import frf
+    from hexlin.structure.examples import panel_modal
+    modes = panel_modal(10, residual=True)
+    Phi = np.vstack([modes.shapes["joints"], modes.shapes["outputs"]])
+    w2, c = np.diag(modes.K), np.diag(modes.C)
+    s = 2j * np.pi * F[:, None]
+    H = np.einsum("im,fm,jm->fij", Phi, 1 / (s ** 2 + c * s + w2), Phi) + modes.residual
+    no = len(modes.shapes["outputs"])
+    ni = len(Phi) - no
+    as_frf = frf(F, H, joints=[list(range(6 * i, 6 * i + 6)) for i in range(ni // 6)],
+                 outputs={k: ni + i for k, i in modes.output_dofs.items()})
+    inputs = ["payload_wrench", "structure_force"]
+    for bc in ("pin-slider", "pin-pin"):
+        for outputs in ("base_wrench", "structure_acceleration", "payload_motion"):
+            a = couple(model(bc), modes).transfer_matrix(F, inputs=inputs, outputs=outputs).H
+            b = couple(model(bc), as_frf).transfer_matrix(F, inputs=inputs, outputs=outputs).H
+            assert (np.abs(a - b).max(axis=(1, 2)) / np.abs(b).max(axis=(1, 2))).max() < 1e-10
+
+
 def test_residual_poles_are_the_descriptor_pencils_and_converge_to_the_matrices():
     """With a residual the coupled system is a descriptor system (massless attachment
     coordinates): its finite poles make the coupled dynamic matrix singular, the coupled

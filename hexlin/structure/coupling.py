@@ -259,14 +259,18 @@ class CoupledSystem:
                                              outputs=["payload_motion", "base_wrench"]).H
         Hpw, Hpz, Hbw, Hbz = iso[:, :6, :6], iso[:, :6, 6:], iso[:, 6:, :6], iso[:, 6:, 6:]
         S = self._S
+        Hs = None
+        if st.kind == "frf":
+            Hs = st.at(f)
+        elif self.residual_rank:
+            Hs, T, S = self._row_receptance(s)
         no = S.shape[0]
         ss = s[:, None, None]
         rhs = np.concatenate([T.T @ Hbw, np.broadcast_to(S.T.astype(complex),
                                                          (len(s), *S.T.shape))], axis=2)
         try:
-            if st.kind == "frf":  # substructuring: (I + H_s Z_i) x = H_s rhs
-                Hs = st.at(f)
-                X = np.linalg.solve(np.eye(st.n) - Hs @ (T.T @ Hbz @ T), Hs @ rhs)
+            if Hs is not None:  # substructuring: (I + H_s Z_i) x = H_s rhs
+                X = np.linalg.solve(np.eye(Hs.shape[1]) - Hs @ (T.T @ Hbz @ T), Hs @ rhs)
             else:
                 Z = ss ** 2 * self._M + ss * self._C + self._K - T.T @ Hbz @ T
                 X = np.linalg.solve(Z, rhs)
@@ -279,6 +283,20 @@ class CoupledSystem:
         Fb = self.Wsum @ loads
         xs = S @ X
         return np.concatenate([yp, ss ** 2 * yp, Fb, xs, ss ** 2 * xs], axis=1)
+
+    def _row_receptance(self, s):
+        """A modal structure with a residual as receptance over its rows (the interface or
+        joint rows, then the output rows): ``Phi diag(h) Phi^T + R``, ``h = 1 / (s^2 + 2
+        zeta w s + w^2)``, and the maps ``T``, ``S`` picking the rows. The same coupling as
+        the attachment coordinates (:meth:`_attach_residual`) on the rows only: a batched
+        solve of their size instead of modes plus rank R."""
+        st, n = self.structure, self.structure.n
+        Phi = np.vstack([self.Tz[:, :n], self._S[:, :n]])
+        L = np.vstack([self.Tz[:, n:], self._S[:, n:]])
+        h = 1.0 / (s[:, None] ** 2 + s[:, None] * np.diag(st.C) + np.diag(st.K))
+        Hs = (Phi * h[:, None, :]) @ Phi.T + L @ L.T
+        rows = np.eye(len(Phi))
+        return Hs, rows[:self.Tz.shape[0]], rows[self.Tz.shape[0]:]
 
     @functools.cached_property
     def _modal(self):
