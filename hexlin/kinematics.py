@@ -62,6 +62,33 @@ def rotation_321(alpha) -> np.ndarray:
         [-sB, cB * sC, cB * cC]])
 
 
+def rotation_321_change(alpha) -> np.ndarray:
+    """``rotation_321(alpha) - E`` without cancellation for small angles.
+
+    The diagonal uses ``cos x - 1 = -2 sin^2(x / 2)``, so every entry has the relative
+    accuracy of its own (small) value: a pin displacement ``(R - E) u^b`` of a few
+    micrometres on a strut a metre long is then exact to round-off of itself, where
+    ``R u^b - P_0`` loses ``|P_0| / |u|`` of it.
+
+    Parameters
+    ----------
+    alpha : array_like, shape (3, ...)
+        Yaw (about z), pitch (about y) and roll (about x), rad.
+
+    Returns
+    -------
+    ndarray, shape (3, 3, ...)
+    """
+    alpha = np.asarray(alpha, dtype=float)
+    cA, cB, cC = np.cos(alpha)
+    sA, sB, sC = np.sin(alpha)
+    vA, vB, vC = -2.0 * np.sin(0.5 * alpha) ** 2      # cos - 1
+    return np.array([
+        [vA * cB + vB, cA * sB * sC - sA * cC, cA * sB * cC + sA * sC],
+        [sA * cB, sA * sB * sC + vA * cC + vC, sA * sB * cC - cA * sC],
+        [-sB, cB * sC, vB * cC + vC]])
+
+
 def euler_basis(alpha) -> np.ndarray:
     """The paper's ``B(alpha)`` with ``omega^b = B alpha'`` (3-2-1 Tait-Bryan).
 

@@ -120,12 +120,11 @@ def test_compiled_rhs_equals_numpy_rhs(manipulator, seed, size):
         w = rng.normal(size=6)
         a = compiled.rhs(0.0, y, lambda t: w)
         b = reference.rhs(0.0, y, lambda t: w)
-        # rates of the coordinates: no solve in between, round-off only
+        # the rates of the coordinates and the accelerations (Cholesky here, LU there:
+        # the mass matrix scaled to a unit diagonal has a condition number near 1);
+        # measured: at most 1.7e-15 of the largest entry
         assert np.abs(a[:6] - b[:6]).max() <= 1e-13 * np.abs(b[:6]).max(initial=1e-300)
-        # accelerations: the compiled path solves by Cholesky, numpy by LU, so the two
-        # differ by the mass matrix's condition number (10-1000 here) times round-off;
-        # measured: median 3e-14, worst 2.4e-13 of the largest entry
-        assert np.abs(a - b).max() <= 5e-13 * np.abs(b).max()
+        assert np.abs(a - b).max() <= 1e-13 * np.abs(b).max()
 
 
 @needs_numba
@@ -198,12 +197,13 @@ def test_compiled_compliant_rhs_equals_plain_python(manipulator, joints, seed):
 @pytest.mark.parametrize("model, f, j", [("hexapod1", 10.0, 2), ("hexapod3", 100.0, 1)])
 @pytest.mark.parametrize("bc", ["pin-slider", "pin-pin"])
 def test_H_of_the_compiled_path_equals_the_numpy_path(model, f, j, bc):
-    """At rtol 1e-11 the two paths give H to 1e-8 dB. At the default rtol 1e-9 the
-    integrator's own sensitivity is larger: perturbing rtol by 1e-12 (relative) moves
-    H of the numpy path by up to 4e-8 dB (Hexapod 1 pin-pin, 10 Hz), and the two paths
-    differ by up to 8e-8 dB here (the same point, Fz), so there round-off differences
-    of the right-hand side are held to 3e-7 dB (LSODA's order and step decisions; the
-    machine code numba generates, and so the round-off, may differ between CPUs)."""
+    """At rtol 1e-11 the two paths give H to 1e-8 dB (measured: at most 1.5e-10 dB at the
+    benchmark's 12 points, 6.2e-9 dB at rtol 1e-10). At the default rtol 1e-9 the right-
+    hand sides still differ by round-off (1e-15), which LSODA's discrete step and order
+    decisions amplify to the size of each path's own integration error (up to 3e-8 dB
+    against a DOP853 run at rtol 1e-12): measured 5.2e-8 dB at Hexapod 1 pin-pin, 10 Hz,
+    Fz, so there the two are held to 3e-7 dB (the machine code numba generates, and so
+    the round-off, may differ between CPUs)."""
     manipulator = preset(model).with_bc(bc)
     for rtol, limit in ((1e-11, 1e-8), (1e-9, 3e-7)):
         runs = [simulate(manipulator, f, j + 1, backend=b, rtol=rtol)

@@ -19,6 +19,8 @@ from hexlin.timedomain import (NonlinearModel, plan_run, ramped_sine, simulate,
 from hexlin.timedomain.run import integrate
 
 BCS = ("pin-slider", "pin-pin")
+BACKENDS = (pytest.param("compiled", marks=pytest.mark.skipif(
+    not codegen.numba_available(), reason="numba not installed")), "numpy")
 
 
 def db(x):
@@ -82,6 +84,29 @@ def test_linearisation_of_the_nonlinear_rhs_is_the_linear_model(which, bc):
     assert np.abs(A_nonlinear[locked]).max(initial=0.0) < 1e-12
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("bc", BCS)
+def test_rhs_at_sub_nanometre_motions_is_the_linear_model(bc, backend):
+    """At a 0.1 nm pin motion the nonlinear terms are 1e-10 of the linear ones, so the
+    right-hand side must be the linear model's ``A y`` to that level: the pin
+    displacements and the strut compression keep their digits (no ``R u^b - P_0`` or
+    ``L - |L n - u|`` cancellation, which loses |P_0| / |u| ~ 1e9 of round-off here)."""
+    manipulator = random_model(3, bc)  # rotated payload: R0 is not the identity
+    model, linear = NonlinearModel(manipulator, backend=backend), linearize(manipulator)
+    T = model.linear_map()
+    A, _, _, _ = linear._first_order(linear.Wq, linear.Wv, linear.Wa)
+    A_states = np.linalg.solve(T, A @ T)
+    rng = np.random.default_rng(7)
+    w_n = linear.natural_frequencies().max() * 2 * np.pi
+    for _ in range(4):
+        y = model.state_scales(1e-10, 1e-10 / manipulator.pin_radius, w_n) \
+            * rng.normal(size=12)
+        expected = A_states @ y
+        got = model.rhs(0.0, y, lambda t: np.zeros(6))
+        assert np.abs(got - expected).max() <= 1e-8 * np.abs(expected).max()
+    assert np.array_equal(model.rhs(0.0, np.zeros(12), lambda t: np.zeros(6)), np.zeros(12))
+
+
 @pytest.mark.parametrize("which", ["hexapod2", "random"])
 def test_single_state_rhs_equals_batched_equations(which):
     manipulator = random_model(5) if which == "random" else preset(which)
@@ -92,10 +117,6 @@ def test_single_state_rhs_equals_batched_equations(which):
     for s in range(4):
         single = model.rhs(0.0, y[:, s], lambda t: w[:, s])
         assert np.allclose(single, batch[:, s], rtol=1e-12, atol=1e-12 * np.abs(batch).max())
-
-
-BACKENDS = (pytest.param("compiled", marks=pytest.mark.skipif(
-    not codegen.numba_available(), reason="numba not installed")), "numpy")
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -83,6 +83,25 @@ def rotation_321(alpha, R):
     R[2, 2] = cB * cC
 
 
+def rotation_321_change(alpha, D):
+    """``rotation_321(alpha) - E`` into D, without cancellation (``cos x - 1 = -2 sin^2(x/2)``
+    on the diagonal; as :func:`hexlin.kinematics.rotation_321_change`)."""
+    cA, cB, cC = math.cos(alpha[0]), math.cos(alpha[1]), math.cos(alpha[2])
+    sA, sB, sC = math.sin(alpha[0]), math.sin(alpha[1]), math.sin(alpha[2])
+    vA = -2.0 * math.sin(0.5 * alpha[0]) ** 2
+    vB = -2.0 * math.sin(0.5 * alpha[1]) ** 2
+    vC = -2.0 * math.sin(0.5 * alpha[2]) ** 2
+    D[0, 0] = vA * cB + vB
+    D[0, 1] = cA * sB * sC - sA * cC
+    D[0, 2] = cA * sB * cC + sA * sC
+    D[1, 0] = sA * cB
+    D[1, 1] = sA * sB * sC + vA * cC + vC
+    D[1, 2] = sA * sB * cC - cA * sC
+    D[2, 0] = -sB
+    D[2, 1] = cB * sC
+    D[2, 2] = vB * cC + vC
+
+
 def angle_rates(alpha, w, out, offset):
     """``alpha' = B(alpha)^-1 omega^b`` into ``out[offset:offset + 3]``."""
     cC, sC = math.cos(alpha[2]), math.sin(alpha[2])
@@ -217,12 +236,16 @@ def ideal_rhs(y, wrench, out, pins, u_body, R0, rotated, mass_p, inertia, kinds,
     mass matrix is not positive definite.
     """
     nl = pins.shape[1]
-    Rrel = np.empty((3, 3))
-    rotation_321(y[3:6], Rrel)
+    change = np.empty((3, 3))
+    rotation_321_change(y[3:6], change)  # R_rel - E: pin displacements without cancellation
+    Rrel = change.copy()
+    for i in range(3):
+        Rrel[i, i] += 1.0
     if rotated:
         R = mm(R0, Rrel)
     else:
         R = Rrel
+    turned = np.empty(3)
     w = y[9:12]
     mass = np.zeros((6, 6))
     g = np.zeros(6)
@@ -243,8 +266,15 @@ def ideal_rhs(y, wrench, out, pins, u_body, R0, rotated, mass_p, inertia, kinds,
         e0 = w[1] * c2 - w[2] * c1
         e1 = w[2] * c0 - w[0] * c2
         e2 = w[0] * c1 - w[1] * c0
+        # R_hat u_b - P_0 = R0 (R_rel - E) u_b
         for i in range(3):
-            u[i] = y[i] + R[i, 0] * b0 + R[i, 1] * b1 + R[i, 2] * b2 - pins[i, li]
+            turned[i] = change[i, 0] * b0 + change[i, 1] * b1 + change[i, 2] * b2
+        if rotated:
+            t0, t1, t2 = turned[0], turned[1], turned[2]
+            for i in range(3):
+                turned[i] = R0[i, 0] * t0 + R0[i, 1] * t1 + R0[i, 2] * t2
+        for i in range(3):
+            u[i] = y[i] + turned[i]
             v[i] = y[6 + i] + R[i, 0] * c0 + R[i, 1] * c1 + R[i, 2] * c2
             kappa[i] = R[i, 0] * e0 + R[i, 1] * e1 + R[i, 2] * e2
             # Q = R [u_b x]

@@ -108,7 +108,9 @@ def strut_kinematics(bc: str, p) -> SimpleNamespace:
         length = sp.sqrt(L ** 2 - 2 * L * n.dot(u) + u.dot(u))
         e = chord / length
         base = L * n
-        compression = L - length
+        # L - length, written without the cancellation of two nearly equal lengths (a
+        # micrometre of compression on a metre-long strut keeps all its digits)
+        compression = (2 * L * n.dot(u) - u.dot(u)) / (L + length)
     else:
         raise ValueError(bc)
     pin = u

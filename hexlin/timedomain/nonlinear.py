@@ -17,7 +17,10 @@ body-frame angular velocity. The attitude is ``R_hat = R0 @ rotation_321(*alpha)
 ``R0`` is); ``omega^b = B(alpha) alpha'`` with the paper's ``B``.
 
 Pin ``i`` sits at ``P_i = d_hat + R_hat u_i^b`` with ``u_i^b = R0^T d_i``; its
-displacement from rest ``u_i``, velocity ``v_i`` and acceleration
+displacement from rest ``u_i = d_hat + R0 (R_rel - E) u_i^b`` (``R_rel - E`` from
+:func:`~hexlin.kinematics.rotation_321_change`, so that a micrometre of motion keeps its
+digits instead of being the difference of two positions a metre long), velocity ``v_i``
+and acceleration
 
     a_i = d_hat'' - R_hat [u_i^b x] omega^b' + R_hat [omega^b x]^2 u_i^b
 
@@ -63,7 +66,7 @@ import scipy.linalg
 from ..description.model import Manipulator
 from ..engines.ideal import link_parameters
 from ..errors import ModelError, shown
-from ..kinematics import angle_rates, cross, euler_basis, rotation_321, skew
+from ..kinematics import angle_rates, cross, euler_basis, rotation_321_change, skew
 from ..symbolic import codegen
 
 BACKENDS = ("auto", "compiled", "numpy")
@@ -80,6 +83,7 @@ def _backend(backend: str) -> str:
                          "and HEXLIN_NUMBA unset or 1; use backend='numpy'")
     return backend
 
+_E = np.eye(3)
 _TRANSLATIONS = ("x", "y", "z")
 _ROTATIONS = ("rx", "ry", "rz")
 
@@ -246,18 +250,27 @@ class NonlinearModel:
         return rhs
 
     # -- kinematics --------------------------------------------------------------
-    def _attitude(self, alpha):
-        Rrel = rotation_321(alpha)
+    def _attitude(self, Rrel):
+        """``R_hat = R0 R_rel`` for ``R_rel`` (3, 3, ns)."""
         if self._R0_identity:
             return Rrel
         return np.einsum("ij,jks->iks", self.R0, Rrel)
 
+    def _turned(self, change):
+        """``R_hat u^b - P_0 = R0 (R_rel - E) u^b`` of every pin, (3, nl, ns), from
+        ``change = R_rel - E`` (3, 3, ns) (:func:`~hexlin.kinematics.rotation_321_change`:
+        no cancellation, exactly zero at rest)."""
+        turned = np.einsum("ijs,jl->ils", change, self.u_body)
+        if self._R0_identity:
+            return turned
+        return np.einsum("ij,jls->ils", self.R0, turned)
+
     def _kinematics(self, y):
         """Pin displacement, velocity and centripetal acceleration, y of shape (12, ns)."""
         d, alpha, dv, w = y[0:3], y[3:6], y[6:9], y[9:12]
-        R = self._attitude(alpha)                                          # (3, 3, ns)
-        Rub = np.einsum("ijs,jl->ils", R, self.u_body)                     # (3, nl, ns)
-        u = d[:, None, :] + Rub - self.pins[:, :, None]
+        change = rotation_321_change(alpha)                                # R_rel - E
+        R = self._attitude(change + _E[:, :, None])                        # (3, 3, ns)
+        u = d[:, None, :] + self._turned(change)                           # (3, nl, ns)
         w_x_u = cross(w[:, None, :], self.u_body[:, :, None])              # (3, nl, ns)
         v = dv[:, None, :] + np.einsum("ijs,jls->ils", R, w_x_u)
         kappa = np.einsum("ijs,jls->ils", R, cross(w[:, None, :], w_x_u))
@@ -372,14 +385,16 @@ class NonlinearModel:
         """
         wrench = forcing(t)
         theta, phi = y[4], y[5]
-        R = rotation_321(y[3:6])
+        change = rotation_321_change(y[3:6])                              # R_rel - E
+        R = change + _E
+        ub = self.u_body
+        turned = change @ ub
         if not self._R0_identity:
-            R = self.R0 @ R
+            R, turned = self.R0 @ R, self.R0 @ turned
+        u = y[0:3, None] + turned                                         # (3, nl)
         w = y[9:12]
         W = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-        ub = self.u_body
         w_x_u = W @ ub                                                    # (3, nl)
-        u = (y[0:3, None] + R @ ub) - self.pins
         v = y[6:9, None] + R @ w_x_u
         kappa = (R @ (W @ w_x_u)).T                                       # (nl, 3)
         Q = R @ self.skew_u_links                                         # (nl, 3, 3)

@@ -75,11 +75,38 @@ def _reference_amplitudes(linear: LinearModel, frequency_hz: float, j: int) -> n
     return np.maximum(H, np.where(floor > 0, floor, 1.0))
 
 
-def _modes(linear: LinearModel, input_index: int, states: bool = False):
+def _modes(linear: LinearModel, input_index: int):
+    """Eigenvalues ``lambda_k``, modal inputs ``beta_k``, eigenvectors ``V`` (states) and
+    ``Cy V`` (outputs) of the linear state space, for payload input ``input_index``."""
     A, Bu, Cy, _ = linear._first_order(linear.Wq, linear.Wv, linear.Wa)
     lam, V = np.linalg.eig(A)
     beta = np.linalg.solve(V, Bu[:, input_index])
-    return lam, beta, (V if states else Cy @ V)
+    return lam, beta, V, Cy @ V
+
+
+def _free_response(lam, beta, frequency_hz: float, ramp_time, delay) -> np.ndarray:
+    """``|xi_k| exp(Re(lambda_k) tau)``: each mode's free response left by the ramp, at
+    ``delay`` after it (see :func:`transient_bound`), shape (..., 2n)."""
+    w = 2 * np.pi * frequency_hz
+    tr = np.asarray(ramp_time, dtype=float)[..., None]
+    tau = np.asarray(delay, dtype=float)[..., None]
+
+    def sine_response(nu, t):
+        # eta' = lam eta + sin(nu t), eta(0) = 0
+        ep = (np.exp(1j * nu * t) - np.exp(lam * t)) / (1j * nu - lam)
+        em = (np.exp(-1j * nu * t) - np.exp(lam * t)) / (-1j * nu - lam)
+        return (ep - em) / 2j
+
+    def sine_steady(nu, t):
+        return (np.exp(1j * nu * t) / (1j * nu - lam)
+                - np.exp(-1j * nu * t) / (-1j * nu - lam)) / 2j
+
+    shift = np.pi / tr
+    with np.errstate(divide="ignore", invalid="ignore"):
+        eta = (0.5 * sine_response(w, tr) - 0.25 * sine_response(w + shift, tr)
+               - 0.25 * sine_response(w - shift, tr))
+        xi = beta * (eta - sine_steady(w, tr))             # (..., 2n)
+    return np.where(np.isfinite(xi), np.abs(xi), np.inf) * np.exp(lam.real * tau)
 
 
 def transient_bound(linear: LinearModel, frequency_hz: float, input_index: int,
@@ -110,32 +137,11 @@ def transient_bound(linear: LinearModel, frequency_hz: float, input_index: int,
         ``sum_k |Cy v_k xi_k| exp(Re(lambda_k) tau) rejection_k`` per output (or with
         ``v_k`` per state), per unit input.
     """
-    lam, beta, CV = _modes(linear, input_index, states)
-    w = 2 * np.pi * frequency_hz
-    tr = np.asarray(ramp_time, dtype=float)[..., None]
-    tau = np.asarray(delay, dtype=float)[..., None]
-
-    def sine_response(nu, t):
-        # eta' = lam eta + sin(nu t), eta(0) = 0
-        ep = (np.exp(1j * nu * t) - np.exp(lam * t)) / (1j * nu - lam)
-        em = (np.exp(-1j * nu * t) - np.exp(lam * t)) / (-1j * nu - lam)
-        return (ep - em) / 2j
-
-    def sine_steady(nu, t):
-        return (np.exp(1j * nu * t) / (1j * nu - lam)
-                - np.exp(-1j * nu * t) / (-1j * nu - lam)) / 2j
-
-    shift = np.pi / tr
-    with np.errstate(divide="ignore", invalid="ignore"):
-        eta = (0.5 * sine_response(w, tr) - 0.25 * sine_response(w + shift, tr)
-               - 0.25 * sine_response(w - shift, tr))
-        xi = beta * (eta - sine_steady(w, tr))             # (..., 2n)
-    xi = np.where(np.isfinite(xi), xi, np.inf)
-    decay = np.exp(lam.real * tau)
+    lam, beta, V, CV = _modes(linear, input_index)
+    weight = _free_response(lam, beta, frequency_hz, ramp_time, delay)
     if rejection is not None:
-        decay = decay * rejection
-    terms = np.abs(CV * xi[..., None, :]) * decay[..., None, :]
-    return np.moveaxis(terms.sum(-1), -1, 0)
+        weight = weight * rejection
+    return np.moveaxis(weight @ np.abs(V if states else CV).T, -1, 0)   # sum over k
 
 
 def fit_rejection(linear: LinearModel, frequency_hz: float, fit_periods: int,
@@ -162,7 +168,7 @@ def fit_rejection(linear: LinearModel, frequency_hz: float, fit_periods: int,
     -------
     ndarray, shape (2n,)
     """
-    lam, _, _ = _modes(linear, 0)
+    lam = _modes(linear, 0)[0]
     n = fit_periods * samples_per_period
     t = np.arange(n) / (samples_per_period * frequency_hz)
     pinv = np.linalg.pinv(_fit_basis(t, frequency_hz, detrend, harmonics))
@@ -245,15 +251,18 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
     rejection = fit_rejection(linear, f, periods, samples_per_period, detrend,
                               _HARMONICS if detrend else 1)
 
-    ref_states = _reference_states(linear, f, input_index)
+    # transient_bound of the outputs (with the fit's rejection) and of the states, each
+    # relative to its reference amplitude: one modal free response for both
+    lam, beta, V, CV = _modes(linear, input_index)
+    per_output = rejection * np.abs(CV) / ref[:, None]                  # (6, 2n)
+    per_state = (np.abs(V) / _reference_states(linear, f, input_index)[:, None]
+                 * (accuracy / motion_accuracy))                          # (2n, 2n)
 
     def bound(tr, delay):
-        axes = tuple(range(1, np.ndim(tr) + 1))
-        outputs = (transient_bound(linear, f, input_index, tr, delay, rejection)
-                   / np.expand_dims(ref, axes)).max(0)
-        motion = (transient_bound(linear, f, input_index, tr, delay, states=True)
-                  / np.expand_dims(ref_states, axes)).max(0)
-        return np.maximum(outputs, motion * (accuracy / motion_accuracy))
+        weight = _free_response(lam, beta, f, tr, delay)
+        flat = weight.reshape(-1, weight.shape[-1]).T                     # (2n, points)
+        worst = np.maximum((per_output @ flat).max(0), (per_state @ flat).max(0))
+        return worst.reshape(weight.shape[:-1])
 
     if ramp_time is not None and duration is not None:
         b = bound(np.array([ramp_time]), np.array([duration - window - ramp_time]))[0]
