@@ -84,12 +84,11 @@ def _modes(linear: LinearModel, input_index: int):
     return lam, beta, V, Cy @ V
 
 
-def _free_response(lam, beta, frequency_hz: float, ramp_time, delay) -> np.ndarray:
-    """``|xi_k| exp(Re(lambda_k) tau)``: each mode's free response left by the ramp, at
-    ``delay`` after it (see :func:`transient_bound`), shape (..., 2n)."""
+def _ramp_residue(lam, beta, frequency_hz: float, ramp_time) -> np.ndarray:
+    """``|xi_k|``: each mode's free response left at the end of a ramp of ``ramp_time``
+    (see :func:`transient_bound`), shape (..., 2n); it decays as ``exp(lambda_k tau)``."""
     w = 2 * np.pi * frequency_hz
     tr = np.asarray(ramp_time, dtype=float)[..., None]
-    tau = np.asarray(delay, dtype=float)[..., None]
 
     def sine_response(nu, t):
         # eta' = lam eta + sin(nu t), eta(0) = 0
@@ -106,7 +105,7 @@ def _free_response(lam, beta, frequency_hz: float, ramp_time, delay) -> np.ndarr
         eta = (0.5 * sine_response(w, tr) - 0.25 * sine_response(w + shift, tr)
                - 0.25 * sine_response(w - shift, tr))
         xi = beta * (eta - sine_steady(w, tr))             # (..., 2n)
-    return np.where(np.isfinite(xi), np.abs(xi), np.inf) * np.exp(lam.real * tau)
+    return np.where(np.isfinite(xi), np.abs(xi), np.inf)
 
 
 def transient_bound(linear: LinearModel, frequency_hz: float, input_index: int,
@@ -138,7 +137,8 @@ def transient_bound(linear: LinearModel, frequency_hz: float, input_index: int,
         ``v_k`` per state), per unit input.
     """
     lam, beta, V, CV = _modes(linear, input_index)
-    weight = _free_response(lam, beta, frequency_hz, ramp_time, delay)
+    tau = np.asarray(delay, dtype=float)[..., None]
+    weight = _ramp_residue(lam, beta, frequency_hz, ramp_time) * np.exp(lam.real * tau)
     if rejection is not None:
         weight = weight * rejection
     return np.moveaxis(weight @ np.abs(V if states else CV).T, -1, 0)   # sum over k
@@ -258,14 +258,18 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
     per_state = (np.abs(V) / _reference_states(linear, f, input_index)[:, None]
                  * (accuracy / motion_accuracy))                          # (2n, 2n)
 
-    def bound(tr, delay):
-        weight = _free_response(lam, beta, f, tr, delay)
+    def bound(weight):
+        # the bound for modal free responses weight (..., 2n): the worst output or state
         flat = weight.reshape(-1, weight.shape[-1]).T                     # (2n, points)
         worst = np.maximum((per_output @ flat).max(0), (per_state @ flat).max(0))
         return worst.reshape(weight.shape[:-1])
 
+    def decay(delay):
+        return np.exp(lam.real * np.asarray(delay, dtype=float)[..., None])
+
     if ramp_time is not None and duration is not None:
-        b = bound(np.array([ramp_time]), np.array([duration - window - ramp_time]))[0]
+        b = bound(_ramp_residue(lam, beta, f, np.array([ramp_time]))
+                  * decay([duration - window - ramp_time]))[0]
         return RunPlan(f, ramp_time, duration, periods, float(b), False)
     if ramp_time is not None:
         candidates = np.array([ramp_time])
@@ -279,15 +283,17 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
         if not valid.any():
             raise ModelError(f"duration: {shown(duration)} s is shorter than one ramp period plus "
                              f"the fit window ({periods} periods at {shown(f)} Hz)")
-        b = np.where(valid, bound(candidates, np.maximum(delay, 0.0)), np.inf)
+        b = np.where(valid, bound(_ramp_residue(lam, beta, f, candidates)
+                                  * decay(np.maximum(delay, 0.0))), np.inf)
         k = int(np.argmin(b))
         return RunPlan(f, float(candidates[k]), duration, periods, float(b[k]), True)
     # window starts at whole periods n0 after the ramp's end (log-spaced delays)
     first = np.ceil(candidates * f - 1e-9)
     extra = np.unique(np.concatenate([[0], np.ceil(np.geomspace(1, max_duration * f, 300))]))
     starts = first[:, None] + extra[None, :]                      # in periods
-    delays = starts * period - candidates[:, None]
-    b = bound(candidates[:, None], delays)                        # (n_cand, n_delay)
+    # the decay over delay (first - t_r / period + extra) periods, as two factors
+    residue = _ramp_residue(lam, beta, f, candidates) * decay(first * period - candidates)
+    b = bound(residue[:, None, :] * decay(extra * period)[None, :, :])  # (n_cand, n_delay)
     starts_s = starts * period
     ok = (b <= accuracy) & (starts_s + window <= max_duration)
     if ok.any():
