@@ -102,6 +102,85 @@ def test_a_second_process_does_not_derive_again(tmp_path):
                             text=True, check=True, cwd=root)
     assert int(first.stdout) > 0
     assert int(second.stdout) == 0, second.stderr
+    # nor does it import SymPy at all (the generated code runs in a namespace of its own)
+    script = ("import sys, numpy\n"
+              "from hexlin.description.geometry import preset\n"
+              "from hexlin.timedomain import NonlinearModel\n"
+              "from hexlin.engines import linearize\n"
+              "m = preset('bipod').with_bc('pin-pin')\n"
+              "NonlinearModel(m).energy(numpy.zeros(12)); linearize(m).transfer_matrix([1.0])\n"
+              "print('sympy' in sys.modules)\n")
+    third = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                           text=True, check=True, cwd=root)
+    assert third.stdout.strip() == "False", third.stderr
+
+
+def test_processes_starting_at_once_on_a_cold_cache(tmp_path):
+    """Three processes derive into one empty cache at the same time (two of them
+    compiling): all succeed with the same right-hand side, no temporary file is left,
+    and a later process finds every entry (no derivation)."""
+    env = dict(os.environ, HEXLIN_CACHE_DIR=str(tmp_path))
+    root = str(pathlib.Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join([root, env.get("PYTHONPATH", "")])
+    script = ("import json, sys, numpy\n"
+              "from hexlin.description.geometry import preset\n"
+              "from hexlin.timedomain import NonlinearModel\n"
+              "m = NonlinearModel(preset('hexapod1').with_bc('pin-pin'), backend=sys.argv[1])\n"
+              "y = numpy.linspace(-1, 1, 12) * 1e-3\n"
+              "print(json.dumps(m.rhs(0.0, y, lambda t: numpy.ones(6)).tolist()))\n")
+    backends = ["compiled", "compiled", "numpy"] if codegen.numba_available() else ["numpy"] * 3
+    runs = [subprocess.Popen([sys.executable, "-c", script, b], env=env, cwd=root,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            for b in backends]
+    outputs = [run.communicate() for run in runs]
+    assert all(run.returncode == 0 for run in runs), [err for _, err in outputs]
+    values = [np.array(json.loads(out)) for out, _ in outputs]
+    assert all(np.array_equal(v, values[0]) for v in values[:2])
+    assert np.abs(values[0] - values[2]).max() <= 1e-13 * np.abs(values[2]).max()
+    assert not list(tmp_path.rglob("*.tmp"))
+    check = ("from hexlin.symbolic import links\n"
+             "links.derive = links.derive_nonlinear = None\n" + script)
+    again = subprocess.run([sys.executable, "-c", check, backends[0]], env=env, cwd=root,
+                           capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    assert np.array_equal(np.array(json.loads(again.stdout)), values[0])
+
+
+def test_generated_numpy_code_sees_the_names_lambdify_gives_it():
+    """Every global name in the cached numpy sources is, in hexlin's own namespace, the
+    object SymPy's lambdify namespace holds (so a warm start need not import SymPy)."""
+    import sympy as sp
+
+    sources = [codegen._lambdify_source([sp.Symbol("x")], [sp.sqrt(sp.Symbol("x")) + sp.pi
+                                                          + sp.sin(sp.Symbol("x"))], True)]
+    for bc in ("pin-slider", "pin-pin"):
+        for build in (codegen.numeric, codegen.numeric_plant, codegen.numeric_nonlinear,
+                      codegen.pin_dynamics_code, codegen.numeric_pin):
+            build(bc)
+        for kind in ("linear", "plant", "nonlinear", "pin_dynamics", "pin"):
+            name = f"{kind}_{bc.replace('-', '_')}"
+            def strings(value):
+                if isinstance(value, dict):
+                    return [x for v in value.values() for x in strings(v)]
+                if isinstance(value, list):
+                    return [x for v in value for x in strings(v)]
+                return [value] if isinstance(value, str) and "def " in value else []
+            sources += strings(cache.cached_json(name, lambda: pytest.fail("not cached")))
+
+    def names(code):
+        found = set(code.co_names)
+        for const in code.co_consts:
+            if hasattr(const, "co_names"):
+                found |= names(const)
+        return found
+
+    theirs = sp.lambdify([], 0, modules="numpy").__globals__
+    ours = codegen._numpy_namespace()
+    used = set().union(*(names(compile(src, "<src>", "exec")) for src in sources))
+    used -= {"_lambdifygenerated"}
+    assert used >= {"sqrt", "sin", "pi"}
+    for name in sorted(used):
+        assert name in ours and ours[name] is theirs[name], name
 
 
 # --------------------------------------------------------------------------------------

@@ -74,8 +74,8 @@ def source_key() -> str:
         h.update(name.encode())
         h.update((here / name).read_bytes())
     import numpy
-    import sympy
-    for part in (_version("hexlin"), sympy.__version__, numpy.__version__, _version("numba")):
+    # SymPy's version from its metadata: a warm start never imports SymPy
+    for part in (_version("hexlin"), _version("sympy"), numpy.__version__, _version("numba")):
         h.update(str(part).encode())
     return h.hexdigest()[:16]
 

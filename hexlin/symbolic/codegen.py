@@ -42,9 +42,20 @@ _KERNELS = pathlib.Path(__file__).with_name("_kernels.py")
 
 @functools.cache
 def _numpy_namespace() -> dict:
-    """The namespace lambdify gives numpy code (so cached sources run the same way)."""
-    import sympy as sp
-    return dict(sp.lambdify([], 0, modules="numpy").__globals__)
+    """The names numpy code from ``lambdify(..., modules="numpy")`` runs with.
+
+    lambdify's own namespace is numpy's and numpy.linalg's public names (its printer
+    writes them: ``sqrt``, ``sin``, ...) and a few of its own. It is rebuilt here
+    without importing SymPy, so that a process whose derivations are all in the cache
+    never imports it (0.3 s of every pool worker's and command line's start). A test
+    checks that every name the generated sources use is the object lambdify gives.
+    """
+    import builtins
+    # lambdify's "numpy" module: import numpy; from numpy import *; from numpy.linalg import *
+    namespace = {name: getattr(np, name) for name in np.__all__}
+    namespace.update({name: getattr(np.linalg, name) for name in np.linalg.__all__})
+    namespace.update(numpy=np, I=1j, Heaviside=np.heaviside, builtins=builtins, range=range)
+    return namespace
 
 
 def _lambdify_source(args, exprs, cse) -> str:
@@ -116,9 +127,9 @@ def numeric(bc: str) -> SimpleNamespace:
         wrench_a]``, each with the matrix indices first and the link index last; the
         arguments are the :data:`PARAMETERS` as arrays (one entry per link).
     """
-    from . import links
 
     def build():
+        from . import links
         s = links.derive(bc)
         params = [getattr(s.symbols, name) for name in links.PARAMETERS]
         return _vectorised_spec(params, [s.mass, s.damping, s.stiffness, s.wrench_q,
@@ -137,9 +148,9 @@ def numeric_plant(bc: str):
         ``plant(*params)`` -> ``[J_top, J_bottom, J_omega, grad]``, shapes (3, 9, n_links)
         and (9, 1, n_links), over ``xi = [u, ub, th]``.
     """
-    from . import links
 
     def build():
+        from . import links
         s = links.derive_plant(bc)
         params = [getattr(s.symbols, name) for name in links.PARAMETERS]
         return _vectorised_spec(params, [s.J_top, s.J_bottom, s.J_omega, s.grad])
@@ -160,9 +171,9 @@ def numeric_nonlinear(bc: str) -> SimpleNamespace:
         ``pin_dynamics(*params, u, v)`` -> ``[M_s, h]``; ``base_wrench(*params, u, v,
         a)`` -> ``[force, couple]``; ``energy(*params, u, v)`` -> ``[T, V]`` (1x1).
     """
-    from . import links
 
     def build():
+        from . import links
         import sympy as sp
         nl = links.derive_nonlinear(bc)
         p = links.derive(bc).symbols
@@ -378,9 +389,9 @@ def numeric_pin(bc: str):
         giving an array of shape ``(81, R)``: the 9 flattened 3x3 matrices ``M0, C0, K0``,
         the base force maps for ``u, v, a`` and the base couple maps for ``u, v, a``.
     """
-    from . import links
 
     def build():
+        from . import links
         s = links.derive(bc)
         matrices = [s.M0, s.C0, s.K0, *s.force_uva, *s.couple_uva]
         args = [getattr(s.symbols, name) for name in PIN_PARAMETERS]
