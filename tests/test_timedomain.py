@@ -219,6 +219,27 @@ def test_automatic_plan_bounds_the_transient():
         plan_run(linear, 0.8, 1, ramp_time=59.1, duration=59.5)
 
 
+@pytest.mark.parametrize("bc", BCS)
+def test_plan_bound_is_the_transient_bound_of_its_window(bc):
+    """The plan's bound (the outputs' and states' transients summed over the modes in
+    one pass over the (ramp, delay) grid) equals the public ``transient_bound`` at the
+    chosen ramp and window, each output over its reference amplitude."""
+    from hexlin.timedomain import planning
+
+    linear = linearize(preset("hexapod1").with_bc(bc))
+    for f, j in ((0.9, 0), (10.0, 4), (250.0, 2)):
+        plan = plan_run(linear, f, j)
+        delay = plan.duration - plan.fit_periods / f - plan.ramp_time
+        rejection = planning.fit_rejection(linear, f, plan.fit_periods, 32, 2,
+                                           planning._HARMONICS)
+        outputs = planning.transient_bound(linear, f, j, plan.ramp_time, delay, rejection)
+        states = planning.transient_bound(linear, f, j, plan.ramp_time, delay, states=True)
+        expected = max((outputs / planning._reference_amplitudes(linear, f, j)).max(),
+                       (states / planning._reference_states(linear, f, j)).max() * 1e-2)
+        assert plan.transient_bound == pytest.approx(expected, rel=1e-12)
+        assert plan.transient_bound <= 1e-4
+
+
 # --------------------------------------------------------------------------------------
 # Time domain against the linear model
 # --------------------------------------------------------------------------------------
