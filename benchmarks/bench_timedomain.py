@@ -89,7 +89,8 @@ def per_point(names=("hexapod1", "hexapod3"), frequencies=(1.0, 10.0, 100.0), j=
     Beside the speed-up, how far apart the two back ends' H are at rtol 1e-9 against
     each one's own integration error (a DOP853 run at rtol 1e-12 as the reference), and
     how far the compiled H moves when rtol is changed by one part in 10^12 (LSODA's
-    discrete step and order decisions amplify round-off of the right-hand side).
+    discrete step and order decisions amplify round-off of the right-hand side), and
+    how far apart the two are when both run at rtol 1e-11.
     """
     print("\nPer validation point (ramped start, rtol 1e-9, input Fy): integration wall "
           "time, numpy / compiled (best of %d, interleaved); |dB| differences of H_jj"
@@ -97,8 +98,8 @@ def per_point(names=("hexapod1", "hexapod3"), frequencies=(1.0, 10.0, 100.0), j=
     print(f"{'model':>9} {'BC':>10} {'f (Hz)':>7} {'nfev':>6} {'numpy (s)':>10} "
           f"{'compiled (s)':>12} {'ratio':>6} {'total ratio':>11} {'num-comp':>9} "
           f"{'num-ref':>8} {'comp-ref':>8} {'rtol+1e-12':>10} | column: {'num-comp':>8} "
-          f"{'num-ref':>8} {'comp-ref':>8}")
-    ratios, gaps, errors, column_gaps, column_errors = [], [], [], [], []
+          f"{'num-ref':>8} {'comp-ref':>8} {'rtol 1e-11':>9}")
+    ratios, gaps, errors, column_gaps, column_errors, tight_gaps = [], [], [], [], [], []
     for name in names:
         for bc in ("pin-slider", "pin-pin"):
             model = preset(name).with_bc(bc)
@@ -125,6 +126,11 @@ def per_point(names=("hexapod1", "hexapod3"), frequencies=(1.0, 10.0, 100.0), j=
                 column_errors += col[1:]
                 nudged = db(simulate(model, f, j + 1, rtol=1e-9 * (1 + 1e-12),
                                      backend="compiled").H[j])
+                # the two back ends at tighter (equal) tolerances: the gap shrinks with
+                # the integration error, so it is that error, not a difference of paths
+                tight = [simulate(model, f, j + 1, rtol=1e-11, backend=b).H
+                         for b in ("numpy", "compiled")]
+                tight_gaps.append(np.abs(db(tight[0][big]) - db(tight[1][big])).max())
                 hn, hc = db(rn.H[j]), db(rc.H[j])
                 ratios.append(wn / wc)
                 gaps.append(abs(hn - hc))
@@ -133,13 +139,14 @@ def per_point(names=("hexapod1", "hexapod3"), frequencies=(1.0, 10.0, 100.0), j=
                       f"{wn / wc:6.1f} {tn / tc:11.1f} {abs(hn - hc):9.1e} "
                       f"{abs(hn - ref):8.1e} {abs(hc - ref):8.1e} {abs(nudged - hc):10.1e} "
                       "|         "
-                      + " ".join(f"{c:8.1e}" for c in col))
+                      + " ".join(f"{c:8.1e}" for c in col) + f" {tight_gaps[-1]:9.1e}")
     print(f"  integration speed-up: min {min(ratios):.1f}x, median "
           f"{np.median(ratios):.1f}x, max {max(ratios):.1f}x")
     print(f"  numpy against compiled: at most {max(gaps):.1e} dB; each path's own error "
           f"against DOP853 at rtol 1e-12: {min(errors):.1e} to {max(errors):.1e} dB "
           f"(H_jj); over the column's entries not zero by symmetry: at most "
-          f"{max(column_gaps):.1e} dB apart, own errors up to {max(column_errors):.1e} dB")
+          f"{max(column_gaps):.1e} dB apart, own errors up to {max(column_errors):.1e} dB; "
+          f"both at rtol 1e-11: at most {max(tight_gaps):.1e} dB apart")
 
 
 def rhs_calls():
