@@ -52,8 +52,9 @@ def _numpy_namespace() -> dict:
     """
     import builtins
     # lambdify's "numpy" module: import numpy; from numpy import *; from numpy.linalg import *
-    namespace = {name: getattr(np, name) for name in np.__all__}
-    namespace.update({name: getattr(np.linalg, name) for name in np.linalg.__all__})
+    namespace = {name: getattr(np, name) for name in np.__all__ if hasattr(np, name)}
+    namespace.update({name: getattr(np.linalg, name) for name in np.linalg.__all__
+                      if hasattr(np.linalg, name)})
     namespace.update(numpy=np, I=1j, Heaviside=np.heaviside, builtins=builtins, range=range)
     return namespace
 
