@@ -66,3 +66,64 @@ def random_manipulators(draw, bc=None, n_links=None):
 
 def table2_links(directions, pins, bc="pin-slider"):
     return [Link(pin=p, direction=d, strut=TABLE2_STRUT, bc=bc) for p, d in zip(pins, directions)]
+
+
+#: Round-off floor of a transfer matrix, relative to its largest entry at the same frequency:
+#: an entry that is zero by symmetry comes out of the linear algebra at about 1e-16 of the
+#: largest (-320 dB), at a level that depends on the BLAS and the release; anything a model
+#: transmits physically is far above 1e-12 (-240 dB).
+ROUND_OFF_FLOOR = 1e-12
+
+
+def assert_transfer_close(actual, expected, rtol, floor=ROUND_OFF_FLOOR):
+    """Two transfer matrices ``[n_f, n_out, n_in]`` agree entry by entry.
+
+    Each entry must agree to ``rtol`` of itself plus ``floor`` times the largest entry of
+    the expected matrix at the same frequency; entries zero by symmetry are so held to the
+    floor (round-off is compared against a floor, never digit by digit).
+
+    Parameters
+    ----------
+    actual, expected : array_like
+        Complex (or magnitude) arrays of the same shape, frequency first.
+    rtol : float
+        Relative tolerance of each entry (the accuracy of the quantity compared).
+    floor : float
+        Absolute tolerance as a fraction of each frequency's largest entry.
+    """
+    actual, expected = np.asarray(actual), np.asarray(expected)
+    assert actual.shape == expected.shape, (actual.shape, expected.shape)
+    axes = tuple(range(1, expected.ndim)) if expected.ndim > 1 else None
+    scale = np.abs(expected).max(axis=axes, keepdims=True) if axes else np.abs(expected).max()
+    error = np.abs(actual - expected)
+    bound = rtol * np.abs(expected) + floor * scale
+    worst = np.unravel_index(np.argmax(error - bound), error.shape)
+    assert np.all(error <= bound), (
+        f"entry {worst}: {actual[worst]} against {expected[worst]} "
+        f"(error {error[worst]:.3g}, bound {bound[worst]:.3g})")
+
+
+def assert_db_close(actual_db, expected_db, db_tol, floor=ROUND_OFF_FLOOR):
+    """Two magnitude arrays in dB ``[n_f, n_out, n_in]`` agree where they are not round-off.
+
+    Entries of the expected matrix above ``floor`` times its largest entry at the same
+    frequency agree within ``db_tol`` dB; entries below it (zero by symmetry: round-off,
+    or hexlin's exact-zero -400 dB) must be below the floor in both.
+
+    Parameters
+    ----------
+    actual_db, expected_db : array_like
+        Magnitudes in dB, frequency first.
+    db_tol : float
+        Tolerance in dB of the entries that carry signal.
+    floor : float
+        The round-off floor as a fraction of each frequency's largest entry.
+    """
+    actual_db, expected_db = np.asarray(actual_db, float), np.asarray(expected_db, float)
+    assert actual_db.shape == expected_db.shape, (actual_db.shape, expected_db.shape)
+    axes = tuple(range(1, expected_db.ndim))
+    floor_db = expected_db.max(axis=axes, keepdims=True) + 20 * np.log10(floor)
+    signal = expected_db > floor_db
+    np.testing.assert_allclose(actual_db[signal], expected_db[signal], rtol=0, atol=db_tol)
+    noise = np.broadcast_to(floor_db, expected_db.shape)[~signal]
+    assert np.all(actual_db[~signal] <= noise), "an entry zero by symmetry carries signal"

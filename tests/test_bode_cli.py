@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import assert_db_close
 from hexlin.cli.bode import main
 from hexlin.description.geometry import preset
 from hexlin.engines import linearize
@@ -31,7 +32,7 @@ def test_default_run_writes_the_contract(tmp_path):
     assert H_db.shape == (6, 6, 30)
     assert np.array(doc["H_phase_deg"]).shape == (6, 6, 30)
     expected = linearize(preset("hexapod2")).transfer_matrix(f)
-    np.testing.assert_allclose(H_db, np.moveaxis(expected.magnitude_db(), 0, -1), atol=1e-9)
+    assert_db_close(np.moveaxis(H_db, -1, 0), expected.magnitude_db(), 1e-9)
     assert doc["natural_frequencies_hz"] == sorted(doc["natural_frequencies_hz"])
     assert len(doc["model"]["links"]) == 6
     assert "pin-pin" in doc["alternatives"]
@@ -58,7 +59,7 @@ def test_moments_option_gives_the_printed_definition(tmp_path):
     doc = json.loads((tmp_path / "bode.json").read_text())
     model = linearize(preset("hexapod2"), joint_moments=False)
     expected = model.transfer_matrix(doc["frequency_hz"]).magnitude_db()
-    np.testing.assert_allclose(np.array(doc["H_db"])[3, 3], expected[:, 3, 3], atol=1e-9)
+    assert_db_close(np.moveaxis(np.array(doc["H_db"]), -1, 0), expected, 1e-9)
 
 
 @pytest.mark.parametrize("args, words", [
@@ -96,6 +97,7 @@ def test_help_explains_every_option():
         assert option in result.stdout
 
 
+@pytest.mark.slow
 def test_validate_adds_time_domain_points(tmp_path):
     result = run_cli("bipod", "--entries", "11", "--validate", "2", "--fmin", "1",
                      "--fmax", "100", "--points", "20", "--out", str(tmp_path))
@@ -151,7 +153,7 @@ def test_inputs_and_outputs_choose_the_plant(tmp_path):
     model = linearize(preset("hexapod2").with_bc("pin-pin"))
     expected = model.transfer_matrix(doc["frequency_hz"], inputs="base_motion",
                                      outputs=["payload_motion", "strut_force_sensor"])
-    np.testing.assert_allclose(H_db, np.moveaxis(expected.magnitude_db(), 0, -1), atol=1e-9)
+    assert_db_close(np.moveaxis(H_db, -1, 0), expected.magnitude_db(), 1e-9)
     with open(tmp_path / "bode.csv") as stream:
         header = next(csv.reader(stream))
     assert "payload_z/base_z_db" in header and len(header) == 1 + 2 * 12 * 6
@@ -179,6 +181,7 @@ def test_unknown_signal_is_one_line_and_nothing_is_written(tmp_path, args, needl
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_compliant_models_validate_in_the_time_domain(tmp_path):
     """--validate takes compliant joints (issue 14): the planar joint with compliant shear
     and real struts; the time-domain points agree with the linear model."""

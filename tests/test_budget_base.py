@@ -265,6 +265,7 @@ def files(tmp_path_factory):
     return {"folder": folder, **panel}
 
 
+@pytest.mark.slow
 def test_cli_on_the_panel_writes_the_coupled_budget(files, tmp_path, capsys):
     out = tmp_path / "out"
     folder = files["folder"]

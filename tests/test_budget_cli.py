@@ -76,6 +76,7 @@ def test_csv_is_interpolated_log_log_and_zero_outside(tmp_path):
     assert np.sqrt(S[:, 0, 0].real) == pytest.approx([0.0, 1.0, 0.1, 0.01, 0.0], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_cli_writes_budget_json_csv_and_figures(tmp_path):
     f, cols = asd_columns()
     write_csv(tmp_path / "asd.csv", f, cols)

@@ -78,6 +78,7 @@ def test_cache_key_follows_the_symbolic_sources():
     assert set(cache._SOURCES) >= {"links.py", "codegen.py", "_kernels.py"}
 
 
+@pytest.mark.slow
 def test_a_second_process_does_not_derive_again(tmp_path):
     """With the cache warm, a fresh process builds the numpy time domain without SymPy
     derivations (links.derive is never called)."""
@@ -115,6 +116,7 @@ def test_a_second_process_does_not_derive_again(tmp_path):
     assert third.stdout.strip() == "False", third.stderr
 
 
+@pytest.mark.slow
 def test_processes_starting_at_once_on_a_cold_cache(tmp_path):
     """Three processes derive into one empty cache at the same time (two of them
     compiling): all succeed with the same right-hand side, no temporary file is left,
@@ -190,6 +192,7 @@ def test_generated_numpy_code_sees_the_names_lambdify_gives_it():
 @needs_numba
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(random_manipulators(), st.integers(0, 2 ** 32 - 1), st.sampled_from([0.0, 0.05, 0.3]))
+@pytest.mark.slow
 def test_compiled_rhs_equals_numpy_rhs(manipulator, seed, size):
     compiled = NonlinearModel(manipulator, backend="compiled")
     reference = NonlinearModel(manipulator, backend="numpy")
@@ -360,6 +363,7 @@ def test_linearisation_of_the_compliant_rhs_is_the_constrained_engine(which):
         assert np.allclose(f_nl, f_lin, rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_compliant_time_domain_agrees_with_the_linear_model():
     """Hexapod 2 with the Table 5 base joint: the diagonal at 100 Hz (all six inputs) and
     at 31.6 Hz (Fx, Tz). The benchmark runs 1, 10, 31.6 and 100 Hz on the whole diagonal."""
@@ -374,6 +378,7 @@ def test_compliant_time_domain_agrees_with_the_linear_model():
 
 
 @needs_numba
+@pytest.mark.slow
 def test_undamped_compliant_model_conserves_energy():
     from scipy.integrate import solve_ivp
     manipulator = table5_model(c=0.0)

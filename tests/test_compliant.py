@@ -6,6 +6,7 @@ import warnings
 import numpy as np
 import pytest
 
+from conftest import assert_transfer_close
 from hexlin.description.joints import PLANAR, SPHERICAL, UNIVERSAL, JointStiffness, joint_from_dict
 from hexlin.engines.constrained import ConditioningWarning, linearize_compliant
 from hexlin.studies.prototype import prototype_study, shear_sweep
@@ -238,7 +239,6 @@ def test_prototype_study_and_shear_sweep():
 
 def test_toml_joint_tables_reach_the_compliant_engine(tmp_path):
     """A [joint] table in a model file gives the same model as linearize_compliant."""
-    import numpy as np
 
     from hexlin.engines.constrained import linearize_compliant
     from hexlin.description.geometry import preset
@@ -261,7 +261,7 @@ def test_toml_joint_tables_reach_the_compliant_engine(tmp_path):
     b = linearize_compliant(preset("hexapod2"), base_joint=joint)
     assert a.coordinates == b.coordinates
     f = [1.0, 10.0, 100.0]
-    np.testing.assert_allclose(a.transfer_matrix(f).H, b.transfer_matrix(f).H, rtol=1e-12)
+    assert_transfer_close(a.transfer_matrix(f).H, b.transfer_matrix(f).H, rtol=1e-12)
     assert model.to_dict()["links"][0]["joint"]["shear"] == 500.0
 
 

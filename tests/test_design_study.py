@@ -157,6 +157,7 @@ best = 0
     assert ratio >= 0.99, ratio
 
 
+@pytest.mark.slow
 def test_serial_pool_and_dask_give_identical_tables(tmp_path):
     distributed = pytest.importorskip("distributed")
     study = write(tmp_path, SMALL.format(method="sobol", budget=300, chunk=64))
@@ -178,6 +179,7 @@ def test_serial_pool_and_dask_give_identical_tables(tmp_path):
             np.testing.assert_array_equal(direct[name], serial[name])
 
 
+@pytest.mark.slow
 def test_interrupted_study_resumes_to_the_same_table(tmp_path, monkeypatch, capsys):
     for method, budget in (("lhs", 400), ("nsga2", 240)):
         study = write(tmp_path, SMALL.format(method=method, budget=budget, chunk=50)
@@ -307,6 +309,7 @@ def test_pareto_mask_equals_brute_force(k):
         np.testing.assert_array_equal(pareto_mask(F), ~np.any(le & lt, axis=0))
 
 
+@pytest.mark.slow
 def test_sigint_keeps_finished_chunks_and_resume_completes(tmp_path):
     import os
     import signal

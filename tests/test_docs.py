@@ -27,6 +27,7 @@ def _api_text() -> str:
     return "\n".join(p.read_text() for p in sorted((DOCS / "api").glob("*.rst")))
 
 
+@pytest.mark.slow
 def test_docs_build_without_warnings(tmp_path):
     if importlib.util.find_spec("sphinx") is None:
         pytest.skip("sphinx is not installed (pip install '.[docs]')")

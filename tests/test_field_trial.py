@@ -270,6 +270,7 @@ def test_8_low_frequency_validation_is_refused(tmp_path, capsys):
 
 # ------------------------------------------------------------------ 9: concurrency
 
+@pytest.mark.slow
 def test_9_two_runs_on_one_folder_leave_one_consistent_set(tmp_path):
     out = tmp_path / "shared"
     for _ in range(3):
@@ -367,6 +368,7 @@ def test_12_closed_stdout_is_not_an_error(tmp_path):
     assert (tmp_path / "o" / "bode.json").exists()
 
 
+@pytest.mark.slow
 def test_13_progress_is_plain_lines_when_not_a_terminal(tmp_path):
     result = cli("hexlin.bode", "hexapod1", "--points", "5", "--fmin", "30", "--fmax", "100",
                  "--entries", "11", "--validate", "2", "--out", str(tmp_path / "o"))

@@ -3,9 +3,9 @@
 ``tests/golden/golden.npz`` was written by ``tests/golden/make_golden.py`` from the code as
 it stood before the restructure (issue 9). Every linear model (all presets, both BCs, real
 and massless struts, physical and axial moments, and the Table 5 compliant joint) must give
-the same H, natural frequencies and M, C, K to 1e-12 relative, and the time-domain points
-the same H to 1e-9 (the integrator's step sequence is unchanged, so in practice it is
-bit-for-bit).
+the same H, natural frequencies and M, C, K to 1e-12 relative. The time-domain points are an
+integrated result: they are held to their recorded error bound (the transient left in the
+fitting window and the integration error), not to one release's step sequence.
 """
 
 import importlib.util
@@ -48,9 +48,35 @@ def test_compliant_model_unchanged():
 
 
 def test_time_domain_unchanged():
+    """The recorded run and this one each lie within their own error bound of the exact
+    steady state (the transient left in the window plus the integration error), so they
+    agree within the sum of the two bounds; an integrated result is never held to the
+    step sequence of one library release."""
     result = hexlin.validate(hexlin.preset("hexapod1"), [1.0, 31.6], ["Fx", "Fz"],
                              outputs=["Fx", "Fz"], executor="serial", progress=False)
     expected = GOLDEN["validate/H"]
     done = ~np.isnan(expected)
     assert np.array_equal(done, ~np.isnan(result.H_time))
-    _close(result.H_time[done], expected[done], 1e-9)
+    gap = np.abs(result.H_time - expected)[done]
+    bound = (GOLDEN["validate/bound"] + result.error_bound())[done]
+    assert np.all(gap <= bound), (gap / bound).max()
+    # the bound is not loose by orders of magnitude on the entries that carry signal
+    assert bound.max() < 1e-3 * np.abs(expected[done]).max()
+
+
+@pytest.mark.slow
+def test_time_domain_integration_error_is_within_its_allowance():
+    """Against a tighter-tolerance run of itself (same plan, rtol 1e-9 against 1e-11), the
+    time-domain H moves by less than the integration part of the error bound."""
+    from hexlin.timedomain.planning import reference_amplitudes
+    from hexlin.timedomain.sweep import INTEGRATION_ERROR_FACTOR
+
+    runs = [hexlin.validate(hexlin.preset("hexapod1"), [1.0, 31.6], ["Fx", "Fz"],
+                            executor="serial", progress=False, rtol=rtol)
+            for rtol in (1e-9, 1e-11)]
+    loose, tight = runs
+    for (k, j), run in loose.info.items():
+        assert run["duration"] == tight.info[(k, j)]["duration"]
+        reference = reference_amplitudes(loose.linear, loose.frequency_hz[k], j)
+        allowance = INTEGRATION_ERROR_FACTOR * (1e-9 + 1e-11) * reference
+        assert np.all(np.abs(loose.H_time[k, :, j] - tight.H_time[k, :, j]) <= allowance)

@@ -223,3 +223,49 @@ def test_descriptions_compare_and_hash_by_value():
     assert preset("hexapod2") == preset("hexapod2")
     assert preset("hexapod2") != preset("hexapod1")
     assert len({preset("hexapod3"), preset("hexapod3")}) == 1
+
+
+@pytest.mark.parametrize("name", ["hexapod1", "hexapod2", "hexapod3", "bipod"])
+def test_presets_are_fixed_points_of_their_copies(name):
+    """A model's data is normalised once, on construction: a copy with its own BC is equal."""
+    m = preset(name)
+    assert m.with_bc(m.bc) == m
+    other = "pin-pin" if m.bc == "pin-slider" else "pin-slider"
+    assert m.with_bc(other).with_bc(m.bc) == m
+    assert m.massless().massless() == m.massless()
+
+
+def _random_direction_vectors():
+    from hypothesis import strategies as st
+
+    component = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
+    return st.tuples(component, component, component).filter(
+        lambda v: 1e-3 < math.hypot(*v) and v[2] < -1e-3)
+
+
+def test_with_copies_are_idempotent_for_random_models():
+    from hypothesis import given, settings
+
+    from conftest import random_manipulators
+
+    @settings(max_examples=40, deadline=None)
+    @given(random_manipulators(), _random_direction_vectors())
+    def check(m, raw_direction):
+        for bc in ("pin-slider", "pin-pin"):
+            once = m.with_bc(bc)
+            assert once.with_bc(bc) == once
+            assert once.bc == bc
+        if m.bc is not None:
+            assert m.with_bc(m.bc) == m
+        else:
+            assert len(m.bcs) == 2
+        assert m.massless().massless() == m.massless()
+        # a direction given by the user is normalised once; its copies keep every bit
+        link = Link(pin=[0.1, 0.0, 0.0], direction=raw_direction, strut=TABLE2_STRUT)
+        assert abs(np.linalg.norm(link.direction) - 1.0) < 1e-15
+        again = Link(pin=link.pin, direction=link.direction, strut=link.strut)
+        assert np.array_equal(again.direction, link.direction)
+        np.testing.assert_allclose(link.direction, np.array(raw_direction)
+                                   / np.linalg.norm(raw_direction), rtol=0, atol=4e-16)
+
+    check()

@@ -19,6 +19,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import assert_db_close
 import hexlin.description.op4 as op4
 from hexlin.description.geometry import preset
 from hexlin.description.op4 import read_op4
@@ -185,8 +186,7 @@ def test_bode_cli_on_an_op4_structure(tmp_path, capsys):
     system = couple(model(), numpy_panel())
     T = system.transfer_matrix(document["frequency_hz"], outputs="structure_acceleration")
     assert document["outputs"] == list(T.outputs)
-    assert np.allclose(np.moveaxis(np.array(document["H_db"]), -1, 0), magnitude_db(T.H),
-                       rtol=0, atol=1e-9)
+    assert_db_close(np.moveaxis(np.array(document["H_db"]), -1, 0), magnitude_db(T.H), 1e-9)
     assert np.allclose(document["natural_frequencies_hz"], system.natural_frequencies(),
                        rtol=1e-12)
 

@@ -151,6 +151,7 @@ def ok(runs, name):
     return out
 
 
+@pytest.mark.slow
 def test_json_loads_with_required_keys(runs):
     data = json.loads(ok(runs, "json"))
     for key in ("m_dyn", "I_s", "lambda", "plateau_db"):
@@ -167,12 +168,14 @@ def test_json_loads_with_required_keys(runs):
     assert data["tf"]["shear"]["latex"] == sp.latex(bipod.derive().tf_shear)
 
 
+@pytest.mark.slow
 def test_toml_bipod_equals_preset(runs, files, capsys):
     code, out, err = run_case(runs, files, capsys, "json_toml")
     assert code == 0 and err == ""
     assert json.loads(out)["lambda"] == json.loads(ok(runs, "json"))["lambda"]
 
 
+@pytest.mark.slow
 def test_json_lambda_zero_design(runs):
     design = json.loads(ok(runs, "json_zero"))["lambda_zero"]
     assert design["parameter"] == "I_t"
@@ -180,6 +183,7 @@ def test_json_lambda_zero_design(runs):
     assert abs(design["lambda"]) < 1e-12
 
 
+@pytest.mark.slow
 def test_massless_override_has_no_plateau(runs, files, capsys):
     code, out, err = run_case(runs, files, capsys, "json_massless")
     assert code == 0 and err == ""
@@ -189,6 +193,7 @@ def test_massless_override_has_no_plateau(runs, files, capsys):
     assert data["shear_dominance_hz"] is None
 
 
+@pytest.mark.slow
 def test_text_report(runs):
     out = ok(runs, "text")
     assert re.search(r"lambda\s+= 5\.4359e-03", out)
@@ -197,6 +202,7 @@ def test_text_report(runs):
     assert "shear dominance above 31.1188 Hz" in out
 
 
+@pytest.mark.slow
 def test_markdown_tables_are_well_formed(runs):
     out = ok(runs, "markdown")
     tables, current = [], []
@@ -215,6 +221,7 @@ def test_markdown_tables_are_well_formed(runs):
     assert f"$$\\mathrm{{TF}}_\\mathrm{{axial}}(s) = {sp.latex(bipod.derive().tf_axial)} =" in out
 
 
+@pytest.mark.slow
 def test_latex_matches_sympy_printer(runs):
     out = ok(runs, "latex")
     r = bipod.derive()
@@ -236,6 +243,7 @@ def test_latex_matches_sympy_printer(runs):
     assert sp.simplify(parsed - r.tf_shear) == 0
 
 
+@pytest.mark.slow
 def test_png_written(runs, files):
     ok(runs, "png")
     data = (files["root"] / "fig3.png").read_bytes()
@@ -243,6 +251,7 @@ def test_png_written(runs, files):
     assert not [p for p in files["root"].iterdir() if p.name.startswith(".fig3")]
 
 
+@pytest.mark.slow
 def test_help_explains_every_option(runs):
     out = ok(runs, "help")
     for option in ("--format", "--solve-zero", "--png", "--alpha", "--output", "MODEL",
@@ -252,6 +261,7 @@ def test_help_explains_every_option(runs):
 
 
 @pytest.mark.parametrize("name, pattern", [(case[0], case[2]) for case in BAD_CASES])
+@pytest.mark.slow
 def test_bad_input_gives_one_line_and_exit_2(runs, files, capsys, name, pattern):
     code, out, err = run_case(runs, files, capsys, name)
     assert code == 2

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from conftest import assert_db_close
 from hexlin.description.geometry import preset
 from hexlin.engines import linearize
 from hexlin.errors import ModelError
@@ -299,8 +300,7 @@ def test_bode_cli_on_a_structure_writes_the_coupled_plant(tmp_path, outputs, cap
     system = couple(model("pin-slider"), load_structure(path))
     T = system.transfer_matrix(document["frequency_hz"], outputs=outputs)
     assert document["outputs"] == list(T.outputs) and document["base"] == "structure"
-    assert np.allclose(np.moveaxis(np.array(document["H_db"]), -1, 0), magnitude_db(T.H),
-                       atol=1e-9)
+    assert_db_close(np.moveaxis(np.array(document["H_db"]), -1, 0), magnitude_db(T.H), 1e-9)
     assert np.allclose(document["natural_frequencies_hz"], system.natural_frequencies())
     assert document["structure"]["kind"] == "rigid"
     assert (out / "bode.png").exists() and (out / "bode.csv").exists()

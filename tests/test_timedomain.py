@@ -10,6 +10,7 @@ from scipy.integrate import solve_ivp
 
 from hexlin.errors import ModelError
 from hexlin.symbolic import codegen
+from conftest import PRESET_HEXAPODS
 from hexlin.description.geometry import preset
 from hexlin.engines import linearize
 from hexlin.conventions import MOTIONS
@@ -121,6 +122,7 @@ def test_single_state_rhs_equals_batched_equations(which):
 
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("which, bc", [("hexapod1", "pin-slider"), ("bipod", "pin-pin")])
+@pytest.mark.slow
 def test_undamped_unforced_model_conserves_energy(which, bc, backend):
     from scipy.integrate import solve_ivp
     manipulator = preset(which).with_bc(bc)
@@ -211,12 +213,32 @@ def test_automatic_plan_bounds_the_transient():
     linear = linearize(preset("hexapod3"))
     plans = [plan_run(linear, f, 1) for f in (1.0, 100.0, 1000.0)]
     assert all(p.transient_bound <= 1e-4 and p.automatic for p in plans)
-    # the resonant region needs the long ramp; high frequencies only a few periods
-    assert plans[0].duration > 30 and plans[2].duration * 1000 < 100
+    # near the modes the run lasts many periods of the slowest mode; at 1 kHz less than one
+    slowest = 1 / linearize(preset("hexapod3")).natural_frequencies().min()
+    assert plans[0].duration > 10 * slowest and plans[2].duration < slowest
     fixed = plan_run(linear, 0.8, 1, ramp_time=59.1, duration=180.0)
     assert (fixed.ramp_time, fixed.duration, fixed.automatic) == (59.1, 180.0, False)
     with pytest.raises(ModelError, match="duration"):
         plan_run(linear, 0.8, 1, ramp_time=59.1, duration=59.5)
+
+
+@pytest.mark.parametrize("name", PRESET_HEXAPODS)
+def test_plans_do_not_depend_on_the_last_bits_of_the_model(name):
+    """The symmetric hexapods have repeated eigenvalues, whose eigenvectors ``eig`` picks
+    from round-off: the plan (ramp, run length, bound) must not follow that choice."""
+    import dataclasses
+
+    model = preset(name)
+    nudged = dataclasses.replace(model, links=tuple(
+        dataclasses.replace(link, direction=np.nextafter(link.direction, 0.0))
+        for link in model.links))
+    assert not np.array_equal(nudged.links[0].direction, model.links[0].direction)
+    a, b = linearize(model), linearize(nudged)
+    for f in (1.0, 3.3, 31.6):
+        for j in range(6):
+            p, q = plan_run(a, f, j), plan_run(b, f, j)
+            assert (p.ramp_time, p.duration) == (q.ramp_time, q.duration), (f, j, p, q)
+            assert abs(p.transient_bound - q.transient_bound) <= 1e-6 * p.transient_bound
 
 
 @pytest.mark.parametrize("bc", BCS)
@@ -234,7 +256,7 @@ def test_plan_bound_is_the_transient_bound_of_its_window(bc):
                                            planning._HARMONICS)
         outputs = planning.transient_bound(linear, f, j, plan.ramp_time, delay, rejection)
         states = planning.transient_bound(linear, f, j, plan.ramp_time, delay, states=True)
-        expected = max((outputs / planning._reference_amplitudes(linear, f, j)).max(),
+        expected = max((outputs / planning.reference_amplitudes(linear, f, j)).max(),
                        (states / planning._reference_states(linear, f, j)).max() * 1e-2)
         assert plan.transient_bound == pytest.approx(expected, rel=1e-12)
         assert plan.transient_bound <= 1e-4

@@ -37,6 +37,10 @@ MAX_NAME_LENGTH = 200
 
 STRUT_FIELDS = ("L", "k", "c", "eta_t", "m_t", "I_t", "eta_b", "m_b", "I_b")
 
+#: How far from 1 the norm of a direction may be for it to count as normalised already (a
+#: few units of round-off of the norm of a normalised 3-vector).
+_UNIT_NORM_TOLERANCE = 8 * np.finfo(float).eps
+
 
 def _prefixed(prefix: str, error: ModelError) -> ModelError:
     return ModelError(f"{prefix}{error}")
@@ -239,7 +243,11 @@ class Link(_ValueEquality):
             norm = float(np.linalg.norm(direction))
         if not norm > 1e-12:
             raise ModelError(f"direction: must be a nonzero vector, got {direction.tolist()}")
-        object.__setattr__(self, "direction", direction / norm)
+        # normalise once: a direction that is already a unit vector to round-off is kept
+        # bit for bit, so that copies (with_bc, massless, dataclasses.replace) are equal
+        if abs(norm - 1.0) > _UNIT_NORM_TOLERANCE:
+            direction = direction / norm
+        object.__setattr__(self, "direction", direction)
         if not isinstance(self.strut, Strut):
             raise ModelError(f"strut: must be a Strut, got {shown(self.strut)}")
         if self.bc not in BOUNDARY_CONDITIONS:
@@ -399,6 +407,11 @@ class Manipulator(_ValueEquality):
     def bcs(self) -> tuple:
         """The distinct boundary conditions used by the links."""
         return tuple(sorted({link.bc for link in self.links}))
+
+    @property
+    def bc(self) -> str | None:
+        """The boundary condition shared by every link, or None when the links mix them."""
+        return self.bcs[0] if len(self.bcs) == 1 else None
 
     def with_bc(self, bc: str) -> Manipulator:
         """The same manipulator with every link given boundary condition ``bc``.

@@ -66,8 +66,24 @@ def _reference_states(linear: LinearModel, frequency_hz: float, j: int) -> np.nd
     return np.concatenate([scale, abs(s) * scale])
 
 
-def _reference_amplitudes(linear: LinearModel, frequency_hz: float, j: int) -> np.ndarray:
-    """|H_ij| per output, floored at 1e-3 of the column's largest (moments over a length)."""
+def reference_amplitudes(linear: LinearModel, frequency_hz: float, j: int) -> np.ndarray:
+    """The reference amplitude of each output for payload input ``j``.
+
+    ``|H_ij|`` of the linear model, floored at 1e-3 of the column's largest entry (moments
+    divided by the mean moment arm before comparing), so that entries zero by symmetry are
+    measured against the column's scale.
+
+    Parameters
+    ----------
+    linear : LinearModel
+    frequency_hz : float
+    j : int
+        0-based payload input channel.
+
+    Returns
+    -------
+    ndarray, shape (6,)
+    """
     H = np.abs(linear.transfer_matrix([frequency_hz]).H[0, :, j])
     length = linear.manipulator.moment_arm
     scale = np.array([1.0] * 3 + [length] * 3)
@@ -75,12 +91,38 @@ def _reference_amplitudes(linear: LinearModel, frequency_hz: float, j: int) -> n
     return np.maximum(H, np.where(floor > 0, floor, 1.0))
 
 
+#: Eigenvalues closer than this (relative to their modulus) are one repeated eigenvalue in
+#: :func:`_modes` (the symmetric hexapods' mode pairs come out of ``eig`` 1e-16 apart).
+_REPEATED = 1e-8
+
+
 def _modes(linear: LinearModel, input_index: int):
     """Eigenvalues ``lambda_k``, modal inputs ``beta_k``, eigenvectors ``V`` (states) and
-    ``Cy V`` (outputs) of the linear state space, for payload input ``input_index``."""
+    ``Cy V`` (outputs) of the linear state space, for payload input ``input_index``.
+
+    A repeated eigenvalue's eigenvectors are any basis of its eigenspace, which ``eig``
+    picks from round-off; a bound summing ``|Cy v_k xi_k|`` over them would change with the
+    last bits of the model (and so would the plans). Its modes are therefore merged into
+    one: the input's projection on the eigenspace, ``sum_k v_k beta_k`` with ``beta = 1``
+    (the others get ``beta = 0``), which is the same for every basis. The free response
+    of each eigenvalue is unchanged.
+    """
     A, Bu, Cy, _ = linear._first_order(linear.Wq, linear.Wv, linear.Wa)
     lam, V = np.linalg.eig(A)
     beta = np.linalg.solve(V, Bu[:, input_index])
+    merged = np.zeros(len(lam), dtype=bool)
+    for k in range(len(lam)):
+        if merged[k]:
+            continue
+        same = ~merged & (np.abs(lam - lam[k]) <= _REPEATED * max(abs(lam[k]), 1e-300))
+        same[k] = False
+        if same.any():
+            group = np.flatnonzero(same)
+            V[:, k] = V[:, k] * beta[k] + V[:, group] @ beta[group]
+            beta[k] = 1.0
+            V[:, group] = 0.0
+            beta[group] = 0.0
+            merged[group] = True
     return lam, beta, V, Cy @ V
 
 
@@ -238,7 +280,7 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
             0 <= detrend <= 4):
         raise ModelError(f"detrend: must be a whole number from 0 to 4, got {shown(detrend)}")
     period = 1.0 / f
-    ref = _reference_amplitudes(linear, f, input_index)
+    ref = reference_amplitudes(linear, f, input_index)
     periods = fit_periods or 4
     if duration is not None and ramp_time is not None:
         if fit_periods is None:

@@ -18,7 +18,14 @@ from ..engines import linearize
 from ..engines.base import LinearModel
 from ..errors import ModelError
 from ..progress import Progress
+from .planning import reference_amplitudes
 from .run import RunOptions, _parse_channels, _run_task
+
+
+#: The integration's global error in a time-domain H entry, in units of ``rtol`` times the
+#: output's reference amplitude (:meth:`ValidationResult.error_bound`). Measured on Hexapod 1
+#: (1 and 31.6 Hz, Fx and Fz columns) against runs at rtol 1e-12: at most 2.1 rtol.
+INTEGRATION_ERROR_FACTOR = 100.0
 
 
 @dataclass
@@ -41,6 +48,8 @@ class ValidationResult:
         Per run ``(i_f, input)``: ramp time, duration, transient bound, nfev, wall time.
     label : str
     linear : LinearModel
+    options : RunOptions
+        How the runs were made (their ``rtol`` enters :meth:`error_bound`).
     """
 
     frequency_hz: np.ndarray
@@ -53,6 +62,7 @@ class ValidationResult:
     info: dict = field(default_factory=dict)
     label: str = ""
     linear: LinearModel | None = None
+    options: RunOptions | None = None
 
     def entries(self) -> list:
         """The paper's H_ij names of the reported entries (``"H11"``...)."""
@@ -71,6 +81,32 @@ class ValidationResult:
         """
         diff = magnitude_db(self.H_time) - magnitude_db(self.H_linear)
         return np.where(self.noise_floor(), np.nan, diff)
+
+    def error_bound(self) -> np.ndarray:
+        """How far each time-domain entry may lie from the exact steady-state phasor.
+
+        The sum of the transient left in the fitting window (each run's
+        ``transient_bound``, which :func:`~hexlin.timedomain.plan_run` holds below its
+        ``accuracy``) and the integration's own error (taken as
+        :data:`INTEGRATION_ERROR_FACTOR` times ``rtol``), both relative to the output's
+        reference amplitude (the linear ``|H_ij|``, floored at 1e-3 of the column's
+        largest entry, moments over the mean moment arm). It is not a bound on the
+        difference to the linear model, which also holds the nonlinearity: it is how
+        well the time domain computes its own result, so two runs of the same point
+        (another library release, another back end, another step sequence) agree within
+        the sum of their bounds.
+
+        Returns
+        -------
+        ndarray, shape (n_f, 6, 6)
+            Absolute bound per entry (the units of H); NaN where the point was not run.
+        """
+        rtol = (self.options or RunOptions()).rtol
+        bound = np.full(self.H_time.shape, np.nan)
+        for (k, j), run in self.info.items():
+            reference = reference_amplitudes(self.linear, self.frequency_hz[k], j)
+            bound[k, :, j] = (run["transient_bound"] + INTEGRATION_ERROR_FACTOR * rtol) * reference
+        return bound
 
     def records(self, entries=None) -> list:
         """``[{entry, frequency_hz, time_db, linear_db, noise_floor}]`` of the finished points.
@@ -279,7 +315,7 @@ def validate(model: Manipulator, frequencies_hz, inputs, outputs=None, executor=
     H_linear = linear.transfer_matrix(f).H
     return ValidationResult(frequency_hz=f, inputs=cols, outputs=rows, H_time=H_time,
                             H_linear=H_linear, computed=computed, complete=complete,
-                            info=info, label=model.name, linear=linear)
+                            info=info, label=model.name, linear=linear, options=options)
 
 
 def validation_records(model_or_result, frequencies_hz=None, entries=None, **kwargs) -> list:

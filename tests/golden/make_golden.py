@@ -3,8 +3,10 @@
 ``python tests/golden/make_golden.py`` writes ``tests/golden/golden.npz``: for every preset,
 both boundary conditions, real and massless struts, physical and axial moments, the
 transfer matrix H on a fixed grid, the natural frequencies and M, C, K; the Table 5
-compliant-joint Hexapod 2; and a two-frequency time-domain validation of Hexapod 1.
-``tests/test_golden.py`` checks the package against it (1e-12 relative).
+compliant-joint Hexapod 2; and a two-frequency time-domain validation of Hexapod 1 with its
+error bound (:meth:`hexlin.timedomain.ValidationResult.error_bound`).
+``tests/test_golden.py`` checks the linear models against it to 1e-12 relative and the time
+domain within the sum of the recorded run's and the new run's error bounds.
 """
 
 import dataclasses
@@ -59,6 +61,8 @@ def main():
     result = hexlin.validate(hexlin.preset("hexapod1"), [1.0, 31.6], ["Fx", "Fz"],
                              outputs=["Fx", "Fz"], executor="serial", progress=False)
     data["validate/H"] = result.H_time
+    # an integrated result holds to its error bound, not to the bits of one release
+    data["validate/bound"] = result.error_bound()
     np.savez_compressed(OUT, **data)
     print(f"wrote {OUT} ({len(data)} arrays)", file=sys.stderr)
 
