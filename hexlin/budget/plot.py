@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..conventions import OUTPUTS
-from ..errors import shown
+from ..errors import ModelError, shown
 from ..plot import plain_text
 
 _UNITS = {"Fx": "N", "Fy": "N", "Fz": "N", "Mx": "N m", "My": "N m", "Mz": "N m"}
@@ -21,6 +21,53 @@ def _unit(axis: str) -> str:
 
 def _title(axis: str) -> str:
     return f"base {axis}" if axis in _UNITS else plain_text(axis)
+
+
+#: What each figure kind draws, and the source it needs.
+_NEEDS = {"spectra": "a broadband source", "cumulative": "a broadband source",
+          "lines": "a wheel or tonal source", "waterfall": "a wheel source"}
+
+
+def check_kind(kind: str, valid, available) -> None:
+    """Refuse a figure kind that is unknown or that the sources leave empty.
+
+    Parameters
+    ----------
+    kind : str
+        The requested kind.
+    valid : sequence of str
+        The kinds the caller draws.
+    available : sequence of str
+        Those the budget's sources give something to draw (broadband: ``spectra``,
+        ``cumulative``; wheel or tonal lines: ``lines``; wheels: ``waterfall``).
+
+    Raises
+    ------
+    ModelError
+        Naming the kind, what it needs and the kinds available.
+    """
+    if kind not in valid:
+        raise ModelError(f"kind: must be one of {', '.join(valid)}, got {shown(kind)}")
+    if kind not in available:
+        have = [k for k in valid if k in available]
+        raise ModelError(f"kind: {kind!r} needs {_NEEDS[kind]} and the budget has none; "
+                         f"available: {', '.join(have) if have else 'none'}")
+
+
+def available_kinds(has_broadband: bool, has_lines: bool, has_wheels: bool = False) -> tuple:
+    """The figure kinds that have something to draw.
+
+    Parameters
+    ----------
+    has_broadband, has_lines, has_wheels : bool
+        Whether there are broadband sources, line sources (wheels or tonal) and wheels.
+
+    Returns
+    -------
+    tuple of str
+    """
+    return ((("spectra", "cumulative") if has_broadband else ())
+            + (("lines",) if has_lines else ()) + (("waterfall",) if has_wheels else ()))
 
 
 def _grid(n: int = 6, figsize=None):
@@ -55,7 +102,7 @@ def plot_results(results, kind: str = "spectra", requirement=None, title: str | 
     matplotlib.figure.Figure
     """
     if kind not in ("spectra", "cumulative", "lines"):
-        raise ValueError(f"kind: must be spectra, cumulative or lines, got {shown(kind)}")
+        raise ModelError(f"kind: must be spectra, cumulative or lines, got {shown(kind)}")
     outputs = list(OUTPUTS)
     for r in results:
         outputs += [a for a in r.outputs if a not in outputs]

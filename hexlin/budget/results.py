@@ -249,11 +249,20 @@ class BudgetResult:
         Returns
         -------
         matplotlib.figure.Figure
+
+        Raises
+        ------
+        hexlin.errors.ModelError
+            For a kind the sources leave empty (``spectra`` and ``cumulative`` without a
+            broadband source, ``lines`` without wheel or tonal lines, ``waterfall``
+            without a wheel), naming the kinds available.
         """
         from . import plot
+        plot.check_kind(kind, ("spectra", "cumulative", "lines", "waterfall"),
+                        plot.available_kinds(bool(np.any(self.csd)),
+                                             bool(self.waterfalls or self.tonals),
+                                             bool(self.waterfalls)))
         if kind == "waterfall":
-            if not self.waterfalls:
-                raise ValueError("no wheel sources: nothing to draw as a waterfall")
             return self.waterfalls[0].plot(axis=axis, **kwargs)
         return plot.plot_results([self], kind=kind, **kwargs)
 
@@ -319,8 +328,19 @@ class Budget:
         Returns
         -------
         matplotlib.figure.Figure
+
+        Raises
+        ------
+        hexlin.errors.ModelError
+            For a kind the sources leave empty (``spectra`` and ``cumulative`` without a
+            broadband source, ``lines`` without wheel or tonal lines), naming the kinds
+            available.
         """
-        from .plot import plot_results
+        from .plot import available_kinds, check_kind, plot_results
+        from .sources import BroadbandSource
+        broadband = [isinstance(s, BroadbandSource) for s in self.sources]
+        check_kind(kind, ("spectra", "cumulative", "lines"),
+                   available_kinds(any(broadband), not all(broadband)))
         return plot_results(self.results, kind=kind, requirement=self.requirement, **kwargs)
 
     def summary(self) -> str:
