@@ -31,3 +31,78 @@ def test_1_broadband_figures_without_a_broadband_source_are_refused(wheel_only, 
     with pytest.raises(ModelError, match=r"available: lines, waterfall$"):
         wheel_only.results[0].plot(kind)
 
+
+
+@pytest.fixture(scope="module")
+def on_panel():
+    """The wheel on the example panel's 30 modes, pin-pin: Fz is exactly zero on rigid
+    ground (the wheel has no axial terms) and not on the panel."""
+    from hexlin.structure.examples import panel_modal
+
+    return budget("hexapod2", example_path("wheel_sources.toml"),
+                  requirement=example_path("wheel_requirement.toml"), bc="pin-pin",
+                  band_hz=(10.0, 1000.0), points=200, base=panel_modal(30))
+
+
+def rows(b):
+    return list(csv.DictReader(io.StringIO(b.csv_tables()["budget_summary.csv"])))
+
+
+# ----------------------------------------------------------------------------------
+# 3. The +-400 dB stand-ins for a ratio with an exact zero are shown as inf / -inf
+# ----------------------------------------------------------------------------------
+
+def test_3_exact_zero_ratios_are_inf_in_the_summary_and_csv(wheel_only, on_panel):
+    r = on_panel.results[0]
+    assert r.rigid_base.band_rms["Fz"] == 0.0 < r.band_rms["Fz"]
+    assert r.band_rms_hard["Fz"] == 0.0
+    # budget.json keeps the finite stand-ins (JSON has no inf)
+    assert r.change_db["Fz"] == 400.0 and r.insertion_loss_band_db["Fz"] == -400.0
+    for b in (wheel_only, on_panel):
+        text = b.summary()
+        assert "400.00" not in text
+        assert "inf, -inf: a dB ratio with an exact zero" in text
+        cells = {cell for text in b.csv_tables().values()
+                 for row in csv.reader(io.StringIO(text)) for cell in row}
+        assert not cells & {"400.0", "-400.0"}
+    fz = [row for row in rows(on_panel) if row["axis"] == "Fz"][0]
+    assert fz["change_db"] == "inf" and fz["insertion_loss_band_db"] == "-inf"
+    assert float(fz["change_db"]) == np.inf  # what a CSV reader makes of it
+    fz_line = [line for line in on_panel.summary().splitlines()
+               if line.split()[:1] == ["Fz"]][0]
+    assert fz_line.split()[3:6] == ["inf", "0", "-inf"]
+    # rigid ground: nothing transmitted on Fz, so the margin is inf (not 400.00)
+    for row in rows(wheel_only):
+        if row["axis"] == "Fz":
+            assert row["worst_margin_db"] == "inf"
+
+
+def test_3_finite_values_are_unchanged(wheel_only):
+    r = wheel_only.results[0]
+    fx = [row for row in rows(wheel_only) if row["axis"] == "Fx"][0]
+    assert float(fx["insertion_loss_band_db"]) == r.insertion_loss_band_db["Fx"]
+    assert float(fx["worst_margin_db"]) == r.margins["Fx"]["worst_margin_db"]
+
+
+# ----------------------------------------------------------------------------------
+# 4. budget_summary.csv: a pass/fail per axis beside the result's verdict
+# ----------------------------------------------------------------------------------
+
+def test_4_summary_csv_has_a_verdict_per_axis_beside_the_results(wheel_only, on_panel):
+    table = rows(wheel_only)
+    pin_pin = {row["axis"]: row for row in table if row["bc"] == "pin-pin"}
+    assert pin_pin["Fx"]["axis_verdict"] == "fail" and pin_pin["Fx"]["verdict"] == "fail"
+    assert pin_pin["Fz"]["axis_verdict"] == "pass" and pin_pin["Fz"]["verdict"] == "fail"
+    assert pin_pin["Mx"]["axis_verdict"] == ""  # no requirement on Mx
+    for row in table:
+        if row["worst_margin_db"]:
+            assert row["axis_verdict"] == ("pass" if float(row["worst_margin_db"]) >= 0
+                                           else "fail")
+    by_axis = {row["axis"]: row for row in rows(on_panel)}
+    r = on_panel.results[0]
+    for axis in ("Fx", "Fz"):
+        assert by_axis[axis]["axis_verdict"] == ("pass" if r.margins[axis]["pass"] else "fail")
+        assert by_axis[axis]["axis_verdict_rigid_base"] == (
+            "pass" if r.rigid_base.margins[axis]["pass"] else "fail")
+    assert by_axis["Fz"]["axis_verdict_rigid_base"] == "pass"
+    assert by_axis["Fz"]["verdict_rigid_base"] == "fail"

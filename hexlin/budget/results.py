@@ -8,8 +8,31 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..conventions import OUTPUTS
+from ..conventions import OUTPUTS, ZERO_DB
 from . import spectra
+
+#: The note under a summary table that shows an infinite dB value.
+INF_NOTE = ("inf, -inf: a dB ratio with an exact zero, e.g. margin inf = nothing "
+            "transmitted; budget.json holds +-400")
+
+
+def _db(value) -> float:
+    """A dB value as shown in the summary and CSV tables: the +-400 dB that stand for a
+    ratio with an exact zero (:func:`spectra.db20`, clipped there) as +-inf."""
+    v = float(value)
+    return np.inf if v >= -ZERO_DB else (-np.inf if v <= ZERO_DB else v)
+
+
+def _db_cell(value) -> str:
+    """CSV text of a dB value (``inf`` / ``-inf`` for a ratio with an exact zero)."""
+    return repr(_db(value))
+
+
+def _axis_verdict(result, axis) -> str:
+    """``pass`` / ``fail`` of one axis against the requirement; "" when it has no limit
+    on that axis (or only a mask of a kind the sources do not produce)."""
+    ok = result.margins.get(axis, {}).get("pass")
+    return "" if ok is None else ("pass" if ok else "fail")
 
 
 def _axes(array, names=OUTPUTS) -> dict:
@@ -345,8 +368,11 @@ class Budget:
 
     def summary(self) -> str:
         """A plain-text table: band RMS, insertion loss, worst margin per output; on a
-        structure also the rigid-base band RMS and the change against it (dB)."""
+        structure also the rigid-base band RMS and the change against it (dB). A dB
+        ratio with an exact zero (+-400 in ``budget.json``) is shown as inf / -inf, with a
+        note line saying so."""
         lines = []
+        infinite = False
         for r in self.results:
             rigid = r.rigid_base
             lines.append(f"{r.label}: band {r.band_hz[0]:g}-{r.band_hz[1]:g} Hz"
@@ -359,24 +385,31 @@ class Budget:
                          f"{'IL (dB)':>8} {'margin (dB)':>11}")
             for axis in r.outputs:
                 m = r.margins.get(axis, {}).get("worst_margin_db")
-                mtext = f"{m:11.2f}" if m is not None else f"{'-':>11}"
+                shown_db = [] if m is None else [_db(m)]
+                mtext = f"{_db(m):11.2f}" if m is not None else f"{'-':>11}"
                 base = axis in OUTPUTS
                 text = f"  {axis:<{width}} {r.band_rms[axis]:11.4g}"
                 if rigid is not None and base:
-                    text += f" {rigid.band_rms[axis]:11.4g} {r.change_db[axis]:9.2f}"
+                    shown_db.append(_db(r.change_db[axis]))
+                    text += f" {rigid.band_rms[axis]:11.4g} {shown_db[-1]:9.2f}"
                 elif rigid is not None:
                     text += f" {'-':>11} {'-':>9}"
                 if base:
-                    text += (f" {r.band_rms_hard[axis]:11.4g} "
-                             f"{r.insertion_loss_band_db[axis]:8.2f} {mtext}")
+                    shown_db.append(_db(r.insertion_loss_band_db[axis]))
+                    text += f" {r.band_rms_hard[axis]:11.4g} {shown_db[-1]:8.2f} {mtext}"
                 else:
                     text += f" {'-':>11} {'-':>8} {mtext}"
+                infinite = infinite or any(np.isinf(shown_db))
                 lines.append(text)
+        if infinite:
+            lines.append(f"  ({INF_NOTE})")
         return "\n".join(lines)
 
     def csv_tables(self) -> dict:
         """CSV texts: ``budget_spectra.csv``, ``budget_lines.csv``, ``budget_summary.csv``
-        and (with a requirement) ``budget_margins.csv``."""
+        and (with a requirement) ``budget_margins.csv``; dB cells with an exact zero in
+        the ratio read ``inf`` / ``-inf``, and the summary has a pass/fail per axis
+        (``axis_verdict``) beside the result's ``verdict``."""
         tables = {"budget_spectra.csv": _spectra_csv(self.results),
                   "budget_lines.csv": _lines_csv(self.results),
                   "budget_summary.csv": _summary_csv(self.results)}
@@ -393,7 +426,7 @@ def _writer():
 def _spectra_csv(results) -> str:
     buffer, writer = _writer()
     prefix = len(results) > 1
-    header, columns = ["frequency_hz"], []
+    header, columns, cells = ["frequency_hz"], [], []
     for r in results:
         quantities = [("asd", r.asd, r.outputs), ("asd_hard", r.asd_hard, OUTPUTS),
                       ("cumulative_rms", r.cumulative_rms, r.outputs),
@@ -410,9 +443,11 @@ def _spectra_csv(results) -> str:
                 name = f"{axis}_{quantity}"
                 header.append(f"{r.label} {name}" if prefix else name)
                 columns.append(array[:, k])
+                cells.append(_db_cell if quantity == "insertion_loss_db"
+                             else lambda x: repr(float(x)))
     writer.writerow(header)
     for i, f in enumerate(results[0].frequency_hz):
-        writer.writerow([repr(float(f))] + [repr(float(c[i])) for c in columns])
+        writer.writerow([repr(float(f))] + [cell(c[i]) for c, cell in zip(columns, cells)])
     return buffer.getvalue()
 
 
@@ -442,9 +477,10 @@ def _summary_csv(results) -> str:
     buffer, writer = _writer()
     coupled = any(r.rigid_base is not None for r in results)
     writer.writerow(["result", "bc", "axis", "band_rms", "band_rms_hard", "band_rms_broadband",
-                     "band_rms_lines", "insertion_loss_band_db", "worst_margin_db", "verdict"]
-                    + (["band_rms_rigid_base", "change_db", "verdict_rigid_base"]
-                       if coupled else []))
+                     "band_rms_lines", "insertion_loss_band_db", "worst_margin_db",
+                     "axis_verdict", "verdict"]
+                    + (["band_rms_rigid_base", "change_db", "axis_verdict_rigid_base",
+                        "verdict_rigid_base"] if coupled else []))
     for r in results:
         for axis in r.outputs:
             m = r.margins.get(axis, {}).get("worst_margin_db")
@@ -452,12 +488,13 @@ def _summary_csv(results) -> str:
             row = [r.label, r.bc, axis, repr(r.band_rms[axis]),
                    repr(r.band_rms_hard[axis]) if base else "",
                    repr(r.band_rms_broadband[axis]), repr(r.band_rms_lines[axis]),
-                   repr(r.insertion_loss_band_db[axis]) if base else "",
-                   "" if m is None else repr(m), r.verdict or ""]
+                   _db_cell(r.insertion_loss_band_db[axis]) if base else "",
+                   "" if m is None else _db_cell(m), _axis_verdict(r, axis), r.verdict or ""]
             if coupled:
                 rigid = r.rigid_base
-                row += ([repr(rigid.band_rms[axis]), repr(r.change_db[axis]),
-                         rigid.verdict or ""] if rigid is not None and base else ["", "", ""])
+                row += ([repr(rigid.band_rms[axis]), _db_cell(r.change_db[axis]),
+                         _axis_verdict(rigid, axis), rigid.verdict or ""]
+                        if rigid is not None and base else ["", "", "", ""])
             writer.writerow(row)
     return buffer.getvalue()
 
@@ -473,5 +510,5 @@ def _margins_csv(results) -> str:
             for f, level, mask, margin in zip(m["frequency_hz"], m["level"], m["mask"],
                                               m["margin_db"]):
                 writer.writerow([r.label, axis, m["kind"], repr(f), repr(level), repr(mask),
-                                 repr(margin)])
+                                 _db_cell(margin)])
     return buffer.getvalue()
