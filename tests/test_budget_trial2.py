@@ -106,3 +106,49 @@ def test_4_summary_csv_has_a_verdict_per_axis_beside_the_results(wheel_only, on_
             "pass" if r.rigid_base.margins[axis]["pass"] else "fail")
     assert by_axis["Fz"]["axis_verdict_rigid_base"] == "pass"
     assert by_axis["Fz"]["verdict_rigid_base"] == "fail"
+
+
+# ----------------------------------------------------------------------------------
+# 22. A very stiff structure keeps the isolator's modes
+# ----------------------------------------------------------------------------------
+
+def _rigid_structure(stiffness=None):
+    from hexlin.structure import rigid
+
+    return rigid(mass=50.0, inertia=[2.0, 2.0, 3.0], cm=[0.0, 0.0, -0.3],
+                 stiffness=stiffness)
+
+
+def test_22_a_penalty_mount_gives_the_rigid_ground_natural_frequencies():
+    """1e15 N/m (and N m/rad) springs to ground: the structure is rigid ground to within
+    m_payload / k, so the coupled modes below the mount's own (~1e6 Hz) are the
+    isolator's rigid-ground ones (relative 1e-6: the penalty shifts them by ~1e-12, the
+    eigenvalues of A, whose norm is ~1e15, are accurate to ~1e-8 relative here)."""
+    from hexlin.budget import OnStructure
+    from hexlin.structure import couple
+
+    iso = hexlin.linearize(hexlin.preset("hexapod2"))
+    rigid_ground = iso.natural_frequencies()
+    assert rigid_ground.min() > 2.0 and len(rigid_ground) == 6
+    stiff = _rigid_structure([1e15] * 6)
+    fn = couple(iso, stiff).natural_frequencies()
+    low = fn[fn < 1e3]
+    assert len(low) == 6 and fn[fn >= 1e3].min() > 1e5
+    np.testing.assert_allclose(low, rigid_ground, rtol=1e-6)
+    # what the budget reads as the modes (nearest mode of a peak)
+    np.testing.assert_allclose(OnStructure(iso, stiff).modes().frequencies_hz[:6],
+                               rigid_ground, rtol=1e-6)
+
+
+def test_22_a_free_structure_drops_exactly_its_rigid_body_modes():
+    from hexlin.structure import couple
+
+    iso = hexlin.linearize(hexlin.preset("hexapod2"))
+    for stiffness, n_free in ((None, 6), ([1e6, 1e6, 1e6, 0.0, 0.0, 0.0], 3)):
+        system = couple(iso, _rigid_structure(stiffness))
+        assert system.structure.rigid_body_modes == n_free
+        poles = system.poles()
+        assert np.abs(poles[:2 * n_free]).max() < 1e-5  # zero to round-off (rad/s)
+        fn = system.natural_frequencies()
+        # 12 DOF (payload and body) less the rigid-body motions, all lightly damped
+        assert len(fn) == 12 - n_free and fn.min() > 1.0

@@ -34,8 +34,6 @@ from ..errors import ModelError, shown
 from .description import Structure, load_structure
 from .ports import joint_maps, joint_ports, wrench_about_G
 
-#: Poles smaller than this fraction of the largest are rigid-body motions (zero).
-RIGID_BODY_TOL = 1e-6
 #: Eigenvalues of a residual flexibility below this fraction of its largest are zero.
 RESIDUAL_RANK_TOL = 1e-13
 #: Input groups of a coupled system.
@@ -568,11 +566,18 @@ class CoupledSystem:
         return np.abs(self._oscillatory()) / (2 * np.pi)
 
     def _oscillatory(self) -> np.ndarray:
-        """Poles with imaginary part > 0, sorted; rigid-body poles (zero to round-off:
-        below 1e-6 of the largest) left out."""
-        p = self.poles()
-        scale = max(np.abs(p).max(initial=0.0), 1e-300)
-        osc = p[(p.imag > 0) & (np.abs(p) > RIGID_BODY_TOL * scale)]
+        """Poles with imaginary part > 0, sorted; the rigid-body poles left out.
+
+        The isolator on rigid ground has none (its K is regular), and its payload follows
+        any rigid motion of the structure without strain, so the coupled system has as
+        many rigid-body motions as the structure (:attr:`Structure.rigid_body_modes`),
+        each a double pole at zero: the ``2 n`` smallest poles, zero to round-off. They are
+        counted, not recognised by size: against the largest pole, a stiff mount (1e15 N/m
+        penalty springs, poles near 3e6 Hz) made the isolator's own 2.5 Hz modes look like
+        round-off."""
+        p = self.poles()  # sorted by magnitude
+        osc = p[2 * self.structure.rigid_body_modes:]
+        osc = osc[osc.imag > 0]
         return osc[np.argsort(np.abs(osc), kind="stable")]
 
     def damping_ratios(self) -> np.ndarray:

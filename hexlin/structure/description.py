@@ -225,8 +225,13 @@ class Structure:
     @property
     def free(self) -> bool:
         """Whether the structure has rigid-body motions (K singular)."""
+        return self.rigid_body_modes > 0
+
+    @property
+    def rigid_body_modes(self) -> int:
+        """Number of rigid-body motions: eigenvalues of K at most 1e-12 of its largest."""
         w = np.linalg.eigvalsh(self.K)
-        return bool(w.min() <= 1e-12 * max(w.max(), 1e-300))
+        return int(np.sum(w <= 1e-12 * max(w.max(), 1e-300)))
 
     def interface_map(self, reference_point) -> np.ndarray:
         """``Tz`` with base motion at G ``z = Tz x`` (its transpose loads the structure).
