@@ -66,7 +66,7 @@ def test_3_exact_zero_ratios_are_inf_in_the_summary_and_csv(wheel_only, on_panel
                  for row in csv.reader(io.StringIO(text)) for cell in row}
         assert not cells & {"400.0", "-400.0"}
     fz = [row for row in rows(on_panel) if row["axis"] == "Fz"][0]
-    assert fz["change_db"] == "inf" and fz["insertion_loss_band_db"] == "-inf"
+    assert fz["change_db"] == "inf" and fz["insertion_loss_vs_rigid_hard_mount_db"] == "-inf"
     assert float(fz["change_db"]) == np.inf  # what a CSV reader makes of it
     fz_line = [line for line in on_panel.summary().splitlines()
                if line.split()[:1] == ["Fz"]][0]
@@ -152,3 +152,31 @@ def test_22_a_free_structure_drops_exactly_its_rigid_body_modes():
         fn = system.natural_frequencies()
         # 12 DOF (payload and body) less the rigid-body motions, all lightly damped
         assert len(fn) == 12 - n_free and fn.min() > 1.0
+
+
+# ----------------------------------------------------------------------------------
+# 2. On a structure the insertion loss is named for its reference
+# ----------------------------------------------------------------------------------
+
+def test_2_insertion_loss_on_a_structure_is_named_against_the_rigid_hard_mount(wheel_only,
+                                                                             on_panel):
+    from hexlin.budget import spectra
+
+    r = on_panel.results[0]
+    # the reference is the source hard-mounted on rigid ground, whatever the structure
+    assert r.band_rms_hard == r.rigid_base.band_rms_hard
+    name = "insertion_loss_vs_rigid_hard_mount_db"
+    table = on_panel.csv_tables()
+    header = next(csv.reader(io.StringIO(table["budget_summary.csv"])))
+    assert name in header and "insertion_loss_band_db" not in header
+    fx = [row for row in rows(on_panel) if row["axis"] == "Fx"][0]
+    assert float(fx[name]) == pytest.approx(
+        float(spectra.db20(r.band_rms_hard["Fx"] / r.band_rms["Fx"])), abs=1e-9)
+    spectra_header = next(csv.reader(io.StringIO(table["budget_spectra.csv"])))
+    assert f"Fx_{name}" in spectra_header and "Fx_insertion_loss_db" not in spectra_header
+    text = on_panel.summary()
+    assert "IL vs rigid hard" in text and "hard-mounted on rigid ground" in text
+    assert "hard-mounted on rigid ground" in on_panel.to_dict()["units"]["insertion_loss"]
+    # on rigid ground the name stays
+    assert "insertion_loss_band_db" in rows(wheel_only)[0]
+    assert "IL (dB)" in wheel_only.summary()

@@ -11,6 +11,12 @@ import numpy as np
 from ..conventions import OUTPUTS, ZERO_DB
 from . import spectra
 
+#: On a structure: the insertion loss's name in the tables, for what it is (the reference
+#: is the source hard-mounted on rigid ground, not on the structure).
+IL_ON_STRUCTURE = "insertion_loss_vs_rigid_hard_mount_db"
+#: The note under a summary table on a structure.
+IL_NOTE = ("IL vs rigid hard: 20 log10(hard-mounted on rigid ground / isolated on the "
+           "structure); hard RMS: on rigid ground")
 #: The note under a summary table that shows an infinite dB value.
 INF_NOTE = ("inf, -inf: a dB ratio with an exact zero, e.g. margin inf = nothing "
             "transmitted; budget.json holds +-400")
@@ -331,7 +337,9 @@ class Budget:
                       "margin": "dB, 20 log10(mask/level)",
                       **({} if self.base is None else
                          {"acceleration": "m/s^2 (rad/s^2 for a rotation), ASD per sqrt(Hz)",
-                          "change": "dB, 20 log10(on the structure / on rigid ground)"})},
+                          "change": "dB, 20 log10(on the structure / on rigid ground)",
+                          "insertion_loss": "dB, 20 log10(hard-mounted on rigid ground / "
+                                            "isolated on the structure)"})},
             "base": self.base,
             "sources": [describe_source(s) for s in self.sources],
             "requirement": None if self.requirement is None else self.requirement.to_dict(),
@@ -381,8 +389,10 @@ class Budget:
                             and rigid.verdict else ""))
             width = max(4, *(len(a) for a in r.outputs))
             compare = (f" {'rigid base':>11} {'change dB':>9}" if rigid is not None else "")
+            il = "IL vs rigid hard" if rigid is not None else "IL (dB)"
             lines.append(f"  {'axis':<{width}} {'band RMS':>11}{compare} {'hard RMS':>11} "
-                         f"{'IL (dB)':>8} {'margin (dB)':>11}")
+                         f"{il:>8} {'margin (dB)':>11}")
+            ilw = len(il) if rigid is not None else 8
             for axis in r.outputs:
                 m = r.margins.get(axis, {}).get("worst_margin_db")
                 shown_db = [] if m is None else [_db(m)]
@@ -396,11 +406,13 @@ class Budget:
                     text += f" {'-':>11} {'-':>9}"
                 if base:
                     shown_db.append(_db(r.insertion_loss_band_db[axis]))
-                    text += f" {r.band_rms_hard[axis]:11.4g} {shown_db[-1]:8.2f} {mtext}"
+                    text += f" {r.band_rms_hard[axis]:11.4g} {shown_db[-1]:{ilw}.2f} {mtext}"
                 else:
-                    text += f" {'-':>11} {'-':>8} {mtext}"
+                    text += f" {'-':>11} {'-':>{ilw}} {mtext}"
                 infinite = infinite or any(np.isinf(shown_db))
                 lines.append(text)
+        if any(r.rigid_base is not None for r in self.results):
+            lines.append(f"  ({IL_NOTE})")
         if infinite:
             lines.append(f"  ({INF_NOTE})")
         return "\n".join(lines)
@@ -430,7 +442,8 @@ def _spectra_csv(results) -> str:
     for r in results:
         quantities = [("asd", r.asd, r.outputs), ("asd_hard", r.asd_hard, OUTPUTS),
                       ("cumulative_rms", r.cumulative_rms, r.outputs),
-                      ("insertion_loss_db", r.insertion_loss_db, OUTPUTS),
+                      ("insertion_loss_db" if r.rigid_base is None else IL_ON_STRUCTURE,
+                       r.insertion_loss_db, OUTPUTS),
                       ("envelope", r.envelope, r.outputs),
                       ("envelope_hard", r.envelope_hard, OUTPUTS)]
         if r.rigid_base is not None:
@@ -443,7 +456,7 @@ def _spectra_csv(results) -> str:
                 name = f"{axis}_{quantity}"
                 header.append(f"{r.label} {name}" if prefix else name)
                 columns.append(array[:, k])
-                cells.append(_db_cell if quantity == "insertion_loss_db"
+                cells.append(_db_cell if quantity.startswith("insertion_loss")
                              else lambda x: repr(float(x)))
     writer.writerow(header)
     for i, f in enumerate(results[0].frequency_hz):
@@ -477,7 +490,8 @@ def _summary_csv(results) -> str:
     buffer, writer = _writer()
     coupled = any(r.rigid_base is not None for r in results)
     writer.writerow(["result", "bc", "axis", "band_rms", "band_rms_hard", "band_rms_broadband",
-                     "band_rms_lines", "insertion_loss_band_db", "worst_margin_db",
+                     "band_rms_lines", IL_ON_STRUCTURE if coupled else "insertion_loss_band_db",
+                     "worst_margin_db",
                      "axis_verdict", "verdict"]
                     + (["band_rms_rigid_base", "change_db", "axis_verdict_rigid_base",
                         "verdict_rigid_base"] if coupled else []))
