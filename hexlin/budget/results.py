@@ -8,8 +8,37 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..conventions import OUTPUTS
+from ..conventions import OUTPUTS, ZERO_DB
 from . import spectra
+
+#: On a structure: the insertion loss's name in the tables, for what it is (the reference
+#: is the source hard-mounted on rigid ground, not on the structure).
+IL_ON_STRUCTURE = "insertion_loss_vs_rigid_hard_mount_db"
+#: The note under a summary table on a structure.
+IL_NOTE = ("IL vs rigid hard: 20 log10(hard-mounted on rigid ground / isolated on the "
+           "structure); hard RMS: on rigid ground")
+#: The note under a summary table that shows an infinite dB value.
+INF_NOTE = ("inf, -inf: a dB ratio with an exact zero, e.g. margin inf = nothing "
+            "transmitted; budget.json holds +-400")
+
+
+def _db(value) -> float:
+    """A dB value as shown in the summary and CSV tables: the +-400 dB that stand for a
+    ratio with an exact zero (:func:`spectra.db20`, clipped there) as +-inf."""
+    v = float(value)
+    return np.inf if v >= -ZERO_DB else (-np.inf if v <= ZERO_DB else v)
+
+
+def _db_cell(value) -> str:
+    """CSV text of a dB value (``inf`` / ``-inf`` for a ratio with an exact zero)."""
+    return repr(_db(value))
+
+
+def _axis_verdict(result, axis) -> str:
+    """``pass`` / ``fail`` of one axis against the requirement; "" when it has no limit
+    on that axis (or only a mask of a kind the sources do not produce)."""
+    ok = result.margins.get(axis, {}).get("pass")
+    return "" if ok is None else ("pass" if ok else "fail")
 
 
 def _axes(array, names=OUTPUTS) -> dict:
@@ -249,11 +278,20 @@ class BudgetResult:
         Returns
         -------
         matplotlib.figure.Figure
+
+        Raises
+        ------
+        hexlin.errors.ModelError
+            For a kind the sources leave empty (``spectra`` and ``cumulative`` without a
+            broadband source, ``lines`` without wheel or tonal lines, ``waterfall``
+            without a wheel), naming the kinds available.
         """
         from . import plot
+        plot.check_kind(kind, ("spectra", "cumulative", "lines", "waterfall"),
+                        plot.available_kinds(bool(np.any(self.csd)),
+                                             bool(self.waterfalls or self.tonals),
+                                             bool(self.waterfalls)))
         if kind == "waterfall":
-            if not self.waterfalls:
-                raise ValueError("no wheel sources: nothing to draw as a waterfall")
             return self.waterfalls[0].plot(axis=axis, **kwargs)
         return plot.plot_results([self], kind=kind, **kwargs)
 
@@ -299,7 +337,9 @@ class Budget:
                       "margin": "dB, 20 log10(mask/level)",
                       **({} if self.base is None else
                          {"acceleration": "m/s^2 (rad/s^2 for a rotation), ASD per sqrt(Hz)",
-                          "change": "dB, 20 log10(on the structure / on rigid ground)"})},
+                          "change": "dB, 20 log10(on the structure / on rigid ground)",
+                          "insertion_loss": "dB, 20 log10(hard-mounted on rigid ground / "
+                                            "isolated on the structure)"})},
             "base": self.base,
             "sources": [describe_source(s) for s in self.sources],
             "requirement": None if self.requirement is None else self.requirement.to_dict(),
@@ -319,14 +359,28 @@ class Budget:
         Returns
         -------
         matplotlib.figure.Figure
+
+        Raises
+        ------
+        hexlin.errors.ModelError
+            For a kind the sources leave empty (``spectra`` and ``cumulative`` without a
+            broadband source, ``lines`` without wheel or tonal lines), naming the kinds
+            available.
         """
-        from .plot import plot_results
+        from .plot import available_kinds, check_kind, plot_results
+        from .sources import BroadbandSource
+        broadband = [isinstance(s, BroadbandSource) for s in self.sources]
+        check_kind(kind, ("spectra", "cumulative", "lines"),
+                   available_kinds(any(broadband), not all(broadband)))
         return plot_results(self.results, kind=kind, requirement=self.requirement, **kwargs)
 
     def summary(self) -> str:
         """A plain-text table: band RMS, insertion loss, worst margin per output; on a
-        structure also the rigid-base band RMS and the change against it (dB)."""
+        structure also the rigid-base band RMS and the change against it (dB). A dB
+        ratio with an exact zero (+-400 in ``budget.json``) is shown as inf / -inf, with a
+        note line saying so."""
         lines = []
+        infinite = False
         for r in self.results:
             rigid = r.rigid_base
             lines.append(f"{r.label}: band {r.band_hz[0]:g}-{r.band_hz[1]:g} Hz"
@@ -335,28 +389,39 @@ class Budget:
                             and rigid.verdict else ""))
             width = max(4, *(len(a) for a in r.outputs))
             compare = (f" {'rigid base':>11} {'change dB':>9}" if rigid is not None else "")
+            il = "IL vs rigid hard" if rigid is not None else "IL (dB)"
             lines.append(f"  {'axis':<{width}} {'band RMS':>11}{compare} {'hard RMS':>11} "
-                         f"{'IL (dB)':>8} {'margin (dB)':>11}")
+                         f"{il:>8} {'margin (dB)':>11}")
+            ilw = len(il) if rigid is not None else 8
             for axis in r.outputs:
                 m = r.margins.get(axis, {}).get("worst_margin_db")
-                mtext = f"{m:11.2f}" if m is not None else f"{'-':>11}"
+                shown_db = [] if m is None else [_db(m)]
+                mtext = f"{_db(m):11.2f}" if m is not None else f"{'-':>11}"
                 base = axis in OUTPUTS
                 text = f"  {axis:<{width}} {r.band_rms[axis]:11.4g}"
                 if rigid is not None and base:
-                    text += f" {rigid.band_rms[axis]:11.4g} {r.change_db[axis]:9.2f}"
+                    shown_db.append(_db(r.change_db[axis]))
+                    text += f" {rigid.band_rms[axis]:11.4g} {shown_db[-1]:9.2f}"
                 elif rigid is not None:
                     text += f" {'-':>11} {'-':>9}"
                 if base:
-                    text += (f" {r.band_rms_hard[axis]:11.4g} "
-                             f"{r.insertion_loss_band_db[axis]:8.2f} {mtext}")
+                    shown_db.append(_db(r.insertion_loss_band_db[axis]))
+                    text += f" {r.band_rms_hard[axis]:11.4g} {shown_db[-1]:{ilw}.2f} {mtext}"
                 else:
-                    text += f" {'-':>11} {'-':>8} {mtext}"
+                    text += f" {'-':>11} {'-':>{ilw}} {mtext}"
+                infinite = infinite or any(np.isinf(shown_db))
                 lines.append(text)
+        if any(r.rigid_base is not None for r in self.results):
+            lines.append(f"  ({IL_NOTE})")
+        if infinite:
+            lines.append(f"  ({INF_NOTE})")
         return "\n".join(lines)
 
     def csv_tables(self) -> dict:
         """CSV texts: ``budget_spectra.csv``, ``budget_lines.csv``, ``budget_summary.csv``
-        and (with a requirement) ``budget_margins.csv``."""
+        and (with a requirement) ``budget_margins.csv``; dB cells with an exact zero in
+        the ratio read ``inf`` / ``-inf``, and the summary has a pass/fail per axis
+        (``axis_verdict``) beside the result's ``verdict``."""
         tables = {"budget_spectra.csv": _spectra_csv(self.results),
                   "budget_lines.csv": _lines_csv(self.results),
                   "budget_summary.csv": _summary_csv(self.results)}
@@ -373,11 +438,12 @@ def _writer():
 def _spectra_csv(results) -> str:
     buffer, writer = _writer()
     prefix = len(results) > 1
-    header, columns = ["frequency_hz"], []
+    header, columns, cells = ["frequency_hz"], [], []
     for r in results:
         quantities = [("asd", r.asd, r.outputs), ("asd_hard", r.asd_hard, OUTPUTS),
                       ("cumulative_rms", r.cumulative_rms, r.outputs),
-                      ("insertion_loss_db", r.insertion_loss_db, OUTPUTS),
+                      ("insertion_loss_db" if r.rigid_base is None else IL_ON_STRUCTURE,
+                       r.insertion_loss_db, OUTPUTS),
                       ("envelope", r.envelope, r.outputs),
                       ("envelope_hard", r.envelope_hard, OUTPUTS)]
         if r.rigid_base is not None:
@@ -390,9 +456,11 @@ def _spectra_csv(results) -> str:
                 name = f"{axis}_{quantity}"
                 header.append(f"{r.label} {name}" if prefix else name)
                 columns.append(array[:, k])
+                cells.append(_db_cell if quantity.startswith("insertion_loss")
+                             else lambda x: repr(float(x)))
     writer.writerow(header)
     for i, f in enumerate(results[0].frequency_hz):
-        writer.writerow([repr(float(f))] + [repr(float(c[i])) for c in columns])
+        writer.writerow([repr(float(f))] + [cell(c[i]) for c, cell in zip(columns, cells)])
     return buffer.getvalue()
 
 
@@ -422,9 +490,11 @@ def _summary_csv(results) -> str:
     buffer, writer = _writer()
     coupled = any(r.rigid_base is not None for r in results)
     writer.writerow(["result", "bc", "axis", "band_rms", "band_rms_hard", "band_rms_broadband",
-                     "band_rms_lines", "insertion_loss_band_db", "worst_margin_db", "verdict"]
-                    + (["band_rms_rigid_base", "change_db", "verdict_rigid_base"]
-                       if coupled else []))
+                     "band_rms_lines", IL_ON_STRUCTURE if coupled else "insertion_loss_band_db",
+                     "worst_margin_db",
+                     "axis_verdict", "verdict"]
+                    + (["band_rms_rigid_base", "change_db", "axis_verdict_rigid_base",
+                        "verdict_rigid_base"] if coupled else []))
     for r in results:
         for axis in r.outputs:
             m = r.margins.get(axis, {}).get("worst_margin_db")
@@ -432,12 +502,13 @@ def _summary_csv(results) -> str:
             row = [r.label, r.bc, axis, repr(r.band_rms[axis]),
                    repr(r.band_rms_hard[axis]) if base else "",
                    repr(r.band_rms_broadband[axis]), repr(r.band_rms_lines[axis]),
-                   repr(r.insertion_loss_band_db[axis]) if base else "",
-                   "" if m is None else repr(m), r.verdict or ""]
+                   _db_cell(r.insertion_loss_band_db[axis]) if base else "",
+                   "" if m is None else _db_cell(m), _axis_verdict(r, axis), r.verdict or ""]
             if coupled:
                 rigid = r.rigid_base
-                row += ([repr(rigid.band_rms[axis]), repr(r.change_db[axis]),
-                         rigid.verdict or ""] if rigid is not None and base else ["", "", ""])
+                row += ([repr(rigid.band_rms[axis]), _db_cell(r.change_db[axis]),
+                         _axis_verdict(rigid, axis), rigid.verdict or ""]
+                        if rigid is not None and base else ["", "", "", ""])
             writer.writerow(row)
     return buffer.getvalue()
 
@@ -453,5 +524,5 @@ def _margins_csv(results) -> str:
             for f, level, mask, margin in zip(m["frequency_hz"], m["level"], m["mask"],
                                               m["margin_db"]):
                 writer.writerow([r.label, axis, m["kind"], repr(f), repr(level), repr(mask),
-                                 repr(margin)])
+                                 _db_cell(margin)])
     return buffer.getvalue()
