@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from conftest import PRESET_HEXAPODS, random_manipulators
+from conftest import PRESET_HEXAPODS, assert_transfer_close, random_manipulators
 from hexlin.description.geometry import TABLE2_STRUT, hexapod_links, preset
 from hexlin.engines import linearize
 from hexlin.conventions import MOTIONS
@@ -305,7 +305,7 @@ def test_state_space_matches_the_vectorised_transfer_matrix():
 def test_printed_moment_definition_drops_the_joint_couples():
     physical = linearize(preset("hexapod2")).transfer_matrix([1e3]).H[0]
     printed = linearize(preset("hexapod2"), joint_moments=False).transfer_matrix([1e3]).H[0]
-    np.testing.assert_allclose(physical[:3], printed[:3], rtol=1e-12)
+    assert_transfer_close(printed[None, :3], physical[None, :3], rtol=1e-12)
     # pin-slider: the plateau lives in the joint couples; without them M rolls off
     assert abs(printed[3, 3]) < 0.1 * abs(physical[3, 3])
 

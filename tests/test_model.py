@@ -6,6 +6,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from conftest import assert_transfer_close
 from hexlin.errors import ModelError
 from hexlin.description.geometry import TABLE2_STRUT, hexapod_links, preset, resolve_lengths
 from hexlin.description.toml import load_model, model_from_dict
@@ -203,8 +204,8 @@ def test_the_resolved_model_in_bode_json_loads_back(name):
     data = json.loads(json.dumps(original.to_dict()))
     again = model_from_dict(data)
     f = [0.5, 5.0, 500.0]
-    np.testing.assert_allclose(linearize(again).transfer_matrix(f).H,
-                               linearize(original).transfer_matrix(f).H, rtol=1e-13, atol=1e-16)
+    assert_transfer_close(linearize(again).transfer_matrix(f).H,
+                          linearize(original).transfer_matrix(f).H, rtol=1e-13)
     assert again.to_dict() == original.to_dict()
 
 
