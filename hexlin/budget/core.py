@@ -166,6 +166,8 @@ class OnStructure:
         self.structure_outputs = tuple(self.system.signals("output")["structure_acceleration"])
         self.outputs = tuple(OUTPUTS) + self.structure_outputs
         self.output_groups = (len(OUTPUTS), len(self.structure_outputs))
+        #: The groups of :attr:`GROUPS` this structure has signals in.
+        self.groups = self.GROUPS if self.structure_outputs else self.GROUPS[:1]
         self.frf = self.structure.kind == "frf"
 
     def check_band(self, band_hz) -> None:
@@ -195,12 +197,12 @@ class OnStructure:
         """
         f = np.asarray(frequency_hz, float)
         if not self.frf:
-            return self.system.transfer_matrix(f, outputs=self.GROUPS)
+            return self.system.transfer_matrix(f, outputs=self.groups)
         grid = self.structure.frequency_hz
         inside = (f >= grid[0] * (1 - 1e-12)) & (f <= grid[-1] * (1 + 1e-12))
         H = np.zeros((len(f), len(self.outputs), 6), dtype=complex)
         if np.any(inside):
-            H[inside] = self.system.transfer_matrix(f[inside], outputs=self.GROUPS).H
+            H[inside] = self.system.transfer_matrix(f[inside], outputs=self.groups).H
         return FrequencyResponse(frequency_hz=f, H=H, outputs=tuple(
             f"base_{c}" for c in OUTPUTS) + self.structure_outputs)
 
@@ -222,7 +224,7 @@ class OnStructure:
             return None
         import control
 
-        ss = self.system.state_space(inputs="payload_wrench", outputs=list(self.GROUPS))
+        ss = self.system.state_space(inputs="payload_wrench", outputs=list(self.groups))
         A, B, C, D = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C, ss.D))
         return control.ss(*balance(A, B, C), D, inputs=ss.input_labels,
                           outputs=ss.output_labels)

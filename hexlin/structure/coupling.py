@@ -172,6 +172,14 @@ class CoupledSystem:
         out = []
         for item in items:
             if item in groups:
+                if not groups[item]:
+                    st = self.structure
+                    raise ModelError(
+                        f"{kind}s: {item} has no signals on the structure {shown(st.name, 40)}: "
+                        "it has no [structure.outputs] table (its output DOFs); add one "
+                        + ("(a list of names, one per row of the npz's outputs)"
+                           if st.kind == "modal" else "(name = DOF index)")
+                        + f" or choose among {', '.join(g for g in groups if groups[g])}")
                 out += [(item, k, name) for k, name in enumerate(groups[item])]
             elif item in index:
                 out.append((*index[item], item))
