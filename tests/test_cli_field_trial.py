@@ -50,3 +50,113 @@ def test_28_structure_acceleration_without_outputs_table_cli(tmp_path, capsys):
     assert err.count("\n") == 1 and "[structure.outputs]" in err, err
     assert err.startswith("hexlin.bode: error: outputs: structure_acceleration")
     assert not out.exists()
+
+
+# --------------------------------------------------------------- 10: one parser habit
+
+PROGRAMS = {"bode": "hexlin.cli.bode", "plateau": "hexlin.cli.plateau",
+            "budget": "hexlin.cli.budget", "design": "hexlin.cli.design"}
+
+
+def _main(name):
+    import importlib
+
+    return importlib.import_module(PROGRAMS[name]).main
+
+
+@pytest.mark.parametrize("name", sorted(PROGRAMS))
+def test_10_version_is_printed_before_required_arguments(name, capsys):
+    assert _main(name)(["--version"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == f"hexlin {hexlin.__version__}\n"
+    assert captured.err == ""
+
+
+def test_10_version_from_the_entry_points():
+    import subprocess
+    import sys
+
+    for name in ("budget", "design", "plateau"):
+        result = subprocess.run([sys.executable, "-m", f"hexlin.{name}", "--version"],
+                                capture_output=True, text=True, timeout=120, cwd=ROOT)
+        assert (result.returncode, result.stdout, result.stderr) == (
+            0, f"hexlin {hexlin.__version__}\n", ""), name
+
+
+@pytest.mark.parametrize("name", sorted(PROGRAMS))
+def test_10_help_has_no_rst_markup(name, capsys):
+    assert _main(name)(["--help"]) == 0
+    text = capsys.readouterr().out
+    assert "--version" in text and "--list-examples" in text
+    assert "``" not in text
+    assert not any(f":{role}:`" in text for role in ("func", "class", "meth", "mod", "data"))
+
+
+def test_10_plain_help_keeps_the_words():
+    from hexlin.cli.common import plain_help
+
+    assert (plain_help("writes ``bode.csv``; see :func:`~hexlin.cli.bode.run` and "
+                       ":class:`hexlin.ModelError`")
+            == "writes bode.csv; see hexlin.cli.bode.run and hexlin.ModelError")
+
+
+def test_10_readme_bode_usage_lists_every_option():
+    from hexlin.cli.bode import build_parser
+
+    readme = (ROOT / "README.md").read_text()
+    usage = readme.split("## `python -m hexlin.bode`", 1)[1].split("```", 2)[1]
+    for action in build_parser()._actions:
+        long = [o for o in action.option_strings if o.startswith("--")]
+        if long and long[0] not in ("--help", "--version", "--list-examples"):
+            assert long[0] in usage, long[0]
+
+
+# ---------------------------------------------------------- 11: shipped example files
+
+def test_11_list_examples(capsys):
+    from hexlin.budget import example_names
+
+    names = example_names()
+    assert "wheel_sources.toml" in names and "all_sources.toml" in names
+    for name in sorted(PROGRAMS):
+        assert _main(name)(["--list-examples"]) == 0
+        assert capsys.readouterr().out.split() == [f"example:{n}" for n in names]
+
+
+def test_11_example_files_on_the_command_line(tmp_path, capsys):
+    from hexlin.cli.budget import main as budget_main
+
+    out = tmp_path / "budget"
+    assert budget_main(["hexapod2", "--sources", "example:wheel_sources.toml", "--requirement",
+                        "example:wheel_requirement.toml", "--points", "50",
+                        "--out", str(out)]) == 0, capsys.readouterr().err
+    assert (out / "budget.json").exists()
+
+
+@pytest.mark.parametrize("name,args,option", [
+    ("budget", ["hexapod2", "--sources", "example:wheel.toml"], "--sources"),
+    ("budget", ["hexapod2", "--sources", "example:all_sources.toml", "--requirement",
+                "example:nope"], "--requirement"),
+    ("budget", ["hexapod2", "--sources", "example:all_sources.toml", "--base",
+                "example:nope"], "--base"),
+    ("bode", ["hexapod2", "--base", "example:panel"], "--base"),
+    ("bode", ["example:hexapod2.toml"], "model"),
+    ("plateau", ["example:bipod.toml"], "model"),
+    ("design", ["example:study.toml"], "study"),
+])
+def test_11_unknown_example_is_one_line(tmp_path, capsys, name, args, option):
+    from hexlin.budget import example_names
+
+    assert _main(name)([*args, "--out" if name != "plateau" else "-o",
+                        str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"argument {option}: unknown example" in err, err
+    assert all(f"example:{n}" in err for n in example_names())
+    assert not (tmp_path / "out").exists()
+
+
+def test_11_api_example_path_names_the_valid_files():
+    from hexlin.budget import example_path
+
+    with pytest.raises(ModelError, match="wheel_sources.toml"):
+        example_path("wheel.toml")

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..errors import ModelError, shown
 from .core import DEFAULT_BAND_HZ, DEFAULT_POINTS, OnStructure, analyse, budget, frequency_grid
 from .requirement import Mask, Requirement, load_requirement, requirement_from_dict
 from .results import Budget, BudgetResult, TonalResult, WaterfallResult
@@ -31,23 +32,46 @@ from .sources import (BroadbandSource, Line, TonalSource, WheelSource, equivalen
 DATA = Path(__file__).resolve().parent / "data"
 
 
+def example_names() -> list:
+    """Names of the example files shipped in ``hexlin/budget/data`` (for
+    :func:`example_path`, and ``example:NAME`` on the command lines).
+
+    Returns
+    -------
+    list of str
+        Sorted.
+    """
+    return sorted(p.name for p in DATA.iterdir()
+                  if p.is_file() and p.suffix in (".toml", ".csv"))
+
+
 def example_path(name: str) -> Path:
     """Path of an example file shipped in ``hexlin/budget/data``.
 
     Parameters
     ----------
     name : str
-        E.g. ``wheel_sources.toml``, ``wheel_requirement.toml``, ``broadband_asd.csv``.
+        E.g. ``wheel_sources.toml``, ``wheel_requirement.toml``, ``broadband_asd.csv``
+        (:func:`example_names` lists them).
 
     Returns
     -------
     pathlib.Path
+
+    Raises
+    ------
+    ModelError
+        For a name that is not one of :func:`example_names`.
     """
+    names = example_names()
+    if name not in names:
+        raise ModelError(f"example: unknown example file {shown(name, 40)}; valid: "
+                         + ", ".join(names))
     return DATA / name
 
 
 __all__ = ["DEFAULT_BAND_HZ", "DEFAULT_POINTS", "BroadbandSource", "Budget", "BudgetResult",
            "Line", "Mask", "OnStructure", "Requirement", "TonalResult", "TonalSource",
            "WaterfallResult", "WheelSource", "analyse", "budget", "equivalent_wrench",
-           "example_path", "frequency_grid", "load_requirement", "load_sources",
+           "example_names", "example_path", "frequency_grid", "load_requirement", "load_sources",
            "requirement_from_dict", "sources_from_dict"]

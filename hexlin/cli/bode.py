@@ -36,7 +36,7 @@ def build_parser() -> common.Parser:
                     "manipulator; writes bode.png, bode.csv and bode.json and prints the "
                     "natural frequencies.")
     parser.add_argument(
-        "model", nargs="?", default=None,
+        "model", nargs="?", default=None, type=common.input_file,
         help=f"a preset ({', '.join(PRESETS)}) or a .toml model file; default: the paper's "
              f"conic {DEFAULT_MODEL} analysed with both boundary conditions")
     parser.add_argument(
@@ -79,18 +79,18 @@ def build_parser() -> common.Parser:
              "are drawn as markers, added to bode.json under 'validation' and written to "
              "bode_validation.csv (Ctrl-C keeps the points already computed)")
     parser.add_argument(
-        "--base", default=None, metavar="FILE",
+        "--base", default=None, metavar="FILE", type=common.input_file,
         help="a structure file (.toml, README 'The isolator on a structure') the base "
              "stands on instead of rigid ground; then --inputs takes payload_wrench, "
              "structure_force and --outputs base_wrench, structure_acceleration, "
-             "structure_motion, payload_motion, payload_acceleration")
+             "structure_motion, payload_motion, payload_acceleration; example:NAME for a "
+             "shipped example file (--list-examples)")
     parser.add_argument("--geometry", action="store_true",
                         help="also draw the model in 3D (geometry.png): payload CM, pins, base "
                              "joints, struts; struts pointing away from the base in red")
     parser.add_argument("--out", default="hexlin-output", type=Path,
                         help="output folder (default ./hexlin-output); bode.json, bode.csv "
                              "and bode.png are written there")
-    parser.add_argument("--version", action="version", version=f"hexlin {__version__}")
     return parser
 
 

@@ -32,12 +32,14 @@ def build_parser() -> common.Parser:
                     "broadband sources), band RMS, insertion loss against the hard-mounted "
                     "source and margins against a requirement; writes budget.json, CSV "
                     "tables and PNG figures.")
-    parser.add_argument("models", nargs="+", metavar="MODEL",
+    parser.add_argument("models", nargs="+", metavar="MODEL", type=common.input_file,
                         help=f"a preset ({', '.join(PRESETS)}) or a .toml model file; several "
                              "are analysed side by side")
-    parser.add_argument("--sources", required=True, type=Path,
-                        help="sources TOML file ([[sources]] tables, see the README)")
-    parser.add_argument("--requirement", type=Path, default=None,
+    parser.add_argument("--sources", required=True, type=common.input_file, metavar="FILE",
+                        help="sources TOML file ([[sources]] tables, see the README); "
+                             "example:NAME for a shipped example file, e.g. "
+                             "example:wheel_sources.toml (--list-examples lists them)")
+    parser.add_argument("--requirement", type=common.input_file, default=None, metavar="FILE",
                         help="requirement TOML file (masks per base output, or per structure "
                          "output with --base; band-RMS limits)")
     parser.add_argument("--bc", choices=BC_CHOICES, default="model",
@@ -49,7 +51,7 @@ def build_parser() -> common.Parser:
                              "(default 1 1000)")
     parser.add_argument("--points", type=int, default=DEFAULT_POINTS,
                         help=f"log-spaced grid points over the band (default {DEFAULT_POINTS})")
-    parser.add_argument("--base", default=None, type=Path, metavar="FILE",
+    parser.add_argument("--base", default=None, type=common.input_file, metavar="FILE",
                         help="a structure file (.toml, README 'The isolator on a structure') "
                              "the base stands on instead of rigid ground: base Fx ... Mz are "
                              "then the coupled base wrench, the structure's accelerations "

@@ -2,6 +2,10 @@
 
 Errors are one line on stderr, ``hexlin.X: error: <field>: <what>``, and exit status 2;
 an interrupt is one line and status 130; a closed stdout (``| head``) is not an error.
+Every parser has ``--version`` (``hexlin X.Y.Z``) and ``--list-examples`` (the example
+files shipped with hexlin), both answered before the required arguments are checked;
+a file argument read through :func:`input_file` takes ``example:NAME`` for one of those
+files. Help text is plain: the RST markup of the docstrings it comes from is removed.
 """
 
 from __future__ import annotations
@@ -9,11 +13,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import re
 import signal
 import sys
 import threading
 import warnings
 
+from .. import __version__
 from ..errors import ModelError, shown
 
 #: Exit status of a bad input or an output that cannot be written.
@@ -24,8 +30,134 @@ EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
 
 
+#: Prefix of a file argument naming an example file shipped with hexlin.
+EXAMPLE_PREFIX = "example:"
+
+_ROLE = re.compile(r":[a-z]+(?::[a-z]+)?:`~?([^`<]*?)(?:\s*<[^>]*>)?`")  # :func:`~a.b`
+_LITERAL = re.compile(r"``(.+?)``")
+
+
+def plain_help(text: str) -> str:
+    """Help text without the RST markup of the docstrings it is built from.
+
+    Parameters
+    ----------
+    text : str
+        Text with RST roles (``:func:`` and the like) and double-backquoted literals.
+
+    Returns
+    -------
+    str
+        The text with the roles' targets and the literals as plain words.
+    """
+    return _LITERAL.sub(r"\1", _ROLE.sub(r"\1", text))
+
+
+def input_file(text: str) -> str:
+    """An argparse ``type`` for a file argument that also takes ``example:NAME``.
+
+    Parameters
+    ----------
+    text : str
+        The argument.
+
+    Returns
+    -------
+    str
+        ``text`` itself, or for ``example:NAME`` the path of that shipped file.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        For an unknown NAME, listing the valid ones (argparse names the option).
+    """
+    if not text.startswith(EXAMPLE_PREFIX):
+        return text
+    from ..budget import example_names, example_path
+
+    name = text[len(EXAMPLE_PREFIX):]
+    try:
+        return str(example_path(name))
+    except ModelError:  # argparse puts "argument <option>: " in front
+        raise argparse.ArgumentTypeError(
+            f"unknown example {shown(name, 40)}; valid: "
+            + ", ".join(EXAMPLE_PREFIX + n for n in example_names())) from None
+
+
+class _Version(argparse.Action):
+    """``--version``: print ``hexlin X.Y.Z`` and stop (status 0) before anything else."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="print hexlin's version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"hexlin {__version__}")
+        parser.exit(0)
+
+
+class _ListExamples(argparse.Action):
+    """``--list-examples``: print the shipped example files' names, one a line, and stop."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="print the names of the example files shipped with hexlin "
+                              f"(use them as {EXAMPLE_PREFIX}NAME in file arguments) "
+                              "and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from ..budget import example_names
+
+        for name in example_names():
+            print(EXAMPLE_PREFIX + name)
+        parser.exit(0)
+
+
+class ParserExit(SystemExit):
+    """``--help``, ``--version`` or ``--list-examples`` answered; :func:`main` returns
+    its status."""
+
+
 class Parser(argparse.ArgumentParser):
-    """argparse whose errors are ModelErrors, so that :func:`main` reports them as one line."""
+    """argparse with hexlin's habits: errors are ModelErrors (one line, exit status 2 in
+    :func:`main`), ``--version`` and ``--list-examples`` on every command line, plain help.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        As for :class:`argparse.ArgumentParser`.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.add_argument("--version", action=_Version)
+        self.add_argument("--list-examples", action=_ListExamples)
+
+    def format_help(self) -> str:
+        """The help text, RST markup removed.
+
+        Returns
+        -------
+        str
+        """
+        return plain_help(super().format_help())
+
+    def exit(self, status=0, message=None):
+        """Stop parsing (after ``--help``, ``--version``, ``--list-examples``).
+
+        Parameters
+        ----------
+        status : int
+        message : str, optional
+            Printed on stderr first.
+
+        Raises
+        ------
+        ParserExit
+        """
+        if message:
+            print(message, end="", file=sys.stderr)
+        raise ParserExit(status)
 
     def error(self, message):
         """Raise the parse error as a ModelError (one line, exit status 2 in :func:`main`).
@@ -114,6 +246,8 @@ def main(prog: str, run, argv=None) -> int:
             warnings.simplefilter("ignore", RuntimeWarning)  # numpy overflow chatter
             warnings.showwarning = warn
             return run(argv)
+    except ParserExit as stop:
+        return stop.code
     except ModelError as error:
         print(f"{prog}: error: {error}", file=sys.stderr)
         return EXIT_ERROR

@@ -27,7 +27,7 @@ def parser() -> common.Parser:
     hexlin.cli.common.Parser
     """
     p = common.Parser(prog="python -m hexlin.design", description=__doc__.split("\n\n")[1])
-    p.add_argument("study", help="study file (TOML)")
+    p.add_argument("study", type=common.input_file, help="study file (TOML)")
     p.add_argument("--out", type=Path, default=Path("hexlin-design"),
                    help="output folder (default hexlin-design)")
     group = p.add_mutually_exclusive_group()

@@ -649,7 +649,7 @@ def _parser() -> common.Parser:
         "units, for example --k 4e3 --m_t 0.5 --I_t 1.52e-2; they override the model's "
         "values. Shear dominance frequency: " + SHEAR_DOMINANCE_DEFINITION + ". Errors: one "
         "line on stderr, exit status 2.")
-    parser.add_argument("model", nargs="?", default="bipod",
+    parser.add_argument("model", nargs="?", default="bipod", type=common.input_file,
                         help="a preset name (default: bipod, the Table 2 bipod) or a TOML "
                         "file; the closed forms need exactly two pin-pin links, the same "
                         "strut, coincident pins and perpendicular directions")
