@@ -160,3 +160,59 @@ def test_11_api_example_path_names_the_valid_files():
 
     with pytest.raises(ModelError, match="wheel_sources.toml"):
         example_path("wheel.toml")
+
+
+# ---------------------------------------------------------- README commands (11, 12)
+
+def _readme_commands():
+    """The README's runnable command lines (code blocks; usage synopses with [...] left out),
+    continuation lines joined."""
+    import re
+
+    blocks = re.findall(r"```[a-z]*\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    lines = []
+    for block in blocks:
+        lines += block.replace("\\\n", " ").splitlines()
+    return [line.strip() for line in lines
+            if line.strip().startswith("python ") and "[" not in line]
+
+
+def _ignored(path: str) -> bool:
+    """Whether a relative folder is ignored by a directory pattern of .gitignore."""
+    import fnmatch
+
+    patterns = [p.strip().rstrip("/") for p in (ROOT / ".gitignore").read_text().splitlines()
+                if p.strip().endswith("/") and not p.startswith("#")]
+    parts = pathlib.PurePosixPath(path).parts
+    return any(fnmatch.fnmatch(part, p) for part in parts for p in patterns)
+
+
+def test_11_readme_commands_name_example_files_not_checkout_paths():
+    commands = _readme_commands()
+    assert any("example:all_sources.toml" in c for c in commands)
+    assert [c for c in commands if "hexlin/budget/data" in c] == []
+
+
+def test_12_readme_commands_write_only_ignored_folders():
+    import re
+    import shlex
+
+    from hexlin.cli.bode import build_parser as bode
+    from hexlin.cli.budget import build_parser as budget
+
+    defaults = {"bode": bode().get_default("out"), "budget": budget().get_default("out")}
+    written = []
+    for command in _readme_commands():
+        written += re.findall(r"write_panel\('([^']+)'\)", command)
+        words = shlex.split(command)
+        if words[:2] != ["python", "-m"]:
+            continue
+        program = words[2].removeprefix("hexlin.")
+        if "--out" in words:
+            folder = words[words.index("--out") + 1]
+            if not folder.isupper():  # not a placeholder such as DIR
+                written.append(folder)
+        elif program in defaults:
+            written.append(str(defaults[program]))
+    assert "hexlin-output/budget" in written
+    assert [folder for folder in written if not _ignored(folder)] == []
