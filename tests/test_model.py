@@ -270,3 +270,75 @@ def test_with_copies_are_idempotent_for_random_models():
                                    / np.linalg.norm(raw_direction), rtol=0, atol=4e-16)
 
     check()
+
+
+@pytest.mark.parametrize("name", ["hexapod1", "hexapod2", "hexapod3"])
+def test_presets_are_written_as_hexapod_files_whose_geometry_can_be_edited(name):
+    """model_toml writes a hexapod as its Sec. 4.4 parameters (Table 3 exactly) and G only
+    where the user fixed it: an edited L then moves the base joints and G with them."""
+    import tomllib
+
+    from hexlin.description.geometry import TABLE3
+    from hexlin.description.toml import model_toml
+
+    model = preset(name).with_bc("pin-pin")
+    data = tomllib.loads(model_toml(model))
+    assert "links" not in data and "reference_point" not in data and data["bc"] == "pin-pin"
+    assert {k: data["hexapod"][k] for k in TABLE3[name]} == TABLE3[name]
+    assert model_from_dict(data) == model
+    data["strut"]["L"] = 0.4
+    longer = model_from_dict(data)
+    centroid = np.mean([link.base_joint for link in longer.links], axis=0)
+    np.testing.assert_allclose(longer.reference_point, centroid, rtol=0, atol=1e-15)
+    assert abs(longer.reference_point[2] - model.reference_point[2]) > 0.05
+    # a G the user fixed is kept
+    fixed = Manipulator(payload=model.payload, links=model.links, reference_point=[0, 0, -0.1])
+    assert tomllib.loads(model_toml(fixed))["reference_point"] == [0.0, 0.0, -0.1]
+
+
+def test_any_sec44_hexapod_round_trips_through_its_parameters():
+    import tomllib
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from hexlin.description.toml import model_toml
+
+    @settings(max_examples=40, deadline=None)
+    @given(st.floats(0.1, 0.4), st.floats(0.3, 2.8), st.floats(0.3, 2.8), st.floats(-0.8, 0.8),
+           st.floats(-0.1, 0.1), st.floats(0.15, 0.5))
+    def check(r_t, beta, gamma, phi_t, cm_below, L):
+        strut = Strut.from_dict({"L": L}, TABLE2_STRUT)
+        try:
+            links = hexapod_links(strut, r_t=r_t, beta=beta, gamma=gamma, phi_t=phi_t,
+                                  cm_below=cm_below)
+        except ModelError:
+            return
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = Manipulator(payload=Payload(mass=20.0, inertia=[0.5, 0.5, 0.4]), links=links)
+            again = model_from_dict(tomllib.loads(model_toml(model)))
+        assert "[hexapod]" in model_toml(model)
+        for a, b in zip(again.links, model.links):
+            assert np.abs(a.pin - b.pin).max() < 1e-12
+            assert np.abs(a.direction - b.direction).max() < 1e-12
+        assert np.abs(again.reference_point - model.reference_point).max() < 1e-12
+
+    check()
+
+
+def test_other_models_are_written_as_explicit_links():
+    import tomllib
+
+    from hexlin.description.toml import model_toml
+
+    model = preset("hexapod2")
+    links = list(model.links)
+    links[2] = Link(pin=links[2].pin + [0.01, 0, 0], direction=links[2].direction,
+                    strut=links[2].strut)
+    odd = Manipulator(payload=model.payload, links=links)
+    data = tomllib.loads(model_toml(odd))
+    assert "hexapod" not in data and len(data["links"]) == 6
+    assert model_from_dict(data) == odd
+    assert "hexapod" not in tomllib.loads(model_toml(preset("bipod")))

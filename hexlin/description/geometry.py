@@ -156,6 +156,60 @@ def hexapod_links(strut: Strut, *, beta: float, gamma: float, phi_t: float = 0.0
                  for i in range(6))
 
 
+#: How closely links regenerated from recovered Sec. 4.4 parameters must match (m, and unit
+#: directions): round-off of the angles' recovery, far below any physical difference.
+_SAME_GEOMETRY = 1e-12
+
+
+def hexapod_parameters(links) -> dict | None:
+    """The Sec. 4.4 parameters that generate these links, or None if they are not a hexapod.
+
+    The links must be six, in :func:`hexapod_links`' order, with one strut; the parameters
+    ``r_t, beta, gamma, phi_t, cm_below`` are recovered from the first link (the strut
+    length is the strut's ``L``) and accepted only if :func:`hexapod_links` then gives every
+    pin and direction back within 1e-12. The paper's hexapods give their Table 3 values
+    exactly.
+
+    Parameters
+    ----------
+    links : sequence of Link
+
+    Returns
+    -------
+    dict or None
+        ``{"r_t", "beta", "gamma", "phi_t", "cm_below"}`` (m, rad).
+    """
+    links = tuple(links)
+    if len(links) != 6 or any(link.strut != links[0].strut for link in links):
+        return None
+    strut = links[0].strut
+    pin, n = links[0].pin, links[0].direction
+    cm_below = float(pin[2])
+    r_t = float(np.hypot(pin[0], pin[1]))
+    if not r_t > 0:
+        return None
+    # pin azimuth a_0 = Rz(phi_t / 2) y; direction n_0 = Rx(gamma - pi) Rz(pi/2 + beta/2) x
+    # = (-sin(beta/2), -cos(beta/2) cos(gamma), -cos(beta/2) sin(gamma))
+    phi_t = 2.0 * math.atan2(-pin[0], pin[1])
+    half = math.atan2(-n[0], math.hypot(n[1], n[2]))
+    gamma = math.atan2(-n[2], -n[1])
+    recovered = {"r_t": r_t, "beta": 2.0 * half, "gamma": gamma, "phi_t": phi_t,
+                 "cm_below": cm_below}
+    exact = [dict(TABLE3[name], cm_below=cm_below) for name in TABLE3]
+    for candidate in (*exact, recovered):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                again = hexapod_links(strut, L=strut.L, bc=links[0].bc, **candidate)
+        except ModelError:
+            continue
+        if all(np.abs(a.pin - b.pin).max() <= _SAME_GEOMETRY * max(r_t, 1.0)
+               and np.abs(a.direction - b.direction).max() <= _SAME_GEOMETRY
+               for a, b in zip(again, links)):
+            return {key: float(candidate[key]) for key in recovered}
+    return None
+
+
 def bipod_links(strut: Strut, angle: float = math.pi / 2, bc: str = "pin-pin") -> tuple:
     """The planar bipod of Sec. 2.3 in the x-z plane, both pins at the payload CM.
 

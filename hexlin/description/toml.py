@@ -19,7 +19,7 @@ from ..errors import ModelError, shown
 from .validate import known_keys
 import numpy as np
 
-from .geometry import PRESETS, hexapod_links, preset
+from .geometry import PRESETS, hexapod_links, hexapod_parameters, preset
 from .joints import joint_from_dict
 from .model import BOUNDARY_CONDITIONS, Manipulator, Payload, Strut, links_from_dicts
 
@@ -295,7 +295,14 @@ def _toml_value(v) -> str:
 
 
 def model_toml(manipulator, comment: str = "") -> str:
-    """A model file (the README's TOML format) of any Manipulator, explicit links.
+    """A model file (the README's TOML format) of any Manipulator.
+
+    A radially symmetric hexapod of Sec. 4.4 (six links of one strut, one BC and one joint
+    each, which :func:`~hexlin.description.geometry.hexapod_parameters` recognises, the
+    presets among them) is written as ``[strut]``, ``[joint]`` and ``[hexapod]`` tables, so
+    that editing ``L`` or an angle in the file changes the geometry; any other model as
+    explicit ``[[links]]``. ``reference_point`` is written only where it is not the
+    default (the base joints' centroid), so that G follows an edited geometry.
 
     Parameters
     ----------
@@ -306,13 +313,35 @@ def model_toml(manipulator, comment: str = "") -> str:
     Returns
     -------
     str
-        TOML that :func:`load_model` and ``python -m hexlin.bode`` read.
+        TOML that :func:`load_model` and ``python -m hexlin.bode`` read; it loads back as
+        the same model (the same links to 1e-12 m).
     """
     data = manipulator.to_dict()
+    links = manipulator.links
     lines = [f"# {line}" for line in comment.splitlines()] if comment else []
-    lines += [f"name = {_toml_value(data['name'])}",
-              f"reference_point = {_toml_value(data['reference_point'])}",
-              f"locked = {_toml_value(data['locked'])}", "", "[payload]"]
+    lines.append(f"name = {_toml_value(data['name'])}")
+    centroid = np.mean([link.base_joint for link in links], axis=0)
+    scale = max(float(np.abs(centroid).max()), manipulator.length_scale)
+    if np.abs(manipulator.reference_point - centroid).max() > 1e-12 * scale:
+        lines.append(f"reference_point = {_toml_value(data['reference_point'])}")
+    lines.append(f"locked = {_toml_value(data['locked'])}")
+    geometry = hexapod_parameters(links)
+    uniform = all((link.bc, link.joint, link.top_joint)
+                  == (links[0].bc, links[0].joint, links[0].top_joint) for link in links)
+    if geometry is not None and uniform:
+        lines += [f"bc = {_toml_value(links[0].bc)}", "", "[payload]"]
+        lines += [f"{key} = {_toml_value(value)}" for key, value in data["payload"].items()]
+        lines += ["", "[strut]"]
+        lines += [f"{key} = {_toml_value(value)}" for key, value in data["links"][0]["strut"].items()]
+        for name in ("joint", "top_joint"):
+            if name in data["links"][0]:
+                lines += ["", f"[{name}]"]
+                lines += [f"{key} = {_toml_value(value)}"
+                          for key, value in data["links"][0][name].items()]
+        lines += ["", "[hexapod]  # Sec. 4.4; the strut length is strut.L"]
+        lines += [f"{key} = {_toml_value(value)}" for key, value in geometry.items()]
+        return "\n".join(lines) + "\n"
+    lines += ["", "[payload]"]
     for key, value in data["payload"].items():
         lines.append(f"{key} = {_toml_value(value)}")
     for link in data["links"]:
