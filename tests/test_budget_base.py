@@ -235,13 +235,47 @@ def test_requirement_on_an_output_the_structure_does_not_have(panel30):
                        "unknown output; valid: Fx, .*structure_instrument_z_acceleration"):
         budget("hexapod2", [asd_source({0: 0.01}, (1, 1000))], requirement=req, points=50,
                base=panel30)
-    with pytest.raises(ModelError, match="requirement.band_rms.structure_instrument_z_"
-                       "acceleration: unknown output; valid: Fx, Fy, Fz, Mx, My, Mz$"):
-        budget("hexapod2", [asd_source({0: 0.01}, (1, 1000))], points=50,
-               requirement={"band_rms": {INSTRUMENT[2]: 1.0}})
+    # on rigid ground a structure output is not an error: it is reported as not applicable
+    alone = budget("hexapod2", [asd_source({0: 0.01}, (1, 1000))], points=50,
+                   requirement={"band_rms": {INSTRUMENT[2]: 1.0}})
+    assert alone.not_applicable == (INSTRUMENT[2],) and alone.verdict is None
     with pytest.raises(ModelError, match="requirement.masks.Fq: unknown output; valid: Fx"):
         budget("hexapod2", [asd_source({0: 0.01}, (1, 1000))], points=50,
                requirement={"masks": {"Fq": {"kind": "asd", "points": [[1, 1], [1e3, 1]]}}})
+
+
+def test_one_requirement_file_serves_rigid_ground_and_the_structure(panel30, tmp_path,
+                                                                     capsys):
+    """Issue 26 item 13: masks on a structure's outputs do not stop a rigid-ground run;
+    they are reported as not applicable there and judged on the structure, while the base
+    outputs' masks judge both runs alike."""
+    req = {"masks": {"Fx": {"kind": "asd", "points": [[1.0, 1e-4], [1e3, 1e-4]]},
+                     INSTRUMENT[2]: {"kind": "asd", "points": [[1.0, 1e-2], [1e3, 1e-2]]}},
+           "band_rms": {INSTRUMENT[0]: 1.0}}
+    sources = [asd_source({0: 0.01, 2: 0.01}, (1, 1000))]
+    on_ground = budget("hexapod2", sources, requirement=req, points=80)
+    on_panel = budget("hexapod2", sources, requirement=req, points=80, base=panel30)
+    ground, panel = on_ground.results[0], on_panel.results[0]
+    assert on_ground.not_applicable == (INSTRUMENT[2], INSTRUMENT[0])
+    assert on_panel.not_applicable == ()
+    assert set(ground.margins) == {"Fx"} and set(panel.margins) == {"Fx", *INSTRUMENT[::2]}
+    assert ground.margins["Fx"]["worst_margin_db"] == pytest.approx(
+        panel.rigid_base.margins["Fx"]["worst_margin_db"], rel=1e-9)
+    assert on_ground.verdict == {ground.label: ground.verdict} and ground.verdict is not None
+    assert "not applicable" in on_ground.summary() and "not applicable" not in \
+        on_panel.summary()
+    assert on_ground.to_dict()["requirement_not_applicable"] == [INSTRUMENT[2], INSTRUMENT[0]]
+    # the command line: exit 0, the same note
+    path = tmp_path / "req.toml"
+    path.write_text('[masks.Fx]\nkind = "asd"\npoints = [[1.0, 1e-4], [1000.0, 1e-4]]\n'
+                    f'[masks.{INSTRUMENT[2]}]\nkind = "asd"\n'
+                    'points = [[1.0, 1e-2], [1000.0, 1e-2]]\n')
+    assert main(["hexapod2", "--sources", str(example_path("wheel_sources.toml")),
+                 "--requirement", str(path), "--points", "40", "--out",
+                 str(tmp_path / "out")]) == 0
+    assert "not applicable" in capsys.readouterr().out
+    doc = json.loads((tmp_path / "out" / "budget.json").read_text())
+    assert doc["requirement_not_applicable"] == [INSTRUMENT[2]]
 
 
 # ----------------------------------------------------------------------------------

@@ -82,6 +82,8 @@ def _sources(sources):
 
 
 def _requirement(requirement, outputs=OUTPUTS):
+    """The requirement as a Requirement, its outputs checked against ``outputs`` (None:
+    the base outputs or any structure output name)."""
     if requirement is None:
         return None
     if isinstance(requirement, Requirement):
@@ -527,11 +529,18 @@ def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str =
         outputs = plants[0].outputs
         for plant in plants:
             plant.check_band(band)
-    req = _requirement(requirement, outputs)
+    # on rigid ground a requirement may carry structure masks too (one file for both
+    # runs): those are reported as not applicable, the rest judges the results
+    req = _requirement(requirement, None if structure is None else outputs)
+    applied, skipped = req, ()
     if req is not None:
         req.check_band(band)
-    results = [analyse(lm, srcs, grid, band, req, label=label, bc=name,
+        if structure is None:
+            skipped = req.not_applicable(OUTPUTS)
+            applied = req.restricted(OUTPUTS)
+    results = [analyse(lm, srcs, grid, band, applied, label=label, bc=name,
                        resonance_speeds=resonance_speeds, base=plant)
                for (label, name, lm), plant in zip(variants, plants)]
     return Budget(results=results, sources=srcs, band_hz=band, requirement=req,
-                  base=None if structure is None else structure.to_dict())
+                  base=None if structure is None else structure.to_dict(),
+                  not_applicable=skipped)

@@ -102,11 +102,26 @@ class Requirement:
 
         Parameters
         ----------
-        outputs : sequence of str
-            The outputs of the budget (``Fx ... Mz``, and a structure's outputs).
+        outputs : sequence of str or None
+            The outputs of the budget (``Fx ... Mz``, and a structure's outputs); None:
+            ``Fx ... Mz`` or any structure output name (``structure_...``).
         """
-        known_keys(self.masks, outputs, "requirement.masks", what="output")
-        known_keys(self.band_rms, outputs, "requirement.band_rms", what="output")
+        _known_outputs(self.masks, outputs, "requirement.masks")
+        _known_outputs(self.band_rms, outputs, "requirement.band_rms")
+
+    def not_applicable(self, outputs) -> tuple:
+        """The outputs with a mask or limit that are not among ``outputs``, in file order.
+
+        Parameters
+        ----------
+        outputs : sequence of str
+
+        Returns
+        -------
+        tuple of str
+        """
+        names = dict.fromkeys([*self.masks, *self.band_rms])
+        return tuple(a for a in names if a not in outputs)
 
     def restricted(self, outputs):
         """The masks and limits on ``outputs`` only (None if none is left).

@@ -310,6 +310,9 @@ class Budget:
     base : dict or None
         The structure the isolators stand on (``Structure.to_dict()``), None on rigid
         ground.
+    not_applicable : tuple of str
+        Outputs of the requirement that this budget does not have (on rigid ground, the
+        masks and limits on a structure's outputs): reported, not judged.
     """
 
     results: list
@@ -317,11 +320,12 @@ class Budget:
     band_hz: tuple
     requirement: object = None
     base: dict | None = None
+    not_applicable: tuple = ()
 
     @property
     def verdict(self) -> dict | None:
         """``{label: "pass"|"fail"}`` per result, or None without a requirement."""
-        if self.requirement is None:
+        if self.requirement is None or all(r.verdict is None for r in self.results):
             return None
         return {r.label: r.verdict for r in self.results}
 
@@ -343,6 +347,7 @@ class Budget:
             "base": self.base,
             "sources": [describe_source(s) for s in self.sources],
             "requirement": None if self.requirement is None else self.requirement.to_dict(),
+            "requirement_not_applicable": list(self.not_applicable),
             "verdict": self.verdict,
             "results": [r.to_dict() for r in self.results],
         }
@@ -415,6 +420,9 @@ class Budget:
             lines.append(f"  ({IL_NOTE})")
         if infinite:
             lines.append(f"  ({INF_NOTE})")
+        if self.not_applicable:
+            lines.append(f"  (requirement on {', '.join(self.not_applicable)}: not applicable "
+                         "here, these outputs exist only on a structure (--base))")
         return "\n".join(lines)
 
     def csv_tables(self) -> dict:
