@@ -49,19 +49,27 @@ def test_compliant_model_unchanged():
 
 def test_time_domain_unchanged():
     """The recorded run and this one each lie within their own error bound of the exact
-    steady state (the transient left in the window plus the integration error), so they
-    agree within the sum of the two bounds; an integrated result is never held to the
-    step sequence of one library release."""
+    steady state (the transient left in the window plus the integration error), so the
+    entries that carry signal agree within the sum of the two bounds; an integrated result
+    is never held to the step sequence of one library release. The entries the linear
+    model has zero by symmetry are the leakage of the nonlinear terms, which the plan keeps
+    far down: they are checked against a floor, 100 dB below their column, in both."""
     result = hexlin.validate(hexlin.preset("hexapod1"), [1.0, 31.6], ["Fx", "Fz"],
                              outputs=["Fx", "Fz"], executor="serial", progress=False)
     expected = GOLDEN["validate/H"]
     done = ~np.isnan(expected)
     assert np.array_equal(done, ~np.isnan(result.H_time))
-    gap = np.abs(result.H_time - expected)[done]
-    bound = (GOLDEN["validate/bound"] + result.error_bound())[done]
+    column = np.abs(result.H_linear).max(axis=1, keepdims=True)
+    signal = done & (np.abs(result.H_linear) > 1e-9 * column)
+    zero = done & ~signal
+    assert signal.sum() >= 4 and zero.sum() >= 4
+    gap = np.abs(result.H_time - expected)[signal]
+    bound = (GOLDEN["validate/bound"] + result.error_bound())[signal]
     assert np.all(gap <= bound), (gap / bound).max()
     # the bound is not loose by orders of magnitude on the entries that carry signal
-    assert bound.max() < 1e-3 * np.abs(expected[done]).max()
+    assert bound.max() < 1e-3 * np.abs(expected[signal]).max()
+    floor = 1e-5 * np.broadcast_to(column, expected.shape)[zero]
+    assert np.all(np.abs(expected[zero]) < floor) and np.all(np.abs(result.H_time[zero]) < floor)
 
 
 @pytest.mark.slow

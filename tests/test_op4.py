@@ -68,7 +68,8 @@ def numpy_panel():
 def test_the_fixtures_are_the_coarse_example_panel():
     from hexlin.structure.examples import panel_matrices
     p = panel_matrices(**make_op4.GEOMETRY)
-    assert np.array_equal(p["M"], reference()["M"]) and np.array_equal(p["K"], reference()["K"])
+    for key in ("M", "K"):   # the assembly's round-off depends on the BLAS: not bit for bit
+        assert np.abs(p[key] - reference()[key]).max() <= 1e-14 * np.abs(reference()[key]).max()
     assert sum(f.stat().st_size for f in DATA.glob("panel*")) < 300_000
 
 

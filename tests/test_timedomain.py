@@ -344,8 +344,10 @@ def test_unit_torque_at_resonance_is_nonlinear_and_default_amplitude_is_not():
     amplitude (10 um pin motion) reproduces the linear model."""
     model, f = preset("hexapod1"), float(np.geomspace(1, 1000, 20)[2])
     H = linearize(model).transfer_matrix([f]).H[0, 3, 3]
-    unit = simulate(model, f, "Tx", amplitude=1.0)
-    tenth = simulate(model, f, "Tx", amplitude=0.1)
+    # the deviation at 0.1 N m is ~1e-3 dB: the runs' transient must be far below that
+    # (accuracy 1e-7 of the amplitude: 1e-6 dB), not at the default 1e-4 (1e-3 dB)
+    unit = simulate(model, f, "Tx", amplitude=1.0, accuracy=1e-7)
+    tenth = simulate(model, f, "Tx", amplitude=0.1, accuracy=1e-7)
     auto = simulate(model, f, "Tx")
     assert abs(unit.y[3:6]).max() > 0.03
     deviation = {A: db(run.H[3]) - db(H) for A, run in ((1.0, unit), (0.1, tenth))}

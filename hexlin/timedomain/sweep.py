@@ -94,7 +94,10 @@ class ValidationResult:
         difference to the linear model, which also holds the nonlinearity: it is how
         well the time domain computes its own result, so two runs of the same point
         (another library release, another back end, another step sequence) agree within
-        the sum of their bounds.
+        the sum of their bounds. It is a bound for the entries that carry signal: an entry
+        the linear model has zero by symmetry comes out of the time domain as the leakage
+        of the nonlinear terms (the transient's products with the steady motion, held down
+        by the plan's ``motion_accuracy``; about 100 dB or more below the column).
 
         Returns
         -------
