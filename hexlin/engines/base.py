@@ -747,6 +747,44 @@ class LinearModel:
                                  inputs=tuple(x[2] for x in inputs),
                                  outputs=tuple(x[2] for x in outputs[:p]))
 
+    def transmissibility(self, frequency_hz) -> FrequencyResponse:
+        """Base motion to payload motion: ``transfer_matrix(inputs="base_motion",
+        outputs="payload_motion")``, the 6x6 displacement transmissibility.
+
+        Translations in m per m, rotations in rad per rad (cross terms m per rad and rad
+        per m), base motion about G and payload motion of the CM, space frame.
+
+        Parameters
+        ----------
+        frequency_hz : array_like
+            Frequencies (Hz), > 0.
+
+        Returns
+        -------
+        FrequencyResponse
+        """
+        return self.transfer_matrix(frequency_hz, inputs="base_motion",
+                                    outputs="payload_motion")
+
+    def compliance(self, frequency_hz) -> FrequencyResponse:
+        """Payload wrench to payload motion: ``transfer_matrix(inputs="payload_wrench",
+        outputs="payload_motion")``, the payload's dynamic compliance on its isolator.
+
+        m per N, rad per N m (cross terms m per N m and rad per N); the wrench in the
+        payload body frame, the motion in the space frame.
+
+        Parameters
+        ----------
+        frequency_hz : array_like
+            Frequencies (Hz), > 0.
+
+        Returns
+        -------
+        FrequencyResponse
+        """
+        return self.transfer_matrix(frequency_hz, inputs="payload_wrench",
+                                    outputs="payload_motion")
+
     def _evaluate(self, s, inputs, outputs, method="auto"):
         """``Y(s)``, shape (n_f, n_out, n_in), in the model's working coordinates.
 
