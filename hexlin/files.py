@@ -109,6 +109,29 @@ def atomic_write_all(writers) -> list:
     return targets
 
 
+def output_folder(text: str) -> Path:
+    """The ``--out`` folder of a command line, as argparse's ``type``.
+
+    An empty name (``--out ""``) would be the current folder, silently; it is refused.
+    Write ``--out .`` for the current folder.
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    import argparse
+
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"must name a folder, got {shown(text)} (write . for "
+                                         "the current folder)")
+    return Path(text)
+
+
 def json_writer(data):
     """A ``write(path)`` callable for :func:`atomic_write_all` that dumps JSON.
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..description.validate import known_keys, number, vector
+from ..description.validate import known_keys, number, parse_number, vector
 from ..description.toml import read_text, read_toml, read_uff
 from ..errors import ModelError, shown
 from ..kinematics import skew
@@ -507,6 +507,7 @@ MAX_SPECTRUM_BYTES = 256 * 2 ** 20
 
 def _read_csv(path, where):
     text = read_text(path, f"{where}.file", limit=MAX_SPECTRUM_BYTES)
+    text = text.removeprefix("\ufeff")  # Excel's "CSV UTF-8" starts with a byte-order mark
     rows = [row for row in csv.reader(io.StringIO(text, newline=""))
             if row and any(c.strip() for c in row)]
     if not rows:
@@ -526,14 +527,8 @@ def _read_csv(path, where):
             raise ModelError(f"{where}.file: {path.name} row {r + 2}: {len(row)} values for "
                              f"{len(header)} columns")
         for c, cell in enumerate(row):
-            try:
-                x = float(cell)
-            except ValueError:
-                x = math.nan
-            if not math.isfinite(x):
-                raise ModelError(f"{where}.file: {path.name} row {r + 2}, column "
-                                 f"{shown(header[c])}: must be a finite number, got {shown(cell)}")
-            table[r, c] = x
+            table[r, c] = parse_number(cell, f"{where}.file: {path.name} row {r + 2}, "
+                                             f"column {shown(header[c])}")
     f = table[:, header.index("frequency_hz")]
     if not (np.all(f > 0) and np.all(np.diff(f) > 0)):
         raise ModelError(f"{where}.file: {path.name}: column 'frequency_hz' must be "

@@ -20,7 +20,7 @@ from ..conventions import (BOUNDARY_CONDITIONS, DIAGONAL, INPUT_GROUPS, INPUTS, 
 from ..description import PRESETS, load_model
 from ..engines import linearize
 from ..errors import ModelError, shown
-from ..files import atomic_write_all, figure_writer, json_writer, text_writer
+from ..files import atomic_write_all, figure_writer, json_writer, output_folder, text_writer
 from ..plot import plot_transfer_matrix
 from . import common
 
@@ -87,7 +87,7 @@ def build_parser() -> common.Parser:
     parser.add_argument("--geometry", action="store_true",
                         help="also draw the model in 3D (geometry.png): payload CM, pins, base "
                              "joints, struts; struts pointing away from the base in red")
-    parser.add_argument("--out", default="hexlin-output", type=Path,
+    parser.add_argument("--out", default="hexlin-output", type=output_folder,
                         help="output folder (default ./hexlin-output); bode.json, bode.csv "
                              "and bode.png are written there")
     parser.add_argument("--version", action="version", version=f"hexlin {__version__}")

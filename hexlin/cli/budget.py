@@ -14,7 +14,7 @@ from ..budget.core import BC_CHOICES, DEFAULT_BAND_HZ, DEFAULT_POINTS, budget
 from ..budget.sources import BroadbandSource
 from ..description import PRESETS
 from ..errors import ModelError, shown
-from ..files import atomic_write_all, figure_writer, json_writer, text_writer
+from ..files import atomic_write_all, figure_writer, json_writer, output_folder, text_writer
 from . import common
 
 
@@ -55,7 +55,7 @@ def build_parser() -> common.Parser:
                              "then the coupled base wrench, the structure's accelerations "
                              "(structure_<name>_acceleration) are outputs too, and the "
                              "rigid-base budget is reported beside it")
-    parser.add_argument("--out", default=Path("hexlin-output"), type=Path,
+    parser.add_argument("--out", default=Path("hexlin-output"), type=output_folder,
                         help="output folder (default ./hexlin-output)")
     return parser
 

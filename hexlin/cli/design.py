@@ -16,6 +16,7 @@ from ..design.core import ignore_sigint
 from ..design.results import require
 from ..design.study import load_study, run_study
 from ..errors import ModelError
+from ..files import output_folder
 from . import common
 
 
@@ -28,7 +29,7 @@ def parser() -> common.Parser:
     """
     p = common.Parser(prog="python -m hexlin.design", description=__doc__.split("\n\n")[1])
     p.add_argument("study", help="study file (TOML)")
-    p.add_argument("--out", type=Path, default=Path("hexlin-design"),
+    p.add_argument("--out", type=output_folder, default=Path("hexlin-design"),
                    help="output folder (default hexlin-design)")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--workers", type=int, default=None,

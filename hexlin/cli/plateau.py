@@ -41,6 +41,7 @@ import sympy as sp
 from ..conventions import BOUNDARY_CONDITIONS, INPUTS, OUTPUTS, ZERO_DB, magnitude_db
 from ..description import load_model
 from ..description.model import STRUT_FIELDS, Manipulator
+from ..description.validate import parse_number
 from ..engines import linearize
 from ..errors import ModelError, shown
 from ..files import atomic_write, atomic_write_all, figure_writer, text_writer
@@ -680,11 +681,7 @@ def _parser() -> common.Parser:
 
 
 def _number_option(option: str, text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise ModelError(f"--{option}: must be a number, got {shown(text)}") from None
-    return value
+    return parse_number(text, f"--{option}", special=True)  # nan, inf: the field says
 
 
 def _with_values(manipulator: Manipulator, values: dict) -> Manipulator:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,84 @@ def number(value: Any, name: str, *, minimum: float | None = 0.0, strict: bool =
             raise ModelError(f"{name}: must be a finite number <= {maximum:g}, got {shown(x)}")
         raise ModelError(f"{name}: must be between {minimum:g} and {maximum:g}, got {shown(x)}")
     return x
+
+
+#: A decimal number as CSV and text files write it: no ``_`` separators, no ``nan``.
+_SPECIAL = ("nan", "inf", "infinity")
+_DECIMAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
+def parse_number(text: str, name: str, special: bool = False) -> float:
+    """A finite number written as text (a CSV cell, a command-line value) or a ModelError.
+
+    Stricter than ``float()``: only ASCII decimal notation (``-1.5e-3``, ``10``, ``.5``)
+    with optional surrounding blanks; ``1_0``, ``nan``, ``inf``, ``0x10`` and non-ASCII
+    digits are refused.
+
+    Parameters
+    ----------
+    text : str
+        The text read.
+    name : str
+        The field, for the message (``sources[0].file: asd.csv row 3, column 'Fx'``).
+    special : bool
+        Also return ``nan``, ``inf`` and ``-inf`` (written so) as floats, for a caller
+        whose own check says what the field accepts.
+
+    Returns
+    -------
+    float
+    """
+    stripped = text.strip() if isinstance(text, str) else None
+    if special and stripped is not None and stripped.lower().lstrip("+-") in _SPECIAL:
+        return float(stripped)
+    if stripped is None or not _DECIMAL.fullmatch(stripped):
+        raise ModelError(f"{name}: must be a number, got {shown(text)} (decimal notation, "
+                         "like 1.5e-3)")
+    x = float(stripped)
+    if not math.isfinite(x):
+        raise ModelError(f"{name}: must be a finite number, got {shown(text)}")
+    return x
+
+
+#: What a complex array is told: hexlin's matrices and spectra inputs are real.
+COMPLEX_REFUSED = ("complex (structural) damping, K0 (1 + i g) as Nastran writes it, is not "
+                   "supported: give the real part and the damping separately")
+
+
+def real_array(value: Any, name: str, hint: str = "") -> np.ndarray:
+    """``value`` as a float array; a ModelError if it holds complex numbers.
+
+    numpy would drop the imaginary parts with only a ``ComplexWarning`` (which the
+    command lines do not show); a complex array whose imaginary parts are all zero is
+    taken as its real part.
+
+    Parameters
+    ----------
+    value : object
+        An array or a (nested) list of numbers.
+    name : str
+        The field, for the message (``structure.K``).
+    hint : str
+        Where the damping goes instead, appended to the message (``as C, modal_damping
+        or rayleigh``).
+
+    Returns
+    -------
+    ndarray
+        Float64. Conversion errors (not numbers) are numpy's TypeError or ValueError.
+    """
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError, OverflowError):
+        raw = None
+    if raw is not None and np.iscomplexobj(raw):
+        imag = np.abs(raw.imag)
+        if np.any(imag != 0):
+            raise ModelError(f"{name}: has complex entries (imaginary parts up to "
+                             f"{np.nanmax(imag):g}); {COMPLEX_REFUSED}{hint}")
+        value = raw.real
+    return np.array(value, dtype=float)
 
 
 def vector(value: Any, name: str, size: int = 3) -> np.ndarray:

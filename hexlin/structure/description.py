@@ -44,7 +44,7 @@ import numpy as np
 from ..conventions import MOTIONS
 from ..description.op4 import read_op4
 from ..description.toml import read_toml
-from ..description.validate import indices
+from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
 from .frf import FRFStructure, load_frf
 
@@ -318,9 +318,15 @@ def _shape(value) -> str:
     return " x ".join(str(s) for s in np.shape(value))
 
 
+#: Where the damping goes instead of an imaginary part (message of a complex matrix).
+_DAMPING_HINT = " (C, modal_damping or rayleigh)"
+
+
 def _square(value, key: str) -> np.ndarray:
     try:
-        a = np.array(value, dtype=float)
+        a = real_array(value, f"structure.{key}", _DAMPING_HINT)
+    except ModelError:
+        raise
     except (TypeError, ValueError, OverflowError):
         raise ModelError(f"structure.{key}: must be a square matrix of numbers") from None
     if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
@@ -346,7 +352,9 @@ def _residual(value, rows: int) -> np.ndarray:
     """The residual flexibility of a modal structure, validated (rows x rows, symmetric,
     positive semi-definite)."""
     try:
-        R = np.array(value, dtype=float)
+        R = real_array(value, "structure.residual", _DAMPING_HINT)
+    except ModelError:
+        raise
     except (TypeError, ValueError):
         raise ModelError("structure.residual: must be a matrix of numbers (m/N, rad/(N m) "
                          "...)") from None
@@ -370,8 +378,9 @@ def _definite(a, strict: bool) -> bool:
 
 
 def _number(value, key: str, minimum=0.0, strict=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-        raise ModelError(f"{key}: must be a number, got {shown(value)}")
+    if isinstance(value, (bool, complex, np.complexfloating)) or not isinstance(
+            value, (int, float, np.number)):
+        raise ModelError(f"{key}: must be a (real) number, got {shown(value)}")
     x = float(value)
     if not math.isfinite(x) or x < minimum or (strict and x == minimum):
         word = ">" if strict else ">="
@@ -543,7 +552,10 @@ def modal(frequencies_hz, modal_damping=0.0, interface=None, joints=None, output
     Structure
     """
     try:
-        w = 2 * np.pi * np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
+        w = 2 * np.pi * np.atleast_1d(real_array(frequencies_hz, "structure.frequencies_hz",
+                                                 " (modal_damping)"))
+    except ModelError:
+        raise
     except (TypeError, ValueError):
         raise ModelError("structure.frequencies_hz: must be a list of numbers (Hz)") from None
     if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)) or np.any(w < 0):
@@ -560,7 +572,9 @@ def modal(frequencies_hz, modal_damping=0.0, interface=None, joints=None, output
 
     def rows(value, key, ndim):
         try:
-            a = np.array(value, dtype=float)
+            a = real_array(value, f"structure.{key}", " (real normal modes, modal_damping)")
+        except ModelError:
+            raise
         except (TypeError, ValueError):
             raise ModelError(f"structure.{key}: must be an array of numbers") from None
         if a.ndim != ndim or a.shape[-1] != nm or (key == "interface" and a.shape[0] != 6) \
@@ -581,6 +595,11 @@ def modal(frequencies_hz, modal_damping=0.0, interface=None, joints=None, output
     names = list(output_names) if output_names is not None else [f"out{i}" for i in range(no)]
     if len(names) != no:
         raise ModelError(f"structure.output_names: {len(names)} names for {no} output rows")
+    twice = sorted({x for x in names if names.count(x) > 1}, key=names.index)
+    if twice:
+        rows = ", ".join(str(i) for i, x in enumerate(names) if x == twice[0])
+        raise ModelError(f"structure.outputs: {shown(twice[0])} names more than one output "
+                         f"row (rows {rows}); give each row its own name")
     return Structure(M=np.eye(nm), C=np.diag(2 * zeta * w), K=np.diag(w ** 2),
                      kind="modal", output_dofs={k: i for i, k in enumerate(names)}, name=name,
                      shapes=shapes, residual=residual)
@@ -725,17 +744,28 @@ def _matrix_file(value, names, folder) -> tuple:
         complete = [r for r in MATRIX_NAMES if r[0] in arrays and r[1] in arrays]
         partial = [r for r in MATRIX_NAMES if r[0] in arrays or r[1] in arrays]
         roles = (complete or partial or [()])[0]
-        return {k: arrays[v] for k, v in zip("MKC", roles) if v in arrays}, found
-    if not isinstance(names, dict):
-        raise ModelError("structure.matrix_names: must be a table like { M = \"MAA\", K = "
-                         f"\"KAA\" }}, got {shown(names)}")
-    for role, name in names.items():
-        if role not in ("M", "K", "C"):
-            raise ModelError(f"structure.matrix_names.{role}: unknown (valid: M, K, C)")
-        if not isinstance(name, str) or name not in arrays:
-            raise ModelError(f"structure.matrix_names.{role}: {shown(name)} is not in the "
-                             f"file ({found})")
-    return {role: arrays[name] for role, name in names.items()}, found
+        picked = {k: v for k, v in zip("MKC", roles) if v in arrays}
+    else:
+        if not isinstance(names, dict):
+            raise ModelError("structure.matrix_names: must be a table like { M = \"MAA\", K "
+                             f"= \"KAA\" }}, got {shown(names)}")
+        for role, name in names.items():
+            if role not in ("M", "K", "C"):
+                raise ModelError(f"structure.matrix_names.{role}: unknown (valid: M, K, C)")
+            if not isinstance(name, str) or name not in arrays:
+                raise ModelError(f"structure.matrix_names.{role}: {shown(name)} is not in the "
+                                 f"file ({found})")
+        picked = dict(names)
+    out = {}
+    for role, name in picked.items():
+        try:
+            out[role] = real_array(arrays[name], f"structure.file: {path.name}: matrix "
+                                   f"{name!r} ({role})", _DAMPING_HINT)
+        except (TypeError, ValueError) as error:
+            if isinstance(error, ModelError):
+                raise
+            out[role] = arrays[name]  # not numbers: _square says so, naming the role
+    return out, found
 
 
 def load_structure(source) -> Structure:

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..description.toml import read_uff
-from ..description.validate import indices
+from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
 
 #: UFF 58 ordinate data types: displacement, velocity, acceleration (numerator).
@@ -212,7 +212,9 @@ def frf(frequency_hz, receptance, interface=None, joints=None, outputs=None,
     FRFStructure
     """
     try:
-        f = np.asarray(frequency_hz, dtype=float).ravel()
+        f = real_array(frequency_hz, "structure.frequency_hz").ravel()
+    except ModelError:
+        raise
     except (TypeError, ValueError):
         raise ModelError("structure.frequency_hz: must be a list of numbers (Hz)") from None
     if f.size == 0 or not np.all(np.isfinite(f)) or np.any(f <= 0) or np.any(np.diff(f) <= 0):

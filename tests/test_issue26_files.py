@@ -1,0 +1,184 @@
+"""Issue 26 (second field trial), the file readers' items: complex matrices (19), UFF
+PSD units (20), non-finite budget results (24) and small silent issues (30).
+
+The number of the item is in each test's name.
+"""
+
+import json
+import math
+import pathlib
+
+import numpy as np
+import pytest
+
+from hexlin.budget import budget
+from hexlin.budget.sources import load_sources
+from hexlin.budget.sources import loglog_interp
+from hexlin.budget.spectra import band_rms, cumulative_rms
+from hexlin.cli.bode import main as bode_main
+from hexlin.cli.budget import main as budget_main
+from hexlin.errors import ModelError
+from hexlin.structure import load_structure, matrices, modal
+
+AXES = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+
+
+def one_error_line(capsys, prog):
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"{prog}: error: ") and "Traceback" not in err, err
+    return lines[0]
+
+
+def panel_matrices():
+    rng = np.random.default_rng(26)
+    A = rng.normal(size=(8, 8))
+    K = 1e6 * (A @ A.T + 8 * np.eye(8))
+    B = rng.normal(size=(8, 8))
+    M = 2.0 * (B @ B.T / 8 + np.eye(8))
+    return M, K
+
+
+def ascii_op4(path, arrays):
+    """A dense ASCII OP4 file (TYPE 2 real, TYPE 4 complex double)."""
+    lines = []
+    for name, A in arrays.items():
+        A = np.asarray(A)
+        complex_ = np.iscomplexobj(A)
+        nrow, ncol = A.shape
+        lines.append(f"{ncol:8d}{nrow:8d}{1:8d}{4 if complex_ else 2:8d}{name:<8s}1P,3E23.16")
+        for j in range(ncol):
+            column = A[:, j]
+            numbers = (np.column_stack([column.real, column.imag]).ravel() if complex_
+                       else column)
+            lines.append(f"{j + 1:8d}{1:8d}{len(numbers):8d}")
+            for k in range(0, len(numbers), 3):
+                lines.append("".join(f"{x:23.16E}" for x in numbers[k:k + 3]))
+        lines.append(f"{ncol + 1:8d}{1:8d}{1:8d}")
+        lines.append(f"{1.0:23.16E}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+STRUCTURE = ('[structure]\nkind = "matrices"\nfile = "{file}"\nmodal_damping = 0.01\n'
+             'interface = [0, 1, 2, 3, 4, 5]\noutputs = {{ instrument = 7 }}\n')
+
+
+# --- 19: complex matrices are refused, not made real ---------------------------------
+
+def test_19_complex_op4_stiffness_is_one_line_naming_the_matrix(tmp_path, capsys):
+    """Nastran writes hysteretic damping as a complex KAA, K0 (1 + i g) (TYPE 4)."""
+    M, K = panel_matrices()
+    ascii_op4(tmp_path / "panel.op4", {"MAA": M, "KAA": K * (1 + 0.02j)})
+    (tmp_path / "panel.toml").write_text(STRUCTURE.format(file="panel.op4"))
+    with pytest.raises(ModelError, match=r"^structure.file: panel.op4: matrix 'KAA' \(K\): has "
+                                         r"complex entries .*; complex \(structural\) damping"
+                                         r".* is not supported: give the real part and the "
+                                         r"damping separately \(C, modal_damping or rayleigh"):
+        load_structure(tmp_path / "panel.toml")
+    out = tmp_path / "out"
+    assert bode_main(["hexapod2", "--base", str(tmp_path / "panel.toml"), "--points", "5",
+                      "--out", str(out)]) == 2
+    assert "matrix 'KAA' (K)" in one_error_line(capsys, "hexlin.bode")
+    assert not out.exists()
+
+
+def test_19_complex_op4_with_zero_imaginary_parts_reads_as_real(tmp_path):
+    M, K = panel_matrices()
+    ascii_op4(tmp_path / "panel.op4", {"MAA": M, "KAA": K + 0j})
+    (tmp_path / "panel.toml").write_text(STRUCTURE.format(file="panel.op4"))
+    loaded = load_structure(tmp_path / "panel.toml")
+    assert loaded.K.dtype == float and np.allclose(loaded.K, K, rtol=1e-15, atol=0)
+
+
+@pytest.mark.parametrize("key", ["M", "K", "C"])
+def test_19_complex_npz_and_api_matrices_are_refused(tmp_path, key):
+    M, K = panel_matrices()
+    arrays = {"M": M, "K": K, "C": 1e-4 * K}
+    arrays[key] = arrays[key] * (1 + 0.01j)
+    np.savez(tmp_path / "panel.npz", **arrays)
+    (tmp_path / "panel.toml").write_text(STRUCTURE.format(file="panel.npz").replace(
+        "modal_damping = 0.01\n", ""))
+    with pytest.raises(ModelError, match=rf"^structure.file: panel.npz: matrix '{key}' "
+                                         rf"\({key}\): has complex entries"):
+        load_structure(tmp_path / "panel.toml")
+    with pytest.raises(ModelError, match=rf"^structure.{key}: has complex entries.*\(C, "
+                                         r"modal_damping or rayleigh\)$"):
+        matrices(arrays["M"], arrays["K"], C=arrays["C"], interface=range(6))
+
+
+def test_19_complex_modal_and_frf_arrays_are_refused(tmp_path):
+    shapes = np.eye(6, 2)
+    with pytest.raises(ModelError, match=r"^structure.interface: has complex entries"):
+        modal([1.0, 2.0], 0.01, interface=shapes * (1 + 0.1j))
+    with pytest.raises(ModelError, match=r"^structure.frequencies_hz: has complex entries"):
+        modal(np.array([1.0, 2.0]) * (1 + 0.1j), 0.01, interface=shapes)
+    with pytest.raises(ModelError, match=r"^structure.modal_damping: must be a \(real\) "
+                                         r"number"):
+        modal([1.0, 2.0], np.complex128(0.01 + 0.02j), interface=shapes)
+    np.savez(tmp_path / "s.npz", frequency_hz=np.array([1.0, 2.0]) * (1 + 1e-3j),
+             receptance=np.ones((2, 6, 6), complex))
+    (tmp_path / "s.toml").write_text('[structure]\nkind = "frf"\nfile = "s.npz"\n'
+                                     'interface = [0, 1, 2, 3, 4, 5]\n')
+    with pytest.raises(ModelError, match=r"^structure.frequency_hz: has complex entries"):
+        load_structure(tmp_path / "s.toml")
+
+
+# --- 30: small silent issues -----------------------------------------------------------
+
+def test_30_duplicate_modal_output_names_are_refused(tmp_path):
+    np.savez(tmp_path / "modes.npz", frequencies_hz=[10.0, 20.0], interface=np.eye(6, 2),
+             outputs=np.ones((3, 2)))
+    (tmp_path / "modes.toml").write_text(
+        '[structure]\nkind = "modal"\nfile = "modes.npz"\nmodal_damping = 0.01\n'
+        'outputs = ["a", "b", "a"]\n')
+    with pytest.raises(ModelError, match=r"^structure.outputs: 'a' names more than one output "
+                                         r"row \(rows 0, 2\)"):
+        load_structure(tmp_path / "modes.toml")
+
+
+def write_asd(folder, text, encoding="utf-8"):
+    (folder / "asd.csv").write_text(text, encoding=encoding)
+    (folder / "sources.toml").write_text('[[sources]]\nkind = "asd"\nfile = "asd.csv"\n')
+    return folder / "sources.toml"
+
+
+def test_30_a_csv_with_a_byte_order_mark_reads_like_one_without(tmp_path):
+    """Excel's "CSV UTF-8" starts the file with U+FEFF."""
+    text = "frequency_hz,Fx\n1,1e-3\n1000,2e-3\n"
+    (tmp_path / "bom").mkdir()
+    (tmp_path / "plain").mkdir()
+    bom = load_sources(write_asd(tmp_path / "bom", text, "utf-8-sig"))[0]
+    plain = load_sources(write_asd(tmp_path / "plain", text))[0]
+    assert (tmp_path / "bom" / "asd.csv").read_bytes().startswith(b"\xef\xbb\xbf")
+    assert np.array_equal(bom.parts[0][1], plain.parts[0][1])
+
+
+@pytest.mark.parametrize("cell", ["1_0", "1e-3_0", "\u0661", "nan", "0x10"])
+def test_30_csv_numbers_python_would_accept_are_refused(tmp_path, cell):
+    sources = write_asd(tmp_path, f"frequency_hz,Fx\n1,1e-3\n1000,{cell}\n")
+    with pytest.raises(ModelError, match=r"^sources\[0\].file: asd.csv row 3, column 'Fx': "
+                                         r"must be a number, got '.*' \(decimal notation"):
+        load_sources(sources)
+
+
+def test_30_plateau_option_with_an_underscore_is_refused(capsys):
+    from hexlin.cli.plateau import main as plateau_main
+
+    assert plateau_main(["--k", "5_000"]) == 2
+    assert "--k: must be a number, got '5_000'" in one_error_line(capsys, "hexlin.plateau")
+
+
+@pytest.mark.parametrize("prog, argv", [
+    ("hexlin.bode", ["hexapod2", "--points", "5"]),
+    ("hexlin.budget", ["hexapod2", "--sources", "x.toml"]),
+    ("hexlin.design", ["study.toml"]),
+])
+def test_30_empty_out_is_refused(tmp_path, monkeypatch, capsys, prog, argv):
+    import importlib
+
+    monkeypatch.chdir(tmp_path)
+    main = importlib.import_module(f"hexlin.cli.{prog.split('.')[1]}").main
+    assert main([*argv, "--out", ""]) == 2
+    assert "--out: must name a folder, got ''" in one_error_line(capsys, prog)
+    assert list(tmp_path.iterdir()) == []
