@@ -182,3 +182,50 @@ def test_30_empty_out_is_refused(tmp_path, monkeypatch, capsys, prog, argv):
     assert main([*argv, "--out", ""]) == 2
     assert "--out: must name a folder, got ''" in one_error_line(capsys, prog)
     assert list(tmp_path.iterdir()) == []
+
+
+# --- 20: one unit check for every UFF reader -----------------------------------------
+
+def write_psd_uff(folder, abscissa="Hz", ordinate="N^2/Hz", denominator="NONE", direction=3):
+    pyuff = pytest.importorskip("pyuff")
+    f = np.logspace(0, 3, 20)
+    record = pyuff.prepare_58(
+        binary=0, func_type=9, rsp_node=1, rsp_dir=direction, ref_node=1, ref_dir=direction,
+        data=1e-4 * np.ones_like(f), x=f, id1="PSD", abscissa_spec_data_type=18,
+        ordinate_spec_data_type=13, orddenom_spec_data_type=13,
+        abscissa_axis_units_lab=abscissa, ordinate_axis_units_lab=ordinate,
+        orddenom_axis_units_lab=denominator)
+    pyuff.UFF(str(folder / "psd.uff")).write_sets([record], mode="add")
+    (folder / "sources.toml").write_text('[[sources]]\nkind = "uff"\nfile = "psd.uff"\n')
+    return folder / "sources.toml"
+
+
+@pytest.mark.parametrize("labels, message", [
+    (dict(abscissa="rad/s"), r"abscissa data type 18, units 'rad/s' \(want frequency, 18, in "
+                             r"Hz\)"),
+    (dict(ordinate="g^2/Hz"), r"ordinate units 'g\^2/Hz'; a PSD must be in N\^2/Hz \(a force\)"),
+    (dict(ordinate="lbf^2/Hz"), r"ordinate units 'lbf\^2/Hz'"),
+    (dict(ordinate="N/sqrt(Hz)"), r"ordinate units 'N/sqrt\(Hz\)'"),
+    (dict(ordinate="N", denominator="Hz^0.5"), r"ordinate units 'N / Hz\^0.5'"),
+    (dict(ordinate="N^2/Hz", direction=6), r"ordinate units .*a PSD must be in N\^2 m\^2/Hz "
+                                          r"\(a moment\)"),
+])
+def test_20_budget_uff_psd_in_other_units_is_one_line(tmp_path, capsys, labels, message):
+    sources = write_psd_uff(tmp_path, **labels)
+    with pytest.raises(ModelError, match=r"^sources\[0\].file: psd.uff record 0 has " + message):
+        load_sources(sources)
+    out = tmp_path / "out"
+    assert budget_main(["hexapod2", "--sources", str(sources), "--points", "20",
+                        "--out", str(out)]) == 2
+    assert "psd.uff record 0 has" in one_error_line(capsys, "hexlin.budget")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("labels", [dict(), dict(ordinate="NONE"),
+                                    dict(ordinate="N^2", denominator="Hz"),
+                                    dict(ordinate="N\u00b2/Hz"),
+                                    dict(ordinate="(N m)^2/Hz", direction=6)])
+def test_20_budget_uff_psd_in_si_reads(tmp_path, labels):
+    source = load_sources(write_psd_uff(tmp_path, **labels))[0]
+    k = labels.get("direction", 3) - 1
+    assert np.allclose(source.parts[0][1][:, k, k].real, 1e-4)

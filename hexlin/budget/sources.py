@@ -27,6 +27,7 @@ import numpy as np
 
 from ..description.validate import known_keys, number, parse_number, vector
 from ..description.toml import read_text, read_toml, read_uff
+from ..description.uff import check_psd_units
 from ..errors import ModelError, shown
 from ..kinematics import skew
 
@@ -622,6 +623,8 @@ def _uff(entry, where, name, base):
         if direction in spectra:
             raise ModelError(f"{where}.file: {path.name} record {r}: a second {direction} "
                              "spectrum (one per direction; axes are uncorrelated)")
+        check_psd_units(record, f"{where}.file: {path.name} record {r}",
+                        moment=direction.startswith("T"))
         x = np.asarray(record["x"], dtype=float)
         y = np.asarray(record["data"])
         if np.iscomplexobj(y):

@@ -23,13 +23,13 @@ as given. A request outside the grid is refused.
 from __future__ import annotations
 
 import os
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..description.toml import read_uff
+from ..description.uff import UFF_FREQUENCY, check_abscissa, si_label
 from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
 
@@ -39,16 +39,11 @@ UFF_DISPLACEMENT, UFF_VELOCITY, UFF_ACCELERATION = 8, 11, 12
 UFF_FORCE = (9, 13)
 #: UFF 58 function type of a frequency response function.
 UFF_FRF = 4
-#: UFF 58 abscissa data type of a frequency axis.
-UFF_FREQUENCY = 18
 #: What FRFs may be given as: response per force as displacement, velocity, acceleration.
 QUANTITIES = ("receptance", "mobility", "accelerance")
 #: The UFF ordinate data type of each quantity.
 _UFF_QUANTITY = {UFF_DISPLACEMENT: "receptance", UFF_VELOCITY: "mobility",
                  UFF_ACCELERATION: "accelerance"}
-#: The symbols an SI unit label may use (lower case): metre, second, newton, radian,
-#: newton metre, hertz, and the ``NONE`` that unlabelled records carry.
-_SI_SYMBOLS = {"m", "s", "n", "rad", "nm", "hz", "none"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -274,13 +269,6 @@ def frf(frequency_hz, receptance, interface=None, joints=None, outputs=None,
                         widths=tuple(widths) if joints is not None else None)
 
 
-def _si_label(label, symbols=_SI_SYMBOLS) -> bool:
-    """Whether a UFF unit label uses SI symbols only (``m/s^2/N``, ``N*m``, ``NONE``)."""
-    text = str(label if label is not None else "").strip().lower()
-    return all(t in symbols for t in re.split(r"[\s/*^().\-\u00b7\u00b2\u00b3]+|\d+", text)
-               if t)
-
-
 def read_uff58(path, quantity=None):
     """Receptances from a UFF file of type-58 FRF records (through ``pyuff``).
 
@@ -324,14 +312,9 @@ def read_uff58(path, quantity=None):
         if den not in UFF_FORCE:
             raise ModelError(f"structure.file: {label} is not per unit force "
                              f"(denominator data type {shown(den)}, want 13)")
-        if r.get("abscissa_spec_data_type", 0) not in (0, UFF_FREQUENCY) or not _si_label(
-                r.get("abscissa_axis_units_lab"), {"hz", "none"}):
-            raise ModelError(f"structure.file: {label} has abscissa data type "
-                             f"{shown(r.get('abscissa_spec_data_type'))}, units "
-                             f"{shown(r.get('abscissa_axis_units_lab'))} (want frequency, 18, "
-                             "in Hz)")
+        check_abscissa(r, f"structure.file: {label}")
         for key in ("ordinate_axis_units_lab", "orddenom_axis_units_lab"):
-            if not _si_label(r.get(key)):
+            if not si_label(r.get(key)):
                 raise ModelError(f"structure.file: {label} is in units "
                                  f"{shown(r.get(key))} ({key}); hexlin reads SI only (m, s, "
                                  "N, rad): convert the file")
