@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -16,7 +17,7 @@ try:  # POSIX
     import fcntl
 except ImportError:  # pragma: no cover - Windows: renames are not locked
     fcntl = None
-from .errors import shown
+from .errors import ModelError, shown
 
 
 def _stage(path: Path, write) -> Path:
@@ -138,7 +139,8 @@ def json_writer(data):
     Parameters
     ----------
     data : object
-        JSON-serialisable data (no NaN or Infinity).
+        JSON-serialisable data. A NaN or an infinity is a ModelError naming its key
+        path (``results[0].band_rms.Fx``), and the file is not written.
 
     Returns
     -------
@@ -146,9 +148,34 @@ def json_writer(data):
     """
     def write(tmp):
         with open(tmp, "w") as stream:
-            json.dump(data, stream, indent=1, allow_nan=False)
+            try:
+                json.dump(data, stream, indent=1, allow_nan=False)
+            except ValueError:  # json's message names no field; a traceback in a CLI
+                where = _non_finite(data)
+                if where is None:
+                    raise
+                raise ModelError(f"JSON output: {where or 'the value'} is not a finite number "
+                                 "(inf or nan); nothing was written") from None
             stream.write("\n")
     return write
+
+
+def _non_finite(data, where=""):
+    """The key path (``results[0].band_rms.Fx``) of the first inf or nan in ``data``, or
+    None."""
+    if isinstance(data, float):
+        return None if math.isfinite(data) else where
+    if isinstance(data, dict):
+        items = ((f"{where}.{k}" if where else str(k), v) for k, v in data.items())
+    elif isinstance(data, (list, tuple)):
+        items = ((f"{where}[{i}]", v) for i, v in enumerate(data))
+    else:
+        return None
+    for key, value in items:
+        found = _non_finite(value, key)
+        if found is not None:
+            return found
+    return None
 
 
 def text_writer(text: str):

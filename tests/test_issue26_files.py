@@ -229,3 +229,105 @@ def test_20_budget_uff_psd_in_si_reads(tmp_path, labels):
     source = load_sources(write_psd_uff(tmp_path, **labels))[0]
     k = labels.get("direction", 3) - 1
     assert np.allclose(source.parts[0][1][:, k, k].real, 1e-4)
+
+
+# --- 24: non-finite values never reach the JSON writer -------------------------------
+
+TONAL = ('[[sources]]\nkind = "tonal"\nname = "cooler"\nfundamental_hz = 50.0\n'
+         '[[sources.harmonics]]\nforce = [{force}, 0.0, 0.0]\n')
+WHEEL = ('[[sources]]\nkind = "wheel"\nname = "RW1"\naxis = [0.0, 0.0, 1.0]\n'
+         'speeds_rpm = [{speed}]\nradial_force = [[1.0, {c}]]\n')
+
+
+def run_budget(tmp_path, text, csv=None):
+    if csv is not None:
+        (tmp_path / "asd.csv").write_text(csv)
+    (tmp_path / "sources.toml").write_text(text)
+    out = tmp_path / "out"
+    code = budget_main(["hexapod2", "--sources", str(tmp_path / "sources.toml"), "--points",
+                        "100", "--out", str(out)])
+    return code, out
+
+
+@pytest.mark.parametrize("text, csv, message", [
+    ('[[sources]]\nkind = "asd"\nfile = "asd.csv"\n', "frequency_hz,Fx\n1,1e160\n1000,1e160\n",
+     r"sources\[0\].file: asd.csv: column 'Fx': an ASD of 1e\+160 has a PSD \(its square\) "
+     r"beyond double precision"),
+    (WHEEL.format(speed="1e308", c="1e-7"), None, r"sources: 'RW1': the line frequencies and "
+                                                  r"transmitted amplitudes are beyond double"),
+    (WHEEL.format(speed="6000.0", c="1e305"), None, r"sources: 'RW1': .* beyond double "
+                                                    r"precision"),
+])
+def test_24_out_of_range_sources_are_one_line_naming_the_source(tmp_path, capsys, text, csv,
+                                                                message):
+    code, out = run_budget(tmp_path, text, csv)
+    assert code == 2
+    assert __import__("re").search(message, one_error_line(capsys, "hexlin.budget"))
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("text, csv", [
+    (TONAL.format(force="1e300"), None),
+    (WHEEL.format(speed="1000.0", c="1e300"), None),
+    # the band edge (1000 Hz) on two rows that are equal in log
+    ('[[sources]]\nkind = "asd"\nfile = "asd.csv"\n',
+     "frequency_hz,Fx\n1,1e-3\n1000,1e-3\n1000.0000000000001,1e-3\n"),
+])
+def test_24_huge_but_finite_sources_give_finite_json(tmp_path, text, csv):
+    code, out = run_budget(tmp_path, text, csv)
+    assert code == 0
+    document = json.loads((out / "budget.json").read_text())  # strict: no NaN, no Infinity
+    result = document["results"][0]
+    assert all(math.isfinite(v) and v > 0 for v in
+               (result["band_rms"]["Fx"], result["band_rms_hard"]["Fx"]))
+
+
+def test_24_tonal_line_of_1e300_scales_like_a_line_of_1(tmp_path):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    (tmp_path / "a" / "s.toml").write_text(TONAL.format(force="1e300"))
+    (tmp_path / "b" / "s.toml").write_text(TONAL.format(force="1.0"))
+    a = budget("hexapod2", tmp_path / "a" / "s.toml", points=100).results[0]
+    b = budget("hexapod2", tmp_path / "b" / "s.toml", points=100).results[0]
+    for key in ("band_rms", "band_rms_hard", "band_rms_lines"):
+        for axis, value in getattr(b, key).items():
+            assert getattr(a, key)[axis] == pytest.approx(1e300 * value, rel=1e-12, abs=0)
+
+
+def test_24_asd_of_1e153_scales_like_an_asd_of_1e_3(tmp_path):
+    """The band RMS was 2.1x low (round-off dropped against an inf at the resonance) and the
+    hard-mounted one inf."""
+    results = []
+    for asd in ("1e153", "1e-3"):
+        (tmp_path / asd).mkdir()
+        (tmp_path / asd / "asd.csv").write_text(f"frequency_hz,Fx\n1,{asd}\n1000,{asd}\n")
+        (tmp_path / asd / "s.toml").write_text('[[sources]]\nkind = "asd"\nfile = "asd.csv"\n')
+        results.append(budget("hexapod2", tmp_path / asd / "s.toml", points=200).results[0])
+    big, small = results
+    for key in ("band_rms", "band_rms_hard"):
+        for axis, value in getattr(small, key).items():
+            assert getattr(big, key)[axis] == pytest.approx(1e156 * value, rel=1e-12, abs=0)
+    assert np.allclose(big.asd, 1e156 * small.asd, rtol=1e-12, atol=0)
+    assert np.allclose(big.cumulative_rms, 1e156 * small.cumulative_rms, rtol=1e-12, atol=0)
+
+
+def test_24_band_integration_is_exact_scaling_and_guards_equal_logs():
+    f = np.logspace(0, 3, 50)
+    psd = np.vstack([1e-6 / (1 + (f / 30) ** 2), 1e306 * np.ones_like(f)])
+    rms = band_rms(f, psd, (2.0, 900.0))
+    assert rms[0] == band_rms(f, psd[:1] * 2.0 ** -60, (2.0, 900.0))[0] * 2.0 ** 30  # exact
+    assert rms[1] == pytest.approx(math.sqrt(1e306) * math.sqrt(898.0), rel=1e-12)
+    assert np.all(np.isfinite(cumulative_rms(f, psd)))
+    xp = np.array([1.0, 1000.0, np.nextafter(1000.0, 2000.0)])
+    assert np.log(xp[1]) == np.log(xp[2])
+    assert np.array_equal(loglog_interp([1000.0, 10.0], xp, [2.0, 2.0, 2.0]), [2.0, 2.0])
+
+
+def test_24_json_writer_names_the_non_finite_field(tmp_path):
+    from hexlin.files import atomic_write_all, json_writer
+
+    with pytest.raises(ModelError, match=r"^JSON output: results\[0\].band_rms.Fx is not a "
+                                         r"finite number"):
+        atomic_write_all([(tmp_path / "x.json",
+                           json_writer({"results": [{"band_rms": {"Fx": math.inf}}]}))])
+    assert list(tmp_path.iterdir()) == []

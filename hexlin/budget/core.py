@@ -317,11 +317,17 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
     modes = model.modes()
     hard_matrix = spectra.hard_mount_matrix(model.manipulator)
     n_f = len(grid)
-    # broadband
-    S_in = np.zeros((n_f, 6, 6), dtype=complex)
+    # broadband, on the input CSD over an exact scale (a power of 4): a PSD of 1e306
+    # N^2/Hz through a resonance or over a band does not overflow on the way
     broadband = [s for s in sources if isinstance(s, BroadbandSource)]
-    for s in broadband:
-        S_in += s.csd(grid)
+    parts = [s.csd(grid) for s in broadband]
+    for s, part in zip(broadband, parts):
+        _finite(part, s, "cross-spectral density at the CM")
+    scale = spectra.power_scale([np.abs(p).max() for p in parts]) if parts else 1.0
+    root = np.sqrt(scale)
+    S_in = np.zeros((n_f, 6, 6), dtype=complex)
+    for part in parts:
+        S_in += part / scale
     if broadband:
         H = model.transfer_matrix(grid).H
         csd = spectra.output_csd(H, S_in)
@@ -332,26 +338,29 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
                                 groups)
     psd_hard = spectra.drop_roundoff(np.real(np.einsum("fii->fi", csd_hard)),
                                      spectra.ROUNDOFF ** 2)
-    asd, asd_hard = np.sqrt(psd), np.sqrt(psd_hard)
-    cum = spectra.cumulative_rms(grid, psd.T).T
-    bb = spectra.band_rms(grid, psd.T, band)
-    bb_hard = spectra.band_rms(grid, psd_hard.T, band)
+    with np.errstate(over="ignore"):  # the stored CSD alone may not fit (asd does)
+        csd = csd * scale
+    asd, asd_hard = np.sqrt(psd) * root, np.sqrt(psd_hard) * root
+    cum = spectra.cumulative_rms(grid, psd.T).T * root
+    bb = spectra.band_rms(grid, psd.T, band) * root
+    bb_hard = spectra.band_rms(grid, psd_hard.T, band) * root
+    for values in (asd, asd_hard, cum, bb, bb_hard):
+        _finite(values, broadband, "transmitted ASD and band RMS")
     # lines
     waterfalls, tonals = [], []
     env = np.zeros((n_f, n_out))
     env_hard = np.zeros((n_f, 6))
-    line_power = np.zeros(n_out)
-    line_power_hard = np.zeros(6)
+    in_band = []  # (source, amplitudes, hard-mounted ones, wheel?) of the in-band lines
     for s in sources:
         if isinstance(s, WheelSource):
             speeds = (crossing_speeds(s, modes.frequencies_hz) if resonance_speeds
                       else s.speeds_rpm)
-            f, amp, hard = spectra.waterfall(model, s, speeds)
+            with np.errstate(all="ignore"):  # out of range: _finite says which source
+                f, amp, hard = spectra.waterfall(model, s, speeds)
+            for values in (f, amp, hard):
+                _finite(values, s, "line frequencies and transmitted amplitudes")
             inside = ((f >= band[0]) & (f <= band[1]))[..., None]
-            # worst speed per output: RMS of the in-band lines at each speed
-            line_power += np.max(np.sum(np.where(inside, amp, 0.0) ** 2 / 2, axis=1), axis=0)
-            line_power_hard += np.max(np.sum(np.where(inside, hard, 0.0) ** 2 / 2, axis=1),
-                                      axis=0)
+            in_band.append((np.where(inside, amp, 0.0), np.where(inside, hard, 0.0), True))
             waterfalls.append(WaterfallResult(
                 source=s.name, speeds_rpm=speeds,
                 harmonics=np.array([x.harmonic for x in s.lines]),
@@ -364,9 +373,10 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
             amp = spectra.drop_roundoff(
                 np.abs(spectra.line_response(spectra.transfer_on(model, f), w)), groups=groups)
             hard = spectra.drop_roundoff(np.abs(w @ hard_matrix.T))
+            for values in (amp, hard):
+                _finite(values, s, "transmitted line amplitudes")
             inside = ((f >= band[0]) & (f <= band[1]))[:, None]
-            line_power += np.sum(np.where(inside, amp, 0.0) ** 2 / 2, axis=0)
-            line_power_hard += np.sum(np.where(inside, hard, 0.0) ** 2 / 2, axis=0)
+            in_band.append((np.where(inside, amp, 0.0), np.where(inside, hard, 0.0), False))
             tonals.append(TonalResult(source=s.name,
                                       harmonics=np.array([x.harmonic for x in s.lines]),
                                       frequency_hz=f, amplitude=amp, hard=hard,
@@ -379,8 +389,24 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
         else:
             env = np.maximum(env, spectra.envelope(f, amp, grid))
             env_hard = np.maximum(env_hard, spectra.envelope(f, hard, grid))
-    total = np.sqrt(bb ** 2 + line_power)
-    total_hard = np.sqrt(bb_hard ** 2 + line_power_hard)
+    # the powers (squares) over an exact scale, so that lines of 1e300 N do not overflow
+    c = np.sqrt(spectra.power_scale([bb.max(initial=0.0), bb_hard.max(initial=0.0)]
+                                    + [x.max(initial=0.0) for a, h, _ in in_band
+                                       for x in (a, h)]))
+    line_power = np.zeros(n_out)
+    line_power_hard = np.zeros(6)
+    for amp, hard, wheel in in_band:
+        if wheel:  # worst speed per output: RMS of the in-band lines at each speed
+            line_power += np.max(np.sum((amp / c) ** 2 / 2, axis=1), axis=0)
+            line_power_hard += np.max(np.sum((hard / c) ** 2 / 2, axis=1), axis=0)
+        else:
+            line_power += np.sum((amp / c) ** 2 / 2, axis=0)
+            line_power_hard += np.sum((hard / c) ** 2 / 2, axis=0)
+    total = np.sqrt((bb / c) ** 2 + line_power) * c
+    total_hard = np.sqrt((bb_hard / c) ** 2 + line_power_hard) * c
+    line_rms = np.sqrt(line_power) * c
+    for values in (total, total_hard):
+        _finite(values, sources, "band RMS")
     base = slice(0, len(OUTPUTS))  # the hard-mounted reference exists for the base only
     il_band = spectra.insertion_loss_db(total_hard, total[base])
 
@@ -398,10 +424,20 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
         insertion_loss_db=spectra.insertion_loss_db(asd_hard, asd[:, base]),
         envelope=env, envelope_hard=env_hard, band_rms=per_axis(total),
         band_rms_hard=per_axis(total_hard, OUTPUTS), band_rms_broadband=per_axis(bb),
-        band_rms_lines=per_axis(np.sqrt(line_power)),
+        band_rms_lines=per_axis(line_rms),
         insertion_loss_band_db=per_axis(il_band, OUTPUTS), waterfalls=waterfalls,
         tonals=tonals, margins=margins, verdict=verdict, model=model.manipulator.to_dict(),
         outputs=outputs)
+
+
+def _finite(values, source, what) -> None:
+    """A ModelError naming the source(s) if ``values`` are not all finite floats."""
+    if np.all(np.isfinite(values)):
+        return
+    names = [s.name for s in (source if isinstance(source, (list, tuple)) else [source])]
+    raise ModelError(f"sources: {', '.join(map(shown, names))}: the {what} are beyond double "
+                     "precision (inf or nan); the source's values are out of range (check "
+                     "their size and units)")
 
 
 def _margins(requirement, grid, band, asd, env, total, waterfalls, tonals, sources,

@@ -20,6 +20,7 @@ import csv
 import io
 import math
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -304,7 +305,9 @@ def loglog_interp(x, xp, fp) -> np.ndarray:
     j = np.clip(np.searchsorted(xp, x, side="right") - 1, 0, len(xp) - 2)
     lx = np.log(x[inside]), np.log(xp)
     jj = j[inside]
-    t = (lx[0] - lx[1][jj]) / (lx[1][jj + 1] - lx[1][jj])
+    step = lx[1][jj + 1] - lx[1][jj]  # 0 for rows 1 ulp apart: equal in log
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(step > 0, (lx[0] - lx[1][jj]) / np.where(step > 0, step, 1.0), 0.0)
     a, b = fp[jj], fp[jj + 1]
     positive = (a > 0) & (b > 0)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -537,6 +540,10 @@ def _read_csv(path, where):
     return header, table, f
 
 
+#: Largest ASD value read: its square, the PSD, is a finite double.
+MAX_ASD = math.sqrt(sys.float_info.max)
+
+
 def _asd(entry, where, name, base):
     known_keys(entry, _COMMON_KEYS + ("file", "position"), where)
     path = _file(entry, where, base)
@@ -555,6 +562,10 @@ def _asd(entry, where, name, base):
         if np.any(values < 0):
             raise ModelError(f"{where}.file: {path.name}: column {shown(column)}: an ASD must be "
                              ">= 0 (N/sqrt(Hz) or N m/sqrt(Hz))")
+        if np.any(values > MAX_ASD):
+            raise ModelError(f"{where}.file: {path.name}: column {shown(column)}: an ASD of "
+                             f"{values.max():g} has a PSD (its square) beyond double precision; "
+                             f"at most {MAX_ASD:.3g} (N/sqrt(Hz) or N m/sqrt(Hz))")
         k = WRENCH.index(column)
         S[:, k, k] = values ** 2
     return BroadbandSource(name=name, kind="asd", parts=((f, S),),

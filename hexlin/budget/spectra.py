@@ -228,8 +228,8 @@ def drop_roundoff(amplitude, rtol: float = ROUNDOFF, groups=None) -> np.ndarray:
     for size in (groups or (a.shape[-1],)):
         part = a[..., start:start + size]
         start += size
-        if size:
-            part[part <= rtol * part.max(axis=-1, keepdims=True)] = 0.0
+        if size:  # an inf stays (and nan): the budget refuses it, naming the source
+            part[(part <= rtol * part.max(axis=-1, keepdims=True)) & np.isfinite(part)] = 0.0
     return a
 
 
@@ -249,6 +249,33 @@ def output_csd(H, S) -> np.ndarray:
     return np.einsum("fab,fbc,fdc->fad", H, S, H.conj())
 
 
+def power_scale(values, axis=None) -> np.ndarray:
+    """An exact scale for squares: the power of 4 nearest above the largest ``|value|``.
+
+    Dividing by it (and multiplying a square root by its square root) is exact in
+    floating point, so a computation on ``values / scale`` gives the same bits as on
+    ``values`` where that does not overflow, and a finite answer where the squares or
+    the sums alone would overflow (a PSD of 1e306 N^2/Hz integrated over 1000 Hz).
+
+    Parameters
+    ----------
+    values : array_like
+    axis : int, optional
+        Reduce along this axis only (kept, of length 1); default over all.
+
+    Returns
+    -------
+    ndarray
+        ``4^k`` (1 where the largest finite magnitude is 0).
+    """
+    a = np.abs(np.asarray(values))
+    peak = np.max(np.where(np.isfinite(a), a, 0.0), axis=axis, keepdims=axis is not None,
+                  initial=0.0)
+    _, exponent = np.frexp(peak)
+    exponent = np.clip(2 * ((exponent - 1) // 2), -1020, 1022)
+    return np.where(peak > 0, np.ldexp(1.0, exponent), 1.0)
+
+
 def cumulative_rms(frequency_hz, psd) -> np.ndarray:
     """``sqrt`` of the cumulative trapezoidal integral of a PSD from the first frequency.
 
@@ -262,8 +289,10 @@ def cumulative_rms(frequency_hz, psd) -> np.ndarray:
     -------
     ndarray, shape (..., n_f)
     """
-    return np.sqrt(np.clip(cumulative_trapezoid(psd, frequency_hz, axis=-1, initial=0.0),
-                           0.0, None))
+    psd = np.asarray(psd)
+    scale = power_scale(psd, axis=-1)  # exact: the integral of a PSD of 1e306 stays finite
+    return np.sqrt(np.clip(cumulative_trapezoid(psd / scale, frequency_hz, axis=-1,
+                                                initial=0.0), 0.0, None)) * np.sqrt(scale)
 
 
 def band_rms(frequency_hz, psd, band_hz) -> np.ndarray:
@@ -293,8 +322,9 @@ def band_rms(frequency_hz, psd, band_hz) -> np.ndarray:
     for row, p in enumerate(flat):
         values[row, 1:-1] = p[inside]
         values[row, [0, -1]] = np.interp(edges, f, p, left=0.0, right=0.0)
-    total = np.trapezoid(values, grid, axis=-1)
-    return np.sqrt(np.clip(total, 0.0, None)).reshape(psd.shape[:-1])
+    scale = power_scale(values, axis=-1)  # exact: the integral stays finite
+    total = np.trapezoid(values / scale, grid, axis=-1)
+    return (np.sqrt(np.clip(total, 0.0, None)) * np.sqrt(scale[:, 0])).reshape(psd.shape[:-1])
 
 
 def db20(ratio) -> np.ndarray:
@@ -508,4 +538,4 @@ def check_band(band_hz, name: str = "band") -> tuple:
 
 __all__ = ["OUTPUTS", "band_rms", "cumulative_rms", "db20", "envelope", "hard_mount_matrix",
            "insertion_loss_db", "line_response", "margin_db", "mask_level", "nearest_mode",
-           "output_csd", "transfer_on", "waterfall", "check_band"]
+           "output_csd", "power_scale", "transfer_on", "waterfall", "check_band"]
