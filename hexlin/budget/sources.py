@@ -20,13 +20,15 @@ import csv
 import io
 import math
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..description.validate import known_keys, number, vector
+from ..description.validate import known_keys, number, parse_number, vector
 from ..description.toml import read_text, read_toml, read_uff
+from ..description.uff import check_psd_units
 from ..errors import ModelError, shown
 from ..kinematics import skew
 
@@ -303,7 +305,9 @@ def loglog_interp(x, xp, fp) -> np.ndarray:
     j = np.clip(np.searchsorted(xp, x, side="right") - 1, 0, len(xp) - 2)
     lx = np.log(x[inside]), np.log(xp)
     jj = j[inside]
-    t = (lx[0] - lx[1][jj]) / (lx[1][jj + 1] - lx[1][jj])
+    step = lx[1][jj + 1] - lx[1][jj]  # 0 for rows 1 ulp apart: equal in log
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(step > 0, (lx[0] - lx[1][jj]) / np.where(step > 0, step, 1.0), 0.0)
     a, b = fp[jj], fp[jj + 1]
     positive = (a > 0) & (b > 0)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -507,6 +511,7 @@ MAX_SPECTRUM_BYTES = 256 * 2 ** 20
 
 def _read_csv(path, where):
     text = read_text(path, f"{where}.file", limit=MAX_SPECTRUM_BYTES)
+    text = text.removeprefix("\ufeff")  # Excel's "CSV UTF-8" starts with a byte-order mark
     rows = [row for row in csv.reader(io.StringIO(text, newline=""))
             if row and any(c.strip() for c in row)]
     if not rows:
@@ -526,19 +531,17 @@ def _read_csv(path, where):
             raise ModelError(f"{where}.file: {path.name} row {r + 2}: {len(row)} values for "
                              f"{len(header)} columns")
         for c, cell in enumerate(row):
-            try:
-                x = float(cell)
-            except ValueError:
-                x = math.nan
-            if not math.isfinite(x):
-                raise ModelError(f"{where}.file: {path.name} row {r + 2}, column "
-                                 f"{shown(header[c])}: must be a finite number, got {shown(cell)}")
-            table[r, c] = x
+            table[r, c] = parse_number(cell, f"{where}.file: {path.name} row {r + 2}, "
+                                             f"column {shown(header[c])}")
     f = table[:, header.index("frequency_hz")]
     if not (np.all(f > 0) and np.all(np.diff(f) > 0)):
         raise ModelError(f"{where}.file: {path.name}: column 'frequency_hz' must be "
                          "increasing frequencies > 0 Hz")
     return header, table, f
+
+
+#: Largest ASD value read: its square, the PSD, is a finite double.
+MAX_ASD = math.sqrt(sys.float_info.max)
 
 
 def _asd(entry, where, name, base):
@@ -559,6 +562,10 @@ def _asd(entry, where, name, base):
         if np.any(values < 0):
             raise ModelError(f"{where}.file: {path.name}: column {shown(column)}: an ASD must be "
                              ">= 0 (N/sqrt(Hz) or N m/sqrt(Hz))")
+        if np.any(values > MAX_ASD):
+            raise ModelError(f"{where}.file: {path.name}: column {shown(column)}: an ASD of "
+                             f"{values.max():g} has a PSD (its square) beyond double precision; "
+                             f"at most {MAX_ASD:.3g} (N/sqrt(Hz) or N m/sqrt(Hz))")
         k = WRENCH.index(column)
         S[:, k, k] = values ** 2
     return BroadbandSource(name=name, kind="asd", parts=((f, S),),
@@ -627,6 +634,8 @@ def _uff(entry, where, name, base):
         if direction in spectra:
             raise ModelError(f"{where}.file: {path.name} record {r}: a second {direction} "
                              "spectrum (one per direction; axes are uncorrelated)")
+        check_psd_units(record, f"{where}.file: {path.name} record {r}",
+                        moment=direction.startswith("T"))
         x = np.asarray(record["x"], dtype=float)
         y = np.asarray(record["data"])
         if np.iscomplexobj(y):
