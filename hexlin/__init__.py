@@ -11,6 +11,7 @@ loads no SymPy, SciPy or Matplotlib):
   ``.modes()`` -> :class:`Modes`, ``.state_space(inputs=..., outputs=...)``,
   ``.save("plant.mat")``, ``.high_frequency_limit()``); the signal groups are in
   :mod:`hexlin.conventions` (``INPUT_GROUPS``, ``OUTPUT_GROUPS``);
+- :func:`closed_loop`: decentralised strut feedback (IFF, DVF) closed around any plant;
 - :func:`validate`: the nonlinear time-domain check of chosen H entries;
 - :mod:`hexlin.design` (batched design studies), :mod:`hexlin.budget` (microvibration
   budgets) and :mod:`hexlin.structure` (the isolator on a structure);
@@ -38,14 +39,15 @@ _LAZY = {
     "JointStiffness": "description.joints",
     "linearize": "engines", "LinearModel": "engines.base",
     "FrequencyResponse": "engines.base", "Modes": "engines.base",
-    "validate": "timedomain.sweep",
+    "validate": "timedomain.sweep", "closed_loop": "engines.feedback",
 }
 
 #: The analysis packages, also loaded on first use (``hexlin.design.evaluate(...)``).
 _SUBPACKAGES = ("design", "budget", "structure")
 
 __all__ = ["FrequencyResponse", "JointStiffness", "LinearModel", "Link", "Manipulator",
-           "ModelError", "Modes", "Payload", "Strut", "budget", "design", "linearize",
+           "ModelError", "Modes", "Payload", "Strut", "budget", "closed_loop", "design",
+           "linearize",
            "load_model", "preset", "structure", "validate"]
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
@@ -55,6 +57,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .description.toml import load_model
     from .engines import linearize
     from .engines.base import FrequencyResponse, LinearModel, Modes
+    from .engines.feedback import closed_loop
     from .timedomain.sweep import validate
 
 

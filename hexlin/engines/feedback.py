@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..conventions import resolve_signals
 from ..errors import ModelError, shown
 
 #: The feedback laws: name -> (sensor group, unit of the gain).
@@ -48,10 +49,6 @@ def _gains(gain, n: int) -> np.ndarray:
     if not np.all(np.isfinite(g) & (g >= 0)):
         raise ModelError(f"gain: must be finite and >= 0, got {g.tolist()}")
     return g
-
-
-def _as_list(spec) -> list:
-    return [spec] if isinstance(spec, str) else list(spec)
 
 
 def closed_loop(model, law: str, gain, inputs="payload_wrench", outputs="base_wrench"):
@@ -80,30 +77,32 @@ def closed_loop(model, law: str, gain, inputs="payload_wrench", outputs="base_wr
 
     if law not in LAWS:
         raise ModelError(f"law: must be one of {', '.join(LAWS)}, got {shown(law)}")
-    ins, outs = _as_list(inputs), _as_list(outputs)
-    if any(str(x).startswith("strut") and str(x).endswith("_force") for x in ins):
-        raise ModelError("inputs: the struts' actuators (strut_force) are the loop's own "
-                         f"inputs, got {ins}")
     n = model.n_links
     g = _gains(gain, n)
-    sensor, _ = LAWS[law]
-    plant = model.state_space(inputs=["strut_force", *ins], outputs=[sensor, *outs])
+    ins = [x[2] for x in resolve_signals(inputs, n, "input")]
+    outs = [x[2] for x in resolve_signals(outputs, n, "output")]
+    actuators = [x[2] for x in resolve_signals("strut_force", n, "input")]
+    if set(ins) & set(actuators):
+        raise ModelError("inputs: the struts' actuators (strut_force) are the loop's own "
+                         f"inputs, got {sorted(set(ins) & set(actuators))}")
+    sensors = [x[2] for x in resolve_signals(LAWS[law][0], n, "output")]
+    measured = outs + [x for x in sensors if x not in outs]
+    plant = model.state_space(inputs=actuators + ins, outputs=measured)
+    rows = [measured.index(x) for x in sensors]
     n_in, n_out = plant.ninputs, plant.noutputs
-    if law == "iff":
-        pick = np.zeros((n, n_out))
-        pick[:, :n] = np.eye(n)
-        drive = np.zeros((n_in, n))
-        drive[:n] = np.diag(g)
+    pick = np.zeros((n, n_out))
+    pick[np.arange(n), rows] = 1.0
+    drive = np.zeros((n_in, n))
+    drive[:n] = np.diag(g)
+    if law == "iff":   # u = -(g / s) y_sensor: one integrator per strut
         controller = control.ss(np.zeros((n, n)), pick, drive, np.zeros((n_in, n_out)))
-    else:
-        D = np.zeros((n_in, n_out))
-        D[:n, :n] = np.diag(g)
+    else:              # u = -g y_sensor
         controller = control.ss(np.zeros((0, 0)), np.zeros((0, n_out)), np.zeros((n_in, 0)),
-                                D)
+                                drive @ pick)
     loop = control.feedback(plant, controller)
     states = list(plant.state_labels) + ([f"strut{i + 1}_iff" for i in range(n)]
                                          if law == "iff" else [])
-    return control.ss(loop.A, loop.B[:, n:], loop.C[n:], loop.D[n:, n:],
-                      inputs=list(plant.input_labels[n:]),
-                      outputs=list(plant.output_labels[n:]), states=states,
+    m = len(outs)
+    return control.ss(loop.A, loop.B[:, n:], loop.C[:m], loop.D[:m, n:], inputs=ins,
+                      outputs=outs, states=states,
                       name=f"{model.manipulator.name} with {law.upper()}")
