@@ -19,6 +19,11 @@ class ModelWarning(UserWarning):
     struts pointing away from the base); the message names the field."""
 
 
+class CacheWarning(UserWarning):
+    """The derivation cache on disk was not used as it stood: a damaged entry was
+    rebuilt, or a cache folder others can write to was refused (the message says which)."""
+
+
 def shown(value, limit: int = SHOWN_LIMIT) -> str:
     """``repr(value)`` for an error message, cut to ``limit`` characters.
 

@@ -13,6 +13,7 @@ import os
 import pathlib
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 import pytest
@@ -24,7 +25,7 @@ from conftest import random_manipulators
 from hexlin.description.geometry import preset
 from hexlin.description.joints import PLANAR, SPHERICAL, JointStiffness
 from hexlin.engines import linearize
-from hexlin.errors import ModelError
+from hexlin.errors import CacheWarning, ModelError
 from hexlin.studies.planar_joint import table5_joint
 from hexlin.symbolic import cache, codegen
 from hexlin.timedomain import (CompliantNonlinearModel, NonlinearModel, nonlinear_model,
@@ -62,14 +63,140 @@ def test_cache_stores_rebuilds_corrupt_entries_and_can_be_disabled(tmp_path, mon
     assert cache.cached_json("probe", build) == {"value": 42}
     assert cache.cached_json("probe", build) == {"value": 42} and len(calls) == 1
     path = tmp_path / cache.source_key() / "probe.json"
-    assert json.loads(path.read_text()) == {"value": 42}
+    assert json.loads(path.read_text())["value"] == {"value": 42}
     assert not list(path.parent.glob("*.tmp"))  # written through a temporary file
     path.write_text('{"value": 4')  # a partial write
-    assert cache.cached_json("probe", build) == {"value": 42} and len(calls) == 2
-    assert json.loads(path.read_text()) == {"value": 42}
+    with pytest.warns(CacheWarning, match="unusable"):
+        assert cache.cached_json("probe", build) == {"value": 42} and len(calls) == 2
+    assert json.loads(path.read_text())["value"] == {"value": 42}
     monkeypatch.setenv("HEXLIN_CACHE_DIR", "off")
     assert cache.entry_dir() is None
     assert cache.cached_json("probe", build) == {"value": 42} and len(calls) == 3
+
+
+def _good_pin_entry():
+    """The ``pin_pin_slider`` entry as the session's cache holds it (built once)."""
+    codegen.numeric_pin("pin-slider")
+    return (cache.entry_dir() / "pin_pin_slider.json").read_bytes()
+
+
+def _truncated_source(good: bytes) -> bytes:
+    """The entry with its generated source cut after a whole line: still valid JSON
+    and valid Python, but the function no longer returns anything."""
+    entry = json.loads(good)
+    source = entry["value"]["source"]
+    entry["value"]["source"] = source[:source.rindex("return")]
+    compile(entry["value"]["source"], "<cut>", "exec")
+    return json.dumps(entry).encode()
+
+
+DAMAGED_ENTRIES = {
+    "wrong shape": lambda good: b'{"sha256": "0", "value": {"code": "x"}}',
+    "plain old shape": lambda good: json.dumps({"text": "x"}).encode(),
+    "truncated source": _truncated_source,
+    "cut file": lambda good: good[:len(good) // 2],
+    "not UTF-8": lambda good: good.replace(b"def ", b"def \xff\xfe", 1),
+    "empty": lambda good: b"",
+    "garbage": lambda good: bytes(range(256)) * 4,
+}
+
+
+@pytest.mark.parametrize("damage", list(DAMAGED_ENTRIES))
+def test_a_damaged_cache_entry_is_a_miss_rebuilt_and_stored_again(damage, tmp_path,
+                                                                   monkeypatch):
+    """Any entry that cannot be loaded or used is deleted, rebuilt and stored again
+    (one warning), and the rebuilt function gives the same numbers (issue 26 item 27)."""
+    good = _good_pin_entry()
+    monkeypatch.setenv("HEXLIN_CACHE_DIR", str(tmp_path))
+    path = cache.entry_dir() / "pin_pin_slider.json"
+    path.write_bytes(DAMAGED_ENTRIES[damage](good))
+    values = [np.linspace(0.1, 1.0, 4) + k for k in range(len(codegen.PIN_PARAMETERS))]
+    with pytest.warns(CacheWarning, match="pin_pin_slider.json was unusable"):
+        rebuilt = codegen.numeric_pin.__wrapped__("pin-slider")(*values)
+    np.testing.assert_array_equal(rebuilt, codegen.numeric_pin("pin-slider")(*values))
+    assert path.read_bytes() == good  # stored again, whole
+
+
+def test_a_damaged_generated_module_file_is_rewritten(tmp_path, monkeypatch):
+    """hexlin_rhs.py of the compiled back end holding non-UTF-8 or truncated code is
+    replaced by the generated source (issue 26 item 27)."""
+    monkeypatch.setenv("HEXLIN_CACHE_DIR", str(tmp_path))
+    source = "def twice(x):\n    return 2 * x\n"
+    path = cache.entry_dir() / "hexlin_rhs.py"
+    for damaged in (b"def twice(x):\n    return \xff\xfe\n", b"def twice(x):\n"):
+        path.write_bytes(damaged)
+        module = codegen._load_module(source, jit=False, name="hexlin_test_rewritten")
+        assert module.twice(3) == 6
+        assert path.read_text(encoding="utf-8") == source
+
+
+@needs_numba
+@pytest.mark.parametrize("damage", ["empty", "garbage"])
+def test_a_damaged_numba_cache_file_is_a_miss(damage, tmp_path, monkeypatch):
+    """An empty or garbage numba index (.nbi) or data (.nbc) file: the function is
+    compiled again and the machine-code cache written anew (issue 26 item 27)."""
+    monkeypatch.setenv("HEXLIN_CACHE_DIR", str(tmp_path))
+    source = "def twice(x):\n    return 2 * x\n"
+    codegen._load_module(source, jit=True, name="hexlin_test_numba").twice(3)
+    pycache = cache.entry_dir() / "__pycache__"
+    files = sorted(pycache.glob("hexlin_rhs.twice-*"))
+    assert {f.suffix for f in files} == {".nbi", ".nbc"}
+    for damaged in files:
+        for f in files:  # a clean start for each damaged file
+            f.unlink(missing_ok=True)
+        codegen._load_module(source, jit=True, name="hexlin_test_numba").twice(3)
+        damaged.write_bytes(b"" if damage == "empty" else b"garbage\n" * 10)
+        cache._WARNED.clear()
+        with pytest.warns(CacheWarning, match="machine-code cache"):
+            assert codegen._load_module(source, jit=True, name="hexlin_test_numba").twice(3) == 6
+        # repaired: a fresh load finds the machine code (no warning, same answer)
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", CacheWarning)
+            assert codegen._load_module(source, jit=True, name="hexlin_test_numba").twice(4) == 8
+
+
+def test_a_cache_folder_others_can_write_to_is_not_used(tmp_path, monkeypatch):
+    """A group- or world-writable cache folder (someone else could plant code there) is
+    refused with one one-line warning; the process derives without a cache and never
+    runs what the folder holds (issue 26 item 27)."""
+    shared = tmp_path / "shared"
+    planted = shared / cache.source_key()
+    planted.mkdir(parents=True)
+    value = {"planted": True}
+    (planted / "probe.json").write_text(json.dumps({"sha256": cache._digest(value),
+                                                    "value": value}))
+    for folder, mode in ((shared, 0o777), (planted, 0o775)):
+        os.chmod(shared, 0o700)
+        os.chmod(planted, 0o700)
+        os.chmod(folder, mode)
+        monkeypatch.setenv("HEXLIN_CACHE_DIR", str(shared))
+        cache._WARNED.clear()
+        with pytest.warns(CacheWarning) as record:
+            assert cache.entry_dir() is None
+            assert cache.cached_json("probe", lambda: {"built": True}) == {"built": True}
+        assert len(record) == 1
+        message = str(record[0].message)
+        assert "\n" not in message and f"{os.fspath(folder)} is writable by others" in message
+        assert "without a cache" in message
+    assert json.loads((planted / "probe.json").read_text())["value"] == value  # untouched
+
+
+def test_no_temporary_folders_are_left_when_the_cache_is_unwritable(tmp_path, monkeypatch):
+    """Without a usable cache the compiled module is built in memory: nothing named
+    hexlin-XXXXXXXX is left in the temporary folder (issue 26 item 27)."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    monkeypatch.setenv("HEXLIN_CACHE_DIR", str(blocker / "cache"))  # cannot be created
+    temporary = tmp_path / "tmp"
+    temporary.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temporary))
+    assert cache.entry_dir() is None
+    source = "def twice(x):\n    return 2 * x\n"
+    for jit in (False, True) if codegen.numba_available() else (False,):
+        module = codegen._load_module(source, jit=jit, name=f"hexlin_test_unwritable_{jit}")
+        assert module.twice(3) == 6
+    assert not list(temporary.iterdir())
 
 
 def test_cache_key_follows_the_symbolic_sources():

@@ -31,6 +31,7 @@ import inspect
 import os
 import pathlib
 import sys
+import types
 from types import SimpleNamespace
 
 import numpy as np
@@ -135,8 +136,8 @@ def numeric(bc: str) -> SimpleNamespace:
         params = [getattr(s.symbols, name) for name in links.PARAMETERS]
         return _vectorised_spec(params, [s.mass, s.damping, s.stiffness, s.wrench_q,
                                          s.wrench_v, s.wrench_a])
-    return SimpleNamespace(linear=_vectorised_from(cache.cached_json(f"linear_{_tag(bc)}",
-                                                                     build)))
+    return SimpleNamespace(linear=cache.cached_json(f"linear_{_tag(bc)}", build,
+                                                    _vectorised_from))
 
 
 @functools.cache
@@ -155,7 +156,7 @@ def numeric_plant(bc: str):
         s = links.derive_plant(bc)
         params = [getattr(s.symbols, name) for name in links.PARAMETERS]
         return _vectorised_spec(params, [s.J_top, s.J_bottom, s.J_omega, s.grad])
-    return _vectorised_from(cache.cached_json(f"plant_{_tag(bc)}", build))
+    return cache.cached_json(f"plant_{_tag(bc)}", build, _vectorised_from)
 
 
 @functools.cache
@@ -186,8 +187,11 @@ def numeric_nonlinear(bc: str) -> SimpleNamespace:
             "energy": _vectorised_spec([*params, *p.u, *p.v],
                                        [sp.Matrix([nl.T]), sp.Matrix([nl.V])]),
         }
-    spec = cache.cached_json(f"nonlinear_{_tag(bc)}", build)
-    return SimpleNamespace(**{name: _vectorised_from(value) for name, value in spec.items()})
+    def use(spec):
+        functions = {name: _vectorised_from(spec[name])
+                     for name in ("pin_dynamics", "base_wrench", "energy")}
+        return SimpleNamespace(**functions)
+    return cache.cached_json(f"nonlinear_{_tag(bc)}", build, use)
 
 
 def _split_pin_dynamics(bc: str):
@@ -245,9 +249,10 @@ def pin_dynamics_code(bc: str):
             "main": _lambdify_source([*params, *pre_symbols, *p.u, *p.v], varying_exprs,
                                      lambda e: (main_rep, e)),
             "constant": constant, "varying": varying}
-    spec = cache.cached_json(f"pin_dynamics_{_tag(bc)}", build)
-    return (_from_source(spec["pre"]), _from_source(spec["main"]),
-            np.array(spec["constant"], dtype=float), np.array(spec["varying"], dtype=int))
+    def use(spec):
+        return (_from_source(spec["pre"]), _from_source(spec["main"]),
+                np.array(spec["constant"], dtype=float), np.array(spec["varying"], dtype=int))
+    return cache.cached_json(f"pin_dynamics_{_tag(bc)}", build, use)
 
 
 # -- the compiled back end ----------------------------------------------------------
@@ -301,7 +306,10 @@ def _module_source() -> str:
                  f"{cache.source_key()}).", "import math", "", ""]
         parts += [_scalar_source(bc) for bc in ("pin-slider", "pin-pin")]
         return {"source": "\n".join(parts) + "\n\n" + _KERNELS.read_text(encoding="utf-8")}
-    return cache.cached_json("compiled_source", build)["source"]
+    def use(spec):
+        compile(spec["source"], "<hexlin-generated>", "exec")  # whole and valid Python
+        return spec["source"]
+    return cache.cached_json("compiled_source", build, use)
 
 
 def numba_available() -> bool:
@@ -316,32 +324,82 @@ def numba_available() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
-def _load_module(source: str, jit: bool):
-    """Import the generated module from a file in the cache (numba caches beside it)."""
+def _load_module(source: str, jit: bool, name: str | None = None):
+    """Import the generated module from a file in the cache (numba caches beside it).
+
+    Without a usable cache the module is built in memory (nothing is written, no
+    machine code is cached). A damaged numba cache file is a miss (:class:`_MissOnFailure`).
+    """
     d = cache.entry_dir()
-    name = f"hexlin_generated_{cache.source_key()}"
+    name = name or f"hexlin_generated_{cache.source_key()}"
+    path = None
     if d is not None:
         path = d / "hexlin_rhs.py"
         try:
-            if not path.exists() or path.read_text(encoding="utf-8") != source:
+            if not path.is_file() or path.read_bytes() != source.encode("utf-8"):
                 cache.write_text(path, source)
         except OSError:
-            d = None
-    if d is None:  # no writable cache: a private temporary file (no machine-code cache)
-        import tempfile
-        tmpdir = pathlib.Path(tempfile.mkdtemp(prefix="hexlin-"))
-        path = tmpdir / "hexlin_rhs.py"
-        path.write_text(source, encoding="utf-8")
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+            path = None
+    # numba keeps its machine code in __pycache__ beside the file: it must be private too
+    cached = jit and path is not None and cache.private_dir(d / "__pycache__")
+    if path is not None:
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    else:
+        module = types.ModuleType(name)
+        exec(compile(source, f"<{name}>", "exec"), vars(module))  # noqa: S102 (our own code)
     if jit:
         import numba
         for key, value in list(vars(module).items()):
             if inspect.isfunction(value) and value.__module__ == name:
-                setattr(module, key, numba.njit(cache=d is not None, fastmath=False)(value))
+                dispatcher = numba.njit(cache=cached, fastmath=False)(value)
+                if cached:
+                    _MissOnFailure.install(dispatcher)
+                setattr(module, key, dispatcher)
     sys.modules.setdefault(name, module)
     return module
+
+
+class _MissOnFailure:
+    """A numba dispatcher's disk cache for which any failure to load is a miss.
+
+    numba raises on an empty or garbage ``.nbi``/``.nbc`` file at the first call (an
+    ``EOFError`` from pickle deep in the integrator); here the index is flushed, the
+    function compiled and the cache written again (one warning). A failure to save
+    leaves the function compiled in memory.
+    """
+
+    def __init__(self, inner):
+        self._inner = inner
+
+    @classmethod
+    def install(cls, dispatcher) -> None:
+        inner = getattr(dispatcher, "_cache", None)
+        if inner is not None and hasattr(inner, "load_overload"):
+            dispatcher._cache = cls(inner)
+
+    def __getattr__(self, attribute):
+        return getattr(self._inner, attribute)
+
+    def load_overload(self, sig, target_context):
+        try:
+            return self._inner.load_overload(sig, target_context)
+        except Exception as error:
+            try:
+                self._inner.flush()
+            except Exception:
+                pass
+            reason = " ".join(f"{type(error).__name__}: {error}".split())[:100]
+            cache.warn_once(f"hexlin: numba's machine-code cache in {self._inner.cache_path} "
+                            f"was unusable ({reason}); it is rebuilt")
+            return None
+
+    def save_overload(self, sig, data):
+        try:
+            self._inner.save_overload(sig, data)
+        except Exception:
+            pass
 
 
 @functools.cache
@@ -397,7 +455,7 @@ def numeric_pin(bc: str):
         matrices = [s.M0, s.C0, s.K0, *s.force_uva, *s.couple_uva]
         args = [getattr(s.symbols, name) for name in PIN_PARAMETERS]
         return {"source": _lambdify_source(args, [e for mat in matrices for e in mat], True)}
-    raw = _from_source(cache.cached_json(f"pin_{_tag(bc)}", build)["source"])
+    raw = cache.cached_json(f"pin_{_tag(bc)}", build, lambda spec: _from_source(spec["source"]))
 
     def evaluate(*values):
         entries = raw(*values)
