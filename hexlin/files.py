@@ -1,7 +1,10 @@
-"""Output files written all-or-nothing: temporary names beside the targets, then renames.
+"""Files: ``file = "..."`` references checked before they are read, and output files
+written all-or-nothing (temporary names beside the targets, then renames).
 
-Every front end writes through :func:`atomic_write_all`, so an error or an interrupt
-never leaves a half-written result.
+Every ``file =`` reference of a sources or structure file is resolved by
+:func:`referenced_file`, so a supplier's file cannot make hexlin read (and print) any
+file the user can read. Every front end writes through :func:`atomic_write_all`, so an
+error or an interrupt never leaves a half-written result.
 """
 
 from __future__ import annotations
@@ -16,7 +19,67 @@ try:  # POSIX
     import fcntl
 except ImportError:  # pragma: no cover - Windows: renames are not locked
     fcntl = None
-from .errors import shown
+from .errors import ModelError, shown
+
+#: Environment variable that, set to 1, lets ``file =`` references leave the folder of
+#: the file that holds them (absolute paths, ``..``, symbolic links pointing elsewhere).
+ALLOW_OUTSIDE_REFERENCES = "HEXLIN_ALLOW_OUTSIDE_REFERENCES"
+
+
+def referenced_file(value, folder, field: str, suffixes, what: str) -> Path:
+    """The file that a ``file = "..."`` reference names, checked before anything is read.
+
+    The reference is resolved relative to ``folder`` (the referring file's) and must, after
+    following symbolic links, stay inside it, unless the environment variable
+    ``HEXLIN_ALLOW_OUTSIDE_REFERENCES=1`` is set; both the name given and the file it
+    resolves to must end in one of ``suffixes``; it must be an existing regular file.
+    Messages name the field, the reference and what was expected, never the content of
+    any file.
+
+    Parameters
+    ----------
+    value : object
+        The reference as read from the description (a path string).
+    folder : path-like or None
+        The folder of the referring file (None: the current folder).
+    field : str
+        The field, for messages (``sources[0].file``, ``structure.file``).
+    suffixes : sequence of str
+        The accepted suffixes, lower case with the dot (``(".npz", ".op4")``).
+    what : str
+        What the file holds, for messages (``"a spectrum CSV"``).
+
+    Returns
+    -------
+    pathlib.Path
+        ``folder / value`` (not resolved, so messages show the name given).
+
+    """
+    kinds = " or ".join(suffixes)
+    if not isinstance(value, str) or not value.strip() or "\0" in value:
+        raise ModelError(f"{field}: must be the path of a {kinds} file ({what}), relative "
+                         f"to the referring file's folder, got {shown(value)}")
+    if Path(value).suffix.lower() not in suffixes:
+        raise ModelError(f"{field}: must end in {kinds}, got {shown(value)}")
+    base = Path(os.fspath(folder)) if folder is not None else Path(".")
+    path = base / value
+    resolved = Path(os.path.realpath(path))
+    inside = resolved.is_relative_to(os.path.realpath(base))
+    allowed = os.environ.get(ALLOW_OUTSIDE_REFERENCES, "").strip().lower() in (
+        "1", "true", "yes", "on")
+    if not inside and not allowed:
+        raise ModelError(f"{field}: {shown(value)} resolves outside "
+                         f"{shown(os.fspath(base))}, the folder of the referring file (after "
+                         "following symbolic links); keep referenced files in that folder, or "
+                         f"set {ALLOW_OUTSIDE_REFERENCES}=1 to allow references outside it")
+    if resolved.suffix.lower() not in suffixes:
+        raise ModelError(f"{field}: {shown(value)} is a link to a file that does not end in "
+                         f"{kinds} ({what})")
+    if not resolved.exists():
+        raise ModelError(f"{field}: {shown(os.fspath(path))} does not exist ({what})")
+    if not resolved.is_file():
+        raise ModelError(f"{field}: {shown(os.fspath(path))} is not a regular file ({what})")
+    return path
 
 
 def _stage(path: Path, write) -> Path:

@@ -156,7 +156,7 @@ def test_csv_missing_column(tmp_path, capsys):
     (tmp_path / "asd.csv").write_text("frequency_hz,Fq\n1,0.1\n10,0.1\n")
     err = _bad(tmp_path, capsys, ["hexapod2", "--sources",
                                   str(write_sources(tmp_path, ASD_TOML))])
-    assert "unknown column 'Fq'" in err
+    assert "unknown column 2 in the header" in err and "Fq" not in err  # no content echoed
 
 
 def test_uff_record_of_the_wrong_type(tmp_path, capsys):
@@ -242,5 +242,6 @@ def test_csd_csv_source(tmp_path):
 def test_uff_without_pyuff_names_the_extra(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "pyuff", None)
     sources = write_sources(tmp_path, '[[sources]]\nkind = "uff"\nfile = "x.uff"\n')
+    (tmp_path / "x.uff").write_text("")
     err = _bad(tmp_path, capsys, ["hexapod2", "--sources", str(sources)])
     assert "hexlin[budget]" in err and "pyuff" in err

@@ -11,6 +11,7 @@ import functools
 import importlib.util
 import itertools
 import json
+import shutil
 import pathlib
 import struct
 
@@ -55,6 +56,14 @@ def toml(file, extra=""):
     outputs = ", ".join(f"instrument_{c} = {d}" for c, d in zip("xyz", p["instrument"]))
     return (f'[structure]\nkind = "matrices"\nfile = "{file}"\nmodal_damping = 0.01\n'
             f"joints = [{joints}]\noutputs = {{ {outputs} }}\n{extra}")
+
+
+def beside(folder, file):
+    """Copy a fixture next to the structure file that names it (references stay in the
+    referring file's folder) and return its name."""
+    if (DATA / file).exists():
+        shutil.copy(DATA / file, folder / file)
+    return file
 
 
 def numpy_panel():
@@ -156,7 +165,7 @@ def test_ascii_complex_dense_and_single_precision_sparse(tmp_path):
 ])
 def test_op4_structure_gives_the_numpy_coupled_result(tmp_path, file, names):
     path = tmp_path / "panel.toml"
-    path.write_text(toml(DATA / file, names))
+    path.write_text(toml(beside(tmp_path, file), names))
     spec = dict(inputs=["payload_wrench", "structure_force"],
                 outputs=["structure_acceleration", "base_wrench"])
     a = couple(model(), numpy_panel()).transfer_matrix(F, **spec)
@@ -177,7 +186,7 @@ def test_bode_cli_on_an_op4_structure(tmp_path, capsys):
     from hexlin.conventions import magnitude_db
 
     path = tmp_path / "panel.toml"
-    path.write_text(toml(DATA / "panel_bigmat.op4",
+    path.write_text(toml(beside(tmp_path, "panel_bigmat.op4"),
                          '[structure.matrix_names]\nM = "MGG"\nK = "KGG"\n'))
     out = tmp_path / "out"
     assert main(["hexapod2", "--base", str(path), "--outputs", "structure_acceleration",
@@ -204,7 +213,7 @@ def test_bode_cli_on_an_op4_structure(tmp_path, capsys):
 ])
 def test_bad_matrix_names_are_one_line(tmp_path, file, extra, message):
     path = tmp_path / "panel.toml"
-    path.write_text(toml(DATA / file, extra))
+    path.write_text(toml(beside(tmp_path, file), extra))
     with pytest.raises(ModelError, match=message):
         load_structure(path)
 

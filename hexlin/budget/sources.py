@@ -28,6 +28,7 @@ import numpy as np
 from ..description.validate import known_keys, number, vector
 from ..description.toml import read_text, read_toml, read_uff
 from ..errors import ModelError, shown
+from ..files import referenced_file
 from ..kinematics import skew
 
 
@@ -492,13 +493,10 @@ def _tonal(entry, where, name, base):
     return TonalSource(name=name, fundamental_hz=f0, position=position, lines=tuple(lines))
 
 
-def _file(entry, where, base):
+def _file(entry, where, base, suffixes=(".csv",), what="a spectrum CSV"):
     if "file" not in entry:
         raise ModelError(f"{where}.file: missing (path relative to the sources file)")
-    value = entry["file"]
-    if not isinstance(value, str) or not value:
-        raise ModelError(f"{where}.file: must be a path string, got {shown(value)}")
-    return base / value
+    return referenced_file(entry["file"], base, f"{where}.file", suffixes, what)
 
 
 #: Largest spectrum CSV read (bytes).
@@ -513,8 +511,8 @@ def _read_csv(path, where):
         raise ModelError(f"{where}.file: {shown(str(path))} is empty (need a header row)")
     header = [c.strip() for c in rows[0]]
     if "frequency_hz" not in header:
-        raise ModelError(f"{where}.file: {path.name}: missing column 'frequency_hz' "
-                         f"(header: {shown(','.join(header))})")
+        raise ModelError(f"{where}.file: {path.name}: missing column 'frequency_hz' (the "
+                         "first row is the header of a spectrum CSV)")
     if len(set(header)) != len(header):
         raise ModelError(f"{where}.file: {path.name}: repeated column names in the header")
     body = rows[1:]
@@ -531,8 +529,8 @@ def _read_csv(path, where):
             except ValueError:
                 x = math.nan
             if not math.isfinite(x):
-                raise ModelError(f"{where}.file: {path.name} row {r + 2}, column "
-                                 f"{shown(header[c])}: must be a finite number, got {shown(cell)}")
+                raise ModelError(f"{where}.file: {path.name} row {r + 2}, column {c + 1}: "
+                                 "must be a finite number")
             table[r, c] = x
     f = table[:, header.index("frequency_hz")]
     if not (np.all(f > 0) and np.all(np.diff(f) > 0)):
@@ -547,8 +545,9 @@ def _asd(entry, where, name, base):
     header, table, f = _read_csv(path, where)
     for column in header:
         if column != "frequency_hz" and column not in WRENCH:
-            raise ModelError(f"{where}.file: {path.name}: unknown column {shown(column)}; valid: "
-                             "frequency_hz, " + ", ".join(WRENCH))
+            raise ModelError(f"{where}.file: {path.name}: unknown column "
+                             f"{header.index(column) + 1} in the header; valid: frequency_hz, "
+                             + ", ".join(WRENCH))
     axes = [c for c in header if c in WRENCH]
     if not axes:
         raise ModelError(f"{where}.file: {path.name}: missing column: need frequency_hz and "
@@ -576,8 +575,8 @@ def _csd(entry, where, name, base):
         if column == "frequency_hz":
             continue
         if column not in valid:
-            raise ModelError(f"{where}.file: {path.name}: unknown column {shown(column)}; valid: "
-                             "frequency_hz and A.B or A.B_im with A before or equal to B in "
+            raise ModelError(f"{where}.file: {path.name}: unknown column "
+                             f"{header.index(column) + 1} in the header; valid: frequency_hz and A.B or A.B_im with A before or equal to B in "
                              + ", ".join(WRENCH) + " (e.g. Fx.Fx, Fx.Ty, Fx.Ty_im)")
         pair, imag = (column[:-3], True) if column.endswith("_im") else (column, False)
         a, b = (WRENCH.index(p) for p in pair.split("."))
@@ -606,7 +605,7 @@ UFF_PSD = 9
 
 def _uff(entry, where, name, base):
     known_keys(entry, _COMMON_KEYS + ("file", "position"), where)
-    path = _file(entry, where, base)
+    path = _file(entry, where, base, (".uff", ".unv"), "UFF 58 PSD records")
     records = read_uff(path, f"{where}.file")
     if not records:
         raise ModelError(f"{where}.file: {path.name} holds no UFF records")

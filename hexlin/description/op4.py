@@ -105,8 +105,7 @@ class _Matrix:
 
     def __init__(self, where, name, ncols, nrows, mtype, matrices):
         if not name or not name.isprintable():
-            raise ModelError(f"{where}: a matrix name must be printable text, got "
-                             f"{shown(name)}")
+            raise ModelError(f"{where}: a matrix name must be printable text")
         self.at = f"{where}: matrix {name!r}"
         if name in matrices:
             raise ModelError(f"{self.at} appears twice in the file")
@@ -204,7 +203,7 @@ def _binary(data: bytes, where: str) -> dict:
             name = head[16:24].decode("ascii").strip(" \x00")
         except UnicodeDecodeError:
             raise ModelError(f"{where}: the matrix header at byte {start} has a name that is "
-                             f"not ASCII: {shown(head[16:24])}") from None
+                             "not ASCII (8 bytes at offset 16 of the header)") from None
         matrix = _Matrix(where, name, ncols, nrows, mtype, matrices)
         words = _WORDS[mtype]
         dtype = np.dtype(order + ("f4" if mtype in (1, 3) else "f8"))
@@ -279,8 +278,9 @@ def _ascii(data: bytes, where: str) -> dict:
                 try:
                     out.append(float(cell.replace("D", "E").replace("d", "e")))
                 except ValueError:
-                    raise ModelError(f"{at}: line {number}: {shown(cell)} is not a number "
-                                     f"(fields of {width} characters)") from None
+                    raise ModelError(f"{at}: line {number}: the field at characters "
+                                     f"{k + 1}-{k + len(cell)} is not a number (fields of "
+                                     f"{width} characters)") from None
             i += 1
         return np.array(out, float), i
 
@@ -290,12 +290,11 @@ def _ascii(data: bytes, where: str) -> dict:
                              "(truncated?)")
         number, line = lines[i]
         if not _INTEGERS.fullmatch(line):
-            raise ModelError(f"{at}: line {number}: expected {what}, got {shown(line)}")
+            raise ModelError(f"{at}: line {number}: expected {what} (integers)")
         try:
             return [int(t) for t in line.split()]
         except ValueError:
-            raise ModelError(f"{at}: line {number}: expected {what}, got "
-                             f"{shown(line)}") from None
+            raise ModelError(f"{at}: line {number}: expected {what} (integers)") from None
 
     while i < len(lines):
         number, line = lines[i]
@@ -303,14 +302,13 @@ def _ascii(data: bytes, where: str) -> dict:
             ncols, nrows, _form, mtype = (int(line[k:k + 8]) for k in (0, 8, 16, 24))
         except ValueError:
             raise ModelError(f"{where}: line {number}: not an OP4 matrix header (NCOL, NROW, "
-                             f"FORM, TYPE as 4I8, the name, a format like 1P,3E23.16): "
-                             f"{shown(line)}") from None
+                             "FORM, TYPE as 4I8, the name, a format like 1P,3E23.16)") from None
         name = line[32:40].strip()
         matrix = _Matrix(where, name, ncols, nrows, mtype, matrices)
         found = _FORMAT.search(line[40:])
         if not found:
             raise ModelError(f"{matrix.at}: line {number}: no number format (like "
-                             f"1P,3E23.16) after the name: {shown(line)}")
+                             "1P,3E23.16) after the name")
         width = int(found.group(1))
         if width < 1:
             raise ModelError(f"{matrix.at}: line {number}: the number format "

@@ -244,8 +244,9 @@ def read_uff(path, field: str) -> list:
     try:
         records = pyuff.UFF(os.fspath(path)).read_sets()
     except Exception as error:  # pyuff raises bare Exceptions on malformed files
-        raise ModelError(f"{field}: {path.name} is not a readable UFF file: "
-                         f"{shown(str(error))}") from None
+        # pyuff's message may quote the file: name the error's type only
+        raise ModelError(f"{field}: {path.name} is not a readable UFF file (UFF 58 records "
+                         f"expected; pyuff raised {type(error).__name__})") from None
     return [records] if isinstance(records, dict) else list(records)
 
 

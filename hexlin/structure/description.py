@@ -46,6 +46,7 @@ from ..description.op4 import read_op4
 from ..description.toml import read_toml
 from ..description.validate import indices
 from ..errors import ModelError, shown
+from ..files import referenced_file
 from .frf import FRFStructure, load_frf
 
 #: The kinds of structure this module reads.
@@ -693,18 +694,8 @@ def structure_from_dict(data, name: str = "structure", folder=None) -> Structure
 
 
 def _file(value, folder, suffixes) -> Path:
-    kinds = " or ".join(suffixes)
-    if not isinstance(value, str):
-        raise ModelError(f"structure.file: must be the path of an {kinds} file, got "
-                         f"{shown(value)}")
-    path = Path(value)
-    if not path.is_absolute() and folder is not None:
-        path = Path(folder) / path
-    if path.suffix.lower() not in suffixes:
-        raise ModelError(f"structure.file: must end in {kinds}, got {shown(value)}")
-    if not path.is_file():
-        raise ModelError(f"structure.file: {shown(os.fspath(path))} does not exist")
-    return path
+    return referenced_file(value, folder, "structure.file", suffixes,
+                           "the structure's matrices or modes")
 
 
 def _npz(value, folder, keys=None) -> dict:
@@ -714,7 +705,7 @@ def _npz(value, folder, keys=None) -> dict:
             return {k: np.array(data[k]) for k in data.files if keys is None or k in keys}
     except (OSError, ValueError) as error:
         raise ModelError(f"structure.file: cannot read {shown(os.fspath(path))} as .npz "
-                         f"({str(error)[:100]})") from None
+                         f"(a numpy zip archive; {type(error).__name__})") from None
 
 
 def _matrix_file(value, names, folder) -> tuple:

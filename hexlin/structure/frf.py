@@ -32,6 +32,7 @@ import numpy as np
 from ..description.toml import read_uff
 from ..description.validate import indices
 from ..errors import ModelError, shown
+from ..files import referenced_file
 
 #: UFF 58 ordinate data types: displacement, velocity, acceleration (numerator).
 UFF_DISPLACEMENT, UFF_VELOCITY, UFF_ACCELERATION = 8, 11, 12
@@ -431,9 +432,8 @@ def load_frf(table, folder, name) -> FRFStructure:
     if not isinstance(value, str):
         raise ModelError("structure.file: missing or not a path (an .npz with frequency_hz "
                          "and receptance, or a UFF 58 .uff/.unv file)")
-    path = Path(value)
-    if not path.is_absolute() and folder is not None:
-        path = Path(folder) / path
+    path = referenced_file(value, folder, "structure.file", (".npz", ".uff", ".unv"),
+                           "FRFs: an .npz with frequency_hz and receptance, or UFF 58")
     suffix = path.suffix.lower()
     quantity = table.get("quantity", "receptance")
     if quantity not in QUANTITIES:
@@ -443,17 +443,17 @@ def load_frf(table, folder, name) -> FRFStructure:
         f, H, _ = read_uff58(path, table.get("quantity"))
         quantity = "receptance"
     elif suffix == ".npz":
-        if not path.is_file():
-            raise ModelError(f"structure.file: {shown(os.fspath(path))} does not exist")
         try:
             with np.load(path, allow_pickle=False) as data:
                 if "frequency_hz" not in data.files or "receptance" not in data.files:
                     raise ModelError("structure.file: the npz needs frequency_hz and "
                                      "receptance")
                 f, H = np.array(data["frequency_hz"]), np.array(data["receptance"])
+        except ModelError:
+            raise
         except (OSError, ValueError) as error:
             raise ModelError(f"structure.file: cannot read {shown(os.fspath(path))} as .npz "
-                             f"({str(error)[:100]})") from None
+                             f"(a numpy zip archive; {type(error).__name__})") from None
     else:
         raise ModelError(f"structure.file: must end in .npz, .uff or .unv, got {shown(value)}")
     return frf(f, H, interface=table.get("interface"), joints=table.get("joints"),
