@@ -576,7 +576,8 @@ def _csd(entry, where, name, base):
             continue
         if column not in valid:
             raise ModelError(f"{where}.file: {path.name}: unknown column "
-                             f"{header.index(column) + 1} in the header; valid: frequency_hz and A.B or A.B_im with A before or equal to B in "
+                             f"{header.index(column) + 1} in the header; valid: frequency_hz "
+                             "and A.B or A.B_im with A before or equal to B in "
                              + ", ".join(WRENCH) + " (e.g. Fx.Fx, Fx.Ty, Fx.Ty_im)")
         pair, imag = (column[:-3], True) if column.endswith("_im") else (column, False)
         a, b = (WRENCH.index(p) for p in pair.split("."))
