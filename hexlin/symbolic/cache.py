@@ -143,7 +143,7 @@ def private_dir(path: pathlib.Path, parents: bool = False) -> bool:
         problem = f"is writable by others (mode {stat.S_IMODE(info.st_mode):04o})"
     else:
         return True
-    warn_once(f"hexlin: the derivation cache folder {os.fspath(path)} {problem}, so it is "
+    warn_once(f"the derivation cache folder {os.fspath(path)} {problem}, so it is "
               "not used and equations are derived without a cache; make it private "
               "(chmod go-w) or set HEXLIN_CACHE_DIR")
     return False
@@ -209,7 +209,7 @@ def discard(path: pathlib.Path, reason: str) -> None:
     except OSError:
         pass
     reason = " ".join(reason.split())  # one line
-    warn_once(f"hexlin: derivation cache entry {os.fspath(path)} was unusable ({reason}); "
+    warn_once(f"derivation cache entry {os.fspath(path)} was unusable ({reason}); "
               "it is rebuilt")
 
 

@@ -391,7 +391,7 @@ class _MissOnFailure:
             except Exception:
                 pass
             reason = " ".join(f"{type(error).__name__}: {error}".split())[:100]
-            cache.warn_once(f"hexlin: numba's machine-code cache in {self._inner.cache_path} "
+            cache.warn_once(f"numba's machine-code cache in {self._inner.cache_path} "
                             f"was unusable ({reason}); it is rebuilt")
             return None
 
