@@ -4,7 +4,6 @@ commands tripped over. Each item has a test here (the item's number is in the na
 import pathlib
 import shutil
 
-import numpy as np
 import pytest
 
 import hexlin

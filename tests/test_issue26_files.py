@@ -6,7 +6,6 @@ The number of the item is in each test's name.
 
 import json
 import math
-import pathlib
 
 import numpy as np
 import pytest
@@ -157,8 +156,8 @@ def test_30_a_csv_with_a_byte_order_mark_reads_like_one_without(tmp_path):
 @pytest.mark.parametrize("cell", ["1_0", "1e-3_0", "\u0661", "nan", "0x10"])
 def test_30_csv_numbers_python_would_accept_are_refused(tmp_path, cell):
     sources = write_asd(tmp_path, f"frequency_hz,Fx\n1,1e-3\n1000,{cell}\n")
-    with pytest.raises(ModelError, match=r"^sources\[0\].file: asd.csv row 3, column 'Fx': "
-                                         r"must be a number, got '.*' \(decimal notation"):
+    with pytest.raises(ModelError, match=r"^sources\[0\].file: asd.csv row 3, column 2: "
+                                         r"must be a finite number \(decimal notation"):
         load_sources(sources)
 
 

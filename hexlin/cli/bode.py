@@ -10,7 +10,6 @@ import csv
 import io as _stringio
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 

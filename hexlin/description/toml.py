@@ -244,8 +244,9 @@ def read_uff(path, field: str) -> list:
     try:
         records = pyuff.UFF(os.fspath(path)).read_sets()
     except Exception as error:  # pyuff raises bare Exceptions on malformed files
-        raise ModelError(f"{field}: {path.name} is not a readable UFF file: "
-                         f"{shown(str(error))}") from None
+        # pyuff's message may quote the file: name the error's type only
+        raise ModelError(f"{field}: {path.name} is not a readable UFF file (UFF 58 records "
+                         f"expected; pyuff raised {type(error).__name__})") from None
     return [records] if isinstance(records, dict) else list(records)
 
 
@@ -328,18 +329,17 @@ def model_toml(manipulator, comment: str = "") -> str:
     geometry = hexapod_parameters(links)
     uniform = all((link.bc, link.joint, link.top_joint)
                   == (links[0].bc, links[0].joint, links[0].top_joint) for link in links)
+    def table(header, values):
+        return ["", header] + [f"{key} = {_toml_value(value)}" for key, value in values.items()]
+
     if geometry is not None and uniform:
-        lines += [f"bc = {_toml_value(links[0].bc)}", "", "[payload]"]
-        lines += [f"{key} = {_toml_value(value)}" for key, value in data["payload"].items()]
-        lines += ["", "[strut]"]
-        lines += [f"{key} = {_toml_value(value)}" for key, value in data["links"][0]["strut"].items()]
+        first = data["links"][0]
+        lines.append(f"bc = {_toml_value(links[0].bc)}")
+        lines += table("[payload]", data["payload"]) + table("[strut]", first["strut"])
         for name in ("joint", "top_joint"):
-            if name in data["links"][0]:
-                lines += ["", f"[{name}]"]
-                lines += [f"{key} = {_toml_value(value)}"
-                          for key, value in data["links"][0][name].items()]
-        lines += ["", "[hexapod]  # Sec. 4.4; the strut length is strut.L"]
-        lines += [f"{key} = {_toml_value(value)}" for key, value in geometry.items()]
+            if name in first:
+                lines += table(f"[{name}]", first[name])
+        lines += table("[hexapod]  # Sec. 4.4; the strut length is strut.L", geometry)
         return "\n".join(lines) + "\n"
     lines += ["", "[payload]"]
     for key, value in data["payload"].items():
