@@ -4,6 +4,8 @@ from __future__ import annotations
 
 #: Longest rendering of a bad value inside a message (a huge array is not echoed whole).
 SHOWN_LIMIT = 80
+#: Longest rendering of a file path in a message (cut at 80, one loses the file's name).
+SHOWN_PATH_LIMIT = 1000
 
 
 class ModelError(ValueError):

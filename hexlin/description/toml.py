@@ -15,7 +15,7 @@ import sys
 from collections.abc import Mapping
 from pathlib import Path
 
-from ..errors import ModelError, shown
+from ..errors import SHOWN_PATH_LIMIT, ModelError, shown
 from .validate import known_keys
 import numpy as np
 
@@ -130,24 +130,25 @@ def read_bytes(path, field: str, limit: int = MAX_FILE_BYTES) -> bytes:
     bytes
     """
     text = os.fspath(path)
+    where = shown(text, SHOWN_PATH_LIMIT)
     try:
         info = os.stat(text)
     except FileNotFoundError:
-        raise ModelError(f"{field}: file {shown(text)} does not exist") from None
+        raise ModelError(f"{field}: file {where} does not exist") from None
     except OSError as error:
-        raise ModelError(f"{field}: cannot read {shown(text)}: {error.strerror}") from None
+        raise ModelError(f"{field}: cannot read {where}: {error.strerror}") from None
     if not stat.S_ISREG(info.st_mode):
-        raise ModelError(f"{field}: {shown(text)} is not a regular file")
+        raise ModelError(f"{field}: {where} is not a regular file")
     if info.st_size > limit:
-        raise ModelError(f"{field}: {shown(text)} has {info.st_size} bytes, more than the "
+        raise ModelError(f"{field}: {where} has {info.st_size} bytes, more than the "
                          f"{limit} accepted")
     try:
         with open(text, "rb") as stream:
             data = stream.read(limit + 1)
     except OSError as error:
-        raise ModelError(f"{field}: cannot read {shown(text)}: {error.strerror}") from None
+        raise ModelError(f"{field}: cannot read {where}: {error.strerror}") from None
     if len(data) > limit:
-        raise ModelError(f"{field}: {shown(text)} is larger than {limit} bytes")
+        raise ModelError(f"{field}: {where} is larger than {limit} bytes")
     return data
 
 
@@ -170,7 +171,8 @@ def read_text(path, field: str, limit: int = MAX_FILE_BYTES) -> str:
     try:
         return read_bytes(path, field, limit).decode("utf-8")
     except UnicodeDecodeError:
-        raise ModelError(f"{field}: {shown(os.fspath(path))} is not UTF-8 text") from None
+        raise ModelError(f"{field}: {shown(os.fspath(path), SHOWN_PATH_LIMIT)} is not UTF-8 "
+                         "text") from None
 
 
 def parse_toml(text: str, path, field: str) -> dict:
