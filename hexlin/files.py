@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import stat
 import tempfile
 from pathlib import Path
 
@@ -16,7 +17,7 @@ try:  # POSIX
     import fcntl
 except ImportError:  # pragma: no cover - Windows: renames are not locked
     fcntl = None
-from .errors import shown
+from .errors import SHOWN_PATH_LIMIT, ModelError, shown
 
 
 def _stage(path: Path, write) -> Path:
@@ -52,6 +53,61 @@ def _folders_locked(folders):
     finally:
         for handle in handles:
             os.close(handle)  # closing releases the lock
+
+
+@contextlib.contextmanager
+def run_lock(path: str | os.PathLike, what: str):
+    """Hold an exclusive lock for a whole run, or refuse at once if another run holds it.
+
+    ``path`` is a lock file (created if needed, never removed: removing it would let a
+    third run lock a new file while the second still holds the old one). The lock is
+    ``flock`` on it (POSIX; none on Windows), so it goes when the process ends, however.
+    It is not the lock of :func:`atomic_write_all` (on the folder itself), which a run
+    holding this one may take.
+
+    Parameters
+    ----------
+    path : path-like
+        The lock file, e.g. ``OUT/.hexlin-design.lock``; its folder must exist.
+    what : str
+        The program, for the message (``hexlin.design``).
+
+    Yields
+    ------
+    None
+
+    Raises
+    ------
+    ModelError
+        ``--out: another hexlin.design run is writing 'DIR' ...`` while another run holds
+        the lock, or the lock file cannot be opened.
+    """
+    if fcntl is None:  # pragma: no cover - Windows
+        yield
+        return
+    text = os.fspath(path)
+    folder = os.path.dirname(text) or "."
+    where = shown(text, SHOWN_PATH_LIMIT)
+    flags = os.O_RDWR | os.O_CREAT | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        handle = os.open(text, flags | getattr(os, "O_CLOEXEC", 0), 0o666)
+    except OSError as error:
+        raise ModelError(f"--out: cannot open the lock file {where}: "
+                         f"{error.strerror}") from None
+    try:
+        if not stat.S_ISREG(os.fstat(handle).st_mode):
+            raise ModelError(f"--out: the lock file {where} is not a regular file; "
+                             "move it away or choose another --out")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ModelError(f"--out: another {what} run is writing "
+                             f"{shown(folder, SHOWN_PATH_LIMIT)} (it holds "
+                             f"{shown(os.path.basename(text))}); wait for it to end or "
+                             "choose another --out") from None
+        yield
+    finally:
+        os.close(handle)  # closing releases the lock
 
 
 def atomic_write(path: str | os.PathLike, write) -> Path:
