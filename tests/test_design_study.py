@@ -2,6 +2,7 @@
 
 import io
 import math
+import os
 import shutil
 
 import numpy as np
@@ -343,3 +344,257 @@ def test_sigint_keeps_finished_chunks_and_resume_completes(tmp_path):
     whole = tmp_path / "whole"
     assert main([str(study), "--out", str(whole)]) == 0
     assert_same_tables(table(whole), table(out))
+
+
+# -- issue 26: hostile input and faults in --out ---------------------------------------
+
+QUICK = """
+model = "{model}"
+[parameters]
+"hexapod.gamma" = [0.9, 1.9]
+"strut.eta_t" = {{ values = [0.5, 0.7, 0.9] }}
+[search]
+method = "sobol"
+budget = 64
+seed = {seed}
+chunk_size = 16
+[[objectives]]
+metric = "isotropy"
+[output]
+best = {best}
+"""
+
+
+def quick(tmp_path, name="study.toml", model="hexapod2", seed=0, best=0, extra=""):
+    return write(tmp_path, QUICK.format(model=model, seed=seed, best=best) + extra, name)
+
+
+def one_error_line(capsys, start):
+    """The one error line on stderr (progress lines aside)."""
+    err = capsys.readouterr().err
+    lines = [x for x in err.splitlines() if "designs/s" not in x]
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"hexlin.design: error: {start}"), err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+def stop_after(monkeypatch, calls, action=None):
+    """Make core.evaluate_chunk run ``action`` (or raise KeyboardInterrupt) on call ``calls``."""
+    original = core.evaluate_chunk
+    count = {"n": 0}
+
+    def patched(*args):
+        count["n"] += 1
+        if count["n"] == calls:
+            if action is None:
+                raise KeyboardInterrupt
+            action()
+        return original(*args)
+
+    monkeypatch.setattr(core, "evaluate_chunk", patched)
+    return count
+
+
+def test_resume_refuses_chunks_of_an_edited_model_file(tmp_path, capsys):
+    write(tmp_path, cube_model(), "cube.toml")
+    study = quick(tmp_path, model="cube.toml").read_text().replace('"hexapod.gamma"',
+                                                                    '"payload.mass"')
+    study = write(tmp_path, study.replace("[0.9, 1.9]", "[5.0, 60.0]"))
+    out = tmp_path / "out"
+    assert main([str(study), "--out", str(out)]) == 0
+    capsys.readouterr()
+    (tmp_path / "cube.toml").write_text(cube_model().replace("k = 5000.0", "k = 6000.0"))
+    assert main([str(study), "--out", str(out), "--resume"]) == 2
+    err = one_error_line(capsys, "--resume")
+    assert "the study's base model changed" in err
+    assert "run without --resume or change --out" in err
+    (tmp_path / "cube.toml").write_text(cube_model() + "\n# only a comment\n")
+    assert main([str(study), "--out", str(out), "--resume"]) == 0  # the same model
+    assert "4 chunks reused" in capsys.readouterr().out
+
+
+def test_resume_refuses_another_hexlin_or_other_metric_options(tmp_path, capsys,
+                                                                monkeypatch):
+    import hexlin
+    study = quick(tmp_path, extra='[metrics]\nextra = ["H_at_db"]\n')
+    out = tmp_path / "out"
+    assert main([str(study), "--out", str(out)]) == 0
+    capsys.readouterr()
+    study.write_text(study.read_text().replace("[metrics]", "[metrics]\nevaluation_hz = 500.0"))
+    assert main([str(study), "--out", str(out), "--resume"]) == 2
+    assert "metric options changed" in one_error_line(capsys, "--resume")
+    study.write_text(study.read_text().replace("evaluation_hz = 500.0", ""))
+    monkeypatch.setattr(hexlin, "__version__", "0.0.1")
+    assert main([str(study), "--out", str(out), "--resume"]) == 2
+    assert "this is hexlin 0.0.1" in one_error_line(capsys, "--resume")
+    monkeypatch.undo()
+    assert main([str(study), "--out", str(out), "--resume"]) == 0
+
+
+def test_fixing_name_or_best_keeps_resume(tmp_path, capsys):
+    study = quick(tmp_path, best=1)
+    out = tmp_path / "out"
+    assert main([str(study), "--out", str(out)]) == 0
+    capsys.readouterr()
+    study.write_text('name = "renamed"\n' + study.read_text().replace("best = 1", "best = 2"))
+    assert main([str(study), "--out", str(out), "--resume"]) == 0
+    assert "4 chunks reused" in capsys.readouterr().out
+    assert "renamed-best2" in (out / "best_2.toml").read_text()
+
+
+def test_a_second_study_into_the_same_out_is_refused_at_once(tmp_path, capsys, monkeypatch):
+    first = quick(tmp_path, "first.toml", seed=1)
+    second = quick(tmp_path, "second.toml", seed=2)
+    out = tmp_path / "out"
+    status = {}
+
+    def second_run():
+        status["second"] = main([str(second), "--out", str(out)])
+
+    stop_after(monkeypatch, 2, second_run)
+    assert main([str(first), "--out", str(out)]) == 0
+    assert status["second"] == 2
+    err = capsys.readouterr().err
+    line = [x for x in err.splitlines() if "error" in x]
+    assert len(line) == 1 and line[0].startswith("hexlin.design: error: --out: "), err
+    assert "another hexlin.design run" in line[0]
+    monkeypatch.undo()
+    alone = tmp_path / "alone"
+    assert main([str(first), "--out", str(alone)]) == 0
+    assert_same_tables(table(alone), table(out))
+
+
+def test_assembly_refuses_a_chunk_that_another_run_replaced(tmp_path, capsys, monkeypatch):
+    other = tmp_path / "other"
+    assert main([str(quick(tmp_path, "other.toml", seed=5)), "--out", str(other)]) == 0
+    out = tmp_path / "out"
+
+    def overwrite():
+        shutil.copy(other / "chunks" / "chunk-000000.parquet",
+                    out / "chunks" / "chunk-000000.parquet")
+
+    stop_after(monkeypatch, 3, overwrite)
+    capsys.readouterr()
+    assert main([str(quick(tmp_path)), "--out", str(out)]) == 2
+    err = one_error_line(capsys, "--out")
+    assert "chunk-000000.parquet" in err
+    assert not (out / "results.parquet").exists()
+
+
+def test_files_hexlin_did_not_write_are_kept(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "best_9.toml").write_text("# mine\n")
+    (out / "notes.txt").write_text("mine\n")
+    assert main([str(quick(tmp_path, best=1)), "--out", str(out)]) == 0
+    assert (out / "best_9.toml").read_text() == "# mine\n"
+    assert (out / "notes.txt").exists() and (out / "best_1.toml").exists()
+
+
+def test_outputs_of_an_earlier_run_go_only_after_the_new_set_is_in_place(tmp_path,
+                                                                          monkeypatch):
+    from hexlin.design import study as study_module
+    out = tmp_path / "out"
+    assert main([str(quick(tmp_path, best=3)), "--out", str(out)]) == 0
+    (out / "best_7.toml").write_text("# mine\n")
+    fewer = quick(tmp_path, "fewer.toml", best=1)
+
+    def failing(writers):
+        raise OSError(28, "No space left on device", str(out / "results.parquet"))
+
+    monkeypatch.setattr(study_module, "atomic_write_all", failing)
+    assert main([str(fewer), "--out", str(out)]) == 2
+    assert all((out / f"best_{k}.toml").exists() for k in (1, 2, 3))  # nothing gone yet
+    monkeypatch.undo()
+    assert main([str(fewer), "--out", str(out), "--resume"]) == 0  # the chunks are kept
+    assert (out / "best_1.toml").exists()
+    assert not (out / "best_2.toml").exists() and not (out / "best_3.toml").exists()
+    assert (out / "best_7.toml").read_text() == "# mine\n"
+
+
+def test_a_run_without_resume_keeps_an_interrupted_runs_chunks(tmp_path, capsys,
+                                                                monkeypatch):
+    study = quick(tmp_path)
+    out = tmp_path / "out"
+    stop_after(monkeypatch, 3)
+    assert main([str(study), "--out", str(out)]) == 130
+    monkeypatch.undo()
+    chunks = sorted((out / "chunks").glob("chunk-*.parquet"))
+    assert len(chunks) == 2
+    capsys.readouterr()
+    assert main([str(study), "--out", str(out)]) == 2
+    assert "--resume" in one_error_line(capsys, "--out")
+    assert sorted((out / "chunks").glob("chunk-*.parquet")) == chunks
+    assert main([str(study), "--out", str(out), "--resume"]) == 0
+    assert "2 chunks reused" in capsys.readouterr().out
+    # a finished run's chunks are its own: the next run may replace them
+    assert main([str(study), "--out", str(out)]) == 0
+
+
+def test_chunk_files_hexlin_did_not_record_are_not_overwritten(tmp_path, capsys):
+    out = tmp_path / "out"
+    (out / "chunks").mkdir(parents=True)
+    (out / "chunks" / "chunk-000001.parquet").write_bytes(b"mine")
+    assert main([str(quick(tmp_path)), "--out", str(out)]) == 2
+    assert "chunk-000001.parquet" in one_error_line(capsys, "--out")
+    assert (out / "chunks" / "chunk-000001.parquet").read_bytes() == b"mine"
+
+
+@pytest.mark.parametrize("name", ["x" * 200, "two\nlines"])
+def test_a_bad_name_is_refused_before_anything_is_evaluated(tmp_path, capsys, monkeypatch,
+                                                             name):
+    import json
+    study = quick(tmp_path, best=1)
+    study.write_text(f"name = {json.dumps(name)}\n" + study.read_text())
+    count = stop_after(monkeypatch, 10 ** 9)
+    out = tmp_path / "out"
+    assert main([str(study), "--out", str(out)]) == 2
+    one_error_line(capsys, "name")
+    assert count["n"] == 0 and not out.exists()
+
+
+def test_a_name_with_dollar_signs_is_plain_text_in_the_figures(tmp_path):
+    study = quick(tmp_path, best=1)
+    study.write_text('name = "a$$b"\n' + study.read_text())
+    assert main([str(study), "--out", str(tmp_path / "out")]) == 0
+
+
+def _fifo(path):
+    os.mkfifo(path)
+
+
+BAD_RECORDS = {
+    "garbage": lambda p: p.write_text("{not json"),
+    "list": lambda p: p.write_text("[1, 2]"),
+    "utf8": lambda p: p.write_bytes(b'{"sha256": "\xff\xfe"}'),
+    "fifo": _fifo,
+    "dev-zero": lambda p: p.symlink_to("/dev/zero"),
+    "folder": lambda p: p.mkdir(),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(BAD_RECORDS))
+@pytest.mark.parametrize("resume", [True, False])
+def test_a_bad_study_record_is_one_line_naming_it(tmp_path, capsys, kind, resume):
+    import threading
+    study = quick(tmp_path)
+    out = tmp_path / "out"
+    assert main([str(study), "--out", str(out)]) == 0
+    record = out / "chunks" / "study.json"
+    record.unlink()
+    BAD_RECORDS[kind](record)
+    capsys.readouterr()
+    status = {}
+    runner = threading.Thread(target=lambda: status.setdefault(
+        "rc", main([str(study), "--out", str(out)] + ["--resume"] * resume)), daemon=True)
+    runner.start()
+    runner.join(20)
+    if runner.is_alive():  # reading the FIFO: let it go, then fail
+        os.close(os.open(record, os.O_WRONLY | os.O_NONBLOCK))
+        runner.join(60)
+        pytest.fail("reading chunks/study.json hung")
+    assert status["rc"] == 2
+    err = one_error_line(capsys, "--resume" if resume else "--out")
+    assert "study.json" in err
+    assert (out / "results.parquet").exists()

@@ -6,6 +6,11 @@ value lists, objectives, constraints and a search (``grid``, ``sobol``, ``lhs``,
 (every finished chunk is written atomically to ``OUT/chunks/``, so an interrupted study
 resumes), then writes ``results.parquet``, ``pareto.csv``, the best designs as model
 TOML files and figures, all or nothing.
+
+A run holds a lock on ``OUT`` from start to end (``OUT/.hexlin-design.lock``), records
+what its chunks were made from and which chunk files it wrote in ``OUT/chunks/study.json``
+and the outputs it wrote in ``OUT/.hexlin-design.json``: only files recorded there are
+ever replaced or removed.
 """
 
 from __future__ import annotations
@@ -19,13 +24,16 @@ import math
 import os
 import re
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ModelError
+from ..errors import SHOWN_PATH_LIMIT, ModelError, ModelWarning, shown
+from ..description.model import MAX_NAME_LENGTH
 from ..description.toml import model_from_dict, model_toml, parse_toml, read_text
-from ..files import atomic_write_all, figure_writer, text_writer
+from ..files import atomic_write_all, figure_writer, json_writer, run_lock, text_writer
+from ..plot import plain_text
 from ..progress import Progress
 
 from .batch import DesignBase, build, check_parameter_names, design_base
@@ -45,6 +53,24 @@ SEARCH_KEYS = ("method", "budget", "seed", "chunk_size", "points", "population")
 CONSTRAINT = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<=|>=|<|>)\s*"
                         r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*$")
 PENALTY = 1e12
+OPTIMISERS = ("differential_evolution", "nsga2")
+
+#: The chunks' record in ``OUT/chunks/`` (what they were made from, which files a run wrote).
+RECORD = "study.json"
+RECORD_FORMAT = 2
+#: The record of the outputs a run wrote in ``OUT`` (only those are ever removed).
+MANIFEST = ".hexlin-design.json"
+#: Held (flock) by a run from start to end.
+LOCK = ".hexlin-design.lock"
+#: Largest record read (bytes).
+MAX_RECORD_BYTES = 16 * 2 ** 20
+OUTPUT_NAME = re.compile(r"^(?:results\.parquet|pareto\.csv|best_[1-9][0-9]*\.toml|"
+                         r"(?:pareto|parallel|bode|geometry)\.png)$")
+CHUNK_NAME = re.compile(r"^chunk-([0-9]{6,})\.parquet$")
+#: What each part of :meth:`Study.fingerprint` is, for a refused ``--resume``.
+CHANGED = {"designs": "the study's parameters, search or objectives changed",
+           "model": "the study's base model changed",
+           "metrics": "the metric options changed"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,7 +144,7 @@ class Study:
     ----------
     path : pathlib.Path
     text : str
-        The file's text (its hash identifies the study for ``--resume``).
+        The file's text.
     base : DesignBase
     bc : str or None
     parameters : tuple of Parameter
@@ -155,10 +181,67 @@ class Study:
     best: int
     name: str
 
+    def fingerprint(self) -> dict:
+        """What the designs and their metrics are computed from, part by part.
+
+        ``designs``: the parameters, ``bc`` and search (with the objectives and
+        constraints of an optimiser, which steer it); ``model``: the resolved starting
+        model (its ``to_dict`` without the name, the ``[hexapod]`` and ``[joint]`` tables,
+        whether G was given); ``metrics``: the metric options; ``hexlin``: the version.
+        ``name`` and ``[output]`` are not part of it: they change no chunk.
+
+        Returns
+        -------
+        dict
+            ``designs``, ``model``, ``metrics`` (SHA-256, hex) and ``hexlin`` (version).
+        """
+        from .. import __version__
+        designs = {"parameters": [dataclasses.asdict(p) for p in self.parameters],
+                   "bc": self.bc, "method": self.method, "budget": self.budget,
+                   "seed": self.seed, "chunk_size": self.chunk_size, "points": self.points,
+                   "population": self.population}
+        if self.method in OPTIMISERS:
+            designs.update(objectives=self.objectives, constraints=self.constraints)
+        model = dict(self.base.manipulator.to_dict())
+        model.pop("name")
+        model = {"manipulator": model, "hexapod": self.base.hexapod, "joint": self.base.joint,
+                 "explicit_reference": self.base.explicit_reference}
+        o = self.options
+        metrics = {"groups": o.groups, "user": [name for name, _ in o.user],
+                   "evaluation_hz": o.evaluation_hz, "band_hz": o.band_hz,
+                   "joint_moments": o.joint_moments}
+        return {"designs": _sha256(designs), "model": _sha256(model),
+                "metrics": _sha256(metrics), "hexlin": str(__version__)}
+
     @property
     def digest(self) -> str:
-        """SHA-256 of the study text."""
-        return hashlib.sha256(self.text.encode()).hexdigest()
+        """SHA-256 of :meth:`fingerprint` (identifies the chunks for ``--resume``)."""
+        return _sha256(self.fingerprint())
+
+
+def _path(path) -> str:
+    """A path in a message, whole (its end names the file)."""
+    return shown(os.fspath(path), SHOWN_PATH_LIMIT)
+
+
+def _canonical(value):
+    """Plain JSON data with every number a float (``5000`` and ``5000.0`` alike)."""
+    if isinstance(value, dict):
+        return {str(k): _canonical(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_canonical(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, (int, float)):
+        return repr(float(value))
+    return repr(value)
+
+
+def _sha256(data) -> str:
+    text = json.dumps(_canonical(data), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _integer(value, field, minimum=1):
@@ -342,17 +425,24 @@ def load_study(path) -> Study:
 
     output = data.get("output", {})
     if not isinstance(output, dict) or sorted(set(output) - {"best"}):
-        raise ModelError(f"output: must be a table with best = N, got {output!r}")
+        raise ModelError(f"output: must be a table with best = N, got {shown(output)}")
     best = _integer(output.get("best", 3), "output.best", minimum=0)
+    name = data.get("name", path.stem)
+    if not isinstance(name, str):
+        raise ModelError(f"name: must be a string, got {shown(name)}")
+    if any(ord(c) < 32 or ord(c) == 127 for c in name):
+        raise ModelError(f"name: must be one line of printable text, got {shown(name)}")
+    suffix = f"-best{max(best, 1)}"  # the best designs' model names
+    if len(name) + len(suffix) > MAX_NAME_LENGTH:
+        raise ModelError(f"name: at most {MAX_NAME_LENGTH - len(suffix)} characters (the "
+                         f"best designs are named NAME{suffix}, at most {MAX_NAME_LENGTH}), "
+                         f"got {len(name)}")
     if method == "grid":
         size = grid_size(parameters, points)
         if "budget" in search and size > budget:
             raise ModelError(f"search.budget: the grid has {size} designs, more than the "
                              f"budget {budget}; lower search.points or raise the budget")
         budget = size
-    name = data.get("name", path.stem)
-    if not isinstance(name, str):
-        raise ModelError(f"name: must be a string, got {name!r}")
     return Study(path=path, text=text, base=base, bc=bc, parameters=parameters,
                  objectives=tuple(objectives), constraints=tuple(constraints), method=method,
                  budget=budget, seed=seed, chunk_size=chunk_size, points=points,
@@ -408,7 +498,6 @@ def sample_chunks(study: Study):
     if study.method == "sobol":
         sampler = qmc.Sobol(d, scramble=True, rng=study.seed)
         for k, (s, e) in enumerate(bounds):
-            import warnings
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # balance properties need powers of two
                 u = sampler.random(e - s)
@@ -419,8 +508,108 @@ def sample_chunks(study: Study):
         yield k, {p.name: p.from_unit(u_all[s:e, j]) for j, p in enumerate(study.parameters)}
 
 
+def read_record(path, field: str):
+    """A JSON record hexlin wrote (``chunks/study.json``, ``.hexlin-design.json``).
+
+    Read through :func:`hexlin.description.toml.read_text` (a regular file, at most
+    :data:`MAX_RECORD_BYTES`, UTF-8): a FIFO, ``/dev/zero`` or a folder is refused
+    before anything is read.
+
+    Parameters
+    ----------
+    path : path-like
+        The record.
+    field : str
+        The option it belongs to, for the message (``--out``, ``--resume``).
+
+    Returns
+    -------
+    dict or None
+        The JSON object, or None if there is no file.
+
+    Raises
+    ------
+    ModelError
+        One line naming the file, e.g. ``--resume: 'out/chunks/study.json' is not a
+        hexlin record (not JSON: ...); move it away or choose another --out``.
+    """
+    if not os.path.lexists(path):
+        return None
+    text = read_text(path, field, MAX_RECORD_BYTES)
+
+    def refuse(why):
+        return ModelError(f"{field}: {_path(path)} is not a hexlin record ({why}); "
+                          "move it away or choose another --out")
+
+    try:
+        data = json.loads(text)
+    except ValueError as error:
+        raise refuse(f"not JSON: {str(error)[:80]}") from None
+    except RecursionError:
+        raise refuse("not JSON: nested too deeply") from None
+    if not isinstance(data, dict):
+        raise refuse(f"a JSON {type(data).__name__}, not an object")
+    return data
+
+
+def _chunk_record(data, path, field):
+    """The chunk keys a valid ``study.json`` lists (a set), its fingerprint and whether
+    its run finished; an earlier hexlin's record (``sha256`` only) gives no keys."""
+    if data is None:
+        return set(), None, True
+    if data.get("format") != RECORD_FORMAT:
+        if isinstance(data.get("sha256"), str):  # hexlin before the chunk records
+            return set(), None, True
+        raise ModelError(f"{field}: {_path(path)} is not a hexlin record (format "
+                         f"{shown(data.get('format'))}, expected {RECORD_FORMAT}); move it "
+                         "away or choose another --out")
+    fingerprint, spans, complete = (data.get("fingerprint"), data.get("chunks"),
+                                    data.get("complete"))
+    good = (isinstance(fingerprint, dict) and isinstance(complete, bool)
+            and isinstance(spans, list) and all(isinstance(v, str) for v in fingerprint.values())
+            and all(isinstance(span, list) and len(span) == 2
+                    and all(type(k) is int for k in span) and 0 <= span[0] < span[1]
+                    for span in spans))
+    if not good:
+        raise ModelError(f"{field}: {_path(path)} is not a hexlin record (bad "
+                         "fingerprint, chunks or complete); move it away or choose another "
+                         "--out")
+    keys = set()
+    for a, b in spans:
+        keys.update(range(a, b))
+    return keys, fingerprint, complete
+
+
+def _spans(keys) -> list:
+    """Sorted keys as ``[start, stop)`` spans (the record stays small)."""
+    spans = []
+    for k in sorted(keys):
+        if spans and spans[-1][1] == k:
+            spans[-1][1] = k + 1
+        else:
+            spans.append([k, k + 1])
+    return spans
+
+
+def _params_digest(params: dict) -> str:
+    """SHA-256 of a chunk's parameter columns (names and values)."""
+    h = hashlib.sha256()
+    for name in sorted(params):
+        values = np.asarray(params[name])
+        h.update(f"{name}\0{len(values)}\0".encode())
+        if values.dtype == object or values.dtype.kind in "US":
+            h.update("\0".join(map(str, values)).encode())
+        else:
+            h.update(np.ascontiguousarray(values, dtype=float).tobytes())
+    return h.hexdigest()
+
+
 class ChunkStore:
     """Finished chunks as Parquet files in ``OUT/chunks/`` (atomic, resumable).
+
+    ``chunks/study.json`` records what the chunks are made from
+    (:meth:`Study.fingerprint`), the chunk files this store wrote and whether the run
+    finished; only recorded files are reused, replaced or removed.
 
     Parameters
     ----------
@@ -428,29 +617,103 @@ class ChunkStore:
         The ``chunks`` folder.
     study : Study
     resume : bool
-        Keep and reuse the chunks of an earlier run of the same study (else start over).
+        Reuse the recorded chunks of an earlier run of the same study. Without it, the
+        chunks of a finished run are removed and a new run starts; an interrupted run's
+        are kept and the run is refused (continue it with ``--resume``).
+
+    Raises
+    ------
+    ModelError
+        A record that is not hexlin's, chunks of another study (``--resume``, naming what
+        changed), an interrupted run's chunks (no ``--resume``), or a chunk file the
+        record does not list.
     """
 
     def __init__(self, folder, study: Study, resume: bool):
         self.folder = Path(folder)
+        self.study = study
         self.pq = require("pyarrow.parquet")
         self.pa = require("pyarrow")
-        meta = self.folder / "study.json"
+        self.meta = self.folder / RECORD
+        field = "--resume" if resume else "--out"
+        recorded, fingerprint, complete = _chunk_record(read_record(self.meta, field),
+                                                        self.meta, field)
+        shown_folder = _path(self.folder)
         if resume:
-            if not meta.exists():
-                raise ModelError(f"--resume: {str(self.folder)!r} holds no chunks of a study; "
+            if not os.path.lexists(self.meta):
+                raise ModelError(f"--resume: {shown_folder} holds no chunks of a study; "
                                  "run without --resume")
-            if json.loads(meta.read_text()).get("sha256") != study.digest:
-                raise ModelError(f"--resume: the chunks in {str(self.folder)!r} belong to a "
-                                 "different study file; run without --resume or change --out")
-        else:
-            if self.folder.exists():
-                for old in self.folder.glob("chunk-*.parquet"):
-                    old.unlink()
-            self.folder.mkdir(parents=True, exist_ok=True)
-            self._atomic(meta, lambda tmp: Path(tmp).write_text(json.dumps(
-                {"sha256": study.digest, "study": str(study.path)})))
+            if fingerprint is None:
+                raise ModelError(f"--resume: the chunks in {shown_folder} were made by an "
+                                 "earlier hexlin that did not record their model; move them "
+                                 "away and run without --resume, or change --out")
+            self._check_fingerprint(fingerprint, shown_folder)
+        on_disk = self._files()
+        for key, path in sorted(on_disk.items()):
+            if key not in recorded:
+                raise ModelError(f"--out: {_path(path)} is not a chunk file that "
+                                 f"{_path(self.meta)} records hexlin writing; move it "
+                                 "away or choose another --out")
+        if not resume:
+            left = sorted(set(on_disk) & recorded)
+            if left and not complete:
+                raise ModelError(f"--out: {shown_folder} holds {len(left)} chunks of an "
+                                 "interrupted run; continue it with --resume, or move the "
+                                 "folder away (or choose another --out) to start over")
+            for key in left:  # a finished run's: results.parquet holds them
+                on_disk[key].unlink()
+            recorded = set()
+        self.recorded = recorded
+        self.expected = {}
         self.reused = 0
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._write_record(complete=False)
+
+    def _check_fingerprint(self, old, shown_folder):
+        new = self.study.fingerprint()
+        reasons = [CHANGED[k] for k in CHANGED if old.get(k) != new[k]]
+        if old.get("hexlin") != new["hexlin"]:
+            reasons.append(f"they were made by hexlin {shown(old.get('hexlin'))}, this is "
+                           f"hexlin {new['hexlin']}")
+        if reasons:
+            what = "model" if reasons == [CHANGED["model"]] else "study"
+            raise ModelError(f"--resume: the chunks in {shown_folder} were made from a "
+                             f"different {what} ({'; '.join(reasons)}); run without --resume "
+                             "or change --out")
+
+    def _files(self) -> dict:
+        """Chunk files in the folder, by key."""
+        if not self.folder.is_dir():
+            return {}
+        out = {}
+        for path in self.folder.iterdir():
+            match = CHUNK_NAME.match(path.name)
+            if match:
+                out[int(match.group(1))] = path
+        return out
+
+    def record(self, complete: bool, keys=None) -> dict:
+        """The content of ``chunks/study.json``.
+
+        Parameters
+        ----------
+        complete : bool
+            The run finished (its outputs are written).
+        keys : iterable of int, optional
+            The chunk files listed (default: every one this store wrote or reused).
+
+        Returns
+        -------
+        dict
+        """
+        return {"format": RECORD_FORMAT, "study": str(self.study.path),
+                "fingerprint": self.study.fingerprint(),
+                "chunks": _spans(self.recorded if keys is None else keys),
+                "complete": complete}
+
+    def _write_record(self, complete: bool) -> None:
+        text = json.dumps(self.record(complete), indent=1) + "\n"
+        self._atomic(self.meta, lambda tmp: Path(tmp).write_text(text))
 
     def path(self, key: int) -> Path:
         """File of chunk ``key``.
@@ -482,6 +745,8 @@ class ChunkStore:
     def load(self, key: int, params: dict):
         """The stored columns of chunk ``key`` if it holds exactly ``params``, else None.
 
+        Only a chunk file the record lists is read.
+
         Parameters
         ----------
         key : int
@@ -492,7 +757,7 @@ class ChunkStore:
         dict or None
         """
         path = self.path(key)
-        if not path.exists():
+        if key not in self.recorded or not path.exists():
             return None
         try:
             table = DesignTable.from_arrow(self.pq.read_table(path))
@@ -508,10 +773,14 @@ class ChunkStore:
             elif not np.array_equal(stored, values):
                 return None
         self.reused += 1
+        self.expected[key] = _params_digest(params)
         return {k: table[k] for k in table.columns if k not in params}
 
     def save(self, key: int, params: dict, columns: dict) -> None:
         """Write chunk ``key`` atomically (temporary name, then rename).
+
+        The record lists the file before it is written, so that no chunk file of this
+        run is ever unrecorded.
 
         Parameters
         ----------
@@ -519,11 +788,48 @@ class ChunkStore:
         params, columns : dict
         """
         table = DesignTable({**params, **columns}).to_arrow()
+        if key not in self.recorded:
+            self.recorded.add(key)
+            self._write_record(complete=False)
         self._atomic(self.path(key), lambda tmp: self.pq.write_table(table, tmp))
+        self.expected[key] = _params_digest(params)
+
+    def verify(self, key: int, table=None) -> None:
+        """Check that chunk ``key`` still holds the designs this run evaluated.
+
+        Parameters
+        ----------
+        key : int
+        table : pyarrow.Table, optional
+            The chunk, if already read (else its parameter columns are read).
+
+        Raises
+        ------
+        ModelError
+            ``--out: 'OUT/chunks/chunk-000003.parquet' no longer holds ...``.
+        """
+        path = self.path(key)
+        names = self.study_parameter_names()
+        try:
+            if table is None:
+                table = self.pq.read_table(path, columns=names)
+            params = DesignTable.from_arrow(table.select(names)).to_dict()
+            same = _params_digest(params) == self.expected.get(key)
+        except Exception:  # missing, unreadable, other columns
+            same = False
+        if not same:
+            raise ModelError(f"--out: {_path(path)} no longer holds the designs this "
+                             "run evaluated (did another run write into the folder?); "
+                             "nothing was written, run again")
+
+    def study_parameter_names(self) -> list:
+        """Names of the parameter columns of every chunk (with ``bc`` if it is fixed)."""
+        names = [p.name for p in self.study.parameters]
+        return names + (["bc"] if self.study.bc is not None else [])
 
     def keys(self) -> list:
         """Indices of the stored chunks, sorted."""
-        return sorted(int(p.stem.split("-")[1]) for p in self.folder.glob("chunk-*.parquet"))
+        return sorted(self._files())
 
 
 def _violation(table_cols: dict, constraints) -> np.ndarray:
@@ -856,7 +1162,7 @@ def _figures(study, columns, shown_mask, mask, chosen, chosen_rows, models, star
             ax.scatter([start[x]], [start[y]], s=60, marker="D", color="k", label="start")
         ax.set_xlabel(x)
         ax.set_ylabel(y)
-        ax.set_title(f"{study.name}: {study.method}")
+        ax.set_title(plain_text(f"{study.name}: {study.method}"))
         ax.legend(fontsize=8)
         fig.tight_layout()
         return fig
@@ -924,13 +1230,18 @@ def _csv_text(columns: dict, rows, labels) -> str:
 def run_study(study: Study, out, executor=None, resume: bool = False, stream=None) -> dict:
     """Run a study and write its outputs into ``out``.
 
+    The run holds ``OUT/.hexlin-design.lock`` from start to end (a second run into the
+    same folder is refused at once). The final files are written all or nothing; only
+    then are the files an earlier run recorded writing (``OUT/.hexlin-design.json``)
+    and this run does not write removed. Nothing else in ``out`` is touched.
+
     Parameters
     ----------
     study : Study
     out : path-like
-        Output folder: ``chunks/`` (while running), then ``results.parquet``,
-        ``pareto.csv``, ``best_<k>.toml``, ``pareto.png``, ``parallel.png`` (more than two
-        objectives), ``bode.png``, ``geometry.png``.
+        Output folder: ``chunks/`` (kept after the run, see :class:`ChunkStore`), then
+        ``results.parquet``, ``pareto.csv``, ``best_<k>.toml``, ``pareto.png``,
+        ``parallel.png`` (more than two objectives), ``bode.png``, ``geometry.png``.
     executor : concurrent.futures.Executor or distributed.Client, optional
     resume : bool
         Reuse the finished chunks of an earlier, interrupted run.
@@ -940,12 +1251,39 @@ def run_study(study: Study, out, executor=None, resume: bool = False, stream=Non
     Returns
     -------
     dict
-        ``designs`` (count), ``pareto`` (row indices), ``best`` (row indices), ``files``.
+        ``designs`` (count), ``pareto`` (row indices), ``best`` (row indices), ``files``,
+        ``reused_chunks``.
+
+    Raises
+    ------
+    ModelError
+        Another run holds the folder, a record in it is not hexlin's, its chunks are of
+        another study (``--resume``) or of an interrupted run (without ``--resume``).
     """
     pq = require("pyarrow.parquet")
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise ModelError(f"--out: {str(out)!r} exists and is not a folder")
+        raise ModelError(f"--out: {_path(out)} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    with run_lock(out / LOCK, "hexlin.design"):
+        return _run_locked(pq, study, out, executor, resume, stream)
+
+
+def _recorded_outputs(out: Path) -> list:
+    """Names of the outputs an earlier run recorded writing in ``out`` (only hexlin's)."""
+    path = out / MANIFEST
+    data = read_record(path, "--out")
+    if data is None:
+        return []
+    files = data.get("files")
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        raise ModelError(f"--out: {_path(path)} is not a hexlin record (files must be a "
+                         "list of names); move it away or choose another --out")
+    return [f for f in files if OUTPUT_NAME.match(f)]
+
+
+def _run_locked(pq, study, out, executor, resume, stream) -> dict:
+    earlier = _recorded_outputs(out)  # refused now if unreadable, not after the run
     store = ChunkStore(out / "chunks", study, resume)
     progress = Progress("hexlin.design", study.budget, "designs", stream=stream)
     evaluator = _Evaluator(study, store, executor, progress)
@@ -960,6 +1298,8 @@ def run_study(study: Study, out, executor=None, resume: bool = False, stream=Non
     finally:
         progress.close()
     keys = list(range(evaluator.key))
+    for k in keys:  # each chunk still holds what this run evaluated
+        store.verify(k)
     paths = [store.path(k) for k in keys]
     schema = pq.read_schema(paths[0])
     union, shown_mask, mask, n_total = _summarise(pq, paths, study)
@@ -976,8 +1316,10 @@ def run_study(study: Study, out, executor=None, resume: bool = False, stream=Non
     def write_parquet(tmp):
         writer = pq.ParquetWriter(tmp, schema)
         try:
-            for p in paths:
-                writer.write_table(pq.read_table(p))
+            for k, p in zip(keys, paths):
+                chunk = pq.read_table(p)
+                store.verify(k, chunk)
+                writer.write_table(chunk)
         finally:
             writer.close()
 
@@ -1009,12 +1351,24 @@ def run_study(study: Study, out, executor=None, resume: bool = False, stream=Non
         pass
     writers += _figures(study, union, shown_mask, mask, chosen_local, chosen, chosen_models,
                         start, out)
-    for old in out.glob("best_*.toml"):
-        if old.name not in {Path(p).name for p, _ in writers}:
-            old.unlink()
-    atomic_write_all(writers)
+    files = [Path(p) for p, _ in writers]
+    names = [p.name for p in files]
+    records = [(out / MANIFEST, json_writer({"format": 1, "files": names})),
+               (store.meta, json_writer(store.record(complete=True, keys=keys)))]
+    atomic_write_all(writers + records)
+    # only now, with the new set in place: what earlier runs recorded and this one did not
+    stale = [out / name for name in earlier if name not in names]
+    stale += [store.path(k) for k in sorted(store.recorded - set(keys))]
+    for path in stale:
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            pass
+        except OSError as error:
+            warnings.warn(f"--out: could not remove {_path(path)} of an earlier run: "
+                          f"{error.strerror}", ModelWarning, stacklevel=2)
     return {"designs": n_total, "pareto": wanted_rows.tolist(), "best": chosen,
-            "files": [str(p) for p, _ in writers], "reused_chunks": store.reused}
+            "files": [str(p) for p in files], "reused_chunks": store.reused}
 
 
 def _summarise(pq, paths, study, sample: int = 20000):
