@@ -2,7 +2,8 @@
 
 Runs a design study (see the README) and writes ``results.parquet``, ``pareto.csv``,
 ``best_<k>.toml`` model files and figures into DIR. Progress (designs/s, ETA) goes to
-stderr. Ctrl-C keeps every finished chunk in ``DIR/chunks/``; ``--resume`` continues.
+stderr. Ctrl-C keeps every finished chunk in ``DIR/chunks/``; ``--resume`` continues (a
+run without it refuses an interrupted run's chunks). One run at a time writes DIR.
 Bad input prints one line ``hexlin.design: error: <field>: <what>`` and exits with 2.
 """
 
