@@ -635,6 +635,7 @@ class ChunkStore:
         self.pq = require("pyarrow.parquet")
         self.pa = require("pyarrow")
         self.meta = self.folder / RECORD
+        self.fingerprint = study.fingerprint()
         field = "--resume" if resume else "--out"
         recorded, fingerprint, complete = _chunk_record(read_record(self.meta, field),
                                                         self.meta, field)
@@ -670,7 +671,7 @@ class ChunkStore:
         self._write_record(complete=False)
 
     def _check_fingerprint(self, old, shown_folder):
-        new = self.study.fingerprint()
+        new = self.fingerprint
         reasons = [CHANGED[k] for k in CHANGED if old.get(k) != new[k]]
         if old.get("hexlin") != new["hexlin"]:
             reasons.append(f"they were made by hexlin {shown(old.get('hexlin'))}, this is "
@@ -707,7 +708,7 @@ class ChunkStore:
         dict
         """
         return {"format": RECORD_FORMAT, "study": str(self.study.path),
-                "fingerprint": self.study.fingerprint(),
+                "fingerprint": self.fingerprint,
                 "chunks": _spans(self.recorded if keys is None else keys),
                 "complete": complete}
 
