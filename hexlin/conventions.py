@@ -291,3 +291,76 @@ def _resolve(spec, n_links: int, kind: str) -> list:
         twice = next(n for n in names if names.count(n) > 1)
         raise ModelError(f"{kind}s: {twice!r} is selected twice")
     return out
+
+
+# --- units of single signals (axis labels of figures, issue 26) ----------------------
+
+_ROTATIONS = ("rx", "ry", "rz")
+_MOMENTS = ("Tx", "Ty", "Tz", "Mx", "My", "Mz")
+
+
+def signal_unit(name: str) -> str:
+    """SI unit of one signal of :data:`INPUT_GROUPS`, :data:`OUTPUT_GROUPS` or a
+    structure's signals (``structure_<dof>``, ``structure_<dof>_acceleration``,
+    ``structure_<dof>_force``; a DOF name ending in ``rx``/``ry``/``rz`` is a rotation).
+
+    Parameters
+    ----------
+    name : str
+        A signal name such as ``payload_Fx``, ``base_Mz``, ``strut2_elongation`` or
+        ``structure_instrument_x_acceleration``.
+
+    Returns
+    -------
+    str
+        ``"N"``, ``"N m"``, ``"m"``, ``"rad"``, ``"m/s"``, ``"m/s^2"``, ``"rad/s^2"``;
+        ``""`` for a name hexlin does not know.
+
+    Examples
+    --------
+    >>> signal_unit("base_Mx"), signal_unit("structure_instrument_x_acceleration")
+    ('N m', 'm/s^2')
+    """
+    name = str(name)
+    head, _, tail = name.partition("_")
+    if head.startswith(("strut", "link")) and head[-1:].isdigit():
+        return {"force": "N", "force_sensor": "N", "elongation": "m",
+                "elongation_rate": "m/s", "piece_velocity": "m/s",
+                "Fx": "N", "Fy": "N", "Fz": "N",
+                "Cx": "N m", "Cy": "N m", "Cz": "N m"}.get(tail, "")
+    if head not in ("payload", "base", "structure") or not tail:
+        return ""
+    if tail in INPUTS or tail in OUTPUTS:
+        return "N m" if tail in _MOMENTS else "N"
+    if tail in MOTIONS:
+        return "rad" if tail in _ROTATIONS else "m"
+    if tail.startswith("a") and tail[1:] in MOTIONS:
+        return "rad/s^2" if tail[1:] in _ROTATIONS else "m/s^2"
+    if head != "structure":
+        return ""
+    for suffix, (linear, angular) in (("_acceleration", ("m/s^2", "rad/s^2")),
+                                      ("_force", ("N", "N m")), ("", ("m", "rad"))):
+        if tail.endswith(suffix):
+            dof = tail[:len(tail) - len(suffix)] if suffix else tail
+            return angular if dof.endswith(_ROTATIONS) else linear
+    return ""
+
+
+def transfer_unit(out: str, inp: str) -> str:
+    """Unit of an output per unit input, e.g. ``"(m/s^2)/N"``, ``"N/N"``, ``"(N m)/N"``.
+
+    Parameters
+    ----------
+    out, inp : str
+        Output and input signal names (:func:`signal_unit`).
+
+    Returns
+    -------
+    str
+        ``""`` when either unit is unknown.
+    """
+    top, bottom = signal_unit(out), signal_unit(inp)
+    if not (top and bottom):
+        return ""
+    wrap = lambda u: f"({u})" if (" " in u or "/" in u) else u  # noqa: E731
+    return f"{wrap(top)}/{wrap(bottom)}"

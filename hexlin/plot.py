@@ -1,6 +1,9 @@
-"""Bode curves in the paper's style: magnitude (dB) against frequency (Hz, log axis).
+"""Bode curves in the paper's style: magnitude (dB) against frequency (Hz, log axis),
+with the phase below it for small selections (after python-control's ``bode_plot``).
 
-Several entries go in a matrix of subplots like Figs. 12 and 13.
+Several entries go in a matrix of subplots like Figs. 12 and 13. Overlaid curves take one
+colour per model and one line style per boundary condition (:func:`curve_styles`); legends
+sit in a row of their own below the panels (:func:`figure_legend`).
 """
 
 from __future__ import annotations
@@ -9,7 +12,8 @@ import math
 
 import numpy as np
 
-from .conventions import DIAGONAL, INPUTS, MOTIONS, OUTPUTS
+from .conventions import DIAGONAL, INPUTS, MOTIONS, OUTPUTS, transfer_unit
+from .errors import ModelError
 
 
 def entry_label(i: int, j: int) -> str:
@@ -78,14 +82,117 @@ def _signal_label(response, i: int, j: int) -> str:
     return f"{outputs[i - 1]} per {inputs[j - 1]}"
 
 
+def _entry_unit(response, i: int, j: int) -> str:
+    inputs = getattr(response, "inputs", None) or [f"payload_{c}" for c in INPUTS]
+    outputs = getattr(response, "outputs", None) or [f"base_{c}" for c in OUTPUTS]
+    return transfer_unit(outputs[i - 1], inputs[j - 1])
 
 
-def plot_transfer_matrix(responses, entries=None, labels=None, markers=None, title=None):
-    """Magnitude of chosen H entries for one or more frequency responses.
+#: Line style of each boundary condition where curves of several are overlaid; the
+#: colour marks the model (:func:`curve_styles`).
+BC_LINESTYLES = {"pin-slider": "-", "pin-pin": "--", "mixed": "-.", "compliant": ":"}
+#: Marker of each boundary condition (time-domain points, tonal lines).
+BC_MARKERS = {"pin-slider": "o", "pin-pin": "s", "mixed": "^", "compliant": "D"}
+#: Phase drawn by default up to this many entries (one row of panels).
+PHASE_ENTRIES = 3
 
-    Entries that are zero by symmetry (every curve more than :data:`ROUND_OFF_DB` below
-    the largest plotted level) are drawn as an empty panel marked "zero (symmetry)"
-    rather than autoscaled round-off.
+
+def curve_styles(models, bcs) -> list:
+    """Line properties of overlaid curves: one colour per model, one line style per BC.
+
+    Parameters
+    ----------
+    models : sequence of str
+        The model (name) of each curve.
+    bcs : sequence of str
+        The boundary condition of each curve (:data:`BC_LINESTYLES`; others take the
+        remaining styles in order of appearance).
+
+    Returns
+    -------
+    list of dict
+        Per curve ``{"color": "C<k>", "linestyle": ..., "marker": ...}``: ``color`` and
+        ``linestyle`` for the line, ``marker`` for its points.
+
+    Examples
+    --------
+    >>> [s["color"] + s["linestyle"] for s in curve_styles(["a", "a", "b"],
+    ...                                                     ["pin-slider", "pin-pin"] * 2)]
+    ['C0-', 'C0--', 'C1-']
+    """
+    models, bcs = list(models), list(bcs)
+    names = list(dict.fromkeys(models))
+    spare = [ls for ls in ("-", "--", "-.", ":") if ls not in BC_LINESTYLES.values()] \
+        or ["-.", ":"]
+    other = {}
+    for bc in bcs:
+        if bc not in BC_LINESTYLES and bc not in other:
+            other[bc] = spare[len(other) % len(spare)]
+    return [{"color": f"C{names.index(m) % 10}",
+             "linestyle": BC_LINESTYLES.get(bc, other.get(bc, "-")),
+             "marker": BC_MARKERS.get(bc, "o")} for m, bc in zip(models, bcs)]
+
+
+def figure_legend(fig, axes, fontsize: float = 7, ncol=None):
+    """One legend for the whole figure, in a row of its own below the panels.
+
+    The entries of every axes are gathered, each label once, and placed outside the
+    axes (``loc="outside lower center"`` of constrained layout), so that no legend
+    covers a curve.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        A figure with constrained layout.
+    axes : sequence of matplotlib.axes.Axes
+        Where to gather the entries from.
+    fontsize : float
+    ncol : int, optional
+        Columns of the legend (default up to 4).
+
+    Returns
+    -------
+    matplotlib.legend.Legend or None
+        None when no axes has a labelled artist.
+    """
+    handles, labels = [], []
+    for ax in axes:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            if label not in labels:
+                handles.append(h)
+                labels.append(label)
+    if not handles:
+        return None
+    ncol = ncol or min(len(labels), 4 if max(len(t) for t in labels) < 40 else 2)
+    return fig.legend(handles, labels, loc="outside lower center", ncol=ncol,
+                      fontsize=fontsize, frameon=False)
+
+
+def _axes_for(ax, count: int, phase: bool):
+    """The caller's axes as ``[(magnitude, phase or None)]`` per entry, or a ModelError."""
+    flat = list(np.ravel(np.asarray(ax, dtype=object)))
+    need = count * (2 if phase else 1)
+    if len(flat) != need:
+        raise ModelError(f"ax: {len(flat)} axes given, {need} needed for {count} entries"
+                         + (" with phase (shape (2, n_entries): magnitudes, then phases)"
+                            if phase else " (one magnitude axes an entry)"))
+    if phase:
+        return list(zip(flat[:count], flat[count:]))
+    return [(a, None) for a in flat]
+
+
+def plot_transfer_matrix(responses, entries=None, labels=None, markers=None, title=None, *,
+                         phase=None, ax=None, frequency_limits_hz=None, styles=None,
+                         legend=True):
+    """Bode plot of chosen H entries for one or more frequency responses.
+
+    After python-control's ``bode_plot``: a magnitude panel (dB re 1 in the entry's
+    unit, e.g. ``(m/s^2)/N``) and, optionally, a phase panel (degrees, unwrapped)
+    below it, against frequency in Hz on a log axis; the figure is returned. Entries
+    that are zero by symmetry (every curve more than :data:`ROUND_OFF_DB` below the
+    largest plotted level) are drawn as an empty panel marked "zero (symmetry)" rather
+    than autoscaled round-off. On a new figure the legend is a row of its own below
+    the panels, never over a curve.
 
     Parameters
     ----------
@@ -97,60 +204,147 @@ def plot_transfer_matrix(responses, entries=None, labels=None, markers=None, tit
         Legend labels, default each response's ``label``.
     markers : sequence of dict, optional
         Extra points: each ``{"entry": (i, j), "frequency_hz": [...], "db": [...],
-        "label": str}`` drawn as markers on the matching subplot.
+        "label": str}`` drawn as markers on the matching subplot; optional keys
+        ``"phase_deg"`` (points on the phase panel), ``"response"`` (index of the
+        response whose colour the markers take; default the only response's, else
+        black) and ``"marker"`` (a matplotlib marker, default ``"o"``).
     title : str, optional
         Figure title.
+    phase : bool, optional
+        Draw the phase panels. Default: on for up to :data:`PHASE_ENTRIES` entries
+        (one row of panels), off for larger selections such as the diagonal or the
+        whole matrix.
+    ax : matplotlib.axes.Axes or array_like of Axes, optional
+        Axes to draw in instead of a new figure: one magnitude axes an entry, in the
+        order of ``entries``; with ``phase``, shape ``(2, n_entries)`` (magnitudes in
+        the first row, phases in the second). The legend then goes on the first
+        magnitude axes (``loc="best"``).
+    frequency_limits_hz : (float, float), optional
+        Frequency axis limits (Hz); default the range of the responses.
+    styles : sequence of dict, optional
+        Line properties per response (e.g. from :func:`curve_styles`: colour by model,
+        line style by boundary condition); default the colour cycle.
+    legend : bool
+        Draw the legend.
 
     Returns
     -------
     matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import hexlin                                            # doctest: +SKIP
+    >>> H = hexlin.linearize(hexlin.preset("hexapod2")).transfer_matrix(f)  # doctest: +SKIP
+    >>> fig = plot_transfer_matrix([H], entries=[(3, 3)], frequency_limits_hz=(1, 100))
+    ... # doctest: +SKIP
     """
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MultipleLocator
 
     entries = list(entries or DIAGONAL)
     labels = list(labels or [r.label for r in responses])
+    styles = list(styles) if styles is not None else [{} for _ in responses]
+    if len(styles) != len(responses):
+        raise ModelError(f"styles: {len(styles)} given for {len(responses)} responses")
+    phase = len(entries) <= PHASE_ENTRIES if phase is None else bool(phase)
+    if frequency_limits_hz is not None:
+        lo, hi = (float(x) for x in frequency_limits_hz)
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+            raise ModelError("frequency_limits_hz: must be (fmin, fmax) with 0 < fmin < fmax "
+                             f"(Hz), got {frequency_limits_hz!r}")
+    else:
+        lo = min(float(np.min(r.frequency_hz)) for r in responses)
+        hi = max(float(np.max(r.frequency_hz)) for r in responses)
     nrows, ncols, places = _grid(entries)
-    size = (2.6, 1.9) if nrows * ncols > 12 else (4.2, 2.9)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(size[0] * ncols, size[1] * nrows),
-                             squeeze=False, sharex=True)
+    small = nrows * ncols > 12
+    if ax is None:
+        size = (2.6, 1.9) if small else (4.2, 2.9)
+        heights = [2.0, 1.1] * nrows if phase else [1.0] * nrows
+        fig, grid = plt.subplots(len(heights), ncols, squeeze=False, sharex=True,
+                                 figsize=(size[0] * ncols,
+                                          size[1] * nrows * (1.55 if phase else 1.0) + 0.5),
+                                 gridspec_kw={"height_ratios": heights},
+                                 layout="constrained")
+        step = 2 if phase else 1
+        panels = [(grid[step * row][col], grid[step * row + 1][col] if phase else None)
+                  for row, col in places]
+        used = {(step * row + k, col) for row, col in places for k in range(step)}
+        for r in range(len(heights)):
+            for c in range(ncols):
+                if (r, c) not in used:
+                    grid[r][c].set_visible(False)
+    else:
+        panels = _axes_for(ax, len(entries), phase)
+        fig = panels[0][0].figure
     levels = {e: [r.magnitude_db()[:, e[0] - 1, e[1] - 1] for r in responses] for e in entries}
     top = max(float(np.nanmax(c)) for curves in levels.values() for c in curves)
-    used = set()
-    for (i, j), (row, col) in zip(entries, places):
-        ax = axes[row][col]
-        used.add((row, col))
+    fontsize = 8 if small else 9
+    for (i, j), (row, col), (mag, ph) in zip(entries, places, panels):
         zero = all(float(np.nanmax(c)) < top - ROUND_OFF_DB for c in levels[(i, j)])
-        if zero:
-            ax.text(0.5, 0.5, "zero (symmetry)", transform=ax.transAxes, ha="center",
-                    va="center", color="0.5", fontsize=8)
-            ax.set_yticks([])
-        else:
-            for response, curve, label in zip(responses, levels[(i, j)], labels):
-                ax.semilogx(response.frequency_hz, curve, label=plain_text(label))
+        unit = _entry_unit(responses[0], i, j)
+        for a in (mag, ph):
+            if a is None:
+                continue
+            a.set_xscale("log")
+            a.grid(True, which="both", alpha=0.3)
+            if zero:
+                a.text(0.5, 0.5, "zero (symmetry)", transform=a.transAxes, ha="center",
+                       va="center", color="0.5", fontsize=8)
+                a.set_yticks([])
+        if not zero:
+            for response, curve, label, style in zip(responses, levels[(i, j)], labels,
+                                                     styles):
+                line_style = {k: v for k, v in style.items() if k != "marker"}
+                (line,) = mag.semilogx(response.frequency_hz, curve, label=plain_text(label),
+                                       **line_style)
+                if ph is not None:
+                    H = response.H[:, i - 1, j - 1]
+                    ph.semilogx(response.frequency_hz, np.degrees(np.unwrap(np.angle(H))),
+                                color=line.get_color(), linestyle=line.get_linestyle())
             for marker in markers or []:
-                if tuple(marker["entry"]) == (i, j):
-                    ax.semilogx(marker["frequency_hz"], marker["db"], "o", mfc="none",
-                                label=plain_text(marker.get("label", "time domain")))
-        ax.set_xscale("log")
-        ax.set_title(_signal_label(responses[0], i, j), fontsize=8 if nrows * ncols > 12 else 9)
-        ax.grid(True, which="both", alpha=0.3)
-        if col == 0 and not zero:
-            ax.set_ylabel("Magnitude (dB)")
-        if row == nrows - 1:
-            ax.set_xlabel("Frequency (Hz)")
-    for row in range(nrows):
-        for col in range(ncols):
-            if (row, col) not in used:
-                axes[row][col].set_visible(False)
-    for row, col in places:
-        if axes[row][col].get_legend_handles_labels()[0]:
-            axes[row][col].legend(fontsize=7)
-            break
+                if tuple(marker["entry"]) != (i, j):
+                    continue
+                k = marker.get("response", 0 if len(responses) == 1 else None)
+                color = (styles[k].get("color") or mag.get_lines()[k].get_color()
+                         if k is not None else "k")
+                look = dict(linestyle="none", marker=marker.get("marker", "o"), mfc="none",
+                            color=color, clip_on=False)  # points at the limits stay whole
+                mag.semilogx(marker["frequency_hz"], marker["db"],
+                             label=plain_text(marker.get("label", "time domain")), **look)
+                if ph is not None and marker.get("phase_deg") is not None:
+                    # the curves are unwrapped: each point goes to the turn of its curve
+                    fm = np.asarray(marker["frequency_hz"], float)
+                    near = ph.get_lines()[k if k is not None else 0]
+                    ref = np.interp(np.log(fm), np.log(near.get_xdata()), near.get_ydata())
+                    p = np.asarray(marker["phase_deg"], float)
+                    ph.semilogx(fm, p + 360.0 * np.round((ref - p) / 360.0), **look)
+            if ph is not None:
+                span = np.ptp(np.concatenate([line.get_ydata() for line in ph.get_lines()]))
+                if span <= 1080:
+                    ph.yaxis.set_major_locator(MultipleLocator(90 if span <= 540 else 180))
+        mag.set_title(_signal_label(responses[0], i, j), fontsize=fontsize)
+        mag.set_xlim(lo, hi)
+        if not zero:
+            mag.set_ylabel(f"|H| (dB re 1 {unit})" if unit else "Magnitude (dB)",
+                           fontsize=7 if small else None)
+            if ph is not None:
+                ph.set_ylabel("Phase (deg)", fontsize=7 if small else None)
+        bottom = ph if ph is not None else mag
+        if ax is not None or row == nrows - 1 or (row + 1, col) not in places:
+            bottom.set_xlabel("Frequency (Hz)")
+            bottom.tick_params(labelbottom=True)
+        if ph is not None:
+            ph.set_xlim(lo, hi)
+    if legend:
+        if ax is None:
+            figure_legend(fig, [m for m, _ in panels])
+        else:
+            for m, _ in panels:
+                if m.get_legend_handles_labels()[0]:
+                    m.legend(fontsize=7, loc="best")
+                    break
     if title:
         fig.suptitle(plain_text(title))
-        fig.tight_layout(rect=(0, 0, 1, 0.96))
-    else:
-        fig.tight_layout()
     return fig
 
 

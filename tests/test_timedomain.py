@@ -455,7 +455,11 @@ def test_records_and_plot(reference_sweep):
     for r in records[:4]:
         assert abs(r["time_db"] - r["linear_db"]) < 0.01
     fig = reference_sweep.plot(entries=["H11", "H66"])
-    assert len([ax for ax in fig.axes if ax.get_visible()]) == 2
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(axes) == 4  # magnitude and phase of each entry (issue 26 item 6)
+    assert [ax.get_ylabel() for ax in axes].count("Phase (deg)") == 2
+    assert len([ax for ax in reference_sweep.plot(entries=["H11", "H66"], phase=False).axes
+                if ax.get_visible()]) == 2
     assert fig.axes[0].get_xscale() == "log"
 
 

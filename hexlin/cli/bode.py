@@ -6,6 +6,7 @@ output folder and prints the natural-frequency table. See ``--help``.
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io as _stringio
 import math
@@ -21,7 +22,7 @@ from ..description import PRESETS, load_model
 from ..engines import linearize
 from ..errors import ModelError, shown
 from ..files import atomic_write_all, figure_writer, json_writer, text_writer
-from ..plot import plot_transfer_matrix
+from ..plot import curve_styles, plot_transfer_matrix
 from . import common
 
 DEFAULT_MODEL = "hexapod2"
@@ -84,6 +85,10 @@ def build_parser() -> common.Parser:
              "stands on instead of rigid ground; then --inputs takes payload_wrench, "
              "structure_force and --outputs base_wrench, structure_acceleration, "
              "structure_motion, payload_motion, payload_acceleration")
+    parser.add_argument(
+        "--phase", action=argparse.BooleanOptionalAction, default=None,
+        help="draw (--phase) or leave out (--no-phase) the phase panels below the "
+             "magnitudes in bode.png; default: drawn for up to 3 entries")
     parser.add_argument("--geometry", action="store_true",
                         help="also draw the model in 3D (geometry.png): payload CM, pins, base "
                              "joints, struts; struts pointing away from the base in red")
@@ -315,7 +320,7 @@ def run(argv=None) -> int:
     if args.validate:
         points = (frequency_grid(args.fmin, args.fmax, args.validate) if args.validate > 1
                   else np.array([math.sqrt(args.fmin * args.fmax)]))
-        for m, r in zip(variants, runs):
+        for k, (m, r) in enumerate(zip(variants, runs)):
             records, complete = _validate(m, points, entries, joint_moments)
             interrupted = interrupted or not complete
             for record in records:
@@ -325,7 +330,8 @@ def run(argv=None) -> int:
                 mine = [x for x in records if x["entry"] == f"H{i}{j}"]
                 markers.append({"entry": (i, j), "frequency_hz": [x["frequency_hz"] for x in mine],
                                 "db": [x["time_db"] for x in mine],
-                                "label": f"time domain, {r['bc']}"})
+                                "label": f"time domain, {r['bc']}", "response": k,
+                                "marker": curve_styles([""], [r["bc"]])[0]["marker"]})
 
     document = _public(runs[0])
     document.update({
@@ -348,7 +354,9 @@ def run(argv=None) -> int:
 
     def figure():
         return plot_transfer_matrix([r["_response"] for r in runs], entries=entries,
-                                    labels=labels, markers=markers,
+                                    labels=labels, markers=markers, phase=args.phase,
+                                    styles=curve_styles([manipulator.name] * len(runs),
+                                                        [r["bc"] for r in runs]),
                                     title=f"{manipulator.name}{on}: |H| ({args.moments} "
                                     "moments about G)" if default else f"{manipulator.name}"
                                     f"{on}: {args.outputs} per {args.inputs}")

@@ -131,8 +131,11 @@ class ValidationResult:
                             "noise_floor": bool(self.H_linear[k, i, j] == 0)})
         return out
 
-    def plot(self, entries=None, n_points: int = 400):
+    def plot(self, entries=None, n_points: int = 400, **kwargs):
         """Linear ``|H|`` curves (dB against Hz, log axis) with time-domain markers.
+
+        The markers take their curve's colour; the phase panels (drawn by default for up
+        to three entries) carry the time-domain phase too.
 
         Parameters
         ----------
@@ -140,6 +143,9 @@ class ValidationResult:
             ``"H11"``-style names (default: every reported entry).
         n_points : int
             Points of each linear curve.
+        **kwargs
+            Passed to :func:`hexlin.plot.plot_transfer_matrix` (``phase``, ``ax``,
+            ``frequency_limits_hz``...).
 
         Returns
         -------
@@ -153,11 +159,13 @@ class ValidationResult:
         curves = self.linear.transfer_matrix(np.geomspace(f.min() / 2, f.max() * 2, n_points))
         markers = [{"entry": (i + 1, j + 1), "frequency_hz": f[self.computed[:, j]],
                     "db": magnitude_db(self.H_time[self.computed[:, j], i, j]),
-                    "label": "time domain"}
+                    "phase_deg": np.degrees(np.angle(self.H_time[self.computed[:, j], i, j])),
+                    "label": "time domain", "response": 0}
                    for i, j in pairs]
         return plot_transfer_matrix(
             [curves], entries=[(i + 1, j + 1) for i, j in pairs], labels=["linear"],
-            markers=markers, title=self.label + ("" if self.complete else " (incomplete)"))
+            markers=markers, title=self.label + ("" if self.complete else " (incomplete)"),
+            **kwargs)
 
 
 def _parse_entry(name) -> tuple:

@@ -1,0 +1,189 @@
+"""Figures a reviewer reads (issue 26, items 5-8), checked through their artists.
+
+Legends sit outside the axes (their box overlaps no panel), overlaid curves take one
+colour per model and one line style per boundary condition, markers take their line's
+colour, Bode panels carry units and a phase row, waterfalls mark the band and the mask.
+"""
+
+import numpy as np
+import pytest
+
+import hexlin
+
+matplotlib = pytest.importorskip("matplotlib")
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+def _boxes(fig):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)  # also for a figure made without pyplot
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend()]
+    axes = [ax.get_window_extent(renderer) for ax in fig.axes if ax.get_visible()]
+    return [lg.get_window_extent(renderer) for lg in legends], axes
+
+
+def assert_legends_outside(fig):
+    """Every legend exists and its box overlaps no visible axes (so no curve)."""
+    legends, axes = _boxes(fig)
+    assert legends, "no legend"
+    for lg in legends:
+        for box in axes:
+            assert not lg.overlaps(box), "a legend covers a panel"
+
+
+def _capture(monkeypatch, module, name="plot_transfer_matrix"):
+    """Record the figures a CLI draws (they are written by figure_writer)."""
+    figures = []
+    original = getattr(module, name)
+
+    def wrapped(*args, **kwargs):
+        fig = original(*args, **kwargs)
+        figures.append(fig)
+        return fig
+
+    monkeypatch.setattr(module, name, wrapped)
+    return figures
+
+
+# ------------------------------------------------------------------ units (item 6)
+
+def test_signal_units_come_from_the_signal_names():
+    from hexlin.conventions import signal_unit, transfer_unit
+
+    assert signal_unit("payload_Fx") == "N" and signal_unit("base_My") == "N m"
+    assert signal_unit("payload_Tz") == "N m" and signal_unit("payload_arx") == "rad/s^2"
+    assert signal_unit("structure_instrument_x_acceleration") == "m/s^2"
+    assert signal_unit("structure_instrument_x") == "m"
+    assert signal_unit("strut3_elongation_rate") == "m/s"
+    assert signal_unit("link2_Cz") == "N m" and signal_unit("nonsense") == ""
+    assert transfer_unit("structure_instrument_x_acceleration", "payload_Fx") == "(m/s^2)/N"
+    assert transfer_unit("base_Fx", "payload_Fx") == "N/N"
+    assert transfer_unit("payload_x", "payload_Fx") == "m/N"
+    assert transfer_unit("base_Mx", "payload_Fx") == "(N m)/N"
+
+
+# ------------------------------------------------------------------ Bode (items 5, 6)
+
+@pytest.fixture(scope="module")
+def responses():
+    f = np.logspace(-1, 3, 120)
+    return [hexlin.linearize(hexlin.preset("hexapod2").with_bc(bc)).transfer_matrix(f)
+            for bc in ("pin-slider", "pin-pin")]
+
+
+def test_bode_has_units_phase_row_and_returns_its_figure(responses):
+    from hexlin.plot import plot_transfer_matrix
+
+    fig = plot_transfer_matrix(responses, entries=[(1, 1), (1, 5)])
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(axes) == 4  # magnitude and phase of each entry
+    labels = [ax.get_ylabel() for ax in axes]
+    assert "|H| (dB re 1 N/N)" in labels and "|H| (dB re 1 N/(N m))" in labels
+    assert labels.count("Phase (deg)") == 2
+    assert all(ax.get_xscale() == "log" for ax in axes)
+    # the larger selections stay magnitude only unless asked
+    assert len([ax for ax in plot_transfer_matrix(responses).axes if ax.get_visible()]) == 6
+    assert len([ax for ax in plot_transfer_matrix(responses, phase=True).axes
+                if ax.get_visible()]) == 12
+
+
+def test_bode_draws_into_given_axes_within_limits(responses):
+    from hexlin.plot import plot_transfer_matrix
+
+    fig, ax = plt.subplots(2, 1)
+    out = plot_transfer_matrix(responses[:1], entries=[(3, 3)], ax=ax,
+                               frequency_limits_hz=(1.0, 100.0))
+    assert out is fig and len(fig.axes) == 2
+    assert ax[0].get_xlim() == (1.0, 100.0) and ax[1].get_xlim() == (1.0, 100.0)
+    assert ax[1].get_ylabel() == "Phase (deg)" and len(ax[1].get_lines()) == 1
+    with pytest.raises(hexlin.ModelError, match="ax: 1 axes given, 2 needed"):
+        plot_transfer_matrix(responses[:1], entries=[(3, 3)], ax=ax[0])
+
+
+def test_bode_phase_is_the_phase_of_h(responses):
+    from hexlin.plot import plot_transfer_matrix
+
+    fig = plot_transfer_matrix(responses[:1], entries=[(3, 3)])
+    line = fig.axes[1].get_lines()[0]
+    H = responses[0].H[:, 2, 2]
+    wrapped = (line.get_ydata() + 180.0) % 360.0 - 180.0
+    assert np.allclose(np.exp(1j * np.radians(wrapped)), H / abs(H), atol=1e-9)
+
+
+def test_bode_on_a_structure_has_its_legend_outside_and_units(tmp_path, monkeypatch):
+    from hexlin.cli import bode
+    from hexlin.structure.examples import write_panel
+
+    paths = write_panel(tmp_path / "panel", n_modes=8)
+    figures = _capture(monkeypatch, bode)
+    assert bode.main(["hexapod2", "--base", str(paths["modal"]), "--outputs",
+                      "structure_acceleration", "--points", "60",
+                      "--out", str(tmp_path / "out")]) == 0
+    (fig,) = figures
+    assert_legends_outside(fig)
+    assert any("(m/s^2)/N" in ax.get_ylabel() for ax in fig.axes)
+
+
+def test_bode_cli_colour_by_model_style_by_bc_markers_in_line_colour(tmp_path, monkeypatch):
+    from hexlin.cli import bode
+
+    def fake_validate(manipulator, frequency_hz, entries, joint_moments):
+        # the time-domain points, placed on the linear curve (the figure is checked)
+        H = hexlin.linearize(manipulator, joint_moments=joint_moments) \
+            .transfer_matrix(frequency_hz)
+        return [{"entry": f"H{i}{j}", "frequency_hz": float(f),
+                 "time_db": float(hexlin.conventions.magnitude_db(H.H[k, i - 1, j - 1])),
+                 "linear_db": 0.0} for i, j in entries
+                for k, f in enumerate(frequency_hz)], True
+
+    monkeypatch.setattr(bode, "_validate", fake_validate)
+    figures = _capture(monkeypatch, bode)
+    assert bode.main(["--entries", "11,33", "--points", "40", "--fmin", "1", "--fmax", "100",
+                      "--validate", "3", "--out", str(tmp_path)]) == 0
+    (fig,) = figures
+    assert_legends_outside(fig)
+    mag = fig.axes[0]
+    lines = [ln for ln in mag.get_lines() if ln.get_linestyle() != "None"]
+    points = [ln for ln in mag.get_lines() if ln.get_linestyle() == "None"]
+    assert len(lines) == 2 and len(points) == 2
+    # one model: one colour; the two boundary conditions: two line styles
+    assert lines[0].get_color() == lines[1].get_color()
+    assert lines[0].get_linestyle() != lines[1].get_linestyle()
+    for line, point in zip(lines, points):  # each BC's points in its line's colour
+        assert matplotlib.colors.same_color(point.get_color(), line.get_color())
+    assert points[0].get_marker() != points[1].get_marker()
+
+
+def test_validation_plot_markers_take_the_line_colour(responses):
+    from hexlin.timedomain.sweep import ValidationResult
+
+    f = np.array([1.0, 10.0])
+    lin = hexlin.linearize(hexlin.preset("hexapod2"))
+    H = lin.transfer_matrix(f).H
+    result = ValidationResult(frequency_hz=f, inputs=[0], outputs=[0], H_time=H,
+                              H_linear=H, computed=np.ones((2, 6), bool), complete=True,
+                              label="check", linear=lin)
+    fig = result.plot(entries=["H11"])
+    mag, ph = fig.axes[0], fig.axes[1]
+    (line, point) = mag.get_lines()
+    assert matplotlib.colors.same_color(point.get_color(), line.get_color())
+    assert len(ph.get_lines()) == 2  # the time-domain phase too
+    assert_legends_outside(fig)
+
+
+def test_curve_styles_colour_by_model_and_style_by_bc():
+    from hexlin.plot import curve_styles
+
+    styles = curve_styles(["a", "a", "b", "b"], ["pin-slider", "pin-pin"] * 2)
+    assert [s["color"] for s in styles] == ["C0", "C0", "C1", "C1"]
+    assert [s["linestyle"] for s in styles] == ["-", "--", "-", "--"]
