@@ -187,3 +187,94 @@ def test_curve_styles_colour_by_model_and_style_by_bc():
     styles = curve_styles(["a", "a", "b", "b"], ["pin-slider", "pin-pin"] * 2)
     assert [s["color"] for s in styles] == ["C0", "C0", "C1", "C1"]
     assert [s["linestyle"] for s in styles] == ["-", "--", "-", "--"]
+
+
+# ------------------------------------------------------------------ budget (items 5, 7)
+
+@pytest.fixture(scope="module")
+def wheel_budget(tmp_path_factory):
+    from hexlin.budget import budget, example_path
+
+    folder = tmp_path_factory.mktemp("wheels")
+    sources = folder / "wheels.toml"
+    sources.write_text(example_path("wheel_sources.toml").read_text()
+                       .replace("speed_points = 200", "speed_points = 30"))
+    return budget(["hexapod1", "hexapod2"], sources, bc="both", points=150,
+                  requirement=example_path("wheel_requirement.toml"))
+
+
+def test_budget_lines_legend_outside_colour_by_model_style_by_bc(wheel_budget):
+    fig = wheel_budget.plot("lines", title="lines")
+    assert_legends_outside(fig)  # it covered the Fx mask and the hard-mounted curve
+    fx = fig.axes[0]
+    curves = {ln.get_label(): ln for ln in fx.get_lines()}
+    a, b = curves["hexapod1, pin-slider"], curves["hexapod1, pin-pin"]
+    c, d = curves["hexapod2, pin-slider"], curves["hexapod2, pin-pin"]
+    assert a.get_color() == b.get_color() and c.get_color() == d.get_color()
+    assert a.get_color() != c.get_color()
+    assert a.get_linestyle() == c.get_linestyle() != b.get_linestyle() == d.get_linestyle()
+
+
+def _bands(ax):
+    return [p for p in ax.patches if p.get_facecolor()[:3] != (1.0, 1.0, 1.0)]
+
+
+def test_waterfall_marks_the_band_and_clips_to_it(wheel_budget):
+    from hexlin.budget.plot import BAND_MARGIN, plot_waterfalls
+
+    r = wheel_budget.results[0]
+    fig = plot_waterfalls(r)
+    ax = fig.axes[0]
+    lo, hi = r.band_hz
+    assert ax.get_ylim() == pytest.approx((lo / BAND_MARGIN, hi * BAND_MARGIN))
+    edges = sorted(ln.get_ydata()[0] for ln in ax.get_lines())
+    assert edges == pytest.approx([lo, hi])  # lines at the band's edges
+    assert len(_bands(ax)) == 2  # the parts outside shaded
+
+
+def test_waterfall_colours_against_the_mask(wheel_budget):
+    from matplotlib.colors import TwoSlopeNorm
+
+    from hexlin.budget.plot import plot_waterfall
+
+    r = wheel_budget.results[0]
+    w = r.waterfalls[0]
+    mask = wheel_budget.requirement.masks["Fx"]
+    fig = plot_waterfall(w, "Fx", band_hz=r.band_hz, mask=mask)
+    (lines,) = [c for c in fig.axes[0].collections if c.get_array() is not None]
+    assert isinstance(lines.norm, TwoSlopeNorm) and lines.norm.vcenter == 0.0
+    assert "re mask" in fig.axes[1].get_ylabel()
+    # the colour is the level against the mask: the loudest segment's colour is the
+    # largest amplitude over the mask of the points inside the mask's range
+    f = w.frequency_hz
+    inside = (f >= mask.points[0, 0]) & (f <= mask.points[-1, 0])
+    a = w.amplitude[..., 0]
+    expected = np.max(20 * np.log10(a[inside & (a > 0)] / mask.level(f[inside & (a > 0)])))
+    assert float(np.max(lines.get_array())) <= expected + 1e-9
+    assert float(np.max(lines.get_array())) > expected - 3.0
+    # without a mask: dB re 1 N, as before
+    fig = plot_waterfall(w, "Fx")
+    assert "dB re 1 N" in fig.axes[-1].get_ylabel()
+
+
+def test_waterfall_lines_are_thin_curves_one_per_harmonic(wheel_budget):
+    from hexlin.budget.plot import plot_waterfall
+
+    w = wheel_budget.results[0].waterfalls[0]
+    fig = plot_waterfall(w, "Mx", band_hz=(1.0, 1000.0))
+    (lines,) = [c for c in fig.axes[0].collections if c.get_array() is not None]
+    assert type(lines).__name__ == "LineCollection"
+    assert max(lines.get_linewidths()) <= 1.0
+    n_s, n_l = w.frequency_hz.shape
+    assert len(lines.get_segments()) <= (n_s - 1) * n_l
+
+
+def test_waterfalls_draw_the_outputs_asked_for(wheel_budget):
+    from hexlin.budget.plot import plot_waterfalls
+
+    r = wheel_budget.results[0]
+    fig = plot_waterfalls(r, outputs=["Fx", "Mz"], requirement=wheel_budget.requirement)
+    shown = [ax.get_title() for ax in fig.axes if ax.get_title()]
+    assert shown == ["base Fx", "base Mz"]
+    with pytest.raises(hexlin.ModelError, match="outputs: 'Qx' is not an output"):
+        plot_waterfalls(r, outputs=["Qx"])

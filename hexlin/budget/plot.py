@@ -6,7 +6,7 @@ import numpy as np
 
 from ..conventions import OUTPUTS
 from ..errors import ModelError, shown
-from ..plot import plain_text
+from ..plot import curve_styles, figure_legend, plain_text
 
 _UNITS = {"Fx": "N", "Fy": "N", "Fz": "N", "Mx": "N m", "My": "N m", "Mz": "N m"}
 
@@ -88,11 +88,13 @@ def plot_results(results, kind: str = "spectra", requirement=None, title: str | 
     ----------
     results : sequence of BudgetResult
     kind : {"spectra", "cumulative", "lines"}
-        Broadband ASD (solid) with the hard-mounted ASD (black, dashed); cumulative
-        broadband RMS; or the line envelope over speed (solid) with the hard-mounted one
-        (black, dashed). A result on a structure draws its rigid-base result dashed in
-        its own colour (the hard-mounted one then dotted), and the structure's outputs
-        in panels of their own.
+        Broadband ASD with the hard-mounted ASD (black, dashed); cumulative broadband
+        RMS; or the line envelope over speed with the hard-mounted one (black, dashed).
+        Each model has one colour and each boundary condition one line style
+        (:func:`hexlin.plot.curve_styles`); tonal lines are markers in their curve's
+        colour. A result on a structure draws its rigid-base result pale in its own
+        colour and style (the hard-mounted one then dotted), and the structure's outputs
+        in panels of their own. The legend is a row below the panels.
     requirement : Requirement, optional
         Masks of the matching kind are drawn in black.
     title : str, optional
@@ -108,11 +110,13 @@ def plot_results(results, kind: str = "spectra", requirement=None, title: str | 
         outputs += [a for a in r.outputs if a not in outputs]
     fig, axes = _grid(len(outputs))
     hard_style = "k:" if any(r.rigid_base is not None for r in results) else "k--"
+    styles = curve_styles([(r.model or {}).get("name", r.label) for r in results],
+                          [r.bc for r in results])
     for ax, axis in zip(axes, outputs):
         drawn_hard = False
         positive = False
         base = axis in _UNITS
-        for r in results:
+        for r, style in zip(results, styles):
             if axis not in r.outputs:
                 continue
             k = r.outputs.index(axis)
@@ -128,20 +132,23 @@ def plot_results(results, kind: str = "spectra", requirement=None, title: str | 
                 unit = f"{_unit(axis)} amplitude"
             positive = positive or bool(np.any(y > 0)) or (hard is not None
                                                              and bool(np.any(hard > 0)))
-            (line,) = ax.plot(f, np.where(y > 0, y, np.nan), label=plain_text(r.label))
+            (line,) = ax.plot(f, np.where(y > 0, y, np.nan), label=plain_text(r.label),
+                              color=style["color"], linestyle=style["linestyle"])
             if kind == "lines":  # tonal lines as markers (they fill one bin each)
                 for t in r.tonals:
                     a = t.amplitude[:, k]
                     keep = a > 0
                     positive = positive or bool(np.any(keep))
-                    ax.plot(t.frequency_hz[keep], a[keep], "o", ms=4, color=line.get_color())
+                    ax.plot(t.frequency_hz[keep], a[keep], linestyle="none",
+                            marker=style["marker"], ms=4, color=line.get_color())
             rigid = r.rigid_base
             if rigid is not None and base:
                 ry = {"spectra": rigid.asd, "cumulative": rigid.cumulative_rms,
                       "lines": rigid.envelope}[kind][:, k]
                 positive = positive or bool(np.any(ry > 0))
-                ax.plot(f, np.where(ry > 0, ry, np.nan), "--", lw=0.9,
-                        color=line.get_color(), label=f"{plain_text(rigid.label)}, rigid base")
+                ax.plot(f, np.where(ry > 0, ry, np.nan), linestyle=style["linestyle"],
+                        lw=0.9, alpha=0.45, color=line.get_color(),
+                        label=f"{plain_text(rigid.label)}, rigid base")
             if hard is not None and not drawn_hard:
                 ax.plot(f, np.where(hard > 0, hard, np.nan), hard_style, lw=0.8,
                         label="hard-mounted")
@@ -151,6 +158,7 @@ def plot_results(results, kind: str = "spectra", requirement=None, title: str | 
             mask = requirement.masks[axis]
             if mask.kind == want:
                 ax.plot(mask.points[:, 0], mask.points[:, 1], "k-", lw=2, label="mask")
+                positive = True  # levels > 0: a log axis, as in the other panels
         ax.set_xscale("log")
         if positive:
             ax.set_yscale("log")
@@ -161,15 +169,25 @@ def plot_results(results, kind: str = "spectra", requirement=None, title: str | 
         ax.grid(True, which="both", alpha=0.3)
     for ax in axes[-3:]:
         ax.set_xlabel("frequency (Hz)")
-    axes[0].legend(fontsize=7)
+    figure_legend(fig, axes)
     if title:
         fig.suptitle(title)
     return fig
 
 
+#: Frequency axis of a waterfall: the band widened by this factor each side (log axis).
+BAND_MARGIN = 1.25
+
+
 def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
-                   floor_db: float = 80.0):
+                   floor_db: float = 80.0, *, band_hz=None, mask=None):
     """Campbell plot of a wheel: speed (rpm) against line frequency (Hz), colour = dB.
+
+    Each line (harmonic) is a thin curve over speed, coloured by its level; the loudest
+    are drawn on top. With a band the frequency axis is clipped to it (widened by
+    :data:`BAND_MARGIN`), the parts outside are shaded and its edges drawn. With an
+    amplitude mask the colour is the level against the mask (dB, a diverging scale
+    centred on the mask: red exceeds it), with the mask marked on the colour bar.
 
     Parameters
     ----------
@@ -179,13 +197,20 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     ax : matplotlib Axes, optional
     title : str, optional
     floor_db : float
-        Dynamic range shown below the peak (dB).
+        Dynamic range shown below the peak (dB; with a mask, below the mask).
+    band_hz : (float, float), optional
+        The budget's band (Hz).
+    mask : Mask, optional
+        An ``amplitude`` mask of this output (:class:`hexlin.budget.requirement.Mask`);
+        other kinds are ignored.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import Normalize, TwoSlopeNorm
     if axis not in result.outputs:
         raise ValueError(f"axis: must be one of {', '.join(result.outputs)}, got {shown(axis)}")
     k = result.outputs.index(axis)
@@ -194,32 +219,85 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     else:
         fig = ax.figure
     amp = result.amplitude[..., k]
-    speeds = np.broadcast_to(result.speeds_rpm[:, None], amp.shape)
+    freq = np.asarray(result.frequency_hz, float)
+    speeds = np.asarray(result.speeds_rpm, float)
     with np.errstate(divide="ignore"):
         level = 20 * np.log10(np.where(amp > 0, amp, np.nan))
-    top = np.nanmax(level) if np.any(np.isfinite(level)) else 0.0
-    if not np.any(np.isfinite(level)):
+    if mask is not None and getattr(mask, "kind", None) != "amplitude":
+        mask = None
+    if mask is not None:  # level re the mask where the mask is defined
+        lo_m, hi_m = mask.points[0, 0], mask.points[-1, 0]
+        inside = (freq >= lo_m) & (freq <= hi_m)
+        ref = np.full(freq.shape, np.nan)
+        ref[inside] = mask.level(freq[inside])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            level = level - 20 * np.log10(ref)
+    finite = np.isfinite(level)
+    top = float(np.nanmax(level)) if finite.any() else 0.0
+    if not finite.any():
         ax.text(0.5, 0.5, "nothing transmitted", transform=ax.transAxes, ha="center")
-    order = np.argsort(np.nan_to_num(level, nan=-np.inf), axis=None)
-    points = ax.scatter(speeds.ravel()[order], result.frequency_hz.ravel()[order],
-                        c=level.ravel()[order], s=6, cmap="viridis", vmin=top - floor_db,
-                        vmax=top)
-    fig.colorbar(points, ax=ax, label=(f"base {axis} " if axis in _UNITS else "")
-                 + f"(dB re 1 {_unit(axis)})")
+    if mask is not None:
+        high = max(top, 1.0)
+        norm = TwoSlopeNorm(vcenter=0.0, vmin=min(-floor_db, -high), vmax=high)
+        cmap = "RdBu_r"
+    else:
+        norm, cmap = Normalize(vmin=top - floor_db, vmax=top), "viridis"
+    # segments between consecutive speeds of each line, coloured by their mean level
+    order = np.argsort(speeds, kind="stable")
+    x, y, c = speeds[order], freq[order], level[order]
+    segments = np.stack([np.stack([np.broadcast_to(x[:-1, None], y[:-1].shape), y[:-1]], -1),
+                         np.stack([np.broadcast_to(x[1:, None], y[1:].shape), y[1:]], -1)],
+                        axis=-2).reshape(-1, 2, 2)
+    a, b = c[:-1], c[1:]
+    colour = np.where(np.isnan(a), b, np.where(np.isnan(b), a, (a + b) / 2)).ravel()
+    keep = np.isfinite(colour)
+    draw = np.argsort(colour[keep], kind="stable")
+    lines = LineCollection(segments[keep][draw], array=colour[keep][draw], cmap=cmap,
+                           norm=norm, linewidths=1.0, capstyle="round")
+    ax.add_collection(lines)
+    bar = fig.colorbar(lines, ax=ax, extend="min")
+    if mask is not None:
+        bar.set_label((f"base {axis} " if axis in _UNITS else "") + "level re mask (dB; > 0 "
+                      "exceeds)")
+        bar.ax.axhline(0.0, color="k", lw=1.5)
+    else:
+        bar.set_label((f"base {axis} " if axis in _UNITS else "")
+                      + f"(dB re 1 {_unit(axis)})")
+    if len(x):
+        ax.set_xlim(x.min(), x.max() if x.max() > x.min() else x.min() + 1.0)
+    ax.set_yscale("log")
+    positive = freq[freq > 0]
+    if band_hz is not None:
+        lo, hi = (float(v) for v in band_hz)
+        ax.set_ylim(lo / BAND_MARGIN, hi * BAND_MARGIN)
+        for edge in (lo, hi):
+            ax.axhline(edge, color="k", lw=0.8, ls="--")
+        for span in ((lo / BAND_MARGIN, lo), (hi, hi * BAND_MARGIN)):
+            ax.axhspan(*span, color="0.85", alpha=0.8, zorder=0.5, lw=0)
+    elif positive.size:
+        ax.set_ylim(positive.min(), positive.max())
     ax.set_xlabel("wheel speed (rpm)")
     ax.set_ylabel("frequency (Hz)")
-    ax.set_yscale("log")
     ax.set_title(title or f"{result.source}: {_title(axis)}")
     return fig
 
 
-def plot_waterfalls(result, title: str | None = None):
+def plot_waterfalls(result, title: str | None = None, *, outputs=None, requirement=None,
+                    band_hz=None):
     """Campbell plots of the first wheel of a result, one subplot per output.
 
     Parameters
     ----------
     result : BudgetResult
     title : str, optional
+    outputs : sequence of str, optional
+        The outputs to draw (default all of the wheel's: base ``Fx`` ... ``Mz``, then a
+        structure's outputs).
+    requirement : Requirement, optional
+        Its amplitude masks colour their outputs' panels against the mask
+        (:func:`plot_waterfall`).
+    band_hz : (float, float), optional
+        The band marked on each panel (default the result's ``band_hz``).
 
     Returns
     -------
@@ -227,12 +305,24 @@ def plot_waterfalls(result, title: str | None = None):
     """
     import matplotlib.pyplot as plt
     w = result.waterfalls[0]
-    rows = -(-len(w.outputs) // 3)
-    fig, axes = plt.subplots(rows, 3, figsize=(15, 4 * rows), constrained_layout=True,
-                             squeeze=False)
-    for ax in axes.ravel()[len(w.outputs):]:
+    outputs = list(w.outputs if outputs is None else
+                   ([outputs] if isinstance(outputs, str) else outputs))
+    for axis in outputs:
+        if axis not in w.outputs:
+            raise ModelError(f"outputs: {shown(axis)} is not an output of this result "
+                             f"(valid: {', '.join(w.outputs)})")
+    if not outputs:
+        raise ModelError("outputs: no output given")
+    band = getattr(result, "band_hz", None) if band_hz is None else band_hz
+    masks = getattr(requirement, "masks", None) or {}
+    cols = min(len(outputs), 3)
+    rows = -(-len(outputs) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.2 * rows),
+                             constrained_layout=True, squeeze=False)
+    for ax in axes.ravel()[len(outputs):]:
         ax.set_visible(False)
-    for ax, axis in zip(axes.ravel(), w.outputs):
-        plot_waterfall(w, axis=axis, ax=ax, title=_title(axis))
+    for ax, axis in zip(axes.ravel(), outputs):
+        plot_waterfall(w, axis=axis, ax=ax, title=_title(axis), band_hz=band,
+                       mask=masks.get(axis))
     fig.suptitle(plain_text(title or f"{result.label}: {w.source}"))
     return fig

@@ -82,8 +82,8 @@ def run(argv=None) -> int:
         raise ModelError(f"--out: {shown(str(out))} exists and is not a folder")
     result = budget(args.models, args.sources, requirement=args.requirement,
                     band_hz=(lo, hi), bc=args.bc, points=args.points, base=args.base)
-    hard = ("dashed: rigid base, dotted: hard-mounted" if args.base is not None
-            else "dashed: hard-mounted")
+    hard = ("pale: rigid base, dotted: hard-mounted" if args.base is not None
+            else "black dashed: hard-mounted")
     on = "" if result.base is None else f" on {result.base['name']}"
     writers = [(out / name, text_writer(text)) for name, text in result.csv_tables().items()]
     if any(isinstance(s, BroadbandSource) for s in result.sources):
@@ -91,14 +91,14 @@ def run(argv=None) -> int:
             lambda: result.plot("spectra", title=f"broadband ASD{on} ({hard})"))))
         writers.append((out / "budget_cumulative.png", figure_writer(
             lambda: result.plot("cumulative", title=f"cumulative broadband RMS{on}"
-                                + (" (dashed: rigid base)" if on else "")))))
+                                + (" (pale: rigid base)" if on else "")))))
     if any(not isinstance(s, BroadbandSource) for s in result.sources):
         writers.append((out / "budget_lines.png", figure_writer(
             lambda: result.plot("lines", title=f"line envelope over speed{on} ({hard})"))))
     for k, r in enumerate(result.results):
         if r.waterfalls:
             writers.append((out / f"budget_waterfall_{k + 1}.png", figure_writer(
-                lambda r=r: plot.plot_waterfalls(r))))
+                lambda r=r: plot.plot_waterfalls(r, requirement=result.requirement))))
     writers.append((out / "budget.json", json_writer(result.to_dict())))
     atomic_write_all(writers)
     print(result.summary())
