@@ -391,7 +391,7 @@ def wrong_way_struts(manipulator) -> list:
     return [i for i, link in enumerate(manipulator.links) if link.points_away_from_base]
 
 
-def plot_geometry(manipulator, ax=None):
+def plot_geometry(manipulator, ax=None, *, legend=True, extent_m=None):
     """Draw the model in 3D at rest (space frame, m).
 
     Black dot: payload CM (the origin); blue: pins and the pin polygon; grey: base
@@ -404,6 +404,13 @@ def plot_geometry(manipulator, ax=None):
         The model to draw.
     ax : mpl_toolkits.mplot3d.Axes3D, optional
         Axes to draw in (``projection="3d"``); default a new figure.
+    legend : bool
+        Draw the legend: on a new figure a row below the drawing, in given axes at
+        their upper left.
+    extent_m : float, optional
+        Side of the drawn cube (m), the same on x, y and z (equal aspect); default 1.2
+        times the model's largest extent. Give several drawings one value to compare
+        them at one scale (:func:`plot_geometries`).
 
     Returns
     -------
@@ -411,8 +418,9 @@ def plot_geometry(manipulator, ax=None):
     """
     import matplotlib.pyplot as plt
 
-    if ax is None:
-        fig = plt.figure(figsize=(5.5, 5.0))
+    own = ax is None
+    if own:
+        fig = plt.figure(figsize=(5.5, 5.6), layout="constrained")
         ax = fig.add_subplot(projection="3d")
     else:
         fig = ax.figure
@@ -439,9 +447,10 @@ def plot_geometry(manipulator, ax=None):
         ax.plot(*zip(np.zeros(3), tip), color=color, lw=1.0)
         ax.text(*(1.1 * tip), axis, color=color)
     centre = (points.max(axis=0) + points.min(axis=0)) / 2
+    half = 0.6 * size if extent_m is None else 0.5 * float(extent_m)
     for k, setter in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
-        setter(centre[k] - 0.6 * size, centre[k] + 0.6 * size)
-    ax.set_box_aspect((1, 1, 1))
+        setter(centre[k] - half, centre[k] + half)
+    ax.set_box_aspect((1, 1, 1))  # equal data ranges in a cube: true proportions
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -451,6 +460,64 @@ def plot_geometry(manipulator, ax=None):
                   "(base joint above its pin: angles in degrees?)")
         ax.title.set_color("tab:red")
     ax.set_title(title, fontsize=9)
-    ax.legend(loc="upper left", fontsize=7)
+    if legend and own:
+        figure_legend(fig, [ax], ncol=3)
+    elif legend:
+        ax.legend(loc="upper left", fontsize=7)
+    return fig
+
+
+def geometry_extent(manipulator) -> float:
+    """Side of the cube :func:`plot_geometry` draws a model in (m).
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+
+    Returns
+    -------
+    float
+        1.2 times the largest extent of pins, base joints, payload CM and G.
+    """
+    pins = np.array([link.pin for link in manipulator.links])
+    joints = np.array([link.base_joint for link in manipulator.links])
+    points = np.vstack([pins, joints, np.zeros((1, 3)), manipulator.reference_point[None]])
+    return 1.2 * (float(np.ptp(points, axis=0).max()) or 1.0)
+
+
+def plot_geometries(manipulators, titles=None, size: float = 4.5):
+    """Several models side by side in 3D, at one scale, with one legend below.
+
+    Every panel is a cube of the same side (the largest :func:`geometry_extent`), so
+    the drawings have equal aspect and compare at a glance.
+
+    Parameters
+    ----------
+    manipulators : sequence of Manipulator
+    titles : sequence of str, optional
+        Panel titles instead of the models' names.
+    size : float
+        Width of a panel (inches).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import dataclasses
+
+    import matplotlib.pyplot as plt
+
+    manipulators = list(manipulators)
+    titles = list(titles) if titles is not None else [m.name for m in manipulators]
+    extent = max(geometry_extent(m) for m in manipulators)
+    fig = plt.figure(figsize=((size + 0.4) * len(manipulators), size + 0.8), layout="constrained")
+    axes = []
+    for j, (m, title) in enumerate(zip(manipulators, titles)):
+        ax = fig.add_subplot(1, len(manipulators), j + 1, projection="3d")
+        plot_geometry(dataclasses.replace(m, name=title), ax=ax, legend=False,
+                      extent_m=extent)
+        axes.append(ax)
+    fig.get_layout_engine().set(wspace=0.12, w_pad=0.25)  # room for the z labels
+    figure_legend(fig, axes, ncol=5)
     return fig
 

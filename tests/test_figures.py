@@ -278,3 +278,35 @@ def test_waterfalls_draw_the_outputs_asked_for(wheel_budget):
     assert shown == ["base Fx", "base Mz"]
     with pytest.raises(hexlin.ModelError, match="outputs: 'Qx' is not an output"):
         plot_waterfalls(r, outputs=["Qx"])
+
+
+# ------------------------------------------------------------------ design (item 8)
+
+def test_design_geometry_has_one_scale_equal_aspect_and_its_legend_outside(tmp_path,
+                                                                           monkeypatch):
+    from types import SimpleNamespace
+
+    from hexlin.design import study as design_study
+
+    monkeypatch.setattr(design_study, "figure_writer", lambda make, dpi=100: make)
+    models = [hexlin.preset("hexapod1"), hexlin.preset("hexapod2")]
+    study = SimpleNamespace(objectives=[("isotropy", "max"), ("f1_hz", "max")],
+                            parameters=[SimpleNamespace(name="hexapod.gamma")], name="s",
+                            method="grid", base=SimpleNamespace(manipulator=models[1]),
+                            bc=None)
+    columns = {"isotropy": np.array([0.5, 0.7]), "f1_hz": np.array([2.0, 3.0])}
+    writers = dict(design_study._figures(study, columns, np.array([True, True]),
+                                         np.array([True, True]), [0, 1], [4, 7], models,
+                                         {}, tmp_path))
+    fig = writers[tmp_path / "geometry.png"]()
+    assert_legends_outside(fig)
+    panels = [ax for ax in fig.axes if ax.name == "3d"]
+    assert len(panels) == 2
+    spans = {round(float(np.diff(lim)[0]), 12) for ax in panels
+             for lim in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())}
+    assert len(spans) == 1  # equal data ranges on every axis of every design
+    for ax in panels:
+        aspect = ax.get_box_aspect()
+        assert np.allclose(aspect, aspect[0])
+    bode = writers[tmp_path / "bode.png"]()
+    assert_legends_outside(bode)

@@ -877,7 +877,7 @@ def _figures(study, columns, shown_mask, mask, chosen, chosen_rows, models, star
             return fig
         writers.append((out / "parallel.png", saver(parallel)))
     if chosen:
-        from ..plot import plot_geometry
+        from ..plot import plot_geometries
         from ..engines import linearize
         from ..plot import plot_transfer_matrix
 
@@ -895,12 +895,8 @@ def _figures(study, columns, shown_mask, mask, chosen, chosen_rows, models, star
             return plot_transfer_matrix(responses, labels=labels,
                                         title=f"{study.name}: chosen designs against the start")
 
-        def geometry():
-            fig = plt.figure(figsize=(4.5 * len(models), 4.5))
-            for j, (k, m) in enumerate(zip(chosen_rows, models)):
-                ax = fig.add_subplot(1, len(models), j + 1, projection="3d")
-                plot_geometry(dataclasses.replace(m, name=f"design {k}"), ax=ax)
-            return fig
+        def geometry():  # one scale for every design, the legend below the drawings
+            return plot_geometries(models, titles=[f"design {k}" for k in chosen_rows])
 
         writers.append((out / "bode.png", saver(bode)))
         writers.append((out / "geometry.png", saver(geometry)))
