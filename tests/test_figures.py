@@ -310,3 +310,36 @@ def test_design_geometry_has_one_scale_equal_aspect_and_its_legend_outside(tmp_p
         assert np.allclose(aspect, aspect[0])
     bode = writers[tmp_path / "bode.png"]()
     assert_legends_outside(bode)
+
+
+# ------------------------------------------------------------------ notebooks (item 8)
+# The notebooks' figures are drawn when tests/test_notebooks.py executes them; here their
+# code is read: what the legends say and how the bars are drawn.
+
+def _code(name):
+    import json
+    from pathlib import Path
+
+    path = next((Path(__file__).parent.parent / "notebooks").glob(f"{name}_*.ipynb"))
+    cells = json.loads(path.read_text())["cells"]
+    return ["".join(c["source"]) for c in cells if c["cell_type"] == "code"]
+
+
+def test_notebook_01_bipod_legend_reads_as_from_to_not_a_difference():
+    import re
+
+    text = "\n".join(_code("01"))
+    labels = re.findall(r'label=r?"([^"]*)"', text)
+    assert any(r"F_{in} \to F_{axial}" in label for label in labels)
+    assert not [label for label in labels if re.search(r"F(_\{in\})?\s*-\s*F", label)]
+
+
+def test_notebook_03_fig6a_lists_no_curve_it_does_not_draw():
+    (cell,) = [c for c in _code("03") if "Fig. 6a:" in c and "title=" in c]
+    assert "Fz-Fx," not in cell and "h(model, 1, 3, f), -200), style" not in cell
+    assert "zero by symmetry" in cell
+
+
+def test_notebook_10_modal_force_bars_are_grouped_not_stacked_on_a_log_axis():
+    (cell,) = [c for c in _code("10") if "from joint couples" in c]
+    assert 'yscale="log"' in cell and "bottom=" not in cell
