@@ -1,0 +1,345 @@
+"""Figures a reviewer reads (issue 26, items 5-8), checked through their artists.
+
+Legends sit outside the axes (their box overlaps no panel), overlaid curves take one
+colour per model and one line style per boundary condition, markers take their line's
+colour, Bode panels carry units and a phase row, waterfalls mark the band and the mask.
+"""
+
+import numpy as np
+import pytest
+
+import hexlin
+
+matplotlib = pytest.importorskip("matplotlib")
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+def _boxes(fig):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)  # also for a figure made without pyplot
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend()]
+    axes = [ax.get_window_extent(renderer) for ax in fig.axes if ax.get_visible()]
+    return [lg.get_window_extent(renderer) for lg in legends], axes
+
+
+def assert_legends_outside(fig):
+    """Every legend exists and its box overlaps no visible axes (so no curve)."""
+    legends, axes = _boxes(fig)
+    assert legends, "no legend"
+    for lg in legends:
+        for box in axes:
+            assert not lg.overlaps(box), "a legend covers a panel"
+
+
+def _capture(monkeypatch, module, name="plot_transfer_matrix"):
+    """Record the figures a CLI draws (they are written by figure_writer)."""
+    figures = []
+    original = getattr(module, name)
+
+    def wrapped(*args, **kwargs):
+        fig = original(*args, **kwargs)
+        figures.append(fig)
+        return fig
+
+    monkeypatch.setattr(module, name, wrapped)
+    return figures
+
+
+# ------------------------------------------------------------------ units (item 6)
+
+def test_signal_units_come_from_the_signal_names():
+    from hexlin.conventions import signal_unit, transfer_unit
+
+    assert signal_unit("payload_Fx") == "N" and signal_unit("base_My") == "N m"
+    assert signal_unit("payload_Tz") == "N m" and signal_unit("payload_arx") == "rad/s^2"
+    assert signal_unit("structure_instrument_x_acceleration") == "m/s^2"
+    assert signal_unit("structure_instrument_x") == "m"
+    assert signal_unit("strut3_elongation_rate") == "m/s"
+    assert signal_unit("link2_Cz") == "N m" and signal_unit("nonsense") == ""
+    assert transfer_unit("structure_instrument_x_acceleration", "payload_Fx") == "(m/s^2)/N"
+    assert transfer_unit("base_Fx", "payload_Fx") == "N/N"
+    assert transfer_unit("payload_x", "payload_Fx") == "m/N"
+    assert transfer_unit("base_Mx", "payload_Fx") == "(N m)/N"
+
+
+# ------------------------------------------------------------------ Bode (items 5, 6)
+
+@pytest.fixture(scope="module")
+def responses():
+    f = np.logspace(-1, 3, 120)
+    return [hexlin.linearize(hexlin.preset("hexapod2").with_bc(bc)).transfer_matrix(f)
+            for bc in ("pin-slider", "pin-pin")]
+
+
+def test_bode_has_units_phase_row_and_returns_its_figure(responses):
+    from hexlin.plot import plot_transfer_matrix
+
+    fig = plot_transfer_matrix(responses, entries=[(1, 1), (1, 5)])
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(axes) == 4  # magnitude and phase of each entry
+    labels = [ax.get_ylabel() for ax in axes]
+    assert "|H| (dB re 1 N/N)" in labels and "|H| (dB re 1 N/(N m))" in labels
+    assert labels.count("Phase (deg)") == 2
+    assert all(ax.get_xscale() == "log" for ax in axes)
+    # the larger selections stay magnitude only unless asked
+    assert len([ax for ax in plot_transfer_matrix(responses).axes if ax.get_visible()]) == 6
+    assert len([ax for ax in plot_transfer_matrix(responses, phase=True).axes
+                if ax.get_visible()]) == 12
+
+
+def test_bode_draws_into_given_axes_within_limits(responses):
+    from hexlin.plot import plot_transfer_matrix
+
+    fig, ax = plt.subplots(2, 1)
+    out = plot_transfer_matrix(responses[:1], entries=[(3, 3)], ax=ax,
+                               frequency_limits_hz=(1.0, 100.0))
+    assert out is fig and len(fig.axes) == 2
+    assert ax[0].get_xlim() == (1.0, 100.0) and ax[1].get_xlim() == (1.0, 100.0)
+    assert ax[1].get_ylabel() == "Phase (deg)" and len(ax[1].get_lines()) == 1
+    with pytest.raises(hexlin.ModelError, match="ax: 1 axes given, 2 needed"):
+        plot_transfer_matrix(responses[:1], entries=[(3, 3)], ax=ax[0])
+
+
+def test_bode_phase_is_the_phase_of_h(responses):
+    from hexlin.plot import plot_transfer_matrix
+
+    fig = plot_transfer_matrix(responses[:1], entries=[(3, 3)])
+    line = fig.axes[1].get_lines()[0]
+    H = responses[0].H[:, 2, 2]
+    wrapped = (line.get_ydata() + 180.0) % 360.0 - 180.0
+    assert np.allclose(np.exp(1j * np.radians(wrapped)), H / abs(H), atol=1e-9)
+
+
+def test_bode_on_a_structure_has_its_legend_outside_and_units(tmp_path, monkeypatch):
+    from hexlin.cli import bode
+    from hexlin.structure.examples import write_panel
+
+    paths = write_panel(tmp_path / "panel", n_modes=8)
+    figures = _capture(monkeypatch, bode)
+    assert bode.main(["hexapod2", "--base", str(paths["modal"]), "--outputs",
+                      "structure_acceleration", "--points", "60",
+                      "--out", str(tmp_path / "out")]) == 0
+    (fig,) = figures
+    assert_legends_outside(fig)
+    assert any("(m/s^2)/N" in ax.get_ylabel() for ax in fig.axes)
+
+
+def test_bode_cli_colour_by_model_style_by_bc_markers_in_line_colour(tmp_path, monkeypatch):
+    from hexlin.cli import bode
+
+    def fake_validate(manipulator, frequency_hz, entries, joint_moments):
+        # the time-domain points, placed on the linear curve (the figure is checked)
+        H = hexlin.linearize(manipulator, joint_moments=joint_moments) \
+            .transfer_matrix(frequency_hz)
+        return [{"entry": f"H{i}{j}", "frequency_hz": float(f),
+                 "time_db": float(hexlin.conventions.magnitude_db(H.H[k, i - 1, j - 1])),
+                 "linear_db": 0.0} for i, j in entries
+                for k, f in enumerate(frequency_hz)], True
+
+    monkeypatch.setattr(bode, "_validate", fake_validate)
+    figures = _capture(monkeypatch, bode)
+    assert bode.main(["--entries", "11,33", "--points", "40", "--fmin", "1", "--fmax", "100",
+                      "--validate", "3", "--out", str(tmp_path)]) == 0
+    (fig,) = figures
+    assert_legends_outside(fig)
+    mag = fig.axes[0]
+    lines = [ln for ln in mag.get_lines() if ln.get_linestyle() != "None"]
+    points = [ln for ln in mag.get_lines() if ln.get_linestyle() == "None"]
+    assert len(lines) == 2 and len(points) == 2
+    # one model: one colour; the two boundary conditions: two line styles
+    assert lines[0].get_color() == lines[1].get_color()
+    assert lines[0].get_linestyle() != lines[1].get_linestyle()
+    for line, point in zip(lines, points):  # each BC's points in its line's colour
+        assert matplotlib.colors.same_color(point.get_color(), line.get_color())
+    assert points[0].get_marker() != points[1].get_marker()
+
+
+def test_validation_plot_markers_take_the_line_colour(responses):
+    from hexlin.timedomain.sweep import ValidationResult
+
+    f = np.array([1.0, 10.0])
+    lin = hexlin.linearize(hexlin.preset("hexapod2"))
+    H = lin.transfer_matrix(f).H
+    result = ValidationResult(frequency_hz=f, inputs=[0], outputs=[0], H_time=H,
+                              H_linear=H, computed=np.ones((2, 6), bool), complete=True,
+                              label="check", linear=lin)
+    fig = result.plot(entries=["H11"])
+    mag, ph = fig.axes[0], fig.axes[1]
+    (line, point) = mag.get_lines()
+    assert matplotlib.colors.same_color(point.get_color(), line.get_color())
+    assert len(ph.get_lines()) == 2  # the time-domain phase too
+    assert_legends_outside(fig)
+
+
+def test_curve_styles_colour_by_model_and_style_by_bc():
+    from hexlin.plot import curve_styles
+
+    styles = curve_styles(["a", "a", "b", "b"], ["pin-slider", "pin-pin"] * 2)
+    assert [s["color"] for s in styles] == ["C0", "C0", "C1", "C1"]
+    assert [s["linestyle"] for s in styles] == ["-", "--", "-", "--"]
+
+
+# ------------------------------------------------------------------ budget (items 5, 7)
+
+@pytest.fixture(scope="module")
+def wheel_budget(tmp_path_factory):
+    from hexlin.budget import budget, example_path
+
+    folder = tmp_path_factory.mktemp("wheels")
+    sources = folder / "wheels.toml"
+    sources.write_text(example_path("wheel_sources.toml").read_text()
+                       .replace("speed_points = 200", "speed_points = 30"))
+    return budget(["hexapod1", "hexapod2"], sources, bc="both", points=150,
+                  requirement=example_path("wheel_requirement.toml"))
+
+
+def test_budget_lines_legend_outside_colour_by_model_style_by_bc(wheel_budget):
+    fig = wheel_budget.plot("lines", title="lines")
+    assert_legends_outside(fig)  # it covered the Fx mask and the hard-mounted curve
+    fx = fig.axes[0]
+    curves = {ln.get_label(): ln for ln in fx.get_lines()}
+    a, b = curves["hexapod1, pin-slider"], curves["hexapod1, pin-pin"]
+    c, d = curves["hexapod2, pin-slider"], curves["hexapod2, pin-pin"]
+    assert a.get_color() == b.get_color() and c.get_color() == d.get_color()
+    assert a.get_color() != c.get_color()
+    assert a.get_linestyle() == c.get_linestyle() != b.get_linestyle() == d.get_linestyle()
+
+
+def _bands(ax):
+    return [p for p in ax.patches if p.get_facecolor()[:3] != (1.0, 1.0, 1.0)]
+
+
+def test_waterfall_marks_the_band_and_clips_to_it(wheel_budget):
+    from hexlin.budget.plot import BAND_MARGIN, plot_waterfalls
+
+    r = wheel_budget.results[0]
+    fig = plot_waterfalls(r)
+    ax = fig.axes[0]
+    lo, hi = r.band_hz
+    assert ax.get_ylim() == pytest.approx((lo / BAND_MARGIN, hi * BAND_MARGIN))
+    edges = sorted(ln.get_ydata()[0] for ln in ax.get_lines())
+    assert edges == pytest.approx([lo, hi])  # lines at the band's edges
+    assert len(_bands(ax)) == 2  # the parts outside shaded
+
+
+def test_waterfall_colours_against_the_mask(wheel_budget):
+    from matplotlib.colors import TwoSlopeNorm
+
+    from hexlin.budget.plot import plot_waterfall
+
+    r = wheel_budget.results[0]
+    w = r.waterfalls[0]
+    mask = wheel_budget.requirement.masks["Fx"]
+    fig = plot_waterfall(w, "Fx", band_hz=r.band_hz, mask=mask)
+    (lines,) = [c for c in fig.axes[0].collections if c.get_array() is not None]
+    assert isinstance(lines.norm, TwoSlopeNorm) and lines.norm.vcenter == 0.0
+    assert "re mask" in fig.axes[1].get_ylabel()
+    # the colour is the level against the mask: the loudest segment's colour is the
+    # largest amplitude over the mask of the points inside the mask's range
+    f = w.frequency_hz
+    inside = (f >= mask.points[0, 0]) & (f <= mask.points[-1, 0])
+    a = w.amplitude[..., 0]
+    expected = np.max(20 * np.log10(a[inside & (a > 0)] / mask.level(f[inside & (a > 0)])))
+    assert float(np.max(lines.get_array())) <= expected + 1e-9
+    assert float(np.max(lines.get_array())) > expected - 3.0
+    # without a mask: dB re 1 N, as before
+    fig = plot_waterfall(w, "Fx")
+    assert "dB re 1 N" in fig.axes[-1].get_ylabel()
+
+
+def test_waterfall_lines_are_thin_curves_one_per_harmonic(wheel_budget):
+    from hexlin.budget.plot import plot_waterfall
+
+    w = wheel_budget.results[0].waterfalls[0]
+    fig = plot_waterfall(w, "Mx", band_hz=(1.0, 1000.0))
+    (lines,) = [c for c in fig.axes[0].collections if c.get_array() is not None]
+    assert type(lines).__name__ == "LineCollection"
+    assert max(lines.get_linewidths()) <= 1.0
+    n_s, n_l = w.frequency_hz.shape
+    assert len(lines.get_segments()) <= (n_s - 1) * n_l
+
+
+def test_waterfalls_draw_the_outputs_asked_for(wheel_budget):
+    from hexlin.budget.plot import plot_waterfalls
+
+    r = wheel_budget.results[0]
+    fig = plot_waterfalls(r, outputs=["Fx", "Mz"], requirement=wheel_budget.requirement)
+    shown = [ax.get_title() for ax in fig.axes if ax.get_title()]
+    assert shown == ["base Fx", "base Mz"]
+    with pytest.raises(hexlin.ModelError, match="outputs: 'Qx' is not an output"):
+        plot_waterfalls(r, outputs=["Qx"])
+
+
+# ------------------------------------------------------------------ design (item 8)
+
+def test_design_geometry_has_one_scale_equal_aspect_and_its_legend_outside(tmp_path,
+                                                                           monkeypatch):
+    from types import SimpleNamespace
+
+    from hexlin.design import study as design_study
+
+    monkeypatch.setattr(design_study, "figure_writer", lambda make, dpi=100: make)
+    models = [hexlin.preset("hexapod1"), hexlin.preset("hexapod2")]
+    study = SimpleNamespace(objectives=[("isotropy", "max"), ("f1_hz", "max")],
+                            parameters=[SimpleNamespace(name="hexapod.gamma")], name="s",
+                            method="grid", base=SimpleNamespace(manipulator=models[1]),
+                            bc=None)
+    columns = {"isotropy": np.array([0.5, 0.7]), "f1_hz": np.array([2.0, 3.0])}
+    writers = dict(design_study._figures(study, columns, np.array([True, True]),
+                                         np.array([True, True]), [0, 1], [4, 7], models,
+                                         {}, tmp_path))
+    fig = writers[tmp_path / "geometry.png"]()
+    assert_legends_outside(fig)
+    panels = [ax for ax in fig.axes if ax.name == "3d"]
+    assert len(panels) == 2
+    spans = {round(float(np.diff(lim)[0]), 12) for ax in panels
+             for lim in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())}
+    assert len(spans) == 1  # equal data ranges on every axis of every design
+    for ax in panels:
+        aspect = ax.get_box_aspect()
+        assert np.allclose(aspect, aspect[0])
+    bode = writers[tmp_path / "bode.png"]()
+    assert_legends_outside(bode)
+
+
+# ------------------------------------------------------------------ notebooks (item 8)
+# The notebooks' figures are drawn when tests/test_notebooks.py executes them; here their
+# code is read: what the legends say and how the bars are drawn.
+
+def _code(name):
+    import json
+    from pathlib import Path
+
+    path = next((Path(__file__).parent.parent / "notebooks").glob(f"{name}_*.ipynb"))
+    cells = json.loads(path.read_text())["cells"]
+    return ["".join(c["source"]) for c in cells if c["cell_type"] == "code"]
+
+
+def test_notebook_01_bipod_legend_reads_as_from_to_not_a_difference():
+    import re
+
+    text = "\n".join(_code("01"))
+    labels = re.findall(r'label=r?"([^"]*)"', text)
+    assert any(r"F_{in} \to F_{axial}" in label for label in labels)
+    assert not [label for label in labels if re.search(r"F(_\{in\})?\s*-\s*F", label)]
+
+
+def test_notebook_03_fig6a_lists_no_curve_it_does_not_draw():
+    (cell,) = [c for c in _code("03") if "Fig. 6a:" in c and "title=" in c]
+    assert "Fz-Fx," not in cell and "h(model, 1, 3, f), -200), style" not in cell
+    assert "zero by symmetry" in cell
+
+
+def test_notebook_10_modal_force_bars_are_grouped_not_stacked_on_a_log_axis():
+    (cell,) = [c for c in _code("10") if "from joint couples" in c]
+    assert 'yscale="log"' in cell and "bottom=" not in cell
