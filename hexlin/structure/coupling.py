@@ -441,16 +441,11 @@ class CoupledSystem:
         ``L = W(q) + D(Tv x)`` (:func:`hexlin.structure.ports.joint_maps`); states
         ``[q, x, q', x']``.
         """
-        model, T, mp = self.model, self.Tz, self._maps
-        n, ns, nl = model.n, self._M.shape[0], model.n_links
+        model = self.model
+        n, ns = model.n, self._M.shape[0]
         S = self._S
         no = S.shape[0]
-        Wl, Dl = self._joint_loads()
-        Zv = [mp[key].reshape(n, 6 * nl) for key in ("Kv", "Cv", "Mv")]
-        own = (model.K, model.C, model.M)
-        mine = (self._K, self._C, self._M)
-        K2, C2, M2 = (np.block([[own[k], Zv[k] @ T], [-T.T @ Wl[k], mine[k] - T.T @ Dl[k] @ T]])
-                      for k in range(3))
+        K2, C2, M2 = (a + b for a, b in zip(self._isolator_blocks(), self._structure_blocks()))
         Bu = np.zeros((n + ns, 6 + no))
         Bu[:n, :6] = model.B
         Bu[n:, 6:] = S.T
@@ -472,6 +467,30 @@ class CoupledSystem:
         Dc = np.vstack([b[1] for b in blocks])
         names = list(model.coordinates) + [f"structure_q{i}" for i in range(ns)]
         return A, B, Cc, Dc, names + [f"{c}_dot" for c in names]
+
+    def _isolator_blocks(self):
+        """The isolator's ``K, C, M`` in the coupled coordinates ``[q, x]``: its own
+        matrices, its coupling to the base motion ``z = Tz x`` (per joint ``v = Tz x``)
+        and the base wrench's terms in that motion, as loads on the structure."""
+        model, T = self.model, self.Tz
+        if self.per_joint:
+            mp, n, nl = self._maps, model.n, model.n_links
+            Wl, Dl = self._joint_loads()
+            Zv = [mp[key].reshape(n, 6 * nl) for key in ("Kv", "Cv", "Mv")]
+            return tuple(np.block([[own, Zv[k] @ T], [-T.T @ Wl[k], -T.T @ Dl[k] @ T]])
+                         for k, own in enumerate((model.K, model.C, model.M)))
+        P = model.plant
+        Wq, Wv, Wa, Z0, Z1, Z2, _ = model._groups["base_wrench"]
+        return tuple(np.block([[own, Bz @ T], [-T.T @ W, -T.T @ Z @ T]])
+                     for own, Bz, W, Z in ((model.K, P.Kz, Wq, Z0), (model.C, P.Cz, Wv, Z1),
+                                           (model.M, P.Mz, Wa, Z2)))
+
+    def _structure_blocks(self):
+        """The structure's ``K, C, M`` (attachment coordinates included) in ``[q, x]``."""
+        n = self.model.n
+        return tuple(np.block([[np.zeros((n, n)), np.zeros((n, len(X)))],
+                               [np.zeros((len(X), n)), X]])
+                     for X in (self._K, self._C, self._M))
 
     def _joint_loads(self):
         """The joint loads ``L`` from ``q, q', q''`` (``Wl``) and from the joint motions
