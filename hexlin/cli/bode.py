@@ -201,15 +201,14 @@ def _run_bc(manipulator) -> str:
 
 
 class _CoupledModes:
-    """The coupled natural frequencies as a printable table."""
+    """The coupled modes (with their energy split) as a printable table."""
 
-    def __init__(self, frequencies_hz, damping, rigid_hz):
-        self.frequencies_hz, self.damping, self.rigid_hz = frequencies_hz, damping, rigid_hz
+    def __init__(self, modes, rigid_hz):
+        self.modes, self.rigid_hz = modes, rigid_hz
 
     def table(self) -> str:
-        lines = [f"{'mode':>4}  {'f (Hz)':>10}  {'zeta':>8}"]
-        lines += [f"{j + 1:>4}  {f:>10.4f}  {z:>8.4f}"
-                  for j, (f, z) in enumerate(zip(self.frequencies_hz, self.damping))]
+        lines = [self.modes.table()] if self.modes is not None else [
+            "(an frf structure: no coupled poles)"]
         lines.append("(rigid base: " + ", ".join(f"{f:.4f}" for f in self.rigid_hz) + " Hz)")
         return "\n".join(lines)
 
@@ -223,6 +222,7 @@ def _analyse_coupled(model, base, frequency_hz, inputs, outputs) -> dict:
     frf = system.structure.kind == "frf"  # no poles from FRFs
     natural = np.array([]) if frf else system.natural_frequencies()
     damping = np.array([]) if frf else system.damping_ratios()
+    modes = None if frf else system.modes()
     return {
         "bc": _run_bc(manipulator),
         "struts": "massless" if all(link.strut.is_massless for link in manipulator.links)
@@ -238,8 +238,8 @@ def _analyse_coupled(model, base, frequency_hz, inputs, outputs) -> dict:
         "structure": system.structure.to_dict(),
         "model": manipulator.to_dict(),
         "_response": response,
-        "_modes": _CoupledModes(natural, damping,
-                                sorted(model.natural_frequencies().tolist())),
+        "mode_energy": None if modes is None else modes.to_dict(),
+        "_modes": _CoupledModes(modes, sorted(model.natural_frequencies().tolist())),
     }
 
 
@@ -336,10 +336,9 @@ def run(argv=None) -> int:
     if args.base is not None:
         document["base"] = "structure"
     if len(runs) > 1:
-        document["alternatives"] = {r["bc"]: {k: r[k] for k in ("H_db", "H_phase_deg",
-                                                                "natural_frequencies_hz",
-                                                                "model")}
-                                    for r in runs[1:]}
+        keys = ("H_db", "H_phase_deg", "natural_frequencies_hz", "model") + (
+            ("mode_energy",) if args.base is not None else ())
+        document["alternatives"] = {r["bc"]: {k: r[k] for k in keys} for r in runs[1:]}
     if args.validate:
         document["validation"] = validation
     struts = runs[0]["struts"]

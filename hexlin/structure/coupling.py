@@ -25,6 +25,7 @@ space (refused with one line).
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -36,11 +37,109 @@ from .ports import joint_maps, joint_ports, wrench_about_G
 
 #: Eigenvalues of a residual flexibility below this fraction of its largest are zero.
 RESIDUAL_RANK_TOL = 1e-13
+#: A pole and its mode shape's eigenvalue (two realisations) agree to this (relative).
+MODE_MATCH_RTOL = 1e-6
+#: The groups of a coupled mode's energy split (rows of :class:`CoupledModes`).
+ENERGY_GROUPS = ("payload", "links", "structure")
 #: Input groups of a coupled system.
 COUPLED_INPUTS = ("payload_wrench", "structure_force")
 #: Output groups of a coupled system.
 COUPLED_OUTPUTS = ("payload_motion", "payload_acceleration", "base_wrench",
                    "structure_motion", "structure_acceleration")
+
+
+@dataclass(frozen=True)
+class CoupledModes:
+    """Modes of an isolator on a structure, with the split of their energy.
+
+    Attributes
+    ----------
+    frequencies_hz : ndarray, shape (n,)
+        Natural frequencies ``|lambda| / 2 pi`` (Hz), as
+        :meth:`CoupledSystem.natural_frequencies` (rigid-body modes left out).
+    damping_ratios : ndarray, shape (n,)
+        ``-Re lambda / |lambda|``, as :meth:`CoupledSystem.damping_ratios`.
+    kinetic, strain, dissipation : ndarray, shape (3, n)
+        Share of each group (rows: :data:`ENERGY_GROUPS`, payload, links, structure) in
+        each mode's kinetic energy, strain (potential) energy and energy dissipated per
+        cycle (columns sum to 1; the payload, a rigid body, has no strain and no
+        dissipation; a column of an undamped mode's dissipation is 0).
+    group_damping_ratios : ndarray, shape (3, n)
+        Each group's own damping ratio in each mode, from its energies alone:
+        ``zeta_g = omega phi^H C_g phi / (2 phi^H K_g phi)`` (NaN for a group without
+        strain, the payload), so that ``damping_ratios = sum_g strain_g zeta_g``
+        (see :meth:`CoupledSystem.modes`).
+    vectors : ndarray, shape (n_coordinates, n), complex, optional
+        The damped mode shapes over :attr:`coordinates` (any complex scaling).
+    coordinates : tuple of str
+        The isolator's coordinates, then ``structure_q0 ...`` (the structure's DOFs, a
+        residual's attachment coordinates last), as in the state space.
+    label : str
+        A name for tables (isolator on structure).
+    groups : tuple of str
+        The row names, :data:`ENERGY_GROUPS`.
+    """
+
+    frequencies_hz: np.ndarray
+    damping_ratios: np.ndarray
+    kinetic: np.ndarray
+    strain: np.ndarray
+    dissipation: np.ndarray
+    group_damping_ratios: np.ndarray
+    vectors: np.ndarray | None = None
+    coordinates: tuple = ()
+    label: str = ""
+    groups: tuple = ENERGY_GROUPS
+
+    def describe(self, j: int) -> str:
+        """Words for mode ``j``: where its kinetic and strain energy are.
+
+        Parameters
+        ----------
+        j : int
+            0-based mode index.
+
+        Returns
+        -------
+        str
+        """
+        def split(share):
+            order = [i for i in np.argsort(-share, kind="stable") if share[i] >= 0.01]
+            return ", ".join(f"{self.groups[i]} {100 * share[i]:.0f} %" for i in order)
+        return f"kinetic: {split(self.kinetic[:, j])}; strain: {split(self.strain[:, j])}"
+
+    def table(self) -> str:
+        """A plain-text table: frequency, damping ratio and the energy shares (%)."""
+        short = {"payload": "pay", "links": "links", "structure": "struct"}
+        kin = "  ".join(f"{'KE ' + short.get(g, g):>9}" for g in self.groups)
+        pe = "  ".join(f"{'SE ' + short.get(g, g):>9}" for g in self.groups[1:])
+        lines = [f"{'mode':>4}  {'f (Hz)':>10}  {'zeta':>8}  {kin}  {pe}"]
+        for j, (f, z) in enumerate(zip(self.frequencies_hz, self.damping_ratios)):
+            shares = [*self.kinetic[:, j], *self.strain[1:, j]]
+            lines.append(f"{j + 1:>4}  {f:>10.4f}  {z:>8.4f}  "
+                         + "  ".join(f"{100 * x:>9.1f}" for x in shares))
+        lines.append("(KE, SE: % of the kinetic and strain energy in the payload, the links "
+                     "- strut pieces, springs, dashpots, joints - and the structure; the "
+                     "payload has no strain)")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """The modes as JSON-ready lists: ``frequencies_hz``, ``damping_ratios``,
+        ``groups``, per group its ``kinetic``, ``strain`` and ``dissipation`` shares and
+        its ``group_damping_ratios`` (null for the payload, which has no strain).
+
+        Returns
+        -------
+        dict
+        """
+        return {"frequencies_hz": self.frequencies_hz.tolist(),
+                "damping_ratios": self.damping_ratios.tolist(),
+                "groups": list(self.groups),
+                **{kind: {g: getattr(self, kind)[i].tolist() for i, g in enumerate(self.groups)}
+                   for kind in ("kinetic", "strain", "dissipation")},
+                "group_damping_ratios": {g: [None if np.isnan(x) else float(x) for x in row]
+                                         for g, row in zip(self.groups,
+                                                           self.group_damping_ratios)}}
 
 
 class CoupledSystem:
@@ -618,6 +717,125 @@ class CoupledSystem:
         osc = self._oscillatory()
         return -osc.real / np.abs(osc)
 
+    def modes(self) -> CoupledModes:
+        """The coupled modes and where their energy is: payload, links, structure.
+
+        Each oscillatory pole of :meth:`natural_frequencies` (same order, same rigid-body
+        modes left out) with its damped, complex mode shape ``phi`` over the coupled
+        coordinates ``[q, x]`` (the isolator's and the structure's, attachment coordinates
+        of a residual included): the eigenvector of the quadratic pencil
+        ``lambda^2 M + lambda C + K`` of the assembly, matched to the pole. A group's share
+        of the kinetic energy is ``phi^H M_g phi / phi^H M phi``, of the strain energy
+        ``phi^H K_g phi / phi^H K phi`` and of the energy dissipated per cycle
+        ``phi^H C_g phi / phi^H C phi``: the energies averaged over a cycle, which do not
+        depend on the shape's complex scaling (for a real, proportionally damped mode they
+        are those of the undamped shape). ``M = M_payload + M_links + M_structure`` and so
+        on: the payload is a rigid body (its mass and inertia at its CM, no strain, no
+        dissipation); the links are everything else of the isolator (strut pieces, strut
+        springs and dashpots, compliant joints, with their coupling to the base's motion);
+        the structure is its own ``M, C, K`` (a residual's massless springs included).
+
+        Since ``M, C, K`` are symmetric, ``phi^H (lambda^2 M + lambda C + K) phi = 0`` has
+        real coefficients, so the pole's damping ratio is exactly
+        ``zeta = sum_g strain_g zeta_g`` with ``zeta_g = omega phi^H C_g phi /
+        (2 phi^H K_g phi)`` each strained group's own damping ratio in that shape
+        (``beta_g omega / 2`` for stiffness-proportional damping ``C_g = beta_g K_g``, as
+        a strut's dashpot beside its spring; a structure with modal damping ``zeta_s``
+        has ``zeta_g = zeta_s`` where its strain is in its modes near ``omega``, and
+        ``zeta_s omega / omega_r`` for strain in its modes ``omega_r`` far above):
+        :attr:`CoupledModes.group_damping_ratios`.
+
+        Returns
+        -------
+        CoupledModes
+
+        Raises
+        ------
+        ModelError
+            For an frf structure (no poles), or if a pole finds no mode shape.
+
+        Examples
+        --------
+        >>> import hexlin
+        >>> from hexlin.structure import couple, rigid
+        >>> base = rigid(1e6, [1e5, 1e5, 1e5], [0.0, 0.0, -0.3], stiffness=[1e12] * 6)
+        >>> modes = couple(hexlin.linearize(hexlin.preset("hexapod2")), base).modes()
+        >>> bool(modes.kinetic[2, :6].max() < 1e-3)   # the isolator's own modes
+        True
+        """
+        import scipy.linalg
+        from scipy.optimize import linear_sum_assignment
+
+        if self.structure.kind == "frf":
+            raise ModelError("structure.kind: an frf structure has no modes (no poles); give "
+                             "matrices or modal data")
+        iso, st = self._isolator_blocks(), self._structure_blocks()
+        K, C, M = (a + b for a, b in zip(iso, st))
+        n, N = self.model.n, len(K)
+        payload = self.model.manipulator.payload
+        S = self.model._groups["payload_motion"][0]  # payload CM motion from q
+        Mp = np.zeros((N, N))
+        Mp[:n, :n] = S.T @ scipy.linalg.block_diag(payload.mass * np.eye(3),
+                                                   payload.inertia_space) @ S
+        zero = np.zeros((N, N))
+        groups = {"kinetic": (Mp, iso[2] - Mp, st[2]), "strain": (zero, iso[0], st[0]),
+                  "dissipation": (zero, iso[1], st[1])}
+        lam, phi = self._quadratic_modes(K, C, M)
+        poles = self._oscillatory()
+        if len(lam) != len(poles):
+            raise ModelError(f"modes: {len(poles)} oscillatory poles but {len(lam)} mode "
+                             "shapes (near-defective or overdamped poles)")
+        # the same poles from two realisations: pair them (repeated ones in any order)
+        rows, cols = linear_sum_assignment(np.abs(poles[:, None] - lam[None, :]))
+        phi = phi[:, cols[np.argsort(rows)]]
+        gap = np.abs(poles - lam[cols[np.argsort(rows)]]) / np.abs(poles)
+        if gap.size and gap.max() > MODE_MATCH_RTOL:
+            j = int(np.argmax(gap))
+            raise ModelError(f"modes: the pole at {np.abs(poles[j]) / (2 * np.pi):.6g} Hz "
+                             f"finds no mode shape within {MODE_MATCH_RTOL:g} of it (relative "
+                             f"gap {gap[j]:.1e}): ill-conditioned coupled matrices")
+
+        # a semi-definite form of each group: negative only by round-off
+        energy = {kind: np.clip([np.einsum("ij,ik,kj->j", phi.conj(), X, phi).real
+                                 for X in parts], 0.0, None)
+                  for kind, parts in groups.items()}
+
+        def shares(x):
+            total = x.sum(axis=0)
+            return np.divide(x, total, out=np.zeros_like(x), where=total > 0)
+        strained = energy["strain"] > 0
+        own = np.full(strained.shape, np.nan)
+        own[strained] = (np.abs(poles) * energy["dissipation"] / 2)[strained] / \
+            energy["strain"][strained]
+        return CoupledModes(frequencies_hz=np.abs(poles) / (2 * np.pi),
+                            damping_ratios=-poles.real / np.abs(poles),
+                            **{k: shares(v) for k, v in energy.items()},
+                            group_damping_ratios=own, vectors=phi,
+                            coordinates=tuple(self.model.coordinates) + tuple(
+                                f"structure_q{i}" for i in range(N - n)),
+                            label=f"{self.model.manipulator.name} on {self.structure.name}")
+
+    def _quadratic_modes(self, K, C, M):
+        """Oscillatory eigenpairs ``(lambda, phi)`` of ``lambda^2 M + lambda C + K``, the
+        rigid-body ones left out as in :meth:`_oscillatory`; ``phi`` over ``[q, x]``."""
+        import scipy.linalg
+
+        N = len(K)
+        if self.residual_rank:  # massless attachment coordinates: a singular M
+            E = scipy.linalg.block_diag(np.eye(N), M)
+            A = np.block([[np.zeros((N, N)), np.eye(N)], [-K, -C]])
+            (alpha, beta), V = scipy.linalg.eig(A, E, homogeneous_eigvals=True)
+            limit = np.linalg.norm(A, 1) / np.linalg.norm(E, 1) / np.sqrt(np.finfo(float).eps)
+            finite = np.abs(alpha) < np.abs(beta) * limit
+            lam, V = alpha[finite] / beta[finite], V[:, finite]
+        else:
+            G = np.linalg.solve(M, np.hstack([K, C]))
+            A = np.block([[np.zeros((N, N)), np.eye(N)], [-G[:, :N], -G[:, N:]]])
+            lam, V = np.linalg.eig(A)
+        order = np.argsort(np.abs(lam), kind="stable")[2 * self.structure.rigid_body_modes:]
+        order = order[lam[order].imag > 0]
+        return lam[order], V[:N, order]
+
 
 def truncation_error(model, structure, reference, frequency_hz, inputs="payload_wrench",
                      outputs="base_wrench") -> np.ndarray:
@@ -704,5 +922,5 @@ def couple(model, structure) -> CoupledSystem:
     return CoupledSystem(model, structure)
 
 
-__all__ = ["COUPLED_INPUTS", "COUPLED_OUTPUTS", "CoupledSystem", "Structure", "couple",
-           "truncation_error"]
+__all__ = ["COUPLED_INPUTS", "COUPLED_OUTPUTS", "ENERGY_GROUPS", "CoupledModes",
+           "CoupledSystem", "Structure", "couple", "truncation_error"]
