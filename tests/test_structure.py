@@ -971,3 +971,184 @@ def test_bad_residual_is_one_line(residual, message):
         modal([1.0, 2.0], interface=np.ones((6, 2)), outputs=np.ones((2, 2)), residual=residual)
     text = str(error.value)
     assert "\n" not in text and text.startswith("structure.residual: " + message), text
+
+
+# --- energy split of the coupled modes (issue 26 item 9) ---------------------------------
+
+def _payload_share_on_rigid_ground(iso):
+    """Kinetic share of the payload (mass and inertia at its CM) in each undamped mode of
+    the isolator on rigid ground, sorted by frequency: from its own K, M."""
+    w2, phi = scipy.linalg.eigh(iso.K, iso.M)
+    p = iso.manipulator.payload
+    S = np.zeros((6, iso.n))
+    for j, c in enumerate(iso.coordinates):
+        S[("x", "y", "z", "rx", "ry", "rz").index(c), j] = 1.0
+    Mp = S.T @ scipy.linalg.block_diag(p.mass * np.eye(3), p.inertia_space) @ S
+    return np.einsum("ij,ik,kj->j", phi, Mp, phi) / np.einsum("ij,ik,kj->j", phi, iso.M, phi)
+
+
+@pytest.mark.parametrize("key", ["rigid mounted", "matrices", "per joint", "residual"])
+def test_mode_energy_shares_are_fractions_summing_to_one(key):
+    from hexlin.structure.examples import panel_modal
+    structure = {"rigid mounted": STRUCTURES["rigid mounted"], "matrices": panel,
+                 "per joint": flexible_base,
+                 "residual": lambda: panel_modal(10, residual=True)}[key]()
+    system = couple(model("pin-slider"), structure)
+    modes = system.modes()
+    assert np.array_equal(modes.frequencies_hz, system.natural_frequencies())
+    assert np.array_equal(modes.damping_ratios, system.damping_ratios())
+    for kind in ("kinetic", "strain", "dissipation"):
+        x = getattr(modes, kind)
+        assert x.shape == (3, len(modes.frequencies_hz)) and modes.groups[0] == "payload"
+        assert np.all((x >= 0) & (x <= 1)) and np.allclose(x.sum(axis=0), 1, atol=1e-12)
+    # the payload is a rigid body: no strain, no dissipation; it moves in every mode
+    assert np.all(modes.strain[0] == 0) and np.all(modes.dissipation[0] == 0)
+    assert np.all(np.isnan(modes.group_damping_ratios[0]))
+    # an energy identity, not a fit: phi^H (lam^2 M + lam C + K) phi = 0 with symmetric
+    # M, C, K has real coefficients, so the pole's damping ratio is the strain-weighted
+    # sum of each group's own damping ratio omega phi^H C_g phi / (2 phi^H K_g phi)
+    # (the descriptor pencil of a residual and the shapes' pencil agree on the stiff kHz
+    # poles to 1e-6 of |lambda|: an absolute 1e-6 in zeta there)
+    estimate = np.nansum(modes.strain * modes.group_damping_ratios, axis=0)
+    assert np.allclose(estimate, modes.damping_ratios, rtol=1e-6,
+                       atol=1e-6 if key == "residual" else 0)
+
+
+def test_mode_energy_of_the_isolators_own_modes_on_a_heavy_stiff_base():
+    """A 1e6 kg base on a 1e14 N/m mount: the isolator's own modes keep their energy off
+    the structure (< 1e-3) and the payload's kinetic share of the rigid-ground modes
+    (Hexapod 2 pin-slider: 63-84 %, the strut pieces the rest)."""
+    iso = model("pin-slider")
+    base = rigid(1e6, [1e5, 1e5, 1e5], CM, stiffness=[1e14] * 6, damping=[0.0] * 6)
+    modes = couple(iso, base).modes()
+    own = slice(0, iso.n)
+    assert modes.kinetic[2, own].max() < 1e-3 and modes.strain[2, own].max() < 1e-3
+    rigid_ground = _payload_share_on_rigid_ground(iso)
+    assert np.all(rigid_ground > 0.6)  # the payload dominates the low modes
+    assert np.allclose(modes.kinetic[0, own], rigid_ground, atol=1e-3)
+    assert np.allclose(modes.strain[1, own], 1.0, atol=1e-3)  # the struts' springs
+    # the mount's own modes (> 1 kHz): the structure's energy, not the isolator's
+    assert np.all(modes.frequencies_hz[iso.n:] > 1e3)
+    assert modes.kinetic[2, iso.n:].min() > 1 - 1e-3
+
+
+def test_mode_energy_with_stiffness_proportional_damping_gives_the_damping_ratios():
+    """Struts with c / k = beta_l (Hexapod 2: 7.2 / 5000) on the example panel with
+    C = beta_s K: each group's damping ratio is beta_g omega / 2, so every coupled pole
+    has zeta = omega / 2 (strain_links beta_l + strain_structure beta_s), from the
+    strain shares alone."""
+    from hexlin.structure.examples import panel_matrices
+    iso = model("pin-slider")
+    strut = iso.manipulator.links[0].strut
+    assert {(l.strut.k, l.strut.c) for l in iso.manipulator.links} == {(strut.k, strut.c)}
+    p, beta_s = panel_matrices(), 2e-5
+    modes = couple(iso, matrices(p["M"], p["K"], rayleigh=[0.0, beta_s],
+                                 joints=p["joints"])).modes()
+    w = 2 * np.pi * modes.frequencies_hz
+    zeta = w / 2 * (modes.strain[1] * strut.c / strut.k + modes.strain[2] * beta_s)
+    assert np.allclose(zeta, modes.damping_ratios, rtol=1e-6, atol=0)
+    # the two groups differ by 72 times, so the shares matter: links only would be off
+    assert np.abs(w / 2 * strut.c / strut.k / modes.damping_ratios - 1).max() > 1
+
+
+def test_mode_energy_explains_the_low_damping_on_the_example_panel():
+    """Hexapod 2 (pin-slider) on the example panel (1 % modal damping): the coupled modes
+    damped below 0.3 % (132-213 Hz) are the strut pieces swinging on the panel's local
+    flexibility: kinetic energy mostly in the links (> 75 %), strain in the structure
+    (> 99.5 %). The panel strains there quasi-statically in its modes far above the
+    coupled frequency, and modal damping zeta_r = 1 % at omega_r damps that strain by
+    only zeta omega / omega_r: the structure's own damping ratio in those modes is
+    0.1-0.4 %. Modes below 1 kHz whose energy is the structure's (kinetic > 90 %) strain
+    it in its modes near their frequency and keep 0.87-0.98 %."""
+    from hexlin.structure.examples import panel, panel_matrices
+    system = couple(model("pin-slider"), panel())
+    modes = system.modes()
+    f, zeta = modes.frequencies_hz, modes.damping_ratios
+    low = zeta < 3e-3
+    assert low.sum() >= 7 and np.all((f[low] > 130) & (f[low] < 215))
+    assert modes.kinetic[1, low].min() > 0.75
+    assert modes.strain[2, low].min() > 0.995
+    zeta_s = modes.group_damping_ratios[2]
+    assert np.all(zeta_s[low] < 4e-3)
+    # independently, from the panel's own modes: the structure part of each shape as
+    # modal coordinates eta_r; for modal damping, zeta_s = zeta omega / omega_eff with
+    # omega_eff = sum w_r^2 |eta_r|^2 / sum w_r |eta_r|^2 the strain-weighted mode
+    p = panel_matrices()
+    w2, Phi = scipy.linalg.eigh(p["K"], p["M"])
+    wr = np.sqrt(w2)
+    eta = Phi.T @ p["M"] @ modes.vectors[system.model.n:]
+    a = np.abs(eta) ** 2
+    w_eff = (wr[:, None] ** 2 * a).sum(0) / (wr[:, None] * a).sum(0)
+    w = 2 * np.pi * f
+    assert np.allclose(zeta_s, 0.01 * w / w_eff, rtol=1e-6)
+    assert np.all(w_eff[low] > 2.5 * w[low])  # strain in modes well above
+    structural = (modes.kinetic[2] > 0.9) & (f < 1e3)  # the band; above, the joint
+    assert structural.sum() >= 10                        # nodes' own stiff modes
+    assert np.all((zeta[structural] > 0.0085) & (zeta[structural] < 0.01))
+    # and the link strain in the low modes is too small to add the struts' damping
+    assert np.all(modes.strain[1, low] * modes.group_damping_ratios[1, low] < 1e-3)
+
+
+@pytest.mark.parametrize("joints", [False, True], ids=["rigid at G", "flexible per joint"])
+def test_mode_energy_of_a_free_structure_leaves_its_rigid_body_modes_out(joints):
+    iso = model("pin-slider")
+    if joints:  # flexible_base's stiffness made free-free: K projected off rigid motions
+        from hexlin.structure.ports import joint_maps
+        J = joint_maps(iso)["J"]
+        R = np.zeros((39, 6))
+        R[:36] = J.reshape(36, 6)
+        R[36:] = transport(np.array([0.1, 0.2, 0.0]) - iso.manipulator.reference_point)[:3]
+        P = np.eye(39) - R @ np.linalg.solve(R.T @ R, R.T)
+        b = flexible_base()
+        structure = matrices(b.M, P @ b.K @ P, rayleigh=[0.0, 1e-4], joints=b.joints)
+    else:
+        structure = rigid(30.0, [1.0, 1.3, 2.0], CM)
+    system = couple(iso, structure)
+    assert system.structure.rigid_body_modes == 6
+    modes = system.modes()
+    f = system.natural_frequencies()
+    assert np.array_equal(modes.frequencies_hz, f) and f.min() > 1.0
+    assert len(f) == iso.n + structure.n - 6 and modes.vectors.shape == (iso.n + structure.n,
+                                                                          len(f))
+    assert np.all(np.isfinite(modes.kinetic)) and np.allclose(modes.kinetic.sum(0), 1)
+    # the payload moves against the structure in every mode: both take kinetic energy
+    if not joints:
+        assert modes.kinetic[0].min() > 0.01 and modes.kinetic[2].min() > 0.01
+    estimate = np.nansum(modes.strain * modes.group_damping_ratios, axis=0)
+    assert np.allclose(estimate, modes.damping_ratios, rtol=1e-6, atol=0)
+
+
+def test_mode_energy_needs_poles():
+    from hexlin.structure import frf
+    p = panel()
+    grid = np.linspace(1.0, 50.0, 5)
+    H = np.linalg.inv(p.K - (2 * np.pi * grid[:, None, None]) ** 2 * p.M + 0j)
+    with pytest.raises(ModelError, match="no modes"):
+        couple(model("pin-slider"), frf(grid, H, interface=list(range(6)))).modes()
+
+
+def test_bode_cli_on_a_structure_prints_and_writes_the_mode_energy(tmp_path, capsys):
+    import json
+
+    from hexlin.cli.bode import main
+
+    path = tmp_path / "panel.toml"
+    path.write_text(RIGID_TOML + MOUNT)
+    out = tmp_path / "out"
+    assert main(["hexapod2", "--base", str(path), "--points", "5", "--bc", "both",
+                 "--out", str(out)]) == 0
+    document = json.loads((out / "bode.json").read_text())
+    modes = couple(model("pin-slider"), load_structure(path)).modes()
+    energy = document["mode_energy"]
+    assert energy["groups"] == ["payload", "links", "structure"]
+    assert np.allclose(energy["frequencies_hz"], document["natural_frequencies_hz"])
+    for kind in ("kinetic", "strain", "dissipation"):
+        for i, g in enumerate(energy["groups"]):
+            assert np.allclose(energy[kind][g], getattr(modes, kind)[i], atol=1e-12)
+    assert energy["group_damping_ratios"]["payload"] == [None] * len(modes.frequencies_hz)
+    pin_pin = document["alternatives"]["pin-pin"]["mode_energy"]
+    assert np.allclose(np.sum([pin_pin["kinetic"][g] for g in energy["groups"]], axis=0), 1)
+    text = capsys.readouterr().out
+    assert "KE links" in text and "SE struct" in text
+    row = next(line for line in text.splitlines() if line.split()[:1] == ["1"])
+    assert float(row.split()[3]) == pytest.approx(100 * modes.kinetic[0, 0], abs=0.05)

@@ -37,8 +37,9 @@ from .ports import joint_maps, joint_ports, wrench_about_G
 
 #: Eigenvalues of a residual flexibility below this fraction of its largest are zero.
 RESIDUAL_RANK_TOL = 1e-13
-#: A pole and its mode shape's eigenvalue (two realisations) agree to this (relative).
-MODE_MATCH_RTOL = 1e-6
+#: A pole and its mode shape's eigenvalue (two realisations) agree to this (relative;
+#: a residual's stiff kHz modes differ by 1e-6 between the two descriptor pencils).
+MODE_MATCH_RTOL = 1e-4
 #: The groups of a coupled mode's energy split (rows of :class:`CoupledModes`).
 ENERGY_GROUPS = ("payload", "links", "structure")
 #: Input groups of a coupled system.
