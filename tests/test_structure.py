@@ -1058,7 +1058,7 @@ def test_mode_energy_explains_the_low_damping_on_the_example_panel():
     (> 99.5 %). The panel strains there quasi-statically in its modes far above the
     coupled frequency, and modal damping zeta_r = 1 % at omega_r damps that strain by
     only zeta omega / omega_r: the structure's own damping ratio in those modes is
-    0.1-0.4 %. Modes below 1 kHz whose energy is the structure's (kinetic > 90 %) strain
+    0.10-0.24 %. Modes below 1 kHz whose energy is the structure's (kinetic > 90 %) strain
     it in its modes near their frequency and keep 0.87-0.98 %."""
     from hexlin.structure.examples import panel, panel_matrices
     system = couple(model("pin-slider"), panel())
@@ -1069,7 +1069,7 @@ def test_mode_energy_explains_the_low_damping_on_the_example_panel():
     assert modes.kinetic[1, low].min() > 0.75
     assert modes.strain[2, low].min() > 0.995
     zeta_s = modes.group_damping_ratios[2]
-    assert np.all(zeta_s[low] < 4e-3)
+    assert np.all(zeta_s[low] < 2.5e-3)
     # independently, from the panel's own modes: the structure part of each shape as
     # modal coordinates eta_r; for modal damping, zeta_s = zeta omega / omega_eff with
     # omega_eff = sum w_r^2 |eta_r|^2 / sum w_r |eta_r|^2 the strain-weighted mode
