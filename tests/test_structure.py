@@ -987,13 +987,20 @@ def _payload_share_on_rigid_ground(iso):
     return np.einsum("ij,ik,kj->j", phi, Mp, phi) / np.einsum("ij,ik,kj->j", phi, iso.M, phi)
 
 
-@pytest.mark.parametrize("key", ["rigid mounted", "matrices", "per joint", "residual"])
+@pytest.mark.parametrize("key", ["rigid mounted", "matrices", "per joint", "residual",
+                                 "compliant joints"])
 def test_mode_energy_shares_are_fractions_summing_to_one(key):
+    from hexlin.description.joints import JointStiffness
+    from hexlin.engines.constrained import linearize_compliant
     from hexlin.structure.examples import panel_modal
     structure = {"rigid mounted": STRUCTURES["rigid mounted"], "matrices": panel,
-                 "per joint": flexible_base,
-                 "residual": lambda: panel_modal(10, residual=True)}[key]()
-    system = couple(model("pin-slider"), structure)
+                 "per joint": flexible_base, "residual": lambda: panel_modal(10, residual=True),
+                 "compliant joints": STRUCTURES["rigid mounted"]}[key]()
+    iso = model("pin-slider")
+    if key == "compliant joints":  # its base wrench rows are not symmetric as written
+        iso = linearize_compliant(preset("hexapod2"), base_joint=JointStiffness(
+            axial=140e3, shear=500.0, bending=83.0, torsion=1.83, shear_damping=0.3))
+    system = couple(iso, structure)
     modes = system.modes()
     assert np.array_equal(modes.frequencies_hz, system.natural_frequencies())
     assert np.array_equal(modes.damping_ratios, system.damping_ratios())

@@ -40,6 +40,8 @@ RESIDUAL_RANK_TOL = 1e-13
 #: A pole and its mode shape's eigenvalue (two realisations) agree to this (relative;
 #: a residual's stiff kHz modes differ by 1e-6 between the two descriptor pencils).
 MODE_MATCH_RTOL = 1e-4
+#: The coupled M, C, K must be symmetric to this (relative) to give energies.
+SYMMETRY_RTOL = 1e-8
 #: The groups of a coupled mode's energy split (rows of :class:`CoupledModes`).
 ENERGY_GROUPS = ("payload", "links", "structure")
 #: Input groups of a coupled system.
@@ -571,7 +573,12 @@ class CoupledSystem:
     def _isolator_blocks(self):
         """The isolator's ``K, C, M`` in the coupled coordinates ``[q, x]``: its own
         matrices, its coupling to the base motion ``z = Tz x`` (per joint ``v = Tz x``)
-        and the base wrench's terms in that motion, as loads on the structure."""
+        and the base wrench's terms in that motion, as loads on the structure.
+
+        At G the base wrench rows are taken in their symmetric (Lagrangian) form: an
+        engine may write them plus ``X`` times the isolator's own equations (the compliant
+        engine's constraint forces do), the same on every motion (``X B = 0``), but not an
+        energy; ``X = -(Wq + Kz^T) K^-1`` takes that part out."""
         model, T = self.model, self.Tz
         if self.per_joint:
             mp, n, nl = self._maps, model.n, model.n_links
@@ -581,7 +588,8 @@ class CoupledSystem:
                          for k, own in enumerate((model.K, model.C, model.M)))
         P = model.plant
         Wq, Wv, Wa, Z0, Z1, Z2, _ = model._groups["base_wrench"]
-        return tuple(np.block([[own, Bz @ T], [-T.T @ W, -T.T @ Z @ T]])
+        X = -np.linalg.solve(model.K.T, (Wq + P.Kz.T).T).T
+        return tuple(np.block([[own, Bz @ T], [-T.T @ (W + X @ own), -T.T @ (Z + X @ Bz) @ T]])
                      for own, Bz, W, Z in ((model.K, P.Kz, Wq, Z0), (model.C, P.Cz, Wv, Z1),
                                            (model.M, P.Mz, Wa, Z2)))
 
@@ -772,6 +780,12 @@ class CoupledSystem:
                              "matrices or modal data")
         iso, st = self._isolator_blocks(), self._structure_blocks()
         K, C, M = (a + b for a, b in zip(iso, st))
+        for X, name in ((K, "K"), (C, "C"), (M, "M")):
+            skew = np.abs(X - X.T).max()
+            if skew > SYMMETRY_RTOL * np.abs(X).max():
+                raise ModelError(f"modes: the coupled {name} is not symmetric (largest "
+                                 f"|{name} - {name}^T| {skew:.1e} against {np.abs(X).max():.1e}): "
+                                 "its quadratic forms are not energies")
         n, N = self.model.n, len(K)
         payload = self.model.manipulator.payload
         S = self.model._groups["payload_motion"][0]  # payload CM motion from q
