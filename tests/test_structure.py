@@ -1159,3 +1159,23 @@ def test_bode_cli_on_a_structure_prints_and_writes_the_mode_energy(tmp_path, cap
     assert "KE links" in text and "SE struct" in text
     row = next(line for line in text.splitlines() if line.split()[:1] == ["1"])
     assert float(row.split()[3]) == pytest.approx(100 * modes.kinetic[0, 0], abs=0.05)
+
+
+def test_descriptor_poles_do_not_depend_on_the_last_bits_of_the_model():
+    """The finite poles of the descriptor pencil (a residual) are counted from its
+    structure: a one-ulp change of every strut direction gives the same poles, where a
+    threshold on their size let QZ's estimates of infinite eigenvalues in or out."""
+    import dataclasses
+
+    from hexlin.structure.examples import panel_modal
+
+    structure = panel_modal(20, residual=True)
+    base = preset("hexapod2")
+    nudged = dataclasses.replace(base, links=tuple(
+        dataclasses.replace(link, direction=np.nextafter(link.direction, 0.0))
+        for link in base.links))
+    a, b = (couple(linearize(m), structure) for m in (base, nudged))
+    assert len(a.poles()) == len(b.poles())
+    np.testing.assert_allclose(a.natural_frequencies(), b.natural_frequencies(), rtol=1e-8)
+    np.testing.assert_allclose(a.damping_ratios(), b.damping_ratios(), rtol=1e-6)
+    assert np.all(a.damping_ratios() > 0) and np.all(b.damping_ratios() > 0)

@@ -679,16 +679,39 @@ class CoupledSystem:
         return p[np.argsort(np.abs(p), kind="stable")]
 
     def _finite_poles(self) -> np.ndarray:
-        """The finite generalised eigenvalues of the descriptor pencil: ``|lambda| <
-        (||A|| / ||E||) / sqrt(eps)``, the infinite ones (massless coordinates, the
-        algebraic accelerations) sit at ``1 / eps`` of that scale."""
+        """The finite generalised eigenvalues of the descriptor pencil.
+
+        Both descriptor forms (:meth:`_descriptor`, :meth:`_joint_descriptor`) are
+        ``E = diag(I, 0)`` with the accelerations ``x''`` as the algebraic variables, whose
+        rows are ``[..., -C, -M]`` in ``[..., x', x'']``. How many eigenvalues are finite
+        follows from the structure, not from their size: each direction ``N`` in which
+        the mass vanishes (a massless attachment coordinate) takes away the two
+        eigenvalues of a second-order coordinate and gives one back where it is damped,
+        ``rank(E) - 2 dim N + rank(N^T C N)``; the finite ones are then that many of the
+        smallest. (An infinite eigenvalue of a higher-index block comes out of QZ at
+        ``eps^(-1/k)`` of the scale, anywhere from 1e8 to 1e15 rad/s here, so no
+        threshold on the size separates them reliably: a one-ulp change of the model
+        moved three of them below the old one.)
+        """
         import scipy.linalg
 
         E, A = self._pencil
+        algebraic = np.flatnonzero(~E.any(axis=1))
+        n = len(algebraic)
+        first = len(E) - n
+        M = -A[first:, first:]
+        C = -A[first:, first - n:first]
+        _, sigma, Vt = np.linalg.svd(M)
+        null = Vt[sigma <= 1e-12 * max(sigma.max(initial=0.0), 1e-300)].T
+        damped = 0
+        if null.shape[1]:
+            CN = null.T @ C @ null
+            damped = int(np.linalg.matrix_rank(CN, tol=1e-12 * max(np.abs(C).max(), 1e-300)))
+        count = first - 2 * null.shape[1] + damped
         alpha, beta = scipy.linalg.eigvals(A, E, homogeneous_eigvals=True)
-        limit = np.linalg.norm(A, 1) / np.linalg.norm(E, 1) / np.sqrt(np.finfo(float).eps)
-        finite = np.abs(alpha) < np.abs(beta) * limit
-        return alpha[finite] / beta[finite]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = np.where(beta != 0, alpha / np.where(beta != 0, beta, 1.0), np.inf)
+        return lam[np.argsort(np.abs(lam), kind="stable")[:count]]
 
     def natural_frequencies(self) -> np.ndarray:
         """Coupled natural frequencies (Hz): ``|lambda| / 2 pi`` of each oscillatory pole
