@@ -1047,7 +1047,7 @@ def test_mode_energy_with_stiffness_proportional_damping_gives_the_damping_ratio
     from hexlin.structure.examples import panel_matrices
     iso = model("pin-slider")
     strut = iso.manipulator.links[0].strut
-    assert {(l.strut.k, l.strut.c) for l in iso.manipulator.links} == {(strut.k, strut.c)}
+    assert {(x.strut.k, x.strut.c) for x in iso.manipulator.links} == {(strut.k, strut.c)}
     p, beta_s = panel_matrices(), 2e-5
     modes = couple(iso, matrices(p["M"], p["K"], rayleigh=[0.0, beta_s],
                                  joints=p["joints"])).modes()
