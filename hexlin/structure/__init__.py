@@ -14,6 +14,5 @@ from .description import Structure, load_structure, matrices, modal, rigid, stru
 from .frf import FRFStructure, frf, read_uff58, write_uff58
 
 __all__ = ["CoupledModes", "CoupledSystem", "FRFStructure", "Structure", "couple", "frf",
-           "load_structure", "matrices", "modal", "read_op4", "read_uff58", "rigid", "structure_from_dict",
-           "truncation_error",
-           "write_uff58"]
+           "load_structure", "matrices", "modal", "read_op4", "read_uff58", "rigid",
+           "structure_from_dict", "truncation_error", "write_uff58"]
