@@ -1110,6 +1110,143 @@ class FrequencyResponse:
                            inputs=list(self.inputs), outputs=list(self.outputs),
                            name=self.label or None)
 
+    def save(self, path):
+        """Write the response, atomically, as ``.npz`` or as UFF 58 records (``.uff``/``.unv``).
+
+        ``.npz``: ``frequency_hz`` (Hz), ``H`` (complex, ``[n_out, n_in, n_f]``, the layout
+        of measured FRF files and of ``bode.json``), ``inputs``, ``outputs`` (signal names)
+        and ``label``. UFF 58 (through pyuff, the ``budget`` extra): one FRF record (function
+        type 4, complex, abscissa in Hz) per entry, output ``i`` per input ``j``, with the
+        signal names in ``id1`` as ``"<output> / <input>"`` (the key :meth:`load` reads),
+        ``rsp_node = i + 1``, ``ref_node = j + 1`` (direction 0: scalar), the label in
+        ``id2`` and the signals' SI units in the ordinate and denominator unit labels.
+        ASCII UFF keeps about 13 significant digits of H and 6 of an uneven frequency axis
+        (the format's fields); ``.npz`` keeps every bit.
+
+        Parameters
+        ----------
+        path : path-like
+            Ending in ``.npz``, ``.uff`` or ``.unv``.
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        from pathlib import Path
+
+        from ..files import atomic_write
+
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix not in (".npz", ".uff", ".unv"):
+            raise ModelError(f"path: must end in .npz, .uff or .unv, got {str(path)!r}")
+        H = np.moveaxis(np.asarray(self.H, complex), 0, -1)       # [n_out, n_in, n_f]
+        f = np.asarray(self.frequency_hz, float)
+        if suffix == ".npz":
+            def write(tmp):
+                with open(tmp, "wb") as stream:
+                    np.savez(stream, frequency_hz=f, H=H, inputs=np.array(self.inputs),
+                             outputs=np.array(self.outputs), label=np.array(self.label))
+            return atomic_write(path, write)
+        try:
+            import pyuff
+        except ImportError:
+            raise ModelError("path: writing UFF needs pyuff; install it with "
+                             "pip install \"hexlin[budget]\"") from None
+        from ..conventions import signal_unit
+
+        records = [pyuff.prepare_58(
+            func_type=4, rsp_node=i + 1, rsp_dir=0, ref_node=j + 1, ref_dir=0,
+            rsp_ent_name="hexlin", ref_ent_name="hexlin", id1=f"{out} / {inp}",
+            id2=self.label[:80], data=H[i, j], x=f, abscissa_spec_data_type=18,
+            ordinate_spec_data_type=0, orddenom_spec_data_type=0,
+            abscissa_axis_units_lab="Hz", ordinate_axis_units_lab=signal_unit(out) or "NONE",
+            orddenom_axis_units_lab=signal_unit(inp) or "NONE", binary=0)
+            for i, out in enumerate(self.outputs) for j, inp in enumerate(self.inputs)]
+
+        def write_uff(tmp):
+            pyuff.UFF(str(tmp)).write_sets(records, mode="overwrite")
+        return atomic_write(path, write_uff)
+
+    @classmethod
+    def load(cls, path) -> FrequencyResponse:
+        """Read a response written by :meth:`save` (or a measured one in the same layout).
+
+        Parameters
+        ----------
+        path : path-like
+            ``.npz`` (keys ``frequency_hz``, ``H`` ``[n_out, n_in, n_f]``, ``inputs``,
+            ``outputs``, optional ``label``) or UFF 58 (``.uff``/``.unv``: FRF records whose
+            ``id1`` reads ``"<output> / <input>"``, every pair once, one frequency axis).
+
+        Returns
+        -------
+        FrequencyResponse
+        """
+        from pathlib import Path
+
+        from ..conventions import check_frequencies
+
+        path = Path(path)
+        field = f"path: {path.name}"
+        suffix = path.suffix.lower()
+        if suffix == ".npz":
+            if not path.is_file():
+                raise ModelError(f"path: {str(path)!r} is not a file")
+            try:
+                with np.load(path, allow_pickle=False) as npz:
+                    data = {key: npz[key] for key in npz.files}
+            except Exception as error:  # zipfile, pickle and format errors alike
+                raise ModelError(f"{field}: not a readable .npz file ({type(error).__name__})"
+                                 ) from None
+            missing = [k for k in ("frequency_hz", "H", "inputs", "outputs") if k not in data]
+            if missing:
+                raise ModelError(f"{field}: missing array {missing[0]!r} (need frequency_hz, "
+                                 "H [n_out, n_in, n_f], inputs, outputs)")
+            f = check_frequencies(data["frequency_hz"], f"{field}: frequency_hz")
+            H = np.asarray(data["H"])
+            inputs = tuple(str(x) for x in np.atleast_1d(data["inputs"]))
+            outputs = tuple(str(x) for x in np.atleast_1d(data["outputs"]))
+            if H.shape != (len(outputs), len(inputs), len(f)):
+                raise ModelError(f"{field}: H has shape {H.shape}, expected [n_out, n_in, "
+                                 f"n_f] = {(len(outputs), len(inputs), len(f))}")
+            label = str(data["label"]) if "label" in data else path.stem
+            return cls(frequency_hz=f, H=np.moveaxis(H.astype(complex), -1, 0), label=label,
+                       inputs=inputs, outputs=outputs)
+        if suffix not in (".uff", ".unv"):
+            raise ModelError(f"path: must end in .npz, .uff or .unv, got {str(path)!r}")
+        from ..description.toml import read_uff
+        from ..description.uff import check_abscissa
+        entries, f, label = {}, None, ""
+        for k, r in enumerate(read_uff(path, "path")):
+            where = f"{field}: record {k + 1}"
+            if r.get("type") != 58:
+                raise ModelError(f"{where} is of type {shown(r.get('type'))}, not an FRF (58)")
+            check_abscissa(r, where)
+            out, sep, inp = str(r.get("id1", "")).partition(" / ")
+            if not sep:
+                raise ModelError(f"{where}: id1 must name the entry as '<output> / <input>'")
+            x = np.asarray(r["x"], float)
+            if f is None:
+                f, label = check_frequencies(x, f"{where}: frequencies"), str(r.get("id2", ""))
+            elif len(x) != len(f) or np.abs(x - f).max() > 1e-9 * f.max():
+                raise ModelError(f"{where}: its frequencies differ from record 1's")
+            if (out.strip(), inp.strip()) in entries:
+                raise ModelError(f"{where}: the entry {out.strip()} / {inp.strip()} appears "
+                                 "twice")
+            entries[out.strip(), inp.strip()] = np.asarray(r["data"], complex)
+        if not entries:
+            raise ModelError(f"{field}: no FRF records")
+        outputs = tuple(dict.fromkeys(o for o, _ in entries))
+        inputs = tuple(dict.fromkeys(i for _, i in entries))
+        missing = [(o, i) for o in outputs for i in inputs if (o, i) not in entries]
+        if missing:
+            raise ModelError(f"{field}: no record for the entry {missing[0][0]} / "
+                             f"{missing[0][1]} (every output per every input is needed)")
+        H = np.array([[entries[o, i] for i in inputs] for o in outputs])
+        return cls(frequency_hz=f, H=np.moveaxis(H, -1, 0), label=label.strip() or path.stem,
+                   inputs=inputs, outputs=outputs)
+
     def magnitude_db(self) -> np.ndarray:
         """``20 log10 |H|`` (see :func:`hexlin.conventions.magnitude_db`: exact zeros -400 dB)."""
         return magnitude_db(self.H)
