@@ -253,8 +253,14 @@ class BroadbandSource:
         """The CSD of the CM wrench on a grid, shape ``(n_f, 6, 6)``.
 
         Diagonal entries (PSDs) are interpolated log-log between rows (that is, the ASD
-        is; linearly next to a zero row), off-diagonal ones linearly in log f; each part
-        is zero outside its frequency range.
+        is; linearly next to a zero row). An off-diagonal entry is interpolated as its
+        coherence ``gamma_ab = |S_ab| / sqrt(S_aa S_bb)`` and its (unwrapped) phase
+        ``phi_ab``, each linearly in log f, and rebuilt as
+        ``gamma_ab e^{j phi_ab} sqrt(S_aa S_bb)`` from the interpolated diagonal: a
+        positive semi-definite pair of rows stays so in between (interpolating
+        ``S_ab`` itself linearly does not when the PSDs vary, since the geometric mean
+        of the diagonal falls below the arithmetic one). Each part is zero outside its
+        frequency range.
 
         Parameters
         ----------
@@ -264,18 +270,29 @@ class BroadbandSource:
         f = np.asarray(frequency_hz, dtype=float)
         out = np.zeros((len(f), 6, 6), dtype=complex)
         for fp, S in self.parts:
+            asd = np.zeros((len(f), 6))  # the interpolated sqrt(S_aa) of this part
+            row_asd = np.sqrt(np.clip(np.einsum("fii->fi", S).real, 0.0, None))
             for a in range(6):
-                for b in range(a, 6):
+                if np.any(row_asd[:, a]):
+                    asd[:, a] = loglog_interp(f, fp, row_asd[:, a])
+                    out[:, a, a] += asd[:, a] ** 2
+            for a in range(6):
+                for b in range(a + 1, 6):
                     column = S[:, a, b]
                     if not np.any(column):
                         continue
-                    if a == b:
-                        value = loglog_interp(f, fp, np.sqrt(column.real)) ** 2
-                    else:
-                        value = _loglin(f, fp, column.real) + 1j * _loglin(f, fp, column.imag)
+                    scale = row_asd[:, a] * row_asd[:, b]
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        gamma = np.where(scale > 0, np.abs(column) / np.where(
+                            scale > 0, scale, 1.0), 0.0)
+                    phase = np.unwrap(np.angle(column))
+                    value = (_loglin(f, fp, gamma) * np.exp(1j * _loglin(f, fp, phase))
+                             * (asd[:, a] * asd[:, b]))
                     out[:, a, b] += value
-                    if a != b:
-                        out[:, b, a] += np.conj(value)
+                    out[:, b, a] += np.conj(value)
+        if self.kind == "csd":  # 3 or more coherent inputs whose phases wrap apart
+            check_psd(f, out, f"source {shown(self.name)}: between the rows of "
+                                     f"{Path(self.file).name}")
         T = transport(self.position)
         return T @ out @ T.T
 
@@ -601,8 +618,51 @@ def _csd(entry, where, name, base):
     if not any(f"{w}.{w}" in header for w in WRENCH):
         raise ModelError(f"{where}.file: {path.name}: missing column: need frequency_hz and "
                          "at least one diagonal PSD column such as Fx.Fx")
+    check_psd(f, S, f"{where}.file: {path.name}")
     return BroadbandSource(name=name, kind="csd", parts=((f, S),),
                            position=_position(entry, where), file=str(path))
+
+
+#: Relative tolerance of the positive semi-definiteness check of a CSD: an eigenvalue
+#: below ``-PSD_RTOL`` times the largest one at that frequency is refused (a table written
+#: from ``a a^H`` in 16 digits has eigenvalues of about -1e-16 times the largest).
+PSD_RTOL = 1e-12
+
+
+def check_psd(frequency_hz, S, where: str) -> None:
+    """Refuse a CSD that is not positive semi-definite at some frequency.
+
+    Parameters
+    ----------
+    frequency_hz : ndarray, shape (n,)
+    S : ndarray, shape (n, 6, 6)
+        Hermitian CSDs.
+    where : str
+        Field for the message (``sources[0].file: csd.csv``).
+
+    Raises
+    ------
+    ModelError
+        Naming the first bad frequency and the pair of inputs: the 2 x 2 minor
+        ``S_aa S_bb - |S_ab|^2`` most negative there, or else the two largest
+        components of the eigenvector of the negative eigenvalue.
+    """
+    w, V = np.linalg.eigh(S)
+    bad = w[:, 0] < -PSD_RTOL * np.maximum(w[:, -1], 0.0)
+    if not np.any(bad):
+        return
+    i = int(np.argmax(bad))
+    d = S[i].diagonal().real
+    minor = np.outer(d, d) - np.abs(S[i]) ** 2
+    np.fill_diagonal(minor, np.inf)
+    a, b = np.unravel_index(int(np.argmin(minor)), minor.shape)
+    if not minor[a, b] < -PSD_RTOL * max(d.max(), 0.0) ** 2:
+        a, b = np.sort(np.argsort(np.abs(V[i, :, 0]))[-2:])
+    a, b = sorted((int(a), int(b)))
+    raise ModelError(f"{where}: the CSD is not positive semi-definite at "
+                     f"{frequency_hz[i]:g} Hz (smallest eigenvalue {w[i, 0]:.3g}, largest "
+                     f"{w[i, -1]:.3g}), between inputs {WRENCH[a]} and {WRENCH[b]}: a CSD "
+                     "needs |S_ab|^2 <= S_aa S_bb (coherence <= 1) and all eigenvalues >= 0")
 
 
 #: UFF 58 response directions (rsp_dir, sign ignored) -> wrench component.
