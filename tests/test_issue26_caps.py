@@ -59,3 +59,103 @@ def test_non_psd_csd_row_is_refused_naming_frequency_and_inputs(tmp_path):
     with pytest.raises(ModelError, match=r"csd\.csv: the CSD is not positive semi-definite "
                                          r"at 10 Hz .*between inputs Fx and Ty"):
         csd_source(tmp_path / "c", f, columns)
+
+
+# ---------------------------------------------------------------------------------
+# item 25: sizes and counts
+# ---------------------------------------------------------------------------------
+
+WHEEL = ('[[sources]]\nkind = "wheel"\naxis = [0, 0, 1]\n{speeds}\n'
+         'radial_force = [{harmonics}]\n')
+
+
+def test_speeds_rpm_list_is_capped(tmp_path):
+    speeds = "speeds_rpm = [" + ", ".join(["100.0"] * 100_001) + "]"
+    path = write_sources(tmp_path, WHEEL.format(speeds=speeds, harmonics="[1.0, 1e-9]"))
+    with pytest.raises(ModelError, match=r"^sources\[0\]\.speeds_rpm: 100001 speeds, more "
+                                         r"than the 100000 accepted$"):
+        load_sources(path)
+
+
+def test_harmonics_are_capped_per_source_and_in_points(tmp_path):
+    many = ", ".join(f"[{1 + i / 1000}, 1e-9]" for i in range(1001))
+    path = write_sources(tmp_path, WHEEL.format(speeds="speed_rpm = [0, 6000]", harmonics=many))
+    with pytest.raises(ModelError, match=r"^sources\[0\]\.radial_force: 1001 harmonics, more "
+                                         r"than the 1000 accepted per source$"):
+        load_sources(path)
+    some = ", ".join(f"[{1 + i / 1000}, 1e-9]" for i in range(500))
+    body = WHEEL.format(speeds="speed_rpm = [0, 6000]\nspeed_points = 100000", harmonics=some)
+    with pytest.raises(ModelError, match=r"^sources\[0\]: 100000 speeds x 500 lines is more "
+                                         r"than the 2000000 \(speed, line\) points accepted"):
+        load_sources(write_sources(tmp_path, body))
+    tonal = ('[[sources]]\nkind = "tonal"\nfundamental_hz = 1.0\n'
+             + '[[sources.harmonics]]\nforce = [1, 0, 0]\n' * 1001)
+    with pytest.raises(ModelError, match=r"^sources\[0\]: 1001 lines \(harmonics\), more than "
+                                         r"the 1000 accepted per source$"):
+        load_sources(write_sources(tmp_path, tonal))
+
+
+def write_psd_uff(path):
+    pyuff = pytest.importorskip("pyuff")
+    f = np.logspace(0, 3, 50)
+    record = pyuff.prepare_58(
+        binary=0, func_type=9, rsp_node=1, rsp_dir=1, ref_node=1, ref_dir=1,
+        data=1e-4 * np.ones_like(f), x=f, id1="PSD Fx", rsp_ent_name="wheel",
+        ref_ent_name="wheel", abscissa_spacing=0, ord_data_type=4,
+        abscissa_spec_data_type=18, ordinate_spec_data_type=13, orddenom_spec_data_type=13,
+        z_axis_spec_data_type=0)
+    pyuff.UFF(str(path)).write_sets([record], mode="add")
+    return path
+
+
+UFF_TOML = '[[sources]]\nkind = "uff"\nfile = "psd.uff"\n'
+
+
+def test_uff_size_is_capped(tmp_path, monkeypatch):
+    from hexlin.description import toml
+
+    size = write_psd_uff(tmp_path / "psd.uff").stat().st_size
+    assert len(load_sources(write_sources(tmp_path, UFF_TOML))) == 1
+    monkeypatch.setattr(toml, "MAX_UFF_BYTES", 1000, raising=False)
+    with pytest.raises(ModelError, match=rf"^sources\[0\]\.file: '.*psd.uff' has {size} bytes, "
+                                         r"more than the 1000 accepted$"):
+        load_sources(write_sources(tmp_path, UFF_TOML))
+
+
+def test_truncated_uff_says_truncated_naming_the_file(tmp_path):
+    path = write_psd_uff(tmp_path / "psd.uff")
+    path.write_bytes(path.read_bytes()[:len(path.read_bytes()) // 2])
+    with pytest.raises(ModelError, match=r"^sources\[0\]\.file: psd.uff is truncated or "
+                                         r"unreadable: \d+ bytes but no complete UFF record$"):
+        load_sources(write_sources(tmp_path, UFF_TOML))
+
+
+STRUCTURE_TOML = ('[structure]\nkind = "matrices"\nfile = "{name}"\n'
+                  'interface = [0, 1, 2, 3, 4, 5]\n')
+
+
+def test_op4_header_declaring_a_huge_matrix_is_refused(tmp_path):
+    """A 100-byte sparse OP4 declaring 4001 x 4001 (the cap is the largest structure)."""
+    from hexlin.description.op4 import read_op4
+
+    header = "    4001    4001       6       2M       1P,3E23.16\n"
+    body = "       1       0       3\n       1       1\n 1.0000000000000000E+00\n"
+    end = "    4002       1       1\n 1.0000000000000000E+00\n"
+    path = tmp_path / "big.op4"
+    path.write_text(header + body + end)
+    with pytest.raises(ModelError, match=r"matrix 'M': 4001 x 4001 is larger than the 16000000 "
+                                         r"entries accepted"):
+        read_op4(path)
+
+
+def test_npz_header_declaring_a_huge_matrix_is_refused_before_reading(tmp_path):
+    """A compressed npz of zeros inflates to 200 MB: refused from its header."""
+    from hexlin.structure import load_structure
+
+    np.savez_compressed(tmp_path / "big.npz", M=np.zeros((5000, 5000)), K=np.eye(2))
+    assert (tmp_path / "big.npz").stat().st_size < 1_000_000
+    (tmp_path / "s.toml").write_text(STRUCTURE_TOML.format(name="big.npz"))
+    with pytest.raises(ModelError, match=r"^structure.file: '.*big.npz': array 'M' is 5000 x "
+                                         r"5000, 25000000 entries, more than the 16000000 "
+                                         r"accepted$"):
+        load_structure(tmp_path / "s.toml")

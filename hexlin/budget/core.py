@@ -17,7 +17,8 @@ from ..engines.base import FrequencyResponse, balance
 from . import spectra
 from .requirement import Requirement, load_requirement, requirement_from_dict
 from .results import Budget, BudgetResult, TonalResult, WaterfallResult
-from .sources import BroadbandSource, TonalSource, WheelSource, load_sources
+from .sources import (BroadbandSource, TonalSource, WheelSource, check_line_points,
+                      load_sources)
 
 BC_CHOICES = ("pin-slider", "pin-pin", "both", "model")
 #: Default analysis band (Hz).
@@ -355,10 +356,14 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
     env = np.zeros((n_f, n_out))
     env_hard = np.zeros((n_f, 6))
     in_band = []  # (source, amplitudes, hard-mounted ones, wheel?) of the in-band lines
+    points = 0  # (speed, line) points so far, resonance crossings included
     for s in sources:
         if isinstance(s, WheelSource):
             speeds = (crossing_speeds(s, modes.frequencies_hz) if resonance_speeds
                       else s.speeds_rpm)
+            check_line_points(f"source {s.name!r} (its sweep and the resonance crossings)",
+                              len(speeds), len(s.lines), points)
+            points += len(speeds) * len(s.lines)
             with np.errstate(all="ignore"):  # out of range: _finite says which source
                 f, amp, hard = spectra.waterfall(model, s, speeds)
             for values in (f, amp, hard):

@@ -46,6 +46,18 @@ RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
 
 _COMMON_KEYS = ("kind", "name")
 
+#: Most sources in one file (each is analysed on every model and BC).
+MAX_SOURCES = 1000
+#: Most speeds of a wheel sweep (``speed_points`` or the length of ``speeds_rpm``).
+MAX_SPEEDS = 100_000
+#: Most lines of one source (``[h, C]`` entries of a wheel over its components, or
+#: ``[[sources.harmonics]]`` of a tonal source).
+MAX_LINES = 1000
+#: Most (speed, line) points of all wheels together, resonance crossings included: each
+#: costs about 300 bytes in memory and in ``budget.json``/``budget_lines.csv`` (so at most
+#: about 1 GB); unchecked, a 3.5 MB sources file asked for 1.89 TiB.
+MAX_LINE_POINTS = 2_000_000
+
 
 def transport(position) -> np.ndarray:
     """The 6x6 map from a wrench ``[F, T]`` at ``position`` to the wrench at the CM.
@@ -386,7 +398,10 @@ def sources_from_dict(data, base=".") -> list:
     if not isinstance(entries, list) or not entries:
         raise ModelError("sources: must be a non-empty array of tables ([[sources]]), got "
                          f"{shown(entries)}")
-    out, names = [], set()
+    if len(entries) > MAX_SOURCES:
+        raise ModelError(f"sources: {len(entries)} sources, more than the {MAX_SOURCES} "
+                         "accepted")
+    out, names, points = [], set(), 0
     for i, entry in enumerate(entries):
         where = f"sources[{i}]"
         if not isinstance(entry, dict):
@@ -403,7 +418,12 @@ def sources_from_dict(data, base=".") -> list:
                              "must be unique")
         names.add(name)
         reader = {"wheel": _wheel, "tonal": _tonal, "asd": _asd, "csd": _csd, "uff": _uff}
-        out.append(reader[kind](entry, where, name, Path(base)))
+        source = reader[kind](entry, where, name, Path(base))
+        if not isinstance(source, BroadbandSource):
+            speeds = len(source.speeds_rpm) if isinstance(source, WheelSource) else 1
+            check_line_points(where, speeds, len(source.lines), points)
+            points += speeds * len(source.lines)
+        out.append(source)
     return out
 
 
@@ -411,10 +431,39 @@ def _position(entry, where):
     return vector(entry.get("position", [0.0, 0.0, 0.0]), f"{where}.position")
 
 
+def check_line_points(where: str, speeds: int, lines: int, used: int = 0) -> None:
+    """Refuse more than :data:`MAX_LINES` lines or :data:`MAX_LINE_POINTS` points.
+
+    Parameters
+    ----------
+    where : str
+        The source, for the message (``sources[0]``).
+    speeds, lines : int
+        Speeds of the sweep (1 for a tonal source) and lines of the source.
+    used : int
+        Points of the sources before it.
+
+    Raises
+    ------
+    ModelError
+    """
+    if lines > MAX_LINES:
+        raise ModelError(f"{where}: {lines} lines (harmonics), more than the {MAX_LINES} "
+                         "accepted per source")
+    if used + speeds * lines > MAX_LINE_POINTS:
+        raise ModelError(f"{where}: {speeds} speeds x {lines} lines"
+                         + (f" (plus {used} points of the sources before it)" if used else "")
+                         + f" is more than the {MAX_LINE_POINTS} (speed, line) points "
+                         "accepted; use fewer speed_points or harmonics")
+
+
 def _coefficients(value, where):
     if not isinstance(value, list):
         raise ModelError(f"{where}: must be a list of [harmonic, coefficient] pairs, got "
                          f"{shown(value)}")
+    if len(value) > MAX_LINES:
+        raise ModelError(f"{where}: {len(value)} harmonics, more than the {MAX_LINES} "
+                         "accepted per source")
     pairs = []
     for j, pair in enumerate(value):
         if not isinstance(pair, list) or len(pair) != 2:
@@ -444,6 +493,9 @@ def _wheel(entry, where, name, base):
         if not isinstance(value, list) or not value:
             raise ModelError(f"{where}.speeds_rpm: must be a non-empty list of speeds (rpm), "
                              f"got {shown(value)}")
+        if len(value) > MAX_SPEEDS:
+            raise ModelError(f"{where}.speeds_rpm: {len(value)} speeds, more than the "
+                             f"{MAX_SPEEDS} accepted")
         speeds = np.array([number(s, f"{where}.speeds_rpm[{j}]", minimum=0.0)
                            for j, s in enumerate(value)])
     else:
@@ -456,9 +508,10 @@ def _wheel(entry, where, name, base):
         lo = number(value[0], f"{where}.speed_rpm[0]", minimum=0.0)
         hi = number(value[1], f"{where}.speed_rpm[1]", minimum=lo)
         points = entry.get("speed_points", 200)
-        if isinstance(points, bool) or not isinstance(points, int) or not 1 <= points <= 100_000:
-            raise ModelError(f"{where}.speed_points: must be an integer from 1 to 100000, got "
-                             f"{shown(points)}")
+        if (isinstance(points, bool) or not isinstance(points, int)
+                or not 1 <= points <= MAX_SPEEDS):
+            raise ModelError(f"{where}.speed_points: must be an integer from 1 to {MAX_SPEEDS}, "
+                             f"got {shown(points)}")
         speeds = np.linspace(lo, hi, points)
     unit = entry.get("coefficient_speed_unit", "rad/s")
     if unit not in SPEED_UNITS:
@@ -482,6 +535,7 @@ def _wheel(entry, where, name, base):
     if not lines:
         raise ModelError(f"{where}: no harmonics; give at least one of "
                          + ", ".join(WHEEL_COMPONENTS))
+    check_line_points(where, len(speeds), len(lines))
     return WheelSource(name=name, position=position, axis=a, speeds_rpm=speeds,
                        lines=tuple(lines))
 
@@ -496,6 +550,7 @@ def _tonal(entry, where, name, base):
     if not isinstance(harmonics, list) or not harmonics:
         raise ModelError(f"{where}.harmonics: must be a non-empty array of tables "
                          f"([[sources.harmonics]]), got {shown(harmonics)}")
+    check_line_points(where, 1, len(harmonics))
     lines = []
     for j, item in enumerate(harmonics):
         w = f"{where}.harmonics[{j}]"
@@ -524,6 +579,9 @@ def _file(entry, where, base):
 
 #: Largest spectrum CSV read (bytes).
 MAX_SPECTRUM_BYTES = 256 * 2 ** 20
+#: Most rows of a spectrum (CSV or UFF record): a source holds a 6 x 6 complex CSD per
+#: row (576 bytes, so 150 MB at this cap); an FFT-based PSD has a few thousand lines.
+MAX_SPECTRUM_ROWS = 2 ** 18
 
 
 def _read_csv(path, where):
@@ -540,6 +598,9 @@ def _read_csv(path, where):
     if len(set(header)) != len(header):
         raise ModelError(f"{where}.file: {path.name}: repeated column names in the header")
     body = rows[1:]
+    if len(body) > MAX_SPECTRUM_ROWS:
+        raise ModelError(f"{where}.file: {path.name}: {len(body)} data rows, more than the "
+                         f"{MAX_SPECTRUM_ROWS} accepted")
     if len(body) < 2:
         raise ModelError(f"{where}.file: {path.name}: need at least 2 data rows, got {len(body)}")
     table = np.empty((len(body), len(header)))
@@ -698,6 +759,9 @@ def _uff(entry, where, name, base):
                         moment=direction.startswith("T"))
         x = np.asarray(record["x"], dtype=float)
         y = np.asarray(record["data"])
+        if len(x) > MAX_SPECTRUM_ROWS:
+            raise ModelError(f"{where}.file: {path.name} record {r}: {len(x)} frequencies, "
+                             f"more than the {MAX_SPECTRUM_ROWS} accepted")
         if np.iscomplexobj(y):
             if np.any(np.abs(y.imag) > 1e-12 * np.abs(y).max(initial=0.0)):
                 raise ModelError(f"{where}.file: {path.name} record {r}: an auto spectrum "

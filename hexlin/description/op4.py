@@ -51,8 +51,11 @@ from .toml import read_bytes
 
 #: Largest OP4 file read (bytes).
 MAX_OP4_BYTES = 2 ** 30
-#: Largest matrix read (rows x columns): 20,000 x 20,000, the largest structure coupled.
-MAX_OP4_ENTRIES = 20_000 ** 2
+#: Largest matrix read (rows x columns): 4,000 x 4,000, the largest structure coupled
+#: (:data:`hexlin.structure.description.MAX_DOF`). The header declares the size, so a
+#: 200-byte sparse file could otherwise ask for 20,000 x 20,000 (3.2 GB, then about an
+#: hour of eigenvalues).
+MAX_OP4_ENTRIES = 4_000 ** 2
 #: 4-byte words per value of each TYPE (binary files and sparse string lengths).
 _WORDS = {1: 1, 2: 2, 3: 2, 4: 4}
 #: Rows from which a matrix is always BIGMAT.

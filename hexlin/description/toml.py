@@ -216,6 +216,56 @@ def read_toml(path, field: str) -> dict:
     return parse_toml(read_text(path, field), path, field)
 
 
+#: Largest UFF file read (bytes): pyuff reads a file whole, in memory, several times its
+#: size; a measured PSD or FRF set is a few MB.
+MAX_UFF_BYTES = 256 * 2 ** 20
+
+
+def check_npz_sizes(path, field: str, limit: int) -> None:
+    """Refuse an ``.npz`` whose array headers declare more than ``limit`` entries.
+
+    Only the ``.npy`` headers are read (the shape is declared there), so a small
+    compressed member that would inflate to gigabytes is refused before that.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.npz`` file.
+    field : str
+        What the file is, for the message (``structure.file``).
+    limit : int
+        Largest number of entries of one array.
+
+    Raises
+    ------
+    ModelError
+        Naming the file, the array, its shape and the limit (or saying that the file is
+        not an ``.npz``).
+    """
+    import zipfile
+
+    text = shown(os.fspath(path))
+    try:
+        with zipfile.ZipFile(path) as archive:
+            for info in archive.infolist():
+                if not info.filename.endswith(".npy"):
+                    continue
+                with archive.open(info) as stream:
+                    version = np.lib.format.read_magic(stream)
+                    read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                            else np.lib.format.read_array_header_2_0)
+                    shape = read(stream, max_header_size=10_000)[0]
+                entries = math.prod(shape)
+                if entries > limit:
+                    raise ModelError(f"{field}: {text}: array {shown(info.filename[:-4])} "
+                                     f"is {' x '.join(map(str, shape))}, {entries} entries, "
+                                     f"more than the {limit} accepted")
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+        if isinstance(error, ModelError):
+            raise
+        raise ModelError(f"{field}: cannot read {text} as .npz ({str(error)[:100]})") from None
+
+
 def read_uff(path, field: str) -> list:
     """The records of a Universal File Format file (the test labs' exchange format).
 
@@ -241,12 +291,20 @@ def read_uff(path, field: str) -> list:
     path = Path(os.fspath(path))
     if not path.is_file():
         raise ModelError(f"{field}: {shown(os.fspath(path))} does not exist")
+    size = path.stat().st_size
+    if size > MAX_UFF_BYTES:
+        raise ModelError(f"{field}: {shown(os.fspath(path))} has {size} bytes, more than the "
+                         f"{MAX_UFF_BYTES} accepted")
     try:
         records = pyuff.UFF(os.fspath(path)).read_sets()
     except Exception as error:  # pyuff raises bare Exceptions on malformed files
         raise ModelError(f"{field}: {path.name} is not a readable UFF file: "
                          f"{shown(str(error))}") from None
-    return [records] if isinstance(records, dict) else list(records)
+    records = [records] if isinstance(records, dict) else list(records)
+    if not records and size:  # pyuff skips a set it cannot finish: a cut file reads empty
+        raise ModelError(f"{field}: {path.name} is truncated or unreadable: {size} bytes "
+                         "but no complete UFF record")
+    return records
 
 
 def load_model(source: str | os.PathLike) -> Manipulator:

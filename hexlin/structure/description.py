@@ -43,15 +43,22 @@ import numpy as np
 
 from ..conventions import MOTIONS
 from ..description.op4 import read_op4
-from ..description.toml import read_toml
+from ..description.toml import check_npz_sizes, read_toml
 from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
 from .frf import FRFStructure, load_frf
 
 #: The kinds of structure this module reads.
 KINDS = ("rigid", "matrices", "modal", "frf")
-#: Largest structure (DOF) accepted.
-MAX_DOF = 20_000
+#: Largest structure (DOFs, or modes of a modal structure) accepted: the checks and the
+#: coupled eigenvalue problem cost O(n^3), about a minute at 4,000 DOFs on one core (an
+#: hour at 20,000), and 128 MB per matrix. A reduced FE model (Craig-Bampton) is far
+#: smaller.
+MAX_DOF = 4_000
+#: Largest array read from a structure's ``.npz`` (entries): a square matrix of
+#: :data:`MAX_DOF`, checked from the array headers before anything is read or inflated
+#: (a 200-byte compressed member may declare 20,000 x 20,000).
+MAX_NPZ_ENTRIES = MAX_DOF ** 2
 #: The names of M, K and C looked for in a matrices file (``.npz`` or ``.op4``) without
 #: ``[structure.matrix_names]``, in this order: hexlin's own, then Nastran's a-set
 #: (``MAA``, ``KAA``, damping ``BAA``) and modal (``MHH``, ``KHH``, ``BHH``) matrices.
@@ -338,7 +345,8 @@ def _square(value, key: str) -> np.ndarray:
         raise ModelError(f"structure.{key}: must be a square matrix, got shape "
                          f"{_shape(a)}")
     if a.shape[0] > MAX_DOF:
-        raise ModelError(f"structure.{key}: {a.shape[0]} DOFs, more than {MAX_DOF}")
+        raise ModelError(f"structure.{key}: {a.shape[0]} DOFs, more than the {MAX_DOF} "
+                         "accepted")
     if not np.all(np.isfinite(a)):
         raise ModelError(f"structure.{key}: has non-finite entries")
     return a
@@ -567,6 +575,9 @@ def modal(frequencies_hz, modal_damping=0.0, interface=None, joints=None, output
         raise ModelError("structure.frequencies_hz: must be finite frequencies >= 0 Hz, one a "
                          "mode")
     nm = w.size
+    if nm > MAX_DOF:
+        raise ModelError(f"structure.frequencies_hz: {nm} modes, more than the {MAX_DOF} "
+                         "accepted")
     if np.ndim(modal_damping) == 0:
         zeta = np.full(nm, _number(modal_damping, "structure.modal_damping"))
     else:
@@ -728,6 +739,7 @@ def _file(value, folder, suffixes) -> Path:
 
 def _npz(value, folder, keys=None) -> dict:
     path = value if isinstance(value, Path) else _file(value, folder, (".npz",))
+    check_npz_sizes(path, "structure.file", MAX_NPZ_ENTRIES)
     try:
         with np.load(path, allow_pickle=False) as data:
             return {k: np.array(data[k]) for k in data.files if keys is None or k in keys}

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..description.toml import read_uff
+from ..description.toml import check_npz_sizes, read_uff
 from ..description.uff import UFF_FREQUENCY, check_abscissa, si_label
 from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
@@ -44,6 +44,12 @@ QUANTITIES = ("receptance", "mobility", "accelerance")
 #: The UFF ordinate data type of each quantity.
 _UFF_QUANTITY = {UFF_DISPLACEMENT: "receptance", UFF_VELOCITY: "mobility",
                  UFF_ACCELERATION: "accelerance"}
+
+
+#: Largest array of an FRF ``.npz`` (entries): 2^24 complex receptances (268 MB), e.g.
+#: 4096 frequencies x 64 x 64 DOFs; the array headers are checked before anything is
+#: read, so a small compressed file cannot declare gigabytes.
+MAX_FRF_ENTRIES = 2 ** 24
 
 
 @dataclass(frozen=True, eq=False)
@@ -430,6 +436,7 @@ def load_frf(table, folder, name) -> FRFStructure:
     elif suffix == ".npz":
         if not path.is_file():
             raise ModelError(f"structure.file: {shown(os.fspath(path))} does not exist")
+        check_npz_sizes(path, "structure.file", MAX_FRF_ENTRIES)
         try:
             with np.load(path, allow_pickle=False) as data:
                 if "frequency_hz" not in data.files or "receptance" not in data.files:
