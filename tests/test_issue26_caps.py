@@ -159,3 +159,205 @@ def test_npz_header_declaring_a_huge_matrix_is_refused_before_reading(tmp_path):
                                          r"5000, 25000000 entries, more than the 16000000 "
                                          r"accepted$"):
         load_structure(tmp_path / "s.toml")
+
+
+# ---------------------------------------------------------------------------------
+# item 25: design studies
+# ---------------------------------------------------------------------------------
+
+STUDY = """
+model = "hexapod2"
+[parameters]
+"hexapod.gamma" = [0.9, 1.9]
+[search]
+method = "sobol"
+budget = 64
+chunk_size = 64
+[[objectives]]
+metric = "isotropy"
+"""
+
+
+def study_file(tmp_path, text):
+    path = tmp_path / "study.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("edit, message", [
+    (("budget = 64", "budget = 1000000000"),
+     r"^search\.budget: 1000000000 is more than the 10000000 accepted$"),
+    (("chunk_size = 64", "chunk_size = 1000000"),
+     r"^search\.chunk_size: 1000000 is more than the 200000 accepted$"),
+    (('method = "sobol"', 'method = "grid"\npoints = 100000'),
+     r"^search\.points: 100000 is more than the 10000 accepted$"),
+    (('method = "sobol"', 'method = "nsga2"\npopulation = 1000000'),
+     r"^search\.population: 1000000 is more than the 100000 accepted$"),
+    (("[[objectives]]", "[output]\nbest = 100000\n[[objectives]]"),
+     r"^output\.best: 100000 is more than the 100 accepted$"),
+    (("[[objectives]]", "[metrics]\nband_hz = [1.0, 10.0, 100000000]\n[[objectives]]"),
+     r"^metrics\.band_hz: 100000000 points, more than the 10000 accepted$"),
+    (('"hexapod.gamma" = [0.9, 1.9]',
+      '"hexapod.gamma" = [0.9, 1.9]\n"hexapod.beta" = [0.1, 0.5]\n"strut.k" = [1e3, 1e5]'),
+     None),
+])
+def test_study_sizes_are_capped(tmp_path, edit, message):
+    from hexlin.design.study import load_study
+
+    text = STUDY.replace(*edit)
+    if message is None:  # a grid of 3 ranges at 1000 points: 1e9 designs
+        text = text.replace('method = "sobol"', 'method = "grid"\npoints = 1000')
+        text = text.replace("budget = 64\n", "")
+        message = (r"^search\.points: the grid has 1000000000 designs, more than the 10000000 "
+                   r"accepted")
+    with pytest.raises(ModelError, match=message):
+        load_study(study_file(tmp_path, text))
+
+
+def test_study_storage_is_checked_against_the_free_disk_space(tmp_path, monkeypatch):
+    import shutil
+
+    from hexlin.design import study as study_module
+
+    study = study_module.load_study(study_file(tmp_path, STUDY.replace(
+        "budget = 64", "budget = 10000000")))
+    need = study_module.storage_estimate(study)
+    assert 2 * 300 * 10_000_000 < need < 2 * 600 * 10_000_000  # about 400 bytes a row, twice
+    usage = shutil.disk_usage(tmp_path)
+    monkeypatch.setattr(shutil, "disk_usage",
+                        lambda path: usage._replace(free=71 * 10 ** 9 // 100))
+    with pytest.raises(ModelError, match=r"^search\.budget: 10000000 designs need about \S+ GB "
+                                         r"for chunks/ and results\.parquet in '.*out', but "
+                                         r"only 0\.71 GB are free there"):
+        study_module.check_storage(study, tmp_path / "new" / "out")
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: usage._replace(free=10 * need))
+    study_module.check_storage(study, tmp_path / "out")
+
+
+def test_chunk_bounds_is_lazy():
+    from hexlin.design.core import chunk_bounds
+
+    import inspect
+
+    assert inspect.isgenerator(chunk_bounds(10, 3))
+    assert next(chunk_bounds(10 ** 15, 1)) == (0, 1)  # a list would not fit in memory
+    assert list(chunk_bounds(5, 2)) == [(0, 2), (2, 4), (4, 5)]
+
+
+def test_workers_are_capped_at_a_multiple_of_the_cpus(monkeypatch):
+    import concurrent.futures
+    import os
+
+    from hexlin.design import core
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    assert core.check_workers(8) == 8
+    with pytest.raises(ModelError, match=r"^--workers: 42 is more than the 8 accepted "
+                                         r"\(4 per CPU, 2 CPUs\)$"):
+        core.check_workers(42)
+    executor = concurrent.futures.ProcessPoolExecutor(42)
+    try:
+        with pytest.raises(ModelError, match=r"^--workers: 42 is more than the 8 accepted"):
+            core.evaluate("hexapod2", {"payload.mass": [1.0, 2.0]}, executor=executor,
+                          chunk_size=1)
+        assert not executor._processes  # refused before any process started
+    finally:
+        executor.shutdown()
+
+
+# ---------------------------------------------------------------------------------
+# items 29 and 30: designs that overflow
+# ---------------------------------------------------------------------------------
+
+def test_an_overflowing_design_with_a_band_metric_leaves_the_rest_of_the_chunk():
+    from hexlin.design import evaluate
+
+    alone = evaluate("hexapod2", {"strut.c": [1.0]}, metrics=["cross_peak_db"])
+    t = evaluate("hexapod2", {"strut.c": [1.0, 1e308]}, metrics=["cross_peak_db"])
+    assert t["valid"].tolist() == [True, False]
+    assert t["reason"][1].startswith("C: the damping matrix overflows")
+    for name in alone.columns:
+        if name not in ("reason",):
+            np.testing.assert_array_equal(t[name][:1], alone[name], err_msg=name)
+
+
+def test_a_design_whose_metrics_are_not_finite_is_not_valid():
+    from hexlin.design import evaluate
+
+    t = evaluate("hexapod2", {"payload.mass": [1.0, 1e20, 1e300]}, metrics=["cross_peak_db"])
+    assert t["valid"][0] and t["valid"][1]
+    assert t["f1_hz"][1] == pytest.approx(1.368e-9, rel=1e-3)  # as linearize
+    assert not t["valid"][2] and t["reason"][2].startswith("metrics: f1_hz = 0.0 (not finite")
+    for name in t.columns:
+        if t[name].dtype != object and name != "valid":
+            assert np.all(np.isfinite(t[name][t["valid"]])), name
+
+
+def test_evaluation_hz_is_capped():
+    from hexlin.design import evaluate
+
+    with pytest.raises(ModelError, match=r"^evaluation_hz: must be a frequency > 0 Hz and at "
+                                         r"most 1e\+150 Hz, got 1e\+300$"):
+        evaluate("hexapod2", {"payload.mass": [1.0]}, metrics=["H_at_db"], evaluation_hz=1e300)
+    t = evaluate("hexapod2", {"payload.mass": [1.0]}, metrics=["H_at_db"], evaluation_hz=1e150)
+    assert np.all(np.isfinite(t["H11_at_db"][t["valid"]]))
+
+
+@pytest.mark.parametrize("address", ["ucx://127.0.0.1:8786", "tls://127.0.0.1:8786",
+                                     "127.0.0.1:8786"])
+def test_unsupported_scheduler_schemes_are_one_line(address):
+    from hexlin.design.core import connect_scheduler
+
+    with pytest.raises(ModelError, match=r"^--scheduler: unsupported address .*; valid: "
+                                         r"tcp://host:port$"):
+        connect_scheduler(address)
+
+
+def test_a_silent_scheduler_times_out():
+    """A peer that accepts the connection and never answers: refused after the timeout
+    (distributed.Client waited forever for the handshake)."""
+    pytest.importorskip("distributed")
+    import socket
+    import threading
+    import time
+
+    from hexlin.design.core import connect_scheduler
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(4)
+    held = []
+    threading.Thread(target=lambda: held.append(server.accept()), daemon=True).start()
+    start = time.monotonic()
+    try:
+        with pytest.raises(ModelError, match=r"^--scheduler: 'tcp://127\.0\.0\.1:\d+' did not "
+                                             r"answer within 1 s"):
+            connect_scheduler(f"tcp://127.0.0.1:{server.getsockname()[1]}", timeout=1.0)
+    finally:
+        server.close()
+        for conn, _ in held:
+            conn.close()
+    assert time.monotonic() - start < 30
+
+
+# ---------------------------------------------------------------------------------
+# item 29: structures
+# ---------------------------------------------------------------------------------
+
+def test_rayleigh_damping_with_m_and_k_of_different_sizes_is_one_line():
+    from hexlin.structure import matrices
+
+    with pytest.raises(ModelError, match=r"^structure\.K: must be 7 x 7 like M, got 8 x 8$"):
+        matrices(np.eye(7), np.eye(8), rayleigh=[0.1, 1e-4], interface=range(6))
+
+
+def test_an_overflowing_residual_is_refused_naming_it():
+    from hexlin.structure import modal
+    from hexlin.structure.examples import panel_modal
+
+    m = panel_modal(12, residual=True)
+    with pytest.raises(ModelError, match=r"^structure\.residual: an entry of 1e\+300 is more "
+                                         r"than the 1e\+100 accepted"):
+        modal(np.sqrt(np.diag(m.K)) / (2 * np.pi), 0.01,
+              joints=m.shapes["joints"].reshape(6, 6, -1), outputs=m.shapes["outputs"],
+              residual=1e300 * np.eye(len(m.residual)))

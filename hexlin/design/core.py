@@ -41,7 +41,47 @@ def _exact_row(base: DesignBase, row: dict, options: MetricOptions) -> tuple:
     cols = compute(batch, options)
     if not all(np.isfinite(cols[f"f{i}_hz"][0]) or i > n for i in range(1, 7)):
         return None, "modes: non-finite natural frequencies"
+    bad = non_finite_metrics(cols, options, n)
+    if bad[0]:
+        return None, bad[0]
     return cols, ""
+
+
+def non_finite_metrics(columns: dict, options: MetricOptions, n_modes: int) -> np.ndarray:
+    """Per design, why its built-in metrics cannot be trusted ("" where they can).
+
+    A natural frequency (of the ``n_modes`` a design has) that is not finite and > 0, or
+    another built-in metric that is not finite (an isotropy of inf, a response that
+    overflowed at ``evaluation_hz``), makes the design invalid: its numbers would rank
+    it. User metrics may be NaN on purpose and are not judged.
+
+    Parameters
+    ----------
+    columns : dict
+        Metric columns, arrays (N,).
+    options : MetricOptions
+    n_modes : int
+        Natural frequencies per design (columns ``f{n_modes + 1}_hz`` on are NaN).
+
+    Returns
+    -------
+    ndarray of object, shape (N,)
+    """
+    user = {name for name, _ in options.user}
+    N = len(next(iter(columns.values())))
+    reason = np.full(N, "", dtype=object)
+    for name in options.columns:
+        if name in user or (name.startswith("f") and name.endswith("_hz")
+                            and int(name[1:-3]) > n_modes):
+            continue
+        v = np.asarray(columns[name], dtype=float)
+        bad = ~np.isfinite(v) | ((v <= 0) if name.endswith("_hz") else False)
+        for i in np.flatnonzero(bad & (reason == "")):
+            reason[i] = (f"metrics: {name} = {float(v[i])!r} (not finite"
+                         + (" and > 0" if name.endswith("_hz") else "")
+                         + "): the model overflows or underflows double precision; check "
+                           "the parameters for extreme values")
+    return reason
 
 
 def evaluate_chunk(base: DesignBase, params: Mapping, options: MetricOptions) -> dict:
@@ -75,19 +115,24 @@ def evaluate_chunk(base: DesignBase, params: Mapping, options: MetricOptions) ->
         a = assemble(base, params, joint_moments=options.joint_moments)
         bad = a["bad"].copy()
         M, K = a["M"], a["K"]
-        bad |= ~(np.all(np.isfinite(M), axis=(1, 2)) & np.all(np.isfinite(K), axis=(1, 2)))
+        for key in ("M", "K", "C", "B", "Wq", "Wv", "Wa"):  # C too: eig of the band metrics
+            bad |= ~np.all(np.isfinite(a[key]), axis=(1, 2))
         M[bad] = np.eye(M.shape[1])
         K[bad] = np.eye(K.shape[1])
         bad |= unconstrained(K, a["coordinates"], a["length"])
         K[bad] = np.eye(K.shape[1])
         freq, limit = modes_hf(M, K, a["B"], a["Wa"])
-        bad |= ~(np.all(np.isfinite(freq), axis=1) & np.all(np.isfinite(limit), axis=(1, 2)))
+        # a frequency of 0 from a stiffness that vanishes against the mass in round-off
+        # (payload.mass = 1e20): the exact path gives it (1.4e-9 Hz)
+        bad |= ~(np.all(np.isfinite(freq) & (freq > 0), axis=1)
+                 & np.all(np.isfinite(limit), axis=(1, 2)))
         n = freq.shape[1]
         f6 = np.full((N, 6), np.nan)
         f6[:, :n] = freq[:, :6]
         batch = Batch(params, ~bad, a["coordinates"], M, a["C"], K, a["B"], a["Wq"], a["Wv"],
                       a["Wa"], f6, limit, a["strut_mass"])
         cols = compute(batch, options)
+        bad |= non_finite_metrics(cols, options, n) != ""  # to the exact path, for its reason
         good = ~bad
         for c in columns:
             out[c][good] = cols[c][good]
@@ -136,8 +181,10 @@ def ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def chunk_bounds(n: int, chunk_size: int) -> list:
-    """``[(start, stop), ...]`` covering ``range(n)`` in chunks of ``chunk_size``.
+def chunk_bounds(n: int, chunk_size: int):
+    """``(start, stop)`` pairs covering ``range(n)`` in chunks of ``chunk_size``, lazily.
+
+    A generator: a study of many designs in small chunks never holds the list.
 
     Parameters
     ----------
@@ -146,11 +193,109 @@ def chunk_bounds(n: int, chunk_size: int) -> list:
     chunk_size : int
         Designs per chunk, >= 1.
 
+    Yields
+    ------
+    tuple of int
+    """
+    for s in range(0, n, chunk_size):
+        yield s, min(s + chunk_size, n)
+
+
+#: Most local worker processes per CPU (``--workers``): the chunks are CPU-bound, so more
+#: processes than cores only add memory (42 processes on 2 cores in a field trial).
+MAX_WORKERS_PER_CPU = 4
+#: The dask.distributed address schemes hexlin connects to (``--scheduler``): ``tls://``
+#: needs certificates hexlin has no options for, ``ucx://`` the ucx-py package.
+SCHEDULER_SCHEMES = ("tcp",)
+
+
+def max_workers() -> int:
+    """The most local worker processes accepted: ``MAX_WORKERS_PER_CPU * os.cpu_count()``."""
+    import os
+    return MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
+
+
+def check_workers(workers, field: str = "--workers") -> int:
+    """Validate a number of local worker processes, 1 to :func:`max_workers`.
+
+    Parameters
+    ----------
+    workers : int
+    field : str
+        Name in the message.
+
     Returns
     -------
-    list of tuple
+    int
+
+    Raises
+    ------
+    ModelError
+        ``--workers: 42 is more than the 8 accepted (4 per CPU, 2 CPUs)``.
     """
-    return [(s, min(s + chunk_size, n)) for s in range(0, n, chunk_size)]
+    import os
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ModelError(f"{field}: must be an integer >= 1, got {workers!r}")
+    if workers > max_workers():
+        raise ModelError(f"{field}: {workers} is more than the {max_workers()} accepted "
+                         f"({MAX_WORKERS_PER_CPU} per CPU, {os.cpu_count() or 1} CPUs)")
+    return workers
+
+
+def connect_scheduler(address: str, timeout: float = 20.0):
+    """A ``distributed.Client`` of the scheduler at ``address``, within ``timeout``.
+
+    The scheme is checked first (one of :data:`SCHEDULER_SCHEMES`). distributed applies
+    the client's timeout to the TCP connection but not to the handshake read after it,
+    so a peer that accepts and stays silent would hang the client forever: the
+    handshake is done once here under ``timeout`` before the client is made.
+    distributed has no setting bounding the size of a frame a peer announces: a
+    hostile scheduler asking for 4 EiB gets a MemoryError, reported here in one line
+    for the handshake; later frames are as trusted as the scheduler itself.
+
+    Parameters
+    ----------
+    address : str
+        ``tcp://host:port``.
+    timeout : float
+        Seconds for the connection and handshake, then for the client.
+
+    Returns
+    -------
+    distributed.Client
+
+    Raises
+    ------
+    ModelError
+        One line naming ``--scheduler`` and the address.
+    """
+    import asyncio
+
+    from ..errors import shown
+    scheme, sep, rest = address.partition("://")
+    if not sep or scheme not in SCHEDULER_SCHEMES or not rest:
+        raise ModelError(f"--scheduler: unsupported address {shown(address)}; valid: "
+                         + ", ".join(f"{x}://host:port" for x in SCHEDULER_SCHEMES))
+    try:
+        import distributed
+        from distributed.comm import connect
+    except ImportError:
+        raise ModelError('--scheduler: dask.distributed is not installed: '
+                         'pip install "hexlin[dask]"') from None
+
+    async def handshake():
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        await comm.close()
+
+    try:
+        asyncio.run(handshake())
+        return distributed.Client(address, timeout=timeout)
+    except (asyncio.TimeoutError, TimeoutError):
+        raise ModelError(f"--scheduler: {shown(address)} did not answer within {timeout:g} s "
+                         "(is it a dask scheduler?)") from None
+    except (OSError, ValueError, TypeError, MemoryError, OverflowError) as error:
+        raise ModelError(f"--scheduler: cannot connect to {shown(address)}: "
+                         f"{type(error).__name__}: {str(error)[:200]}") from None
 
 
 def run_chunks(base, jobs, options, executor=None, on_result=None, max_pending=None):
@@ -177,6 +322,9 @@ def run_chunks(base, jobs, options, executor=None, on_result=None, max_pending=N
         for key, params in jobs:
             on_result(key, params, evaluate_chunk(base, params, options))
         return
+    local = getattr(executor, "_max_workers", None)
+    if isinstance(local, int) and hasattr(executor, "_processes"):  # before any is started
+        check_workers(local)
     if max_pending is None:
         workers = getattr(executor, "_max_workers", None)
         if workers is None and hasattr(executor, "nthreads"):
@@ -266,7 +414,7 @@ def evaluate(model, parameters, metrics=None, bc=None, executor=None, *,
         params = {}
     n = len(next(iter(params_bc.values())))
     bounds = chunk_bounds(n, chunk_size)
-    parts = [None] * len(bounds)
+    parts = [None] * -(-n // chunk_size)
     done = [0]
 
     def collect(key, p, columns):

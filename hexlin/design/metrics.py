@@ -36,8 +36,8 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from ..errors import ModelError
-from ..conventions import magnitude_db
+from ..errors import ModelError, shown
+from ..conventions import MAX_FREQUENCY_HZ, magnitude_db
 from ..engines.base import MODAL_CONDITION_LIMIT
 
 
@@ -60,6 +60,9 @@ OPTIONAL_GROUPS = {
 METRICS = DEFAULT_METRICS + tuple(c for cols in OPTIONAL_GROUPS.values() for c in cols)
 
 DEFAULT_BAND_HZ = tuple(np.logspace(-1, 3, 200))
+#: Most frequencies of the band metrics: each costs every design of a chunk a 6 x 6
+#: transfer matrix (the default band has 200).
+MAX_BAND_POINTS = 10_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,12 +152,18 @@ def metric_options(metrics=None, evaluation_hz: float = 1000.0, band_hz=None,
     except (TypeError, ValueError):
         raise ModelError(f"evaluation_hz: must be a frequency > 0 Hz, got {evaluation_hz!r}") \
             from None
-    if not (np.isfinite(f_eval) and f_eval > 0):
-        raise ModelError(f"evaluation_hz: must be a finite frequency > 0 Hz, got {evaluation_hz!r}")
+    if not (np.isfinite(f_eval) and 0 < f_eval <= MAX_FREQUENCY_HZ):
+        raise ModelError(f"evaluation_hz: must be a frequency > 0 Hz and at most "
+                         f"{MAX_FREQUENCY_HZ:g} Hz, got {evaluation_hz!r}")
     band = DEFAULT_BAND_HZ if band_hz is None else tuple(np.atleast_1d(
         np.asarray(band_hz, dtype=float)).tolist())
-    if not band or not all(np.isfinite(band)) or min(band) <= 0:
-        raise ModelError(f"band_hz: must be finite frequencies > 0 Hz, got {band_hz!r}")
+    if len(band) > MAX_BAND_POINTS:
+        raise ModelError(f"band_hz: {len(band)} frequencies, more than the {MAX_BAND_POINTS} "
+                         "accepted")
+    if (not band or not all(np.isfinite(band)) or min(band) <= 0
+            or max(band) > MAX_FREQUENCY_HZ):
+        raise ModelError(f"band_hz: must be frequencies > 0 Hz and at most "
+                         f"{MAX_FREQUENCY_HZ:g} Hz, got {shown(band_hz)}")
     return MetricOptions(groups=tuple(groups), user=tuple(user), evaluation_hz=f_eval,
                          band_hz=band, joint_moments=bool(joint_moments))
 
@@ -240,11 +249,11 @@ class Batch:
             return np.array([m.transfer_matrix(f).H for m in self.models])
         poles, residues, D, ok = self._modal
         s = 2j * np.pi * f
-        out = np.empty((len(self), len(f), 6, 6), complex)
+        out = np.full((len(self), len(f), 6, 6), np.nan, complex)  # NaN on invalid rows
         if ok.any():
             w = 1.0 / (s[None, :, None] - poles[ok][:, None, :])
             out[ok] = (w @ residues[ok]).reshape(-1, len(f), 6, 6) + D[ok][:, None]
-        for k in np.flatnonzero(~ok):
+        for k in np.flatnonzero(~ok & self.valid):
             for j, sj in enumerate(s):
                 out[k, j] = self._solve_at(sj, slice(k, k + 1))[0]
         return out
@@ -260,10 +269,19 @@ class Batch:
         A[:, n:, :n], A[:, n:, n:] = -MK, -MC
         C1 = np.concatenate([self.Wq - self.Wa @ MK, self.Wv - self.Wa @ MC], axis=2)
         D = self.Wa @ MB
-        poles, V = np.linalg.eig(A)
+        # only valid rows whose A is finite: one overflowing design (or the placeholder of
+        # an invalid one) would make eig refuse the whole chunk
+        rows = np.asarray(self.valid, bool) & np.all(np.isfinite(A), axis=(1, 2))
+        if rows.all():
+            poles, V = np.linalg.eig(A)
+        else:
+            poles = np.zeros((N, 2 * n), complex)
+            V = np.broadcast_to(np.eye(2 * n, dtype=complex), (N, 2 * n, 2 * n)).copy()
+            if rows.any():
+                poles[rows], V[rows] = np.linalg.eig(A[rows])
         Vinv = np.linalg.inv(V)
         cond = np.abs(V).sum(axis=1).max(axis=1) * np.abs(Vinv).sum(axis=1).max(axis=1)
-        ok = np.isfinite(cond) & (cond < MODAL_CONDITION_LIMIT)
+        ok = rows & np.isfinite(cond) & (cond < MODAL_CONDITION_LIMIT)
         Bt = Vinv[:, :, n:] @ MB  # V^-1 [0; M^-1 B]
         CV = C1 @ V
         residues = (CV.transpose(0, 2, 1)[:, :, :, None] * Bt[:, :, None, :]).reshape(

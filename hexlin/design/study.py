@@ -30,7 +30,8 @@ from ..progress import Progress
 
 from .batch import DesignBase, build, check_parameter_names, design_base
 from .core import chunk_bounds, run_chunks
-from .metrics import METRICS, OPTIONAL_GROUPS, MetricOptions, metric_options
+from .metrics import (MAX_BAND_POINTS, METRICS, OPTIONAL_GROUPS, MetricOptions,
+                      metric_options)
 from .results import DesignTable, require
 
 if sys.version_info >= (3, 11):
@@ -45,6 +46,20 @@ SEARCH_KEYS = ("method", "budget", "seed", "chunk_size", "points", "population")
 CONSTRAINT = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<=|>=|<|>)\s*"
                         r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*$")
 PENALTY = 1e12
+
+#: Most designs of a study (``search.budget``, or the size of a grid): a design row takes
+#: about 440 bytes in ``chunks/`` and again in ``results.parquet``, so 10 million designs
+#: are about 9 GB on disk (a Sobol study of 1e9 designs would need 880 GB).
+MAX_DESIGNS = 10_000_000
+#: Most designs per chunk (``search.chunk_size``): a chunk's parameters and metrics are
+#: held in memory (and sent to a worker) whole, about 100 MB at this size.
+MAX_CHUNK_SIZE = 200_000
+#: Most points per range of a grid (``search.points``).
+MAX_GRID_POINTS = 10_000
+#: Most designs per generation of an optimiser (``search.population``).
+MAX_POPULATION = 100_000
+#: Most best designs written as model files and drawn in the figures (``output.best``).
+MAX_BEST = 100
 
 
 @dataclasses.dataclass(frozen=True)
@@ -161,9 +176,11 @@ class Study:
         return hashlib.sha256(self.text.encode()).hexdigest()
 
 
-def _integer(value, field, minimum=1):
+def _integer(value, field, minimum=1, maximum=None):
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ModelError(f"{field}: must be an integer >= {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise ModelError(f"{field}: {value} is more than the {maximum} accepted")
     return value
 
 
@@ -269,11 +286,14 @@ def load_study(path) -> Study:
     method = search.get("method", "sobol")
     if method not in SEARCHES:
         raise ModelError(f"search.method: must be one of {', '.join(SEARCHES)}, got {method!r}")
-    budget = _integer(search.get("budget", 1024), "search.budget")
+    budget = _integer(search.get("budget", 1024), "search.budget", maximum=MAX_DESIGNS)
     seed = _integer(search.get("seed", 0), "search.seed", minimum=0)
-    chunk_size = _integer(search.get("chunk_size", 20000), "search.chunk_size")
-    points = _integer(search.get("points", 11), "search.points", minimum=2)
-    population = _integer(search.get("population", 40), "search.population", minimum=4)
+    chunk_size = _integer(search.get("chunk_size", 20000), "search.chunk_size",
+                          maximum=MAX_CHUNK_SIZE)
+    points = _integer(search.get("points", 11), "search.points", minimum=2,
+                      maximum=MAX_GRID_POINTS)
+    population = _integer(search.get("population", 40), "search.population", minimum=4,
+                          maximum=MAX_POPULATION)
 
     objectives = []
     entries = data.get("objectives", [])
@@ -323,6 +343,9 @@ def load_study(path) -> Study:
         if (not isinstance(band, list) or len(band) != 3
                 or not isinstance(band[2], int) or band[2] < 2):
             raise ModelError(f"metrics.band_hz: must be [fmin, fmax, points], got {band!r}")
+        if band[2] > MAX_BAND_POINTS:
+            raise ModelError(f"metrics.band_hz: {band[2]} points, more than the "
+                             f"{MAX_BAND_POINTS} accepted")
         fmin, fmax = (_number(v, "metrics.band_hz") for v in band[:2])
         if not 0 < fmin < fmax:
             raise ModelError(f"metrics.band_hz: need 0 < fmin < fmax, got {band!r}")
@@ -343,9 +366,13 @@ def load_study(path) -> Study:
     output = data.get("output", {})
     if not isinstance(output, dict) or sorted(set(output) - {"best"}):
         raise ModelError(f"output: must be a table with best = N, got {output!r}")
-    best = _integer(output.get("best", 3), "output.best", minimum=0)
+    best = _integer(output.get("best", 3), "output.best", minimum=0, maximum=MAX_BEST)
     if method == "grid":
         size = grid_size(parameters, points)
+        if size > MAX_DESIGNS:
+            raise ModelError(f"search.points: the grid has {size} designs, more than the "
+                             f"{MAX_DESIGNS} accepted; lower search.points or give fewer "
+                             "values")
         if "budget" in search and size > budget:
             raise ModelError(f"search.budget: the grid has {size} designs, more than the "
                              f"budget {budget}; lower search.points or raise the budget")
@@ -357,6 +384,54 @@ def load_study(path) -> Study:
                  objectives=tuple(objectives), constraints=tuple(constraints), method=method,
                  budget=budget, seed=seed, chunk_size=chunk_size, points=points,
                  population=population, options=options, best=best, name=name)
+
+
+def storage_estimate(study: Study) -> int:
+    """Bytes a study's outputs take on disk, estimated before it runs.
+
+    Every design row holds its parameters and metrics as 8-byte numbers, ``valid`` and
+    ``reason`` (about 17 bytes when empty), once in ``chunks/`` and once in
+    ``results.parquet`` (Parquet's compression only lowers this).
+
+    Parameters
+    ----------
+    study : Study
+
+    Returns
+    -------
+    int
+    """
+    row = 8 * (len(study.parameters) + len(study.options.columns)) + 17
+    return 2 * row * study.budget
+
+
+def check_storage(study: Study, out) -> None:
+    """Refuse a study whose outputs (:func:`storage_estimate`) exceed the free disk space
+    of the output folder (or of its nearest existing parent).
+
+    Parameters
+    ----------
+    study : Study
+    out : path-like
+        The ``--out`` folder.
+
+    Raises
+    ------
+    ModelError
+        ``search.budget: 1000000000 designs need about 880 GB in ...; 71 GB free ...``.
+    """
+    import shutil
+
+    folder = Path(out).absolute()
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    free = shutil.disk_usage(folder).free
+    need = storage_estimate(study)
+    if need > free:
+        raise ModelError(f"search.budget: {study.budget} designs need about "
+                         f"{need / 1e9:.3g} GB for chunks/ and results.parquet in "
+                         f"{str(out)!r}, but only {free / 1e9:.3g} GB are free there; lower "
+                         "search.budget or choose another --out")
 
 
 def grid_size(parameters, points: int) -> int:
@@ -1095,6 +1170,8 @@ def read_results(path) -> DesignTable:
     return DesignTable.from_arrow(pq.read_table(path))
 
 
-__all__ = ["SEARCHES", "ChunkStore", "Parameter", "Study", "choose_best",
+__all__ = ["MAX_BEST", "MAX_CHUNK_SIZE", "MAX_DESIGNS", "MAX_GRID_POINTS", "MAX_POPULATION",
+           "SEARCHES", "ChunkStore", "Parameter", "Study", "check_storage", "choose_best",
            "feasible", "grid_size", "hypervolume_2d", "load_study", "model_toml",
-           "objective_matrix", "pareto_mask", "read_results", "run_study", "sample_chunks"]
+           "objective_matrix", "pareto_mask", "read_results", "run_study", "sample_chunks",
+           "storage_estimate"]

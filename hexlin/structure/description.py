@@ -55,6 +55,10 @@ KINDS = ("rigid", "matrices", "modal", "frf")
 #: hour at 20,000), and 128 MB per matrix. A reduced FE model (Craig-Bampton) is far
 #: smaller.
 MAX_DOF = 4_000
+#: Largest entry of a modal structure's residual flexibility (m/N, rad/(N m)): a
+#: physical one is below 1e-3; from about 1e200 the coupled descriptor pencil overflows
+#: (``ggev did not converge``).
+MAX_RESIDUAL = 1e100
 #: Largest array read from a structure's ``.npz`` (entries): a square matrix of
 #: :data:`MAX_DOF`, checked from the array headers before anything is read or inflated
 #: (a 200-byte compressed member may declare 20,000 x 20,000).
@@ -376,6 +380,10 @@ def _residual(value, rows: int) -> np.ndarray:
                          f"joint rows, then the output rows), got {_shape(R)}")
     if not np.all(np.isfinite(R)):
         raise ModelError("structure.residual: has non-finite entries")
+    if np.abs(R).max() > MAX_RESIDUAL:
+        raise ModelError(f"structure.residual: an entry of {np.abs(R).max():g} is more than the "
+                         f"{MAX_RESIDUAL:g} accepted (m/N, rad/(N m)); a DOF that compliant is "
+                         "free: leave it out")
     _symmetric(R, "residual")
     if not _definite(R, strict=False):
         raise ModelError("structure.residual: must be positive semi-definite (a static "
@@ -495,6 +503,9 @@ def matrices(M, K, C=None, modal_damping=None, rayleigh=None, interface=tuple(ra
     if len(given) > 1:
         raise ModelError(f"structure.{given[1]}: give one damping only (C, modal_damping or "
                          f"rayleigh), got {' and '.join(given)}")
+    if Ka.shape != Ma.shape:  # before C = alpha M + beta K would fail to broadcast
+        raise ModelError(f"structure.K: must be {Ma.shape[0]} x {Ma.shape[0]} like M, got "
+                         f"{_shape(Ka)}")
     if C is not None:
         Ca = C
     elif rayleigh is not None:
