@@ -20,10 +20,67 @@ except ImportError:  # pragma: no cover - Windows: renames are not locked
 from .errors import ModelError, shown
 
 
+#: Suffix of hexlin's temporary files: ``.<target name>.<pid>.<random>.partial``.
+PARTIAL_SUFFIX = ".partial"
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (POSIX; elsewhere always True: nothing is removed)."""
+    if os.name != "posix":  # pragma: no cover
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process: it exists
+        return True
+    return True
+
+
+def clean_stale_partials(path) -> list:
+    """Remove the temporary files of ``path`` left by a hexlin process that died.
+
+    Only names of hexlin's own pattern, ``.<name>.<pid>.<random>.partial`` beside
+    ``path``, whose process no longer exists (a SIGKILL leaves them; an error or an
+    interrupt removes its own).
+
+    Parameters
+    ----------
+    path : path-like
+        A target file.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files removed.
+    """
+    path = Path(path)
+    removed = []
+    prefix = f".{path.name}."
+    try:
+        names = os.listdir(path.parent)
+    except OSError:
+        return removed
+    for name in names:
+        if not (name.startswith(prefix) and name.endswith(PARTIAL_SUFFIX)):
+            continue
+        pid, dot, rest = name[len(prefix):-len(PARTIAL_SUFFIX)].partition(".")
+        if not (dot and rest and pid.isdigit()) or _alive(int(pid)):
+            continue
+        try:
+            os.unlink(path.parent / name)
+            removed.append(path.parent / name)
+        except OSError:
+            pass
+    return removed
+
+
 def _stage(path: Path, write) -> Path:
     """Write ``path``'s content to a new, uniquely named file beside it; return that name."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    clean_stale_partials(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=PARTIAL_SUFFIX,
+                               dir=path.parent)
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
@@ -130,6 +187,29 @@ def output_folder(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError(f"must name a folder, got {shown(text)} (write . for "
                                          "the current folder)")
+    return Path(text)
+
+
+def output_file(text: str) -> Path:
+    """An output file option of a command line (``-o``, ``--png``), as argparse's ``type``.
+
+    An empty name would fail only when the results are written ("cannot write"), after
+    the work; it is refused while the arguments are parsed, as is a name ending in a
+    path separator (a folder).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    import argparse
+
+    if not text.strip() or text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(f"must name a file, got {shown(text)}")
     return Path(text)
 
 

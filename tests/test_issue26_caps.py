@@ -361,3 +361,64 @@ def test_an_overflowing_residual_is_refused_naming_it():
         modal(np.sqrt(np.diag(m.K)) / (2 * np.pi), 0.01,
               joints=m.shapes["joints"].reshape(6, 6, -1), outputs=m.shapes["outputs"],
               residual=1e300 * np.eye(len(m.residual)))
+
+
+# ---------------------------------------------------------------------------------
+# item 30: command lines and files
+# ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("prog, argv, option", [
+    ("bode", ["hexapod2", "--fmin", "1_0"], "--fmin"),
+    ("bode", ["hexapod2", "--fmax", "inf"], "--fmax"),
+    ("bode", ["hexapod2", "--points", "1_0"], "--points"),
+    ("bode", ["hexapod2", "--points", "3.5"], "--points"),
+    ("budget", ["hexapod2", "--sources", "example:wheel_sources.toml", "--band", "1", "1_000"],
+     "--band"),
+    ("budget", ["hexapod2", "--sources", "example:wheel_sources.toml", "--points", "١٠"],
+     "--points"),
+])
+def test_numeric_options_are_ascii_decimal(tmp_path, capsys, prog, argv, option):
+    import importlib
+
+    main = importlib.import_module(f"hexlin.cli.{prog}").main
+    out = tmp_path / "out"
+    assert main(argv + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert err.startswith(f"hexlin.{prog}: error: argument {option}: must be "), err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("option", ["-o", "--png"])
+def test_plateau_empty_output_names_are_refused_at_parse_time(capsys, option):
+    from hexlin.cli.plateau import main
+
+    assert main(["bipod", option, ""]) == 2
+    err = capsys.readouterr().err
+    assert err == f"hexlin.plateau: error: argument {option.replace('-o', '-o/--output')}: must " \
+                  "name a file, got ''\n", err
+
+
+def test_stale_partial_files_of_a_dead_process_are_cleaned(tmp_path):
+    import subprocess
+    import sys
+
+    from hexlin.files import atomic_write, text_writer
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    stale = tmp_path / f".report.txt.{dead}.abc123.partial"
+    alive = tmp_path / f".report.txt.{os_getpid()}.def456.partial"  # a running writer's
+    other = tmp_path / f".notes.txt.{dead}.abc123.partial"  # another target's
+    foreign = tmp_path / ".report.txt.partial"  # not hexlin's pattern
+    for p in (stale, alive, other, foreign):
+        p.write_text("half")
+    atomic_write(tmp_path / "report.txt", text_writer("done"))
+    assert (tmp_path / "report.txt").read_text() == "done"
+    assert not stale.exists()
+    assert alive.exists() and other.exists() and foreign.exists()
+
+
+def os_getpid():
+    import os
+    return os.getpid()

@@ -46,11 +46,11 @@ def build_parser() -> common.Parser:
              "says); default: both without MODEL, model with one")
     parser.add_argument("--massless", action="store_true",
                         help="massless struts (m_t = m_b = I_t = I_b = 0) instead of real ones")
-    parser.add_argument("--fmin", type=float, default=0.1, help="lowest frequency, Hz "
-                        "(default 0.1)")
-    parser.add_argument("--fmax", type=float, default=1000.0, help="highest frequency, Hz "
-                        "(default 1000)")
-    parser.add_argument("--points", type=int, default=400,
+    parser.add_argument("--fmin", type=common.number_type(), default=0.1,
+                        help="lowest frequency, Hz (default 0.1)")
+    parser.add_argument("--fmax", type=common.number_type(), default=1000.0,
+                        help="highest frequency, Hz (default 1000)")
+    parser.add_argument("--points", type=common.number_type(integer=True), default=400,
                         help="number of log-spaced frequencies from fmin to fmax, both "
                              "included (default 400)")
     parser.add_argument(
@@ -73,7 +73,7 @@ def build_parser() -> common.Parser:
              "reaction couples; 'axial' is the paper's printed mu_r,G (moments of the axial "
              "forces only)")
     parser.add_argument(
-        "--validate", type=int, default=0, metavar="N",
+        "--validate", type=common.number_type(integer=True), default=0, metavar="N",
         help="also integrate the nonlinear equations (ramped sine, Sec. 5.1) at N "
              "log-spaced frequencies from fmin to fmax for every plotted entry; the points "
              "are drawn as markers, added to bode.json under 'validation' and written to "

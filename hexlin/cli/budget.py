@@ -45,11 +45,12 @@ def build_parser() -> common.Parser:
     parser.add_argument("--bc", choices=BC_CHOICES, default="model",
                         help="boundary condition of every link: pin-slider, pin-pin, both "
                              "(one result each) or model (as the model says; default)")
-    parser.add_argument("--band", nargs=2, type=float, metavar=("FMIN", "FMAX"),
+    parser.add_argument("--band", nargs=2, type=common.number_type(), metavar=("FMIN", "FMAX"),
                         default=list(DEFAULT_BAND_HZ),
                         help="band of the RMS values and of the analysis grid, Hz "
                              "(default 1 1000)")
-    parser.add_argument("--points", type=int, default=DEFAULT_POINTS,
+    parser.add_argument("--points", type=common.number_type(integer=True),
+                        default=DEFAULT_POINTS,
                         help=f"log-spaced grid points over the band (default {DEFAULT_POINTS})")
     parser.add_argument("--base", default=None, type=common.input_file, metavar="FILE",
                         help="a structure file (.toml, README 'The isolator on a structure') "

@@ -84,6 +84,40 @@ def input_file(text: str) -> str:
             + ", ".join(EXAMPLE_PREFIX + n for n in example_names())) from None
 
 
+def number_type(integer: bool = False):
+    """An argparse ``type`` for a numeric option, read as ASCII decimal notation.
+
+    Through :func:`hexlin.description.validate.parse_number`: ``float()`` and ``int()``
+    would also take ``1_0``, ``nan``, ``inf`` or non-ASCII digits.
+
+    Parameters
+    ----------
+    integer : bool
+        Return an ``int`` (the value must be a whole number, ``400`` or ``4e2``).
+
+    Returns
+    -------
+    callable
+        ``convert(text) -> float or int``, raising ``argparse.ArgumentTypeError``
+        (argparse puts ``argument <option>: `` in front).
+    """
+    from ..description.validate import parse_number
+
+    def convert(text: str):
+        try:
+            x = parse_number(text, "value")
+        except ModelError as error:
+            raise argparse.ArgumentTypeError(str(error).removeprefix("value: ")) from None
+        if integer:
+            if not x.is_integer():
+                raise argparse.ArgumentTypeError(f"must be an integer, got {shown(text)}")
+            return int(x)
+        return x
+
+    convert.__name__ = "integer" if integer else "number"  # argparse's "invalid X value"
+    return convert
+
+
 class _Version(argparse.Action):
     """``--version``: print ``hexlin X.Y.Z`` and stop (status 0) before anything else."""
 

@@ -44,7 +44,7 @@ from ..description.model import STRUT_FIELDS, Manipulator
 from ..description.validate import parse_number
 from ..engines import linearize
 from ..errors import ModelError, shown
-from ..files import atomic_write, atomic_write_all, figure_writer, text_writer
+from ..files import atomic_write, atomic_write_all, figure_writer, output_file, text_writer
 from ..plot import plain_text
 from ..symbolic import bipod
 from . import common
@@ -672,10 +672,10 @@ def _parser() -> common.Parser:
     parser.add_argument("--solve-zero", metavar="PARAM", default=None,
                         help="bipod: also solve for PARAM so that lambda = 0, the others "
                         "fixed; one of " + ", ".join(bipod.DESIGN_PARAMETERS))
-    parser.add_argument("--png", metavar="PATH", default=None,
+    parser.add_argument("--png", metavar="PATH", default=None, type=output_file,
                         help="bipod: write Fig. 3 (axial, shear, total and idealised TFs, dB "
                         "vs Hz, 0.1-1000 Hz) as a PNG, atomically")
-    parser.add_argument("-o", "--output", metavar="PATH", default=None,
+    parser.add_argument("-o", "--output", metavar="PATH", default=None, type=output_file,
                         help="write the report to PATH (atomically) instead of stdout")
     return parser
 

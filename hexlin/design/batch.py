@@ -19,24 +19,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from collections.abc import Mapping
 
 import numpy as np
 
 from ..errors import ModelError
 from ..description.geometry import PRESETS, TABLE3, hexapod_links, preset
-from ..description.toml import load_model, model_from_dict
+from ..description.toml import load_model, model_from_dict, read_toml
 from ..engines.base import LinearModel
 from ..symbolic import codegen
 from ..conventions import BOUNDARY_CONDITIONS, MOTIONS
 from ..description.model import (STRUT_FIELDS, Manipulator, Payload,
                           Strut, joint_from_dict)
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 HEXAPOD_KEYS = ("L", "r_t", "r_b", "beta", "gamma", "phi_t", "cm_below")
 JOINT_KEYS = ("axial", "shear", "bending", "torsion")
@@ -114,8 +108,7 @@ def design_base(model) -> DesignBase:
         m = load_model(model)
         if text in PRESETS:  # the bipod: explicit links
             return DesignBase(m, None, False, None)
-        with open(text, "rb") as stream:
-            data = tomllib.load(stream)
+        data = read_toml(text, "model")  # an input error is one line naming it, not OSError
     hexapod = dict(data["hexapod"]) if "hexapod" in data else None
     joint = dict(data["joint"]) if "joint" in data else None
     return DesignBase(m, hexapod, "reference_point" in data, joint)
