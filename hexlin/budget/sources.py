@@ -47,6 +47,18 @@ RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
 
 _COMMON_KEYS = ("kind", "name")
 
+#: Most sources in one file (each is analysed on every model and BC).
+MAX_SOURCES = 1000
+#: Most speeds of a wheel sweep (``speed_points`` or the length of ``speeds_rpm``).
+MAX_SPEEDS = 100_000
+#: Most lines of one source (``[h, C]`` entries of a wheel over its components, or
+#: ``[[sources.harmonics]]`` of a tonal source).
+MAX_LINES = 1000
+#: Most (speed, line) points of all wheels together, resonance crossings included: each
+#: costs about 300 bytes in memory and in ``budget.json``/``budget_lines.csv`` (so at most
+#: about 1 GB); unchecked, a 3.5 MB sources file asked for 1.89 TiB.
+MAX_LINE_POINTS = 2_000_000
+
 
 def transport(position) -> np.ndarray:
     """The 6x6 map from a wrench ``[F, T]`` at ``position`` to the wrench at the CM.
@@ -254,8 +266,14 @@ class BroadbandSource:
         """The CSD of the CM wrench on a grid, shape ``(n_f, 6, 6)``.
 
         Diagonal entries (PSDs) are interpolated log-log between rows (that is, the ASD
-        is; linearly next to a zero row), off-diagonal ones linearly in log f; each part
-        is zero outside its frequency range.
+        is; linearly next to a zero row). An off-diagonal entry is interpolated as its
+        coherence ``gamma_ab = |S_ab| / sqrt(S_aa S_bb)`` and its (unwrapped) phase
+        ``phi_ab``, each linearly in log f, and rebuilt as
+        ``gamma_ab e^{j phi_ab} sqrt(S_aa S_bb)`` from the interpolated diagonal: a
+        positive semi-definite pair of rows stays so in between (interpolating
+        ``S_ab`` itself linearly does not when the PSDs vary, since the geometric mean
+        of the diagonal falls below the arithmetic one). Each part is zero outside its
+        frequency range.
 
         Parameters
         ----------
@@ -265,18 +283,29 @@ class BroadbandSource:
         f = np.asarray(frequency_hz, dtype=float)
         out = np.zeros((len(f), 6, 6), dtype=complex)
         for fp, S in self.parts:
+            asd = np.zeros((len(f), 6))  # the interpolated sqrt(S_aa) of this part
+            row_asd = np.sqrt(np.clip(np.einsum("fii->fi", S).real, 0.0, None))
             for a in range(6):
-                for b in range(a, 6):
+                if np.any(row_asd[:, a]):
+                    asd[:, a] = loglog_interp(f, fp, row_asd[:, a])
+                    out[:, a, a] += asd[:, a] ** 2
+            for a in range(6):
+                for b in range(a + 1, 6):
                     column = S[:, a, b]
                     if not np.any(column):
                         continue
-                    if a == b:
-                        value = loglog_interp(f, fp, np.sqrt(column.real)) ** 2
-                    else:
-                        value = _loglin(f, fp, column.real) + 1j * _loglin(f, fp, column.imag)
+                    scale = row_asd[:, a] * row_asd[:, b]
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        gamma = np.where(scale > 0, np.abs(column) / np.where(
+                            scale > 0, scale, 1.0), 0.0)
+                    phase = np.unwrap(np.angle(column))
+                    value = (_loglin(f, fp, gamma) * np.exp(1j * _loglin(f, fp, phase))
+                             * (asd[:, a] * asd[:, b]))
                     out[:, a, b] += value
-                    if a != b:
-                        out[:, b, a] += np.conj(value)
+                    out[:, b, a] += np.conj(value)
+        if self.kind == "csd":  # 3 or more coherent inputs whose phases wrap apart
+            check_psd(f, out, f"source {shown(self.name)}: between the rows of "
+                                     f"{Path(self.file).name}")
         T = transport(self.position)
         return T @ out @ T.T
 
@@ -370,7 +399,10 @@ def sources_from_dict(data, base=".") -> list:
     if not isinstance(entries, list) or not entries:
         raise ModelError("sources: must be a non-empty array of tables ([[sources]]), got "
                          f"{shown(entries)}")
-    out, names = [], set()
+    if len(entries) > MAX_SOURCES:
+        raise ModelError(f"sources: {len(entries)} sources, more than the {MAX_SOURCES} "
+                         "accepted")
+    out, names, points = [], set(), 0
     for i, entry in enumerate(entries):
         where = f"sources[{i}]"
         if not isinstance(entry, dict):
@@ -387,7 +419,12 @@ def sources_from_dict(data, base=".") -> list:
                              "must be unique")
         names.add(name)
         reader = {"wheel": _wheel, "tonal": _tonal, "asd": _asd, "csd": _csd, "uff": _uff}
-        out.append(reader[kind](entry, where, name, Path(base)))
+        source = reader[kind](entry, where, name, Path(base))
+        if not isinstance(source, BroadbandSource):
+            speeds = len(source.speeds_rpm) if isinstance(source, WheelSource) else 1
+            check_line_points(where, speeds, len(source.lines), points)
+            points += speeds * len(source.lines)
+        out.append(source)
     return out
 
 
@@ -395,10 +432,39 @@ def _position(entry, where):
     return vector(entry.get("position", [0.0, 0.0, 0.0]), f"{where}.position")
 
 
+def check_line_points(where: str, speeds: int, lines: int, used: int = 0) -> None:
+    """Refuse more than :data:`MAX_LINES` lines or :data:`MAX_LINE_POINTS` points.
+
+    Parameters
+    ----------
+    where : str
+        The source, for the message (``sources[0]``).
+    speeds, lines : int
+        Speeds of the sweep (1 for a tonal source) and lines of the source.
+    used : int
+        Points of the sources before it.
+
+    Raises
+    ------
+    ModelError
+    """
+    if lines > MAX_LINES:
+        raise ModelError(f"{where}: {lines} lines (harmonics), more than the {MAX_LINES} "
+                         "accepted per source")
+    if used + speeds * lines > MAX_LINE_POINTS:
+        raise ModelError(f"{where}: {speeds} speeds x {lines} lines"
+                         + (f" (plus {used} points of the sources before it)" if used else "")
+                         + f" is more than the {MAX_LINE_POINTS} (speed, line) points "
+                         "accepted; use fewer speed_points or harmonics")
+
+
 def _coefficients(value, where):
     if not isinstance(value, list):
         raise ModelError(f"{where}: must be a list of [harmonic, coefficient] pairs, got "
                          f"{shown(value)}")
+    if len(value) > MAX_LINES:
+        raise ModelError(f"{where}: {len(value)} harmonics, more than the {MAX_LINES} "
+                         "accepted per source")
     pairs = []
     for j, pair in enumerate(value):
         if not isinstance(pair, list) or len(pair) != 2:
@@ -428,6 +494,9 @@ def _wheel(entry, where, name, base):
         if not isinstance(value, list) or not value:
             raise ModelError(f"{where}.speeds_rpm: must be a non-empty list of speeds (rpm), "
                              f"got {shown(value)}")
+        if len(value) > MAX_SPEEDS:
+            raise ModelError(f"{where}.speeds_rpm: {len(value)} speeds, more than the "
+                             f"{MAX_SPEEDS} accepted")
         speeds = np.array([number(s, f"{where}.speeds_rpm[{j}]", minimum=0.0)
                            for j, s in enumerate(value)])
     else:
@@ -440,9 +509,10 @@ def _wheel(entry, where, name, base):
         lo = number(value[0], f"{where}.speed_rpm[0]", minimum=0.0)
         hi = number(value[1], f"{where}.speed_rpm[1]", minimum=lo)
         points = entry.get("speed_points", 200)
-        if isinstance(points, bool) or not isinstance(points, int) or not 1 <= points <= 100_000:
-            raise ModelError(f"{where}.speed_points: must be an integer from 1 to 100000, got "
-                             f"{shown(points)}")
+        if (isinstance(points, bool) or not isinstance(points, int)
+                or not 1 <= points <= MAX_SPEEDS):
+            raise ModelError(f"{where}.speed_points: must be an integer from 1 to {MAX_SPEEDS}, "
+                             f"got {shown(points)}")
         speeds = np.linspace(lo, hi, points)
     unit = entry.get("coefficient_speed_unit", "rad/s")
     if unit not in SPEED_UNITS:
@@ -466,6 +536,7 @@ def _wheel(entry, where, name, base):
     if not lines:
         raise ModelError(f"{where}: no harmonics; give at least one of "
                          + ", ".join(WHEEL_COMPONENTS))
+    check_line_points(where, len(speeds), len(lines))
     return WheelSource(name=name, position=position, axis=a, speeds_rpm=speeds,
                        lines=tuple(lines))
 
@@ -480,6 +551,7 @@ def _tonal(entry, where, name, base):
     if not isinstance(harmonics, list) or not harmonics:
         raise ModelError(f"{where}.harmonics: must be a non-empty array of tables "
                          f"([[sources.harmonics]]), got {shown(harmonics)}")
+    check_line_points(where, 1, len(harmonics))
     lines = []
     for j, item in enumerate(harmonics):
         w = f"{where}.harmonics[{j}]"
@@ -505,6 +577,9 @@ def _file(entry, where, base, suffixes=(".csv",), what="a spectrum CSV"):
 
 #: Largest spectrum CSV read (bytes).
 MAX_SPECTRUM_BYTES = 256 * 2 ** 20
+#: Most rows of a spectrum (CSV or UFF record): a source holds a 6 x 6 complex CSD per
+#: row (576 bytes, so 150 MB at this cap); an FFT-based PSD has a few thousand lines.
+MAX_SPECTRUM_ROWS = 2 ** 18
 
 
 def _read_csv(path, where):
@@ -521,6 +596,9 @@ def _read_csv(path, where):
     if len(set(header)) != len(header):
         raise ModelError(f"{where}.file: {path.name}: repeated column names in the header")
     body = rows[1:]
+    if len(body) > MAX_SPECTRUM_ROWS:
+        raise ModelError(f"{where}.file: {path.name}: {len(body)} data rows, more than the "
+                         f"{MAX_SPECTRUM_ROWS} accepted")
     if len(body) < 2:
         raise ModelError(f"{where}.file: {path.name}: need at least 2 data rows, got {len(body)}")
     table = np.empty((len(body), len(header)))
@@ -606,8 +684,51 @@ def _csd(entry, where, name, base):
     if not any(f"{w}.{w}" in header for w in WRENCH):
         raise ModelError(f"{where}.file: {path.name}: missing column: need frequency_hz and "
                          "at least one diagonal PSD column such as Fx.Fx")
+    check_psd(f, S, f"{where}.file: {path.name}")
     return BroadbandSource(name=name, kind="csd", parts=((f, S),),
                            position=_position(entry, where), file=str(path))
+
+
+#: Relative tolerance of the positive semi-definiteness check of a CSD: an eigenvalue
+#: below ``-PSD_RTOL`` times the largest one at that frequency is refused (a table written
+#: from ``a a^H`` in 16 digits has eigenvalues of about -1e-16 times the largest).
+PSD_RTOL = 1e-12
+
+
+def check_psd(frequency_hz, S, where: str) -> None:
+    """Refuse a CSD that is not positive semi-definite at some frequency.
+
+    Parameters
+    ----------
+    frequency_hz : ndarray, shape (n,)
+    S : ndarray, shape (n, 6, 6)
+        Hermitian CSDs.
+    where : str
+        Field for the message (``sources[0].file: csd.csv``).
+
+    Raises
+    ------
+    ModelError
+        Naming the first bad frequency and the pair of inputs: the 2 x 2 minor
+        ``S_aa S_bb - |S_ab|^2`` most negative there, or else the two largest
+        components of the eigenvector of the negative eigenvalue.
+    """
+    w, V = np.linalg.eigh(S)
+    bad = w[:, 0] < -PSD_RTOL * np.maximum(w[:, -1], 0.0)
+    if not np.any(bad):
+        return
+    i = int(np.argmax(bad))
+    d = S[i].diagonal().real
+    minor = np.outer(d, d) - np.abs(S[i]) ** 2
+    np.fill_diagonal(minor, np.inf)
+    a, b = np.unravel_index(int(np.argmin(minor)), minor.shape)
+    if not minor[a, b] < -PSD_RTOL * max(d.max(), 0.0) ** 2:
+        a, b = np.sort(np.argsort(np.abs(V[i, :, 0]))[-2:])
+    a, b = sorted((int(a), int(b)))
+    raise ModelError(f"{where}: the CSD is not positive semi-definite at "
+                     f"{frequency_hz[i]:g} Hz (smallest eigenvalue {w[i, 0]:.3g}, largest "
+                     f"{w[i, -1]:.3g}), between inputs {WRENCH[a]} and {WRENCH[b]}: a CSD "
+                     "needs |S_ab|^2 <= S_aa S_bb (coherence <= 1) and all eigenvalues >= 0")
 
 
 #: UFF 58 response directions (rsp_dir, sign ignored) -> wrench component.
@@ -643,6 +764,9 @@ def _uff(entry, where, name, base):
                         moment=direction.startswith("T"))
         x = np.asarray(record["x"], dtype=float)
         y = np.asarray(record["data"])
+        if len(x) > MAX_SPECTRUM_ROWS:
+            raise ModelError(f"{where}.file: {path.name} record {r}: {len(x)} frequencies, "
+                             f"more than the {MAX_SPECTRUM_ROWS} accepted")
         if np.iscomplexobj(y):
             if np.any(np.abs(y.imag) > 1e-12 * np.abs(y).max(initial=0.0)):
                 raise ModelError(f"{where}.file: {path.name} record {r}: an auto spectrum "

@@ -43,7 +43,7 @@ import numpy as np
 
 from ..conventions import MOTIONS
 from ..description.op4 import read_op4
-from ..description.toml import read_toml
+from ..description.toml import check_npz_sizes, read_toml
 from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
 from ..files import referenced_file
@@ -51,8 +51,19 @@ from .frf import FRFStructure, load_frf
 
 #: The kinds of structure this module reads.
 KINDS = ("rigid", "matrices", "modal", "frf")
-#: Largest structure (DOF) accepted.
-MAX_DOF = 20_000
+#: Largest structure (DOFs, or modes of a modal structure) accepted: the checks and the
+#: coupled eigenvalue problem cost O(n^3), about a minute at 4,000 DOFs on one core (an
+#: hour at 20,000), and 128 MB per matrix. A reduced FE model (Craig-Bampton) is far
+#: smaller.
+MAX_DOF = 4_000
+#: Largest entry of a modal structure's residual flexibility (m/N, rad/(N m)): a
+#: physical one is below 1e-3; from about 1e200 the coupled descriptor pencil overflows
+#: (``ggev did not converge``).
+MAX_RESIDUAL = 1e100
+#: Largest array read from a structure's ``.npz`` (entries): a square matrix of
+#: :data:`MAX_DOF`, checked from the array headers before anything is read or inflated
+#: (a 200-byte compressed member may declare 20,000 x 20,000).
+MAX_NPZ_ENTRIES = MAX_DOF ** 2
 #: The names of M, K and C looked for in a matrices file (``.npz`` or ``.op4``) without
 #: ``[structure.matrix_names]``, in this order: hexlin's own, then Nastran's a-set
 #: (``MAA``, ``KAA``, damping ``BAA``) and modal (``MHH``, ``KHH``, ``BHH``) matrices.
@@ -339,7 +350,9 @@ def _square(value, key: str) -> np.ndarray:
         raise ModelError(f"structure.{key}: must be a square matrix, got shape "
                          f"{_shape(a)}")
     if a.shape[0] > MAX_DOF:
-        raise ModelError(f"structure.{key}: {a.shape[0]} DOFs, more than {MAX_DOF}")
+        raise ModelError(f"structure.{key}: {a.shape[0]} DOFs, more than the {MAX_DOF} "
+                         "accepted (dense matrices); reduce the FE model to its modes or "
+                         "Craig-Bampton form first")
     if not np.all(np.isfinite(a)):
         raise ModelError(f"structure.{key}: has non-finite entries")
     return a
@@ -369,6 +382,10 @@ def _residual(value, rows: int) -> np.ndarray:
                          f"joint rows, then the output rows), got {_shape(R)}")
     if not np.all(np.isfinite(R)):
         raise ModelError("structure.residual: has non-finite entries")
+    if np.abs(R).max() > MAX_RESIDUAL:
+        raise ModelError(f"structure.residual: an entry of {np.abs(R).max():g} is more than the "
+                         f"{MAX_RESIDUAL:g} accepted (m/N, rad/(N m)); a DOF that compliant is "
+                         "free: leave it out")
     _symmetric(R, "residual")
     if not _definite(R, strict=False):
         raise ModelError("structure.residual: must be positive semi-definite (a static "
@@ -488,6 +505,9 @@ def matrices(M, K, C=None, modal_damping=None, rayleigh=None, interface=tuple(ra
     if len(given) > 1:
         raise ModelError(f"structure.{given[1]}: give one damping only (C, modal_damping or "
                          f"rayleigh), got {' and '.join(given)}")
+    if Ka.shape != Ma.shape:  # before C = alpha M + beta K would fail to broadcast
+        raise ModelError(f"structure.K: must be {Ma.shape[0]} x {Ma.shape[0]} like M, got "
+                         f"{_shape(Ka)}")
     if C is not None:
         Ca = C
     elif rayleigh is not None:
@@ -568,6 +588,9 @@ def modal(frequencies_hz, modal_damping=0.0, interface=None, joints=None, output
         raise ModelError("structure.frequencies_hz: must be finite frequencies >= 0 Hz, one a "
                          "mode")
     nm = w.size
+    if nm > MAX_DOF:
+        raise ModelError(f"structure.frequencies_hz: {nm} modes, more than the {MAX_DOF} "
+                         "accepted")
     if np.ndim(modal_damping) == 0:
         zeta = np.full(nm, _number(modal_damping, "structure.modal_damping"))
     else:
@@ -719,6 +742,7 @@ def _file(value, folder, suffixes) -> Path:
 
 def _npz(value, folder, keys=None) -> dict:
     path = value if isinstance(value, Path) else _file(value, folder, (".npz",))
+    check_npz_sizes(path, "structure.file", MAX_NPZ_ENTRIES)
     try:
         with np.load(path, allow_pickle=False) as data:
             return {k: np.array(data[k]) for k in data.files if keys is None or k in keys}
