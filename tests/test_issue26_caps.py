@@ -309,7 +309,7 @@ def test_unsupported_scheduler_schemes_are_one_line(address):
     from hexlin.design.core import connect_scheduler
 
     with pytest.raises(ModelError, match=r"^--scheduler: unsupported address .*; valid: "
-                                         r"tcp://host:port$"):
+                                         r"tcp://host:port, inproc://host:port$"):
         connect_scheduler(address)
 
 

@@ -13,9 +13,9 @@ import sys
 from concurrent.futures import BrokenExecutor
 from pathlib import Path
 
-from ..design.core import ignore_sigint
+from ..design.core import check_workers, connect_scheduler, ignore_sigint
 from ..design.results import require
-from ..design.study import load_study, run_study
+from ..design.study import check_storage, load_study, run_study
 from ..errors import ModelError
 from ..files import output_folder
 from . import common
@@ -33,7 +33,7 @@ def parser() -> common.Parser:
     p.add_argument("--out", type=output_folder, default=Path("hexlin-design"),
                    help="output folder (default hexlin-design)")
     group = p.add_mutually_exclusive_group()
-    group.add_argument("--workers", type=int, default=None,
+    group.add_argument("--workers", type=common.number_type(integer=True), default=None,
                        help="evaluate chunks on a local process pool of N workers")
     group.add_argument("--scheduler", default=None,
                        help="address of a dask.distributed scheduler (tcp://host:port)")
@@ -55,9 +55,10 @@ def run(argv=None) -> int:
         Exit status.
     """
     args = parser().parse_args(argv)
-    if args.workers is not None and args.workers < 1:
-        raise ModelError(f"--workers: must be an integer >= 1, got {args.workers}")
+    if args.workers is not None:
+        check_workers(args.workers)
     study = load_study(args.study)  # validated before anything is written
+    check_storage(study, args.out)
     require("pyarrow")
     if study.method == "nsga2":
         require("pymoo")
@@ -74,16 +75,7 @@ def run(argv=None) -> int:
             executor = concurrent.futures.ProcessPoolExecutor(args.workers,
                                                               initializer=ignore_sigint)
         elif args.scheduler is not None:
-            try:
-                import distributed
-            except ImportError:
-                raise ModelError('--scheduler: dask.distributed is not installed: '
-                                 'pip install "hexlin[dask]"') from None
-            try:
-                client = distributed.Client(args.scheduler, timeout=20)
-            except (OSError, TimeoutError, ValueError) as error:
-                raise ModelError(f"--scheduler: cannot connect to {args.scheduler!r}: "
-                                 f"{error}") from None
+            client = connect_scheduler(args.scheduler)
             executor = client
         try:
             result = run_study(study, args.out, executor=executor, resume=args.resume)

@@ -205,8 +205,9 @@ def chunk_bounds(n: int, chunk_size: int):
 #: processes than cores only add memory (42 processes on 2 cores in a field trial).
 MAX_WORKERS_PER_CPU = 4
 #: The dask.distributed address schemes hexlin connects to (``--scheduler``): ``tls://``
-#: needs certificates hexlin has no options for, ``ucx://`` the ucx-py package.
-SCHEDULER_SCHEMES = ("tcp",)
+#: needs certificates hexlin has no options for, ``ucx://`` the ucx-py package;
+#: ``inproc://`` is a scheduler in this very process (a LocalCluster started in Python).
+SCHEDULER_SCHEMES = ("tcp", "inproc")
 
 
 def max_workers() -> int:
@@ -288,7 +289,8 @@ def connect_scheduler(address: str, timeout: float = 20.0):
         await comm.close()
 
     try:
-        asyncio.run(handshake())
+        if scheme != "inproc":   # in this process: no peer that could stay silent
+            asyncio.run(handshake())
         return distributed.Client(address, timeout=timeout)
     except (asyncio.TimeoutError, TimeoutError):
         raise ModelError(f"--scheduler: {shown(address)} did not answer within {timeout:g} s "
