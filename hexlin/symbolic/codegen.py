@@ -72,28 +72,48 @@ def _from_source(source: str):
 
 
 def _vectorised_from(spec):
+    """The function of a :func:`_vectorised_spec`: every output packed by one array op.
+
+    The generated source returns the entries that depend on a symbol; with the
+    arguments broadcast to one shape first (one ``np.broadcast_arrays`` call) each of them
+    is an array of that shape, so a single assignment stacks them all into the output,
+    beside the constant entries filled in once.
+    """
     raw = _from_source(spec["source"])
     shapes = [tuple(s) for s in spec["shapes"]]
+    varying = np.array(spec["varying"], dtype=int)
+    constant = np.array(spec["constant"], dtype=float)
+    fixed = np.setdiff1d(np.arange(len(constant)), varying)
+    sizes = [rows * cols for rows, cols in shapes]
+    bounds = np.cumsum([0, *sizes])
 
     def evaluate(*values):
-        values = [np.asarray(x, dtype=float) for x in values]
-        shape = np.broadcast_shapes(*(x.shape for x in values))
-        entries = raw(*values)
-        out, start = [], 0
-        for rows, cols in shapes:
-            block = entries[start:start + rows * cols]
-            start += rows * cols
-            out.append(np.array([np.broadcast_to(np.asarray(e, dtype=float), shape)
-                                 for e in block]).reshape(rows, cols, *shape))
-        return out
+        values = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in values))
+        shape = values[0].shape if values else ()
+        out = np.empty((len(constant), *shape))
+        out[fixed] = constant[fixed].reshape(-1, *(1,) * len(shape))
+        if len(varying):
+            entries = raw(*values)
+            try:
+                out[varying] = entries
+            except ValueError:  # an entry numerically constant after all: broadcast it
+                out[varying] = np.broadcast_arrays(*entries, np.empty(shape))[:-1]
+        return [out[bounds[k]:bounds[k + 1]].reshape(*shapes[k], *shape)
+                for k in range(len(shapes))]
 
     return evaluate
 
 
 def _vectorised_spec(args, matrices) -> dict:
+    """Source and layout of :func:`vectorised`: only the entries with a free symbol are
+    generated code; the others are stored as numbers (0 in ``constant`` at a generated
+    entry)."""
     flat = [entry for m in matrices for entry in m]
-    return {"source": _lambdify_source(args, flat, True),
-            "shapes": [list(m.shape) for m in matrices]}
+    varying = [k for k, entry in enumerate(flat) if entry.free_symbols]
+    constant = [0.0 if entry.free_symbols else float(entry) for entry in flat]
+    return {"source": _lambdify_source(args, [flat[k] for k in varying], True),
+            "shapes": [list(m.shape) for m in matrices], "varying": varying,
+            "constant": constant}
 
 
 def vectorised(args, matrices):
