@@ -22,6 +22,7 @@ from hexlin.conventions import INPUT_GROUPS, OUTPUT_GROUPS, group_signals
 from hexlin.description.geometry import TABLE2_STRUT, preset
 from hexlin.description.model import Link, Manipulator
 from hexlin.engines import linearize
+from hexlin.engines.base import LinearModel
 from hexlin.errors import ModelError
 from hexlin.studies.planar_joint import table5_joint
 
@@ -500,3 +501,143 @@ def test_geophone_reads_the_pin_velocity_along_the_strut(key):
     expected = s * np.einsum("ik,fkj->fij", pin_rows, motion)
     assert np.abs(geophone - expected).max() < 1e-10 * np.abs(expected).max()
     assert np.abs(acceleration - s ** 2 * motion).max() < 1e-10 * np.abs(acceleration).max()
+
+
+def dense_output_rows(self, outputs, inputs):
+    """``LinearModel._output_rows`` the dense way (the assembly before issue 25): the
+    actuator rows as one ``(n_links, 9, n_links)`` array, every group whole, then
+    picked; the reference for the per-link blocks."""
+    P, nl, n = self.plant, self.n_links, self.n
+    dense = np.zeros((nl, 9, nl))
+    dense[np.arange(nl), :, np.arange(nl)] = P.link_f
+    S = self._selection() if P.payload is None else P.payload
+    o, z6, znl = np.zeros((6, n)), np.zeros((6, 6)), np.zeros((nl, nl))
+    e0, e6 = np.zeros((nl, n)), np.zeros((nl, 6))
+
+    def total(W):
+        moment = W[:, 6:9].sum(0) + (W[:, 3:6].sum(0) if self.joint_moments else 0.0)
+        return np.vstack([W[:, 0:3].sum(0), moment])
+
+    def sensor(W):
+        return np.einsum("ij,ijk->ik", P.directions, W[:, 0:3])
+
+    def per_link(rows):
+        return tuple(W[:, rows].reshape(-1, W.shape[-1]) for W in (
+            self.link_Wq, self.link_Wv, self.link_Wa, *P.link_z, dense))
+    groups = {
+        "base_wrench": (self.Wq, self.Wv, self.Wa, *(total(W) for W in P.link_z),
+                        total(dense)),
+        "payload_motion": (S, o, o, z6, z6, z6, np.zeros((6, nl))),
+        "payload_acceleration": (o, o, S, z6, z6, z6, np.zeros((6, nl))),
+        "strut_elongation": (P.elong_q, e0, e0, P.elong_z, e6, e6, znl),
+        "strut_elongation_rate": (e0, P.elong_q, e0, e6, P.elong_z, e6, znl),
+        "piece_velocity": (e0, P.piece_q, e0, e6, P.piece_z, e6, znl),
+        "strut_force_sensor": tuple(sensor(W) for W in (
+            self.link_Wq, self.link_Wv, self.link_Wa, *P.link_z, dense)),
+        "link_base_force": per_link(slice(0, 3)),
+        "link_joint_couple": per_link(slice(3, 6)),
+    }
+    rows = [np.array([groups[g][k][i] for g, i, _ in outputs]) for k in range(7)]
+    struts = [i if g == "strut_force" else -1 for g, i, _ in inputs]
+    rows[6] = np.where(np.array(struts) >= 0, rows[6][:, np.maximum(struts, 0)], 0.0)
+    return tuple(rows)
+
+
+ALL_INPUTS = ["payload_wrench", "strut_force", "base_motion"]
+
+
+def assert_same_plants(model, monkeypatch):
+    """H and the state space of every plant of ``model`` against the same model (fresh,
+    no caches) with :func:`dense_output_rows`."""
+    outputs = list(OUTPUT_GROUPS)
+    a = model.transfer_matrix(F, inputs=ALL_INPUTS, outputs=outputs)
+    sa = model.state_space(inputs=ALL_INPUTS, outputs=outputs)
+    with monkeypatch.context() as patch:
+        patch.setattr(LinearModel, "_output_rows", dense_output_rows)
+        twin = dataclasses.replace(model)
+        b = twin.transfer_matrix(F, inputs=ALL_INPUTS, outputs=outputs)
+        sb = twin.state_space(inputs=ALL_INPUTS, outputs=outputs)
+    nl = model.n_links
+    out_groups = [g for g in outputs for _ in group_signals(g, nl)]
+    in_groups = [g for g in ALL_INPUTS for _ in group_signals(g, nl, "input")]
+    for go in outputs:
+        rows = [i for i, g in enumerate(out_groups) if g == go]
+        for gi in ALL_INPUTS:
+            cols = [j for j, g in enumerate(in_groups) if g == gi]
+            x, y = a.H[:, rows][:, :, cols], b.H[:, rows][:, :, cols]
+            assert np.abs(x - y).max() <= 1e-13 * np.abs(y).max(), (go, gi)
+    for x, y in ((sa.A, sb.A), (sa.B, sb.B), (sa.C, sb.C), (sa.D, sb.D)):
+        assert np.abs(x - y).max() <= 1e-13 * np.abs(y).max()
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_manipulators())
+def test_per_link_blocks_give_the_dense_plants_random_geometries(manipulator):
+    """Every plant (all input groups to all output groups, H and the state space) from
+    the per-link actuator blocks equals the one from the dense n_links x 9 x n_links map."""
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        assert_same_plants(linearize(manipulator), monkeypatch)
+
+
+def test_per_link_blocks_give_the_dense_plants_compliant_joints(monkeypatch):
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert_same_plants(linearize(compliant_hexapod2()), monkeypatch)
+
+
+def test_plant_maps_are_built_only_for_plants_that_need_them():
+    model = linearize(preset("hexapod2"))
+    model.transfer_matrix(F)
+    model.transfer_matrix(F, links=True)
+    model.state_space()
+    model.high_frequency_limit()
+    model.modes()
+    assert "plant" not in model.__dict__
+    model.transmissibility(F)
+    assert "plant" in model.__dict__
+
+
+def many_links(count):
+    """Hexapod 2's links repeated ``count / 6`` times, pins spread by a small scale."""
+    base = preset("hexapod2")
+    links = tuple(dataclasses.replace(base.links[i % 6], pin=tuple(
+        np.asarray(base.links[i % 6].pin) * (1 + 1e-3 * (i // 6) / count)))
+        for i in range(count))
+    return dataclasses.replace(base, links=links)
+
+
+def traced_peaks(manipulator):
+    """Peak traced allocation (bytes) of linearize and of per-link and actuator plants."""
+    import tracemalloc
+
+    f = [1.0, 10.0]
+    linearize(preset("hexapod2")).transmissibility(f)  # derivations, outside the trace
+    tracemalloc.start()
+    try:
+        model = linearize(manipulator)
+        _, linear = tracemalloc.get_traced_memory()
+        tracemalloc.reset_peak()
+        model.transfer_matrix(f, links=True)
+        model.transfer_matrix(f, inputs="strut_force")
+        model.transfer_matrix(f, inputs=["strut1_force", "base_motion"],
+                              outputs=["strut_force_sensor", "link_base_force"])
+        _, plants = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    return model, linear, plants
+
+
+def test_thousands_of_links_make_no_links_squared_array():
+    """2400 links: linearize allocates less than half of one dense n_links x n_links
+    array (the dense actuator map was 9 of them), no plant map grows as n_links^2, and
+    the per-link and actuator plants' memory doubles, not quadruples, with the links."""
+    nl = 2400
+    model, linear, plants = traced_peaks(many_links(nl))
+    assert linear < nl * nl * 8 / 2, linear
+    P = model.plant
+    arrays = [getattr(P, f.name) for f in dataclasses.fields(P)]
+    arrays = [x for a in arrays if a is not None for x in (a if isinstance(a, tuple) else (a,))]
+    assert max(x.nbytes for x in arrays) <= 54 * 8 * nl  # link_z: 9 x 6 per link
+    _, _, half = traced_peaks(many_links(nl // 2))
+    assert plants < 3 * half, (plants, half)

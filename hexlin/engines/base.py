@@ -31,7 +31,8 @@ import numpy as np
 import scipy.linalg
 
 from ..conventions import (DEFAULT_INPUTS, DEFAULT_OUTPUTS, INPUTS, MOTIONS, OUTPUTS,
-                           check_frequencies, magnitude_db, parse_entry, resolve_signals)
+                           check_frequencies, group_signals, magnitude_db, parse_entry,
+                           resolve_signals)
 from ..description.model import Manipulator
 from ..errors import ModelError, shown
 
@@ -277,8 +278,11 @@ class PlantMaps:
     link_z : tuple of three ndarray, shape (n_links, 9, 6)
         Per-link base rows (force, joint couple, moment of the force about G, as
         ``LinearModel.link_Wq``) from ``z``, ``z'`` and ``z''``.
-    link_f : ndarray, shape (n_links, 9, n_links)
-        The same rows from the actuator forces.
+    link_f : ndarray, shape (n_links, 9)
+        The same rows of link ``i`` from its own actuator force ``f_i``. No link's rows
+        depend on another link's actuator, so the full map, ``(n_links, 9, n_links)``,
+        is block diagonal and only its blocks are stored: ``full[i, :, j] = link_f[i]``
+        if ``i == j``, else 0.
     elong_q, elong_z : ndarray, shape (n_links, n) and (n_links, 6)
         Strut elongation from ``q`` and ``z``.
     piece_q, piece_z : ndarray, shape (n_links, n) and (n_links, 6)
@@ -363,9 +367,11 @@ class LinearModel:
         Whether the base joints' reaction couples are included in the total moment
         (the physical total); False gives the paper's printed mu_r,G (moments of the
         axial forces only).
-    plant : PlantMaps or None
-        Base-motion, actuator and sensor maps (every engine fills them in); the signal
-        groups of :mod:`hexlin.conventions` are built from them.
+    plant_source : PlantMaps, callable or None
+        Base-motion, actuator and sensor maps (every engine fills them in), or a
+        function of no arguments that builds them: they are read through :attr:`plant`,
+        built at its first use (the default plant and the per-link outputs under
+        payload inputs do not need them).
     """
 
     manipulator: Manipulator
@@ -381,7 +387,7 @@ class LinearModel:
     link_Wv: np.ndarray
     link_Wa: np.ndarray
     joint_moments: bool = True
-    plant: PlantMaps | None = None
+    plant_source: object = None
 
     def __post_init__(self):
         for name, what in _MATRICES.items():
@@ -391,6 +397,16 @@ class LinearModel:
     def n(self) -> int:
         """Number of degrees of freedom."""
         return len(self.coordinates)
+
+    @functools.cached_property
+    def plant(self) -> PlantMaps | None:
+        """Base-motion, actuator and sensor maps (:class:`PlantMaps`), built at first use.
+
+        The signal groups of :mod:`hexlin.conventions` beyond the default plant are built
+        from them. None: this model carries none.
+        """
+        source = self.plant_source
+        return source() if callable(source) else source
 
     @functools.cached_property
     def _working(self) -> LinearModel:
@@ -440,52 +456,114 @@ class LinearModel:
 
     @functools.cached_property
     def _groups(self) -> dict:
-        """Output group -> (Wq, Wv, Wa, Z0, Z1, Z2, Wf), rows in the group's order."""
-        n, nl = self.n, self.n_links
-        P = self._plant()
+        """Output group -> (Wq, Wv, Wa, Z0, Z1, Z2, Wf), rows in the group's order, every
+        actuator a column of Wf; each group is built when it is first looked up."""
+        model = self
 
-        def zeros(rows, cols):
-            return np.zeros((rows, cols))
-        Lz = P.link_z
+        class Groups(dict):
+            def __missing__(self, group):
+                size = len(group_signals(group, model.n_links))
+                value = self[group] = model._group_maps(group, np.arange(size), True,
+                                                        np.arange(model.n_links))
+                return value
+        return Groups()
 
-        def per_link(rows):
-            def pick(W):
-                return W[:, rows].reshape(-1, W.shape[-1])
-            return (pick(self.link_Wq), pick(self.link_Wv), pick(self.link_Wa),
-                    pick(Lz[0]), pick(Lz[1]), pick(Lz[2]), pick(P.link_f))
+    @functools.cached_property
+    def _directions(self) -> np.ndarray:
+        """Strut directions ``n`` (pin towards base), shape (n_links, 3)."""
+        return np.array([link.direction for link in self.manipulator.links])
 
-        def total(W):
-            moment = W[:, 6:9].sum(0) + (W[:, 3:6].sum(0) if self.joint_moments else 0.0)
-            return np.vstack([W[:, 0:3].sum(0), moment])
+    def _group_maps(self, group, rows, base, struts):
+        """Rows ``rows`` of output group ``group``: ``(Wq, Wv, Wa, Z0, Z1, Z2, Wf)``.
 
-        def sensor(W):
-            return np.einsum("ij,ijk->ik", P.directions, W[:, 0:3])
-        S = self._selection() if P.payload is None else P.payload
-        out = {
-            "base_wrench": (self.Wq, self.Wv, self.Wa, total(Lz[0]), total(Lz[1]),
-                            total(Lz[2]), total(P.link_f)),
-            "payload_motion": (S, zeros(6, n), zeros(6, n), zeros(6, 6), zeros(6, 6),
-                               zeros(6, 6), zeros(6, nl)),
-            "payload_acceleration": (zeros(6, n), zeros(6, n), S, zeros(6, 6), zeros(6, 6),
-                                     zeros(6, 6), zeros(6, nl)),
-            "strut_elongation": (P.elong_q, zeros(nl, n), zeros(nl, n), P.elong_z,
-                                 zeros(nl, 6), zeros(nl, 6), zeros(nl, nl)),
-            "strut_elongation_rate": (zeros(nl, n), P.elong_q, zeros(nl, n), zeros(nl, 6),
-                                      P.elong_z, zeros(nl, 6), zeros(nl, nl)),
-            "piece_velocity": (zeros(nl, n), P.piece_q, zeros(nl, n), zeros(nl, 6),
-                               P.piece_z, zeros(nl, 6), zeros(nl, nl)),
-            "strut_force_sensor": tuple(sensor(W) for W in (
-                self.link_Wq, self.link_Wv, self.link_Wa, *Lz, P.link_f)),
-            "link_base_force": per_link(slice(0, 3)),
-            "link_joint_couple": per_link(slice(3, 6)),
-        }
-        return out
+        ``Z0, Z1, Z2`` are None unless ``base``. ``Wf`` has one column per entry of
+        ``struts``, the actuator of that link (-1: a column of zeros); None if none is
+        an actuator. The plant maps are used only where a row needs them (the default
+        base wrench and the per-link rows from ``q`` need none), and the per-link
+        actuator blocks go straight into their columns, so no ``n_links`` x ``n_links``
+        array is made unless that many columns are asked for.
+        """
+        n, p = self.n, len(rows)
+        struts = np.asarray(struts, dtype=int)
 
-    def _output_rows(self, outputs):
-        """The seven output maps of the selected signals, stacked."""
-        groups = self._groups
-        return tuple(np.array([groups[g][k][i] for g, i, _ in outputs]).reshape(
-            len(outputs), -1) for k in range(7))
+        def zeros(cols):
+            return np.zeros((p, cols))
+        need_f = bool(np.any(struts >= 0))
+        P = self._plant() if (base or need_f or group not in (
+            "base_wrench", "link_base_force", "link_joint_couple", "strut_force_sensor")
+        ) else None
+        z = None
+        f = zeros(len(struts)) if need_f else None
+
+        def own(link, values):
+            """Block-diagonal actuator rows: ``values[r]`` where the column's link is
+            ``link[r]``."""
+            return np.where(link[:, None] == struts[None, :], values[:, None], 0.0)
+        if group == "base_wrench":
+            q = (self.Wq[rows], self.Wv[rows], self.Wa[rows])
+            if base:
+                z = tuple(self._total(W)[rows] for W in P.link_z)
+            if need_f:
+                blocks = np.where((struts >= 0)[:, None], P.link_f[np.maximum(struts, 0)],
+                                  0.0)
+                f = self._total(blocks.T[None])[rows]
+        elif group in ("payload_motion", "payload_acceleration"):
+            S = (self._selection() if P.payload is None else P.payload)[rows]
+            q = (S, zeros(n), zeros(n)) if group == "payload_motion" else (
+                zeros(n), zeros(n), S)
+            z = (zeros(6), zeros(6), zeros(6))
+        elif group in ("strut_elongation", "strut_elongation_rate", "piece_velocity"):
+            Wq, Wz = ((P.elong_q, P.elong_z) if group != "piece_velocity"
+                      else (P.piece_q, P.piece_z))
+            k = 0 if group == "strut_elongation" else 1
+            q = tuple(Wq[rows] if j == k else zeros(n) for j in range(3))
+            z = tuple(Wz[rows] if j == k else zeros(6) for j in range(3))
+        elif group == "strut_force_sensor":
+            d = self._directions[rows]
+
+            def sensor(W):
+                return np.einsum("ij,ijk->ik", d, W[rows, 0:3])
+            q = tuple(sensor(W) for W in (self.link_Wq, self.link_Wv, self.link_Wa))
+            if base:
+                z = tuple(sensor(W) for W in P.link_z)
+            if need_f:
+                f = own(rows, np.einsum("ij,ij->i", d, P.link_f[rows, 0:3]))
+        else:  # link_base_force, link_joint_couple: row 3 l + c is link l, component c
+            link, component = np.divmod(rows, 3)
+            if group == "link_joint_couple":
+                component = component + 3
+            q = tuple(W[link, component] for W in (self.link_Wq, self.link_Wv, self.link_Wa))
+            if base:
+                z = tuple(W[link, component] for W in P.link_z)
+            if need_f:
+                f = own(link, P.link_f[link, component])
+        return (*q, *(z if base else (None,) * 3), f)
+
+    def _total(self, W):
+        """Base force and moment about G (6 rows) summed over the links of per-link rows."""
+        moment = W[:, 6:9].sum(0) + (W[:, 3:6].sum(0) if self.joint_moments else 0.0)
+        return np.vstack([W[:, 0:3].sum(0), moment])
+
+    def _output_rows(self, outputs, inputs):
+        """The seven output maps ``(Wq, Wv, Wa, Z0, Z1, Z2, Wf)`` of the selected signals,
+        stacked; ``Z0, Z1, Z2`` only under base-motion inputs (else None), ``Wf`` with one
+        column per input (zero but for actuators; None without them)."""
+        base = any(g in ("base_motion", "base_acceleration") for g, _, _ in inputs)
+        struts = np.array([i if g == "strut_force" else -1 for g, i, _ in inputs], int)
+        by_group: dict = {}
+        for position, (group, i, _) in enumerate(outputs):
+            by_group.setdefault(group, ([], []))
+            by_group[group][0].append(position)
+            by_group[group][1].append(i)
+        out = [None] * 7
+        for group, (positions, rows) in by_group.items():
+            maps = self._group_maps(group, np.array(rows, dtype=int), base, struts)
+            for k, block in enumerate(maps):
+                if block is not None:
+                    if out[k] is None:
+                        out[k] = np.empty((len(outputs), block.shape[1]))
+                    out[k][positions] = block
+        return tuple(out)
 
     @functools.cached_property
     def _rigid(self):
@@ -534,10 +612,11 @@ class LinearModel:
         ``D_-2 / s^2 + D_-1 / s + D0`` per unit base acceleration, see _input_columns)."""
         p, m = rows[0].shape[0], len(kinds)
         D = np.zeros((3, p, m))
-        R = self._rigid[0] if relative else None
+        base = any(k in ("base_motion", "base_acceleration") for k in kinds)
+        R = self._rigid[0] if relative and base else None
         for col, (kind, i) in enumerate(zip(kinds, index)):
             if kind == "strut":
-                D[0, :, col] = rows[6][:, i]
+                D[0, :, col] = rows[6][:, col]
             elif kind in ("base_motion", "base_acceleration") and relative:
                 # (Z0 + Wq R) / s^2 + (Z1 + Wv R) / s + (Z2 + Wa R), stored low to high
                 for k in range(3):
@@ -604,7 +683,7 @@ class LinearModel:
     def _realisation(self, inputs, outputs):
         """First-order matrices of a plant (see :meth:`state_space`)."""
         n = self.n
-        rows = self._output_rows(outputs)
+        rows = self._output_rows(outputs, inputs)
         Wq, Wv, Wa, Z0, Z1, Z2, _ = rows
         kinds = [{"payload_wrench": "payload", "strut_force": "strut"}.get(g, g)
                  for g, _, _ in inputs]
@@ -630,7 +709,7 @@ class LinearModel:
         D = np.zeros((len(outputs), len(inputs)))
         for j, (kind, i) in enumerate(zip(kinds, index)):
             if kind == "strut":
-                D[:, j] = rows[6][:, i]
+                D[:, j] = rows[6][:, j]
         acc = [j for j, k in enumerate(kinds) if k == "base_acceleration"]
         other = [j for j in range(len(kinds)) if j not in acc]
         B[n:2 * n, other] = MF[:, other]
@@ -833,7 +912,7 @@ class LinearModel:
         key = (tuple(inputs), tuple(outputs), relative, modal is not None)
         if key in cache:
             return cache[key]
-        rows = self._output_rows(outputs)
+        rows = self._output_rows(outputs, inputs)
         Wq, Wv, Wa = rows[:3]
         F0, F1, F2, kinds, index = self._input_columns(inputs, relative)
         D = self._direct(rows, kinds, index, relative)

@@ -252,7 +252,8 @@ class CompliantModel(LinearModel):
             B=d[:, None] * self.B, Wq=self.Wq * d, Wv=self.Wv * d, Wa=self.Wa * d,
             link_Wq=self.link_Wq * d, link_Wv=self.link_Wv * d, link_Wa=self.link_Wa * d,
             joint_moments=self.joint_moments,
-            plant=None if self.plant is None else self.plant.scaled(d, self._selection()))
+            plant_source=None if self.plant is None else self.plant.scaled(
+                d, self._selection()))
 
     def _scale(self) -> np.ndarray:
         return np.array([self.length_scale if _is_rotation(c) else 1.0
@@ -655,7 +656,7 @@ def linearize_compliant(manipulator: Manipulator, base_joint=None, top_joint=Non
         Mr, Cr, Kr, Br, maps, coordinates, kinds, condense, deform, forces, direct)
     plant = PlantMaps(Mz=forces["Mz"], Cz=forces["Cz"], Kz=forces["Kz"], Bf=forces["Bf"],
                       link_z=(direct["link_Z0"], direct["link_Z1"], direct["link_Z2"]),
-                      link_f=direct["link_F"], elong_q=maps["elong"],
+                      link_f=_own_blocks(direct["link_F"]), elong_q=maps["elong"],
                       elong_z=direct["elong_z"], piece_q=maps["piece"],
                       piece_z=direct["piece_z"], directions=directions)
     cond = _check_stiffness(Kr, coordinates, lref)
@@ -663,11 +664,30 @@ def linearize_compliant(manipulator: Manipulator, base_joint=None, top_joint=Non
         manipulator=manipulator, coordinates=tuple(coordinates), M=Mr, C=Cr, K=Kr, B=Br,
         Wq=maps["Wq"], Wv=maps["Wv"], Wa=maps["Wa"], link_Wq=maps["link_Wq"],
         link_Wv=maps["link_Wv"], link_Wa=maps["link_Wa"], joint_moments=joint_moments,
-        plant=plant, base_joints=tuple(bases), top_joints=tuple(tops), bodies=tuple(names),
+        plant_source=plant, base_joints=tuple(bases), top_joints=tuple(tops), bodies=tuple(names),
         body_positions=positions, body_mass=M, body_map=maps["body_map"],
         condensed=condensed, condition_number=cond, length_scale=lref)
     _check_damping(model)
     return model
+
+
+def _own_blocks(link_F: np.ndarray) -> np.ndarray:
+    """The blocks ``link_F[i, :, i]`` of the per-link actuator rows (``PlantMaps.link_f``).
+
+    A link's base reaction depends on no other link's actuator: every actuator loads
+    only its own link's pieces, and the links meet only at the payload, a coordinate
+    (condensed coordinates are a link's own massless joint directions). Off the blocks
+    only round-off of the condensation is left (rows in N and N m per N of actuator
+    force, so compared with 1).
+    """
+    nl = len(link_F)
+    blocks = np.einsum("iri->ir", link_F).copy()
+    off = link_F.copy()
+    off[np.arange(nl), :, np.arange(nl)] = 0.0
+    if np.abs(off).max(initial=0.0) > 1e-12 * max(np.abs(blocks).max(initial=0.0), 1.0):
+        raise RuntimeError("hexlin: a link's base reaction depends on another link's "
+                           "actuator; PlantMaps.link_f cannot hold it (report this)")
+    return blocks
 
 
 def _transform(maps: dict, P: np.ndarray) -> dict:

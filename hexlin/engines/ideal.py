@@ -10,6 +10,8 @@ Each link's contribution comes from the cached symbolic derivation in
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.linalg
 
@@ -76,6 +78,7 @@ def linearize_ideal(manipulator: Manipulator, joint_moments: bool = True) -> Lin
     Returns
     -------
     LinearModel
+        Its plant maps (:func:`plant_maps`) are built when first needed.
 
     Raises
     ------
@@ -112,9 +115,8 @@ def linearize_ideal(manipulator: Manipulator, joint_moments: bool = True) -> Lin
 
     def sub(A):
         return A[np.ix_(free, free)]
-    plant = plant_maps(manipulator, free)
     return LinearModel(
-        plant=plant, manipulator=manipulator, coordinates=manipulator.free_motions,
+        plant_source=functools.partial(plant_maps, manipulator, free), manipulator=manipulator, coordinates=manipulator.free_motions,
         M=sub(M), C=sub(C), K=Kf, B=B[free], Wq=totals[0][:, free], Wv=totals[1][:, free],
         Wa=totals[2][:, free], link_Wq=link_W[0][:, :, free], link_Wv=link_W[1][:, :, free],
         link_Wa=link_W[2][:, :, free], joint_moments=joint_moments)
@@ -143,47 +145,48 @@ def plant_maps(manipulator: Manipulator, free) -> PlantMaps:
     links = manipulator.links
     nl = len(links)
     g = manipulator.reference_point
-    jac = [None] * nl
+    # rest Jacobians over xi = [u, ub, th], links first: (nl, 3, 9) and the gradient (nl, 9)
+    J_top, J_bottom, J_omega = (np.empty((nl, 3, 9)) for _ in range(3))
+    grad = np.empty((nl, 9))
     for bc, (idx, params) in link_parameters(manipulator).items():
         parts = codegen.numeric_plant(bc)(*params)
-        for k, i in enumerate(idx):
-            jac[i] = [part[..., k] for part in parts]
-    Mz, Cz, Kz = (np.zeros((6, 6)) for _ in range(3))
-    Bf = np.zeros((6, nl))
-    link_z = tuple(np.zeros((nl, 9, 6)) for _ in range(3))
-    link_f = np.zeros((nl, 9, nl))
-    joint_z = tuple(np.zeros((6, nl, 6)) for _ in range(3))
-    joint_direct = tuple(np.zeros((nl, 6, 6)) for _ in range(3))
-    Gv = np.zeros((9, 6))  # xi = [u, ub, th] from the joint's own motion v = [ub, th]
-    Gv[3:6, 0:3], Gv[6:9, 3:6] = np.eye(3), np.eye(3)
-    elong, piece = np.zeros((nl, 12)), np.zeros((nl, 12))
+        for target, part in zip((J_top, J_bottom, J_omega, grad), parts):
+            target[idx] = np.moveaxis(part, -1, 0).reshape(len(idx), *target.shape[1:])
+
+    def strut(name):
+        return np.array([getattr(link.strut, name) for link in links])[:, None, None]
     directions = np.array([link.direction for link in links])
-    for i, link in enumerate(links):
-        J_top, J_bottom, J_omega, grad = jac[i]
-        grad = grad[:, 0]
-        st = link.strut
-        arm = skew(link.base_joint - g)
-        Gamma = np.zeros((9, 12))
-        Gamma[0:3, 0:3], Gamma[0:3, 3:6] = np.eye(3), -skew(link.pin)
-        Gamma[3:6, 6:9], Gamma[3:6, 9:12] = np.eye(3), -arm
-        Gamma[6:9, 9:12] = np.eye(3)
-        mass = (st.m_t * J_top.T @ J_top + st.m_b * J_bottom.T @ J_bottom
-                + (st.I_t + st.I_b) * J_omega.T @ J_omega)
-        spring = np.outer(grad, grad)
-        for target, X in zip((Kz, Cz, Mz), (st.k * spring, st.c * spring, mass)):
-            target += (Gamma[:, :6].T @ X @ Gamma)[:, 6:]
-        for k, X in enumerate((st.k * spring, st.c * spring, mass)):
-            XG = X @ Gamma[:, 6:]
-            force, couple = -XG[3:6], -XG[6:9]
-            link_z[k][i] = np.vstack([force, couple, arm @ force])
-            Xv = X @ Gv
-            joint_z[2 - k][:, i] = Gamma[:, :6].T @ Xv
-            joint_direct[k][i] = -Xv[3:9]
-        link_f[i, :, i] = np.r_[-grad[3:6], -grad[6:9], -arm @ grad[3:6]]
-        elong[i] = -grad @ Gamma
-        piece[i] = -link.direction @ J_top @ Gamma
-        Bf[:, i] = elong[i, :6]
-    return PlantMaps(Mz=Mz[free], Cz=Cz[free], Kz=Kz[free], Bf=Bf[free], link_z=link_z,
-                     link_f=link_f, elong_q=elong[:, free], elong_z=elong[:, 6:],
-                     piece_q=piece[:, free], piece_z=piece[:, 6:], directions=directions,
-                     joint_z=tuple(X[free] for X in joint_z), joint_direct=joint_direct)
+    pins = np.array([link.pin for link in links])
+    arm = np.moveaxis(skew((np.array([link.base_joint for link in links]) - g).T), -1, 0)
+    eye = np.eye(3)
+    Gamma = np.zeros((nl, 9, 12))
+    Gamma[:, 0:3, 0:3], Gamma[:, 0:3, 3:6] = eye, -np.moveaxis(skew(pins.T), -1, 0)
+    Gamma[:, 3:6, 6:9], Gamma[:, 3:6, 9:12] = eye, -arm
+    Gamma[:, 6:9, 9:12] = eye
+    Gq, Gz = Gamma[:, :, :6], Gamma[:, :, 6:]
+    GqT = np.swapaxes(Gq, 1, 2)
+
+    def gram(J):
+        return np.swapaxes(J, 1, 2) @ J
+    mass = (strut("m_t") * gram(J_top) + strut("m_b") * gram(J_bottom)
+            + (strut("I_t") + strut("I_b")) * gram(J_omega))
+    spring = grad[:, :, None] * grad[:, None, :]
+    couplings, link_z, joint_z, joint_direct = [], [], [None] * 3, []
+    for k, X in enumerate((strut("k") * spring, strut("c") * spring, mass)):
+        XG = X @ Gz
+        couplings.append((GqT @ XG).sum(0))
+        force, couple = -XG[:, 3:6], -XG[:, 6:9]
+        link_z.append(np.concatenate([force, couple, arm @ force], axis=1))
+        Xv = X[:, :, 3:9]  # the joint's own motion v = [ub, th] is xi[3:9]
+        joint_z[2 - k] = np.moveaxis(GqT @ Xv, 0, 1)[free]
+        joint_direct.append(-Xv[:, 3:9])
+    Kz, Cz, Mz = couplings
+    link_f = np.concatenate([-grad[:, 3:6], -grad[:, 6:9],
+                             -(arm @ grad[:, 3:6, None])[:, :, 0]], axis=1)
+    elong = -(grad[:, None, :] @ Gamma)[:, 0]
+    piece = -((directions[:, None, :] @ J_top) @ Gamma)[:, 0]
+    return PlantMaps(Mz=Mz[free], Cz=Cz[free], Kz=Kz[free], Bf=elong[:, :6].T[free],
+                     link_z=tuple(link_z), link_f=link_f, elong_q=elong[:, free],
+                     elong_z=elong[:, 6:], piece_q=piece[:, free], piece_z=piece[:, 6:],
+                     directions=directions, joint_z=tuple(joint_z),
+                     joint_direct=tuple(joint_direct))
