@@ -11,15 +11,128 @@ and for a 48-link compliant model the fallback of an ill-conditioned modal form,
 O(n^2)-a-frequency solve on the QZ form, against the batched dense solve, with its
 agreement to the modal form.
 
-Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_linear.py``
+Issue 25 item 3: ``linearize`` of Hexapod 2 against the code at the end of the first
+wave (commit fe2d2ce, checked out into a temporary worktree and imported in its own
+process), both timed in turns in one run; and the time and peak memory of
+``linearize`` of 6000 links (in a fresh process).
+
+Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_linear.py`` (``--issue25`` for
+those two alone)
 """
 
+import contextlib
+import os
+import pathlib
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 
 from timing import best_of
+
+
+#: The end of the first wave, the baseline of ``linearize``'s speed (issue 25 item 3).
+FIRST_WAVE = "fe2d2ce"
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+#: A timing server run with one version of hexlin on PYTHONPATH: each line read from stdin
+#: is a call count; it answers the best of 5 rounds of that many calls (s per call).
+_SERVER = """
+import sys, time
+import hexlin
+description = hexlin.preset("hexapod2")
+hexlin.linearize(description)
+print("ready", flush=True)
+for line in sys.stdin:
+    calls, best = int(line), float("inf")
+    for _ in range(5):
+        start = time.perf_counter()
+        for _ in range(calls):
+            hexlin.linearize(description)
+        best = min(best, (time.perf_counter() - start) / calls)
+    print(best, flush=True)
+"""
+
+_MANY_LINKS = """
+import dataclasses, resource, sys, time, tracemalloc
+import numpy as np
+import hexlin
+base = hexlin.preset("hexapod2")
+count = int(sys.argv[1])
+links = tuple(dataclasses.replace(base.links[i % 6], pin=tuple(
+    np.asarray(base.links[i % 6].pin) * (1 + 1e-3 * (i // 6) / count))) for i in range(count))
+many = dataclasses.replace(base, links=links)
+hexlin.linearize(base)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+best = float("inf")
+for _ in range(3):
+    start = time.perf_counter()
+    hexlin.linearize(many)
+    best = min(best, time.perf_counter() - start)
+grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
+tracemalloc.start()
+hexlin.linearize(many)
+peak = tracemalloc.get_traced_memory()[1]
+print(best, peak, grown * 1024)
+"""
+
+
+@contextlib.contextmanager
+def first_wave_tree():
+    """A temporary detached worktree of :data:`FIRST_WAVE` (removed afterwards)."""
+    path = pathlib.Path(tempfile.mkdtemp(prefix="hexlin-first-wave-")) / "tree"
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path),
+                    FIRST_WAVE], check=True, capture_output=True)
+    try:
+        yield path
+    finally:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(path)],
+                       check=True, capture_output=True)
+        os.rmdir(path.parent)
+
+
+def _server(tree):
+    env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1"}
+    process = subprocess.Popen([sys.executable, "-c", _SERVER], stdin=subprocess.PIPE,
+                               stdout=subprocess.PIPE, text=True, env=env, cwd=tree)
+    assert process.stdout.readline().strip() == "ready"
+    return process
+
+
+def _ask(process, calls):
+    process.stdin.write(f"{calls}\n")
+    process.stdin.flush()
+    return float(process.stdout.readline())
+
+
+def against_first_wave(rounds=7, calls=100):
+    """``linearize(preset("hexapod2"))`` now and at :data:`FIRST_WAVE`, timed in turns."""
+    with first_wave_tree() as old_tree:
+        servers = {"now": _server(ROOT), FIRST_WAVE: _server(old_tree)}
+        try:
+            best = {key: float("inf") for key in servers}
+            for _ in range(rounds):
+                for key, process in servers.items():
+                    best[key] = min(best[key], _ask(process, calls))
+        finally:
+            for process in servers.values():
+                process.stdin.close()
+                process.wait()
+    now, old = best["now"], best[FIRST_WAVE]
+    print(f"linearize(hexapod2): now {now * 1e3:.3f} ms, at {FIRST_WAVE} {old * 1e3:.3f} ms "
+          f"(best of {rounds} interleaved rounds of {calls} calls): {old / now:.2f}x "
+          f"the first wave's speed")
+
+
+def many_links(count=6000):
+    """Time and peak memory of ``linearize`` of ``count`` links, in a fresh process."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OPENBLAS_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, "-c", _MANY_LINKS, str(count)], env=env,
+                         capture_output=True, text=True, check=True).stdout.split()
+    seconds, traced, grown = (float(x) for x in out)
+    print(f"linearize of {count} links: {seconds:.3f} s; peak traced allocation "
+          f"{traced / 1e6:.0f} MB, growth of the process's peak RSS {grown / 1e6:.0f} MB")
 
 
 def main():
@@ -55,6 +168,8 @@ def main():
               f"{t_assemble * 1e3:.2f} ms")
 
     caches_and_fallback()
+    against_first_wave()
+    many_links()
 
 
 def _fresh(model):
@@ -105,4 +220,8 @@ def caches_and_fallback():
 
 
 if __name__ == "__main__":
-    main()
+    if "--issue25" in sys.argv[1:]:
+        against_first_wave()
+        many_links()
+    else:
+        main()

@@ -201,8 +201,9 @@ class CompliantModel(LinearModel):
     manipulator, coordinates, M, C, K, B, Wq, Wv, Wa, link_Wq, link_Wv, link_Wa, joint_moments
         As in :class:`hexlin.engines.base.LinearModel`; the coordinates are the free
         payload motions followed by the joint deformations (``link1.base_bending_a``).
-    plant : PlantMaps
-        Base-motion, actuator and sensor maps, as in the LinearModel.
+    plant_source : PlantMaps
+        Base-motion, actuator and sensor maps, as in the LinearModel (built with the
+        model by this engine; read them as ``plant``).
     base_joints, top_joints : tuple of JointStiffness
         The joints used, per link.
     bodies : tuple of str
