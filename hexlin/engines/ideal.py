@@ -116,7 +116,8 @@ def linearize_ideal(manipulator: Manipulator, joint_moments: bool = True) -> Lin
     def sub(A):
         return A[np.ix_(free, free)]
     return LinearModel(
-        plant_source=functools.partial(plant_maps, manipulator, free), manipulator=manipulator, coordinates=manipulator.free_motions,
+        plant_source=functools.partial(plant_maps, manipulator, free),
+        manipulator=manipulator, coordinates=manipulator.free_motions,
         M=sub(M), C=sub(C), K=Kf, B=B[free], Wq=totals[0][:, free], Wv=totals[1][:, free],
         Wa=totals[2][:, free], link_Wq=link_W[0][:, :, free], link_Wv=link_W[1][:, :, free],
         link_Wa=link_W[2][:, :, free], joint_moments=joint_moments)
