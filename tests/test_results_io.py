@@ -80,3 +80,73 @@ def test_bad_files_are_one_line(tmp_path):
     pyuff.UFF(str(tmp_path / "missing.uff")).write_sets(records, mode="add")
     with pytest.raises(ModelError, match="no record for the entry base_Fy / payload_Fy"):
         hexlin.FrequencyResponse.load(tmp_path / "missing.uff")
+
+
+def _descriptor_H(d, f):
+    return np.array([d["C"] @ np.linalg.solve(2j * np.pi * fk * d["E"] - d["A"], d["B"])
+                     + d["D"] for fk in f])
+
+
+def _at_G(residual):
+    """A 9-DOF structure reduced to 3 modes at an interface node (interface at G), with or
+    without the residual flexibility of the truncated modes."""
+    import scipy.linalg
+
+    from hexlin.structure import matrices, modal
+
+    rng = np.random.default_rng(15)        # a small symmetric 9-DOF structure, node at G
+    A, B = rng.normal(size=(9, 9)), rng.normal(size=(9, 9))
+    p = matrices(2.0 * (B @ B.T / 9 + np.eye(9)), 1e6 * (A @ A.T + 9 * np.eye(9)),
+                 interface=[0, 1, 2, 3, 4, 5], outputs={"instrument_x": 6, "instrument_z": 8})
+    w2, phi = scipy.linalg.eigh(p.K, p.M)
+    rows = list(p.interface) + list(p.output_dofs.values())
+    R = np.linalg.inv(p.K)[np.ix_(rows, rows)] - (phi[rows, :3] / w2[:3]) @ phi[rows, :3].T
+    return modal(np.sqrt(w2[:3]) / (2 * np.pi), 0.02, interface=phi[p.interface, :3],
+                 outputs=phi[list(p.output_dofs.values()), :3],
+                 output_names=list(p.output_dofs), residual=R if residual else None)
+
+
+@pytest.mark.parametrize("where", ["joints", "G"])
+@pytest.mark.parametrize("residual", [True, False])
+def test_descriptor_system_is_the_coupled_transfer_matrix(where, residual):
+    """C (s E - A)^-1 B + D of the exported descriptor system equals transfer_matrix (the
+    row-receptance path with a residual, the modal form without) for every output group."""
+    iso = hexlin.linearize(hexlin.preset("hexapod2").with_bc("pin-pin"))
+    structure = panel_modal(20, residual=residual) if where == "joints" else _at_G(residual)
+    system = couple(iso, structure)
+    assert system.per_joint == (where == "joints") and bool(system.residual_rank) == residual
+    f = [3.0, 30.0, 300.0]
+    groups = ["base_wrench", "structure_motion", "structure_acceleration", "payload_motion"]
+    if where == "joints":
+        groups.append("payload_acceleration")
+    spec = dict(inputs=["payload_wrench", "structure_force"], outputs=groups)
+    d = system.descriptor(**spec)
+    H = system.transfer_matrix(f, **spec).H
+    row = np.abs(H).max(axis=(0, 2), keepdims=True)       # the outputs differ in units
+    assert (np.abs(_descriptor_H(d, f) - H) / row).max() < 1e-9
+    assert np.linalg.matrix_rank(d["E"]) < len(d["E"])    # the accelerations are algebraic
+    if where == "G":
+        with pytest.raises(ModelError, match="payload_acceleration has no row"):
+            system.descriptor(outputs="payload_acceleration")
+
+
+def test_save_writes_the_state_space_or_the_descriptor(tmp_path):
+    import scipy.io
+
+    iso = hexlin.linearize(hexlin.preset("hexapod2"))
+    plain = couple(iso, panel_modal(20)).save(tmp_path / "plain.npz", outputs="base_wrench")
+    with np.load(plain) as data:
+        assert "E" not in data and data["A"].shape[0] == len(data["state_names"])
+        assert list(data["output_names"])[0] == "base_Fx"
+    path = couple(iso, panel_modal(20, residual=True)).save(
+        tmp_path / "descriptor.mat", inputs=["payload_wrench", "structure_force"],
+        outputs="structure_acceleration")
+    data = scipy.io.loadmat(path)
+    assert {"E", "A", "B", "C", "D", "input_names", "output_names"} <= set(data)
+    d = {k: data[k] for k in ("E", "A", "B", "C", "D")}
+    system = couple(iso, panel_modal(20, residual=True))
+    H = system.transfer_matrix([30.0], inputs=["payload_wrench", "structure_force"],
+                               outputs="structure_acceleration").H
+    assert np.abs(_descriptor_H(d, [30.0]) - H).max() < 1e-9 * np.abs(H).max()
+    with pytest.raises(ModelError, match="must end in .mat or .npz"):
+        system.save(tmp_path / "x.txt")

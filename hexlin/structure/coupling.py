@@ -665,6 +665,131 @@ class CoupledSystem:
                           outputs=[x[2] for x in outs], states=states,
                           name=f"{self.model.manipulator.name} on {self.structure.name}")
 
+    def descriptor(self, inputs="payload_wrench", outputs="structure_acceleration") -> dict:
+        """The coupled system as a descriptor system ``E X' = A X + B u``, ``y = C X + D u``.
+
+        Defined for every structure with matrices or modes, with or without residual
+        flexibility; it is what exists where :meth:`state_space` is refused (a residual's
+        massless attachment coordinates make ``E`` singular). The accelerations are
+        states with an algebraic row each: ``X = [xi, x, x', x'']`` at G (``xi`` the
+        isolator's states), ``X = [x, x', x'']`` with ``x = [q, x_s]`` per joint.
+        ``C (s E - A)^-1 B + D`` is :meth:`transfer_matrix` (a test checks it).
+
+        Parameters
+        ----------
+        inputs, outputs : str or sequence of str
+            Groups or single signals (see the class docstring); at G
+            ``payload_acceleration`` is refused (in this form it is the payload motion
+            differentiated twice, not an output row).
+
+        Returns
+        -------
+        dict
+            ``E, A, B, C, D`` (ndarrays) and ``inputs``, ``outputs`` (signal names).
+        """
+        ins, outs = self._select(inputs, "input"), self._select(outputs, "output")
+        E, A = self._pencil
+        if self.per_joint:
+            B, blocks = self._joint_descriptor_io()
+        else:
+            B, blocks = self._descriptor_io()
+        rows, cols = self._rows(), self._columns()
+        C = np.vstack([b[0] for b in blocks])
+        D = np.vstack([b[1] for b in blocks])
+        if not self.per_joint and any(g == "payload_acceleration" for g, _, _ in outs):
+            raise ModelError("outputs: payload_acceleration has no row in the descriptor form "
+                             "of an interface at G; take payload_motion (times -omega^2)")
+        r = [rows[g] + k for g, k, _ in outs]
+        c = [cols[g] + k for g, k, _ in ins]
+        return {"E": E, "A": A, "B": B[:, c], "C": C[r], "D": D[np.ix_(r, c)],
+                "inputs": [x[2] for x in ins], "outputs": [x[2] for x in outs]}
+
+    def _joint_descriptor_io(self):
+        """``B`` and the output blocks ``(C, D)`` of :meth:`_joint_descriptor`."""
+        n, ns = self.model.n, self._M.shape[0]
+        no = self._S.shape[0]
+        Bu = np.zeros((n + ns, 6 + no))
+        Bu[:n, :6] = self.model.B
+        Bu[n:, 6:] = self._S.T
+        N = n + ns
+        B = np.vstack([np.zeros((2 * N, 6 + no)), Bu])
+        blocks = [(np.hstack(P), np.zeros((len(P[0]), 6 + no)))
+                  for P in self._joint_output_blocks(ns, no)]
+        return B, blocks
+
+    def _descriptor_io(self):
+        """``B`` and the output blocks ``(C, D)`` of :meth:`_descriptor` (interface at G)."""
+        T, S = self.Tz, self._S
+        iso = self.model.state_space(inputs=["payload_wrench", "base_acceleration"],
+                                     outputs=["payload_motion", "base_wrench"])
+        Ai, Bi, Ci, Di = (np.asarray(x, float) for x in (iso.A, iso.B, iso.C, iso.D))
+        ni, n, no = Ai.shape[0] - 12, self._M.shape[0], S.shape[0]
+        B = np.zeros((ni + 3 * n, 6 + no))
+        B[:ni, :6] = Bi[:ni, :6]
+        B[ni + 2 * n:, :6] = T.T @ Di[6:, :6]
+        B[ni + 2 * n:, 6:] = S.T
+
+        def isolator(Crow, Drow):
+            c = np.hstack([Crow[:, :ni], Crow[:, ni:ni + 6] @ T, Crow[:, ni + 6:] @ T,
+                           Drow[:, 6:] @ T])
+            return c, np.hstack([Drow[:, :6], np.zeros((len(Drow), no))])
+
+        zero = np.zeros((no, n))
+        motion, wrench = isolator(Ci[:6], Di[:6]), isolator(Ci[6:], Di[6:])
+        # payload acceleration has no row here (refused in descriptor): NaN placeholders
+        blank = (np.full_like(motion[0], np.nan), np.full_like(motion[1], np.nan))
+        none = np.zeros((no, 6 + no))
+        return B, [motion, blank, wrench,
+                   (np.hstack([np.zeros((no, ni)), S, zero, zero]), none),
+                   (np.hstack([np.zeros((no, ni)), zero, zero, S]), none)]
+
+    def save(self, path, inputs="payload_wrench", outputs="structure_acceleration"):
+        """Write the coupled plant for MATLAB/Simulink (``.mat``) or numpy (``.npz``).
+
+        ``A, B, C, D`` of :meth:`state_space` where the coupled system has one; with a
+        residual (no regular state space) the :meth:`descriptor` system, with ``E`` as
+        well. Also ``input_names``, ``output_names`` and ``name``. Written atomically.
+
+        Parameters
+        ----------
+        path : path-like
+            Ending in ``.mat`` or ``.npz``.
+        inputs, outputs : str or sequence of str
+            As for :meth:`state_space`.
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        from pathlib import Path
+
+        from ..files import atomic_write
+
+        path = Path(path)
+        if path.suffix not in (".mat", ".npz"):
+            raise ModelError(f"path: must end in .mat or .npz, got {str(path)!r}")
+        if self.residual_rank:
+            d = self.descriptor(inputs=inputs, outputs=outputs)
+            data = {k: d[k] for k in ("E", "A", "B", "C", "D")}
+            names = {"input_names": d["inputs"], "output_names": d["outputs"]}
+        else:
+            sys = self.state_space(inputs=inputs, outputs=outputs)
+            data = {"A": sys.A, "B": sys.B, "C": sys.C, "D": sys.D}
+            names = {"input_names": sys.input_labels, "output_names": sys.output_labels,
+                     "state_names": sys.state_labels}
+        name = f"{self.model.manipulator.name} on {self.structure.name}"
+
+        def write(tmp):
+            with open(tmp, "wb") as stream:
+                if path.suffix == ".mat":
+                    import scipy.io
+                    cells = {k: np.array(v, dtype=object) for k, v in names.items()}
+                    scipy.io.savemat(stream, {**data, **cells, "name": name})
+                else:
+                    np.savez(stream, **data, **{k: np.array(v) for k, v in names.items()},
+                             name=np.array(name))
+        return atomic_write(path, write)
+
     def poles(self) -> np.ndarray:
         """Poles of the coupled system (rad/s), sorted by magnitude.
 
