@@ -419,3 +419,40 @@ def figure_writer(make, dpi: int = 110):
         finally:
             plt.close(fig)
     return write
+
+
+def write_plant(path, data: dict, names: dict, name: str) -> Path:
+    """Write a plant's matrices and signal names, atomically, as ``.mat`` or ``.npz``.
+
+    Parameters
+    ----------
+    path : path-like
+        Ending in ``.mat`` (scipy.io.savemat, MATLAB 5 format: names as cell arrays of
+        strings) or ``.npz`` (numpy.savez, names as string arrays).
+    data : dict
+        Arrays by key (``A``, ``B``, ...).
+    names : dict
+        Lists of strings by key (``input_names``, ...).
+    name : str
+        The plant's name (key ``name``).
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    import numpy as np
+
+    path = Path(path)
+    if path.suffix not in (".mat", ".npz"):
+        raise ModelError(f"path: must end in .mat or .npz, got {str(path)!r}")
+
+    def write(tmp):
+        with open(tmp, "wb") as stream:
+            if path.suffix == ".mat":
+                import scipy.io
+                cells = {k: np.array(v, dtype=object) for k, v in names.items()}
+                scipy.io.savemat(stream, {**data, **cells, "name": name})
+            else:
+                np.savez(stream, **data, **{k: np.array(v) for k, v in names.items()},
+                         name=np.array(name))
+    return atomic_write(path, write)

@@ -1051,29 +1051,14 @@ class LinearModel:
         -------
         pathlib.Path
         """
-        from pathlib import Path
+        from ..files import write_plant
 
-        from ..files import atomic_write
-
-        path = Path(path)
-        if path.suffix not in (".mat", ".npz"):
-            raise ModelError(f"path: must end in .mat or .npz, got {str(path)!r}")
         sys = self.state_space(inputs=inputs, outputs=outputs)
         data = {"A": sys.A, "B": sys.B, "C": sys.C, "D": sys.D, "M_mass": self.M,
                 "C_damping": self.C, "K_stiffness": self.K, "B_payload": self.B}
         names = {"input_names": sys.input_labels, "output_names": sys.output_labels,
                  "state_names": sys.state_labels, "coordinates": list(self.coordinates)}
-
-        def write(tmp):
-            with open(tmp, "wb") as stream:
-                if path.suffix == ".mat":
-                    import scipy.io
-                    cells = {k: np.array(v, dtype=object) for k, v in names.items()}
-                    scipy.io.savemat(stream, {**data, **cells, "name": self.manipulator.name})
-                else:
-                    np.savez(stream, **data, **{k: np.array(v) for k, v in names.items()},
-                             name=np.array(self.manipulator.name))
-        return atomic_write(path, write)
+        return write_plant(path, data, names, self.manipulator.name)
 
     def modes(self) -> Modes:
         """Undamped natural frequencies and mode shapes (generalised eigenproblem K, M).

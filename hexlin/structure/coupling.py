@@ -761,13 +761,8 @@ class CoupledSystem:
         -------
         pathlib.Path
         """
-        from pathlib import Path
+        from ..files import write_plant
 
-        from ..files import atomic_write
-
-        path = Path(path)
-        if path.suffix not in (".mat", ".npz"):
-            raise ModelError(f"path: must end in .mat or .npz, got {str(path)!r}")
         if self.residual_rank:
             d = self.descriptor(inputs=inputs, outputs=outputs)
             data = {k: d[k] for k in ("E", "A", "B", "C", "D")}
@@ -778,17 +773,7 @@ class CoupledSystem:
             names = {"input_names": sys.input_labels, "output_names": sys.output_labels,
                      "state_names": sys.state_labels}
         name = f"{self.model.manipulator.name} on {self.structure.name}"
-
-        def write(tmp):
-            with open(tmp, "wb") as stream:
-                if path.suffix == ".mat":
-                    import scipy.io
-                    cells = {k: np.array(v, dtype=object) for k, v in names.items()}
-                    scipy.io.savemat(stream, {**data, **cells, "name": name})
-                else:
-                    np.savez(stream, **data, **{k: np.array(v) for k, v in names.items()},
-                             name=np.array(name))
-        return atomic_write(path, write)
+        return write_plant(path, data, names, name)
 
     def poles(self) -> np.ndarray:
         """Poles of the coupled system (rad/s), sorted by magnitude.
