@@ -160,6 +160,149 @@ def frequency_grid(fmin: float, fmax: float, points: int,
     return grid
 
 
+#: Offsets of the points :func:`resonance_grid` puts about each mode, in units of its
+#: half-power half-width ``zeta f_n``: a quarter-width step across the peak (a peak
+#: between two of them is at most 0.07 dB above the better one, ``10 log10(1 +
+#: 0.125^2)``), wider ones down its flanks.
+RESONANCE_OFFSETS = (-3.0, -2.0, -1.5, -1.0, -0.75, -0.5, -0.25, 0.0,
+                     0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
+
+
+def resonance_grid(fmin: float, fmax: float, points: int, frequencies_hz=(),
+                   damping_ratios=(), fields=("--fmin", "--fmax", "--points")) -> np.ndarray:
+    """The log grid of :func:`frequency_grid` with points added about every mode in it.
+
+    A log grid of 400 points over 10-1000 Hz steps 1.2 % (2.7 Hz near 400 Hz), wider
+    than the half-power width ``2 zeta f_n`` of a mode damped 0.2 % (1.6 Hz): its peak
+    falls between two points and is understated by up to 12 dB. For each mode with
+    ``fmin <= f_n <= fmax`` this adds ``f_n (1 + k zeta)`` for ``k`` in
+    :data:`RESONANCE_OFFSETS` (those inside the band), so a single mode's peak is
+    sampled within 0.1 dB; :func:`refine_peaks` then locates it exactly.
+
+    Parameters
+    ----------
+    fmin, fmax : float
+        Lowest and highest frequency (Hz), both included.
+    points : int
+        Points of the log grid (2 to :data:`MAX_POINTS`); the result has more.
+    frequencies_hz : array_like
+        Natural frequencies (Hz); those outside ``[fmin, fmax]``, zero or not finite are
+        left out.
+    damping_ratios : array_like
+        Damping ratio of each, same length; a mode damped 0 (or less than 1e-9) gets
+        points at ``f_n (1 + k 1e-9)`` (its peak is infinite: nothing resolves it),
+        one damped 1 or more none but ``f_n``.
+    fields : tuple of str
+        Names of ``fmin``, ``fmax``, ``points`` in messages.
+
+    Returns
+    -------
+    ndarray
+        Sorted, unique frequencies (Hz): every point of ``frequency_grid(fmin, fmax,
+        points)`` and the points about the modes.
+
+    Examples
+    --------
+    >>> f = resonance_grid(10.0, 1000.0, 400, [400.0], [0.002])
+    >>> len(f) - 400, bool(np.any(f == 400.0))
+    (15, True)
+    """
+    grid = frequency_grid(fmin, fmax, points, fields)
+    try:
+        fn = np.atleast_1d(np.asarray(frequencies_hz, dtype=float)).ravel()
+        zeta = np.atleast_1d(np.asarray(damping_ratios, dtype=float)).ravel()
+    except (TypeError, ValueError):
+        raise ModelError("frequencies_hz, damping_ratios: must be numbers "
+                         "(natural frequencies in Hz and damping ratios)") from None
+    if fn.shape != zeta.shape:
+        raise ModelError(f"damping_ratios: must have one value a natural frequency "
+                         f"({fn.size}), got {zeta.size}")
+    keep = np.isfinite(fn) & np.isfinite(zeta) & (fn >= fmin) & (fn <= fmax)
+    fn, zeta = fn[keep], np.clip(zeta[keep], 1e-9, None)
+    offsets = np.asarray(RESONANCE_OFFSETS)
+    extra = fn[:, None] * (1 + np.where(zeta[:, None] < 1, zeta[:, None], 0.0) * offsets)
+    extra = extra[(extra >= fmin) & (extra <= fmax)]
+    return np.unique(np.concatenate([grid, extra]))
+
+
+def refine_peaks(magnitude, frequency_hz, values, rtol: float = 1e-8):
+    """The maximum of each column of ``values``, located between the grid points.
+
+    Golden-section search on ``log f`` over the two grid intervals either side of each
+    column's largest grid value (one bounded 1-D search a column, all columns advanced
+    together: one call of ``magnitude`` an iteration). On a grid that samples each peak
+    (:func:`resonance_grid`) the interval holds the peak and the search finds it to
+    ``rtol`` in frequency.
+
+    Parameters
+    ----------
+    magnitude : callable
+        ``magnitude(f)`` for a 1-D array of ``n`` frequencies (Hz) returns the ``(n,
+        n_columns)`` non-negative values of all columns there (e.g. ``|H|`` of every
+        entry); only column ``j`` at ``f[j]`` is used.
+    frequency_hz : array_like, shape (n_f,)
+        The grid (Hz, increasing).
+    values : array_like, shape (n_f, n_columns)
+        ``magnitude`` on the grid.
+    rtol : float
+        Relative width in frequency at which the search stops.
+
+    Returns
+    -------
+    frequency_hz : ndarray, shape (n_columns,)
+        Where each column peaks (Hz).
+    peak : ndarray, shape (n_columns,)
+        Its value there: never below the largest grid value (a column that is zero,
+        or not finite, on the whole grid keeps its grid maximum).
+
+    Examples
+    --------
+    >>> f = frequency_grid(10.0, 1000.0, 50)
+    >>> mag = lambda x: np.abs(1 / (1 - (x / 400.0) ** 2 + 0.002j * x / 400.0))[:, None]
+    >>> where, peak = refine_peaks(mag, f, mag(f))
+    >>> bool(abs(where[0] / 400 - 1) < 1e-5), bool(abs(peak[0] * 0.002 - 1) < 1e-5)
+    (True, True)
+    """
+    f = np.asarray(frequency_hz, dtype=float)
+    v = np.asarray(values, dtype=float).reshape(len(f), -1)
+    n = v.shape[1]
+    finite = np.where(np.isfinite(v), v, -np.inf)
+    k = np.argmax(finite, axis=0)
+    best_f, best = f[k].copy(), finite[k, np.arange(n)].copy()
+    active = np.flatnonzero(np.isfinite(best) & (best > 0) & (len(f) > 1))
+    if active.size == 0:
+        return best_f, np.where(np.isfinite(best), best, v[k, np.arange(n)])
+    x = np.log(f)
+    a = x[np.maximum(k[active] - 1, 0)]
+    b = x[np.minimum(k[active] + 1, len(f) - 1)]
+    g = (math.sqrt(5) - 1) / 2
+
+    def at(points):
+        out = np.asarray(magnitude(np.exp(points)), dtype=float).reshape(len(points), -1)
+        return np.nan_to_num(out[np.arange(len(points)), active], nan=-np.inf)
+
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = at(c), at(d)
+    for _ in range(200):
+        if np.all(b - a <= rtol):
+            break
+        left = fc >= fd  # the maximum is in [a, d]
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        c_new = np.where(left, b - g * (b - a), d)
+        d_new = np.where(left, c, a + g * (b - a))
+        probe = np.where(left, c_new, d_new)
+        fp = at(probe)
+        fd, fc = np.where(left, fc, fp), np.where(left, fp, fd)
+        c, d = c_new, d_new
+    x_best = np.where(fc >= fd, c, d)
+    v_best = np.maximum(fc, fd)
+    better = v_best > best[active]
+    best_f[active] = np.where(better, np.exp(x_best), best_f[active])
+    best[active] = np.where(better, v_best, best[active])
+    return best_f, np.where(np.isfinite(best), best, v[k, np.arange(n)])
+
+
 # --- signals: the named inputs and outputs of a linear model (issue 11) --------------
 
 #: Input groups: name -> (components, per link?, frame, unit, sign convention).
