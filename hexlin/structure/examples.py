@@ -228,7 +228,8 @@ def panel_modal(n_modes=None, modal_damping=0.01, residual=False, **geometry) ->
                  residual=R)
 
 
-def write_panel(folder, n_modes=30, modal_damping=0.01, residual=True) -> dict:
+def write_panel(folder, n_modes=None, modal_damping=0.01, residual=True,
+                band_top_hz=1000.0) -> dict:
     """Write the example panel as structure files: ``panel.toml`` (matrices,
     ``panel.npz``) and ``panel_modes.toml`` (its lowest modes, ``panel_modes.npz``, with
     the truncated modes' residual flexibility under the key ``residual``).
@@ -237,13 +238,18 @@ def write_panel(folder, n_modes=30, modal_damping=0.01, residual=True) -> dict:
     ----------
     folder : path-like
         Where to write (created if missing; the four files are overwritten).
-    n_modes : int
-        Modes kept in the modal files.
+    n_modes : int, optional
+        Modes kept in the modal files; default: enough for a band up to
+        ``band_top_hz``, the lowest modes up to the first at or above
+        :data:`hexlin.structure.convergence.MODE_MARGIN` times it (43 modes, to 1503 Hz,
+        for 1 kHz; :func:`hexlin.structure.convergence.modes_for_band`).
     modal_damping : float
         Damping ratio of every mode (both files).
     residual : bool
         Whether ``panel_modes.npz`` carries the residual flexibility (see
         :func:`panel_modal`).
+    band_top_hz : float
+        Highest frequency the modal file is meant for (Hz), when ``n_modes`` is not given.
 
     Returns
     -------
@@ -256,6 +262,11 @@ def write_panel(folder, n_modes=30, modal_damping=0.01, residual=True) -> dict:
     folder = Path(os.fspath(folder))
     folder.mkdir(parents=True, exist_ok=True)
     p = panel_matrices()
+    if n_modes is None:
+        from .convergence import modes_for_band
+
+        w2 = scipy.linalg.eigh(p["K"], p["M"], eigvals_only=True)
+        n_modes = modes_for_band(np.sqrt(np.clip(w2, 0, None)) / (2 * np.pi), band_top_hz)
     np.savez(folder / "panel.npz", M=p["M"], K=p["K"])
     joints = ", ".join("[" + ", ".join(map(str, j)) + "]" for j in p["joints"])
     outputs = ", ".join(f"instrument_{c} = {d}" for c, d in zip("xyz", p["instrument"]))
