@@ -16,7 +16,8 @@ import numpy as np
 
 from .. import __version__
 from ..conventions import (BOUNDARY_CONDITIONS, DIAGONAL, INPUT_GROUPS, INPUTS, OUTPUT_GROUPS,
-                           OUTPUTS, frequency_grid, parse_entry)
+                           OUTPUTS, frequency_grid, magnitude_db, parse_entry, refine_peaks,
+                           resonance_grid)
 from ..description import PRESETS, load_model
 from ..engines import linearize
 from ..errors import ModelError, shown
@@ -52,7 +53,8 @@ def build_parser() -> common.Parser:
                         "(default 1000)")
     parser.add_argument("--points", type=int, default=400,
                         help="number of log-spaced frequencies from fmin to fmax, both "
-                             "included (default 400)")
+                             "included (default 400); with --base, points within +-3 "
+                             "damping ratios of each coupled mode in the band are added")
     parser.add_argument(
         "--inputs", default="payload_wrench", metavar="GROUP[,GROUP]",
         help="input signal groups or single signals (default payload_wrench); groups: "
@@ -168,14 +170,21 @@ def analyse(manipulator, frequency_hz, joint_moments=True, inputs=None, outputs=
         Physical total base moment (True) or the paper's printed definition (False).
     inputs, outputs : str or list of str, optional
         Signal groups or names (default payload_wrench to base_wrench).
-    base : hexlin.structure.Structure, optional
-        The structure the base stands on (None: rigid ground).
+    base : hexlin.structure.Structure or hexlin.structure.CoupledSystem, optional
+        The structure the base stands on (None: rigid ground), or this manipulator
+        already coupled to it. On a structure the result also has ``peaks``: each
+        entry's largest ``|H|``, located between the grid points
+        (:func:`hexlin.conventions.refine_peaks`).
 
     Returns
     -------
     dict
         The ``bode.json`` keys, plus private ``_response`` and ``_modes`` objects.
     """
+    from ..structure import CoupledSystem
+
+    if isinstance(base, CoupledSystem):
+        return _analyse_coupled(base.model, base, frequency_hz, inputs, outputs)
     model = linearize(manipulator, joint_moments=joint_moments)
     if base is not None:
         return _analyse_coupled(model, base, frequency_hz, inputs, outputs)
@@ -217,10 +226,53 @@ class _CoupledModes:
         return "\n".join(lines)
 
 
-def _analyse_coupled(model, base, frequency_hz, inputs, outputs) -> dict:
-    from ..structure import couple
+def coupled_grid(systems, fmin: float, fmax: float, points: int) -> np.ndarray:
+    """The frequency grid of ``--base``: the log grid and, for every coupled mode of
+    every system in the band, the points of :func:`hexlin.conventions.resonance_grid`.
 
-    system = couple(model, base)
+    Parameters
+    ----------
+    systems : sequence of hexlin.structure.CoupledSystem
+        One a boundary condition (they share one grid: one ``frequency_hz`` column).
+    fmin, fmax : float
+        The band (Hz).
+    points : int
+        Points of the log grid.
+
+    Returns
+    -------
+    ndarray
+        Sorted frequencies (Hz); the log grid alone for FRF structures (no poles).
+    """
+    fn, zeta = [], []
+    for system in systems:
+        if system.structure.kind != "frf":
+            fn.append(system.natural_frequencies())
+            zeta.append(system.damping_ratios())
+    return resonance_grid(fmin, fmax, points, np.concatenate(fn or [[]]),
+                          np.concatenate(zeta or [[]]))
+
+
+def _peaks(system, response, inputs, outputs) -> list:
+    """Per entry its largest |H| in the band, located between the grid points."""
+    n_out, n_in = len(response.outputs), len(response.inputs)
+
+    def magnitude(f):
+        H = system.transfer_matrix(f, inputs=inputs, outputs=outputs, method="solve").H
+        return np.abs(H).reshape(len(f), -1)
+
+    where, peak = refine_peaks(magnitude, response.frequency_hz,
+                               np.abs(response.H).reshape(len(response.frequency_hz), -1))
+    db = magnitude_db(peak)
+    return [{"output": response.outputs[i], "input": response.inputs[j],
+             "frequency_hz": float(where[i * n_in + j]), "db": float(db[i * n_in + j])}
+            for i in range(n_out) for j in range(n_in)]
+
+
+def _analyse_coupled(model, base, frequency_hz, inputs, outputs) -> dict:
+    from ..structure import CoupledSystem, couple
+
+    system = base if isinstance(base, CoupledSystem) else couple(model, base)
     response = system.transfer_matrix(frequency_hz, inputs=inputs, outputs=outputs)
     manipulator = model.manipulator
     frf = system.structure.kind == "frf"  # no poles from FRFs
@@ -239,6 +291,7 @@ def _analyse_coupled(model, base, frequency_hz, inputs, outputs) -> dict:
         "natural_frequencies_hz": natural.tolist(),
         "damping_ratios": damping.tolist(),
         "rigid_base_natural_frequencies_hz": sorted(model.natural_frequencies().tolist()),
+        "peaks": _peaks(system, response, inputs, outputs),
         "structure": system.structure.to_dict(),
         "model": manipulator.to_dict(),
         "_response": response,
@@ -287,7 +340,7 @@ def run(argv=None) -> int:
         :func:`main` turns into one line and status 2.
     """
     args = build_parser().parse_args(argv)
-    grid = frequency_grid(args.fmin, args.fmax, args.points)
+    grid = frequency_grid(args.fmin, args.fmax, args.points)  # the contract on rigid ground
     if args.validate < 0:
         raise ModelError(f"--validate: must be an integer >= 0, got {shown(args.validate)}")
     manipulator = load_model(args.model or DEFAULT_MODEL)
@@ -306,8 +359,17 @@ def run(argv=None) -> int:
         if args.validate:
             raise ModelError("--validate: the time-domain check covers the rigid base only; "
                              "leave it out with --base")
-        plant["base"] = load_structure(args.base)
-    runs = [analyse(m, grid, joint_moments, **plant) for m in variants]
+        from ..structure import check_modes, couple
+
+        structure = load_structure(args.base)
+        truncation = check_modes(structure, (args.fmin, args.fmax))
+        systems = [couple(linearize(m), structure) for m in variants]
+        grid = coupled_grid(systems, args.fmin, args.fmax, args.points)
+        runs = [analyse(m, grid, joint_moments, inputs=args.inputs, outputs=args.outputs,
+                        base=system) for m, system in zip(variants, systems)]
+        plant["base"] = structure
+    else:
+        runs = [analyse(m, grid, joint_moments, **plant) for m in variants]
     default = args.inputs == "payload_wrench" and args.outputs == "base_wrench"
     entries = (parse_entries(args.entries) if default else
                parse_entries(args.entries, runs[0]["outputs"], runs[0]["inputs"]))
@@ -340,9 +402,10 @@ def run(argv=None) -> int:
         "moments": args.moments, "hexlin_version": __version__})
     if args.base is not None:
         document["base"] = "structure"
+        document["truncation"] = truncation
     if len(runs) > 1:
         keys = ("H_db", "H_phase_deg", "natural_frequencies_hz", "model") + (
-            ("mode_energy",) if args.base is not None else ())
+            ("mode_energy", "peaks") if args.base is not None else ())
         document["alternatives"] = {r["bc"]: {k: r[k] for k in keys} for r in runs[1:]}
     if args.validate:
         document["validation"] = validation
