@@ -12,7 +12,7 @@ import json
 import numpy as np
 import pytest
 
-from hexlin.budget import budget, example_path, sources_from_dict
+from hexlin.budget import analyse, budget, example_path, load_sources, sources_from_dict
 from hexlin.budget.sources import BroadbandSource
 from hexlin.cli.budget import main
 from hexlin.conventions import OUTPUTS
@@ -65,8 +65,10 @@ def test_heavy_stiffly_mounted_rigid_base_reproduces_the_rigid_base_budget():
     heavy = rigid(mass=1e9, inertia=[1e9, 1e9, 1e9], cm=[0.0, 0.0, -0.5],
                   stiffness=[1e18] * 6, damping=[6e11] * 6, name="heavy base")
     sources = example_path("all_sources.toml")
-    ground = budget("hexapod2", sources, points=300).results[0]
     on = budget("hexapod2", sources, points=300, base=heavy).results[0]
+    # today's budget on the same grid: the log grid and points about the coupled modes
+    ground = analyse(linearize(preset("hexapod2")), load_sources(sources), on.frequency_hz,
+                     on.band_hz)
     assert on.outputs == OUTPUTS + tuple(f"structure_a{c}" for c in
                                          ("x", "y", "z", "rx", "ry", "rz"))
     assert on.rigid_base.band_rms == ground.band_rms  # the comparison is today's budget
@@ -124,8 +126,11 @@ def test_coupled_base_wrench_and_instrument_are_H_of_the_coupling(pin_pin, panel
     omega2 = (w.speeds_rpm * np.pi / 30) ** 2
     expected = np.abs(np.einsum("slab,lb->sla", Hw, unit)) * omega2[:, None, None]
     assert relative(w.amplitude, expected) < 1e-6
-    # the rigid-base comparison is the model on rigid ground
-    ground = budget(pin_pin, [src, tone], band_hz=band, points=400, bc="model").results[0]
+    # the rigid-base comparison is the model on rigid ground, on the structure's grid (the
+    # log grid and points about the coupled modes, issue 22)
+    assert np.all(np.isin(budget(pin_pin, [src], band_hz=band, points=400).results[0]
+                          .frequency_hz, r.frequency_hz))
+    ground = analyse(pin_pin, [src, tone], r.frequency_hz, band, bc="")
     assert r.rigid_base.band_rms == ground.band_rms
     assert np.array_equal(r.rigid_base.asd, ground.asd)
     assert r.natural_frequencies_hz == pytest.approx(np.sort(system.natural_frequencies()))
@@ -259,7 +264,10 @@ def test_one_requirement_file_serves_rigid_ground_and_the_structure(panel30, tmp
     assert on_ground.not_applicable == (INSTRUMENT[2], INSTRUMENT[0])
     assert on_panel.not_applicable == ()
     assert set(ground.margins) == {"Fx"} and set(panel.margins) == {"Fx", *INSTRUMENT[::2]}
-    assert ground.margins["Fx"]["worst_margin_db"] == pytest.approx(
+    # the rigid-base comparison is the rigid-ground budget on the structure's grid
+    same_grid = analyse(linearize(preset("hexapod2")), sources, panel.frequency_hz,
+                        panel.band_hz, requirement=on_ground.requirement.restricted(OUTPUTS))
+    assert same_grid.margins["Fx"]["worst_margin_db"] == pytest.approx(
         panel.rigid_base.margins["Fx"]["worst_margin_db"], rel=1e-9)
     assert on_ground.verdict == {ground.label: ground.verdict} and ground.verdict is not None
     assert "not applicable" in on_ground.summary() and "not applicable" not in \
@@ -348,8 +356,8 @@ def test_cli_requirement_naming_an_output_that_is_not_there(files, tmp_path, cap
     out = tmp_path / "out"
     status = main(["hexapod2", "--sources", str(files["folder"] / "sources.toml"), "--base",
                    str(files["modal"]), "--requirement", str(req), "--out", str(out)])
-    err = capsys.readouterr().err.strip()
-    assert status == 2 and len(err.splitlines()) == 1
+    warning, err = capsys.readouterr().err.strip().splitlines()  # 20 modes for 1 kHz
+    assert status == 2 and warning.startswith("hexlin.budget: warning: structure: ")
     assert err.startswith("hexlin.budget: error: requirement.band_rms.structure_camera_"
                           "acceleration: unknown output; valid: Fx, Fy, Fz, Mx, My, Mz, "
                           + ", ".join(INSTRUMENT))
@@ -381,7 +389,9 @@ def test_frf_structure_gives_the_modal_budget_and_must_cover_the_band(pin_pin):
     b = budget(pin_pin, sources, band_hz=band, points=300, bc="model",
                base=measured).results[0]
     assert b.outputs == a.outputs and len(b.natural_frequencies_hz) == 0
-    assert relative(b.asd, a.asd) < 1e-8
+    # the modal budget's grid has points about the coupled modes too; the FRFs' has not
+    assert np.array_equal(b.frequency_hz, f)
+    assert relative(b.asd, a.asd[np.isin(a.frequency_hz, f)]) < 1e-8
     assert relative(b.tonals[0].amplitude[:2], a.tonals[0].amplitude[:2]) < 1e-8
     assert np.all(b.tonals[0].amplitude[2] == 0) and np.all(a.tonals[0].amplitude[2] > 0)
     with pytest.raises(ModelError, match="structure.frequency_hz: the FRFs cover 2-500 Hz"):

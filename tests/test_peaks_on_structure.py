@@ -92,3 +92,32 @@ def test_a_30_mode_panel_over_1_khz_is_warned_about_and_a_converged_one_is_not(t
     doc = json.loads((tmp_path / "b" / "bode.json").read_text())
     assert doc["truncation"]["converged"] and doc["truncation"]["modes"] == 43
     assert set(doc["alternatives"]["pin-pin"]) >= {"peaks", "mode_energy"}
+
+
+def test_budget_on_a_structure_sees_the_peaks_of_lightly_damped_modes(tmp_path):
+    from hexlin.budget import budget
+    from hexlin.budget.sources import BroadbandSource
+    from hexlin.budget.spectra import margin_db
+
+    structure = panel_modal(12, modal_damping=ZETA)
+    iso = hexlin.linearize(hexlin.preset("hexapod2").with_bc("pin-pin"))
+    S = np.zeros((2, 6, 6), dtype=complex)
+    S[:, 2, 2] = 0.01 ** 2  # 0.01 N/sqrt(Hz) along z at the CM
+    noise = BroadbandSource(name="noise", kind="asd", parts=((np.array([10.0, 1000.0]), S),),
+                            position=np.zeros(3))
+    axis = "structure_instrument_z_acceleration"
+    mask = 1e-4  # m/s^2/sqrt(Hz), flat
+    requirement = {"masks": {axis: {"kind": "asd", "points": [[10.0, mask], [1000.0, mask]]}}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ModelWarning)
+        r = budget(iso, [noise], requirement=requirement, band_hz=(10.0, 1000.0),
+                   points=400, base=structure).results[0]
+    system = couple(iso, structure)
+    truth, _, _ = _dense_peaks(system, "structure_acceleration")
+    k = r.outputs.index(axis)
+    peak_db = truth[2, 2] + 20 * np.log10(0.01)  # |H_z,Fz| x 0.01 N/sqrt(Hz)
+    assert abs(20 * np.log10(r.asd[:, k].max()) - peak_db) < 0.1  # the grid sees it
+    worst = r.margins[axis]["mask"]["worst"]
+    assert abs(worst["margin_db"] - margin_db(mask, 10 ** (peak_db / 20))) < 0.01
+    H = system.transfer_matrix([worst["frequency_hz"]], outputs="structure_acceleration").H
+    assert worst["level"] == pytest.approx(abs(H[0, 2, 2]) * 0.01, rel=1e-9)

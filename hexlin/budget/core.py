@@ -11,6 +11,7 @@ from ..errors import ModelError, shown
 from ..description.toml import load_model
 from ..conventions import OUTPUTS
 from ..conventions import frequency_grid as log_grid
+from ..conventions import refine_peaks, resonance_grid
 from ..engines import LinearModel, linearize
 from ..engines.base import FrequencyResponse, balance
 
@@ -42,6 +43,32 @@ def frequency_grid(band_hz, points: int = DEFAULT_POINTS) -> np.ndarray:
     """
     lo, hi = spectra.check_band(band_hz)
     return log_grid(lo, hi, points, fields=("band", "band", "points"))
+
+
+def structure_grid(plants, band_hz, points: int = DEFAULT_POINTS) -> np.ndarray:
+    """The budget's grid on a structure: :func:`frequency_grid` and, about every coupled
+    mode in the band, the points of :func:`hexlin.conventions.resonance_grid` (a mode
+    damped 0.1 % is 0.2 % wide, narrower than the 0.23 % step of 2000 log-spaced points
+    over 1-1000 Hz).
+
+    Parameters
+    ----------
+    plants : sequence of OnStructure
+        The isolators on the structure (one grid for all: the rigid-base comparison and
+        the tables share it).
+    band_hz : (float, float)
+    points : int
+        Points of the log grid.
+
+    Returns
+    -------
+    ndarray
+    """
+    lo, hi = spectra.check_band(band_hz)
+    modes = [p.modes() for p in plants]
+    fn = np.concatenate([[]] + [m.frequencies_hz for m in modes])
+    zeta = np.concatenate([[]] + [m.damping for m in modes])
+    return resonance_grid(lo, hi, points, fn, zeta, fields=("band", "band", "points"))
 
 
 def _variants(models, bc):
@@ -300,6 +327,11 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
     if base is None:
         return _analyse(model, sources, grid, band_hz, requirement, label, bc,
                         resonance_speeds)
+    if not isinstance(base, OnStructure):
+        from ..structure import check_modes, load_structure
+
+        base = load_structure(base)
+        check_modes(base, band_hz)
     plant = base if isinstance(base, OnStructure) else OnStructure(model, base)
     plant.check_band(band_hz)
     if requirement is not None:
@@ -417,10 +449,16 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
     def per_axis(values, names=outputs):
         return {axis: float(values[k]) for k, axis in enumerate(names)}
 
+    def asd_at(f):  # the transmitted ASD anywhere (the peak locator's)
+        S = sum(s.csd(f) for s in broadband) / scale
+        p = np.real(np.einsum("fii->fi", spectra.output_csd(model.transfer_matrix(f).H, S)))
+        return np.sqrt(np.clip(p, 0.0, None)) * root
+
     margins, verdict = {}, None
     if requirement is not None:
         margins, verdict = _margins(requirement, grid, band, asd, env, total, waterfalls,
-                                    tonals, sources, bool(broadband), outputs)
+                                    tonals, sources, bool(broadband), outputs,
+                                    asd_at if isinstance(model, OnStructure) else None)
     return BudgetResult(
         label=label, bc=bc, band_hz=band, frequency_hz=np.asarray(grid),
         natural_frequencies_hz=np.sort(modes.frequencies_hz), asd=asd, asd_hard=asd_hard,
@@ -445,7 +483,10 @@ def _finite(values, source, what) -> None:
 
 
 def _margins(requirement, grid, band, asd, env, total, waterfalls, tonals, sources,
-             has_broadband, outputs=OUTPUTS):
+             has_broadband, outputs=OUTPUTS, asd_at=None):
+    """Margins per output; with ``asd_at`` (on a structure) an ASD mask's worst point is
+    located between the grid points (:func:`hexlin.conventions.refine_peaks` on
+    ``ASD / mask``)."""
     margins = {}
     by_name = {s.name: s for s in sources}
     for k, axis in enumerate(outputs):
@@ -463,6 +504,9 @@ def _margins(requirement, grid, band, asd, env, total, waterfalls, tonals, sourc
                 j = int(np.argmin(m))
                 worst = {"frequency_hz": float(grid[j]), "level": float(asd[j, k]),
                          "mask": float(mask_grid[j]), "margin_db": float(m[j])}
+                if asd_at is not None and has_broadband:
+                    worst = _refined_worst(asd_at, mask, grid, asd[:, k], mask_grid, k,
+                                           worst)
             else:
                 item["applicable"] = bool(waterfalls or tonals)
                 worst = None
@@ -508,6 +552,25 @@ def _margins(requirement, grid, band, asd, env, total, waterfalls, tonals, sourc
     return margins, verdict
 
 
+def _refined_worst(asd_at, mask, grid, level, mask_grid, k, worst) -> dict:
+    """The worst point of an ASD mask, between the grid points (never less severe)."""
+    if not np.any((mask_grid > 0) & (level > 0)):
+        return worst
+    ratio = np.where(mask_grid > 0, level / np.where(mask_grid > 0, mask_grid, 1.0), 0.0)
+
+    def magnitude(f):
+        m = mask.level(f)
+        return np.where(m > 0, asd_at(f)[:, k] / np.where(m > 0, m, 1.0), 0.0)[:, None]
+
+    where, _ = refine_peaks(magnitude, grid, ratio[:, None])
+    f = float(where[0])
+    lvl, msk = float(asd_at(np.array([f]))[0, k]), float(mask.level(np.array([f]))[0])
+    margin = float(spectra.margin_db(msk, lvl))
+    if margin >= worst["margin_db"]:
+        return worst
+    return {"frequency_hz": f, "level": lvl, "mask": msk, "margin_db": margin}
+
+
 def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str = "model",
            points: int = DEFAULT_POINTS, resonance_speeds: bool = True, base=None) -> Budget:
     """Microvibration budget: transmitted base force and moment of real sources.
@@ -526,7 +589,10 @@ def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str =
     bc : {"model", "pin-slider", "pin-pin", "both"}
         Boundary condition of every link; ``both`` analyses each model with both.
     points : int
-        Log-spaced grid points over the band.
+        Log-spaced grid points over the band; on a structure the grid also has points
+        within +-3 damping ratios of every coupled mode in the band
+        (:func:`structure_grid`), and an ASD mask's worst margin is located between
+        them.
     resonance_speeds : bool
         Add to each wheel's sweep the speeds at which a harmonic crosses a natural
         frequency of the model, so resonant crossings are not stepped over.
@@ -561,10 +627,14 @@ def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str =
     plants = [None] * len(variants)
     outputs = OUTPUTS
     if structure is not None:
+        from ..structure import check_modes
+
+        check_modes(structure, band)
         plants = [OnStructure(lm, structure) for _, _, lm in variants]
         outputs = plants[0].outputs
         for plant in plants:
             plant.check_band(band)
+        grid = structure_grid(plants, band, points)
     # on rigid ground a requirement may carry structure masks too (one file for both
     # runs): those are reported as not applicable, the rest judges the results
     req = _requirement(requirement, None if structure is None else outputs)

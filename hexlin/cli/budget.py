@@ -50,7 +50,9 @@ def build_parser() -> common.Parser:
                         help="band of the RMS values and of the analysis grid, Hz "
                              "(default 1 1000)")
     parser.add_argument("--points", type=int, default=DEFAULT_POINTS,
-                        help=f"log-spaced grid points over the band (default {DEFAULT_POINTS})")
+                        help=f"log-spaced grid points over the band (default {DEFAULT_POINTS}); "
+                             "with --base, points within +-3 damping ratios of each "
+                             "coupled mode in the band are added")
     parser.add_argument("--base", default=None, type=common.input_file, metavar="FILE",
                         help="a structure file (.toml, README 'The isolator on a structure') "
                              "the base stands on instead of rigid ground: base Fx ... Mz are "
