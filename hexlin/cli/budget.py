@@ -51,7 +51,9 @@ def build_parser() -> common.Parser:
                              "(default 1 1000)")
     parser.add_argument("--points", type=common.number_type(integer=True),
                         default=DEFAULT_POINTS,
-                        help=f"log-spaced grid points over the band (default {DEFAULT_POINTS})")
+                        help=f"log-spaced grid points over the band (default {DEFAULT_POINTS}); "
+                             "with --base, points within +-3 damping ratios of each "
+                             "coupled mode in the band are added")
     parser.add_argument("--base", default=None, type=common.input_file, metavar="FILE",
                         help="a structure file (.toml, README 'The isolator on a structure') "
                              "the base stands on instead of rigid ground: base Fx ... Mz are "
