@@ -20,14 +20,35 @@ Command line: ``python -m hexlin.budget MODEL --sources SOURCES.toml [--base STR
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import ModelError, shown
-from .core import DEFAULT_BAND_HZ, DEFAULT_POINTS, OnStructure, analyse, budget, frequency_grid
-from .requirement import Mask, Requirement, load_requirement, requirement_from_dict
-from .results import Budget, BudgetResult, TonalResult, WaterfallResult
-from .sources import (BroadbandSource, Line, TonalSource, WheelSource, equivalent_wrench,
-                      load_sources, sources_from_dict)
+from .defaults import DEFAULT_BAND_HZ, DEFAULT_POINTS
+
+#: Public name -> module that defines it, loaded on first use (``import hexlin.budget``
+#: and the command line's ``--help`` load no SciPy).
+_LAZY = {
+    "OnStructure": "core", "analyse": "core", "budget": "core", "frequency_grid": "core",
+    "Mask": "requirement", "Requirement": "requirement", "load_requirement": "requirement",
+    "requirement_from_dict": "requirement",
+    "Budget": "results", "BudgetResult": "results", "TonalResult": "results",
+    "WaterfallResult": "results",
+    "BroadbandSource": "sources", "Line": "sources", "TonalSource": "sources",
+    "WheelSource": "sources", "equivalent_wrench": "sources", "load_sources": "sources",
+    "sources_from_dict": "sources",
+}
+
+#: Submodules reachable as attributes (``hexlin.budget.spectra``), loaded on first use.
+_SUBMODULES = ("core", "defaults", "plot", "requirement", "results", "sources", "spectra")
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from .core import OnStructure, analyse, budget, frequency_grid
+    from .requirement import Mask, Requirement, load_requirement, requirement_from_dict
+    from .results import Budget, BudgetResult, TonalResult, WaterfallResult
+    from .sources import (BroadbandSource, Line, TonalSource, WheelSource, equivalent_wrench,
+                          load_sources, sources_from_dict)
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -75,3 +96,17 @@ __all__ = ["DEFAULT_BAND_HZ", "DEFAULT_POINTS", "BroadbandSource", "Budget", "Bu
            "WaterfallResult", "WheelSource", "analyse", "budget", "equivalent_wrench",
            "example_names", "example_path", "frequency_grid", "load_requirement", "load_sources",
            "requirement_from_dict", "sources_from_dict"]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'hexlin.budget' has no attribute {shown(name)}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__) | set(_SUBMODULES))

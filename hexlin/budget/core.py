@@ -18,12 +18,7 @@ from . import spectra
 from .requirement import Requirement, load_requirement, requirement_from_dict
 from .results import Budget, BudgetResult, TonalResult, WaterfallResult
 from .sources import BroadbandSource, TonalSource, WheelSource, load_sources
-
-BC_CHOICES = ("pin-slider", "pin-pin", "both", "model")
-#: Default analysis band (Hz).
-DEFAULT_BAND_HZ = (1.0, 1000.0)
-#: Default number of log-spaced grid points over the band.
-DEFAULT_POINTS = 2000
+from .defaults import BC_CHOICES, DEFAULT_BAND_HZ, DEFAULT_POINTS  # re-exported
 
 
 def frequency_grid(band_hz, points: int = DEFAULT_POINTS) -> np.ndarray:

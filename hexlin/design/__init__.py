@@ -10,9 +10,39 @@ Parquet output, NSGA-II and pandas need the ``design`` extra
 (``pip install "hexlin[design]"``); :func:`evaluate` itself needs only numpy.
 """
 
-from .batch import PARAMETERS
-from .core import evaluate
-from .metrics import METRICS, Batch
-from .results import DesignTable
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+#: Public name -> module that defines it, loaded on first use (``import hexlin.design``
+#: and the command line's ``--help`` load no SciPy).
+_LAZY = {"PARAMETERS": "batch", "evaluate": "core", "METRICS": "metrics", "Batch": "metrics",
+         "DesignTable": "results"}
+
+#: Submodules reachable as attributes (``hexlin.design.metrics``), loaded on first use.
+_SUBMODULES = ("batch", "core", "metrics", "results", "study")
 
 __all__ = ["PARAMETERS", "METRICS", "Batch", "DesignTable", "evaluate"]
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from .batch import PARAMETERS
+    from .core import evaluate
+    from .metrics import METRICS, Batch
+    from .results import DesignTable
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
+    from ..errors import shown
+
+    raise AttributeError(f"module 'hexlin.design' has no attribute {shown(name)}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__) | set(_SUBMODULES))
