@@ -36,18 +36,20 @@ import math
 import sys
 
 import numpy as np
-import sympy as sp
 
 from ..conventions import BOUNDARY_CONDITIONS, INPUTS, OUTPUTS, ZERO_DB, magnitude_db
 from ..description import load_model
 from ..description.model import STRUT_FIELDS, Manipulator
 from ..description.validate import parse_number
-from ..engines import linearize
 from ..errors import ModelError, shown
 from ..files import atomic_write, atomic_write_all, figure_writer, text_writer
 from ..plot import plain_text
-from ..symbolic import bipod
+from ..symbolic import bipod_names
 from . import common
+
+# SymPy (the closed forms) and SciPy (the engines) are imported in the functions that use
+# them, after the arguments are parsed: --help, --version and argument errors answer
+# without loading them.
 
 FORMATS = ("text", "markdown", "latex", "json")
 
@@ -95,6 +97,8 @@ def bipod_parameters(manipulator: Manipulator) -> dict:
     ModelError
         Naming the first requirement the model breaks.
     """
+    from ..symbolic import bipod
+
     links = manipulator.links
     if len(links) != 2:
         raise ModelError(f"links: a bipod has exactly two links, got {len(links)}")
@@ -131,6 +135,9 @@ def _db(x: float) -> float:
 
 
 def _numeric_tf(expr, values: dict, coefficients: dict):
+    import sympy as sp
+    from ..symbolic import bipod
+
     p = bipod.symbols()
     numbers = {p.lam: coefficients["lambda"], p.m_dyn: coefficients["m_dyn"],
                p.k: values["k"], p.c: values["c"]}
@@ -164,6 +171,10 @@ def bipod_report(values: dict, *, alpha: float = 0.0, solve_zero: str | None = N
         ``high_frequency_limits``, ``tf`` (per TF: ``expr``, ``latex``, ``numeric``,
         ``numeric_latex``) and, when asked, ``lambda_zero``.
     """
+    import sympy as sp
+
+    from ..symbolic import bipod
+
     values = bipod.check_parameters(values)
     coefficients = bipod.coefficients(values)
     lam = coefficients["lambda"]
@@ -236,6 +247,8 @@ def _g(x, digits: int = 6) -> str:
 
 
 def _pretty(label: str, expr) -> str:
+    import sympy as sp
+
     return sp.pretty(sp.Eq(sp.Symbol(label), expr, evaluate=False), use_unicode=False)
 
 
@@ -252,6 +265,8 @@ def format_text(report: dict) -> str:
     -------
     str
     """
+    from ..symbolic import bipod
+
     r = bipod.derive()
     lines = [f"Closed-form pin-pin bipod (Sec. 2.3), model '{report['model']}'", "",
              "Parameters"]
@@ -359,6 +374,10 @@ def format_latex(report: dict) -> str:
     -------
     str
     """
+    import sympy as sp
+
+    from ..symbolic import bipod
+
     p = bipod.symbols()
     r = bipod.derive()
     rows = []
@@ -457,6 +476,8 @@ def plot_fig3(values: dict, path=None, *, title: str | None = None, design: dict
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ..symbolic import bipod
+
     f = np.logspace(math.log10(FIG3_RANGE_HZ[0]), math.log10(FIG3_RANGE_HZ[1]), 2000)
     tf = bipod.transfer_functions(values, f)
 
@@ -506,6 +527,8 @@ def model_report(manipulator: Manipulator, joint_moments: bool = True) -> dict:
         ``force_plateau_db`` / ``moment_plateau_db`` (the largest entry of the force and
         moment rows) and ``worst_force_entry`` / ``worst_moment_entry`` (``"H15"``).
     """
+    from ..engines import linearize
+
     model = linearize(manipulator, joint_moments=joint_moments)
     limit = model.high_frequency_limit()
     db = magnitude_db(limit)
@@ -655,9 +678,9 @@ def _parser() -> common.Parser:
                         "file; the closed forms need exactly two pin-pin links, the same "
                         "strut, coincident pins and perpendicular directions")
     group = parser.add_argument_group("bipod parameters (override the model's values)")
-    for key in bipod.PARAMETERS:
+    for key in bipod_names.PARAMETERS:
         group.add_argument(f"--{key}", metavar="VALUE", default=None,
-                           help=f"{_DESCRIPTIONS[key]} ({bipod.unit(key)})")
+                           help=f"{_DESCRIPTIONS[key]} ({bipod_names.UNITS[key]})")
     parser.add_argument("--alpha", metavar="RAD", default=None,
                         help="bipod: input angle from strut 1 towards strut 2 for the "
                         "base-joint TF vectors (rad, default 0)")
@@ -671,7 +694,7 @@ def _parser() -> common.Parser:
                         help="report format (default: text)")
     parser.add_argument("--solve-zero", metavar="PARAM", default=None,
                         help="bipod: also solve for PARAM so that lambda = 0, the others "
-                        "fixed; one of " + ", ".join(bipod.DESIGN_PARAMETERS))
+                        "fixed; one of " + ", ".join(bipod_names.DESIGN_PARAMETERS))
     parser.add_argument("--png", metavar="PATH", default=None,
                         help="bipod: write Fig. 3 (axial, shear, total and idealised TFs, dB "
                         "vs Hz, 0.1-1000 Hz) as a PNG, atomically")
@@ -711,6 +734,8 @@ def run(argv=None) -> int:
         For any invalid input.
     """
     args = _parser().parse_args(argv)
+    from ..symbolic import bipod
+
     manipulator = load_model(args.model)
     (manipulator,) = manipulator.bc_variants(args.bc, "--bc")
     joint_moments = args.moments == "physical"

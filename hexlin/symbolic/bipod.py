@@ -60,15 +60,8 @@ import numpy as np
 import sympy as sp
 
 from ..errors import ModelError, shown
-
-#: The bipod's parameters: the Table 2 strut fields and the payload mass.
-PARAMETERS = ("L", "k", "c", "eta_t", "m_t", "I_t", "eta_b", "m_b", "I_b", "m_p")
-
-#: Parameters that can be solved for in a lambda = 0 design (lambda depends on these).
-DESIGN_PARAMETERS = ("L", "eta_t", "m_t", "I_t", "eta_b", "m_b", "I_b")
-
-_UNITS = {"L": "m", "k": "N/m", "c": "N s/m", "eta_t": "-", "m_t": "kg", "I_t": "kg m^2",
-          "eta_b": "-", "m_b": "kg", "I_b": "kg m^2", "m_p": "kg"}
+from .bipod_names import DESIGN_PARAMETERS, PARAMETERS  # noqa: F401 (re-exported)
+from .bipod_names import UNITS as _UNITS
 
 #: Admissible ranges ``(low, high, low_strict)`` of every parameter.
 _RANGES = {"L": (0.0, math.inf, True), "k": (0.0, math.inf, True), "c": (0.0, math.inf, False),
