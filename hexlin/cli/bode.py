@@ -18,11 +18,13 @@ from .. import __version__
 from ..conventions import (BOUNDARY_CONDITIONS, DIAGONAL, INPUT_GROUPS, INPUTS, OUTPUT_GROUPS,
                            OUTPUTS, frequency_grid, parse_entry)
 from ..description import PRESETS, load_model
-from ..engines import linearize
 from ..errors import ModelError, shown
 from ..files import atomic_write_all, figure_writer, json_writer, output_folder, text_writer
 from ..plot import curve_styles, plot_transfer_matrix
 from . import common
+
+# The engines (SciPy) are imported in analyse(), after the arguments are parsed: --help,
+# --version and argument errors answer without loading them.
 
 DEFAULT_MODEL = "hexapod2"
 
@@ -92,6 +94,10 @@ def build_parser() -> common.Parser:
     parser.add_argument("--geometry", action="store_true",
                         help="also draw the model in 3D (geometry.png): payload CM, pins, base "
                              "joints, struts; struts pointing away from the base in red")
+    parser.add_argument("--no-plot", action="store_true",
+                        help="write bode.json and bode.csv only, no bode.png (most of a "
+                             "run's time is drawing it); a bode.png of an earlier run in "
+                             "--out is left as it is")
     parser.add_argument("--out", default="hexlin-output", type=output_folder,
                         help="output folder (default ./hexlin-output); bode.json, bode.csv "
                              "and bode.png are written there")
@@ -176,6 +182,8 @@ def analyse(manipulator, frequency_hz, joint_moments=True, inputs=None, outputs=
     dict
         The ``bode.json`` keys, plus private ``_response`` and ``_modes`` objects.
     """
+    from ..engines import linearize
+
     model = linearize(manipulator, joint_moments=joint_moments)
     if base is not None:
         return _analyse_coupled(model, base, frequency_hz, inputs, outputs)
@@ -287,6 +295,9 @@ def run(argv=None) -> int:
         :func:`main` turns into one line and status 2.
     """
     args = build_parser().parse_args(argv)
+    if args.no_plot and args.geometry:
+        raise ModelError("--geometry: draws geometry.png, and --no-plot draws no figure; "
+                         "leave out one of them")
     grid = frequency_grid(args.fmin, args.fmax, args.points)
     if args.validate < 0:
         raise ModelError(f"--validate: must be an integer >= 0, got {shown(args.validate)}")
@@ -362,8 +373,8 @@ def run(argv=None) -> int:
     out = args.out
     if out.exists() and not out.is_dir():
         raise ModelError(f"--out: {shown(str(out))} exists and is not a folder")
-    writers = [(out / "bode.png", figure_writer(figure)),
-               (out / "bode.csv", text_writer(_csv_text(runs)))]
+    writers = [] if args.no_plot else [(out / "bode.png", figure_writer(figure))]
+    writers.append((out / "bode.csv", text_writer(_csv_text(runs))))
     if args.geometry:
         writers.append((out / "geometry.png", figure_writer(variants[0].plot)))
     if args.validate:
@@ -380,7 +391,8 @@ def run(argv=None) -> int:
     for r, label in zip(runs, labels):
         print(f"Natural frequencies: {label}")
         print(r["_modes"].table())
-    print(f"Wrote {out / 'bode.json'}, {out / 'bode.csv'} and {out / 'bode.png'}")
+    print(f"Wrote {out / 'bode.json'}, {out / 'bode.csv'}"
+          + ("" if args.no_plot else f" and {out / 'bode.png'}"))
     if interrupted:
         print("hexlin.bode: interrupted: the time-domain points computed so far were written",
               file=sys.stderr)

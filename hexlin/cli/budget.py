@@ -9,9 +9,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..budget import plot
-from ..budget.core import BC_CHOICES, DEFAULT_BAND_HZ, DEFAULT_POINTS, budget
-from ..budget.sources import BroadbandSource
+from ..budget.defaults import BC_CHOICES, DEFAULT_BAND_HZ, DEFAULT_POINTS
 from ..description import PRESETS
 from ..errors import ModelError, shown
 from ..files import atomic_write_all, figure_writer, json_writer, output_folder, text_writer
@@ -59,6 +57,10 @@ def build_parser() -> common.Parser:
                              "rigid-base budget is reported beside it")
     parser.add_argument("--out", default=Path("hexlin-output"), type=output_folder,
                         help="output folder (default ./hexlin-output)")
+    parser.add_argument("--no-plot", action="store_true",
+                        help="write the tables and budget.json only, no PNG figures (most "
+                             "of a run's time is drawing them); figures of an earlier run "
+                             "in --out are left as they are")
     return parser
 
 
@@ -82,12 +84,29 @@ def run(argv=None) -> int:
     out = args.out
     if out.exists() and not out.is_dir():
         raise ModelError(f"--out: {shown(str(out))} exists and is not a folder")
+    from ..budget.core import budget
+
     result = budget(args.models, args.sources, requirement=args.requirement,
                     band_hz=(lo, hi), bc=args.bc, points=args.points, base=args.base)
-    hard = ("pale: rigid base, dotted: hard-mounted" if args.base is not None
+    writers = [(out / name, text_writer(text)) for name, text in result.csv_tables().items()]
+    if not args.no_plot:
+        writers += _figure_writers(result, out)
+    writers.append((out / "budget.json", json_writer(result.to_dict())))
+    atomic_write_all(writers)
+    print(result.summary())
+    print(f"Wrote {', '.join(str(p.name) for p, _ in writers)} to {out}")
+    return 0
+
+
+def _figure_writers(result, out) -> list:
+    """``(path, writer)`` of the PNG figures of ``result``, each drawn once, when written."""
+    from ..budget import plot
+    from ..budget.sources import BroadbandSource
+
+    hard = ("pale: rigid base, dotted: hard-mounted" if result.base is not None
             else "black dashed: hard-mounted")
     on = "" if result.base is None else f" on {result.base['name']}"
-    writers = [(out / name, text_writer(text)) for name, text in result.csv_tables().items()]
+    writers = []
     if any(isinstance(s, BroadbandSource) for s in result.sources):
         writers.append((out / "budget_spectra.png", figure_writer(
             lambda: result.plot("spectra", title=f"broadband ASD{on} ({hard})"))))
@@ -101,11 +120,7 @@ def run(argv=None) -> int:
         if r.waterfalls:
             writers.append((out / f"budget_waterfall_{k + 1}.png", figure_writer(
                 lambda r=r: plot.plot_waterfalls(r, requirement=result.requirement))))
-    writers.append((out / "budget.json", json_writer(result.to_dict())))
-    atomic_write_all(writers)
-    print(result.summary())
-    print(f"Wrote {', '.join(str(p.name) for p, _ in writers)} to {out}")
-    return 0
+    return writers
 
 
 def main(argv=None) -> int:

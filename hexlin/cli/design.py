@@ -13,9 +13,6 @@ import sys
 from concurrent.futures import BrokenExecutor
 from pathlib import Path
 
-from ..design.core import ignore_sigint
-from ..design.results import require
-from ..design.study import load_study, run_study
 from ..errors import ModelError
 from ..files import output_folder
 from . import common
@@ -39,6 +36,8 @@ def parser() -> common.Parser:
                        help="address of a dask.distributed scheduler (tcp://host:port)")
     p.add_argument("--resume", action="store_true",
                    help="reuse the finished chunks of an interrupted run in --out")
+    p.add_argument("--no-plot", action="store_true",
+                   help="write the tables and model files only, no PNG figures")
     return p
 
 
@@ -55,6 +54,10 @@ def run(argv=None) -> int:
         Exit status.
     """
     args = parser().parse_args(argv)
+    from ..design.core import ignore_sigint
+    from ..design.results import require
+    from ..design.study import load_study, run_study
+
     if args.workers is not None and args.workers < 1:
         raise ModelError(f"--workers: must be an integer >= 1, got {args.workers}")
     study = load_study(args.study)  # validated before anything is written
@@ -86,7 +89,8 @@ def run(argv=None) -> int:
                                  f"{error}") from None
             executor = client
         try:
-            result = run_study(study, args.out, executor=executor, resume=args.resume)
+            result = run_study(study, args.out, executor=executor, resume=args.resume,
+                               figures=not args.no_plot)
         except BrokenExecutor as error:
             raise ModelError(f"--workers: a worker process died ({error}); the finished "
                              "chunks are kept, rerun with --resume") from None

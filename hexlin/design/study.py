@@ -1224,7 +1224,8 @@ def _csv_text(columns: dict, rows, labels) -> str:
     return buffer.getvalue()
 
 
-def run_study(study: Study, out, executor=None, resume: bool = False, stream=None) -> dict:
+def run_study(study: Study, out, executor=None, resume: bool = False, stream=None,
+              figures: bool = True) -> dict:
     """Run a study and write its outputs into ``out``.
 
     The run holds ``OUT/.hexlin-design.lock`` from start to end (a second run into the
@@ -1244,6 +1245,9 @@ def run_study(study: Study, out, executor=None, resume: bool = False, stream=Non
         Reuse the finished chunks of an earlier, interrupted run.
     stream : file, optional
         Progress output (default stderr).
+    figures : bool
+        Draw the PNG figures (False: the tables and model files only; the figures an
+        earlier run wrote are then removed with its other outputs).
 
     Returns
     -------
@@ -1263,7 +1267,7 @@ def run_study(study: Study, out, executor=None, resume: bool = False, stream=Non
         raise ModelError(f"--out: {_path(out)} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     with run_lock(out / LOCK, "hexlin.design"):
-        return _run_locked(pq, study, out, executor, resume, stream)
+        return _run_locked(pq, study, out, executor, resume, stream, figures)
 
 
 def _recorded_outputs(out: Path) -> list:
@@ -1279,7 +1283,7 @@ def _recorded_outputs(out: Path) -> list:
     return [f for f in files if OUTPUT_NAME.match(f)]
 
 
-def _run_locked(pq, study, out, executor, resume, stream) -> dict:
+def _run_locked(pq, study, out, executor, resume, stream, figures=True) -> dict:
     earlier = _recorded_outputs(out)  # refused now if unreadable, not after the run
     store = ChunkStore(out / "chunks", study, resume)
     progress = Progress("hexlin.design", study.budget, "designs", stream=stream)
@@ -1337,17 +1341,9 @@ def _run_locked(pq, study, out, executor, resume, stream) -> dict:
         text = model_toml(model, comment=f"{study.name}: results.parquet row {r}; {summary}")
         model_from_dict(parse_toml(text, f"best_{rank + 1}.toml", "model"))  # it must load back
         writers.append((out / f"best_{rank + 1}.toml", text_writer(text)))
-    start = {}
-    try:
-        from .core import evaluate
-        t = evaluate(start_model, {"payload.mass": [start_model.payload.mass]},
-                     metrics=[m for m, _ in study.objectives if m in METRICS]
-                     + list(study.options.groups))
-        start = {k: t[k][0] for k in t.columns}
-    except ModelError:
-        pass
-    writers += _figures(study, union, shown_mask, mask, chosen_local, chosen, chosen_models,
-                        start, out)
+    if figures:
+        writers += _figures(study, union, shown_mask, mask, chosen_local, chosen,
+                            chosen_models, _start_metrics(study, start_model), out)
     files = [Path(p) for p, _ in writers]
     names = [p.name for p in files]
     records = [(out / MANIFEST, json_writer({"format": 1, "files": names})),
@@ -1366,6 +1362,19 @@ def _run_locked(pq, study, out, executor, resume, stream) -> dict:
                           f"{error.strerror}", ModelWarning, stacklevel=2)
     return {"designs": n_total, "pareto": wanted_rows.tolist(), "best": chosen,
             "files": [str(p) for p in files], "reused_chunks": store.reused}
+
+
+def _start_metrics(study, start_model) -> dict:
+    """The objectives of the study's start model, for the figures ({} if it has none)."""
+    from .core import evaluate
+
+    try:
+        t = evaluate(start_model, {"payload.mass": [start_model.payload.mass]},
+                     metrics=[m for m, _ in study.objectives if m in METRICS]
+                     + list(study.options.groups))
+    except ModelError:
+        return {}
+    return {k: t[k][0] for k in t.columns}
 
 
 def _summarise(pq, paths, study, sample: int = 20000):
