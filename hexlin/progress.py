@@ -1,8 +1,10 @@
 """Progress of long runs on stderr: rate and ETA, one line redrawn on a terminal, plain
-lines (every 10 % of the work or 30 s) when stderr is a file or a pipe."""
+lines (every 10 % of the work or 30 s) when stderr is a file or a pipe; and the notice
+that a first derivation of the equations is about to take a while."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 import time
@@ -118,3 +120,43 @@ class Progress:
         if self.enabled and self.terminal and self.done < self.total:
             self.stream.write("\n")
             self.stream.flush()
+
+
+@contextlib.contextmanager
+def derivation_notice(prog: str, stream=None):
+    """Show, on a terminal, the one-line notice that a long first derivation starts.
+
+    The derivation cache (:mod:`hexlin.symbolic.cache`) logs that notice on the
+    ``hexlin.derivation`` logger, at INFO level, once per process, when an entry is
+    missing and the equations are about to be derived (seconds, up to a minute). Inside this
+    block it is printed as ``prog: deriving ...``, but only when ``stream`` is a
+    terminal: a pipe or a file (scripts, tests) gets nothing.
+
+    Parameters
+    ----------
+    prog : str
+        Start of the line, e.g. ``"hexlin.bode"``.
+    stream : file, optional
+        Default ``sys.stderr`` (as it is when the block is entered).
+    """
+    stream = stream or sys.stderr
+    try:
+        terminal = bool(stream.isatty())
+    except (AttributeError, ValueError):
+        terminal = False
+    if not terminal:
+        yield
+        return
+    import logging
+
+    log = logging.getLogger("hexlin.derivation")
+    handler = logging.StreamHandler(stream)
+    handler.setFormatter(logging.Formatter(f"{prog}: %(message)s"))
+    level = log.level
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(level)

@@ -21,6 +21,7 @@ import warnings
 
 from .. import __version__
 from ..errors import ModelError, shown
+from ..progress import derivation_notice
 
 #: Exit status of a bad input or an output that cannot be written.
 EXIT_ERROR = 2
@@ -241,7 +242,7 @@ def main(prog: str, run, argv=None) -> int:
     in_main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main else None
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), derivation_notice(prog):
             warnings.simplefilter("default")
             warnings.simplefilter("ignore", RuntimeWarning)  # numpy overflow chatter
             warnings.showwarning = warn

@@ -32,6 +32,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import logging
 import os
 import pathlib
 import stat
@@ -44,6 +45,12 @@ _SOURCES = ("links.py", "codegen.py", "_kernels.py", "cache.py")
 
 #: Messages already warned about in this process (each is given once).
 _WARNED: set = set()
+
+#: Announces, at INFO level and once per process, that a derivation (seconds to a
+#: minute) is about to start because the cache has no entry. The library prints nothing;
+#: the command lines show it on a terminal (:func:`hexlin.cli.common.main`).
+DERIVATION_LOG = logging.getLogger("hexlin.derivation")
+_ANNOUNCED: list = []
 
 
 def warn_once(message: str) -> None:
@@ -297,6 +304,19 @@ def cached_json(name: str, build, use=None):
             d = entry_dir()
             if d is not None:
                 discard(d / f"{name}.json", f"{type(error).__name__}: {error}"[:100])
+    _announce_derivation()
     value = build()
     store_json(name, value)
     return use(value)
+
+
+def _announce_derivation() -> None:
+    if _ANNOUNCED:
+        return
+    _ANNOUNCED.append(True)
+    if entry_dir() is None:
+        DERIVATION_LOG.info("deriving the equations of motion (up to a minute; the "
+                            "derivation cache is off or unusable, so every run does this)")
+    else:
+        DERIVATION_LOG.info("deriving the equations of motion once (up to a minute); "
+                            "later runs start at once")
