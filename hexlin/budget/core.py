@@ -222,9 +222,21 @@ class OnStructure:
         import control
 
         ss = self.system.state_space(inputs="payload_wrench", outputs=list(self.groups))
-        A, B, C, D = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C, ss.D))
-        return control.ss(*balance(A, B, C), D, inputs=ss.input_labels,
+        return control.ss(*self.state_space_matrices(), inputs=ss.input_labels,
                           outputs=ss.output_labels)
+
+    def state_space_matrices(self):
+        """``(A, B, C, D)`` of :meth:`state_space` as arrays (no python-control), or None.
+
+        Returns
+        -------
+        tuple of ndarray or None
+        """
+        if self.frf or self.system.residual_rank:
+            return None
+        A, B, C, D = (np.asarray(x, dtype=float) for x in self.system.state_space_matrices(
+            inputs="payload_wrench", outputs=list(self.groups)))
+        return (*balance(A, B, C), D)
 
     def modes(self) -> _CoupledModes:
         """The coupled natural frequencies and damping ratios (none on an frf structure).

@@ -96,7 +96,8 @@ _BLOCK_POINTS = 2048
 def modal_form(model):
     """Eigen-decomposition of the model's first-order system for line evaluations.
 
-    From the public ``state_space()``: ``H(s) w = C V (s - lambda)^-1 V^-1 B w + D w``.
+    From the public ``state_space_matrices()`` (the matrices of ``state_space()``, without
+    importing python-control): ``H(s) w = C V (s - lambda)^-1 V^-1 B w + D w``.
 
     Parameters
     ----------
@@ -106,13 +107,13 @@ def modal_form(model):
     -------
     tuple or None
         ``(poles, CV, VinvB, D)``, or None when the eigenvector matrix is
-        ill-conditioned or the model has no state space (``state_space()`` returns
+        ill-conditioned or the model has no state space (``state_space_matrices()`` returns
         None: a coupled frf structure); then callers evaluate H itself.
     """
-    ss = model.state_space()
-    if ss is None:  # a coupled frf structure: no state space
+    matrices = model.state_space_matrices()
+    if matrices is None:  # a coupled frf structure: no state space
         return None
-    A, B, C, D = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C, ss.D))
+    A, B, C, D = (np.asarray(x, dtype=float) for x in matrices)
     poles, V = np.linalg.eig(A)
     VinvB = modal_solve(V, B.astype(complex))
     if VinvB is None:

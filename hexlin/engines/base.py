@@ -589,6 +589,33 @@ class LinearModel:
         """
         import control
 
+        A, B, C, D, states, inputs, outputs = self._state_space(links, inputs, outputs)
+        return control.ss(A, B, C, D, inputs=[x[2] for x in inputs],
+                          outputs=[x[2] for x in outputs], states=states,
+                          name=self.manipulator.name)
+
+    def state_space_matrices(self, links: bool = False, inputs=None, outputs=None) -> tuple:
+        """``(A, B, C, D)`` of :meth:`state_space` as arrays, without python-control.
+
+        The same realisation (states, signals and order); importing python-control costs
+        a command line most of a second, and a caller that needs only the matrices (the
+        budget's modal line evaluation) does without it.
+
+        Parameters
+        ----------
+        links : bool
+            As for :meth:`state_space`.
+        inputs, outputs : str or sequence of str, optional
+            As for :meth:`state_space`.
+
+        Returns
+        -------
+        tuple of ndarray
+        """
+        return self._state_space(links, inputs, outputs)[:4]
+
+    def _state_space(self, links, inputs, outputs):
+        """``A, B, C, D, states, inputs, outputs`` (resolved signals) of a plant."""
         if links and outputs is None:
             outputs = [f"link{i + 1}_{c}" for i in range(self.n_links)
                        for c in ("Fx", "Fy", "Fz", "Cx", "Cy", "Cz")]
@@ -597,9 +624,7 @@ class LinearModel:
                   for g, i, name in self._resolve(inputs, outputs)[0]]
         outputs = self._resolve(None, outputs)[1]
         A, B, C, D, states = self._realisation(inputs, outputs)
-        return control.ss(A, B, C, D, inputs=[x[2] for x in inputs],
-                          outputs=[x[2] for x in outputs], states=states,
-                          name=self.manipulator.name)
+        return A, B, C, D, states, inputs, outputs
 
     def _realisation(self, inputs, outputs):
         """First-order matrices of a plant (see :meth:`state_space`)."""

@@ -657,13 +657,31 @@ class CoupledSystem:
         import control
 
         ins, outs = self._select(inputs, "input"), self._select(outputs, "output")
-        A, B, C, D, states = self._realisation
+        states = self._realisation[4]
+        return control.ss(*self.state_space_matrices(inputs, outputs),
+                          inputs=[x[2] for x in ins], outputs=[x[2] for x in outs],
+                          states=states,
+                          name=f"{self.model.manipulator.name} on {self.structure.name}")
+
+    def state_space_matrices(self, inputs="payload_wrench",
+                             outputs="structure_acceleration") -> tuple:
+        """``(A, B, C, D)`` of :meth:`state_space` as arrays, without python-control.
+
+        Parameters
+        ----------
+        inputs, outputs : str or sequence of str
+            As for :meth:`state_space`.
+
+        Returns
+        -------
+        tuple of ndarray
+        """
+        ins, outs = self._select(inputs, "input"), self._select(outputs, "output")
+        A, B, C, D, _ = self._realisation
         rows, cols = self._rows(), self._columns()
         r = [rows[g] + k for g, k, _ in outs]
         c = [cols[g] + k for g, k, _ in ins]
-        return control.ss(A, B[:, c], C[r], D[np.ix_(r, c)], inputs=[x[2] for x in ins],
-                          outputs=[x[2] for x in outs], states=states,
-                          name=f"{self.model.manipulator.name} on {self.structure.name}")
+        return A, B[:, c], C[r], D[np.ix_(r, c)]
 
     def poles(self) -> np.ndarray:
         """Poles of the coupled system (rad/s), sorted by magnitude.
