@@ -109,6 +109,28 @@ def test_budget_no_plot_writes_no_figure(tmp_path, capsys):
     assert ".png" not in capsys.readouterr().out
 
 
+def test_budget_no_plot_loads_neither_matplotlib_nor_python_control(tmp_path):
+    """The budget's line evaluation needs the state-space matrices, not a
+    ``control.StateSpace`` (python-control imports Matplotlib and scipy.signal)."""
+    code, names = imported_modules(["-m", "hexlin.budget", "hexapod2", "--sources",
+                                    "example:wheel_sources.toml", "--points", "50",
+                                    "--no-plot", "--out", str(tmp_path / "out")], tmp_path)
+    assert code == 0 and "hexlin" in names
+    assert not names & {"control", "matplotlib"}, names & {"control", "matplotlib"}
+
+
+def test_state_space_matrices_are_those_of_state_space():
+    import numpy as np
+
+    import hexlin
+
+    model = hexlin.linearize(hexlin.preset("hexapod2"))
+    for plant in ({}, {"inputs": "base_motion", "outputs": "payload_motion"}, {"links": True}):
+        ss = model.state_space(**plant)
+        for a, b in zip((ss.A, ss.B, ss.C, ss.D), model.state_space_matrices(**plant)):
+            assert np.array_equal(np.asarray(a), b)
+
+
 def test_design_no_plot_writes_no_figure(tmp_path, capsys):
     pytest.importorskip("pyarrow")
     from hexlin.cli.design import main
