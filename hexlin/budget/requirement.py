@@ -194,7 +194,7 @@ def requirement_from_dict(data, name: str = "requirement", outputs=None) -> Requ
             raise ModelError(f"{where}: must be a table with kind and points, got {spec!r:.60}")
         known_keys(spec, ("kind", "points"), where)
         kind = spec.get("kind")
-        if kind not in MASK_KINDS:
+        if not isinstance(kind, str) or kind not in MASK_KINDS:
             raise ModelError(f"{where}.kind: must be one of {', '.join(MASK_KINDS)}, got "
                              f"{kind!r:.60}")
         pts = spec.get("points")

@@ -408,7 +408,7 @@ def sources_from_dict(data, base=".") -> list:
         if not isinstance(entry, dict):
             raise ModelError(f"{where}: must be a table, got {shown(entry)}")
         kind = entry.get("kind")
-        if kind not in KINDS:
+        if not isinstance(kind, str) or kind not in KINDS:
             raise ModelError(f"{where}.kind: unknown source kind {shown(kind)}; valid: "
                              + ", ".join(KINDS))
         name = entry.get("name", f"{kind}{i + 1}")
@@ -515,7 +515,7 @@ def _wheel(entry, where, name, base):
                              f"got {shown(points)}")
         speeds = np.linspace(lo, hi, points)
     unit = entry.get("coefficient_speed_unit", "rad/s")
-    if unit not in SPEED_UNITS:
+    if not isinstance(unit, str) or unit not in SPEED_UNITS:
         raise ModelError(f"{where}.coefficient_speed_unit: must be one of "
                          f"{', '.join(SPEED_UNITS)}, got {shown(unit)}")
     scale = SPEED_UNITS[unit] ** 2  # C per (unit)^2 -> per (rad/s)^2

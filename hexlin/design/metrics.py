@@ -58,6 +58,10 @@ OPTIONAL_GROUPS = {
 
 #: Every built-in metric column.
 METRICS = DEFAULT_METRICS + tuple(c for cols in OPTIONAL_GROUPS.values() for c in cols)
+#: The metric names in a form short enough for a one-line error message.
+VALID_METRICS = ("f1_hz ... f6_hz, isotropy, plateau_H<ij>_db (i, j = 1 ... 6), "
+                 "force_plateau_db, moment_plateau_db, strut_mass_kg, H_at_db "
+                 "(H11_at_db ... H66_at_db), cross_peak_db, resonance_peak_db")
 
 DEFAULT_BAND_HZ = tuple(np.logspace(-1, 3, 200))
 #: Most frequencies of the band metrics: each costs every design of a chunk a 6 x 6
@@ -135,8 +139,8 @@ def metric_options(metrics=None, evaluation_hz: float = 1000.0, band_hz=None,
                     break
             else:
                 if item not in DEFAULT_METRICS:
-                    raise ModelError(f"metrics: unknown metric {item!r}; valid: "
-                                     + ", ".join(METRICS + tuple(OPTIONAL_GROUPS)))
+                    raise ModelError(f"metrics: unknown metric {shown(item)}; valid: "
+                                     + VALID_METRICS)
         elif isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str) \
                 and callable(item[1]):
             user.append(item)

@@ -38,7 +38,7 @@ from ..progress import Progress
 
 from .batch import DesignBase, build, check_parameter_names, design_base
 from .core import chunk_bounds, run_chunks
-from .metrics import (MAX_BAND_POINTS, METRICS, OPTIONAL_GROUPS, MetricOptions,
+from .metrics import (MAX_BAND_POINTS, METRICS, OPTIONAL_GROUPS, VALID_METRICS, MetricOptions,
                       metric_options)
 from .results import DesignTable, require
 
@@ -261,15 +261,15 @@ def _sha256(data) -> str:
 
 def _integer(value, field, minimum=1, maximum=None):
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ModelError(f"{field}: must be an integer >= {minimum}, got {value!r}")
+        raise ModelError(f"{field}: must be an integer >= {minimum}, got {shown(value)}")
     if maximum is not None and value > maximum:
-        raise ModelError(f"{field}: {value} is more than the {maximum} accepted")
+        raise ModelError(f"{field}: {shown(value)} is more than the {maximum} accepted")
     return value
 
 
 def _number(value, field):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ModelError(f"{field}: must be a finite number, got {value!r}")
+        raise ModelError(f"{field}: must be a finite number, got {shown(value)}")
     return float(value)
 
 
@@ -279,7 +279,7 @@ def _parameter(name, spec) -> Parameter:
         spec = {"range": spec}
     if not isinstance(spec, dict):
         raise ModelError(f"{field}: must be a range [lo, hi] or a table with range = [lo, hi] "
-                         f"or values = [...], got {spec!r}")
+                         f"or values = [...], got {shown(spec)}")
     unknown = sorted(set(spec) - {"range", "values", "log"})
     if unknown:
         raise ModelError(f"{field}.{unknown[0]}: unknown key; valid: range, values, log")
@@ -287,33 +287,34 @@ def _parameter(name, spec) -> Parameter:
         raise ModelError(f"{field}: give exactly one of range = [lo, hi] or values = [...]")
     log = spec.get("log", False)
     if not isinstance(log, bool):
-        raise ModelError(f"{field}.log: must be true or false, got {log!r}")
+        raise ModelError(f"{field}.log: must be true or false, got {shown(log)}")
     if "values" in spec:
         values = spec["values"]
         if not isinstance(values, list) or not values:
-            raise ModelError(f"{field}.values: must be a non-empty list, got {values!r}")
+            raise ModelError(f"{field}.values: must be a non-empty list, got {shown(values)}")
         if name == "bc":
             for v in values:
                 if v not in ("pin-slider", "pin-pin"):
-                    raise ModelError(f"{field}.values: must be pin-slider or pin-pin, got {v!r}")
+                    raise ModelError(f"{field}.values: must be pin-slider or pin-pin, "
+                                     f"got {shown(v)}")
             return Parameter(name, values=tuple(values))
         return Parameter(name, values=tuple(_number(v, f"{field}.values") for v in values))
     if name == "bc":
         raise ModelError(f"{field}: bc takes values = [\"pin-slider\", \"pin-pin\"], not a range")
     bounds = spec["range"]
     if not isinstance(bounds, list) or len(bounds) != 2:
-        raise ModelError(f"{field}: a range must be [lo, hi], got {bounds!r}")
+        raise ModelError(f"{field}: a range must be [lo, hi], got {shown(bounds)}")
     lo, hi = (_number(v, field) for v in bounds)
     if not lo < hi:
         raise ModelError(f"{field}: empty range [{lo!r}, {hi!r}]; give [lo, hi] with lo < hi")
     if log and not lo > 0:
-        raise ModelError(f"{field}: a log range needs lo > 0, got {lo!r}")
+        raise ModelError(f"{field}: a log range needs lo > 0, got {shown(lo)}")
     return Parameter(name, lo=lo, hi=hi, log=log)
 
 
 def _metric_name(name, field):
     if not isinstance(name, str) or name not in METRICS:
-        raise ModelError(f"{field}: unknown metric {name!r}; valid: " + ", ".join(METRICS))
+        raise ModelError(f"{field}: unknown metric {shown(name)}; valid: {VALID_METRICS}")
     return name
 
 
@@ -342,7 +343,7 @@ def load_study(path) -> Study:
         raise ModelError(f"{unknown[0]}: unknown key; valid: " + ", ".join(STUDY_KEYS))
     source = data.get("model", "hexapod2")
     if not isinstance(source, str):
-        raise ModelError(f"model: must be a preset name or a path, got {source!r}")
+        raise ModelError(f"model: must be a preset name or a path, got {shown(source)}")
     if source.endswith(".toml") and not os.path.isabs(source):
         source = str(path.parent / source)
     try:
@@ -351,7 +352,7 @@ def load_study(path) -> Study:
         raise ModelError(f"model: {error}") from None
     bc = data.get("bc")
     if bc is not None and bc not in ("pin-slider", "pin-pin"):
-        raise ModelError(f"bc: must be pin-slider or pin-pin, got {bc!r}")
+        raise ModelError(f"bc: must be pin-slider or pin-pin, got {shown(bc)}")
     table = data.get("parameters")
     if not isinstance(table, dict) or not table:
         raise ModelError("parameters: missing (a [parameters] table of ranges or value lists)")
@@ -362,13 +363,14 @@ def load_study(path) -> Study:
 
     search = data.get("search", {})
     if not isinstance(search, dict):
-        raise ModelError(f"search: must be a table, got {search!r}")
+        raise ModelError(f"search: must be a table, got {shown(search)}")
     unknown = sorted(set(search) - set(SEARCH_KEYS))
     if unknown:
         raise ModelError(f"search.{unknown[0]}: unknown key; valid: " + ", ".join(SEARCH_KEYS))
     method = search.get("method", "sobol")
-    if method not in SEARCHES:
-        raise ModelError(f"search.method: must be one of {', '.join(SEARCHES)}, got {method!r}")
+    if not isinstance(method, str) or method not in SEARCHES:
+        raise ModelError(f"search.method: must be one of {', '.join(SEARCHES)}, "
+                         f"got {shown(method)}")
     budget = _integer(search.get("budget", 1024), "search.budget", maximum=MAX_DESIGNS)
     seed = _integer(search.get("seed", 0), "search.seed", minimum=0)
     chunk_size = _integer(search.get("chunk_size", 20000), "search.chunk_size",
@@ -385,7 +387,7 @@ def load_study(path) -> Study:
     for i, entry in enumerate(entries):
         field = f"objectives[{i}]"
         if not isinstance(entry, dict):
-            raise ModelError(f"{field}: must be a table with metric and goal, got {entry!r}")
+            raise ModelError(f"{field}: must be a table with metric and goal, got {shown(entry)}")
         unknown = sorted(set(entry) - {"metric", "goal"})
         if unknown:
             raise ModelError(f"{field}.{unknown[0]}: unknown key; valid: metric, goal")
@@ -393,7 +395,7 @@ def load_study(path) -> Study:
         goal = {"minimise": "minimize", "maximise": "maximize"}.get(
             entry.get("goal", "minimize"), entry.get("goal", "minimize"))
         if goal not in ("minimize", "maximize"):
-            raise ModelError(f"{field}.goal: must be minimize or maximize, got {goal!r}")
+            raise ModelError(f"{field}.goal: must be minimize or maximize, got {shown(goal)}")
         objectives.append((metric, goal))
     if method in ("differential_evolution", "nsga2") and not objectives:
         raise ModelError(f"objectives: search.method = {method!r} needs at least one objective")
@@ -409,14 +411,14 @@ def load_study(path) -> Study:
         field = f"constraints[{i}]"
         match = CONSTRAINT.match(text_c) if isinstance(text_c, str) else None
         if match is None:
-            raise ModelError(f"{field}: cannot read {text_c!r}; write METRIC <= NUMBER "
+            raise ModelError(f"{field}: cannot read {shown(text_c)}; write METRIC <= NUMBER "
                              "(or >=, <, >), e.g. \"isotropy <= 2\"")
         name, op, bound = match.groups()
         constraints.append((_metric_name(name, field), op, float(bound)))
 
     metrics_table = data.get("metrics", {})
     if not isinstance(metrics_table, dict):
-        raise ModelError(f"metrics: must be a table, got {metrics_table!r}")
+        raise ModelError(f"metrics: must be a table, got {shown(metrics_table)}")
     unknown = sorted(set(metrics_table) - {"evaluation_hz", "band_hz", "extra"})
     if unknown:
         raise ModelError(f"metrics.{unknown[0]}: unknown key; valid: evaluation_hz, band_hz, "
@@ -425,21 +427,21 @@ def load_study(path) -> Study:
     if band is not None:
         if (not isinstance(band, list) or len(band) != 3
                 or not isinstance(band[2], int) or band[2] < 2):
-            raise ModelError(f"metrics.band_hz: must be [fmin, fmax, points], got {band!r}")
+            raise ModelError(f"metrics.band_hz: must be [fmin, fmax, points], got {shown(band)}")
         if band[2] > MAX_BAND_POINTS:
             raise ModelError(f"metrics.band_hz: {band[2]} points, more than the "
                              f"{MAX_BAND_POINTS} accepted")
         fmin, fmax = (_number(v, "metrics.band_hz") for v in band[:2])
         if not 0 < fmin < fmax:
-            raise ModelError(f"metrics.band_hz: need 0 < fmin < fmax, got {band!r}")
+            raise ModelError(f"metrics.band_hz: need 0 < fmin < fmax, got {shown(band)}")
         band = np.geomspace(fmin, fmax, band[2])
     extra = metrics_table.get("extra", [])
     if not isinstance(extra, list):
-        raise ModelError(f"metrics.extra: must be a list of metric names, got {extra!r}")
+        raise ModelError(f"metrics.extra: must be a list of metric names, got {shown(extra)}")
     for i, name in enumerate(extra):
-        if name not in METRICS and name not in OPTIONAL_GROUPS:
-            raise ModelError(f"metrics.extra[{i}]: unknown metric {name!r}; valid: "
-                             + ", ".join(METRICS + tuple(OPTIONAL_GROUPS)))
+        if not isinstance(name, str) or name not in METRICS and name not in OPTIONAL_GROUPS:
+            raise ModelError(f"metrics.extra[{i}]: unknown metric {shown(name)}; valid: "
+                             + VALID_METRICS)
     wanted = list(extra) + [m for m, _ in objectives] + [c[0] for c in constraints]
     try:
         options = metric_options(wanted, metrics_table.get("evaluation_hz", 1000.0), band)

@@ -658,7 +658,7 @@ def structure_from_dict(data, name: str = "structure", folder=None) -> Structure
         raise ModelError(f"{extra[0]}: unknown table or key (a structure file has "
                          "[structure] only)")
     kind = table.get("kind")
-    if kind not in KINDS:
+    if not isinstance(kind, str) or kind not in KINDS:
         raise ModelError(f"structure.kind: must be one of {', '.join(KINDS)}, got "
                          f"{shown(kind)}")
     unknown = [k for k in table if k not in _STRUCTURE_KEYS[kind]]
