@@ -20,7 +20,7 @@ import re
 import shutil
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 
 pytest.importorskip("pyarrow")
@@ -199,7 +199,9 @@ def _run(main, argv):
     return code, out.getvalue(), err.getvalue()
 
 
-def _check(prog, code, stdout, stderr, tmp, out, before, skip=("out",)):
+def _check(prog, code, stdout, stderr, tmp, out, before, skip=("out",), given=True):
+    if given:
+        event(f"exit {code}")  # --hypothesis-show-statistics: how many cases ran through
     assert SECRET not in stdout and SECRET not in stderr, (stdout[:300], stderr[:300])
     lines = [line for line in stderr.splitlines() if line.strip()
              and ": warning: " not in line and not PROGRESS.match(line)]
@@ -219,14 +221,18 @@ def _check(prog, code, stdout, stderr, tmp, out, before, skip=("out",)):
     assert _snapshot(tmp / "in", skip) == before
 
 
+#: A mutation that leaves the file as it is: the valid run, which must exit 0.
+UNCHANGED = [("no_such_field", 0)]
+
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                       HealthCheck.too_slow])
 
 
 # ------------------------------------------------------------------ sources, requirements
 
-@settings(max_examples=25, **SETTINGS)
+@settings(max_examples=40, **SETTINGS)
 @given(_mutations(SOURCE_FIELDS))
+@example(UNCHANGED)  # unchanged: the valid file runs (exit 0)
 def test_hostile_sources_files(tmp_path_factory, inputs, mutations):
     tmp, case, out = _case(tmp_path_factory, inputs)
     text = SOURCES
@@ -237,11 +243,13 @@ def test_hostile_sources_files(tmp_path_factory, inputs, mutations):
     code, stdout, stderr = _run(budget_main, [
         "hexapod2", "--points", "16", "--bc", "pin-slider",
         "--sources", str(case / "sources.toml"), "--out", str(out)])
+    assert code == 0 or mutations != UNCHANGED, stderr
     _check("hexlin.budget", code, stdout, stderr, tmp, out, before)
 
 
-@settings(max_examples=20, **SETTINGS)
+@settings(max_examples=30, **SETTINGS)
 @given(_mutations(REQUIREMENT_FIELDS))
+@example(UNCHANGED)  # unchanged: the valid file runs (exit 0)
 def test_hostile_requirement_files(tmp_path_factory, inputs, mutations):
     tmp, case, out = _case(tmp_path_factory, inputs)
     text = (inputs / "requirement.toml").read_text()
@@ -253,13 +261,15 @@ def test_hostile_requirement_files(tmp_path_factory, inputs, mutations):
         "hexapod2", "--points", "16", "--bc", "pin-slider",
         "--sources", str(case / "sources.toml"),
         "--requirement", str(case / "requirement.toml"), "--out", str(out)])
+    assert code == 0 or mutations != UNCHANGED, stderr
     _check("hexlin.budget", code, stdout, stderr, tmp, out, before)
 
 
 # ------------------------------------------------------------------ structures
 
-@settings(max_examples=25, **SETTINGS)
+@settings(max_examples=40, **SETTINGS)
 @given(st.sampled_from(["rigid.toml", "panel_modes.toml"]), _mutations(STRUCTURE_FIELDS))
+@example("panel_modes.toml", UNCHANGED)  # unchanged: exit 0
 def test_hostile_structure_files(tmp_path_factory, inputs, name, mutations):
     tmp, case, out = _case(tmp_path_factory, inputs)
     text = (inputs / name).read_text()
@@ -269,13 +279,15 @@ def test_hostile_structure_files(tmp_path_factory, inputs, name, mutations):
     before = _snapshot(case, ("out",))
     code, stdout, stderr = _run(bode_main, [
         "hexapod2", "--points", "4", "--base", str(case / name), "--out", str(out)])
+    assert code == 0 or mutations != UNCHANGED, stderr
     _check("hexlin.bode", code, stdout, stderr, tmp, out, before)
 
 
 # ------------------------------------------------------------------ study files
 
-@settings(max_examples=20, **SETTINGS)
+@settings(max_examples=30, **SETTINGS)
 @given(_mutations(STUDY_FIELDS))
+@example(UNCHANGED)  # unchanged: the valid file runs (exit 0)
 def test_hostile_study_files(tmp_path_factory, inputs, mutations):
     tmp, case, out = _case(tmp_path_factory, inputs)
     text = STUDY
@@ -284,6 +296,7 @@ def test_hostile_study_files(tmp_path_factory, inputs, mutations):
     (case / "study.toml").write_text(text)
     before = _snapshot(case, ("out",))
     code, stdout, stderr = _run(design_main, [str(case / "study.toml"), "--out", str(out)])
+    assert code == 0 or mutations != UNCHANGED, stderr
     _check("hexlin.design", code, stdout, stderr, tmp, out, before)
 
 
@@ -324,7 +337,7 @@ def _folder_mutation(draw):
     return target, draw(st.sampled_from(fields + ["unknown"])), draw(st.sampled_from(JSON_POOL))
 
 
-@settings(max_examples=25, **SETTINGS)
+@settings(max_examples=40, **SETTINGS)
 @given(st.lists(_folder_mutation(), min_size=1, max_size=2), st.booleans())
 def test_hostile_study_folders(tmp_path_factory, inputs, finished_study, mutations, resume):
     tmp, case, out = _case(tmp_path_factory, inputs)
@@ -348,3 +361,28 @@ def test_hostile_study_folders(tmp_path_factory, inputs, finished_study, mutatio
     code, stdout, stderr = _run(design_main, [
         str(case / "study.toml"), "--out", str(out), *(["--resume"] if resume else [])])
     _check("hexlin.design", code, stdout, stderr, tmp, out, before)
+
+
+# ------------------------------------------------------------------ the secret, named as data
+
+@pytest.mark.parametrize("reference", ['"secret.txt"', '"../secret.txt"', '"/etc/passwd"',
+                                       '"out/sentinel.txt"', '"."'])
+@pytest.mark.parametrize("kind", ["sources", "structure", "study"])
+def test_files_named_hostilely_are_not_shown(tmp_path_factory, inputs, kind, reference):
+    tmp, case, out = _case(tmp_path_factory, inputs)
+    if kind == "sources":
+        (case / "sources.toml").write_text(_mutate(SOURCES, "file", reference))
+        main, prog, argv = budget_main, "hexlin.budget", [
+            "hexapod2", "--points", "16", "--sources", str(case / "sources.toml")]
+    elif kind == "structure":
+        text = _mutate((inputs / "panel_modes.toml").read_text(), "file", reference)
+        (case / "panel_modes.toml").write_text(text)
+        main, prog, argv = bode_main, "hexlin.bode", [
+            "hexapod2", "--points", "4", "--base", str(case / "panel_modes.toml")]
+    else:
+        (case / "study.toml").write_text(_mutate(STUDY, "model", reference))
+        main, prog, argv = design_main, "hexlin.design", [str(case / "study.toml")]
+    before = _snapshot(case, ("out",))
+    code, stdout, stderr = _run(main, argv + ["--out", str(out)])
+    assert code == 2, stderr
+    _check(prog, code, stdout, stderr, tmp, out, before, given=False)

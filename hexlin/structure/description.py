@@ -404,7 +404,10 @@ def _number(value, key: str, minimum=0.0, strict=False) -> float:
     if isinstance(value, (bool, complex, np.complexfloating)) or not isinstance(
             value, (int, float, np.number)):
         raise ModelError(f"{key}: must be a (real) number, got {shown(value)}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range
+        x = math.inf
     if not math.isfinite(x) or x < minimum or (strict and x == minimum):
         word = ">" if strict else ">="
         raise ModelError(f"{key}: must be a finite number {word} {minimum:g}, got {shown(value)}")
