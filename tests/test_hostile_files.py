@@ -158,7 +158,7 @@ def _no_png_rendering(monkeypatch):
     monkeypatch.setattr(Figure, "savefig", savefig)
 
 
-def _case(tmp_path_factory, inputs, names=()):
+def _case(tmp_path_factory, inputs):
     """A fresh case folder: the inputs, ``secret.txt`` beside them and ``../secret.txt``
     one level up, and an output folder holding a sentinel."""
     tmp = tmp_path_factory.mktemp("hostile")
