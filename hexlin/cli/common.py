@@ -100,7 +100,7 @@ def number_type(integer: bool = False):
     -------
     callable
         ``convert(text) -> float or int``, raising ``argparse.ArgumentTypeError``
-        (argparse puts ``argument <option>: `` in front).
+        (argparse puts "argument <option>:" in front).
     """
     from ..description.validate import parse_number
 
