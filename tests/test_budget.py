@@ -89,6 +89,7 @@ def test_parseval_against_time_domain(hexapod2):
 # Harmonics against the time domain
 # ----------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_harmonics_against_time_domain(hexapod2):
     """One wheel speed, four harmonics (radial and axial force and torque) off the CM:
     the StateSpace simulation fitted by the validator's steady_state gives each

@@ -249,6 +249,7 @@ def test_requirement_on_an_output_the_structure_does_not_have(panel30):
                requirement={"masks": {"Fq": {"kind": "asd", "points": [[1, 1], [1e3, 1]]}}})
 
 
+@pytest.mark.slow
 def test_one_requirement_file_serves_rigid_ground_and_the_structure(panel30, tmp_path,
                                                                      capsys):
     """Issue 26 item 13: masks on a structure's outputs do not stop a rigid-ground run;

@@ -122,6 +122,7 @@ def test_11_list_examples(capsys):
         assert capsys.readouterr().out.split() == [f"example:{n}" for n in names]
 
 
+@pytest.mark.slow
 def test_11_example_files_on_the_command_line(tmp_path, capsys):
     from hexlin.cli.budget import main as budget_main
 

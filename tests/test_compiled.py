@@ -275,6 +275,7 @@ def test_processes_starting_at_once_on_a_cold_cache(tmp_path):
     assert np.array_equal(np.array(json.loads(again.stdout)), values[0])
 
 
+@pytest.mark.slow
 def test_generated_numpy_code_sees_the_names_lambdify_gives_it():
     """Every global name in the cached numpy sources is, in hexlin's own namespace, the
     object SymPy's lambdify namespace holds (so a warm start need not import SymPy)."""
@@ -338,6 +339,7 @@ def test_compiled_rhs_equals_numpy_rhs(manipulator, seed, size):
 
 @needs_numba
 @pytest.mark.parametrize("bc", ["pin-slider", "pin-pin"])
+@pytest.mark.slow
 def test_compiled_rhs_with_locked_motions(bc):
     manipulator = preset("bipod").with_bc(bc)  # the bipod is a planar, locked model
     assert manipulator.locked
@@ -383,6 +385,7 @@ def _with_joints(manipulator, base, top):
 @needs_numba
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(random_manipulators(), compliant_joints(), st.integers(0, 2 ** 32 - 1))
+@pytest.mark.slow
 def test_compiled_compliant_rhs_equals_plain_python(manipulator, joints, seed):
     manipulator = _with_joints(manipulator, *joints)
     try:

@@ -432,6 +432,7 @@ def test_resume_refuses_another_hexlin_or_other_metric_options(tmp_path, capsys,
     assert main([str(study), "--out", str(out), "--resume"]) == 0
 
 
+@pytest.mark.slow
 def test_fixing_name_or_best_keeps_resume(tmp_path, capsys):
     study = quick(tmp_path, best=1)
     out = tmp_path / "out"
@@ -492,6 +493,7 @@ def test_files_hexlin_did_not_write_are_kept(tmp_path):
     assert (out / "notes.txt").exists() and (out / "best_1.toml").exists()
 
 
+@pytest.mark.slow
 def test_outputs_of_an_earlier_run_go_only_after_the_new_set_is_in_place(tmp_path,
                                                                           monkeypatch):
     from hexlin.design import study as study_module

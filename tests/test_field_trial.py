@@ -316,6 +316,7 @@ def _wait_for_workers(proc, timeout=60.0):
 
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 130)])
+@pytest.mark.slow
 def test_10_11_signals_during_validation(tmp_path, sig, status):
     proc = _start_validation(tmp_path)
     kids = _wait_for_workers(proc)
@@ -340,6 +341,7 @@ def test_10_11_signals_during_validation(tmp_path, sig, status):
     assert_clean(tmp_path / "o")
 
 
+@pytest.mark.slow
 def test_11_ctrl_c_in_a_plain_run_is_one_line(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "hexlin.bode", "hexapod2", "--points",
                              "1000000", "--out", str(tmp_path / "o")], env=ENV,
@@ -500,6 +502,7 @@ def _mutate(text: str, field: str, value) -> str:
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.sampled_from(FIELDS), st.sampled_from(POOL)), min_size=1,
                 max_size=3))
+@pytest.mark.slow
 def test_hostile_toml_documents(tmp_path_factory, mutations):
     tmp = tmp_path_factory.mktemp("hostile")
     text = MODEL

@@ -272,6 +272,7 @@ def test_24_out_of_range_sources_are_one_line_naming_the_source(tmp_path, capsys
     ('[[sources]]\nkind = "asd"\nfile = "asd.csv"\n',
      "frequency_hz,Fx\n1,1e-3\n1000,1e-3\n1000.0000000000001,1e-3\n"),
 ])
+@pytest.mark.slow
 def test_24_huge_but_finite_sources_give_finite_json(tmp_path, text, csv):
     code, out = run_budget(tmp_path, text, csv)
     assert code == 0

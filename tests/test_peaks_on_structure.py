@@ -66,6 +66,7 @@ def test_rigid_ground_bode_json_keeps_its_grid_and_values(tmp_path):
     assert "peaks" not in doc and "truncation" not in doc
 
 
+@pytest.mark.slow
 def test_a_30_mode_panel_over_1_khz_is_warned_about_and_a_converged_one_is_not(tmp_path,
                                                                             capsys):
     with pytest.warns(ModelWarning, match=r"keeps 30 modes, the highest at 995 Hz, below 1\.5 "

@@ -357,6 +357,7 @@ def test_unit_torque_at_resonance_is_nonlinear_and_default_amplitude_is_not():
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.slow
 def test_fig10_hexapod3_y_to_y_at_0p8_hz(backend):
     """The paper quotes 2.87 dB; hexlin's integrator and linear model agree elsewhere."""
     model = preset("hexapod3")
