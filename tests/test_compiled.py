@@ -408,6 +408,7 @@ def test_compiled_compliant_rhs_equals_plain_python(manipulator, joints, seed):
 @needs_numba
 @pytest.mark.parametrize("model, f, j", [("hexapod1", 10.0, 2), ("hexapod3", 100.0, 1)])
 @pytest.mark.parametrize("bc", ["pin-slider", "pin-pin"])
+@pytest.mark.slow
 def test_H_of_the_compiled_path_equals_the_numpy_path(model, f, j, bc):
     """At rtol 1e-11 the two paths give H to 1e-8 dB (measured: at most 1.5e-10 dB at the
     benchmark's 12 points, 6.2e-9 dB at rtol 1e-10). At the default rtol 1e-9 the right-
@@ -451,6 +452,7 @@ def _linearised(model):
 
 @pytest.mark.parametrize("which", ["table5", "random-top", "locked", "planar-shear", "mixed",
                                    "spherical"])
+@pytest.mark.slow
 def test_linearisation_of_the_compliant_rhs_is_the_constrained_engine(which):
     """The Jacobian at rest gives the constrained engine's dynamics: the same undamped
     natural frequencies (from the c = 0 model) and the same H (coordinate-free checks,

@@ -87,6 +87,7 @@ def test_linearisation_of_the_nonlinear_rhs_is_the_linear_model(which, bc):
 
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("bc", BCS)
+@pytest.mark.slow
 def test_rhs_at_sub_nanometre_motions_is_the_linear_model(bc, backend):
     """At a 0.1 nm pin motion the nonlinear terms are 1e-10 of the linear ones, so the
     right-hand side must be the linear model's ``A y`` to that level: the pin
