@@ -528,6 +528,7 @@ def test_undamped_compliant_model_conserves_energy():
     assert np.ptp(sol.y[0]) > 1e-3
 
 
+@pytest.mark.slow
 def test_ideal_joints_as_rigid_components_give_the_ideal_time_domain():
     """The ideal planar and spherical base joints written as joint components (loop-
     closure constraints in the compliant model) against the ideal-joint model."""
