@@ -327,7 +327,11 @@ def test_cli_on_the_panel_writes_the_coupled_budget(files, tmp_path, capsys):
     assert doc["base"]["kind"] == "matrices" and r["base"]["joints"]
     assert set(r["margins"]) == {INSTRUMENT[2], "Fz"}
     assert set(r["rigid_base"]["margins"]) == {"Fz"}
-    assert len(r["asd"][INSTRUMENT[2]]) == 60
+    # on a structure the grid is the 60-point log grid plus points about each coupled mode
+    f = np.array(doc["frequency_hz"])
+    log_grid = np.geomspace(1.0, 1000.0, 60)
+    assert len(r["asd"][INSTRUMENT[2]]) == len(f) > 60
+    assert np.all(np.min(np.abs(f[:, None] / log_grid[None, :] - 1), axis=0) < 1e-12)
     assert r["band_rms"]["Fz"] > 0 and r["rigid_base"]["band_rms"]["Fz"] > 0
     header = (out / "budget_spectra.csv").read_text().splitlines()[0].split(",")
     assert f"{INSTRUMENT[2]}_asd" in header and "Fz_asd_rigid_base" in header
