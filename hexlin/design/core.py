@@ -10,14 +10,24 @@ from ..errors import ModelError
 from ..engines import linearize
 from ..conventions import BOUNDARY_CONDITIONS
 
-from .batch import (DesignBase, assemble, build, check_parameter_names, design_base, modes_hf,
-                    unconstrained)
+from .batch import (DesignBase, _modes_hf, assemble, build, check_parameter_names,
+                    constrained_by_modes, design_base, unconstrained)
 from .metrics import Batch, MetricOptions, compute, metric_options
 from .results import DesignTable
 
 DEFAULT_CHUNK = 20000
-#: Designs the engine works on at once inside a chunk (bounds its temporary arrays).
-BLOCK = 8192
+#: Memory budget of one block (bytes): the engine splits a chunk into blocks of designs
+#: whose temporary arrays fit in it (:func:`block_designs`), whatever the link count.
+#: 128 MiB holds 8192 six-link hexapods with the default metrics.
+BLOCK_BYTES = 128 * 2 ** 20
+#: Peak temporary bytes of the vectorised assembly per design and link (the pin-level
+#: matrices of every link, their products in payload coordinates; 1.7 kB measured).
+LINK_DESIGN_BYTES = 2048
+#: Temporary bytes per design besides its links (its matrices, modes, limits, columns).
+DESIGN_BYTES = 4096
+#: Temporary bytes per design of the band metrics (its modal form and a slab of
+#: :data:`hexlin.design.metrics.BAND_SLAB` frequencies of H and their magnitudes).
+BAND_DESIGN_BYTES = 65536
 
 
 def _needs_exact_path(base: DesignBase, params: Mapping) -> bool:
@@ -84,8 +94,11 @@ def non_finite_metrics(columns: dict, options: MetricOptions, n_modes: int) -> n
     return reason
 
 
-def evaluate_chunk(base: DesignBase, params: Mapping, options: MetricOptions) -> dict:
+def evaluate_chunk(base: DesignBase, params: Mapping, options: MetricOptions,
+                   block_bytes: int | None = None) -> dict:
     """Metric columns (plus ``valid`` and ``reason``) of one chunk of designs.
+
+    The chunk is evaluated in blocks of :func:`block_designs` designs.
 
     Parameters
     ----------
@@ -94,6 +107,8 @@ def evaluate_chunk(base: DesignBase, params: Mapping, options: MetricOptions) ->
     params : mapping
         Parameter name -> array (N,).
     options : MetricOptions
+    block_bytes : int, optional
+        Memory budget of a block (bytes); default :data:`BLOCK_BYTES`.
 
     Returns
     -------
@@ -102,10 +117,48 @@ def evaluate_chunk(base: DesignBase, params: Mapping, options: MetricOptions) ->
     """
     params = {k: np.asarray(v) for k, v in params.items()}
     N = len(next(iter(params.values()))) if params else 1
-    if N > BLOCK:  # bounded intermediate memory: the engine works on blocks
-        parts = [evaluate_chunk(base, {k: v[s:e] for k, v in params.items()}, options)
-                 for s, e in chunk_bounds(N, BLOCK)]
-        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    block = block_designs(len(base.manipulator.links), options, block_bytes)
+    if N <= block:
+        return _evaluate_block(base, params, options)
+    # bounded intermediate memory: the engine works on blocks of link-designs
+    parts = [_evaluate_block(base, {k: v[s:e] for k, v in params.items()}, options)
+             for s, e in chunk_bounds(N, block)]
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def block_designs(n_links: int, options: MetricOptions, block_bytes: int | None = None) -> int:
+    """Designs per block: as many as fit in ``block_bytes`` of temporary arrays.
+
+    The vectorised assembly holds every link of every design of a block at once, so a
+    block is sized in link-designs: ``n_links * LINK_DESIGN_BYTES + DESIGN_BYTES`` (plus
+    ``BAND_DESIGN_BYTES`` with a band metric) per design. A 600-link model gets a
+    hundredth of the designs of a 6-link one per block; the results do not depend on it.
+
+    Parameters
+    ----------
+    n_links : int
+        Links of the starting model.
+    options : MetricOptions
+    block_bytes : int, optional
+        Memory budget of a block; default :data:`BLOCK_BYTES`.
+
+    Returns
+    -------
+    int
+        At least 1.
+    """
+    budget = BLOCK_BYTES if block_bytes is None else block_bytes
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
+        raise ModelError(f"block_bytes: must be an integer >= 1 (bytes), got {budget!r}")
+    per_design = n_links * LINK_DESIGN_BYTES + DESIGN_BYTES
+    if "cross_peak_db" in options.groups or "resonance_peak_db" in options.groups:
+        per_design += BAND_DESIGN_BYTES
+    return max(1, budget // per_design)
+
+
+def _evaluate_block(base: DesignBase, params: dict, options: MetricOptions) -> dict:
+    """:func:`evaluate_chunk` of one block (its temporaries held at once)."""
+    N = len(next(iter(params.values()))) if params else 1
     columns = options.columns
     out = {"valid": np.zeros(N, bool), "reason": np.full(N, "", dtype=object)}
     out.update({c: np.full(N, np.nan) for c in columns})
@@ -119,9 +172,13 @@ def evaluate_chunk(base: DesignBase, params: Mapping, options: MetricOptions) ->
             bad |= ~np.all(np.isfinite(a[key]), axis=(1, 2))
         M[bad] = np.eye(M.shape[1])
         K[bad] = np.eye(K.shape[1])
-        bad |= unconstrained(K, a["coordinates"], a["length"])
+        # one eigen-solve: the modes prove most designs constrained; only the others
+        # get the scaled-stiffness check of the exact path
+        w2, freq, limit, chol = _modes_hf(M, K, a["B"], a["Wa"])
+        doubt = ~bad & ~constrained_by_modes(w2, chol, a["coordinates"], a["length"])
+        if doubt.any():
+            bad[doubt] = unconstrained(K[doubt], a["coordinates"], a["length"][doubt])
         K[bad] = np.eye(K.shape[1])
-        freq, limit = modes_hf(M, K, a["B"], a["Wa"])
         # a frequency of 0 from a stiffness that vanishes against the mass in round-off
         # (payload.mass = 1e20): the exact path gives it (1.4e-9 Hz)
         bad |= ~(np.all(np.isfinite(freq) & (freq > 0), axis=1)
