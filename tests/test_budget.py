@@ -316,8 +316,33 @@ def test_modal_line_evaluation_matches_transfer_matrix(hexapod2, monkeypatch):
     omega2 = (src.speeds_rpm * 2 * np.pi / 60) ** 2
     got = spectra.response_to_lines(hexapod2, f, unit, omega2)
     assert np.max(np.abs(got - expected)) <= 1e-12 * np.max(np.abs(expected))
+    assert spectra.modal_form(hexapod2) is spectra.modal_form(hexapod2)  # once per model
     from hexlin.engines import base
     monkeypatch.setattr(base, "MODAL_CONDITION_LIMIT", 0.0)  # force the fallback
-    assert spectra.modal_form(hexapod2) is None
-    fallback = spectra.response_to_lines(hexapod2, f, unit, omega2)
+    fresh = linearize(preset("hexapod2"))  # a model whose form was not computed yet
+    assert spectra.modal_form(fresh) is None
+    fallback = spectra.response_to_lines(fresh, f, unit, omega2)
     assert np.max(np.abs(fallback - expected)) <= 1e-12 * np.max(np.abs(expected))
+
+
+def test_waterfall_equals_its_definition_and_reuses_the_modal_form(hexapod2, monkeypatch):
+    """The waterfall (modal form cached per model, round-off dropped without a pass per
+    speed for the hard-mounted lines) against ``|H(f) w|`` with drop_roundoff of its own,
+    bit for bit on the hard-mounted part; the eigen-decomposition is done once per model."""
+    src = wheel([0.1, -0.03, 0.05], np.linspace(0.0, 6000.0, 40),
+                radial_force=[[1.0, 2e-7], [3.3, 1e-8]], axial_torque=[[2.0, 1e-9]])
+    f, amp, hard = spectra.waterfall(hexapod2, src)
+    omega2 = (src.speeds_rpm * (2 * np.pi / 60)) ** 2  # as the waterfall rounds it
+    unit = np.array([x.wrench for x in src.lines])
+    expected = spectra.drop_roundoff(np.abs(spectra.line_response(
+        spectra.transfer_on(hexapod2, f), omega2[:, None, None] * unit[None])))
+    assert np.array_equal(amp == 0, expected == 0)
+    assert np.max(np.abs(amp - expected)) <= 1e-12 * np.max(expected)
+    full = spectra.drop_roundoff(omega2[:, None, None] * np.abs(
+        unit @ spectra.hard_mount_matrix(hexapod2.manipulator).T)[None])
+    assert np.array_equal(hard, full)
+    calls = []
+    eig = np.linalg.eig
+    monkeypatch.setattr(np.linalg, "eig", lambda A: calls.append(A.shape) or eig(A))
+    spectra.waterfall(hexapod2, src)
+    assert calls == []

@@ -9,6 +9,7 @@ wrenches by ``einsum``.
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
@@ -93,11 +94,18 @@ def line_response(H, wrenches) -> np.ndarray:
 _BLOCK_POINTS = 2048
 
 
+#: The modal forms computed so far: ``id(model) -> (weak reference, form)``, each entry
+#: dropped with its model (models are immutable; a waterfall per speed range or source
+#: reuses its model's form instead of a new eigen-decomposition).
+_MODAL_FORMS: dict = {}
+
+
 def modal_form(model):
     """Eigen-decomposition of the model's first-order system for line evaluations.
 
     From the public ``state_space_matrices()`` (the matrices of ``state_space()``, without
-    importing python-control): ``H(s) w = C V (s - lambda)^-1 V^-1 B w + D w``.
+    importing python-control): ``H(s) w = C V (s - lambda)^-1 V^-1 B w + D w``. Computed
+    once per model (kept while the model lives).
 
     Parameters
     ----------
@@ -110,6 +118,20 @@ def modal_form(model):
         ill-conditioned or the model has no state space (``state_space_matrices()`` returns
         None: a coupled frf structure); then callers evaluate H itself.
     """
+    key = id(model)
+    known = _MODAL_FORMS.get(key)
+    if known is not None and known[0]() is model:
+        return known[1]
+    form = _modal_form(model)
+    try:
+        ref = weakref.ref(model, lambda _, key=key: _MODAL_FORMS.pop(key, None))
+    except TypeError:  # not weakly referenceable: not kept
+        return form
+    _MODAL_FORMS[key] = (ref, form)
+    return form
+
+
+def _modal_form(model):
     matrices = model.state_space_matrices()
     if matrices is None:  # a coupled frf structure: no state space
         return None
@@ -195,11 +217,29 @@ def waterfall(model, source, speeds_rpm=None):
     speeds = source.speeds_rpm if speeds_rpm is None else np.asarray(speeds_rpm, dtype=float)
     omega2 = (speeds * (2.0 * np.pi / 60.0)) ** 2
     unit = np.array([line.wrench for line in source.lines])
-    amp = drop_roundoff(np.abs(response_to_lines(model, f, unit, omega2)),
-                        groups=getattr(model, "output_groups", None))
+    amp = _drop_roundoff(np.abs(response_to_lines(model, f, unit, omega2)), ROUNDOFF,
+                         getattr(model, "output_groups", None))
     hard_unit = np.abs(unit @ hard_mount_matrix(model.manipulator).T)
-    hard = drop_roundoff(omega2[:, None, None] * hard_unit[None])
-    return f, amp, hard
+    return f, amp, _scaled_roundoff(omega2, hard_unit)
+
+
+def _scaled_roundoff(scale, unit):
+    """``drop_roundoff(scale[:, None, None] * unit[None])`` without the pass over speeds.
+
+    The outputs dropped are those of ``drop_roundoff(unit)`` wherever no output lies
+    within 1e-12 (relative) of the threshold, far above the rounding of the products;
+    a line that has one (or a non-finite value) takes the full pass.
+    """
+    if not (np.all(np.isfinite(scale)) and np.all(np.isfinite(unit))):
+        return drop_roundoff(scale[:, None, None] * unit[None])
+    threshold = ROUNDOFF * unit.max(axis=-1, keepdims=True)
+    near = np.abs(unit - threshold) <= 1e-12 * threshold
+    kept = np.where(unit <= threshold, 0.0, unit)
+    out = scale[:, None, None] * kept[None]
+    lines = np.flatnonzero(near.any(axis=-1))
+    if lines.size:
+        out[:, lines] = drop_roundoff(scale[:, None, None] * unit[None, lines])
+    return out
 
 
 #: Relative level below which an output counts as round-off (zero).
@@ -224,13 +264,27 @@ def drop_roundoff(amplitude, rtol: float = ROUNDOFF, groups=None) -> np.ndarray:
     -------
     ndarray
     """
-    a = np.array(amplitude, dtype=float)
+    return _drop_roundoff(np.array(amplitude, dtype=float), rtol, groups)
+
+
+def _drop_roundoff(a, rtol, groups):
+    """:func:`drop_roundoff` in place on a float array ``a`` (returned)."""
     start = 0
     for size in (groups or (a.shape[-1],)):
         part = a[..., start:start + size]
         start += size
-        if size:  # an inf stays (and nan): the budget refuses it, naming the source
-            part[(part <= rtol * part.max(axis=-1, keepdims=True)) & np.isfinite(part)] = 0.0
+        if not size:
+            continue
+        if size <= 16:  # a few outputs: their maximum by whole-array steps, not a reduction
+            top = part[..., 0].copy()
+            for k in range(1, size):
+                np.maximum(top, part[..., k], out=top)
+            top = top[..., None]
+        else:
+            top = part.max(axis=-1, keepdims=True)
+        drop = part <= rtol * top
+        drop &= np.isfinite(part)  # an inf stays (and nan): the budget refuses it
+        np.copyto(part, 0.0, where=drop)
     return a
 
 
