@@ -145,6 +145,45 @@ def modal_solve(V, B):
     return scipy.linalg.lu_solve((lu, piv), B, check_finite=False)
 
 
+def _all_finite(Y) -> bool:
+    """``np.all(np.isfinite(Y))``; a contiguous complex array is read as its floats
+    (a third of the time of the complex test)."""
+    if np.iscomplexobj(Y) and Y.flags.c_contiguous:
+        Y = Y.view(Y.real.dtype)
+    return bool(np.isfinite(Y).all())
+
+
+def _merged_groups(groups, n_poles: int, p: int) -> list:
+    """Column groups of :meth:`LinearModel._prepared` that share a power of s, merged.
+
+    Each group is ``(columns, shift, powers, coefficients)`` with coefficient rows
+    ``[residues (n_poles rows), one row per power]`` and columns ``(p, len(columns))``
+    flattened. Groups of one shift become one, over their columns in ascending order
+    with the union of their powers (zero rows where a group has none): one basis and
+    one matrix product for them, written without strides. The zero terms add nothing.
+    """
+    by_shift: dict = {}
+    for group in groups:
+        by_shift.setdefault(group[1], []).append(group)
+    merged = []
+    for shift, parts in by_shift.items():
+        if len(parts) == 1:
+            merged.append(parts[0])
+            continue
+        cols = np.sort(np.concatenate([part[0] for part in parts]))
+        powers = sorted({power for part in parts for power in part[2]})
+        dtype = np.result_type(*[part[3] for part in parts])
+        coefs = np.zeros((n_poles + len(powers), p, len(cols)), dtype)
+        for part_cols, _, part_powers, part_coefs in parts:
+            where = np.searchsorted(cols, part_cols)
+            block = part_coefs.reshape(len(part_coefs), p, len(part_cols))
+            rows = list(range(n_poles)) + [n_poles + powers.index(x) for x in part_powers]
+            for row, values in zip(rows, block):
+                coefs[row][:, where] = values
+        merged.append((cols, shift, powers, coefs.reshape(len(coefs), -1)))
+    return merged
+
+
 def first_order(M, C, K, B, Wq, Wv, Wa):
     """The first-order form ``x' = A x + B1 w``, ``y = C1 x + D1 w`` with ``x = [q, q']``.
 
@@ -840,7 +879,7 @@ class LinearModel:
             raise ModelError("method: the modal form is ill-conditioned for this model; "
                              "use method='solve'")
         Y = self._evaluate(2j * np.pi * f, inputs, outputs, method)
-        if not np.all(np.isfinite(Y)):
+        if not _all_finite(Y):
             raise ModelError("H: non-finite values: the model's values overflow double "
                              "precision at these frequencies; check it for extreme values")
         p = len(outputs) - (6 * self.n_links if links else 0)
@@ -910,12 +949,12 @@ class LinearModel:
         k = int(low.sum())
         if k == len(s) or k == 0:
             return w._evaluate_form(s, inputs, outputs, k > 0, modal)
-        if low[:k].all():  # ascending grid: two slices, no copies
-            parts = [(slice(0, k), True), (slice(k, None), False)]
-        else:
-            parts = [(low, True), (~low, False)]
         Y = np.empty((len(s), len(outputs), len(inputs)), complex)
-        for index, relative in parts:
+        if low[:k].all():  # ascending grid: each form written into its rows, no copies
+            w._evaluate_form(s[:k], inputs, outputs, True, modal, out=Y[:k])
+            w._evaluate_form(s[k:], inputs, outputs, False, modal, out=Y[k:])
+            return Y
+        for index, relative in ((low, True), (~low, False)):
             Y[index] = w._evaluate_form(s[index], inputs, outputs, relative, modal)
         return Y
 
@@ -987,6 +1026,7 @@ class LinearModel:
                 coefs.insert(0, res.reshape(len(res), -1))
             groups.append((cols, shift, [power - shift for power in live],
                            np.vstack(coefs) if coefs else np.zeros((0, p * len(cols)))))
+        groups = _merged_groups(groups, 0 if residues is None else len(poles), p)
         result = (groups, (rows, F0, F1, F2, D, q, terms))
         cache[key] = result
         return result
@@ -1020,7 +1060,9 @@ class LinearModel:
             Y[k] = scipy.linalg.solve_triangular(shifted, rhs[k], check_finite=False)
         return Zq @ Y
 
-    def _evaluate_form(self, s, inputs, outputs, relative, modal):
+    def _evaluate_form(self, s, inputs, outputs, relative, modal, out=None):
+        """``Y(s)`` in one form; the modal form writes into ``out`` (C-contiguous,
+        shape (n_f, n_out, n_in)) when given."""
         groups, (rows, F0, F1, F2, D, q, terms) = self._prepared(inputs, outputs, relative,
                                                                    modal)
         p, m = len(outputs), len(inputs)
@@ -1041,19 +1083,20 @@ class LinearModel:
                 Y = Y + ss ** power * block
             return Y * ss ** q
         poles = modal[0]
-        Y = np.empty((len(s), p, m), complex)
+        Y = np.empty((len(s), p, m), complex) if out is None else out
         for cols, qq, powers, coefs in groups:
             basis = np.empty((len(s), len(poles) + len(powers)), complex)
-            basis[:, :len(poles)] = 1.0 / (s[:, None] - poles[None, :])
+            fractions = basis[:, :len(poles)]
+            np.subtract(s[:, None], poles[None, :], out=fractions)
+            np.divide(1.0, fractions, out=fractions)
             if qq:
                 basis[:, :len(poles)] *= s[:, None] ** qq
             for k, power in enumerate(powers):
                 basis[:, len(poles) + k] = s ** (power + qq)
-            block = (basis @ coefs).reshape(len(s), p, len(cols))
-            if len(cols) == m:
-                Y = block
+            if len(cols) == m and Y.flags.c_contiguous:  # one product, written in place
+                np.matmul(basis, coefs, out=Y.reshape(len(s), p * m))
             else:
-                Y[:, :, cols] = block
+                Y[:, :, cols] = (basis @ coefs).reshape(len(s), p, len(cols))
         return Y
 
     def save(self, path, inputs=None, outputs=None):
