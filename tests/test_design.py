@@ -304,3 +304,125 @@ def test_locked_motions_bipod():
             f[-1] / f[0])
         assert table["plateau_H11_db"][i] == pytest.approx(
             magnitude_db(model.high_frequency_limit())[0, 0], rel=1e-10)
+
+
+def _many_links(count):
+    """Hexapod 2 with its six links repeated ``count / 6`` times (pins slightly spread)."""
+    import dataclasses
+    base = preset("hexapod2")
+    links = tuple(dataclasses.replace(base.links[i % 6], pin=tuple(
+        np.asarray(base.links[i % 6].pin) * (1 + 1e-3 * (i // 6) / count)))
+        for i in range(count))
+    return dataclasses.replace(base, links=links)
+
+
+def test_block_size_follows_memory():
+    """Blocks are sized in link-designs: 8192 hexapods with the default metrics, a
+    hundredth of that at 600 links, fewer with a band metric, and the temporaries of a
+    block (traced by tracemalloc) stay within the budget whatever the link count."""
+    import tracemalloc
+
+    from hexlin.design import core
+    from hexlin.design.batch import design_base
+    from hexlin.design.metrics import metric_options
+    plain, band = metric_options(), metric_options(["cross_peak_db"])
+    assert core.block_designs(6, plain) == 8192
+    sizes = [core.block_designs(n, plain) for n in (6, 60, 600, 6000)]
+    assert sizes == sorted(sizes, reverse=True) and sizes[-1] >= 1
+    for n, size in zip((6, 60, 600, 6000), sizes):
+        assert size * (n * core.LINK_DESIGN_BYTES + core.DESIGN_BYTES) <= core.BLOCK_BYTES
+        assert (size + 1) * (n * core.LINK_DESIGN_BYTES + core.DESIGN_BYTES) > core.BLOCK_BYTES
+    assert core.block_designs(6, band) < core.block_designs(6, plain)
+    budget = 4 * 2 ** 20
+    rng = np.random.default_rng(0)
+    for count in (6, 60):
+        base = design_base(_many_links(count))
+        n = 4 * core.block_designs(count, plain, budget)
+        p = {"strut.k": rng.uniform(2e3, 8e3, n), "payload.mass": rng.uniform(10, 40, n)}
+        core.evaluate_chunk(base, {k: v[:2] for k, v in p.items()}, plain)  # lambdified
+        tracemalloc.start()
+        try:
+            out = core.evaluate_chunk(base, p, plain, block_bytes=budget)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert out["valid"].all()
+        results = n * (len(plain.columns) + 2) * 8  # the chunk's columns themselves
+        assert peak <= budget + 2 * results, (count, peak / budget)
+
+
+def test_results_do_not_depend_on_the_block_size():
+    """Blocks of 1, 7 and 8192 designs give the same table, invalid rows and reasons
+    included (every design is computed on its own in each batched operation)."""
+    from hexlin.design import core
+    from hexlin.design.batch import design_base
+    from hexlin.design.metrics import metric_options
+    p = random_designs(3, 40)
+    options = metric_options(["H_at_db", "cross_peak_db", "resonance_peak_db"])
+    base = design_base("hexapod2")
+    per_design = 6 * core.LINK_DESIGN_BYTES + core.DESIGN_BYTES + core.BAND_DESIGN_BYTES
+    tables = [core.evaluate_chunk(base, p, options, block_bytes=size * per_design)
+              for size in (1, 7, 8192)]
+    assert not tables[0]["valid"].all() and tables[0]["valid"].any()
+    for other in tables[1:]:
+        assert other.keys() == tables[0].keys()
+        for name, column in tables[0].items():
+            assert np.array_equal(column, other[name],
+                                  equal_nan=column.dtype != object), name
+
+
+def test_one_eigen_solve_per_block(monkeypatch):
+    """Each block solves one symmetric eigenproblem (its modes), not a second one for
+    the check that every payload motion is resisted; band metrics add the one
+    eigen-decomposition of their modal form."""
+    from hexlin.design import core
+    from hexlin.design.batch import design_base
+    from hexlin.design.metrics import metric_options
+    rng = np.random.default_rng(1)
+    n = 300
+    p = {"hexapod.gamma": rng.uniform(0.9, 2.0, n), "hexapod.beta": rng.uniform(0.8, 2.4, n),
+         "strut.k": rng.uniform(2e3, 8e3, n), "payload.mass": rng.uniform(10, 40, n),
+         "bc": rng.choice(["pin-slider", "pin-pin"], n).astype(object)}
+    base = design_base("hexapod2")
+    core.evaluate_chunk(base, {k: v[:2] for k, v in p.items()}, metric_options())
+    calls = {"eigvalsh": 0, "eigh": 0, "eig": 0}
+    for name in calls:
+        original = getattr(np.linalg, name)
+
+        def counted(*args, _name=name, _original=original, **kwargs):
+            calls[_name] += 1
+            return _original(*args, **kwargs)
+        monkeypatch.setattr(np.linalg, name, counted)
+    for metrics, eig in ((None, 0), (["cross_peak_db", "resonance_peak_db"], 1)):
+        options = metric_options(metrics)
+        block = -(-n // 3)
+        per = (6 * core.LINK_DESIGN_BYTES + core.DESIGN_BYTES
+               + (core.BAND_DESIGN_BYTES if metrics else 0))
+        for name in calls:
+            calls[name] = 0
+        out = core.evaluate_chunk(base, p, options, block_bytes=block * per)
+        assert out["valid"].all()
+        assert calls == {"eigvalsh": 3, "eigh": 0, "eig": 3 * eig}, (metrics, calls)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2 ** 32 - 1))
+def test_modes_prove_constrained_only_where_the_stiffness_check_agrees(seed):
+    """Where :func:`constrained_by_modes` says constrained, the scaled-stiffness
+    eigenvalue check of the exact path (:func:`unconstrained`) finds no free motion, on
+    random designs with masses, inertias and stiffnesses over many decades."""
+    from hexlin.design.batch import (_modes_hf, assemble, constrained_by_modes,
+                                     design_base, unconstrained)
+    rng = np.random.default_rng(seed)
+    n = 400
+    p = {"hexapod.gamma": rng.uniform(0.01, 3.1, n), "hexapod.beta": rng.uniform(0.0, 3.1, n),
+         "hexapod.phi_t": rng.uniform(-1, 1, n), "payload.mass": 10 ** rng.uniform(-3, 6, n),
+         "payload.Izz": 10 ** rng.uniform(-6, 3, n), "strut.k": 10 ** rng.uniform(-3, 9, n)}
+    a = assemble(design_base("hexapod2"), p)
+    ok = ~a["bad"] & np.all(np.isfinite(a["K"]), axis=(1, 2))
+    M, K = a["M"][ok], a["K"][ok]
+    w2, _, _, chol = _modes_hf(M, K, a["B"][ok], a["Wa"][ok])
+    proven = constrained_by_modes(w2, chol, a["coordinates"], a["length"][ok])
+    free = unconstrained(K, a["coordinates"], a["length"][ok])
+    assert not np.any(proven & free)
+    assert proven.sum() > n // 4  # the bound is not vacuous
