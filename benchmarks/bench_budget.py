@@ -7,7 +7,11 @@ Three ways, measured in the same run:
   (speed, harmonic) point costs one division per pole and one 6 x n product, in blocks
   of array operations (no loop per speed);
 - one ``transfer_matrix`` call on the flattened speed x harmonic grid, then ``einsum``;
-- the baseline: one ``transfer_matrix`` call per speed. Run with
+- the baseline: one ``transfer_matrix`` call per speed.
+
+It also times the wrapper ``spectra.waterfall`` (what the budget calls once per wheel)
+against its kernel, ``spectra.response_to_lines`` given the model's modal form (issue 25:
+target <= 1.3), in interleaved rounds. Run with
 ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_budget.py``.
 """
 
@@ -71,6 +75,20 @@ def main():
     print(f"  loop of transfer_matrix per speed:      {t_loop * 1e3:8.2f} ms")
     print(f"  speed-up of spectra.waterfall over the loop: {t_loop / t_vec:.1f}x; "
           f"one call + einsum: {t_loop / t_one:.1f}x (max relative difference {err:.1e})")
+    modal = spectra.modal_form(model)
+    omega2 = (wheel.speeds_rpm * (2.0 * np.pi / 60.0)) ** 2
+    unit = np.array([line.wrench for line in wheel.lines])
+
+    def kernel():
+        return spectra.response_to_lines(model, freq, unit, omega2, modal=modal)
+
+    wrapper = kernel_time = np.inf
+    for _ in range(10):  # interleaved rounds: the machine's load hits both alike
+        wrapper = min(wrapper, best_of(vectorised, 5)[0])
+        kernel_time = min(kernel_time, best_of(kernel, 5)[0])
+    print(f"  wrapper spectra.waterfall {wrapper * 1e3:.2f} ms, its kernel "
+          f"response_to_lines (modal form given) {kernel_time * 1e3:.2f} ms: ratio "
+          f"{wrapper / kernel_time:.2f} (target <= 1.3)")
 
 
 if __name__ == "__main__":

@@ -2,12 +2,19 @@
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_design.py [--designs 400000]
         [--workers 2] [--stream 10000000]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_design.py --blocks [--links 600]
+        [--block-designs 8192]
 
 Prints designs per minute for: ideal 6-link hexapods with modes + isotropy +
 high-frequency limits (serial and on a process pool), the same with a 200-frequency
 band metric, the compliant-joint path, the Python loop over ``linearize`` on a sample,
 and with ``--stream N`` the peak RSS (process tree) of an N-design Sobol study streamed
 to disk by ``python -m hexlin.design``.
+
+``--blocks`` (issue 25): the peak memory of a chunk of ``--block-designs`` designs of a
+``--links``-link model (a fresh process: tracemalloc peak and ``ru_maxrss``), and the
+200-frequency band metrics of a block against their bare kernel (the modal form and
+``|w @ R + D|`` per 25 frequencies, written plainly here), best of interleaved rounds.
 """
 
 from __future__ import annotations
@@ -116,6 +123,106 @@ best = 2
         return peak, peak_main, seconds, proc.returncode, size, out
 
 
+_BLOCK_MEMORY = """
+import dataclasses, resource, sys, time, tracemalloc
+import numpy as np
+import hexlin
+from hexlin.design import evaluate
+count, n = int(sys.argv[1]), int(sys.argv[2])
+base = hexlin.preset("hexapod2")
+links = tuple(dataclasses.replace(base.links[i % 6], pin=tuple(
+    np.asarray(base.links[i % 6].pin) * (1 + 1e-3 * (i // 6) / count))) for i in range(count))
+many = dataclasses.replace(base, links=links)
+rng = np.random.default_rng(0)
+p = {"strut.k": rng.uniform(2e3, 8e3, n), "payload.mass": rng.uniform(10, 40, n)}
+evaluate(many, {k: v[:2] for k, v in p.items()})
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+tracemalloc.start()
+start = time.perf_counter()
+table = evaluate(many, p, chunk_size=n)
+seconds = time.perf_counter() - start
+peak = tracemalloc.get_traced_memory()[1]
+tracemalloc.stop()
+assert table["valid"].all()
+print(seconds, peak, before * 1024, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+"""
+
+
+def block_memory(links, n):
+    """Peak memory of one chunk of ``n`` designs of a ``links``-link model, fresh process."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, "-c", _BLOCK_MEMORY, str(links), str(n)], env=env,
+                         capture_output=True, text=True, check=True).stdout.split()
+    seconds, traced, rss_before, rss = (float(x) for x in out)
+    print(f"{links}-link model, a chunk of {n} designs: {seconds:.2f} s, peak traced "
+          f"allocation {traced / 2**20:.0f} MiB ({traced / (links * n):.0f} B per "
+          f"link-design), peak RSS {rss / 2**20:.0f} MiB (before the chunk "
+          f"{rss_before / 2**20:.0f} MiB; target < 1 GiB)")
+
+
+def band_batch(n):
+    """A :class:`Batch` of ``n`` random valid hexapods (the arrays a block hands on)."""
+    from hexlin.design.batch import assemble, modes_hf
+    from hexlin.design.metrics import Batch
+    p = designs(n, seed=2)
+    a = assemble(design_base("hexapod2"), p)
+    freq, limit = modes_hf(a["M"], a["K"], a["B"], a["Wa"])
+    f6 = np.full((n, 6), np.nan)
+    f6[:, :freq.shape[1]] = freq[:, :6]
+    assert not a["bad"].any()
+    return lambda: Batch(p, np.ones(n, bool), a["coordinates"], a["M"], a["C"], a["K"],
+                         a["B"], a["Wq"], a["Wv"], a["Wa"], f6, limit, a["strut_mass"])
+
+
+def band_kernel(batch, band_hz):
+    """The band maxima written plainly: modal form, then ``|w @ R + D|`` per 25 points."""
+    M, C, K, B = batch.M, batch.C, batch.K, batch.B
+    N, n = M.shape[:2]
+    X = np.linalg.solve(M, np.concatenate([K, C, B], axis=2))
+    MK, MC, MB = X[:, :, :n], X[:, :, n:2 * n], X[:, :, 2 * n:]
+    A = np.zeros((N, 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n], A[:, n:, n:] = -MK, -MC
+    poles, V = np.linalg.eig(A)
+    Vinv = np.linalg.inv(V)
+    C1 = np.concatenate([batch.Wq - batch.Wa @ MK, batch.Wv - batch.Wa @ MC], axis=2)
+    R = ((C1 @ V).transpose(0, 2, 1)[:, :, :, None]
+         * (Vinv[:, :, n:] @ MB)[:, :, None, :]).reshape(N, 2 * n, 36)
+    D = (batch.Wa @ MB).reshape(N, 1, 36)
+    off = np.flatnonzero(~np.eye(6, dtype=bool).ravel())
+    diagonal = np.arange(0, 36, 7)
+    cross, diag = np.zeros(N), np.zeros(N)
+    s = 2j * np.pi * np.asarray(band_hz)
+    for start in range(0, len(s), 25):
+        mag = np.abs(1.0 / (s[None, start:start + 25, None] - poles[:, None, :]) @ R + D)
+        cross = np.maximum(cross, mag[:, :, off].max(axis=(1, 2)))
+        diag = np.maximum(diag, mag[:, :, diagonal].max(axis=(1, 2)))
+    return cross, diag
+
+
+def band_against_kernel(n, rounds=5):
+    """The band metrics' share of a block (compute with them minus without) / kernel."""
+    from hexlin.design.metrics import compute, metric_options
+    make = band_batch(n)
+    plain = metric_options()
+    band = metric_options(["cross_peak_db", "resonance_peak_db"])
+    cols = compute(make(), band)
+    cross, diag = band_kernel(make(), band.band_hz)
+    err = max(np.max(np.abs(10 ** (cols["cross_peak_db"] / 20) / cross - 1)),
+              np.max(np.abs(10 ** (cols["resonance_peak_db"] / 20) / diag - 1)))
+    best = {"band": np.inf, "plain": np.inf, "kernel": np.inf}
+    for _ in range(rounds):  # interleaved: the machine's load hits all three alike
+        for key, fn in (("band", lambda: compute(make(), band)),
+                        ("plain", lambda: compute(make(), plain)),
+                        ("kernel", lambda: band_kernel(make(), band.band_hz))):
+            best[key] = min(best[key], timed(fn)[1])
+    share = best["band"] - best["plain"]
+    print(f"band metrics (200 frequencies) of a block of {n} hexapods: {share * 1e3:.0f} ms "
+          f"(compute with them {best['band'] * 1e3:.0f} ms, without {best['plain'] * 1e3:.0f}"
+          f" ms), bare kernel {best['kernel'] * 1e3:.0f} ms: ratio {share / best['kernel']:.2f}"
+          f" (target <= 1.2); max relative difference {err:.1e}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--designs", type=int, default=400000)
@@ -125,7 +232,18 @@ def main():
                         help="also stream a study of this many designs (e.g. 10000000)")
     parser.add_argument("--stream-only", action="store_true",
                         help="only the streamed study")
+    parser.add_argument("--blocks", action="store_true",
+                        help="only the block memory and the band metrics against their kernel")
+    parser.add_argument("--links", type=int, default=600, help="links of the --blocks model")
+    parser.add_argument("--block-designs", type=int, default=8192,
+                        help="designs of the --blocks chunk")
+    parser.add_argument("--band-designs", type=int, default=2000,
+                        help="designs of the band-metric block")
     args = parser.parse_args()
+    if args.blocks:
+        block_memory(args.links, args.block_designs)
+        band_against_kernel(args.band_designs)
+        return
     if args.stream_only:
         report_stream(args)
         return

@@ -3,7 +3,10 @@
 Prints, at 1000 frequencies: base motion (6) -> payload motion (6) against the default
 payload wrench -> base wrench H (the target is a ratio <= 1.5), a 24 x 24 plant of every
 input against a 6 x 6 one, and ``FrequencyResponse.to_frd()`` against
-``control.frequency_response`` of the same ``StateSpace``.
+``control.frequency_response`` of the same ``StateSpace``, and the 12 x 12 plant (payload
+wrench and base motion to base wrench and payload motion) against its own kernel: the
+pole basis and one matrix product of the plant's size (issue 25: target <= 1.2), in
+interleaved rounds.
 
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_plants.py``
 """
@@ -50,6 +53,33 @@ def main():
         print(f"{label}: 18 x 18 plant: transfer_matrix(...).to_frd() {t_frd * 1e3:.2f} ms, "
               f"control.frequency_response {t_ctrl * 1e3:.1f} ms "
               f"(ratio {t_ctrl / t_frd:.0f}x)")
+        plant_against_kernel(label, model, f)
+
+
+def plant_against_kernel(label, model, f):
+    """The 12 x 12 plant against the least any modal evaluation of it does: the basis
+    ``1 / (s - poles), 1, s, s^2`` at every frequency and one product with a
+    (poles + 3) x 144 coefficient matrix."""
+    twelve = dict(inputs=["payload_wrench", "base_motion"],
+                  outputs=["base_wrench", "payload_motion"])
+    poles = np.linalg.eigvals(model.state_space_matrices()[0])
+    s = 2j * np.pi * f
+    coefs = np.random.default_rng(0).standard_normal((len(poles) + 3, 144)) + 0j
+
+    def kernel():
+        basis = np.empty((len(s), len(poles) + 3), complex)
+        basis[:, :len(poles)] = 1.0 / (s[:, None] - poles)
+        basis[:, len(poles):] = s[:, None] ** np.arange(3)
+        return basis @ coefs
+
+    model.transfer_matrix(f, **twelve)
+    wrapper = kernel_time = np.inf
+    for _ in range(10):  # interleaved rounds: the machine's load hits both alike
+        wrapper = min(wrapper, best_of(lambda: model.transfer_matrix(f, **twelve), 5))
+        kernel_time = min(kernel_time, best_of(kernel, 5))
+    print(f"{label}: 12 x 12 plant at {len(f)} frequencies {wrapper * 1e3:.2f} ms, its kernel "
+          f"(basis and one product) {kernel_time * 1e3:.2f} ms: ratio "
+          f"{wrapper / kernel_time:.2f} (target <= 1.2)")
 
 
 if __name__ == "__main__":

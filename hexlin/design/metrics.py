@@ -64,6 +64,14 @@ VALID_METRICS = ("f1_hz ... f6_hz, isotropy, plateau_H<ij>_db (i, j = 1 ... 6), 
                  "(H11_at_db ... H66_at_db), cross_peak_db, resonance_peak_db")
 
 DEFAULT_BAND_HZ = tuple(np.logspace(-1, 3, 200))
+#: Band frequencies a design is evaluated at in one step of the band metrics (one
+#: matrix product per design and step; its H and magnitudes are the band's temporaries,
+#: see :data:`hexlin.design.core.BAND_DESIGN_BYTES`).
+BAND_SLAB = 50
+#: The 36 entries of H (row-major) with the diagonal first: the two band maxima are then
+#: taken over contiguous columns.
+_DIAGONAL_FIRST = np.array([7 * i for i in range(6)]
+                           + [k for k in range(36) if k % 7])
 #: Most frequencies of the band metrics: each costs every design of a chunk a 6 x 6
 #: transfer matrix (the default band has 200).
 MAX_BAND_POINTS = 10_000
@@ -292,6 +300,56 @@ class Batch:
             N, 2 * n, 36)
         return poles, residues, D, ok
 
+    def band_peaks(self, frequency_hz):
+        """Largest ``|H_ij|`` over a band: off the diagonal and on it, per design.
+
+        The modal form of :meth:`transfer_matrix` with the feedthrough D as one more
+        term of its product (one product per design and :data:`BAND_SLAB` frequencies),
+        the magnitudes reduced over the band as they are made; a design whose modal form
+        is ill-conditioned takes the batched solve, as in :meth:`transfer_matrix`.
+
+        Parameters
+        ----------
+        frequency_hz : array_like
+            Frequencies (Hz), > 0.
+
+        Returns
+        -------
+        cross, diagonal : ndarray, shape (N,)
+            Largest off-diagonal and diagonal magnitude (the units of H); NaN on invalid
+            rows.
+        """
+        f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
+        N = len(self)
+        peaks = np.full((N, 36), np.nan)
+        if self.models is not None:
+            for start in range(0, len(f), BAND_SLAB):
+                mag = np.abs(self.transfer_matrix(f[start:start + BAND_SLAB])).max(axis=1)
+                peaks = np.maximum(peaks, mag.reshape(N, 36)) if start else mag.reshape(N, 36)
+            return _split_peaks(peaks[:, _DIAGONAL_FIRST])
+        poles, residues, D, ok = self._modal
+        rows = np.flatnonzero(ok)
+        if rows.size:
+            n_poles = poles.shape[1]
+            coefs = np.empty((rows.size, n_poles + 1, 36), complex)
+            coefs[:, :n_poles] = residues[rows][:, :, _DIAGONAL_FIRST]
+            coefs[:, n_poles] = D[rows].reshape(rows.size, 36)[:, _DIAGONAL_FIRST]
+            p = poles[rows][:, None, :]
+            best = np.zeros((rows.size, 36))
+            for start in range(0, len(f), BAND_SLAB):
+                s = 2j * np.pi * f[start:start + BAND_SLAB]
+                basis = np.empty((rows.size, len(s), n_poles + 1), complex)
+                fractions = basis[:, :, :n_poles]
+                np.subtract(s[None, :, None], p, out=fractions)
+                np.divide(1.0, fractions, out=fractions)
+                basis[:, :, n_poles] = 1.0
+                np.maximum(best, np.abs(basis @ coefs).max(axis=1), out=best)
+            peaks[rows] = best
+        for k in np.flatnonzero(~ok & self.valid):
+            mag = np.abs([self._solve_at(sj, slice(k, k + 1))[0] for sj in 2j * np.pi * f])
+            peaks[k] = mag.max(axis=0).reshape(36)[_DIAGONAL_FIRST]
+        return _split_peaks(peaks)
+
     def _solve_at(self, s, rows=slice(None)):
         Z = (s * s) * self.M[rows] + s * self.C[rows] + self.K[rows]
         X = np.linalg.solve(Z, self.B[rows].astype(complex))
@@ -312,6 +370,11 @@ class Batch:
         if self.models is not None:
             return np.array([m.transfer_matrix([frequency_hz]).H[0] for m in self.models])
         return self._solve_at(2j * np.pi * float(frequency_hz))
+
+
+def _split_peaks(peaks):
+    """``(cross, diagonal)`` maxima of per-entry peaks in :data:`_DIAGONAL_FIRST` order."""
+    return peaks[:, 6:].max(axis=1), peaks[:, :6].max(axis=1)
 
 
 def compute(batch: Batch, options: MetricOptions) -> dict:
@@ -347,13 +410,7 @@ def compute(batch: Batch, options: MetricOptions) -> dict:
         for i, e in enumerate(DIAGONAL):
             cols[f"H{e}_at_db"] = magnitude_db(H[:, i, i])
     if "cross_peak_db" in options.groups or "resonance_peak_db" in options.groups:
-        off = ~np.eye(6, dtype=bool)
-        cross, diag = np.zeros(N), np.zeros(N)
-        band = np.asarray(options.band_hz)
-        for start in range(0, len(band), 25):  # bounded memory: 25 frequencies at a time
-            mag = np.abs(batch.transfer_matrix(band[start:start + 25]))
-            cross = np.maximum(cross, mag[:, :, off].max(axis=(1, 2)))
-            diag = np.maximum(diag, np.einsum("nfii->nfi", mag).max(axis=(1, 2)))
+        cross, diag = batch.band_peaks(options.band_hz)
         if "cross_peak_db" in options.groups:
             cols["cross_peak_db"] = magnitude_db(cross)
         if "resonance_peak_db" in options.groups:
