@@ -284,7 +284,9 @@ def _drop_roundoff(a, rtol, groups):
             top = part.max(axis=-1, keepdims=True)
         drop = part <= rtol * top
         drop &= np.isfinite(part)  # an inf stays (and nan): the budget refuses it
-        np.copyto(part, 0.0, where=drop)
+        # x * 0 on the dropped (finite) entries: branch-free, where a masked copy or a
+        # select costs ten times as much on a mask of scattered round-off
+        np.multiply(part, ~drop, out=part)
     return a
 
 
