@@ -364,6 +364,10 @@ def test_results_do_not_depend_on_the_block_size():
     tables = [core.evaluate_chunk(base, p, options, block_bytes=size * per_design)
               for size in (1, 7, 8192)]
     assert not tables[0]["valid"].all() and tables[0]["valid"].any()
+    table = evaluate("hexapod2", p, metrics=options.groups, block_bytes=3 * per_design)
+    assert np.array_equal(table["cross_peak_db"], tables[0]["cross_peak_db"], equal_nan=True)
+    with pytest.raises(ModelError, match="block_bytes: must be an integer >= 1"):
+        evaluate("hexapod2", p, block_bytes=0)
     for other in tables[1:]:
         assert other.keys() == tables[0].keys()
         for name, column in tables[0].items():

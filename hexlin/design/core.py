@@ -357,7 +357,8 @@ def connect_scheduler(address: str, timeout: float = 20.0):
                          f"{type(error).__name__}: {str(error)[:200]}") from None
 
 
-def run_chunks(base, jobs, options, executor=None, on_result=None, max_pending=None):
+def run_chunks(base, jobs, options, executor=None, on_result=None, max_pending=None,
+               block_bytes=None):
     """Evaluate chunks, serially or on an executor, handing results back in order.
 
     Parameters
@@ -372,6 +373,8 @@ def run_chunks(base, jobs, options, executor=None, on_result=None, max_pending=N
         ``on_result(key, params, columns)`` for each finished chunk, in input order.
     max_pending : int, optional
         Chunks in flight at once (bounds memory); default 4 per worker, at least 4.
+    block_bytes : int, optional
+        Memory budget of a block (:func:`evaluate_chunk`); default :data:`BLOCK_BYTES`.
 
     Returns
     -------
@@ -379,7 +382,7 @@ def run_chunks(base, jobs, options, executor=None, on_result=None, max_pending=N
     """
     if executor is None:
         for key, params in jobs:
-            on_result(key, params, evaluate_chunk(base, params, options))
+            on_result(key, params, evaluate_chunk(base, params, options, block_bytes))
         return
     local = getattr(executor, "_max_workers", None)
     if isinstance(local, int) and hasattr(executor, "_processes"):  # before any is started
@@ -395,7 +398,8 @@ def run_chunks(base, jobs, options, executor=None, on_result=None, max_pending=N
     pending = []
     try:
         for key, params in jobs:
-            pending.append((key, params, executor.submit(evaluate_chunk, base, params, options)))
+            pending.append((key, params, executor.submit(evaluate_chunk, base, params, options,
+                                                         block_bytes)))
             while len(pending) >= max_pending:
                 k, p, future = pending.pop(0)
                 on_result(k, p, future.result())
@@ -409,7 +413,7 @@ def run_chunks(base, jobs, options, executor=None, on_result=None, max_pending=N
 
 def evaluate(model, parameters, metrics=None, bc=None, executor=None, *,
              chunk_size: int = DEFAULT_CHUNK, evaluation_hz: float = 1000.0, band_hz=None,
-             joint_moments: bool = True, progress=None) -> DesignTable:
+             joint_moments: bool = True, progress=None, block_bytes=None) -> DesignTable:
     """Evaluate many designs: the starting model with parameters changed per row.
 
     Parameters
@@ -438,6 +442,9 @@ def evaluate(model, parameters, metrics=None, bc=None, executor=None, *,
         Physical base moment (default), as :func:`hexlin.linear.linearize`.
     progress : callable, optional
         ``progress(done, total)`` after each chunk.
+    block_bytes : int, optional
+        Memory budget of the blocks a chunk is evaluated in (bytes, see
+        :func:`block_designs`); default :data:`BLOCK_BYTES`. Results do not depend on it.
 
     Returns
     -------
@@ -484,7 +491,8 @@ def evaluate(model, parameters, metrics=None, bc=None, executor=None, *,
 
     jobs = ((k, {name: v[s:e] for name, v in params_bc.items()})
             for k, (s, e) in enumerate(bounds))
-    run_chunks(base, jobs, options, executor, collect)
+    block_designs(len(base.manipulator.links), options, block_bytes)  # checked before a chunk
+    run_chunks(base, jobs, options, executor, collect, block_bytes=block_bytes)
     columns = dict(params)
     for name in parts[0] if parts else ():
         columns[name] = np.concatenate([p[name] for p in parts])
