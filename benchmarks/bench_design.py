@@ -243,6 +243,13 @@ def main():
     if args.blocks:
         block_memory(args.links, args.block_designs)
         band_against_kernel(args.band_designs)
+        evaluate("hexapod2", designs(100))
+        p, pb = designs(40000), designs(args.band_designs)
+        band = ["cross_peak_db", "resonance_peak_db"]
+        t_plain = min(timed(lambda: evaluate("hexapod2", p))[1] for _ in range(3))
+        t_band = min(timed(lambda: evaluate("hexapod2", pb, metrics=band))[1] for _ in range(3))
+        print(f"serial throughput: default metrics {rate(40000, t_plain):,.0f} designs/min, "
+              f"with the band metrics {rate(args.band_designs, t_band):,.0f} designs/min")
         return
     if args.stream_only:
         report_stream(args)

@@ -15,6 +15,7 @@ from hexlin.description.geometry import TABLE3, preset
 from hexlin.description.toml import model_from_dict
 from hexlin.conventions import magnitude_db
 from hexlin.engines import linearize
+from test_plants import many_links
 
 STRUT = dict(L=0.3, k=5.0e3, c=7.2, eta_t=0.7, m_t=0.6, I_t=2.5e-3, eta_b=0.2, m_b=0.4,
              I_b=1.9e-3)
@@ -306,16 +307,6 @@ def test_locked_motions_bipod():
             magnitude_db(model.high_frequency_limit())[0, 0], rel=1e-10)
 
 
-def _many_links(count):
-    """Hexapod 2 with its six links repeated ``count / 6`` times (pins slightly spread)."""
-    import dataclasses
-    base = preset("hexapod2")
-    links = tuple(dataclasses.replace(base.links[i % 6], pin=tuple(
-        np.asarray(base.links[i % 6].pin) * (1 + 1e-3 * (i // 6) / count)))
-        for i in range(count))
-    return dataclasses.replace(base, links=links)
-
-
 def test_block_size_follows_memory():
     """Blocks are sized in link-designs: 8192 hexapods with the default metrics, a
     hundredth of that at 600 links, fewer with a band metric, and the temporaries of a
@@ -336,7 +327,7 @@ def test_block_size_follows_memory():
     budget = 4 * 2 ** 20
     rng = np.random.default_rng(0)
     for count in (6, 60):
-        base = design_base(_many_links(count))
+        base = design_base(many_links(count))
         n = 4 * core.block_designs(count, plain, budget)
         p = {"strut.k": rng.uniform(2e3, 8e3, n), "payload.mass": rng.uniform(10, 40, n)}
         core.evaluate_chunk(base, {k: v[:2] for k, v in p.items()}, plain)  # lambdified
