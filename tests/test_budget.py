@@ -346,3 +346,30 @@ def test_waterfall_equals_its_definition_and_reuses_the_modal_form(hexapod2, mon
     monkeypatch.setattr(np.linalg, "eig", lambda A: calls.append(A.shape) or eig(A))
     spectra.waterfall(hexapod2, src)
     assert calls == []
+
+
+def test_drop_roundoff_equals_its_definition():
+    """Against the definition written plainly (zero the finite outputs at or below rtol
+    times the largest of their line and group), with infs, nans and exact zeros mixed
+    in: the same array, no negative zeros."""
+    rng = np.random.default_rng(0)
+
+    def reference(a, groups):
+        a = np.array(a, dtype=float)
+        start = 0
+        for size in (groups or (a.shape[-1],)):
+            part = a[..., start:start + size]
+            start += size
+            if size:
+                top = part.max(axis=-1, keepdims=True)
+                part[(part <= spectra.ROUNDOFF * top) & np.isfinite(part)] = 0.0
+        return a
+
+    for _ in range(50):
+        a = np.abs(rng.standard_normal((7, 5, 9))) * 10.0 ** rng.integers(-14, 0, (7, 5, 9))
+        u = rng.random(a.shape)
+        a[u < 0.03], a[(u > 0.03) & (u < 0.06)], a[u > 0.97] = np.inf, np.nan, 0.0
+        for groups in (None, (6, 3), (2, 0, 7), (1, 8)):
+            got = spectra.drop_roundoff(a, groups=groups)
+            assert np.array_equal(got, reference(a, groups), equal_nan=True)
+            assert not np.signbit(got).any()

@@ -282,11 +282,13 @@ def _drop_roundoff(a, rtol, groups):
             top = top[..., None]
         else:
             top = part.max(axis=-1, keepdims=True)
-        drop = part <= rtol * top
-        drop &= np.isfinite(part)  # an inf stays (and nan): the budget refuses it
-        # x * 0 on the dropped (finite) entries: branch-free, where a masked copy or a
-        # select costs ten times as much on a mask of scattered round-off
-        np.multiply(part, ~drop, out=part)
+        threshold = rtol * top
+        # x * 0 on the dropped entries: branch-free, where a masked copy or a select
+        # costs ten times as much on a mask of scattered round-off
+        if np.isfinite(threshold).all():  # then "above it" keeps inf and nan too
+            np.multiply(part, part > threshold, out=part)
+        else:  # an inf stays (and nan): the budget refuses it
+            np.multiply(part, ~((part <= threshold) & np.isfinite(part)), out=part)
     return a
 
 
