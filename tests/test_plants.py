@@ -641,3 +641,28 @@ def test_thousands_of_links_make_no_links_squared_array():
     assert max(x.nbytes for x in arrays) <= 54 * 8 * nl  # link_z: 9 x 6 per link
     _, _, half = traced_peaks(many_links(nl // 2))
     assert plants < 3 * half, (plants, half)
+
+
+TWELVE = dict(inputs=["payload_wrench", "base_motion"],
+              outputs=["base_wrench", "payload_motion"])
+
+
+@pytest.mark.parametrize("key", ["hexapod2/pin-slider", "hexapod3/pin-pin",
+                                 "hexapod2/table5-joint"])
+def test_twelve_by_twelve_plant_in_one_product_equals_the_solve(key):
+    """The 12 x 12 plant (payload wrench and base motion to base wrench and payload
+    motion), its column groups merged into one product per form and each form written
+    into its rows of H, against the dense solve on an ascending grid across the
+    crossover; on the same grid shuffled (each form on a masked subset) it is the same
+    H; the bound that spares the scan for non-finite values holds."""
+    from conftest import assert_transfer_close
+    model = linearize(MODELS[key]())
+    f = np.logspace(-1, 3, 60)
+    H = model.transfer_matrix(f, **TWELVE).H
+    assert_transfer_close(H, model.transfer_matrix(f, method="solve", **TWELVE).H, 1e-8)
+    order = np.random.default_rng(0).permutation(len(f))
+    assert_transfer_close(model.transfer_matrix(f[order], **TWELVE).H, H[order], 1e-12)
+    inputs, outputs = model._resolve(TWELVE["inputs"], TWELVE["outputs"])
+    bound = model._modal_bound(inputs, outputs, "auto", f)
+    assert np.abs(H).max() <= bound < 1e300
+    assert model._modal_bound(inputs, outputs, "solve", f) == math.inf

@@ -145,6 +145,11 @@ def modal_solve(V, B):
     return scipy.linalg.lu_solve((lu, piv), B, check_finite=False)
 
 
+#: Below this bound on ``|H|`` (see :meth:`LinearModel._modal_bound`) a modal evaluation
+#: cannot have overflowed, and H is not scanned for non-finite values.
+_FINITE_BOUND = 1e300
+
+
 def _all_finite(Y) -> bool:
     """``np.all(np.isfinite(Y))``; a contiguous complex array is read as its floats
     (a third of the time of the complex test)."""
@@ -879,7 +884,8 @@ class LinearModel:
             raise ModelError("method: the modal form is ill-conditioned for this model; "
                              "use method='solve'")
         Y = self._evaluate(2j * np.pi * f, inputs, outputs, method)
-        if not _all_finite(Y):
+        if not (self._modal_bound(inputs, outputs, method, f) < _FINITE_BOUND
+                or _all_finite(Y)):
             raise ModelError("H: non-finite values: the model's values overflow double "
                              "precision at these frequencies; check it for extreme values")
         p = len(outputs) - (6 * self.n_links if links else 0)
@@ -957,6 +963,38 @@ class LinearModel:
         for index, relative in ((low, True), (~low, False)):
             Y[index] = w._evaluate_form(s[index], inputs, outputs, relative, modal)
         return Y
+
+    def _modal_bound(self, inputs, outputs, method, f) -> float:
+        """An upper bound on ``|Y|`` over the grid ``f`` (Hz) where ``Y`` comes from the
+        modal form (inf elsewhere): on ``s = 2 j pi f``, ``|1 / (s - lambda)| <=
+        1 / |Re lambda|`` and ``|s^p|`` is largest at an end of the grid, so each entry
+        is at most the sum over basis terms of these times the largest coefficient."""
+        w = self._working
+        if method == "solve" or w._modal is None:
+            return math.inf
+        cache = w.__dict__.setdefault("_bound_cache", {})
+        key = (tuple(inputs), tuple(outputs))
+        terms = cache.get(key)
+        if terms is None:  # per group: the sum over poles of max |coefficient| / |Re
+            poles = w._modal[0]  # lambda| and (power, max |coefficient|) per power of s
+            damping = np.abs(poles.real)
+            base = any(g in ("base_motion", "base_acceleration") for g, _, _ in inputs)
+            terms = []
+            for relative in ((True, False) if base else (True,)):
+                for _, shift, powers, coefs in w._prepared(inputs, outputs, relative,
+                                                           w._modal)[0]:
+                    size = np.abs(coefs).max(axis=1) if coefs.size else np.zeros(len(coefs))
+                    fractions = (float(np.sum(size[:len(poles)] / damping))
+                                 if np.all(damping > 0) and not shift else math.inf)
+                    terms.append((fractions, list(zip(powers, size[len(poles):].tolist()))))
+            cache[key] = terms
+        s_low, s_high = 2 * math.pi * float(f.min()), 2 * math.pi * float(f.max())
+        bound = 0.0
+        for fractions, powers in terms:
+            for power, size in powers:
+                fractions += size * max(s_low ** power, s_high ** power)
+            bound = max(bound, fractions)
+        return bound
 
     @functools.cached_property
     def _crossover(self) -> float:
