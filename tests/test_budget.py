@@ -373,3 +373,15 @@ def test_drop_roundoff_equals_its_definition():
             got = spectra.drop_roundoff(a, groups=groups)
             assert np.array_equal(got, reference(a, groups), equal_nan=True)
             assert not np.signbit(got).any()
+
+
+def test_hard_mounted_roundoff_from_the_unit_wrench_equals_the_full_pass():
+    """The hard-mounted lines' zeros taken from the unit wrench equal drop_roundoff of
+    every speed's amplitudes, also with an output at its line's threshold (the full pass
+    then decides) and at zero speed."""
+    rng = np.random.default_rng(3)
+    scale = np.concatenate([[0.0], rng.uniform(1.0, 1e6, 30)])
+    unit = rng.uniform(0.0, 1.0, (4, 6)) * 10.0 ** rng.integers(-13, 1, (4, 6))
+    for row in (unit, np.vstack([unit, [1.0, spectra.ROUNDOFF, 0.5, 0.0, 0.2, 0.1]])):
+        full = spectra.drop_roundoff(scale[:, None, None] * row[None])
+        assert np.array_equal(spectra._scaled_roundoff(scale, row), full)

@@ -226,20 +226,15 @@ def waterfall(model, source, speeds_rpm=None):
 def _scaled_roundoff(scale, unit):
     """``drop_roundoff(scale[:, None, None] * unit[None])`` without the pass over speeds.
 
-    The outputs dropped are those of ``drop_roundoff(unit)`` wherever no output lies
-    within 1e-12 (relative) of the threshold, far above the rounding of the products;
-    a line that has one (or a non-finite value) takes the full pass.
+    The outputs dropped are those of ``drop_roundoff(unit)`` when no output lies within
+    1e-12 (relative) of its line's threshold, far above the rounding of the products;
+    otherwise (or with a non-finite value) the full pass decides.
     """
-    if not (np.all(np.isfinite(scale)) and np.all(np.isfinite(unit))):
-        return drop_roundoff(scale[:, None, None] * unit[None])
     threshold = ROUNDOFF * unit.max(axis=-1, keepdims=True)
-    near = np.abs(unit - threshold) <= 1e-12 * threshold
-    kept = np.where(unit <= threshold, 0.0, unit)
-    out = scale[:, None, None] * kept[None]
-    lines = np.flatnonzero(near.any(axis=-1))
-    if lines.size:
-        out[:, lines] = drop_roundoff(scale[:, None, None] * unit[None, lines])
-    return out
+    if (np.isfinite(scale).all() and np.isfinite(unit).all()
+            and not (np.abs(unit - threshold) <= 1e-12 * threshold).any()):
+        return scale[:, None, None] * (unit * (unit > threshold))[None]
+    return drop_roundoff(scale[:, None, None] * unit[None])
 
 
 #: Relative level below which an output counts as round-off (zero).
