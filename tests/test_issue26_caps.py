@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import hexlin
 from hexlin.budget import budget, load_sources
 from hexlin.errors import ModelError
 
@@ -282,15 +283,39 @@ def test_an_overflowing_design_with_a_band_metric_leaves_the_rest_of_the_chunk()
 
 
 def test_a_design_whose_metrics_are_not_finite_is_not_valid():
-    from hexlin.design import evaluate
+    """Valid means every built-in metric is finite (and every frequency > 0).
 
-    t = evaluate("hexapod2", {"payload.mass": [1.0, 1e20, 1e300]}, metrics=["cross_peak_db"])
+    A payload of 1e20 or 1e300 kg puts the payload modes' eigenvalues below the round-off
+    of the strut modes' (eps * lambda_max): whether they come out as a tiny positive number
+    or as zero depends on the machine's LAPACK kernels, so there only the invariant is
+    held. A heavy payload whose modes are resolved (1e6 kg) is valid and as linearize.
+    """
+    from hexlin.design import evaluate
+    from hexlin.design.batch import build, design_base
+    from hexlin.design.core import non_finite_metrics
+    from hexlin.design.metrics import metric_options
+
+    t = evaluate("hexapod2", {"payload.mass": [1.0, 1e6, 1e20, 1e300]},
+                 metrics=["cross_peak_db"])
     assert t["valid"][0] and t["valid"][1]
-    assert t["f1_hz"][1] == pytest.approx(1.368e-9, rel=1e-3)  # as linearize
-    assert not t["valid"][2] and t["reason"][2].startswith("metrics: f1_hz = 0.0 (not finite")
+    heavy = build(design_base(hexlin.preset("hexapod2")), {"payload.mass": 1e6})
+    assert t["f1_hz"][1] == pytest.approx(hexlin.linearize(heavy).natural_frequencies()[0],
+                                          rel=1e-6)
+    for i in (2, 3):
+        assert t["valid"][i] or t["reason"][i].startswith(("metrics: ", "modes: "))
     for name in t.columns:
         if t[name].dtype != object and name != "valid":
             assert np.all(np.isfinite(t[name][t["valid"]])), name
+            if name[0] == "f" and name.endswith("_hz") and name[1:-3].isdigit():
+                assert np.all(t[name][t["valid"]] > 0), name
+    options = metric_options(["cross_peak_db"])
+    columns = {name: np.ones(3) for name in options.columns}
+    columns["f1_hz"] = np.array([1.0, 0.0, np.nan])
+    columns["cross_peak_db"] = np.array([np.inf, 1.0, 1.0])
+    reason = non_finite_metrics(columns, options, 6)
+    assert reason[0].startswith("metrics: cross_peak_db = inf (not finite)")
+    assert reason[1].startswith("metrics: f1_hz = 0.0 (not finite and > 0)")
+    assert reason[2].startswith("metrics: f1_hz = nan (not finite and > 0)")
 
 
 def test_evaluation_hz_is_capped():
