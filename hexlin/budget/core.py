@@ -305,7 +305,8 @@ def crossing_speeds(source: WheelSource, natural_frequencies_hz) -> np.ndarray:
 
 
 def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label: str = "",
-            bc: str = "", resonance_speeds: bool = True, base=None) -> BudgetResult:
+            bc: str = "", resonance_speeds: bool = True, base=None,
+            rigid_base: bool = True) -> BudgetResult:
     """The budget of one linear model, on rigid ground or on a structure.
 
     Parameters
@@ -327,6 +328,10 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
         coupled base wrench, the structure's accelerations are added as outputs
         (:class:`OnStructure`), and the same model on rigid ground is analysed too, as
         the result's ``rigid_base``.
+    rigid_base : bool
+        With ``base``: also analyse the model on rigid ground (the result's
+        ``rigid_base``); False leaves it None (a design study's margins need only the
+        coupled result).
 
     Returns
     -------
@@ -344,9 +349,10 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
     plant.check_band(band_hz)
     if requirement is not None:
         requirement.check_outputs(plant.outputs)
-    rigid = _analyse(model, sources, grid, band_hz,
-                     None if requirement is None else requirement.restricted(OUTPUTS),
-                     label, bc, resonance_speeds)
+    rigid = None if not rigid_base else _analyse(
+        model, sources, grid, band_hz,
+        None if requirement is None else requirement.restricted(OUTPUTS), label, bc,
+        resonance_speeds)
     coupled = _analyse(plant, sources, grid, band_hz, requirement,
                        f"{label} on {plant.structure.name}", bc, resonance_speeds)
     return dataclasses.replace(coupled, rigid_base=rigid, base=plant.structure.to_dict())

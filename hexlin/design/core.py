@@ -71,8 +71,8 @@ def non_finite_metrics(columns: dict, options: MetricOptions, n_modes: int) -> n
     N = len(next(iter(columns.values())))
     reason = np.full(N, "", dtype=object)
     for name in options.columns:
-        if name in user or (name.startswith("f") and name.endswith("_hz")
-                            and int(name[1:-3]) > n_modes):
+        if name in user or name in options.budget_columns or (
+                name.startswith("f") and name.endswith("_hz") and int(name[1:-3]) > n_modes):
             continue
         v = np.asarray(columns[name], dtype=float)
         bad = ~np.isfinite(v) | ((v <= 0) if name.endswith("_hz") else False)
@@ -106,7 +106,7 @@ def evaluate_chunk(base: DesignBase, params: Mapping, options: MetricOptions) ->
         parts = [evaluate_chunk(base, {k: v[s:e] for k, v in params.items()}, options)
                  for s, e in chunk_bounds(N, BLOCK)]
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    columns = options.columns
+    columns = tuple(c for c in options.columns if c not in options.budget_columns)
     out = {"valid": np.zeros(N, bool), "reason": np.full(N, "", dtype=object)}
     out.update({c: np.full(N, np.nan) for c in columns})
     if _needs_exact_path(base, params):
@@ -147,7 +147,27 @@ def evaluate_chunk(base: DesignBase, params: Mapping, options: MetricOptions) ->
         out["valid"][i] = True
         for c in columns:
             out[c][i] = cols[c][0]
+    if options.budget is not None:
+        _budget_columns(base, params, out, options)
     return out
+
+
+def _budget_columns(base: DesignBase, params: Mapping, out: dict, options: MetricOptions):
+    """The budget metrics of the valid rows of ``out`` (filled in place; a design whose
+    budget cannot be computed becomes invalid, with the budget's message as reason)."""
+    from .budget_metrics import compute as budget_compute
+
+    N = len(out["valid"])
+    models = [None] * N
+    for i in np.flatnonzero(out["valid"]):
+        row = {k: v[i] for k, v in params.items()}
+        models[i] = linearize(build(base, row), joint_moments=options.joint_moments)
+    cols = budget_compute(models, options.budget)
+    reasons = cols.pop("_reason")
+    failed = reasons != ""
+    out.update(cols)
+    out["reason"][failed] = reasons[failed]
+    out["valid"] &= ~failed
 
 
 def _as_parameters(base: DesignBase, parameters) -> dict:
@@ -352,7 +372,7 @@ def run_chunks(base, jobs, options, executor=None, on_result=None, max_pending=N
 
 def evaluate(model, parameters, metrics=None, bc=None, executor=None, *,
              chunk_size: int = DEFAULT_CHUNK, evaluation_hz: float = 1000.0, band_hz=None,
-             joint_moments: bool = True, progress=None) -> DesignTable:
+             joint_moments: bool = True, progress=None, budget=None) -> DesignTable:
     """Evaluate many designs: the starting model with parameters changed per row.
 
     Parameters
@@ -381,6 +401,10 @@ def evaluate(model, parameters, metrics=None, bc=None, executor=None, *,
         Physical base moment (default), as :func:`hexlin.linear.linearize`.
     progress : callable, optional
         ``progress(done, total)`` after each chunk.
+    budget : hexlin.design.budget_metrics.BudgetOptions, optional
+        Judge every design by this budget: the columns ``margin_db``,
+        ``margin_<output>_db``, ``band_rms_<output>`` and ``verdict``
+        (:func:`hexlin.design.budget_metrics.budget_options`).
 
     Returns
     -------
@@ -408,7 +432,7 @@ def evaluate(model, parameters, metrics=None, bc=None, executor=None, *,
         params_bc["bc"] = np.broadcast_to(values, (n,)).astype(object)
     else:
         params_bc = params
-    options = metric_options(metrics, evaluation_hz, band_hz, joint_moments)
+    options = metric_options(metrics, evaluation_hz, band_hz, joint_moments, budget=budget)
     if not isinstance(chunk_size, int) or chunk_size < 1:
         raise ModelError(f"chunk_size: must be an integer >= 1, got {chunk_size!r}")
     if not params_bc:

@@ -85,6 +85,8 @@ class MetricOptions:
         Frequencies of the band metrics (Hz).
     joint_moments : bool
         Physical base moment (with the base joints' couples), as ``linearize``.
+    budget : hexlin.design.budget_metrics.BudgetOptions or None
+        The budget the designs are judged by (margin columns), or None.
     """
 
     groups: tuple = ()
@@ -92,16 +94,23 @@ class MetricOptions:
     evaluation_hz: float = 1000.0
     band_hz: tuple = DEFAULT_BAND_HZ
     joint_moments: bool = True
+    budget: object = None
 
     @property
     def columns(self) -> tuple:
-        """Metric columns in table order."""
+        """Metric columns in table order (the budget's last)."""
         extra = tuple(c for g in OPTIONAL_GROUPS if g in self.groups for c in OPTIONAL_GROUPS[g])
-        return DEFAULT_METRICS + extra + tuple(name for name, _ in self.user)
+        return (DEFAULT_METRICS + extra + tuple(name for name, _ in self.user)
+                + self.budget_columns)
+
+    @property
+    def budget_columns(self) -> tuple:
+        """The budget's columns (margins, band RMS, verdict), () without a budget."""
+        return () if self.budget is None else self.budget.all_columns
 
 
 def metric_options(metrics=None, evaluation_hz: float = 1000.0, band_hz=None,
-                   joint_moments: bool = True) -> MetricOptions:
+                   joint_moments: bool = True, budget=None) -> MetricOptions:
     """Validate a metrics request into :class:`MetricOptions`.
 
     Parameters
@@ -116,6 +125,8 @@ def metric_options(metrics=None, evaluation_hz: float = 1000.0, band_hz=None,
         Band of the band metrics (Hz); default 200 log-spaced points, 0.1 Hz - 1 kHz.
     joint_moments : bool
         Physical base moment.
+    budget : hexlin.design.budget_metrics.BudgetOptions, optional
+        Judge every design by this budget (:mod:`hexlin.design.budget_metrics`).
 
     Returns
     -------
@@ -169,7 +180,7 @@ def metric_options(metrics=None, evaluation_hz: float = 1000.0, band_hz=None,
         raise ModelError(f"band_hz: must be frequencies > 0 Hz and at most "
                          f"{MAX_FREQUENCY_HZ:g} Hz, got {shown(band_hz)}")
     return MetricOptions(groups=tuple(groups), user=tuple(user), evaluation_hz=f_eval,
-                         band_hz=band, joint_moments=bool(joint_moments))
+                         band_hz=band, joint_moments=bool(joint_moments), budget=budget)
 
 
 class Batch:

@@ -49,7 +49,7 @@ else:  # pragma: no cover
 
 SEARCHES = ("grid", "sobol", "lhs", "differential_evolution", "nsga2")
 STUDY_KEYS = ("model", "bc", "parameters", "objectives", "constraints", "search", "metrics",
-              "output", "name")
+              "output", "name", "budget")
 SEARCH_KEYS = ("method", "budget", "seed", "chunk_size", "points", "population")
 CONSTRAINT = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<=|>=|<|>)\s*"
                         r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*$")
@@ -225,6 +225,8 @@ class Study:
         metrics = {"groups": o.groups, "user": [name for name, _ in o.user],
                    "evaluation_hz": o.evaluation_hz, "band_hz": o.band_hz,
                    "joint_moments": o.joint_moments}
+        if o.budget is not None:  # without one the fingerprint is that of earlier versions
+            metrics["budget"] = o.budget.digest
         return {"designs": _sha256(designs), "model": _sha256(model),
                 "metrics": _sha256(metrics), "hexlin": str(__version__)}
 
@@ -312,9 +314,11 @@ def _parameter(name, spec) -> Parameter:
     return Parameter(name, lo=lo, hi=hi, log=log)
 
 
-def _metric_name(name, field):
-    if not isinstance(name, str) or name not in METRICS:
-        raise ModelError(f"{field}: unknown metric {shown(name)}; valid: {VALID_METRICS}")
+def _metric_name(name, field, budget_columns=()):
+    if not isinstance(name, str) or name not in METRICS and name not in budget_columns:
+        valid = VALID_METRICS + (", margin_db, margin_<output>_db, band_rms_<output> (with a "
+                                 "[budget] table)")
+        raise ModelError(f"{field}: unknown metric {shown(name)}; valid: {valid}")
     return name
 
 
@@ -380,6 +384,13 @@ def load_study(path) -> Study:
     population = _integer(search.get("population", 40), "search.population", minimum=4,
                           maximum=MAX_POPULATION)
 
+    budget_opts = None
+    if "budget" in data:
+        from .budget_metrics import budget_table
+
+        budget_opts = budget_table(data["budget"], path.parent, base.manipulator)
+    judged = () if budget_opts is None else budget_opts.columns
+
     objectives = []
     entries = data.get("objectives", [])
     if not isinstance(entries, list):
@@ -391,7 +402,7 @@ def load_study(path) -> Study:
         unknown = sorted(set(entry) - {"metric", "goal"})
         if unknown:
             raise ModelError(f"{field}.{unknown[0]}: unknown key; valid: metric, goal")
-        metric = _metric_name(entry.get("metric"), f"{field}.metric")
+        metric = _metric_name(entry.get("metric"), f"{field}.metric", judged)
         goal = {"minimise": "minimize", "maximise": "maximize"}.get(
             entry.get("goal", "minimize"), entry.get("goal", "minimize"))
         if goal not in ("minimize", "maximize"):
@@ -414,7 +425,7 @@ def load_study(path) -> Study:
             raise ModelError(f"{field}: cannot read {shown(text_c)}; write METRIC <= NUMBER "
                              "(or >=, <, >), e.g. \"isotropy <= 2\"")
         name, op, bound = match.groups()
-        constraints.append((_metric_name(name, field), op, float(bound)))
+        constraints.append((_metric_name(name, field, judged), op, float(bound)))
 
     metrics_table = data.get("metrics", {})
     if not isinstance(metrics_table, dict):
@@ -442,9 +453,11 @@ def load_study(path) -> Study:
         if not isinstance(name, str) or name not in METRICS and name not in OPTIONAL_GROUPS:
             raise ModelError(f"metrics.extra[{i}]: unknown metric {shown(name)}; valid: "
                              + VALID_METRICS)
-    wanted = list(extra) + [m for m, _ in objectives] + [c[0] for c in constraints]
+    wanted = [m for m in list(extra) + [m for m, _ in objectives] + [c[0] for c in constraints]
+              if m not in judged]
     try:
-        options = metric_options(wanted, metrics_table.get("evaluation_hz", 1000.0), band)
+        options = metric_options(wanted, metrics_table.get("evaluation_hz", 1000.0), band,
+                                 budget=budget_opts)
     except ModelError as error:
         raise ModelError(f"metrics.{error}") from None
 
@@ -1442,16 +1455,17 @@ def _run_locked(pq, study, out, executor, resume, stream, figures=True) -> dict:
 
 
 def _start_metrics(study, start_model) -> dict:
-    """The objectives of the study's start model, for the figures ({} if it has none)."""
-    from .core import evaluate
+    """The metrics of the study's start model, for the figures ({} if it has none):
+    evaluated with the study's own metric options (``evaluation_hz``, the band, the
+    budget), as every design is."""
+    from .core import evaluate_chunk
 
-    try:
-        t = evaluate(start_model, {"payload.mass": [start_model.payload.mass]},
-                     metrics=[m for m, _ in study.objectives if m in METRICS]
-                     + list(study.options.groups))
-    except ModelError:
+    cols = evaluate_chunk(design_base(start_model),
+                          {"payload.mass": np.array([start_model.payload.mass])},
+                          study.options)
+    if not cols["valid"][0]:
         return {}
-    return {k: t[k][0] for k in t.columns}
+    return {k: v[0] for k, v in cols.items() if k not in ("valid", "reason")}
 
 
 def _summarise(pq, paths, study, sample: int = 20000):
