@@ -194,6 +194,7 @@ class OnStructure:
         #: The groups of :attr:`GROUPS` this structure has signals in.
         self.groups = self.GROUPS if self.structure_outputs else self.GROUPS[:1]
         self.frf = self.structure.kind == "frf"
+        self._modes = None
 
     def check_band(self, band_hz) -> None:
         """An frf structure must cover the band (one line naming its range otherwise).
@@ -274,9 +275,10 @@ class OnStructure:
         object
             With ``frequencies_hz`` and ``describe(j)``.
         """
-        if self.frf:
-            return _CoupledModes([], [])
-        return _CoupledModes(self.system.natural_frequencies(), self.system.damping_ratios())
+        if self._modes is None:  # cached: the grid, the crossings and the peaks all ask
+            self._modes = (_CoupledModes([], []) if self.frf else _CoupledModes(
+                self.system.natural_frequencies(), self.system.damping_ratios()))
+        return self._modes
 
 
 def crossing_speeds(source: WheelSource, natural_frequencies_hz) -> np.ndarray:
@@ -383,7 +385,8 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
         csd = spectra.output_csd(H, S_in)
     else:
         csd = np.zeros((n_f, n_out, n_out), dtype=complex)
-    csd_hard = np.einsum("ab,fbc,dc->fad", hard_matrix, S_in, hard_matrix)
+    csd_hard = (np.einsum("ab,fbc,dc->fad", hard_matrix, S_in, hard_matrix) if broadband
+                else np.zeros((n_f, 6, 6), dtype=complex))
     psd = spectra.drop_roundoff(np.real(np.einsum("fii->fi", csd)), spectra.ROUNDOFF ** 2,
                                 groups)
     psd_hard = spectra.drop_roundoff(np.real(np.einsum("fii->fi", csd_hard)),

@@ -432,9 +432,12 @@ def sweep_envelope(line_frequency_hz, amplitude, grid_hz) -> np.ndarray:
         if fi.size < 2 or fi[-1] <= fi[0]:
             out = np.maximum(out, envelope(fi, ai, g))
             continue
-        inside = (g >= fi[0]) & (g <= fi[-1])
-        for k in range(n_out):
-            out[inside, k] = np.maximum(out[inside, k], np.interp(g[inside], fi, ai[:, k]))
+        # g is increasing: the grid points inside the line's range are one slice
+        lo, hi = np.searchsorted(g, fi[0], "left"), np.searchsorted(g, fi[-1], "right")
+        inside = g[lo:hi]
+        part = out[lo:hi]
+        for k, column in enumerate(np.ascontiguousarray(ai.T)):
+            np.maximum(part[:, k], np.interp(inside, fi, column), out=part[:, k])
     return out
 
 

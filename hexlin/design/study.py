@@ -1465,7 +1465,20 @@ def _start_metrics(study, start_model) -> dict:
                           study.options)
     if not cols["valid"][0]:
         return {}
-    return {k: v[0] for k, v in cols.items() if k not in ("valid", "reason")}
+    start = {k: v[0] for k, v in cols.items() if k not in ("valid", "reason")}
+    # the start's own parameter values, for a figure whose axis is a parameter
+    for p in study.parameters:
+        group, _, field = p.name.partition(".")
+        values = set()
+        if group == "strut":
+            values = {getattr(link.strut, field) for link in start_model.links}
+        elif group == "hexapod" and study.base.hexapod and field in study.base.hexapod:
+            values = {study.base.hexapod[field]}
+        elif p.name == "payload.mass":
+            values = {start_model.payload.mass}
+        if len(values) == 1:
+            start[p.name] = float(values.pop())
+    return start
 
 
 def _summarise(pq, paths, study, sample: int = 20000):

@@ -1,0 +1,235 @@
+"""Design studies judged by the budget (issue 22 item 1): every design's margin equals
+``budget()`` on that design alone, on rigid ground and on a structure, for every search
+method, serially, on a pool, on Dask and through ``--resume``."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pyarrow")
+
+from hexlin.budget import budget, example_path  # noqa: E402
+from hexlin.cli.design import main  # noqa: E402
+from hexlin.design import evaluate  # noqa: E402
+from hexlin.design.batch import build, design_base  # noqa: E402
+from hexlin.design.budget_metrics import budget_options  # noqa: E402
+from hexlin.design.study import load_study, read_results, run_study  # noqa: E402
+from hexlin.engines import linearize  # noqa: E402
+from hexlin.errors import ModelError  # noqa: E402
+from hexlin.structure.examples import write_panel  # noqa: E402
+
+REQUIREMENT = """
+name = "instrument and base"
+[masks.structure_instrument_z_acceleration]
+kind = "amplitude"
+points = [[1.0, 2e-3], [1000.0, 2e-3]]
+[masks.Fx]
+kind = "amplitude"
+points = [[1.0, 5e-3], [1000.0, 5e-3]]
+[band_rms]
+Fy = 4e-3
+"""
+
+BAND = (10.0, 200.0)
+POINTS = 300
+
+STUDY = """
+model = "hexapod2"
+constraints = ["margin_db >= -40"]
+[parameters]
+"strut.k" = {{ range = [2e3, 2e4], log = true }}
+"strut.m_t" = [0.01, 0.05]
+"bc" = {{ values = ["pin-slider", "pin-pin"] }}
+[budget]
+sources = "example:wheel_sources.toml"
+requirement = "requirement.toml"
+{base}band_hz = [10.0, 200.0]
+points = 300
+[search]
+method = "{method}"
+budget = {size}
+seed = 3
+chunk_size = 4
+points = 2
+population = 4
+[[objectives]]
+metric = "margin_db"
+goal = "maximize"
+{second}
+"""
+
+SECOND = '[[objectives]]\nmetric = "strut_mass_kg"\n'
+METHODS = {"grid": 8, "sobol": 8, "lhs": 8, "differential_evolution": 12, "nsga2": 8}
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    path = tmp_path_factory.mktemp("design_budget")
+    (path / "requirement.toml").write_text(REQUIREMENT)
+    write_panel(path, n_modes=12, residual=False, band_top_hz=BAND[1])
+    return path
+
+
+def write_study(folder, method, on_panel, name):
+    text = STUDY.format(method=method, size=METHODS[method],
+                        base='base = "panel_modes.toml"\n' if on_panel else "",
+                        second=SECOND if method == "nsga2" else "")
+    path = folder / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def alone(row, folder, on_panel):
+    """``budget()`` on one design alone: (worst margin, band RMS per output)."""
+    lm = linearize(build(design_base("hexapod2"), row))
+    b = budget(lm, example_path("wheel_sources.toml"), requirement=folder / "requirement.toml",
+               band_hz=BAND, points=POINTS,
+               base=folder / "panel_modes.toml" if on_panel else None)
+    r = b.results[0]
+    worst = min(e["worst_margin_db"] for e in r.margins.values()
+                if e["worst_margin_db"] is not None)
+    return worst, r.band_rms, r.verdict
+
+
+def check_rows(table, folder, on_panel, rows=None):
+    rows = range(len(table)) if rows is None else rows
+    checked = 0
+    for i in rows:
+        if not table["valid"][i]:
+            continue
+        row = {k: (table[k][i].item() if hasattr(table[k][i], "item") else table[k][i])
+               for k in ("strut.k", "strut.m_t", "bc")}
+        worst, rms, verdict = alone(row, folder, on_panel)
+        assert abs(table["margin_db"][i] - worst) <= 1e-6
+        for name, value in rms.items():
+            assert abs(table[f"band_rms_{name}"][i] - value) <= 1e-9 * abs(value) + 1e-300
+        assert table["verdict"][i] == verdict
+        checked += 1
+    assert checked
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", list(METHODS))
+@pytest.mark.parametrize("on_panel", [False, True], ids=["rigid", "panel"])
+def test_study_margin_equals_budget_of_each_design(folder, tmp_path, method, on_panel):
+    study = load_study(write_study(folder, method, on_panel, f"{method}-{on_panel}"))
+    run_study(study, tmp_path / "out", figures=False)
+    table = read_results(tmp_path / "out" / "results.parquet")
+    assert "margin_db" in table.columns and "verdict" in table.columns
+    if on_panel:
+        assert "margin_structure_instrument_z_acceleration_db" in table.columns
+        assert "band_rms_structure_instrument_z_acceleration" in table.columns
+    else:  # on rigid ground a structure mask does not apply
+        assert "margin_structure_instrument_z_acceleration_db" not in table.columns
+    check_rows(table, folder, on_panel, rows=range(min(len(table), 4)))
+
+
+def test_evaluate_margins_equal_budget_on_the_panel(folder):
+    opts = budget_options(example_path("wheel_sources.toml"), folder / "requirement.toml",
+                          base=folder / "panel_modes.toml", band_hz=BAND, points=POINTS)
+    params = {"strut.k": np.array([3e3, 1.5e4]), "strut.m_t": np.array([0.02, 0.04]),
+              "bc": np.array(["pin-pin", "pin-slider"], dtype=object)}
+    table = evaluate("hexapod2", params, budget=opts)
+    check_rows(table, folder, True)
+    # the worst margin is the smallest of the per-output ones
+    per_output = [table[f"margin_{o}_db"] for o in opts.judged]
+    np.testing.assert_array_equal(table["margin_db"], np.min(per_output, axis=0))
+    assert set(table["verdict"]) <= {"pass", "fail"}
+    assert all((v == "pass") == (m >= 0) for v, m in zip(table["verdict"], table["margin_db"]))
+
+
+def test_a_mask_ten_times_higher_adds_20_db_to_its_margin(folder, tmp_path):
+    """Identity: margin = 20 log10(mask / level), so scaling every mask and limit by 10
+    adds exactly 20 dB to every margin and leaves the band RMS as it is."""
+    params = {"strut.k": np.array([3e3, 1.5e4]), "bc": np.array(["pin-pin", "pin-slider"],
+                                                                dtype=object)}
+    looser = tmp_path / "looser.toml"
+    looser.write_text(REQUIREMENT.replace("2e-3", "2e-2").replace("5e-3", "5e-2")
+                      .replace("4e-3", "4e-2"))
+    tables = [evaluate("hexapod2", params, budget=budget_options(
+        example_path("wheel_sources.toml"), req, base=folder / "panel_modes.toml",
+        band_hz=BAND, points=POINTS)) for req in (folder / "requirement.toml", looser)]
+    for name in tables[0].columns:
+        if name.startswith("margin_"):
+            np.testing.assert_allclose(tables[1][name] - tables[0][name], 20.0, atol=1e-9)
+        elif name.startswith("band_rms_"):
+            np.testing.assert_array_equal(tables[1][name], tables[0][name])
+
+
+@pytest.mark.slow
+def test_pool_dask_and_resume_give_the_same_margins(folder, tmp_path, monkeypatch, capsys):
+    distributed = pytest.importorskip("distributed")
+    study = write_study(folder, "sobol", True, "executors")
+    assert main([str(study), "--out", str(tmp_path / "serial"), "--no-plot"]) == 0
+    assert main([str(study), "--out", str(tmp_path / "pool"), "--workers", "2",
+                 "--no-plot"]) == 0
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        assert main([str(study), "--out", str(tmp_path / "dask"), "--scheduler",
+                     cluster.scheduler_address, "--no-plot"]) == 0
+    serial = read_results(tmp_path / "serial" / "results.parquet")
+    for other in ("pool", "dask"):
+        t = read_results(tmp_path / other / "results.parquet")
+        np.testing.assert_array_equal(t["margin_db"], serial["margin_db"])
+        assert list(t["verdict"]) == list(serial["verdict"])
+    # --resume reuses the chunks; an edited requirement refuses them
+    assert main([str(study), "--out", str(tmp_path / "serial"), "--resume", "--no-plot"]) == 0
+    assert "chunks reused" in capsys.readouterr().out
+    (folder / "requirement.toml").write_text(REQUIREMENT.replace("2e-3", "3e-3"))
+    try:
+        assert main([str(study), "--out", str(tmp_path / "serial"), "--resume",
+                     "--no-plot"]) != 0
+        assert "metric options" in capsys.readouterr().err
+    finally:
+        (folder / "requirement.toml").write_text(REQUIREMENT)
+
+
+def test_budget_metrics_in_objectives_need_a_budget_table(folder, tmp_path):
+    text = write_study(folder, "sobol", False, "nobudget").read_text()
+    start, end = text.index("[budget]"), text.index("[search]")
+    path = tmp_path / "s.toml"
+    path.write_text(text[:start] + text[end:])
+    with pytest.raises(ModelError, match="margin_db"):
+        load_study(path)
+    path.write_text(text.replace('requirement = "requirement.toml"',
+                                 'requirement = "missing.toml"'))
+    with pytest.raises(ModelError, match="budget.requirement"):
+        load_study(path)
+    bad = text.replace("points = 300", "points = 300\nspeed = 3")
+    path.write_text(bad)
+    with pytest.raises(ModelError, match="budget.speed: unknown key"):
+        load_study(path)
+
+
+@pytest.mark.slow
+def test_start_marker_uses_the_study_evaluation_frequency(tmp_path, monkeypatch):
+    """The Pareto figure's start marker is the start model's metric at the study's own
+    evaluation_hz (it was drawn at 1 kHz whatever the study said): read back from the
+    figure's data."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    text = ('model = "hexapod2"\n[parameters]\n"strut.k" = [2e3, 2e4]\n'
+            '[metrics]\nevaluation_hz = 20.0\n[search]\nmethod = "sobol"\nbudget = 8\n'
+            '[[objectives]]\nmetric = "H33_at_db"\n')
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    st = load_study(path)
+    saved = {}
+    original = Figure.savefig
+
+    def keep(fig, target, *args, **kwargs):
+        saved.setdefault("figures", []).append(fig)
+        return original(fig, target, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    run_study(st, tmp_path / "out")
+    markers = [c.get_offsets() for fig in saved["figures"] for ax in fig.axes
+               for c in ax.collections if c.get_label() == "start"]
+    assert len(markers) == 1
+    x, y = markers[0][0]
+    H = linearize(st.base.manipulator).transfer_matrix([20.0, 1000.0]).H[:, 2, 2]
+    expected, at_1k = 20 * np.log10(np.abs(H))
+    assert x == pytest.approx(st.base.manipulator.links[0].strut.k, rel=1e-12)
+    assert y == pytest.approx(expected, abs=1e-9)
+    assert abs(expected - at_1k) > 10  # what the bug drew is far from it
