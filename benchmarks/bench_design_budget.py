@@ -1,0 +1,88 @@
+"""A design study judged by the budget on the example panel, against ``budget()`` per design.
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_design_budget.py [--designs 10000]
+        [--workers 2] [--check 40]
+
+Designs of Hexapod 2 (strut k and c, strut masses, BC, gamma and beta) on the 60-mode
+example panel with the shipped wheel sources and a mask at the instrument, 10-1000 Hz:
+the whole evaluation (``hexlin.design.evaluate`` with ``budget=``, on a process pool),
+then, on a sample of ``--check`` designs, ``hexlin.budget.budget`` run on each design
+alone (the baseline: what a user's loop over designs would do): its time per design and
+the largest difference of ``margin_db``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from hexlin.budget import budget, example_path  # noqa: E402
+from hexlin.design import evaluate  # noqa: E402
+from hexlin.design.batch import build, design_base  # noqa: E402
+from hexlin.design.budget_metrics import budget_options  # noqa: E402
+from hexlin.engines import linearize  # noqa: E402
+from hexlin.structure.examples import panel_modal  # noqa: E402
+
+BAND = (10.0, 1000.0)
+REQUIREMENT = {"name": "instrument", "masks": {"structure_instrument_z_acceleration": {
+    "kind": "amplitude", "points": [[1.0, 2e-3], [1000.0, 2e-3]]}}}
+
+
+def designs(n, seed=0):
+    """Random designs: strut k, c, masses, BC and two geometry parameters."""
+    rng = np.random.default_rng(seed)
+    return {"strut.k": np.exp(rng.uniform(np.log(2e3), np.log(2e4), n)),
+            "strut.c": rng.uniform(1.0, 20.0, n),
+            "strut.m_t": rng.uniform(0.01, 0.1, n), "strut.m_b": rng.uniform(0.01, 0.1, n),
+            "hexapod.gamma": rng.uniform(1.3, 1.8, n), "hexapod.beta": rng.uniform(1.3, 1.8, n),
+            "bc": rng.choice(["pin-slider", "pin-pin"], n).astype(object)}
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--designs", type=int, default=10000)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--check", type=int, default=40)
+    parser.add_argument("--chunk", type=int, default=100)
+    args = parser.parse_args()
+    structure = panel_modal(60)
+    sources = example_path("wheel_sources.toml")
+    options = budget_options(sources, REQUIREMENT, base=structure, band_hz=BAND)
+    params = designs(args.designs)
+    start = time.perf_counter()
+    with concurrent.futures.ProcessPoolExecutor(args.workers) as pool:
+        table = evaluate("hexapod2", params, budget=options, executor=pool,
+                         chunk_size=args.chunk)
+    study = time.perf_counter() - start
+    valid = int(np.sum(table["valid"]))
+    print(f"{args.designs} designs on the 60-mode panel, {args.workers} workers: "
+          f"{study:.1f} s ({args.designs / study:.1f} designs/s), {valid} valid, "
+          f"{int(np.sum(table['verdict'] == 'pass'))} pass")
+    base = design_base("hexapod2")
+    rows = np.flatnonzero(table["valid"])[:args.check]
+    worst, spent = 0.0, 0.0
+    for i in rows:
+        row = {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in params.items()}
+        t0 = time.perf_counter()
+        lm = linearize(build(base, row))
+        b = budget(lm, sources, requirement=REQUIREMENT, band_hz=BAND, base=structure)
+        spent += time.perf_counter() - t0
+        margin = min(e["worst_margin_db"] for e in b.results[0].margins.values())
+        worst = max(worst, abs(margin - table["margin_db"][i]))
+    per = spent / max(len(rows), 1)
+    print(f"budget() per design alone (the baseline): {per:.3f} s; {args.designs} designs "
+          f"that way: {per * args.designs:.0f} s serial; the study: "
+          f"{per * args.designs / study:.1f}x faster with {args.workers} workers")
+    print(f"largest |margin_db - budget() margin| over {len(rows)} designs: {worst:.2e} dB")
+
+
+if __name__ == "__main__":
+    main()
