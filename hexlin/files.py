@@ -377,6 +377,28 @@ def _non_finite(data, where=""):
     return None
 
 
+def npz_writer(arrays: dict, compressed: bool = True):
+    """A ``write(path)`` callable for :func:`atomic_write_all` that saves numpy arrays.
+
+    Parameters
+    ----------
+    arrays : dict
+        Name -> ndarray (numeric: the file is read back without pickle).
+    compressed : bool
+        ``numpy.savez_compressed`` (default) or ``numpy.savez``.
+
+    Returns
+    -------
+    callable
+    """
+    def write(tmp):
+        import numpy as np
+
+        with open(tmp, "wb") as stream:  # a file object: numpy adds no ".npz" to the name
+            (np.savez_compressed if compressed else np.savez)(stream, **arrays)
+    return write
+
+
 def text_writer(text: str):
     """A ``write(path)`` callable for :func:`atomic_write_all` that writes text.
 

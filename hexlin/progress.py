@@ -48,10 +48,14 @@ class Progress:
         Default ``sys.stderr``.
     enabled : bool
         False shows nothing.
+    delay : float
+        Show nothing before this many seconds have passed (a run shorter than that
+        prints no line at all); default 0.
     """
 
     def __init__(self, label: str, total: int, unit: str, work: float | None = None,
-                 stream=None, enabled: bool = True):
+                 stream=None, enabled: bool = True, delay: float = 0.0):
+        self.delay = float(delay)
         self.label, self.total, self.unit, self.enabled = label, max(int(total), 1), unit, enabled
         self.work_total = float(work) if work is not None else float(self.total)
         self.stream = stream or sys.stderr
@@ -94,6 +98,8 @@ class Progress:
             return
         now = time.perf_counter()
         elapsed = max(now - self.start, 1e-9)
+        if elapsed < self.delay:
+            return
         fraction = min(self.work / self.work_total, 1.0) if self.work_total else 1.0
         last = bool(note) or self.done >= self.total
         if self.terminal:
@@ -117,7 +123,7 @@ class Progress:
 
     def close(self) -> None:
         """End the line on a terminal (plain lines need nothing)."""
-        if self.enabled and self.terminal and self.done < self.total:
+        if self.enabled and self.terminal and self.done < self.total and self._drawn > -1e9:
             self.stream.write("\n")
             self.stream.flush()
 

@@ -12,7 +12,8 @@ import json
 import numpy as np
 import pytest
 
-from hexlin.budget import analyse, budget, example_path, load_sources, sources_from_dict
+from hexlin.budget import (analyse, budget, example_path, load_sources, read_budget_json,
+                           sources_from_dict)
 from hexlin.budget.sources import BroadbandSource
 from hexlin.cli.budget import main
 from hexlin.conventions import OUTPUTS
@@ -322,7 +323,7 @@ def test_cli_on_the_panel_writes_the_coupled_budget(files, tmp_path, capsys):
     assert {"budget.json", "budget_spectra.csv", "budget_lines.csv", "budget_summary.csv",
             "budget_margins.csv", "budget_spectra.png", "budget_cumulative.png",
             "budget_lines.png"} <= names
-    doc = json.loads((out / "budget.json").read_text())
+    doc = read_budget_json(out / "budget.json")  # compact: the arrays in budget.npz
     r = doc["results"][0]
     assert doc["base"]["kind"] == "matrices" and r["base"]["joints"]
     assert set(r["margins"]) == {INSTRUMENT[2], "Fz"}

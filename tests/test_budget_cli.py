@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from hexlin.budget import budget, example_path, load_sources
+from hexlin.budget import budget, example_path, load_sources, read_budget_json
 from hexlin.cli.budget import main
 from hexlin.description.geometry import preset
 from hexlin.conventions import OUTPUTS
@@ -99,7 +99,7 @@ def test_cli_writes_budget_json_csv_and_figures(tmp_path):
     assert {"budget.json", "budget_spectra.csv", "budget_lines.csv", "budget_summary.csv",
             "budget_margins.csv", "budget_spectra.png", "budget_cumulative.png",
             "budget_lines.png", "budget_waterfall_1.png", "budget_waterfall_2.png"} <= names
-    doc = json.loads((out / "budget.json").read_text())
+    doc = read_budget_json(out / "budget.json")  # compact: the arrays in budget.npz
     assert [r["bc"] for r in doc["results"]] == ["pin-slider", "pin-pin"]
     for r in doc["results"]:
         assert r["band_hz"] == [1.0, 1000.0]
@@ -245,3 +245,64 @@ def test_uff_without_pyuff_names_the_extra(tmp_path, monkeypatch, capsys):
     (tmp_path / "x.uff").write_text("")
     err = _bad(tmp_path, capsys, ["hexapod2", "--sources", str(sources)])
     assert "hexlin[budget]" in err and "pyuff" in err
+
+
+# ----------------------------------------------------------------------------------
+# budget.json compact by default, --full, to_dataframe, progress (issue 22 item 4)
+# ----------------------------------------------------------------------------------
+
+def test_compact_json_reads_back_as_the_full_document(tmp_path):
+    sources = example_path("wheel_sources.toml")
+    req = example_path("wheel_requirement.toml")
+    args = ["hexapod2", "--sources", str(sources), "--requirement", str(req), "--points",
+            "200", "--no-plot", "--out"]
+    assert main(args + [str(tmp_path / "compact")]) == 0
+    assert main(args + [str(tmp_path / "full"), "--full"]) == 0
+    compact, full = tmp_path / "compact" / "budget.json", tmp_path / "full" / "budget.json"
+    assert (tmp_path / "compact" / "budget.npz").exists()
+    assert not (tmp_path / "full" / "budget.npz").exists()
+    doc = json.loads(compact.read_text())
+    whole = json.loads(full.read_text())
+    r = doc["results"][0]
+    # every key of the full document is there; the arrays are references into the npz
+    assert set(doc) - {"arrays"} == set(whole) and set(r) == set(whole["results"][0])
+    assert r["asd"]["Fx"] == {"npz": "results/0/asd/Fx", "shape": [200]}
+    assert r["waterfalls"][0]["amplitude"]["Fx"]["shape"] == [
+        len(whole["results"][0]["waterfalls"][0]["speeds_rpm"]), 24]
+    assert r["band_rms"] == whole["results"][0]["band_rms"]  # scalars stay inline
+    assert r["margins"]["Fx"]["mask"]["worst"] == whole["results"][0]["margins"]["Fx"][
+        "mask"]["worst"]
+    assert read_budget_json(compact) == whole == read_budget_json(full)
+    assert compact.stat().st_size < full.stat().st_size / 10
+
+
+def test_to_dataframe_has_one_row_per_result_and_output():
+    pandas = pytest.importorskip("pandas")
+    b = budget("hexapod2", example_path("wheel_sources.toml"),
+               requirement=example_path("wheel_requirement.toml"), bc="both", points=100)
+    df = b.to_dataframe()
+    assert isinstance(df, pandas.DataFrame) and len(df) == 2 * 6
+    for r in b.results:
+        rows = df[df["label"] == r.label].set_index("output")
+        for axis in OUTPUTS:
+            assert rows.loc[axis, "band_rms"] == r.band_rms[axis]
+        assert rows.loc["Fx", "worst_margin_db"] == r.margins["Fx"]["worst_margin_db"]
+        assert np.isnan(rows.loc["Mz", "worst_margin_db"])  # the requirement leaves Mz free
+    # band RMS = broadband and lines added in power
+    np.testing.assert_allclose(df["band_rms"] ** 2, df["band_rms_broadband"] ** 2
+                               + df["band_rms_lines"] ** 2, rtol=1e-12)
+
+
+def test_progress_lines_on_a_long_budget_and_none_on_a_short_one(monkeypatch, capsys):
+    from hexlin.budget import core
+
+    args = ("hexapod2", example_path("wheel_sources.toml"))
+    budget(*args, points=100, progress=True)
+    assert "hexlin.budget" not in capsys.readouterr().err  # under PROGRESS_DELAY_S
+    monkeypatch.setattr(core, "PROGRESS_DELAY_S", 0.0)
+    b = budget(*args, points=100, progress=True, bc="both")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and all(line.startswith("hexlin.budget: ") for line in err)
+    points = sum(len(w.speeds_rpm) * len(w.harmonics) for r in b.results for w in r.waterfalls)
+    assert err[-1].startswith(f"hexlin.budget: {points}/{points} line points, ")
+    assert "ETA" in err[-1] and "line points/s" in err[-1]

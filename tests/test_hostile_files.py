@@ -34,7 +34,7 @@ from hexlin.structure.examples import write_panel  # noqa: E402
 pytestmark = pytest.mark.slow
 
 SECRET = "SECRET-CANARY-123"
-PROGRESS = re.compile(r"hexlin\.design: \d+/\d+ designs")
+PROGRESS = re.compile(r"hexlin\.(?:design: \d+/\d+ designs|budget: \d+/\d+ line points)")
 SENTINEL = "sentinel: hexlin did not write this\n"
 
 SOURCES = """[[sources]]

@@ -34,7 +34,7 @@ _LAZY = {
     "Mask": "requirement", "Requirement": "requirement", "load_requirement": "requirement",
     "requirement_from_dict": "requirement",
     "Budget": "results", "BudgetResult": "results", "TonalResult": "results",
-    "WaterfallResult": "results",
+    "WaterfallResult": "results", "read_budget_json": "results",
     "BroadbandSource": "sources", "Line": "sources", "TonalSource": "sources",
     "WheelSource": "sources", "equivalent_wrench": "sources", "load_sources": "sources",
     "sources_from_dict": "sources",
@@ -46,7 +46,7 @@ _SUBMODULES = ("core", "defaults", "plot", "requirement", "results", "sources", 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .core import OnStructure, analyse, budget, frequency_grid
     from .requirement import Mask, Requirement, load_requirement, requirement_from_dict
-    from .results import Budget, BudgetResult, TonalResult, WaterfallResult
+    from .results import Budget, BudgetResult, TonalResult, WaterfallResult, read_budget_json
     from .sources import (BroadbandSource, Line, TonalSource, WheelSource, equivalent_wrench,
                           load_sources, sources_from_dict)
 
@@ -95,7 +95,7 @@ __all__ = ["DEFAULT_BAND_HZ", "DEFAULT_POINTS", "BroadbandSource", "Budget", "Bu
            "Line", "Mask", "OnStructure", "Requirement", "TonalResult", "TonalSource",
            "WaterfallResult", "WheelSource", "analyse", "budget", "equivalent_wrench",
            "example_names", "example_path", "frequency_grid", "load_requirement", "load_sources",
-           "requirement_from_dict", "sources_from_dict"]
+           "read_budget_json", "requirement_from_dict", "sources_from_dict"]
 
 
 def __getattr__(name):

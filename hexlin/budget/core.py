@@ -308,7 +308,7 @@ def crossing_speeds(source: WheelSource, natural_frequencies_hz) -> np.ndarray:
 
 def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label: str = "",
             bc: str = "", resonance_speeds: bool = True, base=None,
-            rigid_base: bool = True) -> BudgetResult:
+            rigid_base: bool = True, progress=None) -> BudgetResult:
     """The budget of one linear model, on rigid ground or on a structure.
 
     Parameters
@@ -334,6 +334,8 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
         With ``base``: also analyse the model on rigid ground (the result's
         ``rigid_base``); False leaves it None (a design study's margins need only the
         coupled result).
+    progress : callable, optional
+        ``progress(points)`` as the (speed, line) points of the lines are evaluated.
 
     Returns
     -------
@@ -341,7 +343,7 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
     """
     if base is None:
         return _analyse(model, sources, grid, band_hz, requirement, label, bc,
-                        resonance_speeds)
+                        resonance_speeds, progress)
     if not isinstance(base, OnStructure):
         from ..structure import check_modes, load_structure
 
@@ -354,13 +356,14 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
     rigid = None if not rigid_base else _analyse(
         model, sources, grid, band_hz,
         None if requirement is None else requirement.restricted(OUTPUTS), label, bc,
-        resonance_speeds)
+        resonance_speeds, progress)
     coupled = _analyse(plant, sources, grid, band_hz, requirement,
-                       f"{label} on {plant.structure.name}", bc, resonance_speeds)
+                       f"{label} on {plant.structure.name}", bc, resonance_speeds, progress)
     return dataclasses.replace(coupled, rigid_base=rigid, base=plant.structure.to_dict())
 
 
-def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_speeds):
+def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_speeds,
+             progress=None):
     """:func:`analyse` of a LinearModel or an :class:`OnStructure` plant."""
     band = tuple(band_hz)
     outputs = tuple(getattr(model, "outputs", OUTPUTS))
@@ -413,7 +416,7 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
                               len(speeds), len(s.lines), points)
             points += len(speeds) * len(s.lines)
             with np.errstate(all="ignore"):  # out of range: _finite says which source
-                f, amp, hard = spectra.waterfall(model, s, speeds)
+                f, amp, hard = spectra.waterfall(model, s, speeds, progress=progress)
             for values in (f, amp, hard):
                 _finite(values, s, "line frequencies and transmitted amplitudes")
             inside = ((f >= band[0]) & (f <= band[1]))[..., None]
@@ -434,6 +437,8 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
                 _finite(values, s, "transmitted line amplitudes")
             inside = ((f >= band[0]) & (f <= band[1]))[:, None]
             in_band.append((np.where(inside, amp, 0.0), np.where(inside, hard, 0.0), False))
+            if progress is not None:
+                progress(len(f))
             tonals.append(TonalResult(source=s.name,
                                       harmonics=np.array([x.harmonic for x in s.lines]),
                                       frequency_hz=f, amplitude=amp, hard=hard,
@@ -592,8 +597,26 @@ def _refined_worst(asd_at, mask, grid, level, mask_grid, k, worst) -> dict:
     return {"frequency_hz": f, "level": lvl, "mask": msk, "margin_db": margin}
 
 
+#: A budget run shows its progress (with ``progress=True``) once it has taken this long (s).
+PROGRESS_DELAY_S = 2.0
+
+
+def _line_points(sources, model, resonance_speeds: bool) -> int:
+    """The (speed, line) points the lines of ``sources`` cost on ``model``."""
+    n = 0
+    for s in sources:
+        if isinstance(s, WheelSource):
+            speeds = (crossing_speeds(s, model.modes().frequencies_hz) if resonance_speeds
+                      else s.speeds_rpm)
+            n += len(speeds) * len(s.lines)
+        elif isinstance(s, TonalSource):
+            n += len(s.lines)
+    return n
+
+
 def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str = "model",
-           points: int = DEFAULT_POINTS, resonance_speeds: bool = True, base=None) -> Budget:
+           points: int = DEFAULT_POINTS, resonance_speeds: bool = True, base=None,
+           progress: bool = False) -> Budget:
     """Microvibration budget: transmitted base force and moment of real sources.
 
     Parameters
@@ -625,6 +648,10 @@ def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str =
         (``structure_<name>_acceleration``; a rigid body's ``structure_ax ...
         structure_arz``), and each result carries the same model on rigid ground as
         ``rigid_base`` for comparison.
+    progress : bool
+        Show the progress (line points evaluated, rate, ETA) on stderr when the run
+        takes longer than :data:`PROGRESS_DELAY_S` (as ``hexlin-design`` shows its
+        designs); the command line sets it.
 
     Returns
     -------
@@ -665,9 +692,22 @@ def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str =
         if structure is None:
             skipped = req.not_applicable(OUTPUTS)
             applied = req.restricted(OUTPUTS)
-    results = [analyse(lm, srcs, grid, band, applied, label=label, bc=name,
-                       resonance_speeds=resonance_speeds, base=plant)
-               for (label, name, lm), plant in zip(variants, plants)]
+    reporter = None
+    if progress:
+        from ..progress import Progress
+
+        total = sum(_line_points(srcs, m, resonance_speeds)
+                    for (_, _, lm), plant in zip(variants, plants)
+                    for m in ([lm] if plant is None else [lm, plant]))
+        reporter = Progress("hexlin.budget", total, "line points", delay=PROGRESS_DELAY_S)
+    try:
+        results = [analyse(lm, srcs, grid, band, applied, label=label, bc=name,
+                           resonance_speeds=resonance_speeds, base=plant,
+                           progress=None if reporter is None else reporter.update)
+                   for (label, name, lm), plant in zip(variants, plants)]
+    finally:
+        if reporter is not None:
+            reporter.close()
     return Budget(results=results, sources=srcs, band_hz=band, requirement=req,
                   base=None if structure is None else structure.to_dict(),
                   not_applicable=skipped)

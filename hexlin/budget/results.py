@@ -41,6 +41,103 @@ def _axis_verdict(result, axis) -> str:
     return "" if ok is None else ("pass" if ok else "fail")
 
 
+#: The keys whose arrays (one value per grid point, or per speed and line) the compact
+#: ``budget.json`` keeps in ``budget.npz`` beside it (:func:`split_arrays`).
+ARRAY_KEYS = ("frequency_hz", "asd", "asd_hard", "cumulative_rms", "insertion_loss_db",
+              "envelope", "envelope_hard", "amplitude", "amplitude_hard", "level", "mask",
+              "margin_db")
+#: The binary file of the compact ``budget.json``.
+ARRAYS_FILE = "budget.npz"
+
+
+def _is_array(value) -> bool:
+    """A non-empty list of numbers or of lists (not a dict, a string or a scalar)."""
+    return isinstance(value, list) and bool(value) and not isinstance(value[0], (str, dict))
+
+
+def split_arrays(document: dict, file: str = ARRAYS_FILE):
+    """The compact form of a ``budget.json`` document and the arrays it leaves out.
+
+    Every key stays; the value of an :data:`ARRAY_KEYS` key that is an array (or a
+    per-output object of arrays) becomes ``{"npz": NAME, "shape": [...]}``, ``NAME``
+    the array's path in the document (``results/0/asd/Fx``) and its key in ``file``.
+    The document gets ``"arrays": file``. :func:`read_budget_json` puts them back.
+
+    Parameters
+    ----------
+    document : dict
+        :meth:`Budget.to_dict`.
+    file : str
+        The name of the ``.npz`` file (beside the JSON file).
+
+    Returns
+    -------
+    (dict, dict)
+        The compact document and ``{NAME: ndarray}``.
+    """
+    arrays = {}
+
+    def ref(path, value):
+        a = np.asarray(value, dtype=float)
+        arrays[path] = a
+        return {"npz": path, "shape": list(a.shape)}
+
+    def walk(node, path):
+        if isinstance(node, list):
+            return [walk(v, f"{path}/{i}") for i, v in enumerate(node)]
+        if not isinstance(node, dict):
+            return node
+        out = {}
+        for key, value in node.items():
+            where = f"{path}/{key}" if path else key
+            if key in ARRAY_KEYS and _is_array(value):
+                out[key] = ref(where, value)
+            elif (key in ARRAY_KEYS and isinstance(value, dict) and value
+                  and all(_is_array(v) for v in value.values())):
+                out[key] = {name: ref(f"{where}/{name}", v) for name, v in value.items()}
+            else:
+                out[key] = walk(value, where)
+        return out
+
+    compact = walk(document, "")
+    compact["arrays"] = file
+    return compact, arrays
+
+
+def read_budget_json(path) -> dict:
+    """A ``budget.json`` document with its arrays, compact (``budget.npz`` beside it)
+    or full.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``budget.json`` file.
+
+    Returns
+    -------
+    dict
+        The document as :meth:`Budget.to_dict` gives it (arrays as lists).
+    """
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    document = json.loads(path.read_text())
+    file = document.pop("arrays", None)
+    if file is None:
+        return document
+    with np.load(path.parent / Path(file).name, allow_pickle=False) as data:
+        def walk(node):
+            if isinstance(node, list):
+                return [walk(v) for v in node]
+            if not isinstance(node, dict):
+                return node
+            if set(node) == {"npz", "shape"}:
+                return data[node["npz"]].tolist()
+            return {k: walk(v) for k, v in node.items()}
+        return walk(document)
+
+
 def _axes(array, names=OUTPUTS) -> dict:
     """``{Fx: list, ...}`` from an array whose last axis is the outputs ``names``."""
     a = np.asarray(array)
@@ -424,6 +521,48 @@ class Budget:
             lines.append(f"  (requirement on {', '.join(self.not_applicable)}: not applicable "
                          "here, these outputs exist only on a structure (--base))")
         return "\n".join(lines)
+
+    def to_dataframe(self):
+        """The budget as a table: one row per result, output and base (pandas).
+
+        Columns ``label``, ``bc``, ``base`` (``"structure"`` or ``"rigid"``: on a
+        structure each result has its rigid-base comparison as rows too), ``output``,
+        ``band_rms``, ``band_rms_broadband``, ``band_rms_lines``, ``band_rms_hard`` and
+        ``insertion_loss_band_db`` (base outputs only, NaN otherwise),
+        ``worst_margin_db`` (NaN where the requirement does not judge the output) and
+        ``pass`` (None there).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import importlib
+        try:
+            pandas = importlib.import_module("pandas")
+        except ImportError:
+            from ..errors import ModelError
+            raise ModelError('pandas: not installed; Budget.to_dataframe needs it: pip install '
+                             '"hexlin[design]"') from None
+        rows = []
+        for r in self.results:
+            for result, base in ((r, "structure" if r.rigid_base is not None else "rigid"),
+                                 (r.rigid_base, "rigid")):
+                if result is None:
+                    continue
+                for axis in result.outputs:
+                    entry = result.margins.get(axis, {})
+                    margin = entry.get("worst_margin_db")
+                    rows.append({
+                        "label": r.label, "bc": r.bc, "base": base, "output": axis,
+                        "band_rms": result.band_rms[axis],
+                        "band_rms_broadband": result.band_rms_broadband[axis],
+                        "band_rms_lines": result.band_rms_lines[axis],
+                        "band_rms_hard": result.band_rms_hard.get(axis, np.nan),
+                        "insertion_loss_band_db": result.insertion_loss_band_db.get(
+                            axis, np.nan),
+                        "worst_margin_db": np.nan if margin is None else margin,
+                        "pass": entry.get("pass")})
+        return pandas.DataFrame(rows)
 
     def csv_tables(self) -> dict:
         """CSV texts: ``budget_spectra.csv``, ``budget_lines.csv``, ``budget_summary.csv``

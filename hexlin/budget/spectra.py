@@ -121,7 +121,8 @@ def modal_form(model):
     return poles, C @ V, VinvB, D
 
 
-def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None):
+def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None,
+                      progress=None):
     """``H(f) w`` for many lines without forming the 6x6 H at each frequency.
 
     The wrench is projected on the modes first (``V^-1 B w``, once per line), so each
@@ -139,6 +140,8 @@ def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None
         Factor per row (``Omega^2`` for a wheel); default 1.
     modal : tuple, optional
         :func:`modal_form` of the model, if already computed.
+    progress : callable, optional
+        ``progress(points)`` after each block of (speed, line) points.
 
     Returns
     -------
@@ -148,9 +151,17 @@ def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None
     w = np.asarray(unit_wrenches, dtype=complex)
     scale = np.ones(f.shape[0]) if scale is None else np.asarray(scale, dtype=float)
     modal = modal_form(model) if modal is None else modal
-    if modal is None:  # near-defective system: H itself, batched
-        H = transfer_on(model, f)
-        return line_response(H, scale[:, None, None] * w[None])
+    if modal is None:  # no modal form (near-defective, a residual, FRFs): H itself
+        if progress is None:
+            H = transfer_on(model, f)
+            return line_response(H, scale[:, None, None] * w[None])
+        parts = []  # in blocks of speeds, to report progress
+        blocks = max(1, -(-f.size // (4 * _BLOCK_POINTS)))
+        for rows in np.array_split(np.arange(f.shape[0]), min(blocks, f.shape[0])):
+            H = transfer_on(model, f[rows])
+            parts.append(line_response(H, scale[rows, None, None] * w[None]))
+            progress(len(rows) * f.shape[1])
+        return np.concatenate(parts)
     poles, CV, VinvB, D = modal
     participation = w @ VinvB.T                                  # (n_l, n)
     n_s, n_l = f.shape
@@ -168,11 +179,13 @@ def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None
         part[...] = (q.reshape(-1, q.shape[-1]) @ CV.T).reshape(part.shape)
         part += direct[None]
         part *= scale[rows, None, None]
+        if progress is not None:
+            progress(part.shape[0] * n_l)
     y[f <= 0] = 0.0
     return y
 
 
-def waterfall(model, source, speeds_rpm=None):
+def waterfall(model, source, speeds_rpm=None, progress=None):
     """Transmitted amplitudes of a wheel's lines over its speeds (vectorised).
 
     Parameters
@@ -181,6 +194,8 @@ def waterfall(model, source, speeds_rpm=None):
     source : WheelSource
     speeds_rpm : array_like, optional
         Default: the source's sweep.
+    progress : callable, optional
+        ``progress(points)`` as blocks of (speed, line) points are done.
 
     Returns
     -------
@@ -195,7 +210,7 @@ def waterfall(model, source, speeds_rpm=None):
     speeds = source.speeds_rpm if speeds_rpm is None else np.asarray(speeds_rpm, dtype=float)
     omega2 = (speeds * (2.0 * np.pi / 60.0)) ** 2
     unit = np.array([line.wrench for line in source.lines])
-    amp = drop_roundoff(np.abs(response_to_lines(model, f, unit, omega2)),
+    amp = drop_roundoff(np.abs(response_to_lines(model, f, unit, omega2, progress=progress)),
                         groups=getattr(model, "output_groups", None))
     hard_unit = np.abs(unit @ hard_mount_matrix(model.manipulator).T)
     hard = drop_roundoff(omega2[:, None, None] * hard_unit[None])

@@ -12,7 +12,8 @@ from pathlib import Path
 from ..budget.defaults import BC_CHOICES, DEFAULT_BAND_HZ, DEFAULT_POINTS
 from ..description import PRESETS
 from ..errors import ModelError, shown
-from ..files import atomic_write_all, figure_writer, json_writer, output_folder, text_writer
+from ..files import (atomic_write_all, figure_writer, json_writer, npz_writer, output_folder,
+                     text_writer)
 from . import common
 
 
@@ -60,6 +61,12 @@ def build_parser() -> common.Parser:
                              "rigid-base budget is reported beside it")
     parser.add_argument("--out", default=Path("hexlin-output"), type=output_folder,
                         help="output folder (default ./hexlin-output)")
+    parser.add_argument("--full", action="store_true",
+                        help="write every array (spectra on the grid, the waterfalls' "
+                             "[speed][line] amplitudes, the masks on the grid) inline in "
+                             "budget.json; by default budget.json is compact: those arrays "
+                             "are in budget.npz beside it (hexlin.budget.read_budget_json "
+                             "reads both back as one document)")
     parser.add_argument("--no-plot", action="store_true",
                         help="write the tables and budget.json only, no PNG figures (most "
                              "of a run's time is drawing them); figures of an earlier run "
@@ -90,11 +97,18 @@ def run(argv=None) -> int:
     from ..budget.core import budget
 
     result = budget(args.models, args.sources, requirement=args.requirement,
-                    band_hz=(lo, hi), bc=args.bc, points=args.points, base=args.base)
+                    band_hz=(lo, hi), bc=args.bc, points=args.points, base=args.base,
+                    progress=True)
     writers = [(out / name, text_writer(text)) for name, text in result.csv_tables().items()]
     if not args.no_plot:
         writers += _figure_writers(result, out)
-    writers.append((out / "budget.json", json_writer(result.to_dict())))
+    document = result.to_dict()
+    if not args.full:
+        from ..budget.results import ARRAYS_FILE, split_arrays
+
+        document, arrays = split_arrays(document)
+        writers.append((out / ARRAYS_FILE, npz_writer(arrays)))
+    writers.append((out / "budget.json", json_writer(document)))
     atomic_write_all(writers)
     print(result.summary())
     print(f"Wrote {', '.join(str(p.name) for p, _ in writers)} to {out}")
