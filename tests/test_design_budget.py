@@ -233,3 +233,78 @@ def test_start_marker_uses_the_study_evaluation_frequency(tmp_path, monkeypatch)
     assert x == pytest.approx(st.base.manipulator.links[0].strut.k, rel=1e-12)
     assert y == pytest.approx(expected, abs=1e-9)
     assert abs(expected - at_1k) > 10  # what the bug drew is far from it
+
+
+@pytest.mark.slow
+def test_study_writes_the_decision_figures(folder, tmp_path, monkeypatch):
+    """trade.png: the margins per BC with the pass line at 0 dB; pareto_margins.png:
+    the designs coloured by their margin (read back from the figures' data)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    saved = []
+    original = Figure.savefig
+
+    def keep(fig, target, *args, **kwargs):
+        saved.append(fig)
+        return original(fig, target, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    study = load_study(write_study(folder, "nsga2", True, "figures"))
+    run_study(study, tmp_path / "out")
+    assert (tmp_path / "out" / "trade.png").exists()
+    assert (tmp_path / "out" / "pareto_margins.png").exists()
+    table = read_results(tmp_path / "out" / "results.parquet")
+    trade = [f for f in saved if f._suptitle is not None
+             and "worst margin against" in f._suptitle.get_text()][0]
+    panels = [ax for ax in trade.axes if ax.get_title() in ("pin-pin", "pin-slider")]
+    assert sorted(ax.get_title() for ax in panels) == ["pin-pin", "pin-slider"]
+    for ax in panels:
+        colours = ax.collections[0].get_array()
+        rows = table["bc"] == ax.get_title()
+        assert sorted(colours) == pytest.approx(sorted(table["margin_db"][rows]))
+        ringed = ax.collections[1].get_offsets()
+        assert len(ringed) == np.sum(rows & (table["margin_db"] >= 0))
+
+
+def test_trade_plot_one_parameter_has_the_pass_line_per_bc():
+    import matplotlib
+    matplotlib.use("Agg")
+    from hexlin.design.figures import plot_trade
+
+    table = {"strut.k": np.array([1e3, 2e3, 3e3, 1e3]), "margin_db": np.array([2, -1, 0.5, 3]),
+             "bc": np.array(["pin-pin", "pin-pin", "pin-slider", "pin-slider"], dtype=object)}
+    fig = plot_trade(table, "strut.k", pass_db=1.0)
+    ax = fig.axes[0]
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    assert list(lines["pass (1 dB)"].get_ydata()) == [1.0, 1.0]
+    np.testing.assert_array_equal(lines["pin-pin"].get_xdata(), [1e3, 2e3])
+    np.testing.assert_array_equal(lines["pin-slider"].get_ydata(), [3, 0.5])
+    with pytest.raises(ModelError, match="no column"):
+        plot_trade(table, "strut.c")
+
+
+def test_response_figure_marks_the_worst_margin(folder):
+    import matplotlib
+    matplotlib.use("Agg")
+    from hexlin.budget.plot import plot_response
+    from hexlin.budget import load_requirement
+
+    out = "structure_instrument_z_acceleration"
+    b = budget("hexapod2", example_path("wheel_sources.toml"),
+               requirement=folder / "requirement.toml", band_hz=BAND, points=POINTS,
+               base=folder / "panel_modes.toml")
+    r = b.results[0]
+    fig = plot_response(r, out, b.requirement)
+    lines = fig.axes[0].get_lines()
+    worst = r.margins[out]["mask"]["worst"]
+    assert lines[1].get_xdata()[0] == worst["frequency_hz"]
+    assert lines[1].get_ydata()[0] == worst["level"]
+    assert f"margin {worst['margin_db']:.1f} dB" in lines[0].get_label()
+    k = r.outputs.index(out)
+    np.testing.assert_array_equal(np.nan_to_num(lines[0].get_ydata()), r.envelope[:, k])
+    assert lines[2].get_label() == "mask"
+    with pytest.raises(ModelError, match="no mask"):
+        plot_response(r, "Mz", load_requirement(folder / "requirement.toml",
+                                                outputs=r.outputs))

@@ -175,6 +175,69 @@ def plot_results(results, kind: str = "spectra", requirement=None, title: str | 
     return fig
 
 
+def plot_response(results, axis: str, requirement, title: str | None = None, ax=None):
+    """One output's response against its mask, for each result (the decision figure).
+
+    The level the mask judges: the line envelope over speed for an amplitude mask, the
+    broadband ASD for an ASD mask, each result in its colour, the worst margin's point
+    marked and labelled with its margin; the mask in black.
+
+    Parameters
+    ----------
+    results : BudgetResult or sequence of them
+        For example the chosen designs' budgets on the structure.
+    axis : str
+        The output (``structure_instrument_z_acceleration``, ``Fx`` ...).
+    requirement : Requirement
+        With a mask on ``axis``.
+    title : str, optional
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    if not isinstance(results, (list, tuple)):
+        results = [results]
+    mask = None if requirement is None else requirement.masks.get(axis)
+    if mask is None:
+        raise ModelError(f"axis: the requirement has no mask on {shown(axis)}")
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7, 4.2), constrained_layout=True)
+    else:
+        fig = ax.figure
+    styles = curve_styles([(r.model or {}).get("name", r.label) for r in results],
+                          [r.bc for r in results])
+    for r, style in zip(results, styles):
+        if axis not in r.outputs:
+            raise ModelError(f"axis: {shown(axis)} is not an output of {shown(r.label)}")
+        k = r.outputs.index(axis)
+        y = r.envelope[:, k] if mask.kind == "amplitude" else r.asd[:, k]
+        entry = r.margins.get(axis, {}).get("mask", {})
+        worst = entry.get("worst") or {}
+        margin = worst.get("margin_db")
+        label = plain_text(r.label) + ("" if margin is None else f" (margin {margin:.1f} dB)")
+        (line,) = ax.plot(r.frequency_hz, np.where(y > 0, y, np.nan), color=style["color"],
+                          linestyle=style["linestyle"], label=label)
+        if worst.get("frequency_hz") is not None:
+            ax.plot([worst["frequency_hz"]], [worst["level"]], "o", ms=6, mfc="none",
+                    color=line.get_color())
+    ax.plot(mask.points[:, 0], mask.points[:, 1], "k-", lw=2, label="mask")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlim(*results[0].band_hz)
+    unit = _unit(axis) + (" amplitude" if mask.kind == "amplitude" else "/sqrt(Hz)")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel(unit)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title or f"{_title(axis)} against its mask"
+                 + (" (line envelope over speed)" if mask.kind == "amplitude" else ""))
+    return fig
+
+
 #: Frequency axis of a waterfall: the band widened by this factor each side (log axis).
 BAND_MARGIN = 1.25
 

@@ -66,7 +66,7 @@ LOCK = ".hexlin-design.lock"
 #: Largest record read (bytes).
 MAX_RECORD_BYTES = 16 * 2 ** 20
 OUTPUT_NAME = re.compile(r"^(?:results\.parquet|pareto\.csv|best_[1-9][0-9]*\.toml|"
-                         r"(?:pareto|parallel|bode|geometry)\.png)$")
+                         r"(?:pareto|parallel|bode|geometry|trade|pareto_margins)\.png)$")
 CHUNK_NAME = re.compile(r"^chunk-([0-9]{6,})\.parquet$")
 #: What each part of :meth:`Study.fingerprint` is, for a refused ``--resume``.
 CHANGED = {"designs": "the study's parameters, search or objectives changed",
@@ -1297,6 +1297,43 @@ def _figures(study, columns, shown_mask, mask, chosen, chosen_rows, models, star
 
         writers.append((out / "bode.png", saver(bode)))
         writers.append((out / "geometry.png", saver(geometry)))
+    if study.options.budget is not None:
+        writers += _budget_figures(study, columns, shown_mask, mask, start, out, saver)
+    return writers
+
+
+def _budget_figure_columns(study) -> set:
+    """The columns the budget's decision figures read (none without a budget)."""
+    if study.options.budget is None:
+        return set()
+    ranges = [p.name for p in study.parameters if p.is_range][:2]
+    return {"margin_db", *ranges} | ({"bc"} if any(p.name == "bc" for p in study.parameters)
+                                     else set())
+
+
+def _budget_figures(study, columns, shown_mask, mask, start, out, saver) -> list:
+    """The decision figures of a study judged by a budget: ``trade.png`` (the worst margin
+    against the first one or two range parameters, per BC, with the pass line) and
+    ``pareto_margins.png`` (the objectives coloured by the margin)."""
+    from .figures import plot_pareto_margins, plot_trade
+
+    ranges = [p.name for p in study.parameters if p.is_range]
+    shown = {k: np.asarray(v)[shown_mask] for k, v in columns.items()}
+    writers = []
+    if ranges:
+        writers.append((out / "trade.png", saver(lambda: plot_trade(
+            shown, ranges[0], ranges[1] if len(ranges) > 1 else None,
+            title=f"{study.name}: worst margin against the design"))))
+    names = [m for m, _ in study.objectives]
+    if len(names) >= 2:
+        x, y = names[0], names[1]
+    elif names and ranges:
+        x, y = ranges[0], names[0]
+    else:
+        return writers
+    writers.append((out / "pareto_margins.png", saver(lambda: plot_pareto_margins(
+        shown, x, y, pareto=np.asarray(mask)[shown_mask], start=start,
+        title=f"{study.name}: {study.method}, coloured by the worst margin"))))
     return writers
 
 
@@ -1491,7 +1528,8 @@ def _summarise(pq, paths, study, sample: int = 20000):
     first = study.parameters[0].name
     names = [m for m, _ in study.objectives] or ["isotropy", "moment_plateau_db"]
     needed = sorted({"valid", *names, *(c[0] for c in study.constraints)}
-                    | ({first} if len(study.objectives) < 2 and first != "bc" else set()))
+                    | ({first} if len(study.objectives) < 2 and first != "bc" else set())
+                    | _budget_figure_columns(study))
     counts = [pq.read_metadata(p).num_rows for p in paths]
     n_total = int(sum(counts))
     rng = np.random.default_rng(0)
