@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import resource
 import sys
 import time
 from pathlib import Path
@@ -62,13 +63,18 @@ def main():
         table = evaluate("hexapod2", params, budget=options, executor=pool,
                          chunk_size=args.chunk)
     study = time.perf_counter() - start
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = usage.ru_utime + usage.ru_stime  # the workers' CPU time (the machine is shared)
     valid = int(np.sum(table["valid"]))
     print(f"{args.designs} designs on the 60-mode panel, {args.workers} workers: "
-          f"{study:.1f} s ({args.designs / study:.1f} designs/s), {valid} valid, "
+          f"{study:.1f} s wall ({args.designs / study:.1f} designs/s), workers' CPU "
+          f"{cpu:.1f} s ({cpu / args.designs * 1e3:.0f} ms per design: "
+          f"{cpu / args.workers / 60 * 10000 / args.designs:.1f} min for 10,000 designs on "
+          f"{args.workers} idle cores), {valid} valid, "
           f"{int(np.sum(table['verdict'] == 'pass'))} pass")
     base = design_base("hexapod2")
     rows = np.flatnonzero(table["valid"])[:args.check]
-    worst, spent = 0.0, 0.0
+    worst, spent, cpu0 = 0.0, 0.0, time.process_time()
     for i in rows:
         row = {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in params.items()}
         t0 = time.perf_counter()
@@ -78,6 +84,10 @@ def main():
         margin = min(e["worst_margin_db"] for e in b.results[0].margins.values())
         worst = max(worst, abs(margin - table["margin_db"][i]))
     per = spent / max(len(rows), 1)
+    per_cpu = (time.process_time() - cpu0) / max(len(rows), 1)
+    print(f"budget() per design alone: {per_cpu * 1e3:.0f} ms CPU; the study's "
+          f"{cpu / args.designs * 1e3:.0f} ms CPU per design is "
+          f"{per_cpu / (cpu / args.designs):.1f}x less")
     print(f"budget() per design alone (the baseline): {per:.3f} s; {args.designs} designs "
           f"that way: {per * args.designs:.0f} s serial; the study: "
           f"{per * args.designs / study:.1f}x faster with {args.workers} workers")
