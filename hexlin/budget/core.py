@@ -276,8 +276,11 @@ class OnStructure:
             With ``frequencies_hz`` and ``describe(j)``.
         """
         if self._modes is None:  # cached: the grid, the crossings and the peaks all ask
-            self._modes = (_CoupledModes([], []) if self.frf else _CoupledModes(
-                self.system.natural_frequencies(), self.system.damping_ratios()))
+            if self.frf:
+                self._modes = _CoupledModes([], [])
+            else:  # natural_frequencies() and damping_ratios() from one eigenvalue solve
+                osc = self.system._oscillatory()
+                self._modes = _CoupledModes(np.abs(osc) / (2 * np.pi), -osc.real / np.abs(osc))
         return self._modes
 
 
