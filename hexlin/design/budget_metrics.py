@@ -100,6 +100,19 @@ def _digest(parts) -> str:
     return h.hexdigest()
 
 
+def _arrays_bytes(value) -> bytes:
+    """The bytes of every array (and the repr of every other field) of a structure."""
+    out = []
+    for name in sorted(getattr(value, "__dataclass_fields__", {})) or sorted(vars(value)):
+        item = getattr(value, name)
+        if isinstance(item, dict):
+            item = {k: (np.asarray(v).tobytes() if isinstance(v, np.ndarray) else v)
+                    for k, v in item.items()}
+        out.append(np.ascontiguousarray(item).tobytes() if isinstance(item, np.ndarray)
+                   else repr(item).encode())
+    return b"\0".join(out)
+
+
 def budget_options(sources, requirement, base=None, band_hz=None, points=None,
                    model=None, resonance_speeds: bool = True) -> BudgetOptions:
     """Validate what a study's budget metrics need into :class:`BudgetOptions`.
@@ -145,6 +158,7 @@ def budget_options(sources, requirement, base=None, band_hz=None, points=None,
         from ..structure import load_structure
 
         structure = load_structure(base)
+        parts.append(_arrays_bytes(structure))  # what a structure file's npz holds too
         if model is None:
             from ..description.geometry import preset
 
