@@ -3,6 +3,8 @@
 - :func:`evaluate` (``hexlin.design.evaluate(model, parameters, metrics=None, bc=None,
   executor=None)``): one row per design, vectorised over designs and links;
 - :mod:`hexlin.design.metrics`: the metric definitions;
+- :mod:`hexlin.design.budget_metrics`: designs judged by a microvibration budget
+  (:func:`budget_options`, the ``[budget]`` table of a study);
 - :mod:`hexlin.design.study`: TOML study files, sampling, optimisers, the Pareto set;
   ``python -m hexlin.design STUDY.toml --out DIR``.
 
@@ -18,15 +20,16 @@ from typing import TYPE_CHECKING
 #: Public name -> module that defines it, loaded on first use (``import hexlin.design``
 #: and the command line's ``--help`` load no SciPy).
 _LAZY = {"PARAMETERS": "batch", "evaluate": "core", "METRICS": "metrics", "Batch": "metrics",
-         "DesignTable": "results"}
+         "DesignTable": "results", "budget_options": "budget_metrics"}
 
 #: Submodules reachable as attributes (``hexlin.design.metrics``), loaded on first use.
-_SUBMODULES = ("batch", "core", "metrics", "results", "study")
+_SUBMODULES = ("batch", "budget_metrics", "core", "figures", "metrics", "results", "study")
 
-__all__ = ["PARAMETERS", "METRICS", "Batch", "DesignTable", "evaluate"]
+__all__ = ["PARAMETERS", "METRICS", "Batch", "DesignTable", "budget_options", "evaluate"]
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .batch import PARAMETERS
+    from .budget_metrics import budget_options
     from .core import evaluate
     from .metrics import METRICS, Batch
     from .results import DesignTable
