@@ -6,10 +6,11 @@ For the 60-mode panel and for ``write_panel``'s default modal file (43 modes wit
 residual flexibility), the shipped wheel sources and a mask at the instrument, 10-1000 Hz,
 through the command line's code (``hexlin.cli.budget.run`` with ``--no-plot``):
 
-- the run's time, and the time of the lines alone (``spectra.waterfall``: the modal
-  form of the coupled state space, batched over speeds and lines) against the baseline
-  of the same lines through the exact coupled ``transfer_matrix`` at every line
-  frequency (what a structure without a modal form takes);
+- the run's time, and the time of the lines alone (``spectra.waterfall``: the line
+  wrenches projected on the modes of the coupled state space, batched over speeds and
+  lines) against the baseline of the same lines through one coupled
+  ``transfer_matrix`` call on every line frequency and ``einsum`` (its own modal form,
+  or with a residual the batched solve, which the waterfall then takes too);
 - the size of the compact ``budget.json`` (default) and of ``budget.npz`` beside it,
   against ``--full`` (every array inline).
 """
@@ -69,7 +70,7 @@ def case(folder, label, structure):
           f"(+ budget.npz {npz / 1e6:.2f} MB) against --full {full / 1e6:.1f} MB "
           f"({full / size:.0f}x smaller)")
     print(f"  lines ({len(speeds)} speeds x {len(wheel.lines)} lines): spectra.waterfall "
-          f"{t_lines:.3f} s, exact transfer_matrix per line frequency {t_exact:.2f} s "
+          f"{t_lines:.3f} s, coupled transfer_matrix on every line frequency {t_exact:.2f} s "
           f"({t_exact / t_lines:.1f}x; max relative difference {err:.1e})")
 
 
