@@ -45,7 +45,28 @@ PARAMETERS = (tuple(f"hexapod.{k}" for k in HEXAPOD_KEYS)
                  "payload.cm_offset", "bc")
               + tuple(f"joint.{k}" for k in JOINT_KEYS))
 
+#: Strut fields that one link can take on its own: ``link<i>.<field>``, ``i`` 1-based
+#: (``link3.k``); a per-link value overrides that link's ``strut.<field>``.
+LINK_FIELDS = tuple(f for f in STRUT_FIELDS if f != "L")
+
 _PIN_PARAMETERS = codegen.PIN_PARAMETERS
+
+
+def link_parameter(name: str):
+    """``(link index, 0-based, strut field)`` of a per-link name like ``link3.k``, else None.
+
+    Parameters
+    ----------
+    name : str
+
+    Returns
+    -------
+    tuple of (int, str) or None
+    """
+    head, dot, field = str(name).partition(".")
+    if not (dot and head.startswith("link") and head[4:].isdigit() and field in LINK_FIELDS):
+        return None
+    return int(head[4:]) - 1, field
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,10 +145,15 @@ def check_parameter_names(base: DesignBase, names, where: str = "parameters") ->
     where : str
         Prefix of the message (the field the names came from).
     """
+    n_links = len(base.manipulator.links)
     for name in names:
-        if name not in PARAMETERS:
+        link = link_parameter(name)
+        if link is not None and not 0 <= link[0] < n_links:
+            raise ModelError(f"{where}.{name}: the model has links 1-{n_links}")
+        if name not in PARAMETERS and link is None:
             raise ModelError(f"{where}.{name}: unknown parameter; valid: "
-                             + ", ".join(PARAMETERS))
+                             + ", ".join(PARAMETERS) + f", link<i>.<field> (i = 1-{n_links}, "
+                             "field " + ", ".join(LINK_FIELDS) + ")")
         if name.startswith("hexapod.") and base.hexapod is None:
             raise ModelError(f"{where}.{name}: the starting model {base.manipulator.name!r} "
                              "has explicit [[links]], not a [hexapod] table (Sec. 4.4); "
@@ -205,6 +231,11 @@ def build(base: DesignBase, row: Mapping) -> Manipulator:
         g = None if g is None else g - shift
     if "bc" in row:
         links = [dataclasses.replace(link, bc=row["bc"]) for link in links]
+    for key, value in row.items():
+        if link_parameter(key) is not None:
+            i, field = link_parameter(key)
+            links[i] = dataclasses.replace(
+                links[i], strut=Strut.from_dict({field: value}, links[i].strut))
     joint_values = {k[6:]: v for k, v in row.items() if k.startswith("joint.")}
     if joint_values:
         table = dict(base.joint or {})
@@ -320,6 +351,15 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
             strut[f] = np.broadcast_to(v[:, None], (N, nl))
         else:
             strut[f] = np.broadcast_to(base_values, (N, nl))
+    for name, value in params.items():
+        if link_parameter(name) is not None:
+            i, f = link_parameter(name)
+            v = np.asarray(value, dtype=float)
+            with np.errstate(invalid="ignore"):
+                flags.need(v > 0 if f == "k" else (v >= 0) & (v <= 1) if f.startswith("eta")
+                           else v >= 0)
+            strut[f] = np.array(strut[f], dtype=float)
+            strut[f][:, i] = v
     mass = _column(params, "payload.mass", m.payload.mass, N)
     with np.errstate(invalid="ignore"):
         flags.need(mass > 0)
@@ -522,5 +562,5 @@ def linear_model_arrays(model: LinearModel):
                 Wq=model.Wq[None], Wv=model.Wv[None], Wa=model.Wa[None])
 
 
-__all__ = ["PARAMETERS", "DesignBase", "assemble", "build", "check_parameter_names",
-           "design_base", "linear_model_arrays", "modes_hf", "unconstrained"]
+__all__ = ["LINK_FIELDS", "PARAMETERS", "DesignBase", "assemble", "build", "check_parameter_names",
+           "design_base", "linear_model_arrays", "link_parameter", "modes_hf", "unconstrained"]

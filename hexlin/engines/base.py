@@ -1147,6 +1147,8 @@ class FrequencyResponse:
     label : str
     inputs, outputs : tuple of str
         Signal names of the columns and rows (``payload_Fx``, ``base_Fz``, ...).
+    coherence : ndarray, shape (n_f, n_out, n_in), or None
+        Of a measured response: the ordinary coherence of each entry (0-1).
     """
 
     frequency_hz: np.ndarray
@@ -1155,6 +1157,30 @@ class FrequencyResponse:
     label: str = ""
     inputs: tuple = tuple(f"payload_{c}" for c in INPUTS)
     outputs: tuple = tuple(f"base_{c}" for c in OUTPUTS)
+    coherence: np.ndarray | None = None
+
+    def __sub__(self, other: FrequencyResponse) -> FrequencyResponse:
+        """The difference of two responses on the same grid and signals (test - model).
+
+        Parameters
+        ----------
+        other : FrequencyResponse
+
+        Returns
+        -------
+        FrequencyResponse
+        """
+        if not isinstance(other, FrequencyResponse):
+            return NotImplemented
+        if (self.inputs, self.outputs) != (other.inputs, other.outputs):
+            raise ModelError("responses: their signals differ; subtract responses of the "
+                             "same inputs and outputs")
+        if self.frequency_hz.shape != other.frequency_hz.shape or not np.allclose(
+                self.frequency_hz, other.frequency_hz, rtol=1e-12, atol=0):
+            raise ModelError("responses: their frequency grids differ")
+        return FrequencyResponse(self.frequency_hz, self.H - other.H,
+                                 label=f"{self.label} - {other.label}", inputs=self.inputs,
+                                 outputs=self.outputs)
 
     def __getitem__(self, key) -> np.ndarray:
         """``fr["base_Fz", "payload_Fz"]``: one entry over frequency, by signal names.
@@ -1203,10 +1229,10 @@ class FrequencyResponse:
         """Write the response, atomically, as ``.npz`` or as UFF 58 records (``.uff``/``.unv``).
 
         ``.npz``: ``frequency_hz`` (Hz), ``H`` (complex, ``[n_out, n_in, n_f]``, the layout
-        of measured FRF files and of ``bode.json``), ``inputs``, ``outputs`` (signal names)
-        and ``label``. UFF 58 (through pyuff, the ``budget`` extra): one FRF record (function
-        type 4, complex, abscissa in Hz) per entry, output ``i`` per input ``j``, with the
-        signal names in ``id1`` as ``"<output> / <input>"`` (the key :meth:`load` reads),
+        of measured FRF files and of ``bode.json``), ``inputs``, ``outputs`` (signal names),
+        ``label`` and, when there is one, ``coherence`` (``[n_out, n_in, n_f]``). UFF 58
+        (through pyuff, the ``budget`` extra): one FRF record (function type 4, complex,
+        abscissa in Hz) per entry, output ``i`` per input ``j``, with the signal names in ``id1`` as ``"<output> / <input>"`` (the key :meth:`load` reads),
         ``rsp_node = i + 1``, ``ref_node = j + 1`` (direction 0: scalar), the label in
         ``id2`` and the signals' SI units in the ordinate and denominator unit labels.
         ASCII UFF keeps about 13 significant digits of H and 6 of an uneven frequency axis
@@ -1233,9 +1259,12 @@ class FrequencyResponse:
         f = np.asarray(self.frequency_hz, float)
         if suffix == ".npz":
             def write(tmp):
+                extra = {} if self.coherence is None else {
+                    "coherence": np.moveaxis(np.asarray(self.coherence, float), 0, -1)}
                 with open(tmp, "wb") as stream:
                     np.savez(stream, frequency_hz=f, H=H, inputs=np.array(self.inputs),
-                             outputs=np.array(self.outputs), label=np.array(self.label))
+                             outputs=np.array(self.outputs), label=np.array(self.label),
+                             **extra)
             return atomic_write(path, write)
         try:
             import pyuff
@@ -1265,7 +1294,8 @@ class FrequencyResponse:
         ----------
         path : path-like
             ``.npz`` (keys ``frequency_hz``, ``H`` ``[n_out, n_in, n_f]``, ``inputs``,
-            ``outputs``, optional ``label``) or UFF 58 (``.uff``/``.unv``: FRF records whose
+            ``outputs``, optional ``label`` and ``coherence`` ``[n_out, n_in, n_f]``, 0-1)
+            or UFF 58 (``.uff``/``.unv``: FRF records whose
             ``id1`` reads ``"<output> / <input>"``, every pair once, one frequency axis).
 
         Returns
@@ -1300,8 +1330,17 @@ class FrequencyResponse:
                 raise ModelError(f"{field}: H has shape {H.shape}, expected [n_out, n_in, "
                                  f"n_f] = {(len(outputs), len(inputs), len(f))}")
             label = str(data["label"]) if "label" in data else path.stem
+            coherence = None
+            if "coherence" in data:
+                coherence = np.asarray(data["coherence"], float)
+                if coherence.shape != H.shape:
+                    raise ModelError(f"{field}: coherence has shape {coherence.shape}, "
+                                     f"expected that of H, {H.shape}")
+                if not np.all((coherence >= 0) & (coherence <= 1)):
+                    raise ModelError(f"{field}: coherence must lie in [0, 1]")
+                coherence = np.moveaxis(coherence, -1, 0)
             return cls(frequency_hz=f, H=np.moveaxis(H.astype(complex), -1, 0), label=label,
-                       inputs=inputs, outputs=outputs)
+                       inputs=inputs, outputs=outputs, coherence=coherence)
         if suffix not in (".uff", ".unv"):
             raise ModelError(f"path: must end in .npz, .uff or .unv, got {str(path)!r}")
         from ..description.toml import read_uff
