@@ -1,0 +1,409 @@
+"""Model updating: weighted least squares of the model's FRFs on measured ones.
+
+The residual of a used point (see :func:`hexlin.correlate.measured.used_points`) is the
+complex logarithm of measured over model, ``log(H_test / H_model)``: its real part is
+the difference of natural-log magnitudes, its imaginary part the phase difference (rad).
+For a relative measurement noise ``H_test = H (1 + e)``, small ``e`` with independent
+real and imaginary parts of standard deviation ``sigma``, both parts have the standard
+deviation ``sigma`` at every point and every entry, whatever its level or units: equal
+weights are the noise model. The parameters are fitted in scaled form ``x / x0``; their
+covariance is ``s^2 (J^T J)^-1`` at the solution, with ``J`` the Jacobian in the scaled
+parameters and ``s^2`` the residuals' sum of squares over (points - parameters).
+
+The Jacobian is by central differences over one batch of perturbed designs, evaluated
+together: by the batched engine (:func:`hexlin.design.batch.assemble`) when every
+measured input is a payload force or torque and every output a base force or moment
+or a payload motion, otherwise one exact model per design.
+
+Parameters the tests cannot identify are found from the singular values of the scaled
+Jacobian: a direction whose singular value is below ``rcond`` times the largest is not
+determined. Its parameters are named in a :class:`~hexlin.errors.ModelWarning` with the
+combination, listed in :attr:`UpdateResult.unidentifiable`, and the combination is held
+at its starting value (a penalty on that direction) while the others are fitted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+
+import numpy as np
+
+from ..conventions import group_signals
+from ..description.model import Manipulator
+from ..design.batch import (DesignBase, assemble, build, check_parameter_names, design_base,
+                            link_parameter)
+from ..engines import linearize
+from ..engines.base import FrequencyResponse, LinearModel
+from ..errors import ModelError, ModelWarning, shown
+from .measured import DEFAULT_MIN_COHERENCE, DEFAULT_NOISE_FLOOR, load_measured, used_points
+
+#: Relative step of the central differences in the scaled parameters.
+STEP = 1e-4
+#: Singular values of the scaled Jacobian below this fraction of the largest are
+#: directions the tests do not determine.
+RCOND = 1e-6
+
+_PAYLOAD_INPUTS = group_signals("payload_wrench", 0, "input")
+_BASE_OUTPUTS = group_signals("base_wrench", 0)
+_MOTION_OUTPUTS = group_signals("payload_motion", 0)
+
+
+def as_base(model) -> DesignBase:
+    """The :class:`~hexlin.design.batch.DesignBase` of a preset, file, Manipulator or model.
+
+    Parameters
+    ----------
+    model : str, path-like, Manipulator, LinearModel or DesignBase
+
+    Returns
+    -------
+    DesignBase
+    """
+    if isinstance(model, LinearModel):
+        model = model.manipulator
+    return design_base(model)
+
+
+def parameter_value(base: DesignBase, name: str) -> float:
+    """The starting model's value of a design parameter (``strut.k``, ``link3.c``, ...).
+
+    Parameters
+    ----------
+    base : DesignBase
+    name : str
+
+    Returns
+    -------
+    float
+    """
+    m = base.manipulator
+    check_parameter_names(base, [name])
+    link = link_parameter(name)
+    if link is not None:
+        return float(getattr(m.links[link[0]].strut, link[1]))
+    group, _, key = name.partition(".")
+    if group == "strut":
+        values = [getattr(link.strut, key) for link in m.links]
+        if max(values) != min(values):
+            raise ModelError(f"parameters.{name}: the links' values differ "
+                             f"({min(values):g}-{max(values):g}); name them per link "
+                             f"(link1.{key}, ...)")
+        return float(values[0])
+    if name == "payload.mass":
+        return float(m.payload.mass)
+    if name in ("payload.Ixx", "payload.Iyy", "payload.Izz"):
+        i = ("Ixx", "Iyy", "Izz").index(key)
+        return float(m.payload.inertia[i, i])
+    if name == "payload.cm_offset":
+        return 0.0
+    if group == "hexapod":
+        return float(base.hexapod[key])
+    if group == "joint" and base.joint and key in base.joint:
+        return float(base.joint[key])
+    raise ModelError(f"parameters.{name}: not a number the update can vary (give its "
+                     "starting value in x0)")
+
+
+def _fast(base: DesignBase, names, tests) -> bool:
+    """Whether the batched engine computes every measured entry."""
+    if base.manipulator.has_compliant_joints or any(n.startswith("joint.") for n in names):
+        return False
+    return all(set(t.inputs) <= set(_PAYLOAD_INPUTS)
+               and set(t.outputs) <= set(_BASE_OUTPUTS) | set(_MOTION_OUTPUTS) for t in tests)
+
+
+def predict(base: DesignBase, names, X, tests) -> list:
+    """The model's FRFs of designs ``X`` at the measured sets' frequencies and entries.
+
+    Parameters
+    ----------
+    base : DesignBase
+        The starting model.
+    names : sequence of str
+        Parameter names (columns of ``X``).
+    X : array_like, shape (N, p)
+        Parameter values of N designs.
+    tests : sequence of FrequencyResponse
+        The measured sets (their frequencies, inputs and outputs are used).
+
+    Returns
+    -------
+    list of ndarray, shape (N, n_f, n_out, n_in), complex
+        One per test.
+    """
+    X = np.atleast_2d(np.asarray(X, float))
+    names = list(names)
+    if _fast(base, names, tests):
+        arrays = assemble(base, {n: X[:, k] for k, n in enumerate(names)})
+        if arrays["bad"].any():
+            row = dict(zip(names, X[int(np.flatnonzero(arrays["bad"])[0])]))
+            linearize(build(base, row))  # the exact message of the bad design
+            raise ModelError(f"parameters: no valid model at {row}")
+        coords = list(arrays["coordinates"])
+        out = []
+        for t in tests:
+            s = 2j * np.pi * np.asarray(t.frequency_hz)[None, :, None, None]
+            M, C, K = (arrays[k][:, None] for k in ("M", "C", "K"))
+            cols = [_PAYLOAD_INPUTS.index(i) for i in t.inputs]
+            B = arrays["B"][:, None][..., cols].astype(complex)
+            Q = np.linalg.solve(s * s * M + s * C + K, B)       # (N, n_f, n, n_in)
+            W = arrays["Wq"][:, None] + s * arrays["Wv"][:, None] + s * s * arrays["Wa"][:, None]
+            Y = np.zeros(Q.shape[:2] + (len(t.outputs), len(t.inputs)), complex)
+            for r, name in enumerate(t.outputs):
+                if name in _BASE_OUTPUTS:
+                    Y[:, :, r] = np.einsum("nfk,nfkj->nfj", W[:, :, _BASE_OUTPUTS.index(name)], Q)
+                else:
+                    motion = name[len("payload_"):]
+                    if motion in coords:
+                        Y[:, :, r] = Q[:, :, coords.index(motion)]
+            out.append(Y)
+        return out
+    out = [np.empty((len(X), len(t.frequency_hz), len(t.outputs), len(t.inputs)), complex)
+           for t in tests]
+    for n, x in enumerate(X):
+        model = linearize(build(base, dict(zip(names, x))))
+        for Y, t in zip(out, tests):
+            Y[n] = model.transfer_matrix(t.frequency_hz, inputs=list(t.inputs),
+                                         outputs=list(t.outputs)).H
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class UpdateResult:
+    """The updated parameters, their covariance and what the tests could not determine.
+
+    Attributes
+    ----------
+    names : tuple of str
+    initial, updated, std : ndarray, shape (p,)
+        Starting and updated values and standard deviations (SI units); ``std`` is NaN
+        for a parameter in :attr:`unidentifiable`.
+    covariance : ndarray, shape (p, p)
+        Of the updated values (SI units), over the determined directions.
+    unidentifiable : tuple of str
+        Parameters in a direction the tests do not determine.
+    combinations : tuple of str
+        Those directions, as relative changes (``+0.58 strut.k +0.58 payload.mass``).
+    residual_scale : float
+        ``s``, the residuals' standard deviation (the relative noise of the tests).
+    frf_error_db : dict
+        ``{"before": e0, "after": e1}``: median absolute dB difference over used points.
+    manipulator : Manipulator
+        The updated model.
+    measured : tuple of FrequencyResponse
+        The measured sets as used (cut to the band).
+    masks : tuple of ndarray
+        The points used, per set.
+    nfev : int
+        Residual evaluations of the optimiser.
+    """
+
+    names: tuple
+    initial: np.ndarray
+    updated: np.ndarray
+    std: np.ndarray
+    covariance: np.ndarray
+    unidentifiable: tuple
+    combinations: tuple
+    residual_scale: float
+    frf_error_db: dict
+    manipulator: Manipulator
+    measured: tuple
+    masks: tuple
+    nfev: int
+
+    def parameters(self) -> dict:
+        """``{name: {"initial", "updated", "std"}}`` (``std`` None where undetermined).
+
+        Returns
+        -------
+        dict
+        """
+        return {n: {"initial": float(a), "updated": float(b),
+                    "std": None if not math.isfinite(s) else float(s)}
+                for n, a, b, s in zip(self.names, self.initial, self.updated, self.std)}
+
+
+def _residuals(tests, masks, predicted):
+    parts = []
+    for t, mask, Y in zip(tests, masks, predicted):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.log(t.H[None] / Y)[:, mask]                    # (N, used)
+        parts += [r.real, r.imag]
+    return np.concatenate(parts, axis=1)
+
+
+def _db_error(tests, masks, predicted) -> float:
+    diff = [np.abs(20 * np.log10(np.abs(t.H) / np.abs(Y[0])))[m]
+            for t, m, Y in zip(tests, masks, predicted)]
+    return float(np.median(np.concatenate(diff)))
+
+
+def _null_directions(J, rcond):
+    """Right singular vectors of J whose singular value is below rcond x the largest."""
+    _, sv, Vt = np.linalg.svd(J, full_matrices=True)
+    sv = np.concatenate([sv, np.zeros(Vt.shape[0] - len(sv))])
+    top = sv.max() if sv.size else 0.0
+    small = sv <= rcond * top if top > 0 else np.ones(len(sv), bool)
+    return Vt[small], sv[small] / (top if top > 0 else 1.0)
+
+
+def _combination(v, names) -> str:
+    v = v / np.abs(v).max() * (1 if v[np.abs(v).argmax()] > 0 else -1)
+    v = v / np.linalg.norm(v)
+    return " ".join(f"{x:+.2f} {n}" for x, n in zip(v, names) if abs(x) >= 0.05)
+
+
+def _check_bounds(names, x0, bounds):
+    lo, hi = np.empty(len(names)), np.empty(len(names))
+    bounds = dict(bounds or {})
+    unknown = [n for n in bounds if n not in names]
+    if unknown:
+        raise ModelError(f"bounds.{unknown[0]}: not one of the parameters ({', '.join(names)})")
+    for k, (n, x) in enumerate(zip(names, x0)):
+        pair = bounds.get(n, (x / 10, x * 10) if x > 0 else (-np.inf, np.inf))
+        try:
+            a, b = (float(v) for v in pair)
+        except (TypeError, ValueError):
+            raise ModelError(f"bounds.{n}: must be (low, high), got {shown(pair)}") from None
+        if not a < b or not a <= x <= b:
+            raise ModelError(f"bounds.{n}: must be low < high around the start {x:g}, got "
+                             f"({a:g}, {b:g})")
+        lo[k], hi[k] = a, b
+    return lo, hi
+
+
+def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
+           noise_floor: float = DEFAULT_NOISE_FLOOR,
+           min_coherence: float = DEFAULT_MIN_COHERENCE, rcond: float = RCOND,
+           max_nfev: int = 50) -> UpdateResult:
+    """Fit named parameters of a model to measured FRFs (weighted least squares).
+
+    Parameters
+    ----------
+    model : str, path-like, Manipulator or LinearModel
+        The starting model (a preset name or a TOML file too).
+    measured : FrequencyResponse, path-like or sequence of them
+        Measured sets (``.npz`` or UFF 58 files; :mod:`hexlin.correlate.measured`).
+    parameters : sequence of str
+        Names: the design studies' (``strut.k``, ``payload.mass``, ``joint.shear``, ...)
+        and per-link ones (``link3.k``, ``link3.c``, ``link3.m_t``, 1-based).
+    x0 : mapping, optional
+        Starting values (default the model's).
+    bounds : mapping, optional
+        ``{name: (low, high)}`` (default a factor 10 either side of a positive start).
+    band_hz : (float, float), optional
+        Compare only in this band (Hz).
+    noise_floor, min_coherence : float
+        Points left out (:func:`hexlin.correlate.measured.used_points`).
+    rcond : float
+        Relative singular value below which a direction is not determined.
+    max_nfev : int
+        Most residual evaluations of the optimiser.
+
+    Returns
+    -------
+    UpdateResult
+
+    Warns
+    -----
+    ModelWarning
+        Naming the parameters and the combination the tests do not determine.
+    """
+    from scipy.optimize import least_squares
+
+    base = as_base(model)
+    names = list(parameters) if not isinstance(parameters, str) else [parameters]
+    if not names:
+        raise ModelError("parameters: name at least one parameter to update")
+    if len(set(names)) != len(names):
+        raise ModelError("parameters: a name is given twice")
+    check_parameter_names(base, names)
+    if "bc" in names:
+        raise ModelError("parameters.bc: the boundary condition is not a number; it cannot "
+                         "be updated")
+    x0 = dict(x0 or {})
+    for n in x0:
+        if n not in names:
+            raise ModelError(f"x0.{n}: not one of the parameters ({', '.join(names)})")
+    start = np.array([float(x0[n]) if n in x0 else parameter_value(base, n) for n in names])
+    if not np.all(np.isfinite(start)):
+        raise ModelError("x0: starting values must be finite")
+    lo, hi = _check_bounds(names, start, bounds)
+    tests = load_measured(measured, len(base.manipulator.links), band_hz)
+    masks = [used_points(t, noise_floor, min_coherence) for t in tests]
+    m_used = 2 * sum(int(mask.sum()) for mask in masks)
+    if m_used <= len(names):
+        raise ModelError(f"measured: only {m_used // 2} usable points for {len(names)} "
+                         "parameters (check the noise floor, coherence and band)")
+    scale = np.where(start != 0, np.abs(start), 1.0)
+    p = len(names)
+
+    def residual_batch(T):
+        return _residuals(tests, masks, predict(base, names, T * scale, tests))
+
+    def jacobian(theta):
+        h = STEP * np.maximum(np.abs(theta), 1.0)
+        T = np.vstack([theta + np.diag(h), theta - np.diag(h)])
+        R = residual_batch(T)
+        return ((R[:p] - R[p:]) / (2 * h[:, None])).T
+
+    theta0 = start / scale
+    null = _null_directions(jacobian(theta0), rcond)[0]
+    weight = [1.0]
+
+    def fun(theta):
+        r = residual_batch(theta[None])[0]
+        return np.concatenate([r, weight[0] * (null @ (theta - theta0))])
+
+    def jac(theta):
+        return np.vstack([jacobian(theta), weight[0] * null])
+
+    if null.shape[0]:
+        weight[0] = 1e3 * np.linalg.norm(jacobian(theta0), 2)
+    # the penalty on null directions keeps them at the start; bounds in scaled units
+    solution = least_squares(fun, theta0, jac=jac, bounds=(lo / scale, hi / scale),
+                             x_scale=1.0, max_nfev=max_nfev, method="trf")
+    theta = solution.x
+    J = jacobian(theta)
+    r = residual_batch(theta[None])[0]
+    null2 = _null_directions(J, rcond)[0]
+    null_all = np.vstack([null, null2])
+    if null_all.shape[0]:  # an orthonormal basis of the undetermined directions
+        U, sv, _ = np.linalg.svd(null_all.T, full_matrices=False)
+        null_all = U[:, sv > 1e-8].T
+    _, sv, Vt = np.linalg.svd(np.eye(p) - null_all.T @ null_all)
+    keep = Vt[sv > 0.5]
+    dof = max(m_used - keep.shape[0], 1)
+    s2 = float(r @ r) / dof
+    JK = J @ keep.T
+    cov_theta = keep.T @ np.linalg.inv(JK.T @ JK) @ keep * s2 if keep.shape[0] else \
+        np.zeros((p, p))
+    cov = cov_theta * np.outer(scale, scale)
+    std = np.sqrt(np.clip(np.diag(cov), 0, None))
+    weak = np.zeros(p, bool)
+    combinations = []
+    for v in null_all:
+        weak |= np.abs(v) >= 0.05 * np.abs(v).max()
+        combinations.append(_combination(v, names))
+    std = np.where(weak, np.nan, std)
+    unidentifiable = tuple(n for n, w in zip(names, weak) if w)
+    if unidentifiable:
+        warnings.warn(ModelWarning(
+            "parameters: the tests do not determine " + "; ".join(
+                f"the combination {c}" for c in combinations) + " (relative changes); held "
+            f"at the start, not fitted: {', '.join(unidentifiable)}"), stacklevel=2)
+    updated = theta * scale
+    before = _db_error(tests, masks, predict(base, names, start[None], tests))
+    after = _db_error(tests, masks, predict(base, names, updated[None], tests))
+    return UpdateResult(
+        names=tuple(names), initial=start, updated=updated, std=std, covariance=cov,
+        unidentifiable=unidentifiable, combinations=tuple(combinations),
+        residual_scale=math.sqrt(s2), frf_error_db={"before": before, "after": after},
+        manipulator=build(base, dict(zip(names, updated))), measured=tuple(tests),
+        masks=tuple(masks), nfev=int(solution.nfev))
+
+
+__all__ = ["RCOND", "STEP", "UpdateResult", "as_base", "parameter_value", "predict", "update"]
