@@ -43,10 +43,11 @@ _LAZY = {
 }
 
 #: The analysis packages, also loaded on first use (``hexlin.design.evaluate(...)``).
-_SUBPACKAGES = ("design", "budget", "structure")
+_SUBPACKAGES = ("design", "budget", "structure", "correlate")
 
 __all__ = ["FrequencyResponse", "JointStiffness", "LinearModel", "Link", "Manipulator",
-           "ModelError", "Modes", "Payload", "Strut", "budget", "closed_loop", "design",
+           "ModelError", "Modes", "Payload", "Strut", "budget", "closed_loop", "correlate",
+           "design",
            "linearize",
            "load_model", "preset", "structure", "validate"]
 

@@ -1,12 +1,13 @@
 """Model updating: weighted least squares of the model's FRFs on measured ones.
 
 The residual of a used point (see :func:`hexlin.correlate.measured.used_points`) is the
-complex logarithm of measured over model, ``log(H_test / H_model)``: its real part is
-the difference of natural-log magnitudes, its imaginary part the phase difference (rad).
-For a relative measurement noise ``H_test = H (1 + e)``, small ``e`` with independent
-real and imaginary parts of standard deviation ``sigma``, both parts have the standard
-deviation ``sigma`` at every point and every entry, whatever its level or units: equal
-weights are the noise model. The parameters are fitted in scaled form ``x / x0``; their
+relative complex difference ``1 - H_model / H_test``: to first order its real part is
+the difference of natural-log magnitudes and its imaginary part the phase difference
+(rad), but it stays bounded where a model entry is near zero (a symmetric design's
+cross terms) and has no phase wrap. For a relative measurement noise ``H_test = H (1 +
+e)``, small ``e`` with independent real and imaginary parts of standard deviation
+``sigma``, both parts have the standard deviation ``sigma`` at every point and every
+entry, whatever its level or units: equal weights are the noise model. The parameters are fitted in scaled form ``x / x0``; their
 covariance is ``s^2 (J^T J)^-1`` at the solution, with ``J`` the Jacobian in the scaled
 parameters and ``s^2`` the residuals' sum of squares over (points - parameters).
 
@@ -135,7 +136,7 @@ def predict(base: DesignBase, names, X, tests) -> list:
     """
     X = np.atleast_2d(np.asarray(X, float))
     names = list(names)
-    if _fast(base, names, tests):
+    if names and _fast(base, names, tests):
         arrays = assemble(base, {n: X[:, k] for k, n in enumerate(names)})
         if arrays["bad"].any():
             row = dict(zip(names, X[int(np.flatnonzero(arrays["bad"])[0])]))
@@ -229,8 +230,7 @@ class UpdateResult:
 def _residuals(tests, masks, predicted):
     parts = []
     for t, mask, Y in zip(tests, masks, predicted):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.log(t.H[None] / Y)[:, mask]                    # (N, used)
+        r = 1 - Y[:, mask] / t.H[mask]                           # (N, used)
         parts += [r.real, r.imag]
     return np.concatenate(parts, axis=1)
 
@@ -243,7 +243,9 @@ def _db_error(tests, masks, predicted) -> float:
 
 def _null_directions(J, rcond):
     """Right singular vectors of J whose singular value is below rcond x the largest."""
-    _, sv, Vt = np.linalg.svd(J, full_matrices=True)
+    if J.shape[0] > J.shape[1]:  # the same singular values, without an m x m factor
+        J = np.linalg.qr(J, mode="r")
+    _, sv, Vt = np.linalg.svd(J)
     sv = np.concatenate([sv, np.zeros(Vt.shape[0] - len(sv))])
     top = sv.max() if sv.size else 0.0
     small = sv <= rcond * top if top > 0 else np.ones(len(sv), bool)
@@ -373,7 +375,7 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
     null_all = np.vstack([null, null2])
     if null_all.shape[0]:  # an orthonormal basis of the undetermined directions
         U, sv, _ = np.linalg.svd(null_all.T, full_matrices=False)
-        null_all = U[:, sv > 1e-8].T
+        null_all = U[:, sv > 0.3].T  # nearly the same direction twice counts once
     _, sv, Vt = np.linalg.svd(np.eye(p) - null_all.T @ null_all)
     keep = Vt[sv > 0.5]
     dof = max(m_used - keep.shape[0], 1)

@@ -1,0 +1,116 @@
+"""``python -m hexlin.correlate MODEL --measured FILE [FILE ...] --parameters NAME [NAME ...]
+[--band FMIN FMAX] [--out DIR]``: correlate a model with measured FRFs and update it.
+
+Writes ``correlation.json`` (the parameters with their standard deviations, the paired
+modes, the FRF error, the unidentifiable parameters), ``updated.toml`` (a model file that
+``python -m hexlin.bode`` reads), ``correlation.png`` (FRF overlays before and after, one
+figure per further test as ``correlation_<k>.png``) and ``mac.png``, all or nothing. Bad
+input prints one line ``hexlin.correlate: error: <field>: <what>`` and exits with 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from ..errors import ModelError, shown
+from ..files import atomic_write_all, figure_writer, json_writer, output_folder, text_writer
+from . import common
+
+
+def parser() -> common.Parser:
+    """The command-line parser.
+
+    Returns
+    -------
+    hexlin.cli.common.Parser
+    """
+    p = common.Parser(prog="python -m hexlin.correlate",
+                      description=__doc__.split("\n\n")[1])
+    p.add_argument("model", type=common.input_file,
+                   help="the starting model: a preset or a .toml model file")
+    p.add_argument("--measured", nargs="+", required=True, type=common.input_file,
+                   metavar="FILE", help="measured FRFs: .npz (frequency_hz, H [n_out, n_in, "
+                   "n_f], inputs, outputs, optional coherence) or UFF 58 (.uff/.unv, id1 "
+                   "'<output> / <input>'); several tests at once")
+    p.add_argument("--parameters", nargs="*", default=[], metavar="NAME",
+                   help="parameters to update: strut.k, payload.mass, joint.shear, ... and "
+                   "per link link3.k, link3.c, link3.m_t (1-based); none: correlation only")
+    p.add_argument("--band", nargs=2, type=common.number_type(), metavar=("FMIN", "FMAX"),
+                   default=None, help="compare only in this band, Hz (default the tests')")
+    p.add_argument("--out", type=output_folder, default=Path("hexlin-correlate"),
+                   help="output folder (default hexlin-correlate)")
+    p.add_argument("--no-plot", action="store_true", help="write the JSON and TOML only")
+    return p
+
+
+def run(argv=None) -> int:
+    """Parse the arguments, correlate, update and write the outputs.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
+    args = parser().parse_args(argv)
+    band = None
+    if args.band is not None:
+        lo, hi = args.band
+        if not (math.isfinite(lo) and lo > 0 and math.isfinite(hi) and hi > lo):
+            raise ModelError(f"--band: must be FMIN FMAX with 0 < FMIN < FMAX (Hz), got "
+                             f"{shown(lo)} {shown(hi)}")
+        band = (lo, hi)
+    out = args.out
+    if out.exists() and not out.is_dir():
+        raise ModelError(f"--out: {shown(str(out))} exists and is not a folder")
+    from ..correlate import correlate
+    from ..description.toml import model_toml
+
+    result = correlate(args.model, args.measured, args.parameters, band_hz=band)
+    updated = result.update.manipulator if result.update else None
+    if updated is None:
+        from ..correlate.updating import as_base
+        updated = as_base(args.model).manipulator
+    data = result.to_dict()
+    comment = (f"updated by hexlin.correlate from {args.model} and "
+               f"{', '.join(str(p) for p in args.measured)}\n"
+               f"parameters: {json.dumps(data['parameters'])}")
+    writers = [(out / "correlation.json", json_writer(data)),
+               (out / "updated.toml", text_writer(model_toml(updated, comment)))]
+    if not args.no_plot:
+        for k in range(len(result.tests)):
+            name = "correlation.png" if k == 0 else f"correlation_{k + 1}.png"
+            writers.append((out / name, figure_writer(lambda k=k: result.plot(k))))
+        writers.append((out / "mac.png", figure_writer(result.plot_mac)))
+    atomic_write_all(writers)
+    for name, p in data["parameters"].items():
+        std = "undetermined" if p["std"] is None else f"+- {p['std']:.4g}"
+        print(f"{name}: {p['initial']:.6g} -> {p['updated']:.6g} {std}")
+    print(f"FRF error (median |dB|): {data['frf_error_db']['before']:.3f} before, "
+          f"{data['frf_error_db']['after']:.3f} after")
+    for m in data["modes"]:
+        print(f"mode {m['model_hz']:.4f} Hz (model) / {m['measured_hz']:.4f} Hz (test "
+              f"{m['test']}): MAC {m['mac']:.3f}")
+    print(f"Wrote {', '.join(p.name for p, _ in writers)} to {out}")
+    return 0
+
+
+def main(argv=None) -> int:
+    """Entry point: errors become one line on stderr and exit status 2.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
+    return common.main("hexlin.correlate", run, argv)
