@@ -1,6 +1,5 @@
 """Issue 24: correlation with measured FRFs, model updating with covariance, identifiability."""
 
-import warnings
 
 import numpy as np
 import pytest

@@ -12,5 +12,5 @@ from .modal import identify_modes, mac_matrix, model_modes, pair_modes
 from .report import Correlation, correlate
 from .updating import UpdateResult, predict, update
 
-__all__ = ["Correlation", "UpdateResult", "correlate", "identify_modes", "load_measured", "mac_matrix", "model_modes",
-           "pair_modes", "predict", "update", "used_points"]
+__all__ = ["Correlation", "UpdateResult", "correlate", "identify_modes", "load_measured",
+           "mac_matrix", "model_modes", "pair_modes", "predict", "update", "used_points"]

@@ -7,9 +7,10 @@ the difference of natural-log magnitudes and its imaginary part the phase differ
 cross terms) and has no phase wrap. For a relative measurement noise ``H_test = H (1 +
 e)``, small ``e`` with independent real and imaginary parts of standard deviation
 ``sigma``, both parts have the standard deviation ``sigma`` at every point and every
-entry, whatever its level or units: equal weights are the noise model. The parameters are fitted in scaled form ``x / x0``; their
-covariance is ``s^2 (J^T J)^-1`` at the solution, with ``J`` the Jacobian in the scaled
-parameters and ``s^2`` the residuals' sum of squares over (points - parameters).
+entry, whatever its level or units: equal weights are the noise model. The parameters
+are fitted in scaled form ``x / x0``; their covariance is ``s^2 (J^T J)^-1`` at the
+solution, with ``J`` the Jacobian in the scaled parameters and ``s^2`` the residuals'
+sum of squares over (points - parameters).
 
 The Jacobian is by central differences over one batch of perturbed designs, evaluated
 together: by the batched engine (:func:`hexlin.design.batch.assemble`) when every
@@ -36,7 +37,7 @@ from ..description.model import Manipulator
 from ..design.batch import (DesignBase, assemble, build, check_parameter_names, design_base,
                             link_parameter)
 from ..engines import linearize
-from ..engines.base import FrequencyResponse, LinearModel
+from ..engines.base import LinearModel
 from ..errors import ModelError, ModelWarning, shown
 from .measured import DEFAULT_MIN_COHERENCE, DEFAULT_NOISE_FLOOR, load_measured, used_points
 

@@ -1232,7 +1232,8 @@ class FrequencyResponse:
         of measured FRF files and of ``bode.json``), ``inputs``, ``outputs`` (signal names),
         ``label`` and, when there is one, ``coherence`` (``[n_out, n_in, n_f]``). UFF 58
         (through pyuff, the ``budget`` extra): one FRF record (function type 4, complex,
-        abscissa in Hz) per entry, output ``i`` per input ``j``, with the signal names in ``id1`` as ``"<output> / <input>"`` (the key :meth:`load` reads),
+        abscissa in Hz) per entry, output ``i`` per input ``j``, with the signal names in
+        ``id1`` as ``"<output> / <input>"`` (the key :meth:`load` reads),
         ``rsp_node = i + 1``, ``ref_node = j + 1`` (direction 0: scalar), the label in
         ``id2`` and the signals' SI units in the ordinate and denominator unit labels.
         ASCII UFF keeps about 13 significant digits of H and 6 of an uneven frequency axis
