@@ -144,22 +144,26 @@ def predict(base: DesignBase, names, X, tests) -> list:
             linearize(build(base, row))  # the exact message of the bad design
             raise ModelError(f"parameters: no valid model at {row}")
         coords = list(arrays["coordinates"])
+        M, C, K = (arrays[k][:, None] for k in ("M", "C", "K"))
+        solved = {}  # tests on one grid share the solve and the base wrench
         out = []
         for t in tests:
-            s = 2j * np.pi * np.asarray(t.frequency_hz)[None, :, None, None]
-            M, C, K = (arrays[k][:, None] for k in ("M", "C", "K"))
-            cols = [_PAYLOAD_INPUTS.index(i) for i in t.inputs]
-            B = arrays["B"][:, None][..., cols].astype(complex)
-            Q = np.linalg.solve(s * s * M + s * C + K, B)       # (N, n_f, n, n_in)
-            W = arrays["Wq"][:, None] + s * arrays["Wv"][:, None] + s * s * arrays["Wa"][:, None]
+            key = (np.asarray(t.frequency_hz).tobytes(), t.inputs)
+            if key not in solved:
+                s = 2j * np.pi * np.asarray(t.frequency_hz)[None, :, None, None]
+                cols = [_PAYLOAD_INPUTS.index(i) for i in t.inputs]
+                B = arrays["B"][:, None][..., cols].astype(complex)
+                Q = np.linalg.solve(s * s * M + s * C + K, B)       # (N, n_f, n, n_in)
+                W = (arrays["Wq"][:, None] + s * arrays["Wv"][:, None]
+                     + s * s * arrays["Wa"][:, None])
+                solved[key] = Q, W @ Q
+            Q, base_wrench = solved[key]
             Y = np.zeros(Q.shape[:2] + (len(t.outputs), len(t.inputs)), complex)
             for r, name in enumerate(t.outputs):
                 if name in _BASE_OUTPUTS:
-                    Y[:, :, r] = np.einsum("nfk,nfkj->nfj", W[:, :, _BASE_OUTPUTS.index(name)], Q)
-                else:
-                    motion = name[len("payload_"):]
-                    if motion in coords:
-                        Y[:, :, r] = Q[:, :, coords.index(motion)]
+                    Y[:, :, r] = base_wrench[:, :, _BASE_OUTPUTS.index(name)]
+                elif name[len("payload_"):] in coords:
+                    Y[:, :, r] = Q[:, :, coords.index(name[len("payload_"):])]
             out.append(Y)
         return out
     out = [np.empty((len(X), len(t.frequency_hz), len(t.outputs), len(t.inputs)), complex)
