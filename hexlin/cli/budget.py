@@ -60,6 +60,11 @@ def build_parser() -> common.Parser:
                              "rigid-base budget is reported beside it")
     parser.add_argument("--out", default=Path("hexlin-output"), type=output_folder,
                         help="output folder (default ./hexlin-output)")
+    parser.add_argument("--uncertainty", default=None, type=common.input_file, metavar="FILE",
+                        help="correlation.json of python -m hexlin.correlate: sample its "
+                             "updated parameters (one MODEL) and report percentiles")
+    parser.add_argument("--samples", type=common.number_type(integer=True), default=100,
+                        help="samples with --uncertainty (default 100)")
     parser.add_argument("--no-plot", action="store_true",
                         help="write the tables and budget.json only, no PNG figures (most "
                              "of a run's time is drawing them); figures of an earlier run "
@@ -95,6 +100,9 @@ def run(argv=None) -> int:
     if not args.no_plot:
         writers += _figure_writers(result, out)
     writers.append((out / "budget.json", json_writer(result.to_dict())))
+    if args.uncertainty is not None:
+        from ..budget.uncertainty import uncertainty_writers
+        writers += uncertainty_writers(args, result, out)
     atomic_write_all(writers)
     print(result.summary())
     print(f"Wrote {', '.join(str(p.name) for p, _ in writers)} to {out}")

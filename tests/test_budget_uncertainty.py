@@ -1,0 +1,88 @@
+"""Issue 24 item 4: the budget with the updated parameters' uncertainty."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hexlin.budget.core import budget
+from hexlin.budget.uncertainty import budget_uncertainty, read_correlation, sample_parameters
+from hexlin.cli.budget import main
+from hexlin.design.batch import build, design_base
+from hexlin.errors import ModelError
+
+#: A tonal source near the axial mode of Hexapod 2 (3.58 Hz): its line is sensitive to k.
+SOURCES = ('[[sources]]\nkind = "tonal"\nname = "pump"\nfundamental_hz = 4.0\n'
+           'position = [0.0, 0.1, 0.0]\n[[sources.harmonics]]\norder = 1\n'
+           'force = [0.02, 0.0, 0.05]\n')
+
+
+def correlation(std_k, std_m=0.0, rho=0.0):
+    cov = [[std_k ** 2, rho * std_k * std_m], [rho * std_k * std_m, std_m ** 2]]
+    return {"parameters": {"strut.k": {"initial": 5000.0, "updated": 5000.0, "std": std_k},
+                           "payload.mass": {"initial": 25.0, "updated": 25.0, "std": std_m}},
+            "covariance": {"names": ["strut.k", "payload.mass"], "matrix": cov},
+            "unidentifiable": []}
+
+
+@pytest.fixture
+def sources(tmp_path):
+    path = tmp_path / "sources.toml"
+    path.write_text(SOURCES)
+    return path
+
+
+def test_samples_have_the_covariance():
+    names, mean, cov = read_correlation(correlation(200.0, 0.5, -0.6))
+    X = sample_parameters(mean, cov, 20000, seed=1)
+    assert np.allclose(X.mean(axis=0), mean, rtol=0, atol=5 * np.sqrt(np.diag(cov) / 20000))
+    # sample covariance to its sampling error (~ sqrt(2/N) relative on the diagonal)
+    assert np.allclose(np.cov(X.T), cov, rtol=0, atol=0.05 * np.sqrt(np.outer(*[np.diag(cov)] * 2)))
+
+
+def test_no_uncertainty_gives_the_nominal_budget_at_every_percentile(sources):
+    u = budget_uncertainty("hexapod2", sources, correlation(0.0), samples=3,
+                           band_hz=(1, 100), points=60)
+    for axis, s in u.to_dict()["results"][0]["band_rms"].items():
+        assert s["p5"] == s["p50"] == s["p95"] == pytest.approx(s["nominal"], rel=1e-12)
+
+
+def test_percentiles_bracket_the_nominal_and_follow_the_samples(sources):
+    u = budget_uncertainty("hexapod2", sources, correlation(250.0), samples=12, seed=3,
+                           band_hz=(1, 100), points=60)
+    fz = u.to_dict()["results"][0]["band_rms"]["Fz"]
+    assert fz["p5"] < fz["nominal"] < fz["p95"]
+    # the 5th percentile is between the two lowest sampled budgets' values, computed alone
+    k = u.values[:, 0]
+    values = sorted(budget(build(design_base("hexapod2"), {"strut.k": x, "payload.mass": 25.0}),
+                           sources, band_hz=(1, 100), points=60).results[0].band_rms["Fz"]
+                    for x in k)
+    assert values[0] <= fz["p5"] <= values[1] and values[-2] <= fz["p95"] <= values[-1]
+
+
+def test_cli_writes_the_uncertainty_and_refuses_a_bad_file(sources, tmp_path, capsys):
+    path = tmp_path / "correlation.json"
+    path.write_text(json.dumps(correlation(250.0, 0.3)))
+    out = tmp_path / "out"
+    assert main(["hexapod2", "--sources", str(sources), "--band", "1", "100", "--points", "60",
+                 "--uncertainty", str(path), "--samples", "4", "--no-plot",
+                 "--out", str(out)]) == 0
+    data = json.loads((out / "budget_uncertainty.json").read_text())
+    assert data["samples"] == 4 and data["percentiles"] == [5, 50, 95]
+    assert set(data["results"][0]["band_rms"]["Fx"]) == {"nominal", "p5", "p50", "p95"}
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"parameters": {}}')
+    out2 = tmp_path / "out2"
+    assert main(["hexapod2", "--sources", str(sources), "--uncertainty", str(bad),
+                 "--out", str(out2)]) == 2
+    err = capsys.readouterr().err
+    assert "covariance" in err and len(err.strip().splitlines()) == 1
+    assert not out2.exists() or not any(out2.iterdir())
+
+
+def test_a_parameter_the_model_does_not_have_is_refused(sources):
+    data = correlation(10.0)
+    data["covariance"]["names"] = ["link9.k", "payload.mass"]
+    data["parameters"]["link9.k"] = data["parameters"].pop("strut.k")
+    with pytest.raises(ModelError, match="link9.k"):
+        budget_uncertainty("hexapod2", sources, data, samples=2)
