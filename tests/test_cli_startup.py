@@ -19,7 +19,7 @@ import pytest
 from hexlin.symbolic import cache
 
 ROOT = Path(__file__).resolve().parents[1]
-PROGRAMS = ("bode", "plateau", "budget", "design")
+PROGRAMS = ("bode", "plateau", "budget", "design", "correlate")
 HEAVY = ("scipy", "sympy", "matplotlib")
 ANSWERS = (["--help"], ["--version"], ["--list-examples"], ["--no-such-option"])
 
@@ -50,7 +50,7 @@ def test_the_check_sees_a_heavy_import(tmp_path):
     assert "scipy" in names
 
 
-@pytest.mark.parametrize("package", ["budget", "design"])
+@pytest.mark.parametrize("package", ["budget", "design", "correlate"])
 def test_analysis_packages_are_lazy_and_their_names_resolve(package, tmp_path):
     code = (f"import sys, hexlin.{package} as p; "
             f"print(','.join(m for m in {HEAVY!r} if m in sys.modules)); "

@@ -41,7 +41,8 @@ _LAZY = {
 }
 
 #: Submodules reachable as attributes (``hexlin.budget.spectra``), loaded on first use.
-_SUBMODULES = ("core", "defaults", "plot", "requirement", "results", "sources", "spectra")
+_SUBMODULES = ("core", "defaults", "plot", "requirement", "results", "sources", "spectra",
+               "uncertainty")
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .core import OnStructure, analyse, budget, frequency_grid
