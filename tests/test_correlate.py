@@ -195,6 +195,9 @@ def test_bad_measured_input_is_one_line_naming_it(tmp_path):
     with pytest.raises(ModelError) as e:
         update("hexapod2", fr, ["strut.k"], band_hz=(20, 50))
     assert "20-50 Hz" in _one_line(e)
+    with pytest.raises(ModelError) as e:
+        update("hexapod2", FrequencyResponse(-fr.frequency_hz, fr.H), ["strut.k"])
+    assert "frequency_hz" in _one_line(e) and "> 0" in _one_line(e)
     H = fr.H.copy()
     H[3, 2, 2] = np.nan
     with pytest.raises(ModelError) as e:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..conventions import resolve_signals, transfer_unit
+from ..conventions import check_frequencies, resolve_signals, transfer_unit
 from ..engines.base import FrequencyResponse
 from ..errors import ModelError, shown
 
@@ -56,7 +56,11 @@ def check_measured(measured: FrequencyResponse, n_links: int, band_hz=None,
                 raise ModelError(f"{where}: {shown(name)} is not an {kind} signal of the "
                                  f"model (hexlin's signal names, e.g. payload_Fz, base_Fz, "
                                  f"base_z, payload_z)") from None
+    f = check_frequencies(measured.frequency_hz, f"{where}: frequency_hz")
     H = np.asarray(measured.H)
+    if H.shape != (len(f), len(measured.outputs), len(measured.inputs)):
+        raise ModelError(f"{where}: H has shape {H.shape}, expected (n_f, n_out, n_in) = "
+                         f"{(len(f), len(measured.outputs), len(measured.inputs))}")
     if not np.all(np.isfinite(H)):
         k, i, j = np.argwhere(~np.isfinite(H))[0]
         raise ModelError(f"{where}: H {measured.outputs[i]} / {measured.inputs[j]} is "
@@ -64,7 +68,6 @@ def check_measured(measured: FrequencyResponse, n_links: int, band_hz=None,
     coherence = measured.coherence
     if coherence is not None and not np.all(np.isfinite(coherence)):
         raise ModelError(f"{where}: coherence has non-finite values (must lie in [0, 1])")
-    f = measured.frequency_hz
     if band_hz is None:
         return measured
     lo, hi = band_hz
