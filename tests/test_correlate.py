@@ -83,7 +83,19 @@ def test_model_against_its_own_frfs_gives_mac_1_and_no_frequency_error():
         assert abs(p["mac"] - 1) < 1e-6 and abs(p["frequency_error"]) < 1e-6
 
 
-def test_identification_on_one_entry_and_a_wrong_model_lowers_the_mac():
+def test_correlate_without_parameters_on_the_models_own_frfs():
+    """correlate() with nothing to update: no error, MAC 1, the contract's keys."""
+    from hexlin.correlate import correlate
+
+    fr = linearize(hexlin.preset("hexapod2")).transfer_matrix(np.geomspace(1, 10, 120))
+    data = correlate("hexapod2", fr).to_dict()
+    assert data["frf_error_db"] == {"before": 0.0, "after": 0.0}
+    assert data["parameters"] == {} and data["unidentifiable"] == []
+    assert all(abs(m["mac"] - 1) < 1e-6 and abs(m["frequency_error"]) < 1e-6
+               for m in data["modes"])
+
+
+def test_a_modified_article_lowers_the_mac_and_shifts_the_frequencies():
     """A modified model's modes pair with the test's by MAC < 1 and a frequency error."""
     base = design_base("hexapod2")
     test = linearize(build(base, {"link1.k": 7000.0})).transfer_matrix(np.geomspace(1, 10, 200))

@@ -20,7 +20,7 @@ from ..engines import linearize
 from ..engines.base import FrequencyResponse
 from .measured import load_measured, used_points
 from .modal import identify_modes, mac_matrix, model_modes, pair_modes
-from .updating import UpdateResult, as_base, predict, update
+from .updating import UpdateResult, as_base, frf_error_db, predict, update
 
 
 @dataclasses.dataclass(frozen=True)
@@ -188,9 +188,8 @@ def correlate(model, measured, parameters=(), *, band_hz=None, **options) -> Cor
     if result is None:
         masks = [used_points(t, options.get("noise_floor", 1e-3),
                              options.get("min_coherence", 0.8)) for t in tests]
-        diff = np.concatenate([np.abs(20 * np.log10(np.abs(t.H) / np.abs(b.H)))[m]
-                               for t, b, m in zip(tests, before, masks)])
-        error = {"before": float(np.median(diff)), "after": float(np.median(diff))}
+        e0 = frf_error_db(tests, masks, [b.H[None] for b in before])
+        error = {"before": e0, "after": e0}
     start_model = linearize(base.manipulator) if names else None
     pairs_after, macs = _pairs(linearize(updated), tests)
     pairs_before = _pairs(start_model, tests)[0] if names else pairs_after

@@ -240,7 +240,21 @@ def _residuals(tests, masks, predicted):
     return np.concatenate(parts, axis=1)
 
 
-def _db_error(tests, masks, predicted) -> float:
+def frf_error_db(tests, masks, predicted) -> float:
+    """Median absolute dB difference of test and model over the points used.
+
+    Parameters
+    ----------
+    tests : sequence of FrequencyResponse
+    masks : sequence of ndarray of bool
+        The points used (:func:`hexlin.correlate.measured.used_points`).
+    predicted : sequence of ndarray, shape (N, n_f, n_out, n_in)
+        The model's responses (the first design is compared).
+
+    Returns
+    -------
+    float
+    """
     diff = [np.abs(20 * np.log10(np.abs(t.H) / np.abs(Y[0])))[m]
             for t, m, Y in zip(tests, masks, predicted)]
     return float(np.median(np.concatenate(diff)))
@@ -403,8 +417,8 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
                 f"the combination {c}" for c in combinations) + " (relative changes); held "
             f"at the start, not fitted: {', '.join(unidentifiable)}"), stacklevel=2)
     updated = theta * scale
-    before = _db_error(tests, masks, predict(base, names, start[None], tests))
-    after = _db_error(tests, masks, predict(base, names, updated[None], tests))
+    before = frf_error_db(tests, masks, predict(base, names, start[None], tests))
+    after = frf_error_db(tests, masks, predict(base, names, updated[None], tests))
     return UpdateResult(
         names=tuple(names), initial=start, updated=updated, std=std, covariance=cov,
         unidentifiable=unidentifiable, combinations=tuple(combinations),
@@ -413,4 +427,5 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
         masks=tuple(masks), nfev=int(solution.nfev))
 
 
-__all__ = ["RCOND", "STEP", "UpdateResult", "as_base", "parameter_value", "predict", "update"]
+__all__ = ["RCOND", "STEP", "UpdateResult", "as_base", "frf_error_db", "parameter_value",
+           "predict", "update"]
