@@ -100,7 +100,7 @@ def parameter_value(base: DesignBase, name: str) -> float:
         return float(m.payload.inertia[i, i])
     if name == "payload.cm_offset":
         return 0.0
-    if group == "hexapod":
+    if group == "hexapod" and key in base.hexapod:
         return float(base.hexapod[key])
     if group == "joint" and base.joint and key in base.joint:
         return float(base.joint[key])
@@ -414,8 +414,8 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
     if unidentifiable:
         warnings.warn(ModelWarning(
             "parameters: the tests do not determine " + "; ".join(
-                f"the combination {c}" for c in combinations) + " (relative changes); held "
-            f"at the start, not fitted: {', '.join(unidentifiable)}"), stacklevel=2)
+                f"the combination {c}" for c in combinations) + " (relative changes); "
+            f"reported without a std: {', '.join(unidentifiable)}"), stacklevel=2)
     updated = theta * scale
     before = frf_error_db(tests, masks, predict(base, names, start[None], tests))
     after = frf_error_db(tests, masks, predict(base, names, updated[None], tests))
