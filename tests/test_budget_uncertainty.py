@@ -86,3 +86,57 @@ def test_a_parameter_the_model_does_not_have_is_refused(sources):
     data["parameters"]["link9.k"] = data["parameters"].pop("strut.k")
     with pytest.raises(ModelError, match="link9.k"):
         budget_uncertainty("hexapod2", sources, data, samples=2)
+
+
+def test_batched_samples_give_the_per_sample_percentiles(sources):
+    """The samples' models through the batched engine (one assemble, responses solved for
+    blocks of samples) against one linearize per sample: the same band RMS percentiles
+    (1e-9 relative) and worst margins, for both boundary conditions."""
+    from hexlin.budget.uncertainty import sample_models
+    from hexlin.design.batch import DesignModel
+
+    data = correlation(250.0, 0.4, -0.3)
+    data["parameters"]["link3.c"] = {"initial": 7.2, "updated": 7.2, "std": 0.5}
+    data["covariance"] = {"names": ["strut.k", "payload.mass", "link3.c"],
+                          "matrix": [[250.0 ** 2, -30.0, 0.0], [-30.0, 0.16, 0.0],
+                                     [0.0, 0.0, 0.25]]}
+    requirement = {"band_rms": {"Fz": 1e-3, "Mx": 1e-4}}
+    options = dict(samples=5, seed=4, band_hz=(1, 100), points=80, bc="both",
+                   requirement=requirement)
+    batched = budget_uncertainty("hexapod2", sources, data, **options)
+    serial = budget_uncertainty("hexapod2", sources, data, batched=False, **options)
+    models = sample_models(design_base("hexapod2"), ["strut.k", "payload.mass", "link3.c"],
+                           batched.values, "both")
+    assert len(models) == 10 and all(isinstance(m, DesignModel) for m in models)
+    a, b = batched.to_dict()["results"], serial.to_dict()["results"]
+    assert [r["label"] for r in a] == [r["label"] for r in b] and len(a) == 2
+    for ra, rb in zip(a, b):
+        largest = max(s["nominal"] for s in rb["band_rms"].values())
+        for axis, s in rb["band_rms"].items():
+            for key, value in s.items():
+                # round-off axes of the symmetric design: against a floor of the largest
+                assert abs(ra["band_rms"][axis][key] - value) <= \
+                    1e-9 * abs(value) + 1e-12 * largest, (axis, key)
+        for axis, s in rb["worst_margin_db"].items():
+            for key, value in s.items():
+                assert ra["worst_margin_db"][axis][key] == pytest.approx(value, abs=1e-9)
+
+
+def test_batched_design_model_is_the_linear_model():
+    """DesignModel's H, state space and modes against linearize of the same design."""
+    from hexlin.design.batch import design_models
+    from hexlin.engines import linearize
+
+    base = design_base("hexapod2")
+    params = {"link2.k": np.array([5200.0, 4800.0]), "payload.Izz": np.array([1.1, 0.9])}
+    f = np.geomspace(0.5, 500, 40)
+    for i, model in enumerate(design_models(base, params)):
+        exact = linearize(build(base, {k: v[i] for k, v in params.items()}))
+        H, H0 = model.transfer_matrix(f), exact.transfer_matrix(f)
+        assert H.inputs == H0.inputs and H.outputs == H0.outputs
+        floor = 1e-12 * np.abs(H0.H).max()
+        assert np.all(np.abs(H.H - H0.H) <= 1e-9 * np.abs(H0.H) + floor)
+        for x, y in zip(model.state_space_matrices(), exact.state_space_matrices()):
+            assert np.allclose(x, y, rtol=1e-10, atol=1e-12 * np.abs(y).max())
+        assert np.allclose(model.modes().frequencies_hz, exact.modes().frequencies_hz,
+                           rtol=1e-10, atol=0)

@@ -77,7 +77,9 @@ def _variants(models, bc):
     for m in models:
         if isinstance(m, (str, os.PathLike)):
             m = load_model(m)
-        if isinstance(m, LinearModel):
+        # a LinearModel, or a design of the batched engine with its interface
+        # (hexlin.design.batch.DesignModel): already linearised
+        if isinstance(m, LinearModel) or hasattr(m, "state_space_matrices"):
             if bc != "model":
                 raise ModelError("bc: a LinearModel is already linearised; pass the "
                                  "Manipulator to change its boundary condition, or bc='model'")

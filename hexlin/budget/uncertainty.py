@@ -9,6 +9,13 @@ design parameters' mapping of :func:`hexlin.design.batch.build`), and the budget
 every sample is computed with the same sources, band and requirement. Each band RMS
 and worst margin is reported as its 5th, 50th and 95th percentiles beside the nominal
 value (the budget of the model itself).
+
+The samples' models come from the batched engine (:func:`sample_models`: one
+:func:`hexlin.design.batch.assemble` of all samples, frequency responses solved for
+blocks of samples at once) wherever the budget's plant is the default one, payload
+wrench to base wrench on rigid ground, with ideal joints; one ``linearize`` per sample
+is kept for a budget on a structure (the coupling needs each full model) and for
+compliant joints or ``joint.*`` parameters (the compliant engine).
 """
 
 from __future__ import annotations
@@ -216,7 +223,7 @@ class UncertainBudget:
 
 
 def budget_uncertainty(model, sources, correlation, samples: int = 100, seed: int = 0,
-                       nominal=None, **options) -> UncertainBudget:
+                       nominal=None, batched: bool = True, **options) -> UncertainBudget:
     """The budget of ``model`` with percentiles over the updated parameters' uncertainty.
 
     Parameters
@@ -233,6 +240,13 @@ def budget_uncertainty(model, sources, correlation, samples: int = 100, seed: in
         Of the random generator.
     nominal : Budget, optional
         The budget of the model, if already computed with the same options.
+    batched : bool
+        Evaluate the samples' models through the batched engine
+        (:func:`sample_models`) where it serves: ideal joints, no ``joint.*``
+        parameter, rigid ground. On a structure (``base``), with compliant joints or
+        ``joint.*`` parameters every sample is one ``linearize`` (the coupling and the
+        compliant engine need the full model); False forces that path (the same
+        numbers to round-off).
     **options
         Passed to :func:`hexlin.budget.budget` (``requirement``, ``band_hz``, ``bc``,
         ``points``, ...).
@@ -250,11 +264,50 @@ def budget_uncertainty(model, sources, correlation, samples: int = 100, seed: in
     X = sample_parameters(mean, cov, samples, seed)
     if nominal is None:
         nominal = budget(base.manipulator, sources, **options)
-    results = budget([build(base, dict(zip(names, x))) for x in X], sources,
-                     **options).results
+    if batched and _batchable(base, names, options):
+        models = sample_models(base, names, X, options.get("bc", "model"))
+        options = dict(options, bc="model")
+    else:
+        models = [build(base, dict(zip(names, x))) for x in X]
+    results = budget(models, sources, **options).results
     n = len(nominal.results)
     sampled = [results[i * n:(i + 1) * n] for i in range(len(X))]
     return UncertainBudget(nominal, sampled, names, X, seed)
+
+
+def _batchable(base, names, options) -> bool:
+    """Whether the batched engine serves the budget of these samples (see
+    :func:`budget_uncertainty`)."""
+    return (options.get("base") is None and not base.manipulator.has_compliant_joints
+            and not any(n.startswith("joint.") for n in names))
+
+
+def sample_models(base, names, X, bc: str = "model") -> list:
+    """The budget's models of the samples through the batched engine, in the order
+    ``budget(models, bc=bc)`` of the samples' Manipulators would analyse them (per
+    sample, its boundary-condition variants).
+
+    Parameters
+    ----------
+    base : DesignBase
+        The model the samples vary (ideal joints).
+    names : sequence of str
+        Parameter names, the columns of ``X``.
+    X : ndarray, shape (N, p)
+        The samples.
+    bc : str
+        The budget's ``bc`` choice (``model``, ``both``, ``pin-slider``, ``pin-pin``).
+
+    Returns
+    -------
+    list of hexlin.design.batch.DesignModel
+    """
+    from ..design.batch import design_models
+
+    params = {n: X[:, k] for k, n in enumerate(names)}
+    per_variant = [design_models(dataclasses.replace(base, manipulator=variant), params)
+                   for variant in base.manipulator.bc_variants(bc, "bc")]
+    return [models[i] for i in range(len(X)) for models in per_variant]
 
 
 def uncertainty_writers(args, nominal, out) -> list:
@@ -291,4 +344,4 @@ def uncertainty_writers(args, nominal, out) -> list:
 
 
 __all__ = ["PERCENTILES", "UncertainBudget", "budget_uncertainty", "read_correlation",
-           "sample_parameters", "uncertainty_writers"]
+           "sample_models", "sample_parameters", "uncertainty_writers"]

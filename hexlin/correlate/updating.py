@@ -34,8 +34,8 @@ import numpy as np
 
 from ..conventions import group_signals
 from ..description.model import Manipulator
-from ..design.batch import (DesignBase, assemble, build, check_parameter_names, design_base,
-                            link_parameter)
+from ..design.batch import (DesignBase, assemble, batch_response, build, check_parameter_names,
+                            design_base, link_parameter)
 from ..engines import linearize
 from ..engines.base import LinearModel
 from ..errors import ModelError, ModelWarning, shown
@@ -144,19 +144,13 @@ def predict(base: DesignBase, names, X, tests) -> list:
             linearize(build(base, row))  # the exact message of the bad design
             raise ModelError(f"parameters: no valid model at {row}")
         coords = list(arrays["coordinates"])
-        M, C, K = (arrays[k][:, None] for k in ("M", "C", "K"))
         solved = {}  # tests on one grid share the solve and the base wrench
         out = []
         for t in tests:
             key = (np.asarray(t.frequency_hz).tobytes(), t.inputs)
             if key not in solved:
-                s = 2j * np.pi * np.asarray(t.frequency_hz)[None, :, None, None]
-                cols = [_PAYLOAD_INPUTS.index(i) for i in t.inputs]
-                B = arrays["B"][:, None][..., cols].astype(complex)
-                Q = np.linalg.solve(s * s * M + s * C + K, B)       # (N, n_f, n, n_in)
-                W = (arrays["Wq"][:, None] + s * arrays["Wv"][:, None]
-                     + s * s * arrays["Wa"][:, None])
-                solved[key] = Q, W @ Q
+                solved[key] = batch_response(arrays, t.frequency_hz,
+                                             [_PAYLOAD_INPUTS.index(i) for i in t.inputs])
             Q, base_wrench = solved[key]
             Y = np.zeros(Q.shape[:2] + (len(t.outputs), len(t.inputs)), complex)
             for r, name in enumerate(t.outputs):

@@ -26,9 +26,9 @@ import numpy as np
 from ..errors import ModelError
 from ..description.geometry import PRESETS, TABLE3, hexapod_links, preset
 from ..description.toml import load_model, model_from_dict, read_toml
-from ..engines.base import LinearModel
+from ..engines.base import FrequencyResponse, LinearModel, first_order, undamped_modes
 from ..symbolic import codegen
-from ..conventions import BOUNDARY_CONDITIONS, MOTIONS
+from ..conventions import BOUNDARY_CONDITIONS, MOTIONS, check_frequencies, group_signals
 from ..description.model import (STRUT_FIELDS, Manipulator, Payload,
                           Strut, joint_from_dict)
 
@@ -547,6 +547,155 @@ def modes_hf(M, K, B, Wa):
     return freq, limit
 
 
+def batch_response(arrays, frequency_hz, columns=None):
+    """Payload motion and base wrench per unit payload wrench of every design of a batch.
+
+    ``Q = (s^2 M + s C + K)^-1 B`` and ``W(s) Q`` with ``W(s) = Wq + s Wv + s^2 Wa``,
+    one batched solve over designs and frequencies.
+
+    Parameters
+    ----------
+    arrays : dict
+        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
+    frequency_hz : array_like, shape (n_f,)
+    columns : sequence of int, optional
+        Payload wrench components (inputs) to keep, 0-5; default all six.
+
+    Returns
+    -------
+    Q : ndarray, shape (N, n_f, n, m), complex
+        Payload coordinates per unit input.
+    base_wrench : ndarray, shape (N, n_f, 6, m), complex
+        Base force and moment about G per unit input.
+    """
+    s = 2j * np.pi * np.asarray(frequency_hz, float)[None, :, None, None]
+    B = arrays["B"] if columns is None else arrays["B"][..., list(columns)]
+    M, C, K = (arrays[k][:, None] for k in ("M", "C", "K"))
+    Q = np.linalg.solve(s * s * M + s * C + K, B[:, None].astype(complex))
+    W = arrays["Wq"][:, None] + s * arrays["Wv"][:, None] + s * s * arrays["Wa"][:, None]
+    return Q, W @ Q
+
+
+class DesignModel:
+    """One design of a batch with the interface the budget reads of a
+    :class:`~hexlin.engines.base.LinearModel` on its default plant (payload wrench to
+    base wrench): ``manipulator``, ``transfer_matrix``, ``state_space_matrices``,
+    ``modes``.
+
+    Made by :func:`design_models`; the frequency responses are computed for a block of
+    designs at once (:func:`batch_response`) the first time one of them is asked for a
+    grid, so analysing the designs in order solves each block once per grid.
+    """
+
+    def __init__(self, batch, index: int, manipulator: Manipulator):
+        self._batch = batch
+        self._index = index
+        self.manipulator = manipulator
+        self.coordinates = tuple(batch.arrays["coordinates"])
+
+    def _array(self, key):
+        return self._batch.arrays[key][self._index]
+
+    def transfer_matrix(self, frequency_hz) -> FrequencyResponse:
+        """H(f) from the payload wrench to the base wrench (the default plant).
+
+        Parameters
+        ----------
+        frequency_hz : array_like
+            Frequencies (Hz), > 0.
+
+        Returns
+        -------
+        FrequencyResponse
+        """
+        f = check_frequencies(frequency_hz)
+        H = self._batch.response(f, self._index)
+        if not np.all(np.isfinite(H)):
+            raise ModelError("H: non-finite values: the model's values overflow double "
+                             "precision at these frequencies; check it for extreme values")
+        return FrequencyResponse(frequency_hz=f, H=H, label=self.manipulator.name,
+                                 inputs=group_signals("payload_wrench", 0, "input"),
+                                 outputs=group_signals("base_wrench", 0))
+
+    def state_space_matrices(self) -> tuple:
+        """``(A, B, C, D)`` of the default plant (:func:`hexlin.engines.base.first_order`).
+
+        Returns
+        -------
+        tuple of ndarray
+        """
+        return first_order(*(self._array(k) for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa")))
+
+    def modes(self):
+        """Undamped natural frequencies and mode shapes.
+
+        Returns
+        -------
+        Modes
+        """
+        return undamped_modes(self._array("M"), self._array("K"), self.coordinates,
+                              self.manipulator.length_scale, self.manipulator.name)
+
+
+class _Batch:
+    """The arrays of a batch and the frequency responses of its current block."""
+
+    #: Designs whose responses are solved together (bounds the memory of a 2000-point
+    #: grid to some 20 MB per array).
+    BLOCK = 16
+
+    def __init__(self, arrays):
+        self.arrays = arrays
+        self.cache = {}
+
+    def response(self, f, index):
+        block = index // self.BLOCK
+        key = (f.tobytes(), block)
+        if key not in self.cache:
+            self.cache = {k: v for k, v in self.cache.items() if k[1] == block}
+            rows = slice(block * self.BLOCK, (block + 1) * self.BLOCK)
+            part = {k: self.arrays[k][rows] for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa")}
+            self.cache[key] = batch_response(part, f)[1]
+        return self.cache[key][index - block * self.BLOCK]
+
+
+def design_models(base: DesignBase, params: Mapping) -> list:
+    """Models of N designs through the batched engine, for the budget's default plant.
+
+    The designs are assembled together (:func:`assemble`); each comes back as a
+    :class:`DesignModel`, whose frequency responses are solved for blocks of designs at
+    once. A design the vectorised checks flag, or one with a payload motion no strut
+    resists, comes back as ``hexlin.linearize`` of it (which raises hexlin's exact
+    message for a model that cannot be built).
+
+    Parameters
+    ----------
+    base : DesignBase
+        The starting model, with ideal joints.
+    params : mapping
+        Parameter name -> array of length N (no ``joint.*``: compliant joints take the
+        exact path of ``linearize``).
+
+    Returns
+    -------
+    list of DesignModel or LinearModel
+    """
+    from ..engines import linearize
+
+    if base.manipulator.has_compliant_joints or any(k.startswith("joint.") for k in params):
+        raise ModelError("design_models: the batched engine has ideal joints only; "
+                         "linearize the designs one by one")
+    arrays = assemble(base, params)
+    N = len(arrays["bad"])
+    bad = arrays["bad"] | unconstrained(arrays["K"], arrays["coordinates"], arrays["length"])
+    batch = _Batch(arrays)
+    out = []
+    for i in range(N):
+        manipulator = build(base, {k: np.asarray(v)[i] for k, v in params.items()})
+        out.append(linearize(manipulator) if bad[i] else DesignModel(batch, i, manipulator))
+    return out
+
+
 def linear_model_arrays(model: LinearModel):
     """The arrays of one LinearModel in the layout of :func:`assemble` (N = 1).
 
@@ -562,5 +711,6 @@ def linear_model_arrays(model: LinearModel):
                 Wq=model.Wq[None], Wv=model.Wv[None], Wa=model.Wa[None])
 
 
-__all__ = ["LINK_FIELDS", "PARAMETERS", "DesignBase", "assemble", "build", "check_parameter_names",
-           "design_base", "linear_model_arrays", "link_parameter", "modes_hf", "unconstrained"]
+__all__ = ["LINK_FIELDS", "PARAMETERS", "DesignBase", "DesignModel", "assemble",
+           "batch_response", "build", "check_parameter_names", "design_base", "design_models",
+           "linear_model_arrays", "link_parameter", "modes_hf", "unconstrained"]

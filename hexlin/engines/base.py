@@ -1092,28 +1092,51 @@ class LinearModel:
         -------
         Modes
         """
-        try:
-            w2, shapes = scipy.linalg.eigh(self.K, self.M)
-        except (np.linalg.LinAlgError, ValueError) as error:
-            raise ModelError(f"modes: the generalised eigenproblem (K, M) failed ({error})"
-                             ) from None
-        w2 = np.clip(w2, 0.0, None)
-        scale = np.array([1.0 if c in ("x", "y", "z") else self.manipulator.length_scale
-                          for c in self.coordinates])
-        shapes = canonical_basis(w2, shapes, scale)
-        full = np.zeros((len(MOTIONS), self.n))
-        full[[MOTIONS.index(c) for c in self.coordinates]] = shapes
-        full = normalise_modes(full)
-        energy = np.zeros((len(MOTIONS), self.n))
-        energy[[MOTIONS.index(c) for c in self.coordinates]] = (
-            np.diag(self.M)[:, None] * shapes ** 2)
-        return Modes(frequencies_hz=np.sqrt(w2) / (2 * np.pi), shapes=full,
-                     label=self.manipulator.name,
-                     energy=energy / energy.sum(axis=0, keepdims=True))
+        return undamped_modes(self.M, self.K, self.coordinates,
+                              self.manipulator.length_scale, self.manipulator.name)
 
     def natural_frequencies(self) -> np.ndarray:
         """Sorted undamped natural frequencies (Hz)."""
         return self.modes().frequencies_hz
+
+
+def undamped_modes(M, K, coordinates, length_scale: float, label: str = "") -> Modes:
+    """Undamped natural frequencies and mode shapes of ``K v = w^2 M v``.
+
+    Parameters
+    ----------
+    M, K : ndarray, shape (n, n)
+        Mass and stiffness matrices over ``coordinates``.
+    coordinates : sequence of str
+        The free payload motions (the order of ``q``).
+    length_scale : float
+        Rotation scale (m) that makes rotations and translations comparable when a
+        repeated mode's basis is chosen (:func:`canonical_basis`).
+    label : str
+        The modes' label (the model's name).
+
+    Returns
+    -------
+    Modes
+    """
+    try:
+        w2, shapes = scipy.linalg.eigh(K, M)
+    except (np.linalg.LinAlgError, ValueError) as error:
+        raise ModelError(f"modes: the generalised eigenproblem (K, M) failed ({error})"
+                         ) from None
+    w2 = np.clip(w2, 0.0, None)
+    scale = np.array([1.0 if c in ("x", "y", "z") else length_scale
+                      for c in coordinates])
+    shapes = canonical_basis(w2, shapes, scale)
+    full = np.zeros((len(MOTIONS), len(coordinates)))
+    full[[MOTIONS.index(c) for c in coordinates]] = shapes
+    full = normalise_modes(full)
+    energy = np.zeros((len(MOTIONS), len(coordinates)))
+    energy[[MOTIONS.index(c) for c in coordinates]] = (
+        np.diag(M)[:, None] * shapes ** 2)
+    return Modes(frequencies_hz=np.sqrt(w2) / (2 * np.pi), shapes=full,
+                 label=label,
+                 energy=energy / energy.sum(axis=0, keepdims=True))
 
 
 def _describe(vector: np.ndarray, coordinates) -> str:
