@@ -240,3 +240,67 @@ def test_uff58_measured_set_reads_by_its_id1_names(tmp_path):
     back, = load_measured([fr.save(tmp_path / "shaker.uff")], 6)
     assert back.inputs == ("base_z",) and back.outputs == ("payload_z", "base_Fz")
     assert np.allclose(back.H, fr.H, rtol=1e-11, atol=0)  # UFF: 13 digits
+
+
+def test_recovery_with_mode_residuals_still_within_3_std(built):
+    """Item 3 with ``modes=True``: the paired modes' frequency errors beside the FRFs;
+    every parameter still within 3 std of the truth, and the updated model's paired
+    frequencies within 3 of their std of the identified ones."""
+    from hexlin.correlate.updating import DEFAULT_FREQUENCY_STD
+
+    f = np.geomspace(0.5, 30, 60)
+    result = update("hexapod2", measured_set(built, f, SIGMA, 0), list(TRUTH), modes=True)
+    assert result.unidentifiable == ()
+    z = (result.updated - np.array(list(TRUTH.values()))) / result.std
+    assert np.all(np.abs(z) < 3), dict(zip(TRUTH, z))
+    assert abs(result.residual_scale / SIGMA - 1) < 0.05
+    assert len(result.mode_residuals) >= 1
+    for m in result.mode_residuals:
+        assert m["mac"] >= 0.9 and m["frequency_std"] == DEFAULT_FREQUENCY_STD
+        assert abs(m["updated_hz"] / m["measured_hz"] - 1) < 3 * DEFAULT_FREQUENCY_STD
+
+
+def test_the_paired_frequencies_alone_pin_the_stiffness():
+    """``frf=False``: k from the identified natural frequencies only. Noiseless, k to
+    1e-6; with 1 % FRF noise within 3 std; the std is that of ``f ~ sqrt(k)`` (|pole|
+    of a damped oscillator is sqrt(k/m) whatever its damping): ``2 k std_f / sqrt(n)``
+    over n paired modes."""
+    built = linearize(build(design_base("hexapod2"), {"strut.k": 5600.0}))
+    f = np.geomspace(0.5, 30, 60)
+    exact = update("hexapod2", measured_set(built, f, 0.0, 1), ["strut.k"], modes=True,
+                   frf=False)
+    assert abs(exact.updated[0] / 5600 - 1) < 1e-6
+    n = len(exact.mode_residuals)
+    assert n >= 3  # the axial, rz and two repeated modes of the symmetric design
+    assert exact.std[0] == pytest.approx(2 * 5600 * 1e-3 / np.sqrt(n), rel=2e-2)
+    noisy = update("hexapod2", measured_set(built, f, SIGMA, 2), ["strut.k"], modes=2e-3,
+                   frf=False)
+    assert abs(noisy.updated[0] - 5600) < 3 * noisy.std[0]
+    m = len(noisy.mode_residuals)
+    assert noisy.std[0] == pytest.approx(2 * 5600 * 2e-3 / np.sqrt(m), rel=2e-2)
+
+
+def test_model_poles_batched_equal_the_exact_models():
+    """The batched poles the mode residuals use against each design's exact model."""
+    from hexlin.correlate.updating import model_poles
+    from hexlin.engines.base import first_order
+
+    base = design_base("hexapod2")
+    names = ["link2.k", "strut.c", "payload.Izz"]
+    X = np.array([[5100.0, 7.0, 1.3], [4700.0, 9.0, 0.9]])
+    hz = model_poles(base, names, X)
+    for x, row in zip(X, hz):
+        m = linearize(build(base, dict(zip(names, x))))
+        poles = np.linalg.eigvals(first_order(m.M, m.C, m.K, m.B, m.Wq, m.Wv, m.Wa)[0])
+        exact = np.sort(np.abs(poles[poles.imag > 0])) / (2 * np.pi)
+        assert np.allclose(row, exact, rtol=1e-10, atol=0)
+
+
+@pytest.mark.parametrize("options, field", [
+    ({"modes": "yes"}, "modes"), ({"modes": 2.0}, "modes"), ({"modes": -1e-3}, "modes"),
+    ({"frf": False}, "frf"), ({"frf": 0}, "frf")])
+def test_bad_mode_options_are_one_line(options, field):
+    fr = linearize(hexlin.preset("hexapod2")).transfer_matrix(np.geomspace(1, 10, 20))
+    with pytest.raises(ModelError) as e:
+        update("hexapod2", fr, ["strut.k"], **options)
+    assert _one_line(e).startswith(field)

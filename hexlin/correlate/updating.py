@@ -17,6 +17,19 @@ together: by the batched engine (:func:`hexlin.design.batch.assemble`) when ever
 measured input is a payload force or torque and every output a base force or moment
 or a payload motion, otherwise one exact model per design.
 
+Optionally (``modes=True`` or a relative standard deviation) the paired modes add one
+residual each: the modes identified from each test (:func:`hexlin.correlate.modal.
+identify_modes`) are paired with the starting model's by MAC (:func:`~hexlin.correlate.
+modal.pair_modes`; pairs with a MAC of at least :data:`MODE_MIN_MAC`), and the residual
+is the relative frequency error ``(f_model / f_test - 1) / std_f``, ``f_model`` the
+``|pole| / 2 pi`` of the design's paired poles (the same poles, followed in the order of
+``|pole|``; a repeated mode by their mean). ``std_f`` is the identified frequencies'
+relative standard deviation, default :data:`DEFAULT_FREQUENCY_STD`. The FRF residuals
+are then whitened by their scale ``s`` (estimated from them and refined once at the
+solution), so that both kinds count by their noise, and the covariance is ``(J_w^T
+J_w)^-1`` of the whitened Jacobian. ``frf=False`` fits the paired modes alone (the
+weights are then taken as known: no scale factor).
+
 Parameters the tests cannot identify are found from the singular values of the scaled
 Jacobian: a direction whose singular value is below ``rcond`` times the largest is not
 determined. Its parameters are named in a :class:`~hexlin.errors.ModelWarning` with the
@@ -37,15 +50,24 @@ from ..description.model import Manipulator
 from ..design.batch import (DesignBase, assemble, batch_response, build, check_parameter_names,
                             design_base, link_parameter)
 from ..engines import linearize
-from ..engines.base import LinearModel
+from ..engines.base import LinearModel, first_order
 from ..errors import ModelError, ModelWarning, shown
 from .measured import DEFAULT_MIN_COHERENCE, DEFAULT_NOISE_FLOOR, load_measured, used_points
+from .modal import identify_modes, model_modes, pair_modes
 
 #: Relative step of the central differences in the scaled parameters.
 STEP = 1e-4
 #: Singular values of the scaled Jacobian below this fraction of the largest are
 #: directions the tests do not determine.
 RCOND = 1e-6
+
+#: Relative standard deviation of an identified natural frequency when ``modes=True``:
+#: 0.1 %, some five times the scatter of the frequencies identified from Hexapod 2's
+#: 6x6 FRFs with 1 % noise on 60 points over 0.5-30 Hz (2e-4).
+DEFAULT_FREQUENCY_STD = 1e-3
+#: Pairs of modes below this MAC give no frequency residual (a repeated mode against
+#: one of the two it splits into pairs at about 0.5).
+MODE_MIN_MAC = 0.9
 
 _PAYLOAD_INPUTS = group_signals("payload_wrench", 0, "input")
 _BASE_OUTPUTS = group_signals("base_wrench", 0)
@@ -170,6 +192,81 @@ def predict(base: DesignBase, names, X, tests) -> list:
     return out
 
 
+def model_poles(base: DesignBase, names, X) -> np.ndarray:
+    """``|pole| / 2 pi`` (Hz) of the designs ``X``, upper half plane, sorted.
+
+    Through the batched engine (one :func:`~hexlin.design.batch.assemble`, batched
+    eigenvalues of the first-order form) for ideal joints and no ``joint.*``
+    parameter, otherwise one exact model per design.
+
+    Parameters
+    ----------
+    base : DesignBase
+    names : sequence of str
+    X : array_like, shape (N, p)
+
+    Returns
+    -------
+    ndarray, shape (N, n_poles)
+    """
+    X = np.atleast_2d(np.asarray(X, float))
+    names = list(names)
+    if names and not (base.manipulator.has_compliant_joints
+                      or any(n.startswith("joint.") for n in names)):
+        arrays = assemble(base, {n: X[:, k] for k, n in enumerate(names)})
+        if arrays["bad"].any():
+            row = dict(zip(names, X[int(np.flatnonzero(arrays["bad"])[0])]))
+            linearize(build(base, row))  # the exact message of the bad design
+            raise ModelError(f"parameters: no valid model at {row}")
+        M, C, K = arrays["M"], arrays["C"], arrays["K"]
+        n = M.shape[1]
+        MK = np.linalg.solve(M, np.concatenate([K, C], axis=2))
+        A = np.zeros((len(X), 2 * n, 2 * n))
+        A[:, :n, n:] = np.eye(n)
+        A[:, n:] = -MK
+        poles = np.linalg.eigvals(A)
+    else:
+        poles = np.array([np.linalg.eigvals(first_order(
+            m.M, m.C, m.K, m.B, m.Wq, m.Wv, m.Wa)[0]) for m in (
+            linearize(build(base, dict(zip(names, x)))) for x in X)])
+    hz = np.sort(np.where(poles.imag > 0, np.abs(poles), np.inf), axis=1) / (2 * np.pi)
+    return hz[:, :int(np.isfinite(hz[0]).sum())]
+
+
+def _mode_pairs(base, names, start, tests):
+    """Per paired mode: (indices of its poles in :func:`model_poles`, its dict)."""
+    start_model = linearize(build(base, dict(zip(names, start))))
+    hz0 = model_poles(base, names, start[None])[0]
+    out = []
+    for t in tests:
+        for pair in pair_modes(model_modes(start_model, t), identify_modes(t)):
+            if pair["mac"] < MODE_MIN_MAC:
+                continue
+            index = np.argsort(np.abs(hz0 - pair["model_hz"]))[:pair["multiplicity"]]
+            out.append((np.sort(index), dict(pair, test=t.label)))
+    if not out:
+        raise ModelError(f"modes: no mode identified from the tests pairs with the model's "
+                         f"at a MAC of {MODE_MIN_MAC} or more; fit the FRFs alone "
+                         "(modes=False)")
+    return out
+
+
+def _frequency_std(modes):
+    """The identified frequencies' relative std of ``modes`` (None: no mode residuals)."""
+    if modes is None or modes is False:
+        return None
+    if modes is True:
+        return DEFAULT_FREQUENCY_STD
+    try:
+        value = float(modes)
+    except (TypeError, ValueError):
+        value = math.nan
+    if isinstance(modes, (str, bytes)) or not (math.isfinite(value) and 0 < value < 1):
+        raise ModelError(f"modes: must be True, False or the identified frequencies' "
+                         f"relative standard deviation in (0, 1), got {shown(modes)}")
+    return value
+
+
 @dataclasses.dataclass(frozen=True)
 class UpdateResult:
     """The updated parameters, their covariance and what the tests could not determine.
@@ -187,7 +284,8 @@ class UpdateResult:
     combinations : tuple of str
         Those directions, as relative changes (``+0.58 strut.k +0.58 payload.mass``).
     residual_scale : float
-        ``s``, the residuals' standard deviation (the relative noise of the tests).
+        ``s``, the FRF residuals' standard deviation (the relative noise of the tests);
+        with ``frf=False`` the mode residuals' RMS in units of their std.
     frf_error_db : dict
         ``{"before": e0, "after": e1}``: median absolute dB difference over used points.
     manipulator : Manipulator
@@ -198,6 +296,11 @@ class UpdateResult:
         The points used, per set.
     nfev : int
         Residual evaluations of the optimiser.
+    mode_residuals : tuple of dict
+        The paired modes that gave a frequency residual: ``{"test", "model_hz",
+        "measured_hz", "mac", "multiplicity", "updated_hz", "frequency_std"}``
+        (``model_hz`` the starting model's, ``updated_hz`` the updated one's); empty
+        without ``modes``.
     """
 
     names: tuple
@@ -213,6 +316,7 @@ class UpdateResult:
     measured: tuple
     masks: tuple
     nfev: int
+    mode_residuals: tuple = ()
 
     def parameters(self) -> dict:
         """``{name: {"initial", "updated", "std"}}`` (``std`` None where undetermined).
@@ -293,7 +397,7 @@ def _check_bounds(names, x0, bounds):
 def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
            noise_floor: float = DEFAULT_NOISE_FLOOR,
            min_coherence: float = DEFAULT_MIN_COHERENCE, rcond: float = RCOND,
-           max_nfev: int = 50) -> UpdateResult:
+           max_nfev: int = 50, modes=False, frf: bool = True) -> UpdateResult:
     """Fit named parameters of a model to measured FRFs (weighted least squares).
 
     Parameters
@@ -317,6 +421,12 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
         Relative singular value below which a direction is not determined.
     max_nfev : int
         Most residual evaluations of the optimiser.
+    modes : bool or float
+        Add the paired modes' relative frequency errors as residuals (see the module):
+        True with the std :data:`DEFAULT_FREQUENCY_STD`, a number in (0, 1) as the
+        identified frequencies' relative standard deviation, False (default) none.
+    frf : bool
+        Fit the FRFs (default); False fits the paired modes alone (needs ``modes``).
 
     Returns
     -------
@@ -339,6 +449,12 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
     if "bc" in names:
         raise ModelError("parameters.bc: the boundary condition is not a number; it cannot "
                          "be updated")
+    frequency_std = _frequency_std(modes)
+    if not isinstance(frf, bool):
+        raise ModelError(f"frf: must be True or False, got {shown(frf)}")
+    if not frf and frequency_std is None:
+        raise ModelError("frf: False fits the paired modes alone; give modes=True (or the "
+                         "frequencies' relative std)")
     x0 = dict(x0 or {})
     for n in x0:
         if n not in names:
@@ -349,15 +465,30 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
     lo, hi = _check_bounds(names, start, bounds)
     tests = load_measured(measured, len(base.manipulator.links), band_hz)
     masks = [used_points(t, noise_floor, min_coherence) for t in tests]
-    m_used = 2 * sum(int(mask.sum()) for mask in masks)
-    if m_used <= len(names):
+    m_used = 2 * sum(int(mask.sum()) for mask in masks) if frf else 0
+    if frf and m_used <= len(names):
         raise ModelError(f"measured: only {m_used // 2} usable points for {len(names)} "
                          "parameters (check the noise floor, coherence and band)")
+    pairs = [] if frequency_std is None else _mode_pairs(base, names, start, tests)
+    measured_hz = np.array([p["measured_hz"] for _, p in pairs])
     scale = np.where(start != 0, np.abs(start), 1.0)
     p = len(names)
+    # the FRF residuals' scale s: the mode residuals are in units of their std, the FRF
+    # ones are divided by s (1 without modes: the optimum does not depend on it)
+    sigma = [1.0]
+
+    def frf_residuals(T):
+        return _residuals(tests, masks, predict(base, names, T * scale, tests))
+
+    def mode_hz(T):
+        hz = model_poles(base, names, T * scale)
+        return np.array([hz[:, index].mean(axis=1) for index, _ in pairs]).T
 
     def residual_batch(T):
-        return _residuals(tests, masks, predict(base, names, T * scale, tests))
+        parts = [frf_residuals(T) / sigma[0]] if frf else []
+        if pairs:
+            parts.append((mode_hz(T) / measured_hz - 1) / frequency_std)
+        return np.concatenate(parts, axis=1)
 
     def jacobian(theta):
         h = STEP * np.maximum(np.abs(theta), 1.0)
@@ -365,7 +496,13 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
         R = residual_batch(T)
         return ((R[:p] - R[p:]) / (2 * h[:, None])).T
 
+    def frf_scale(theta, dof):
+        r = frf_residuals(theta[None])[0]
+        return math.sqrt(float(r @ r) / max(dof, 1))
+
     theta0 = start / scale
+    if pairs and frf:
+        sigma[0] = frf_scale(theta0, m_used - p)
     null = _null_directions(jacobian(theta0), rcond)[0]
     weight = [1.0]
 
@@ -381,6 +518,17 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
     # the penalty on null directions keeps them at the start; bounds in scaled units
     solution = least_squares(fun, theta0, jac=jac, bounds=(lo / scale, hi / scale),
                              x_scale=1.0, max_nfev=max_nfev, method="trf")
+    nfev = int(solution.nfev)
+    if pairs and frf:  # the FRF scale at the solution, and the fit once more with it
+        s_new = frf_scale(solution.x, m_used - p)
+        if abs(s_new / sigma[0] - 1) > 0.05:
+            sigma[0] = s_new
+            if null.shape[0]:
+                weight[0] = 1e3 * np.linalg.norm(jacobian(theta0), 2)
+            solution = least_squares(fun, solution.x, jac=jac,
+                                     bounds=(lo / scale, hi / scale), x_scale=1.0,
+                                     max_nfev=max_nfev, method="trf")
+            nfev += int(solution.nfev)
     theta = solution.x
     J = jacobian(theta)
     r = residual_batch(theta[None])[0]
@@ -391,8 +539,16 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
         null_all = U[:, sv > 0.3].T  # nearly the same direction twice counts once
     _, sv, Vt = np.linalg.svd(np.eye(p) - null_all.T @ null_all)
     keep = Vt[sv > 0.5]
-    dof = max(m_used - keep.shape[0], 1)
-    s2 = float(r @ r) / dof
+    if frf and not pairs:  # one scale for all residuals, estimated from them
+        dof = max(m_used - keep.shape[0], 1)
+        s2 = float(r @ r) / dof
+        residual_scale = math.sqrt(s2)
+    elif frf:  # whitened residuals: the FRF scale is in J already
+        s2 = 1.0
+        residual_scale = frf_scale(theta, m_used - keep.shape[0])
+    else:  # the modes alone, their std taken as known
+        s2 = 1.0
+        residual_scale = math.sqrt(float(r @ r) / max(len(pairs) - keep.shape[0], 1))
     JK = J @ keep.T
     cov_theta = keep.T @ np.linalg.inv(JK.T @ JK) @ keep * s2 if keep.shape[0] else \
         np.zeros((p, p))
@@ -413,13 +569,20 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
     updated = theta * scale
     before = frf_error_db(tests, masks, predict(base, names, start[None], tests))
     after = frf_error_db(tests, masks, predict(base, names, updated[None], tests))
+    updated_hz = mode_hz(theta[None])[0] if pairs else ()
+    mode_residuals = tuple(
+        {"test": pair["test"], "model_hz": pair["model_hz"],
+         "measured_hz": pair["measured_hz"], "mac": pair["mac"],
+         "multiplicity": pair["multiplicity"], "updated_hz": float(f),
+         "frequency_std": frequency_std}
+        for (_, pair), f in zip(pairs, updated_hz))
     return UpdateResult(
         names=tuple(names), initial=start, updated=updated, std=std, covariance=cov,
         unidentifiable=unidentifiable, combinations=tuple(combinations),
-        residual_scale=math.sqrt(s2), frf_error_db={"before": before, "after": after},
+        residual_scale=residual_scale, frf_error_db={"before": before, "after": after},
         manipulator=build(base, dict(zip(names, updated))), measured=tuple(tests),
-        masks=tuple(masks), nfev=int(solution.nfev))
+        masks=tuple(masks), nfev=nfev, mode_residuals=mode_residuals)
 
 
-__all__ = ["RCOND", "STEP", "UpdateResult", "as_base", "frf_error_db", "parameter_value",
-           "predict", "update"]
+__all__ = ["DEFAULT_FREQUENCY_STD", "MODE_MIN_MAC", "RCOND", "STEP", "UpdateResult", "as_base",
+           "frf_error_db", "model_poles", "parameter_value", "predict", "update"]
