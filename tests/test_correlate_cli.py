@@ -96,3 +96,24 @@ def test_cli_nan_in_a_measured_file_is_named(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "t.npz" in err and "base_Fz / payload_Fz" in err and "nan" in err
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_cli_modes_adds_the_frequency_residuals(tests_on_disk, tmp_path, capsys):
+    """``--modes``: the paired modes' frequencies fitted beside the FRFs, listed in
+    correlation.json's mode_residuals (the contract's keys kept); a bad STD is one line."""
+    out = tmp_path / "out"
+    status = main(["hexapod2", "--measured", str(tests_on_disk[0]), "--parameters", *TRUTH,
+                   "--modes", "2e-3", "--out", str(out), "--no-plot"])
+    assert status == 0, capsys.readouterr().err
+    data = json.loads((out / "correlation.json").read_text())
+    assert {"parameters", "modes", "frf_error_db", "unidentifiable"} <= set(data)
+    assert data["mode_residuals"] and all(m["frequency_std"] == 2e-3
+                                          for m in data["mode_residuals"])
+    for name, p in data["parameters"].items():
+        assert abs(p["updated"] - TRUTH[name]) < 3 * p["std"]
+    bad = tmp_path / "bad"
+    assert main(["hexapod2", "--measured", str(tests_on_disk[0]), "--parameters", "link2.k",
+                 "--modes", "5", "--out", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "--modes" in err and len(err.strip().splitlines()) == 1
+    assert not bad.exists() or not any(bad.iterdir())

@@ -1,5 +1,6 @@
 """``python -m hexlin.correlate MODEL --measured FILE [FILE ...] --parameters NAME [NAME ...]
-[--band FMIN FMAX] [--out DIR]``: correlate a model with measured FRFs and update it.
+[--band FMIN FMAX] [--modes [STD]] [--out DIR]``: correlate a model with measured FRFs and
+update it.
 
 Writes ``correlation.json`` (the parameters with their standard deviations, the paired
 modes, the FRF error, the unidentifiable parameters), ``updated.toml`` (a model file that
@@ -39,6 +40,10 @@ def parser() -> common.Parser:
                    "per link link3.k, link3.c, link3.m_t (1-based); none: correlation only")
     p.add_argument("--band", nargs=2, type=common.number_type(), metavar=("FMIN", "FMAX"),
                    default=None, help="compare only in this band, Hz (default the tests')")
+    p.add_argument("--modes", nargs="?", const="default", default=None, metavar="STD",
+                   help="also fit the paired modes' natural frequencies (relative error, "
+                   "MAC >= 0.9 pairs); STD is the identified frequencies' relative "
+                   "standard deviation (default 1e-3)")
     p.add_argument("--out", type=output_folder, default=Path("hexlin-correlate"),
                    help="output folder (default hexlin-correlate)")
     p.add_argument("--no-plot", action="store_true", help="write the JSON and TOML only")
@@ -71,7 +76,18 @@ def run(argv=None) -> int:
     from ..correlate import correlate
     from ..description.toml import model_toml
 
-    result = correlate(args.model, args.measured, args.parameters, band_hz=band)
+    modes = args.modes == "default"
+    if args.modes not in (None, "default"):
+        from ..description.validate import parse_number
+
+        modes = parse_number(args.modes, "--modes")
+        if not 0 < modes < 1:
+            raise ModelError(f"--modes: the frequencies' relative std must lie in (0, 1), "
+                             f"got {shown(args.modes)}")
+    options = {"modes": modes} if args.parameters else {}
+    if modes and not args.parameters:
+        raise ModelError("--modes: fits the paired modes while updating; name --parameters")
+    result = correlate(args.model, args.measured, args.parameters, band_hz=band, **options)
     updated = result.update.manipulator if result.update else None
     if updated is None:
         from ..correlate.updating import as_base
@@ -96,6 +112,9 @@ def run(argv=None) -> int:
     for m in data["modes"]:
         print(f"mode {m['model_hz']:.4f} Hz (model) / {m['measured_hz']:.4f} Hz (test "
               f"{m['test']}): MAC {m['mac']:.3f}")
+    for m in data["mode_residuals"]:
+        print(f"mode residual: {m['updated_hz']:.4f} Hz (updated) / {m['measured_hz']:.4f} "
+              f"Hz (test {m['test']}), std {100 * m['frequency_std']:.2g} %")
     print(f"Wrote {', '.join(p.name for p, _ in writers)} to {out}")
     return 0
 

@@ -7,7 +7,9 @@ null for a parameter in ``unidentifiable``), ``modes`` (list of ``{"model_hz",
 (``{"before", "after"}``: median absolute dB difference over the entries and
 frequencies used), ``unidentifiable`` (names, empty when all are determined), and for
 the budget's ``--uncertainty``: ``covariance`` (``{"names", "matrix"}``, SI units, over
-the determined directions), ``combinations`` and ``residual_scale``.
+the determined directions), ``combinations`` and ``residual_scale``; with mode
+residuals (``update(..., modes=...)``), ``mode_residuals``: the pairs that gave one
+(:attr:`hexlin.correlate.UpdateResult.mode_residuals`), empty otherwise.
 """
 
 from __future__ import annotations
@@ -69,6 +71,7 @@ class Correlation:
                "unidentifiable": list(u.unidentifiable) if u else [],
                "combinations": list(u.combinations) if u else [],
                "residual_scale": u.residual_scale if u else None,
+               "mode_residuals": [dict(m) for m in u.mode_residuals] if u else [],
                "covariance": {"names": list(u.names) if u else [],
                               "matrix": u.covariance.tolist() if u else []},
                "tests": [{"label": t.label, "inputs": list(t.inputs),
@@ -166,7 +169,7 @@ def correlate(model, measured, parameters=(), *, band_hz=None, **options) -> Cor
         Compare only in this band (Hz).
     **options
         Passed to :func:`hexlin.correlate.update` (``x0``, ``bounds``, ``noise_floor``,
-        ``min_coherence``, ``rcond``, ``max_nfev``).
+        ``min_coherence``, ``rcond``, ``max_nfev``, ``modes``, ``frf``).
 
     Returns
     -------
