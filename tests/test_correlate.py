@@ -304,3 +304,32 @@ def test_bad_mode_options_are_one_line(options, field):
     with pytest.raises(ModelError) as e:
         update("hexapod2", fr, ["strut.k"], **options)
     assert _one_line(e).startswith(field)
+
+
+def test_frf_error_of_a_symmetric_model_is_not_its_round_off(built):
+    """frf_error_db: the built article's cross terms (above the noise floor) against a
+    symmetric model whose cross terms are round-off count by the test's level over the
+    floor (at most 60 dB for 1e-3), not by ~250 dB of round-off; the article against
+    its own noiseless FRFs is 0; the update's mask defines the points."""
+    from hexlin.correlate.measured import entry_floor
+    from hexlin.correlate.updating import frf_error_db
+
+    base = design_base("hexapod2")
+    test = measured_set(built, np.geomspace(0.5, 30, 60), 0.0, 0)
+    mask = used_points(test)
+    start = predict(base, ["strut.k"], [[5000.0]], [test])[0]
+    cross = np.abs(start[0, :, 0, 1])
+    assert cross.max() < 1e-12 * np.abs(start[0, :, 0, 0]).max()  # zero by symmetry
+    assert mask[:, 0, 1].any()  # ... but the article has it above the floor
+    before = frf_error_db([test], [mask], [start])
+    assert 0.1 < before < -20 * np.log10(1e-3)
+    # a point of that entry: the test's level over the floor
+    k = int(np.flatnonzero(mask[:, 0, 1])[0])
+    floor = entry_floor(test)[0, 1]
+    one = np.zeros_like(mask)
+    one[k, 0, 1] = True
+    level = max(abs(test.H[k, 0, 1]), floor)
+    assert frf_error_db([test], [one], [start]) == pytest.approx(20 * np.log10(level / floor),
+                                                                 rel=1e-12)
+    truth = predict(base, list(TRUTH), [list(TRUTH.values())], [test])[0]
+    assert frf_error_db([test], [mask], [truth]) < 1e-9

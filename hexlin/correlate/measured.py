@@ -109,6 +109,32 @@ def load_measured(paths, n_links: int, band_hz=None) -> list:
     return out
 
 
+def entry_floor(measured: FrequencyResponse, noise_floor: float = DEFAULT_NOISE_FLOOR
+                ) -> np.ndarray:
+    """The noise floor of each entry: ``noise_floor`` times the largest peak among the
+    measured entries of the same units (:func:`hexlin.conventions.transfer_unit`).
+
+    Parameters
+    ----------
+    measured : FrequencyResponse
+    noise_floor : float
+        Relative floor, in (0, 1).
+
+    Returns
+    -------
+    ndarray, shape (n_out, n_in)
+        Absolute levels, in each entry's units.
+    """
+    peak = np.abs(measured.H).max(axis=0)
+    units = np.array([[transfer_unit(o, i) for i in measured.inputs]
+                      for o in measured.outputs])
+    largest = np.zeros_like(peak)
+    for unit in set(units.ravel()):
+        same = units == unit
+        largest[same] = peak[same].max()
+    return noise_floor * largest
+
+
 def used_points(measured: FrequencyResponse, noise_floor: float = DEFAULT_NOISE_FLOOR,
                 min_coherence: float = DEFAULT_MIN_COHERENCE) -> np.ndarray:
     """Which points of a measured set an update uses (shape of ``H``, bool).
@@ -136,17 +162,12 @@ def used_points(measured: FrequencyResponse, noise_floor: float = DEFAULT_NOISE_
         raise ModelError(f"min_coherence: must lie in [0, 1], got {shown(min_coherence)}")
     mag = np.abs(measured.H)
     peak = mag.max(axis=0)
-    units = np.array([[transfer_unit(o, i) for i in measured.inputs]
-                      for o in measured.outputs])
-    largest = np.zeros_like(peak)
-    for unit in set(units.ravel()):
-        same = units == unit
-        largest[same] = peak[same].max()
-    use = (mag >= noise_floor * peak) & (peak >= noise_floor * largest)[None] & (mag > 0)
+    floor = entry_floor(measured, noise_floor)
+    use = (mag >= noise_floor * peak) & (peak >= floor)[None] & (mag > 0)
     if measured.coherence is not None:
         use &= measured.coherence >= min_coherence
     return use
 
 
-__all__ = ["DEFAULT_MIN_COHERENCE", "DEFAULT_NOISE_FLOOR", "check_measured", "load_measured",
-           "used_points"]
+__all__ = ["DEFAULT_MIN_COHERENCE", "DEFAULT_NOISE_FLOOR", "check_measured", "entry_floor",
+           "load_measured", "used_points"]

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..engines import linearize
 from ..engines.base import FrequencyResponse
-from .measured import load_measured, used_points
+from .measured import DEFAULT_MIN_COHERENCE, DEFAULT_NOISE_FLOOR, load_measured, used_points
 from .modal import identify_modes, mac_matrix, model_modes, pair_modes
 from .updating import UpdateResult, as_base, frf_error_db, predict, update
 
@@ -189,9 +189,10 @@ def correlate(model, measured, parameters=(), *, band_hz=None, **options) -> Cor
         updated = base.manipulator
     before, after = (_responses(base, names, x, tests) for x in (x0, x1))
     if result is None:
-        masks = [used_points(t, options.get("noise_floor", 1e-3),
-                             options.get("min_coherence", 0.8)) for t in tests]
-        e0 = frf_error_db(tests, masks, [b.H[None] for b in before])
+        floor = options.get("noise_floor", DEFAULT_NOISE_FLOOR)
+        masks = [used_points(t, floor, options.get("min_coherence", DEFAULT_MIN_COHERENCE))
+                 for t in tests]
+        e0 = frf_error_db(tests, masks, [b.H[None] for b in before], floor)
         error = {"before": e0, "after": e0}
     start_model = linearize(base.manipulator) if names else None
     pairs_after, macs = _pairs(linearize(updated), tests)

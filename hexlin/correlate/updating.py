@@ -52,7 +52,8 @@ from ..design.batch import (DesignBase, assemble, batch_response, build, check_p
 from ..engines import linearize
 from ..engines.base import LinearModel, first_order
 from ..errors import ModelError, ModelWarning, shown
-from .measured import DEFAULT_MIN_COHERENCE, DEFAULT_NOISE_FLOOR, load_measured, used_points
+from .measured import (DEFAULT_MIN_COHERENCE, DEFAULT_NOISE_FLOOR, entry_floor, load_measured,
+                       used_points)
 from .modal import identify_modes, model_modes, pair_modes
 
 #: Relative step of the central differences in the scaled parameters.
@@ -338,8 +339,18 @@ def _residuals(tests, masks, predicted):
     return np.concatenate(parts, axis=1)
 
 
-def frf_error_db(tests, masks, predicted) -> float:
+def frf_error_db(tests, masks, predicted, noise_floor: float = DEFAULT_NOISE_FLOOR) -> float:
     """Median absolute dB difference of test and model over the points used.
+
+    The points are the update's (``masks``: points below the test's noise floor
+    relative to their entry's peak, entries below the floor, low coherence are out),
+    less those where both the test and the model are below the entry's noise floor
+    (:func:`hexlin.correlate.measured.entry_floor`: a cross term that is zero by
+    symmetry in the model and noise in the test; they would count as 0 dB). The model
+    counts at least at the floor: an entry the test shows above its floor but a
+    symmetric model has only as round-off (a cross term the built article's scatter
+    makes) differs by the test's level over the floor, at most ``-20
+    log10(noise_floor)`` dB, not by the 250 dB of the round-off.
 
     Parameters
     ----------
@@ -348,14 +359,23 @@ def frf_error_db(tests, masks, predicted) -> float:
         The points used (:func:`hexlin.correlate.measured.used_points`).
     predicted : sequence of ndarray, shape (N, n_f, n_out, n_in)
         The model's responses (the first design is compared).
+    noise_floor : float
+        Relative floor, as for ``used_points``.
 
     Returns
     -------
     float
+        0 when no point is left to compare.
     """
-    diff = [np.abs(20 * np.log10(np.abs(t.H) / np.abs(Y[0])))[m]
-            for t, m, Y in zip(tests, masks, predicted)]
-    return float(np.median(np.concatenate(diff)))
+    diff = []
+    for t, m, Y in zip(tests, masks, predicted):
+        floor = entry_floor(t, noise_floor)[None]
+        test, model = np.abs(t.H), np.abs(Y[0])
+        keep = m & ((test >= floor) | (model >= floor))
+        diff.append(np.abs(20 * np.log10(np.maximum(test, floor)
+                                         / np.maximum(model, floor)))[keep])
+    diff = np.concatenate(diff)
+    return float(np.median(diff)) if diff.size else 0.0
 
 
 def _null_directions(J, rcond):
@@ -567,8 +587,9 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
                 f"the combination {c}" for c in combinations) + " (relative changes); "
             f"reported without a std: {', '.join(unidentifiable)}"), stacklevel=2)
     updated = theta * scale
-    before = frf_error_db(tests, masks, predict(base, names, start[None], tests))
-    after = frf_error_db(tests, masks, predict(base, names, updated[None], tests))
+    before = frf_error_db(tests, masks, predict(base, names, start[None], tests), noise_floor)
+    after = frf_error_db(tests, masks, predict(base, names, updated[None], tests),
+                         noise_floor)
     updated_hz = mode_hz(theta[None])[0] if pairs else ()
     mode_residuals = tuple(
         {"test": pair["test"], "model_hz": pair["model_hz"],
