@@ -26,7 +26,8 @@ import numpy as np
 from ..errors import ModelError
 from ..description.geometry import PRESETS, TABLE3, hexapod_links, preset
 from ..description.toml import load_model, model_from_dict, read_toml
-from ..engines.base import FrequencyResponse, LinearModel, first_order, undamped_modes
+from ..engines.base import (MODAL_CONDITION_LIMIT, MODAL_SPREAD_LIMIT, FrequencyResponse,
+                           LinearModel, first_order, undamped_modes)
 from ..symbolic import codegen
 from ..conventions import BOUNDARY_CONDITIONS, MOTIONS, check_frequencies, group_signals
 from ..description.model import (STRUT_FIELDS, Manipulator, Payload,
@@ -576,6 +577,68 @@ def batch_response(arrays, frequency_hz, columns=None):
     return Q, W @ Q
 
 
+def batch_transfer(arrays, frequency_hz) -> np.ndarray:
+    """Base wrench per unit payload wrench of every design of a batch, by partial fractions.
+
+    The first-order form of each design (as :func:`hexlin.engines.base.first_order`),
+    its eigenvalues and eigenvectors in one batched call, and ``H(s) = C V (s -
+    lambda)^-1 V^-1 B + D`` as one batched product over designs and frequencies, like
+    ``LinearModel.transfer_matrix``'s modal evaluation; a design whose eigenvector
+    matrix is ill-conditioned or whose poles spread too far (the limits of
+    :mod:`hexlin.engines.base`) is solved directly (:func:`batch_response`).
+
+    Parameters
+    ----------
+    arrays : dict
+        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
+    frequency_hz : array_like, shape (n_f,)
+
+    Returns
+    -------
+    ndarray, shape (N, n_f, 6, 6), complex
+    """
+    M, C, K, B, Wq, Wv, Wa = (np.asarray(arrays[k], float)
+                              for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa"))
+    N, n = M.shape[:2]
+    sol = np.linalg.solve(M, np.concatenate([K, C, B], axis=2))
+    MK, MC, MB = sol[..., :n], sol[..., n:2 * n], sol[..., 2 * n:]
+    A = np.zeros((N, 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n], A[:, n:, n:] = -MK, -MC
+    C1 = np.concatenate([Wq - Wa @ MK, Wv - Wa @ MC], axis=2)
+    D = Wa @ MB
+    poles, V = np.linalg.eig(A)
+    size = np.abs(poles)
+    spread = size.max(axis=1) / np.where(size > 0, size, np.inf).min(axis=1)
+    with np.errstate(invalid="ignore"):
+        good = (np.linalg.cond(V) <= MODAL_CONDITION_LIMIT) & ~(spread > MODAL_SPREAD_LIMIT)
+    s = 2j * np.pi * np.asarray(frequency_hz, float)
+    H = np.empty((N, len(s), D.shape[1], D.shape[2]), complex)
+    if good.any():
+        B1 = np.concatenate([np.zeros_like(MB), MB], axis=1)[good]
+        VinvB = np.linalg.solve(V[good], B1.astype(complex))
+        CV = C1[good] @ V[good]                                     # (g, 6, 2n)
+        g = CV.shape[0]
+        # residues of each pole as rows, the feedthrough D as one more row against a
+        # column of ones: one (n_f x (2n + 1)) @ ((2n + 1) x 36) BLAS product per design
+        # (numpy's stacked complex matmul is not BLAS, 2.5x slower)
+        rows = np.empty((g, 2 * n + 1, D.shape[1] * D.shape[2]), complex)
+        rows[:, :-1] = np.einsum("gik,gkj->gkij", CV, VinvB).reshape(g, 2 * n, -1)
+        rows[:, -1] = D[good].reshape(g, -1)
+        R = np.ones((g, len(s), 2 * n + 1), complex)
+        np.divide(1.0, s[None, :, None] - poles[good][:, None, :], out=R[:, :, :-1])
+        out = H if good.all() else np.empty((g,) + H.shape[1:], complex)
+        flat = out.reshape(g, len(s), -1)
+        for k in range(g):
+            np.matmul(R[k], rows[k], out=flat[k])
+        if out is not H:
+            H[good] = out
+    if not good.all():
+        H[~good] = batch_response({k: np.asarray(arrays[k])[~good] for k in
+                                   ("M", "C", "K", "B", "Wq", "Wv", "Wa")}, frequency_hz)[1]
+    return H
+
+
 class DesignModel:
     """One design of a batch with the interface the budget reads of a
     :class:`~hexlin.engines.base.LinearModel` on its default plant (payload wrench to
@@ -583,7 +646,7 @@ class DesignModel:
     ``modes``.
 
     Made by :func:`design_models`; the frequency responses are computed for a block of
-    designs at once (:func:`batch_response`) the first time one of them is asked for a
+    designs at once (:func:`batch_transfer`) the first time one of them is asked for a
     grid, so analysing the designs in order solves each block once per grid.
     """
 
@@ -655,7 +718,7 @@ class _Batch:
             self.cache = {k: v for k, v in self.cache.items() if k[1] == block}
             rows = slice(block * self.BLOCK, (block + 1) * self.BLOCK)
             part = {k: self.arrays[k][rows] for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa")}
-            self.cache[key] = batch_response(part, f)[1]
+            self.cache[key] = batch_transfer(part, f)
         return self.cache[key][index - block * self.BLOCK]
 
 
@@ -712,5 +775,6 @@ def linear_model_arrays(model: LinearModel):
 
 
 __all__ = ["LINK_FIELDS", "PARAMETERS", "DesignBase", "DesignModel", "assemble",
-           "batch_response", "build", "check_parameter_names", "design_base", "design_models",
+           "batch_response", "batch_transfer", "build", "check_parameter_names",
+           "design_base", "design_models",
            "linear_model_arrays", "link_parameter", "modes_hf", "unconstrained"]
