@@ -126,7 +126,7 @@ def uncertainty(base, samples):
         for x in X:
             linearize(build(base, dict(zip(names, x)))).transfer_matrix(grid)
 
-    t_batch, t_serial = best_of(plants_batched, 1), best_of(plants_serial, 1)
+    t_batch, t_serial = best_of(plants_batched, 3), best_of(plants_serial, 3)
     print(f"{samples} samples' models and H on the budget's grid (2000 points): batched "
           f"{t_batch:.2f} s, linearize per sample {t_serial:.2f} s, ratio "
           f"{t_serial / t_batch:.1f}x")

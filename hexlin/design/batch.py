@@ -648,6 +648,15 @@ class DesignModel:
     Made by :func:`design_models`; the frequency responses are computed for a block of
     designs at once (:func:`batch_transfer`) the first time one of them is asked for a
     grid, so analysing the designs in order solves each block once per grid.
+
+    Parameters
+    ----------
+    batch : object
+        The batch's arrays (of :func:`assemble`) and its response cache.
+    index : int
+        This design's row in the batch.
+    manipulator : Manipulator
+        This design (:func:`build`).
     """
 
     def __init__(self, batch, index: int, manipulator: Manipulator):
