@@ -255,7 +255,7 @@ def budget_uncertainty(model, sources, correlation, samples: int = 100, seed: in
     -------
     UncertainBudget
     """
-    from ..design.batch import build, check_parameter_names, design_base
+    from ..design.batch import batchable, build, check_parameter_names, design_base
     from .core import budget
 
     names, mean, cov = read_correlation(correlation)
@@ -264,7 +264,7 @@ def budget_uncertainty(model, sources, correlation, samples: int = 100, seed: in
     X = sample_parameters(mean, cov, samples, seed)
     if nominal is None:
         nominal = budget(base.manipulator, sources, **options)
-    if batched and _batchable(base, names, options):
+    if batched and options.get("base") is None and batchable(base, names):
         models = sample_models(base, names, X, options.get("bc", "model"))
         options = dict(options, bc="model")
     else:
@@ -273,13 +273,6 @@ def budget_uncertainty(model, sources, correlation, samples: int = 100, seed: in
     n = len(nominal.results)
     sampled = [results[i * n:(i + 1) * n] for i in range(len(X))]
     return UncertainBudget(nominal, sampled, names, X, seed)
-
-
-def _batchable(base, names, options) -> bool:
-    """Whether the batched engine serves the budget of these samples (see
-    :func:`budget_uncertainty`)."""
-    return (options.get("base") is None and not base.manipulator.has_compliant_joints
-            and not any(n.startswith("joint.") for n in names))
 
 
 def sample_models(base, names, X, bc: str = "model") -> list:

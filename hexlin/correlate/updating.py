@@ -47,8 +47,9 @@ import numpy as np
 
 from ..conventions import group_signals
 from ..description.model import Manipulator
-from ..design.batch import (DesignBase, assemble, batch_response, build, check_parameter_names,
-                            design_base, link_parameter)
+from ..design.batch import (DesignBase, assemble_valid, batch_first_order, batch_response,
+                            batchable, build, check_parameter_names, design_base,
+                            link_parameter)
 from ..engines import linearize
 from ..engines.base import LinearModel, first_order
 from ..errors import ModelError, ModelWarning, shown
@@ -133,7 +134,7 @@ def parameter_value(base: DesignBase, name: str) -> float:
 
 def _fast(base: DesignBase, names, tests) -> bool:
     """Whether the batched engine computes every measured entry."""
-    if base.manipulator.has_compliant_joints or any(n.startswith("joint.") for n in names):
+    if not batchable(base, names):
         return False
     return all(set(t.inputs) <= set(_PAYLOAD_INPUTS)
                and set(t.outputs) <= set(_BASE_OUTPUTS) | set(_MOTION_OUTPUTS) for t in tests)
@@ -161,11 +162,7 @@ def predict(base: DesignBase, names, X, tests) -> list:
     X = np.atleast_2d(np.asarray(X, float))
     names = list(names)
     if names and _fast(base, names, tests):
-        arrays = assemble(base, {n: X[:, k] for k, n in enumerate(names)})
-        if arrays["bad"].any():
-            row = dict(zip(names, X[int(np.flatnonzero(arrays["bad"])[0])]))
-            linearize(build(base, row))  # the exact message of the bad design
-            raise ModelError(f"parameters: no valid model at {row}")
+        arrays = assemble_valid(base, names, X)
         coords = list(arrays["coordinates"])
         solved = {}  # tests on one grid share the solve and the base wrench
         out = []
@@ -212,20 +209,8 @@ def model_poles(base: DesignBase, names, X) -> np.ndarray:
     """
     X = np.atleast_2d(np.asarray(X, float))
     names = list(names)
-    if names and not (base.manipulator.has_compliant_joints
-                      or any(n.startswith("joint.") for n in names)):
-        arrays = assemble(base, {n: X[:, k] for k, n in enumerate(names)})
-        if arrays["bad"].any():
-            row = dict(zip(names, X[int(np.flatnonzero(arrays["bad"])[0])]))
-            linearize(build(base, row))  # the exact message of the bad design
-            raise ModelError(f"parameters: no valid model at {row}")
-        M, C, K = arrays["M"], arrays["C"], arrays["K"]
-        n = M.shape[1]
-        MK = np.linalg.solve(M, np.concatenate([K, C], axis=2))
-        A = np.zeros((len(X), 2 * n, 2 * n))
-        A[:, :n, n:] = np.eye(n)
-        A[:, n:] = -MK
-        poles = np.linalg.eigvals(A)
+    if names and batchable(base, names):
+        poles = np.linalg.eigvals(batch_first_order(assemble_valid(base, names, X))[0])
     else:
         poles = np.array([np.linalg.eigvals(first_order(
             m.M, m.C, m.K, m.B, m.Wq, m.Wv, m.Wa)[0]) for m in (

@@ -577,6 +577,32 @@ def batch_response(arrays, frequency_hz, columns=None):
     return Q, W @ Q
 
 
+def batch_first_order(arrays) -> tuple:
+    """:func:`hexlin.engines.base.first_order` of every design of a batch at once.
+
+    Parameters
+    ----------
+    arrays : dict
+        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
+
+    Returns
+    -------
+    A, B1, C1, D1 : ndarray
+        Shapes (N, 2n, 2n), (N, 2n, 6), (N, 6, 2n), (N, 6, 6).
+    """
+    M, C, K, B, Wq, Wv, Wa = (np.asarray(arrays[k], float)
+                              for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa"))
+    N, n = M.shape[:2]
+    sol = np.linalg.solve(M, np.concatenate([K, C, B], axis=2))
+    MK, MC, MB = sol[..., :n], sol[..., n:2 * n], sol[..., 2 * n:]
+    A = np.zeros((N, 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n], A[:, n:, n:] = -MK, -MC
+    B1 = np.concatenate([np.zeros_like(MB), MB], axis=1)
+    C1 = np.concatenate([Wq - Wa @ MK, Wv - Wa @ MC], axis=2)
+    return A, B1, C1, Wa @ MB
+
+
 def batch_transfer(arrays, frequency_hz) -> np.ndarray:
     """Base wrench per unit payload wrench of every design of a batch, by partial fractions.
 
@@ -597,16 +623,8 @@ def batch_transfer(arrays, frequency_hz) -> np.ndarray:
     -------
     ndarray, shape (N, n_f, 6, 6), complex
     """
-    M, C, K, B, Wq, Wv, Wa = (np.asarray(arrays[k], float)
-                              for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa"))
-    N, n = M.shape[:2]
-    sol = np.linalg.solve(M, np.concatenate([K, C, B], axis=2))
-    MK, MC, MB = sol[..., :n], sol[..., n:2 * n], sol[..., 2 * n:]
-    A = np.zeros((N, 2 * n, 2 * n))
-    A[:, :n, n:] = np.eye(n)
-    A[:, n:, :n], A[:, n:, n:] = -MK, -MC
-    C1 = np.concatenate([Wq - Wa @ MK, Wv - Wa @ MC], axis=2)
-    D = Wa @ MB
+    A, B1, C1, D = batch_first_order(arrays)
+    N, n = A.shape[0], A.shape[1] // 2
     poles, V = np.linalg.eig(A)
     size = np.abs(poles)
     spread = size.max(axis=1) / np.where(size > 0, size, np.inf).min(axis=1)
@@ -615,8 +633,7 @@ def batch_transfer(arrays, frequency_hz) -> np.ndarray:
     s = 2j * np.pi * np.asarray(frequency_hz, float)
     H = np.empty((N, len(s), D.shape[1], D.shape[2]), complex)
     if good.any():
-        B1 = np.concatenate([np.zeros_like(MB), MB], axis=1)[good]
-        VinvB = np.linalg.solve(V[good], B1.astype(complex))
+        VinvB = np.linalg.solve(V[good], B1[good].astype(complex))
         CV = C1[good] @ V[good]                                     # (g, 6, 2n)
         g = CV.shape[0]
         # residues of each pole as rows, the feedthrough D as one more row against a
@@ -731,6 +748,51 @@ class _Batch:
         return self.cache[key][index - block * self.BLOCK]
 
 
+def batchable(base: DesignBase, names) -> bool:
+    """Whether :func:`assemble` serves designs varying ``names`` of ``base``: ideal
+    joints and no ``joint.*`` parameter (compliant joints take ``linearize``).
+
+    Parameters
+    ----------
+    base : DesignBase
+    names : iterable of str
+
+    Returns
+    -------
+    bool
+    """
+    return not (base.manipulator.has_compliant_joints
+                or any(str(n).startswith("joint.") for n in names))
+
+
+def assemble_valid(base: DesignBase, names, X) -> dict:
+    """:func:`assemble` of the designs ``X`` (rows, columns ``names``), every one valid.
+
+    Parameters
+    ----------
+    base : DesignBase
+    names : sequence of str
+    X : ndarray, shape (N, p)
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ModelError
+        hexlin's exact message for the first design the vectorised checks flag.
+    """
+    from ..engines import linearize
+
+    arrays = assemble(base, {n: X[:, k] for k, n in enumerate(names)})
+    if arrays["bad"].any():
+        row = dict(zip(names, X[int(np.flatnonzero(arrays["bad"])[0])]))
+        linearize(build(base, row))  # the exact message of the bad design
+        raise ModelError(f"parameters: no valid model at {row}")
+    return arrays
+
+
 def design_models(base: DesignBase, params: Mapping) -> list:
     """Models of N designs through the batched engine, for the budget's default plant.
 
@@ -754,7 +816,7 @@ def design_models(base: DesignBase, params: Mapping) -> list:
     """
     from ..engines import linearize
 
-    if base.manipulator.has_compliant_joints or any(k.startswith("joint.") for k in params):
+    if not batchable(base, params):
         raise ModelError("design_models: the batched engine has ideal joints only; "
                          "linearize the designs one by one")
     arrays = assemble(base, params)
@@ -784,6 +846,6 @@ def linear_model_arrays(model: LinearModel):
 
 
 __all__ = ["LINK_FIELDS", "PARAMETERS", "DesignBase", "DesignModel", "assemble",
-           "batch_response", "batch_transfer", "build", "check_parameter_names",
-           "design_base", "design_models",
+           "assemble_valid", "batch_first_order", "batch_response", "batch_transfer",
+           "batchable", "build", "check_parameter_names", "design_base", "design_models",
            "linear_model_arrays", "link_parameter", "modes_hf", "unconstrained"]
