@@ -67,6 +67,11 @@ def build_parser() -> common.Parser:
                              "budget.json; by default budget.json is compact: those arrays "
                              "are in budget.npz beside it (hexlin.budget.read_budget_json "
                              "reads both back as one document)")
+    parser.add_argument("--uncertainty", default=None, type=common.input_file, metavar="FILE",
+                        help="correlation.json of python -m hexlin.correlate: sample its "
+                             "updated parameters (one MODEL) and report percentiles")
+    parser.add_argument("--samples", type=common.number_type(integer=True), default=100,
+                        help="samples with --uncertainty (default 100)")
     parser.add_argument("--no-plot", action="store_true",
                         help="write the tables and budget.json only, no PNG figures (most "
                              "of a run's time is drawing them); figures of an earlier run "
@@ -109,6 +114,9 @@ def run(argv=None) -> int:
         document, arrays = split_arrays(document)
         writers.append((out / ARRAYS_FILE, npz_writer(arrays)))
     writers.append((out / "budget.json", json_writer(document)))
+    if args.uncertainty is not None:
+        from ..budget.uncertainty import uncertainty_writers
+        writers += uncertainty_writers(args, result, out)
     atomic_write_all(writers)
     print(result.summary())
     print(f"Wrote {', '.join(str(p.name) for p, _ in writers)} to {out}")

@@ -26,9 +26,10 @@ import numpy as np
 from ..errors import ModelError
 from ..description.geometry import PRESETS, TABLE3, hexapod_links, preset
 from ..description.toml import load_model, model_from_dict, read_toml
-from ..engines.base import LinearModel
+from ..engines.base import (MODAL_CONDITION_LIMIT, MODAL_SPREAD_LIMIT, FrequencyResponse,
+                           LinearModel, first_order, undamped_modes)
 from ..symbolic import codegen
-from ..conventions import BOUNDARY_CONDITIONS, MOTIONS
+from ..conventions import BOUNDARY_CONDITIONS, MOTIONS, check_frequencies, group_signals
 from ..description.model import (STRUT_FIELDS, Manipulator, Payload,
                           Strut, joint_from_dict)
 
@@ -45,7 +46,28 @@ PARAMETERS = (tuple(f"hexapod.{k}" for k in HEXAPOD_KEYS)
                  "payload.cm_offset", "bc")
               + tuple(f"joint.{k}" for k in JOINT_KEYS))
 
+#: Strut fields that one link can take on its own: ``link<i>.<field>``, ``i`` 1-based
+#: (``link3.k``); a per-link value overrides that link's ``strut.<field>``.
+LINK_FIELDS = tuple(f for f in STRUT_FIELDS if f != "L")
+
 _PIN_PARAMETERS = codegen.PIN_PARAMETERS
+
+
+def link_parameter(name: str):
+    """``(link index, 0-based, strut field)`` of a per-link name like ``link3.k``, else None.
+
+    Parameters
+    ----------
+    name : str
+
+    Returns
+    -------
+    tuple of (int, str) or None
+    """
+    head, dot, field = str(name).partition(".")
+    if not (dot and head.startswith("link") and head[4:].isdigit() and field in LINK_FIELDS):
+        return None
+    return int(head[4:]) - 1, field
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,10 +146,15 @@ def check_parameter_names(base: DesignBase, names, where: str = "parameters") ->
     where : str
         Prefix of the message (the field the names came from).
     """
+    n_links = len(base.manipulator.links)
     for name in names:
-        if name not in PARAMETERS:
+        link = link_parameter(name)
+        if link is not None and not 0 <= link[0] < n_links:
+            raise ModelError(f"{where}.{name}: the model has links 1-{n_links}")
+        if name not in PARAMETERS and link is None:
             raise ModelError(f"{where}.{name}: unknown parameter; valid: "
-                             + ", ".join(PARAMETERS))
+                             + ", ".join(PARAMETERS) + f", link<i>.<field> (i = 1-{n_links}, "
+                             "field " + ", ".join(LINK_FIELDS) + ")")
         if name.startswith("hexapod.") and base.hexapod is None:
             raise ModelError(f"{where}.{name}: the starting model {base.manipulator.name!r} "
                              "has explicit [[links]], not a [hexapod] table (Sec. 4.4); "
@@ -205,6 +232,11 @@ def build(base: DesignBase, row: Mapping) -> Manipulator:
         g = None if g is None else g - shift
     if "bc" in row:
         links = [dataclasses.replace(link, bc=row["bc"]) for link in links]
+    for key, value in row.items():
+        if link_parameter(key) is not None:
+            i, field = link_parameter(key)
+            links[i] = dataclasses.replace(
+                links[i], strut=Strut.from_dict({field: value}, links[i].strut))
     joint_values = {k[6:]: v for k, v in row.items() if k.startswith("joint.")}
     if joint_values:
         table = dict(base.joint or {})
@@ -320,6 +352,15 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
             strut[f] = np.broadcast_to(v[:, None], (N, nl))
         else:
             strut[f] = np.broadcast_to(base_values, (N, nl))
+    for name, value in params.items():
+        if link_parameter(name) is not None:
+            i, f = link_parameter(name)
+            v = np.asarray(value, dtype=float)
+            with np.errstate(invalid="ignore"):
+                flags.need(v > 0 if f == "k" else (v >= 0) & (v <= 1) if f.startswith("eta")
+                           else v >= 0)
+            strut[f] = np.array(strut[f], dtype=float)
+            strut[f][:, i] = v
     mass = _column(params, "payload.mass", m.payload.mass, N)
     with np.errstate(invalid="ignore"):
         flags.need(mass > 0)
@@ -554,6 +595,288 @@ def constrained_by_modes(w2, chol, coordinates, length):
         return (w2[:, 0] > 0) & (log_ratio - log_cond > math.log(_CONSTRAINED_BOUND))
 
 
+def batch_response(arrays, frequency_hz, columns=None):
+    """Payload motion and base wrench per unit payload wrench of every design of a batch.
+
+    ``Q = (s^2 M + s C + K)^-1 B`` and ``W(s) Q`` with ``W(s) = Wq + s Wv + s^2 Wa``,
+    one batched solve over designs and frequencies.
+
+    Parameters
+    ----------
+    arrays : dict
+        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
+    frequency_hz : array_like, shape (n_f,)
+    columns : sequence of int, optional
+        Payload wrench components (inputs) to keep, 0-5; default all six.
+
+    Returns
+    -------
+    Q : ndarray, shape (N, n_f, n, m), complex
+        Payload coordinates per unit input.
+    base_wrench : ndarray, shape (N, n_f, 6, m), complex
+        Base force and moment about G per unit input.
+    """
+    s = 2j * np.pi * np.asarray(frequency_hz, float)[None, :, None, None]
+    B = arrays["B"] if columns is None else arrays["B"][..., list(columns)]
+    M, C, K = (arrays[k][:, None] for k in ("M", "C", "K"))
+    Q = np.linalg.solve(s * s * M + s * C + K, B[:, None].astype(complex))
+    W = arrays["Wq"][:, None] + s * arrays["Wv"][:, None] + s * s * arrays["Wa"][:, None]
+    return Q, W @ Q
+
+
+def batch_first_order(arrays) -> tuple:
+    """:func:`hexlin.engines.base.first_order` of every design of a batch at once.
+
+    Parameters
+    ----------
+    arrays : dict
+        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
+
+    Returns
+    -------
+    A, B1, C1, D1 : ndarray
+        Shapes (N, 2n, 2n), (N, 2n, 6), (N, 6, 2n), (N, 6, 6).
+    """
+    M, C, K, B, Wq, Wv, Wa = (np.asarray(arrays[k], float)
+                              for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa"))
+    N, n = M.shape[:2]
+    sol = np.linalg.solve(M, np.concatenate([K, C, B], axis=2))
+    MK, MC, MB = sol[..., :n], sol[..., n:2 * n], sol[..., 2 * n:]
+    A = np.zeros((N, 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n], A[:, n:, n:] = -MK, -MC
+    B1 = np.concatenate([np.zeros_like(MB), MB], axis=1)
+    C1 = np.concatenate([Wq - Wa @ MK, Wv - Wa @ MC], axis=2)
+    return A, B1, C1, Wa @ MB
+
+
+def batch_transfer(arrays, frequency_hz) -> np.ndarray:
+    """Base wrench per unit payload wrench of every design of a batch, by partial fractions.
+
+    The first-order form of each design (as :func:`hexlin.engines.base.first_order`),
+    its eigenvalues and eigenvectors in one batched call, and ``H(s) = C V (s -
+    lambda)^-1 V^-1 B + D`` as one batched product over designs and frequencies, like
+    ``LinearModel.transfer_matrix``'s modal evaluation; a design whose eigenvector
+    matrix is ill-conditioned or whose poles spread too far (the limits of
+    :mod:`hexlin.engines.base`) is solved directly (:func:`batch_response`).
+
+    Parameters
+    ----------
+    arrays : dict
+        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
+    frequency_hz : array_like, shape (n_f,)
+
+    Returns
+    -------
+    ndarray, shape (N, n_f, 6, 6), complex
+    """
+    A, B1, C1, D = batch_first_order(arrays)
+    N, n = A.shape[0], A.shape[1] // 2
+    poles, V = np.linalg.eig(A)
+    size = np.abs(poles)
+    spread = size.max(axis=1) / np.where(size > 0, size, np.inf).min(axis=1)
+    with np.errstate(invalid="ignore"):
+        good = (np.linalg.cond(V) <= MODAL_CONDITION_LIMIT) & ~(spread > MODAL_SPREAD_LIMIT)
+    s = 2j * np.pi * np.asarray(frequency_hz, float)
+    H = np.empty((N, len(s), D.shape[1], D.shape[2]), complex)
+    if good.any():
+        VinvB = np.linalg.solve(V[good], B1[good].astype(complex))
+        CV = C1[good] @ V[good]                                     # (g, 6, 2n)
+        g = CV.shape[0]
+        # residues of each pole as rows, the feedthrough D as one more row against a
+        # column of ones: one (n_f x (2n + 1)) @ ((2n + 1) x 36) BLAS product per design
+        # (numpy's stacked complex matmul is not BLAS, 2.5x slower)
+        rows = np.empty((g, 2 * n + 1, D.shape[1] * D.shape[2]), complex)
+        rows[:, :-1] = np.einsum("gik,gkj->gkij", CV, VinvB).reshape(g, 2 * n, -1)
+        rows[:, -1] = D[good].reshape(g, -1)
+        R = np.ones((g, len(s), 2 * n + 1), complex)
+        np.divide(1.0, s[None, :, None] - poles[good][:, None, :], out=R[:, :, :-1])
+        out = H if good.all() else np.empty((g,) + H.shape[1:], complex)
+        flat = out.reshape(g, len(s), -1)
+        for k in range(g):
+            np.matmul(R[k], rows[k], out=flat[k])
+        if out is not H:
+            H[good] = out
+    if not good.all():
+        H[~good] = batch_response({k: np.asarray(arrays[k])[~good] for k in
+                                   ("M", "C", "K", "B", "Wq", "Wv", "Wa")}, frequency_hz)[1]
+    return H
+
+
+class DesignModel:
+    """One design of a batch with the interface the budget reads of a
+    :class:`~hexlin.engines.base.LinearModel` on its default plant (payload wrench to
+    base wrench): ``manipulator``, ``transfer_matrix``, ``state_space_matrices``,
+    ``modes``.
+
+    Made by :func:`design_models`; the frequency responses are computed for a block of
+    designs at once (:func:`batch_transfer`) the first time one of them is asked for a
+    grid, so analysing the designs in order solves each block once per grid.
+
+    Parameters
+    ----------
+    batch : object
+        The batch's arrays (of :func:`assemble`) and its response cache.
+    index : int
+        This design's row in the batch.
+    manipulator : Manipulator
+        This design (:func:`build`).
+    """
+
+    def __init__(self, batch, index: int, manipulator: Manipulator):
+        self._batch = batch
+        self._index = index
+        self.manipulator = manipulator
+        self.coordinates = tuple(batch.arrays["coordinates"])
+
+    def _array(self, key):
+        return self._batch.arrays[key][self._index]
+
+    def transfer_matrix(self, frequency_hz) -> FrequencyResponse:
+        """H(f) from the payload wrench to the base wrench (the default plant).
+
+        Parameters
+        ----------
+        frequency_hz : array_like
+            Frequencies (Hz), > 0.
+
+        Returns
+        -------
+        FrequencyResponse
+        """
+        f = check_frequencies(frequency_hz)
+        H = self._batch.response(f, self._index)
+        if not np.all(np.isfinite(H)):
+            raise ModelError("H: non-finite values: the model's values overflow double "
+                             "precision at these frequencies; check it for extreme values")
+        return FrequencyResponse(frequency_hz=f, H=H, label=self.manipulator.name,
+                                 inputs=group_signals("payload_wrench", 0, "input"),
+                                 outputs=group_signals("base_wrench", 0))
+
+    def state_space_matrices(self) -> tuple:
+        """``(A, B, C, D)`` of the default plant (:func:`hexlin.engines.base.first_order`).
+
+        Returns
+        -------
+        tuple of ndarray
+        """
+        return first_order(*(self._array(k) for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa")))
+
+    def modes(self):
+        """Undamped natural frequencies and mode shapes.
+
+        Returns
+        -------
+        Modes
+        """
+        return undamped_modes(self._array("M"), self._array("K"), self.coordinates,
+                              self.manipulator.length_scale, self.manipulator.name)
+
+
+class _Batch:
+    """The arrays of a batch and the frequency responses of its current block."""
+
+    #: Designs whose responses are solved together (bounds the memory of a 2000-point
+    #: grid to some 20 MB per array).
+    BLOCK = 16
+
+    def __init__(self, arrays):
+        self.arrays = arrays
+        self.cache = {}
+
+    def response(self, f, index):
+        block = index // self.BLOCK
+        key = (f.tobytes(), block)
+        if key not in self.cache:
+            self.cache = {k: v for k, v in self.cache.items() if k[1] == block}
+            rows = slice(block * self.BLOCK, (block + 1) * self.BLOCK)
+            part = {k: self.arrays[k][rows] for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa")}
+            self.cache[key] = batch_transfer(part, f)
+        return self.cache[key][index - block * self.BLOCK]
+
+
+def batchable(base: DesignBase, names) -> bool:
+    """Whether :func:`assemble` serves designs varying ``names`` of ``base``: ideal
+    joints and no ``joint.*`` parameter (compliant joints take ``linearize``).
+
+    Parameters
+    ----------
+    base : DesignBase
+    names : iterable of str
+
+    Returns
+    -------
+    bool
+    """
+    return not (base.manipulator.has_compliant_joints
+                or any(str(n).startswith("joint.") for n in names))
+
+
+def assemble_valid(base: DesignBase, names, X) -> dict:
+    """:func:`assemble` of the designs ``X`` (rows, columns ``names``), every one valid.
+
+    Parameters
+    ----------
+    base : DesignBase
+    names : sequence of str
+    X : ndarray, shape (N, p)
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ModelError
+        hexlin's exact message for the first design the vectorised checks flag.
+    """
+    from ..engines import linearize
+
+    arrays = assemble(base, {n: X[:, k] for k, n in enumerate(names)})
+    if arrays["bad"].any():
+        row = dict(zip(names, X[int(np.flatnonzero(arrays["bad"])[0])]))
+        linearize(build(base, row))  # the exact message of the bad design
+        raise ModelError(f"parameters: no valid model at {row}")
+    return arrays
+
+
+def design_models(base: DesignBase, params: Mapping) -> list:
+    """Models of N designs through the batched engine, for the budget's default plant.
+
+    The designs are assembled together (:func:`assemble`); each comes back as a
+    :class:`DesignModel`, whose frequency responses are solved for blocks of designs at
+    once. A design the vectorised checks flag, or one with a payload motion no strut
+    resists, comes back as ``hexlin.linearize`` of it (which raises hexlin's exact
+    message for a model that cannot be built).
+
+    Parameters
+    ----------
+    base : DesignBase
+        The starting model, with ideal joints.
+    params : mapping
+        Parameter name -> array of length N (no ``joint.*``: compliant joints take the
+        exact path of ``linearize``).
+
+    Returns
+    -------
+    list of DesignModel or LinearModel
+    """
+    from ..engines import linearize
+
+    if not batchable(base, params):
+        raise ModelError("design_models: the batched engine has ideal joints only; "
+                         "linearize the designs one by one")
+    arrays = assemble(base, params)
+    N = len(arrays["bad"])
+    bad = arrays["bad"] | unconstrained(arrays["K"], arrays["coordinates"], arrays["length"])
+    batch = _Batch(arrays)
+    out = []
+    for i in range(N):
+        manipulator = build(base, {k: np.asarray(v)[i] for k, v in params.items()})
+        out.append(linearize(manipulator) if bad[i] else DesignModel(batch, i, manipulator))
+    return out
+
+
 def linear_model_arrays(model: LinearModel):
     """The arrays of one LinearModel in the layout of :func:`assemble` (N = 1).
 
@@ -569,6 +892,8 @@ def linear_model_arrays(model: LinearModel):
                 Wq=model.Wq[None], Wv=model.Wv[None], Wa=model.Wa[None])
 
 
-__all__ = ["PARAMETERS", "DesignBase", "assemble", "build", "check_parameter_names",
-           "constrained_by_modes", "design_base", "linear_model_arrays", "modes_hf",
+__all__ = ["LINK_FIELDS", "PARAMETERS", "DesignBase", "DesignModel", "assemble",
+           "assemble_valid", "batch_first_order", "batch_response", "batch_transfer",
+           "batchable", "build", "check_parameter_names", "constrained_by_modes",
+           "design_base", "design_models", "linear_model_arrays", "link_parameter", "modes_hf",
            "unconstrained"]
