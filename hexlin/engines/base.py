@@ -115,13 +115,13 @@ def balance(A, B, C):
     return A, B / scale[:, None], C * scale[None, :]
 
 
-def modal_solve(V, B):
+def modal_solve(V, B, limit=MODAL_CONDITION_LIMIT):
     """``V^-1 B`` for a partial-fraction form, or None when ``V`` is ill-conditioned.
 
     One LU factorisation gives the solve and LAPACK's estimate of the condition number
     of ``V`` in the 1-norm (``gecon``, O(n^2) after the factorisation, where a singular-value
     decomposition would cost as much as the eigenproblem itself), compared against
-    :data:`MODAL_CONDITION_LIMIT`.
+    ``limit``.
 
     Parameters
     ----------
@@ -129,18 +129,28 @@ def modal_solve(V, B):
         Eigenvector matrix (complex).
     B : ndarray, shape (n, m)
         Right-hand sides.
+    limit : float or None
+        Largest condition number accepted (default :data:`MODAL_CONDITION_LIMIT`).
+        None: no limit; the rows of ``V`` and ``B`` (the states) are first scaled to a
+        largest entry of one, the equilibration that balancing gives, and the caller
+        measures the result's accuracy (None only for a singular ``V``).
 
     Returns
     -------
     ndarray, shape (n, m), or None
     """
+    if limit is None:
+        scale = np.abs(V).max(axis=1)
+        if not np.all(scale > 0):
+            return None
+        V, B = V / scale[:, None], B / scale[:, None]
     try:
         lu, piv = scipy.linalg.lu_factor(V, check_finite=False)
     except (ValueError, np.linalg.LinAlgError):
         return None
     gecon, = scipy.linalg.get_lapack_funcs(("gecon",), (lu,))
     rcond, info = gecon(lu, np.linalg.norm(V, 1), norm="1")
-    if info != 0 or not rcond * MODAL_CONDITION_LIMIT >= 1:
+    if info != 0 or (limit is not None and not rcond * limit >= 1) or rcond == 0:
         return None
     return scipy.linalg.lu_solve((lu, piv), B, check_finite=False)
 

@@ -44,6 +44,14 @@ MODE_MATCH_RTOL = 1e-4
 SYMMETRY_RTOL = 1e-8
 #: The groups of a coupled mode's energy split (rows of :class:`CoupledModes`).
 ENERGY_GROUPS = ("payload", "links", "structure")
+#: The modal form is taken on a grid when it agrees with the exact solve to this at its
+#: probe frequencies (each entry against the largest of its output row there).
+MODAL_ACCURACY_RTOL = 1e-8
+#: Frequencies of a grid at which the modal form is checked against the solve.
+MODAL_PROBES = 7
+#: Complex temporaries of one block of frequencies (bytes): bounds the memory of a call
+#: on any grid.
+BLOCK_BYTES = 2 ** 26
 #: Input groups of a coupled system.
 COUPLED_INPUTS = ("payload_wrench", "structure_force")
 #: Output groups of a coupled system.
@@ -172,6 +180,11 @@ class CoupledSystem:
                              "rotation")
         self.model = model
         self.structure = st = load_structure(structure)
+        #: ``modal`` or ``solve``: how the last :meth:`transfer_matrix` was evaluated.
+        self.last_method = None
+        #: The modal form's largest error against the solve at the last grid's probes
+        #: (None until measured).
+        self.modal_error = None
         self.per_joint = st.per_joint
         if not self.per_joint:
             self.Tz = st.interface_map(model.manipulator.reference_point)
@@ -305,11 +318,16 @@ class CoupledSystem:
         inputs, outputs : str or sequence of str
             Groups or single signals (see the class docstring).
         method : {"auto", "modal", "solve"}
-            ``solve``: the coupled dynamic stiffness solved on the whole grid (batched);
-            ``modal``: the partial fractions of the coupled state space (one
-            eigendecomposition, cached: fast on long grids); ``auto``: modal when the
-            eigenvector matrix is well conditioned and the grid is long (> 50 points),
-            else solve. FRF structures are always solved (substructuring).
+            ``solve``: the coupled dynamic stiffness solved on the whole grid (batched;
+            a modal structure as its receptance over the interface and output rows, a
+            solve of their size whatever the number of modes); ``modal``: the partial
+            fractions of the coupled state space, or of its descriptor pencil with a
+            residual flexibility (one eigendecomposition, cached: fast on long grids);
+            ``auto``: modal on a long grid (> 50 points) when it agrees with the solve
+            to :data:`MODAL_ACCURACY_RTOL` at :data:`MODAL_PROBES` frequencies of the
+            grid (measured, cached), else solve; :attr:`last_method` says which was
+            taken. FRF structures are always solved (substructuring). The grid is
+            evaluated in blocks of bounded memory (:data:`BLOCK_BYTES`).
 
         Returns
         -------
@@ -324,22 +342,25 @@ class CoupledSystem:
         pick_r = [rows[g] + k for g, k, _ in outs]
         pick_c = [cols[g] + k for g, k, _ in ins]
         frf = self.structure.kind == "frf"
-        if method == "modal" and (frf or self._modal is None):
+        form = None
+        if not frf and (method == "modal" or (method == "auto" and len(f) > 50)):
+            form = self._modal
+            if form is not None and method == "auto" and not self._modal_accurate(
+                    f, pick_r, pick_c):
+                form = None
+        if method == "modal" and form is None:
             raise ModelError("method: no modal form for this coupled system (an frf "
-                             "structure, a residual flexibility, or an ill-conditioned "
-                             "eigenvector matrix); use method='solve'")
-        modal = not frf and (method == "modal" or (method == "auto" and len(f) > 50
-                                                  and self._modal is not None))
-        if modal:
-            lam, CV, W, H0 = self._modal
-            s = 2j * np.pi * f[:, None]
-            g = s / (s - lam)
-            residues = CV[pick_r].T[:, :, None] * W[:, None, pick_c]  # (poles, out, in)
-            H = (g @ residues.reshape(len(lam), -1)).reshape(len(f), len(pick_r),
-                                                             len(pick_c))
-            H += H0[np.ix_(pick_r, pick_c)]
+                             "structure, rigid-body or defective poles, or a descriptor "
+                             "system whose partial fractions are improper); use "
+                             "method='solve'")
+        self.last_method = "modal" if form is not None else "solve"
+        H = np.empty((len(f), len(pick_r), len(pick_c)), complex)
+        if form is not None:
+            for block in self._blocks(len(f), len(form[0]) + 2 * len(pick_r) * len(pick_c)):
+                H[block] = self._modal_H(2j * np.pi * f[block], pick_r, pick_c)
         else:
-            H = self._evaluate(2j * np.pi * f)[:, pick_r][:, :, pick_c]
+            for block in self._blocks(len(f), self._solve_width()):
+                H[block] = self._evaluate(2j * np.pi * f[block])[:, pick_r][:, :, pick_c]
         if not np.all(np.isfinite(H)):
             raise ModelError("H: non-finite values (a pole of the coupled system on the grid, "
                              "or values that overflow double precision)")
@@ -347,6 +368,89 @@ class CoupledSystem:
                                  label=f"{self.model.manipulator.name} on {self.structure.name}",
                                  inputs=tuple(x[2] for x in ins),
                                  outputs=tuple(x[2] for x in outs))
+
+    @staticmethod
+    def _blocks(n_f: int, width: int) -> list:
+        """Slices of a frequency grid with at most :data:`BLOCK_BYTES` of complex
+        temporaries each, ``width`` complex numbers a frequency: memory bounded on any
+        grid (10^5 frequencies of a 1000-mode structure)."""
+        size = max(1, int(BLOCK_BYTES // (16 * max(width, 1))))
+        return [slice(i, min(i + size, n_f)) for i in range(0, n_f, size)]
+
+    def _solve_width(self) -> int:
+        """Complex numbers a frequency of :meth:`_evaluate` (its largest temporaries)."""
+        st = self.structure
+        nr = self.Tz.shape[0] + self._S.shape[0]
+        if st.kind == "frf":
+            return 4 * nr * nr
+        if st.kind == "modal":
+            return 2 * nr * (st.n + nr)
+        N = self._M.shape[0]
+        return 2 * N * (N + nr)
+
+    def _modal_H(self, s, pick_r, pick_c) -> np.ndarray:
+        """The modal form's H on ``s`` (rad/s, imaginary) for the picked rows and columns.
+
+        Two sums of the same partial fractions, ``H(s) = H(0) + sum_k r_k s / (lambda_k (s
+        - lambda_k))`` (the static part exact, mode acceleration: nothing lost to
+        cancellation below the poles) and ``H(s) = D + sum_k r_k / (s - lambda_k)`` (the
+        feedthrough exact: nothing lost where an output rolls off steeply above the
+        isolator's poles, the payload motion at 1 kHz); each entry at each frequency
+        takes the one whose round-off bound ``sum_k |term_k|`` is smaller. A descriptor
+        form has no exact feedthrough (its infinite eigenvalues) and takes the first.
+        Acceleration rows (``twice``) are ``s^2`` times their motion rows."""
+        lam, CV, W, H0, twice, D = self._modal
+        r = np.array([twice.get(i, i) for i in pick_r], int)
+        shape = (len(s), len(r), len(pick_c))
+        residues = (CV[r].T[:, :, None] * W[:, None, pick_c]).reshape(len(lam), -1)
+        g = s[:, None] / (s[:, None] - lam)  # r_k / lambda_k are the residues here
+        H = (g @ residues).reshape(shape) + H0[np.ix_(r, pick_c)]
+        if D is not None:
+            g *= lam / s[:, None]
+            other = (g @ residues).reshape(shape) + D[np.ix_(r, pick_c)]
+            size = np.abs(residues)
+            bound_static = np.abs(s[:, None] / (s[:, None] - lam)) @ size
+            bound_feed = np.abs(g) @ size
+            better = (bound_feed < bound_static).reshape(shape)
+            H = np.where(better, other, H)
+        moved = np.array([i in twice for i in pick_r], bool)
+        if moved.any():
+            H[:, moved] *= (s ** 2)[:, None, None]
+        return H
+
+    def _modal_accurate(self, f, pick_r, pick_c) -> bool:
+        """Whether the modal form gives the picked entries of H on the grid ``f`` to
+        :data:`MODAL_ACCURACY_RTOL`, measured against the exact solve
+        (:meth:`_evaluate`) at :data:`MODAL_PROBES` frequencies of the grid (its ends
+        among them: a polynomial part the partial fractions miss, or a fast pole's
+        cancellation, is largest at the top; slow poles' round-off at the bottom).
+
+        Each entry's error is taken against the largest entry of its output row at that
+        frequency (the outputs differ in units). The solve at a probe is cached by
+        frequency, so repeated calls on one grid pay it once."""
+        probes = np.unique(f[np.linspace(0, len(f) - 1, MODAL_PROBES).round().astype(int)])
+        cache = self._probe_cache
+        new = [x for x in probes if x not in cache]
+        if new:
+            s = 2j * np.pi * np.array(new)
+            exact = self._evaluate(s)
+            everything = list(range(exact.shape[1]))
+            approx = self._modal_H(s, everything, list(range(exact.shape[2])))
+            for k, x in enumerate(new):
+                cache[x] = (np.abs(approx[k] - exact[k]), np.abs(exact[k]))
+        worst = 0.0
+        for x in probes:
+            diff, size = (a[np.ix_(pick_r, pick_c)] for a in cache[x])
+            scale = size.max(axis=1, keepdims=True)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                err = np.where(scale > 0, diff / scale, np.where(diff > 0, np.inf, 0.0))
+            worst = max(worst, float(err.max(initial=0.0)))
+        self.modal_error = worst
+        return worst <= MODAL_ACCURACY_RTOL
+
+    @functools.cached_property
+    def _probe_cache(self) -> dict:
+        return {}
 
     def _columns(self) -> dict:
         return {"payload_wrench": 0, "structure_force": 6}
@@ -370,7 +474,7 @@ class CoupledSystem:
         Hs = None
         if st.kind == "frf":
             Hs = st.at(f)
-        elif self.residual_rank:
+        elif st.kind == "modal":  # never the solve at the modal size
             Hs, T, S = self._row_receptance(s)
         no = S.shape[0]
         ss = s[:, None, None]
@@ -393,11 +497,11 @@ class CoupledSystem:
         return np.concatenate([yp, ss ** 2 * yp, Fb, xs, ss ** 2 * xs], axis=1)
 
     def _row_receptance(self, s):
-        """A modal structure with a residual as receptance over its rows (the interface or
-        joint rows, then the output rows): ``Phi diag(h) Phi^T + R``, ``h = 1 / (s^2 + 2
-        zeta w s + w^2)``, and the maps ``T``, ``S`` picking the rows. The same coupling as
-        the attachment coordinates (:meth:`_attach_residual`) on the rows only: a batched
-        solve of their size instead of modes plus rank R."""
+        """A modal structure as receptance over its rows (the interface or joint rows, then
+        the output rows): ``Phi diag(h) Phi^T (+ R)``, ``h = 1 / (s^2 + 2 zeta w s +
+        w^2)``, and the maps ``T``, ``S`` picking the rows. The same coupling as the modal
+        coordinates (and a residual's attachment coordinates, :meth:`_attach_residual`) on
+        the rows only: a batched solve of their size instead of modes plus rank R."""
         st, n = self.structure, self.structure.n
         Phi = np.vstack([self.Tz[:, :n], self._S[:, :n]])
         L = np.vstack([self.Tz[:, n:], self._S[:, n:]])
@@ -408,34 +512,84 @@ class CoupledSystem:
 
     @functools.cached_property
     def _modal(self):
-        """``(poles, C V, Lambda^-1 V^-1 B, H(0))`` of the coupled state space, or None when the
-        eigenvector matrix is ill-conditioned (rigid-body or near-defective poles)."""
+        """``(poles, C V, Lambda^-1 V^-1 B, H(0), twice, D)`` of the coupled system, or
+        None (rigid-body or defective poles); ``D`` the feedthrough (None for a descriptor
+        system).
+
+        ``twice`` maps an acceleration row to its motion row where the form gives the
+        acceleration as ``s^2`` times the motion (a descriptor system, see
+        :meth:`_modal_H`); empty for a regular state space. Whether the form is accurate
+        enough on a grid is measured there (:meth:`_modal_accurate`), not guessed from a
+        condition estimate: a modal structure's stiff, light interface rows make ``V``
+        look ill-conditioned in the 1-norm (1/rcond 4e6 at 400 modes) while the partial
+        fractions agree with the solve to 1e-10."""
         if self.residual_rank:
-            return None  # a descriptor system: solved instead
+            return self._descriptor_modal()
         A, B, C, D, _ = self._realisation
-        # not balanced (engines.base.balance): on the 234-DOF example panel balancing
-        # lets the eigenvector matrix pass the condition limit, but the partial fractions
-        # then lose 1e-4 of the steep payload motion at 1 kHz to cancellation between
-        # fast poles, so there the direct solve stays
         lam, V = np.linalg.eig(A)
         if np.abs(lam).min() == 0:
             return None
         W = modal_solve(V, B.astype(complex))
+        if W is None:  # equilibrated, no condition limit: the probes judge it
+            W = modal_solve(V, B.astype(complex), limit=None)
         if W is None:
             return None
         try:
             static = D - C @ np.linalg.solve(A, B)
         except np.linalg.LinAlgError:
             return None
-        # an acceleration's static part is exactly zero (D - C A^-1 B gives round-off,
-        # large against the accelerations at low frequency)
+        return lam, C @ V, W / lam[:, None], static, self._accelerations(), D
+
+    def _accelerations(self) -> dict:
+        """Each acceleration row -> its motion row: the modal form gives an acceleration
+        as ``s^2`` times the motion, whose static part is exact (the partial fractions of
+        the acceleration itself lose its ``s^2`` rise at low frequency to round-off of
+        the residues, 1e-7 at 0.1 Hz on a 400-mode panel; and a residual's massless
+        springs make it improper)."""
         rows = self._rows()
-        no = len(self.signals("output")["structure_motion"])
-        static[rows["payload_acceleration"]:rows["payload_acceleration"] + 6] = 0.0
-        static[rows["structure_acceleration"]:rows["structure_acceleration"] + no] = 0.0
-        # H(s) = H(0) + sum_k r_k s / (lam_k (s - lam_k)): the static part exact (mode
-        # acceleration), so cancellations at low frequency lose nothing
-        return lam, C @ V, W / lam[:, None], static
+        no = self._S.shape[0]
+        twice = {rows["payload_acceleration"] + k: rows["payload_motion"] + k for k in range(6)}
+        twice.update({rows["structure_acceleration"] + k: rows["structure_motion"] + k
+                      for k in range(no)})
+        return twice
+
+    def _descriptor_modal(self):
+        """The modal form of the descriptor system of a structure with a residual.
+
+        The finite eigenvalues of the pencil ``(E, A)`` (:meth:`_finite_count` of them)
+        with their right and left eigenvectors ``v_k``, ``w_k`` give
+        ``(s E - A)^-1 = sum_k v_k w_k^H / (w_k^H E v_k (s - lambda_k))`` plus a
+        polynomial part from the infinite eigenvalues, which is constant where the
+        outputs are proper (index one): then ``H(s) = H(0) + sum_k r_k s / (lambda_k (s -
+        lambda_k))`` exactly, ``H(0) = D - C A^-1 B``. Accelerations are taken as ``s^2``
+        times the motions (a massless spring's acceleration is improper); the entries
+        that stay improper (a joint's base wrench per structure force through the
+        residual) fail the probes and are solved."""
+        import scipy.linalg
+
+        E, A = self._pencil
+        B, blocks = self._joint_descriptor_io() if self.per_joint else self._descriptor_io()
+        C = np.nan_to_num(np.vstack([b[0] for b in blocks]))  # blank rows never used
+        D = np.nan_to_num(np.vstack([b[1] for b in blocks]))
+        twice = self._accelerations()
+        (alpha, beta), VL, VR = scipy.linalg.eig(A, E, left=True, right=True,
+                                                 homogeneous_eigvals=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = np.where(beta != 0, alpha / np.where(beta != 0, beta, 1.0), np.inf)
+        order = np.argsort(np.abs(lam), kind="stable")[:self._finite_count()]
+        lam, VL, VR = lam[order], VL[:, order], VR[:, order]
+        if not np.all(np.isfinite(lam)) or np.abs(lam).min() == 0:
+            return None
+        norm = np.einsum("ik,ij,jk->k", VL.conj(), E, VR)
+        size = np.linalg.norm(VL, axis=0) * np.linalg.norm(E, 2) * np.linalg.norm(VR, axis=0)
+        if not np.all(np.abs(norm) > 1e-12 * size):
+            return None  # a defective finite eigenvalue
+        try:
+            static = D - C @ np.linalg.solve(A, B)
+        except np.linalg.LinAlgError:
+            return None
+        W = (VL.conj().T @ B) / norm[:, None]
+        return lam, C @ VR, W / lam[:, None], static, twice, None
 
     # --- time domain -----------------------------------------------------------------
 
@@ -824,6 +978,16 @@ class CoupledSystem:
         import scipy.linalg
 
         E, A = self._pencil
+        count = self._finite_count()
+        alpha, beta = scipy.linalg.eigvals(A, E, homogeneous_eigvals=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = np.where(beta != 0, alpha / np.where(beta != 0, beta, 1.0), np.inf)
+        return lam[np.argsort(np.abs(lam), kind="stable")[:count]]
+
+    def _finite_count(self) -> int:
+        """How many eigenvalues of the descriptor pencil are finite (see
+        :meth:`_finite_poles`)."""
+        E, A = self._pencil
         algebraic = np.flatnonzero(~E.any(axis=1))
         n = len(algebraic)
         first = len(E) - n
@@ -835,11 +999,7 @@ class CoupledSystem:
         if null.shape[1]:
             CN = null.T @ C @ null
             damped = int(np.linalg.matrix_rank(CN, tol=1e-12 * max(np.abs(C).max(), 1e-300)))
-        count = first - 2 * null.shape[1] + damped
-        alpha, beta = scipy.linalg.eigvals(A, E, homogeneous_eigvals=True)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            lam = np.where(beta != 0, alpha / np.where(beta != 0, beta, 1.0), np.inf)
-        return lam[np.argsort(np.abs(lam), kind="stable")[:count]]
+        return first - 2 * null.shape[1] + damped
 
     def natural_frequencies(self) -> np.ndarray:
         """Coupled natural frequencies (Hz): ``|lambda| / 2 pi`` of each oscillatory pole
