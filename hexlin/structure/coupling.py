@@ -180,6 +180,10 @@ class CoupledSystem:
                              "rotation")
         self.model = model
         self.structure = st = load_structure(structure)
+        if getattr(st, "sparse", False):
+            raise ModelError(f"structure: {st.n} DOFs as sparse matrices are coupled through "
+                             "their modes: reduce them first (hexlin.structure.reduce, or a "
+                             "[structure.reduce] table in the structure file)")
         #: ``modal`` or ``solve``: how the last :meth:`transfer_matrix` was evaluated.
         self.last_method = None
         #: The modal form's largest error against the solve at the last grid's probes
@@ -523,6 +527,8 @@ class CoupledSystem:
         condition estimate: a modal structure's stiff, light interface rows make ``V``
         look ill-conditioned in the 1-norm (1/rcond 4e6 at 400 modes) while the partial
         fractions agree with the solve to 1e-10."""
+        if self.structure.rigid_body_modes:
+            return None  # double poles at zero: defective, and no static part
         if self.residual_rank:
             return self._descriptor_modal()
         A, B, C, D, _ = self._realisation

@@ -68,9 +68,15 @@ MAX_NPZ_ENTRIES = MAX_DOF ** 2
 #: ``[structure.matrix_names]``, in this order: hexlin's own, then Nastran's a-set
 #: (``MAA``, ``KAA``, damping ``BAA``) and modal (``MHH``, ``KHH``, ``BHH``) matrices.
 MATRIX_NAMES = (("M", "K", "C"), ("MAA", "KAA", "BAA"), ("MHH", "KHH", "BHH"))
+#: Largest sparse structure accepted (DOFs): it is coupled through its reduction
+#: (:func:`hexlin.structure.reduce`), whose factorisation and Lanczos basis scale with it.
+MAX_SPARSE_DOF = 1_000_000
+#: The keys of a ``[structure.reduce]`` table (:func:`hexlin.structure.reduce`).
+REDUCE_KEYS = ("modes", "band_top_hz", "residual", "craig_bampton")
 _STRUCTURE_KEYS = {"rigid": ("kind", "name", "mass", "inertia", "cm", "mount"),
                    "matrices": ("kind", "name", "file", "matrix_names", "M", "K", "C",
-                                "modal_damping", "rayleigh", "interface", "joints", "outputs"),
+                                "modal_damping", "rayleigh", "interface", "joints", "outputs",
+                                "reduce"),
                    "modal": ("kind", "name", "file", "modal_damping", "outputs"),
                    "frf": ("kind", "name", "file", "interface", "joints", "outputs",
                            "quantity")}
@@ -135,6 +141,15 @@ class Structure:
         For a ``modal`` structure, the residual flexibility ``R`` of the truncated modes
         (static receptance, SI) over its rows: the interface (or joint) rows, then the
         output rows; symmetric positive semi-definite. None: no residual.
+    modal_damping : float, ndarray or None
+        For a sparse ``matrices`` structure given modal damping: the damping ratio of
+        every mode (one for all or one a mode), applied by its reduction
+        (:func:`hexlin.structure.reduce`); ``C`` is then zero. None otherwise.
+
+    A ``matrices`` structure larger than :data:`MAX_DOF` keeps ``M, C, K`` as
+    ``scipy.sparse`` arrays (checked cheaply: shape, finite entries, symmetry, the sign
+    of the diagonals; definiteness by the factorisation of its reduction) and is coupled
+    through its modes or Craig-Bampton form (:func:`hexlin.structure.reduce`).
     """
 
     M: np.ndarray
@@ -148,8 +163,17 @@ class Structure:
     joints: tuple | None = None
     shapes: dict | None = None
     residual: np.ndarray | None = None
+    modal_damping: object = None
+
+    @property
+    def sparse(self) -> bool:
+        """Whether ``M, C, K`` are ``scipy.sparse`` arrays (a large ``matrices`` structure)."""
+        return _is_sparse(self.M)
 
     def __post_init__(self):
+        if _is_sparse(self.M):
+            self._check_sparse()
+            return
         M, K, C = (_square(getattr(self, k), k) for k in ("M", "K", "C"))
         if self.shapes is not None:
             self._check_shapes(M.shape[0])
@@ -207,6 +231,80 @@ class Structure:
             rows = sum(len(v) for k, v in self.shapes.items())
             object.__setattr__(self, "residual", _residual(self.residual, rows))
 
+    def _check_sparse(self) -> None:
+        """The cheap checks of sparse matrices: shape, finite entries, symmetry, diagonals
+        (definiteness is proved by the factorisation that reduces the structure)."""
+        import scipy.sparse
+
+        arrays = {}
+        for key in ("M", "K", "C"):
+            a = getattr(self, key)
+            if not _is_sparse(a):
+                raise ModelError(f"structure.{key}: must be sparse like M (scipy.sparse), got "
+                                 f"{type(a).__name__}")
+            a = scipy.sparse.csr_array(a)
+            if a.dtype.kind not in "fiu":
+                raise ModelError(f"structure.{key}: must be real{_DAMPING_HINT}, got dtype "
+                                 f"{a.dtype}")
+            a = a.astype(float)
+            if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
+                raise ModelError(f"structure.{key}: must be a square matrix, got shape "
+                                 f"{_shape(a)}")
+            if a.shape[0] > MAX_SPARSE_DOF:
+                raise ModelError(f"structure.{key}: {a.shape[0]} DOFs, more than the "
+                                 f"{MAX_SPARSE_DOF} accepted (sparse matrices)")
+            if not np.all(np.isfinite(a.data)):
+                raise ModelError(f"structure.{key}: has non-finite entries")
+            arrays[key] = a
+        n = arrays["M"].shape[0]
+        for key in ("K", "C"):
+            if arrays[key].shape != (n, n):
+                raise ModelError(f"structure.{key}: must be {n} x {n} like M, got "
+                                 f"{_shape(arrays[key])}")
+        for key, a in arrays.items():
+            scale = max(np.abs(a.data).max(initial=0.0), 1e-300)
+            skew = abs(a - a.T)
+            if skew.nnz and skew.max() > 1e-10 * scale:
+                i, j = skew.nonzero()
+                k = int(np.argmax(skew.data)) if len(skew.data) == len(i) else 0
+                i, j = int(i[k]), int(j[k])
+                raise ModelError(f"structure.{key}: must be symmetric; {key}[{i},{j}] = "
+                                 f"{a[i, j]:g} but {key}[{j},{i}] = {a[j, i]:g}")
+            d = a.diagonal()
+            bad = np.flatnonzero(d <= 0) if key == "M" else np.flatnonzero(d < 0)
+            if bad.size:
+                word = "positive definite (every DOF needs mass)" if key == "M" else \
+                    "positive semi-definite"
+                raise ModelError(f"structure.{key}: must be {word}; diagonal entry "
+                                 f"{key}[{bad[0]},{bad[0]}] = {d[bad[0]]:g}")
+        for key, a in arrays.items():
+            object.__setattr__(self, key, a)
+        if self.joints is not None:
+            joints = tuple(indices(j, n, f"structure.joints[{i}]")
+                           for i, j in enumerate(self.joints))
+            for i, j in enumerate(joints):
+                if len(j) not in (3, 6):
+                    raise ModelError(f"structure.joints[{i}]: must list 3 DOFs (x, y, z) or 6 "
+                                     f"(x, y, z, rx, ry, rz), got {len(j)}")
+            object.__setattr__(self, "joints", joints)
+            object.__setattr__(self, "interface", ())
+        else:
+            interface = indices(self.interface, n, "structure.interface")
+            if len(interface) != 6:
+                raise ModelError("structure.interface: must list six DOFs (x, y, z, rx, ry, "
+                                 f"rz at G), got {len(interface)}")
+            object.__setattr__(self, "interface", interface)
+        if not isinstance(self.output_dofs, dict):
+            raise ModelError(f"structure.outputs: must be a table name = DOF index, got "
+                             f"{shown(self.output_dofs)}")
+        checked = {}
+        for key, index in self.output_dofs.items():
+            if not (isinstance(key, str) and key.isidentifier()):
+                raise ModelError(f"structure.outputs: {shown(key)} is not a name (letters, "
+                                 "digits, _)")
+            checked[key] = indices([index], n, f"structure.outputs.{key}")[0]
+        object.__setattr__(self, "output_dofs", checked)
+
     def _check_shapes(self, n: int) -> None:
         shapes = self.shapes
         if not isinstance(shapes, dict) or not ({"interface", "joints"} & set(shapes)):
@@ -241,7 +339,18 @@ class Structure:
 
     @property
     def rigid_body_modes(self) -> int:
-        """Number of rigid-body motions: eigenvalues of K at most 1e-12 of its largest."""
+        """Number of rigid-body motions: eigenvalues of K at most 1e-12 of its largest
+        (of a sparse K: counted by the inertia of ``K - tau I``, ``tau`` 1e-12 of its
+        largest row sum, a bound on its largest eigenvalue)."""
+        if self.sparse:
+            from .reduction import factor
+
+            K = self.K
+            tau = 1e-12 * max(float(abs(K).sum(axis=1).max()), 1e-300)
+            import scipy.sparse
+
+            _, below = factor(K - tau * scipy.sparse.eye_array(self.n), "structure.K")
+            return int(below or 0)
         w = np.linalg.eigvalsh(self.K)
         return int(np.sum(w <= 1e-12 * max(w.max(), 1e-300)))
 
@@ -329,6 +438,11 @@ class Structure:
         S = np.zeros((len(self.output_dofs), self.n))
         S[np.arange(len(self.output_dofs)), list(self.output_dofs.values())] = 1.0
         return S
+
+
+def _is_sparse(a) -> bool:
+    """Whether ``a`` is a scipy.sparse matrix or array (without importing scipy)."""
+    return type(a).__module__.startswith("scipy.sparse")
 
 
 def _shape(value) -> str:
@@ -501,7 +615,23 @@ def matrices(M, K, C=None, modal_damping=None, rayleigh=None, interface=tuple(ra
     Returns
     -------
     Structure
+
+    Notes
+    -----
+    ``M``, ``K`` and ``C`` may be ``scipy.sparse`` matrices: up to :data:`MAX_DOF` DOFs
+    they are made dense (exactly the structure of the same dense arrays); larger ones stay
+    sparse, to be reduced to their modes or Craig-Bampton form before coupling
+    (:func:`hexlin.structure.reduce`; ``modal_damping`` is then applied to the kept
+    modes).
     """
+    if any(_is_sparse(x) for x in (M, K, C)):
+        big = max(np.shape(x)[0] for x in (M, K) if np.ndim(x) == 2) > MAX_DOF \
+            if all(np.ndim(x) == 2 for x in (M, K)) else False
+        if not big:
+            M, K, C = (x.toarray() if _is_sparse(x) else x for x in (M, K, C))
+        else:
+            return _sparse_matrices(M, K, C, modal_damping, rayleigh, interface, outputs,
+                                    name, joints)
     Ma, Ka = _square(M, "M"), _square(K, "K")
     given = [k for k, v in (("C", C), ("modal_damping", modal_damping),
                             ("rayleigh", rayleigh)) if v is not None]
@@ -539,6 +669,40 @@ def matrices(M, K, C=None, modal_damping=None, rayleigh=None, interface=tuple(ra
         Ca = np.zeros_like(Ma)
     return Structure(M=Ma, C=Ca, K=Ka, kind="matrices", interface=interface,
                      output_dofs=dict(outputs or {}), name=name, joints=joints)
+
+
+def _sparse_matrices(M, K, C, modal_damping, rayleigh, interface, outputs, name, joints):
+    """The sparse branch of :func:`matrices` (more than :data:`MAX_DOF` DOFs)."""
+    import scipy.sparse
+
+    given = [k for k, v in (("C", C), ("modal_damping", modal_damping),
+                            ("rayleigh", rayleigh)) if v is not None]
+    if len(given) > 1:
+        raise ModelError(f"structure.{given[1]}: give one damping only (C, modal_damping or "
+                         f"rayleigh), got {' and '.join(given)}")
+    for key, value in (("M", M), ("K", K), ("C", C)):
+        if value is not None and not _is_sparse(value):
+            raise ModelError(f"structure.{key}: must be sparse like the others (scipy.sparse) "
+                             f"for more than {MAX_DOF} DOFs, got {type(value).__name__}")
+    Ms, Ks = scipy.sparse.csr_array(M), scipy.sparse.csr_array(K)
+    zeta = None
+    if Ms.shape != Ks.shape:
+        raise ModelError(f"structure.K: must be {Ms.shape[0]} x {Ms.shape[0]} like M, got "
+                         f"{_shape(Ks)}")
+    if C is not None:
+        Cs = scipy.sparse.csr_array(C)
+    elif rayleigh is not None:
+        alpha, beta = _vector(rayleigh, "structure.rayleigh", 2)
+        Cs = alpha * Ms + beta * Ks
+    else:
+        Cs = scipy.sparse.csr_array(Ms.shape)
+        if modal_damping is not None:
+            zeta = (_number(modal_damping, "structure.modal_damping")
+                    if np.ndim(modal_damping) == 0 else
+                    _vector(modal_damping, "structure.modal_damping", len(modal_damping)))
+    return Structure(M=Ms, C=Cs, K=Ks, kind="matrices", interface=interface,
+                     output_dofs=dict(outputs or {}), name=name, joints=joints,
+                     modal_damping=zeta)
 
 
 def modal(frequencies_hz, modal_damping=0.0, interface=None, joints=None, outputs=None,
@@ -716,7 +880,8 @@ def structure_from_dict(data, name: str = "structure", folder=None) -> Structure
                          "(an .npz or .op4)")
     for key in ("M", "K", "C"):
         if key in table:
-            arrays[key] = table[key]
+            arrays[key] = (_sparse_file(table[key], folder, key) if isinstance(table[key], str)
+                           else table[key])
     for key in ("M", "K"):
         if key not in arrays:
             where = ("a matrix in the structure file or in the .npz or .op4 'file'"
@@ -732,10 +897,31 @@ def structure_from_dict(data, name: str = "structure", folder=None) -> Structure
     if "interface" not in table and "joints" not in table:
         raise ModelError("structure.interface: missing (six DOF indices: x, y, z, rx, ry, rz "
                          "at G; or joints, per base joint)")
-    return matrices(arrays["M"], arrays["K"], C=arrays.get("C"),
-                    modal_damping=table.get("modal_damping"), rayleigh=table.get("rayleigh"),
-                    interface=table.get("interface", tuple(range(6))), outputs=outputs,
-                    name=name, joints=table.get("joints"))
+    structure = matrices(arrays["M"], arrays["K"], C=arrays.get("C"),
+                         modal_damping=table.get("modal_damping"),
+                         rayleigh=table.get("rayleigh"),
+                         interface=table.get("interface", tuple(range(6))), outputs=outputs,
+                         name=name, joints=table.get("joints"))
+    if "reduce" not in table:
+        return structure
+    options = table["reduce"]
+    if not isinstance(options, dict):
+        raise ModelError("structure.reduce: must be a table like { band_top_hz = 1000.0 } or "
+                         f"{{ modes = 200, craig_bampton = true }}, got {shown(options)}")
+    bad = [k for k in options if k not in REDUCE_KEYS]
+    if bad:
+        raise ModelError(f"structure.reduce.{bad[0]}: unknown key (valid: "
+                         f"{', '.join(REDUCE_KEYS)})")
+    for key in ("residual", "craig_bampton"):
+        if not isinstance(options.get(key, False), bool):
+            raise ModelError(f"structure.reduce.{key}: must be true or false, got "
+                             f"{shown(options[key])}")
+    from .reduction import reduce
+
+    return reduce(structure, n_modes=options.get("modes"),
+                  band_top_hz=options.get("band_top_hz"),
+                  residual=options.get("residual", False),
+                  craig_bampton=options.get("craig_bampton", False))
 
 
 def _file(value, folder, suffixes) -> Path:
@@ -754,6 +940,52 @@ def _npz(value, folder, keys=None) -> dict:
                          f"(a numpy zip archive; {type(error).__name__})") from None
 
 
+#: The members of one sparse matrix in an ``.npz`` (``scipy.sparse.save_npz``'s, or with a
+#: prefix ``M_``, ``K_``, ``C_`` for several in one file).
+SPARSE_MEMBERS = ("data", "indices", "indptr", "shape")
+
+
+def _sparse_members(arrays: dict, prefix: str, where: str):
+    """The CSR or CSC matrix held by ``prefix + data``, ``indices``, ``indptr``, ``shape``
+    (and ``format``: ``csr`` default, ``csc``), validated."""
+    import scipy.sparse
+
+    missing = [k for k in SPARSE_MEMBERS if prefix + k not in arrays]
+    if missing:
+        raise ModelError(f"{where}: a sparse matrix {prefix.rstrip('_') or 'in the file'} "
+                         f"needs {', '.join(prefix + k for k in SPARSE_MEMBERS)}; "
+                         f"{prefix + missing[0]} is missing")
+    form = arrays.get(prefix + "format", np.array("csr"))
+    form = form.item() if isinstance(form, np.ndarray) else form
+    form = form.decode() if isinstance(form, bytes) else str(form)
+    if form not in ("csr", "csc"):
+        raise ModelError(f"{where}: {prefix}format must be csr or csc, got {shown(form)}")
+    shape = np.asarray(arrays[prefix + "shape"])
+    if shape.shape != (2,) or shape.dtype.kind not in "iu" or np.any(shape < 1):
+        raise ModelError(f"{where}: {prefix}shape must be two positive integers, got "
+                         f"{shown(shape.tolist())}")
+    data = np.asarray(arrays[prefix + "data"])
+    if data.dtype.kind not in "fiu":
+        raise ModelError(f"{where}: {prefix}data must be real numbers{_DAMPING_HINT}, got "
+                         f"dtype {data.dtype}")
+    kind = scipy.sparse.csr_array if form == "csr" else scipy.sparse.csc_array
+    try:
+        a = kind((data.astype(float), np.asarray(arrays[prefix + "indices"]),
+                  np.asarray(arrays[prefix + "indptr"])), shape=tuple(int(x) for x in shape))
+        a.check_format(full_check=True)
+    except (ValueError, TypeError) as error:
+        raise ModelError(f"{where}: {prefix.rstrip('_') or 'the matrix'} is not a valid "
+                         f"{form} matrix ({error})") from None
+    return a
+
+
+def _sparse_file(value, folder, role: str):
+    """A matrix given as its own ``.npz`` (``scipy.sparse.save_npz``)."""
+    path = _file(value, folder, (".npz",))
+    arrays = _npz(path, folder)
+    return _sparse_members(arrays, "", f"structure.{role}: {path.name}")
+
+
 def _matrix_file(value, names, folder) -> tuple:
     """M, K (and C) of an .npz or .op4 file, picked by ``names`` or :data:`MATRIX_NAMES`;
     and what the file holds, for a message."""
@@ -762,6 +994,11 @@ def _matrix_file(value, names, folder) -> tuple:
         arrays = read_op4(path, "structure.file")
     else:
         arrays = _npz(path, folder)
+        for key in [k[:-len("_indptr")] for k in arrays if k.endswith("_indptr")]:
+            members = [key + "_" + m for m in (*SPARSE_MEMBERS, "format")]
+            arrays[key] = _sparse_members(arrays, key + "_", f"structure.file: {path.name}")
+            for m in members:
+                arrays.pop(m, None)
     found = f"{path.name} has {', '.join(arrays) or 'no arrays'}"
     if names is None:
         complete = [r for r in MATRIX_NAMES if r[0] in arrays and r[1] in arrays]
@@ -781,6 +1018,9 @@ def _matrix_file(value, names, folder) -> tuple:
         picked = dict(names)
     out = {}
     for role, name in picked.items():
+        if _is_sparse(arrays[name]):
+            out[role] = arrays[name]
+            continue
         try:
             out[role] = real_array(arrays[name], f"structure.file: {path.name}: matrix "
                                    f"{name!r} ({role})", _DAMPING_HINT)

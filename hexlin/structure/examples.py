@@ -85,7 +85,7 @@ def _frame_element(a, b, section, material=ALUMINIUM):
 
 def panel_matrices(joints=None, reference_point=None, size=(1.0, 0.8), divisions=(7, 5),
                    tube=(0.03, 0.002), bracket=(0.04, 0.004), skin_mass=4.0,
-                   instrument_mass=2.0, instrument=(0.4, -0.3)):
+                   instrument_mass=2.0, instrument=(0.4, -0.3), sparse=False):
     """Mass and stiffness of the example grillage and where its DOFs are.
 
     Parameters
@@ -108,6 +108,9 @@ def panel_matrices(joints=None, reference_point=None, size=(1.0, 0.8), divisions
         The instrument's lumped mass (kg).
     instrument : tuple of float
         Its (x, y) from G (m); it sits on the nearest grid node.
+    sparse : bool
+        Assemble ``M``, ``K`` as ``scipy.sparse`` CSR arrays (the same entries, to
+        round-off of the summation order): a fine grid of tens of thousands of DOFs.
 
     Returns
     -------
@@ -128,6 +131,9 @@ def panel_matrices(joints=None, reference_point=None, size=(1.0, 0.8), divisions
     grid = np.array([[x, y, G[2]] for y in ys for x in xs])
     nodes = np.vstack([grid, joints])
     N = len(nodes)
+    if sparse:
+        return _sparse_panel(nodes, grid, joints, G, nx, ny, tube, bracket, skin_mass,
+                             instrument_mass, instrument)
     K = np.zeros((6 * N, 6 * N))
     M = np.zeros((6 * N, 6 * N))
 
@@ -158,6 +164,53 @@ def panel_matrices(joints=None, reference_point=None, size=(1.0, 0.8), divisions
     K, M = K[np.ix_(keep, keep)], M[np.ix_(keep, keep)]
     K, M = (K + K.T) / 2, (M + M.T) / 2
     return {"M": M, "K": K,
+            "joints": [[new[6 * (len(grid) + j) + d] for d in range(6)]
+                       for j in range(len(joints))],
+            "instrument": [new[6 * inst + d] for d in range(3)], "nodes": nodes}
+
+
+def _sparse_panel(nodes, grid, joints, G, nx, ny, tube, bracket, skin_mass,
+                  instrument_mass, instrument) -> dict:
+    """:func:`panel_matrices` assembled as sparse arrays (same elements, same order)."""
+    import scipy.sparse
+
+    N = len(nodes)
+    rows, cols, kv, mv = [], [], [], []
+
+    def add(i, j, section):
+        k, m = _frame_element(nodes[i], nodes[j], section)
+        idx = np.r_[6 * i:6 * i + 6, 6 * j:6 * j + 6]
+        rows.append(np.repeat(idx, 12))
+        cols.append(np.tile(idx, 12))
+        kv.append(k.ravel())
+        mv.append(m.ravel())
+    grid_section, bracket_section = _tube(*tube), _tube(*bracket)
+    for r in range(ny):
+        for c in range(nx):
+            i = r * nx + c
+            if c + 1 < nx:
+                add(i, i + 1, grid_section)
+            if r + 1 < ny:
+                add(i, i + nx, grid_section)
+    for j, p in enumerate(joints):
+        add(len(grid) + j, int(np.argmin(np.linalg.norm(grid - p, axis=1))), bracket_section)
+    target = G[:2] + np.asarray(instrument, float)
+    inst = int(np.argmin(np.linalg.norm(grid[:, :2] - target, axis=1)))
+    lumped = np.zeros(6 * N)
+    for i in range(len(grid)):
+        lumped[6 * i:6 * i + 3] += skin_mass / len(grid)
+    lumped[6 * inst:6 * inst + 3] += instrument_mass
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    K = scipy.sparse.coo_array((np.concatenate(kv), (rows, cols)), shape=(6 * N,) * 2).tocsr()
+    M = (scipy.sparse.coo_array((np.concatenate(mv), (rows, cols)), shape=(6 * N,) * 2)
+         + scipy.sparse.diags_array(lumped)).tocsr()
+    corners = [0, nx - 1, nx * (ny - 1), nx * ny - 1]
+    fixed = {6 * c + d for c in corners for d in range(3)}
+    keep = np.array([d for d in range(6 * N) if d not in fixed])
+    new = {d: k for k, d in enumerate(keep)}
+    K, M = K[keep][:, keep], M[keep][:, keep]
+    K, M = ((X + X.T) / 2 for X in (K, M))
+    return {"M": M.tocsr(), "K": K.tocsr(),
             "joints": [[new[6 * (len(grid) + j) + d] for d in range(6)]
                        for j in range(len(joints))],
             "instrument": [new[6 * inst + d] for d in range(3)], "nodes": nodes}
