@@ -102,34 +102,29 @@ def test_the_row_receptance_is_the_modal_coordinates_solve():
 
 
 def test_a_residual_flexibility_is_evaluated_in_the_modal_form():
-    for structure in (panel_modal(43, residual=True),):
-        system = couple(isolator(), structure)
-        assert system.residual_rank > 0
-        H = system.transfer_matrix(F).H  # payload wrench -> structure acceleration
+    system = couple(isolator(), panel_modal(43, residual=True))
+    assert system.residual_rank > 0
+    for spec in ({}, {"inputs": "structure_force", "outputs": "structure_motion"}):
+        H = system.transfer_matrix(F, **spec).H  # default: payload wrench -> acceleration
         assert system.last_method == "modal"
-        exact = system.transfer_matrix(F, method="solve").H
-        assert row_error(H, exact) < 1e-8
-        motion = system.transfer_matrix(F, outputs="payload_motion").H
-        assert system.last_method == "modal"
-        assert row_error(motion, system.transfer_matrix(F, outputs="payload_motion",
-                                                         method="solve").H) < 1e-8
-        # the finite poles of the form are the descriptor pencil's
-        lam = system._modal[0]
-        poles = system.poles()
-        assert np.allclose(np.sort_complex(lam), np.sort_complex(poles), rtol=1e-8)
+        assert row_error(H, system.transfer_matrix(F, method="solve", **spec).H) < 1e-8
+    # the finite poles of the form are the descriptor pencil's
+    lam, poles = system._modal[0], system.poles()
+    assert len(lam) == len(poles)
+    gap = np.abs(lam[:, None] - poles[None, :]).min(axis=1) / np.abs(lam)
+    assert gap.max() < 1e-6  # two QZ runs (balanced, and not) of the stiff pencil
 
 
 def test_improper_entries_of_a_residual_fall_back_to_the_solve():
     """Base wrench per structure force through a residual's massless springs and the
-    struts' mass at the base rises as s^2 (improper): the probes see it, auto solves."""
+    struts' mass at the base has no proper partial fractions: the probes see it (their
+    error is far above the limit), auto solves."""
     system = couple(isolator(), panel_modal(43, residual=True))
-    H = system.transfer_matrix(F, inputs="structure_force", outputs="base_wrench").H
-    exact = system.transfer_matrix(F, inputs="structure_force", outputs="base_wrench",
-                                   method="solve").H
-    assert system.modal_error is not None
-    if system.modal_error > coupling.MODAL_ACCURACY_RTOL:
-        assert system.last_method == "solve" or row_error(H, exact) == 0
-    assert row_error(H, exact) < 1e-8
+    spec = {"inputs": "structure_force", "outputs": "base_wrench"}
+    H = system.transfer_matrix(F, **spec).H
+    assert system.last_method == "solve"
+    assert system.modal_error > 100 * coupling.MODAL_ACCURACY_RTOL
+    assert np.array_equal(H, system.transfer_matrix(F, method="solve", **spec).H)
 
 
 def test_frequency_blocks_give_the_same_H(monkeypatch):
@@ -142,20 +137,20 @@ def test_frequency_blocks_give_the_same_H(monkeypatch):
         assert np.allclose(blocked, H, rtol=1e-13, atol=0)
 
 
-def test_a_long_grid_is_evaluated_in_bounded_memory():
+def test_a_long_grid_is_evaluated_in_bounded_memory(monkeypatch):
     import tracemalloc
 
     system = couple(isolator(), panel_modal(60))
     f = np.logspace(-1, 3, 50_000)
     system.transfer_matrix(f[:100])  # the eigendecomposition and the probes, cached
+    monkeypatch.setattr(coupling, "BLOCK_BYTES", 2 ** 21)
     tracemalloc.start()
     H = system.transfer_matrix(f).H
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert system.last_method == "modal"
-    poles = len(system._modal[0])
-    unblocked = 16 * len(f) * poles * 3  # the kernels of one unblocked evaluation
-    assert peak < H.nbytes * 4 + 6 * coupling.BLOCK_BYTES < unblocked
+    kernel = 16 * len(f) * len(system._modal[0])  # one unblocked (frequency x pole) array
+    assert peak < 3 * H.nbytes + 8 * coupling.BLOCK_BYTES < kernel
 
 
 # --- sparse matrices and their reduction -----------------------------------------------
@@ -246,11 +241,13 @@ def test_a_craig_bampton_form_with_every_mode_is_the_matrices():
     a = couple(isolator(), cb).transfer_matrix(F[::10], method="solve").H
     b = couple(isolator(), full).transfer_matrix(F[::10], method="solve").H
     assert row_error(a, b) < 1e-8
-    few = reduce(full, n_modes=20, craig_bampton=True)
-    assert few.n == 37 + 20
-    c = couple(isolator(), few).transfer_matrix(F[:100], method="solve").H
-    assert row_error(c, b[:10]) > 0 if c.shape == b.shape else True
-    assert row_error(c[::10], b) < 0.05
+    errors = []
+    for n_modes in (20, 60, 120):
+        few = reduce(full, n_modes=n_modes, craig_bampton=True)
+        assert few.n == 37 + n_modes
+        c = couple(isolator(), few).transfer_matrix(F[::10], method="solve").H
+        errors.append(row_error(c, b))
+    assert errors[2] < errors[1] < errors[0]  # truncated interior modes: converging
 
 
 def test_sparse_npz_files_and_a_reduce_table(tmp_path, monkeypatch):

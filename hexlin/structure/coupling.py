@@ -578,8 +578,14 @@ class CoupledSystem:
         C = np.nan_to_num(np.vstack([b[0] for b in blocks]))  # blank rows never used
         D = np.nan_to_num(np.vstack([b[1] for b in blocks]))
         twice = self._accelerations()
-        (alpha, beta), VL, VR = scipy.linalg.eig(A, E, left=True, right=True,
+        # balanced (a diagonal similarity of both): unbalanced, the accelerations'
+        # algebraic rows leave the left eigenvectors' residues 1e-4 off at 1 kHz
+        _, (scale, _) = scipy.linalg.matrix_balance(np.abs(A) + np.abs(E), permute=False,
+                                                    separate=True)
+        Ab, Eb = (X / scale[:, None] * scale[None, :] for X in (A, E))
+        (alpha, beta), VL, VR = scipy.linalg.eig(Ab, Eb, left=True, right=True,
                                                  homogeneous_eigvals=True)
+        VL, VR = VL / scale[:, None], VR * scale[:, None]  # of (A, E)
         with np.errstate(divide="ignore", invalid="ignore"):
             lam = np.where(beta != 0, alpha / np.where(beta != 0, beta, 1.0), np.inf)
         order = np.argsort(np.abs(lam), kind="stable")[:self._finite_count()]
@@ -587,8 +593,8 @@ class CoupledSystem:
         if not np.all(np.isfinite(lam)) or np.abs(lam).min() == 0:
             return None
         norm = np.einsum("ik,ij,jk->k", VL.conj(), E, VR)
-        size = np.linalg.norm(VL, axis=0) * np.linalg.norm(E, 2) * np.linalg.norm(VR, axis=0)
-        if not np.all(np.abs(norm) > 1e-12 * size):
+        size = np.linalg.norm(E.T @ VL, axis=0) * np.linalg.norm(E @ VR, axis=0)
+        if not np.all(np.abs(norm) > 1e-10 * size):
             return None  # a defective finite eigenvalue
         try:
             static = D - C @ np.linalg.solve(A, B)
