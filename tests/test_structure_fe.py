@@ -300,3 +300,54 @@ def test_an_indefinite_sparse_stiffness_is_found_by_the_factorisation(monkeypatc
     structure = matrices(M, K, interface=list(range(6)))
     with pytest.raises(ModelError, match="^structure.K: must be positive semi-definite; 1 "):
         reduce(structure, n_modes=10)
+
+
+# --- OP4 sparse records ----------------------------------------------------------------
+
+def test_op4_sparse_records_read_as_sparse_arrays_are_the_dense_ones(tmp_path):
+    import hexlin.description.op4 as op4
+    import importlib.util
+    import pathlib
+
+    here = pathlib.Path(__file__).parent / "data"
+    spec = importlib.util.spec_from_file_location("make_op4", here / "make_op4.py")
+    make = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make)
+    p = panel_matrices()
+    for options in ({"sparse": True}, {"sparse": True, "bigmat": True}, {}):
+        path = tmp_path / "panel.op4"
+        path.write_bytes(make.binary_op4({"MAA": p["M"], "KAA": p["K"]}, **options))
+        dense, sparse = op4.read_op4(path), op4.read_op4(path, sparse=True)
+        for name in ("MAA", "KAA"):
+            assert scipy.sparse.issparse(sparse[name])
+            assert np.array_equal(sparse[name].toarray(), dense[name])
+    for name in ("panel_sparse.op4", "panel_bigmat.op4"):
+        dense, sparse = op4.read_op4(here / name), op4.read_op4(here / name, sparse=True)
+        for key in dense:
+            assert np.array_equal(sparse[key].toarray(), dense[key])
+    # a structure file with a reduce table reads its OP4 sparse, and reduces it
+    path = tmp_path / "panel.op4"
+    path.write_bytes(make.binary_op4({"MAA": p["M"], "KAA": p["K"]}, sparse=True))
+    joints = ", ".join("[" + ", ".join(map(str, j)) + "]" for j in p["joints"])
+    (tmp_path / "panel.toml").write_text(
+        f'[structure]\nkind = "matrices"\nfile = "panel.op4"\nmodal_damping = 0.01\n'
+        f"joints = [{joints}]\nreduce = {{ modes = 20, residual = true }}\n")
+    got = load_structure(tmp_path / "panel.toml")
+    want = reduce(panel(), n_modes=20, residual=True)
+    assert got.kind == "modal" and got.residual is not None
+    assert np.allclose(np.diag(got.K), np.diag(want.K), rtol=1e-12)
+
+
+def test_a_reduce_table_is_checked(tmp_path):
+    np.savez(tmp_path / "m.npz", M=np.eye(6), K=np.eye(6))
+    base = '[structure]\nkind = "matrices"\nfile = "m.npz"\ninterface = [0, 1, 2, 3, 4, 5]\n'
+    for extra, message in (("reduce = 3\n", "^structure.reduce: must be a table"),
+                           ("reduce = { nodes = 3 }\n", r"^structure.reduce.nodes: unknown key"),
+                           ("reduce = { modes = 2, residual = 1 }\n",
+                            "^structure.reduce.residual: must be true or false"),
+                           ("reduce = { }\n", "^reduce: give n_modes or band_top_hz"),
+                           ("reduce = { band_top_hz = -1.0 }\n",
+                            r"^reduce.band_top_hz: must be a number > 0")):
+        (tmp_path / "s.toml").write_text(base + extra)
+        with pytest.raises(ModelError, match=message):
+            load_structure(tmp_path / "s.toml")

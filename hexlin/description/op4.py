@@ -56,6 +56,9 @@ MAX_OP4_BYTES = 2 ** 30
 #: 200-byte sparse file could otherwise ask for 20,000 x 20,000 (3.2 GB, then about an
 #: hour of eigenvalues).
 MAX_OP4_ENTRIES = 4_000 ** 2
+#: Largest number of rows (and of columns) of a matrix read sparse (``read_op4(...,
+#: sparse=True)``): its values are bounded by the file's size instead.
+MAX_OP4_SPARSE_ROWS = 1_000_000
 #: 4-byte words per value of each TYPE (binary files and sparse string lengths).
 _WORDS = {1: 1, 2: 2, 3: 2, 4: 4}
 #: Rows from which a matrix is always BIGMAT.
@@ -65,7 +68,7 @@ _INTEGERS = re.compile(r"[0-9+\- ]+")
 _FORMAT = re.compile(r"(?:\d*P,)?\d+[EDG](\d+)\.\d+", re.IGNORECASE)
 
 
-def read_op4(path, field: str = "op4") -> dict:
+def read_op4(path, field: str = "op4", sparse: bool = False) -> dict:
     """The matrices of a Nastran OUTPUT4 file, ASCII or binary (format in the module).
 
     Parameters
@@ -74,13 +77,17 @@ def read_op4(path, field: str = "op4") -> dict:
         The ``.op4`` file (a regular file of at most :data:`MAX_OP4_BYTES`).
     field : str
         What the file is, for the messages (``structure.file``, say).
+    sparse : bool
+        Return ``scipy.sparse`` CSC arrays holding only the values the file gives (its
+        sparse records, or its dense columns' values): matrices of up to
+        :data:`MAX_OP4_SPARSE_ROWS` rows and columns, whatever their dense size.
 
     Returns
     -------
     dict
         Matrix name (as in the file, blanks stripped) -> dense ``ndarray`` of shape
-        ``(rows, columns)``, float64 (complex128 for complex types; single precision is
-        widened exactly), in the order of the file.
+        ``(rows, columns)`` (or a ``scipy.sparse.csc_array``), float64 (complex128 for
+        complex types; single precision is widened exactly), in the order of the file.
 
     Examples
     --------
@@ -99,14 +106,14 @@ def read_op4(path, field: str = "op4") -> dict:
         raise ModelError(f"{where} is empty, not an OP4 file")
     if len(data) >= 4 and any(int.from_bytes(data[:4], order, signed=True) in (24, 48)
                               for order in ("little", "big")):
-        return _binary(data, where)
-    return _ascii(data, where)
+        return _binary(data, where, sparse)
+    return _ascii(data, where, sparse)
 
 
 class _Matrix:
     """One matrix being filled column by column, with the checks every format shares."""
 
-    def __init__(self, where, name, ncols, nrows, mtype, matrices):
+    def __init__(self, where, name, ncols, nrows, mtype, matrices, sparse=False):
         if not name or not name.isprintable():
             raise ModelError(f"{where}: a matrix name must be printable text")
         self.at = f"{where}: matrix {name!r}"
@@ -120,11 +127,18 @@ class _Matrix:
                              f"NROW = {nrows}, NCOL = {ncols}")
         self.bigmat = nrows < 0 or nrows >= _BIGMAT_ROWS
         self.nrows, self.ncols, self.mtype = abs(nrows), ncols, mtype
-        if self.nrows * ncols > MAX_OP4_ENTRIES:
+        self.sparse = sparse
+        if sparse and max(self.nrows, ncols) > MAX_OP4_SPARSE_ROWS:
+            raise ModelError(f"{self.at}: {self.nrows} x {ncols} has more than the "
+                             f"{MAX_OP4_SPARSE_ROWS} rows or columns accepted (sparse)")
+        if not sparse and self.nrows * ncols > MAX_OP4_ENTRIES:
             raise ModelError(f"{self.at}: {self.nrows} x {ncols} is larger than the "
                              f"{MAX_OP4_ENTRIES} entries accepted")
         self.complex = mtype in (3, 4)
-        self.A = np.zeros((self.nrows, ncols), complex if self.complex else float)
+        if sparse:
+            self.parts = []  # (rows, column, values) of each string
+        else:
+            self.A = np.zeros((self.nrows, ncols), complex if self.complex else float)
         self.seen = set()
 
     def column(self, icol, irow, where) -> bool:
@@ -165,14 +179,33 @@ class _Matrix:
         if last > self.nrows:
             raise ModelError(f"{self.at}: {where}: column {icol} has rows {irow}-{last}, past "
                              f"the matrix's {self.nrows} rows")
-        self.A[irow - 1:last, icol - 1] = values
+        if self.sparse:
+            self.parts.append((np.arange(irow - 1, last), icol - 1, np.asarray(values)))
+        else:
+            self.A[irow - 1:last, icol - 1] = values
         return last
+
+    def result(self):
+        """The matrix: dense, or a CSC array of the values given."""
+        if not self.sparse:
+            return self.A
+        import scipy.sparse
+
+        dtype = complex if self.complex else float
+        if self.parts:
+            rows = np.concatenate([p[0] for p in self.parts])
+            cols = np.concatenate([np.full(len(p[0]), p[1]) for p in self.parts])
+            values = np.concatenate([p[2] for p in self.parts]).astype(dtype)
+        else:
+            rows = cols = np.zeros(0, int)
+            values = np.zeros(0, dtype)
+        return scipy.sparse.csc_array((values, (rows, cols)), shape=(self.nrows, self.ncols))
 
 
 
 # --- binary ---------------------------------------------------------------------------
 
-def _binary(data: bytes, where: str) -> dict:
+def _binary(data: bytes, where: str, sparse: bool = False) -> dict:
     order = "<" if int.from_bytes(data[:4], "little", signed=True) in (24, 48) else ">"
     n = len(data)
 
@@ -207,7 +240,7 @@ def _binary(data: bytes, where: str) -> dict:
         except UnicodeDecodeError:
             raise ModelError(f"{where}: the matrix header at byte {start} has a name that is "
                              "not ASCII (8 bytes at offset 16 of the header)") from None
-        matrix = _Matrix(where, name, ncols, nrows, mtype, matrices)
+        matrix = _Matrix(where, name, ncols, nrows, mtype, matrices, sparse)
         words = _WORDS[mtype]
         dtype = np.dtype(order + ("f4" if mtype in (1, 3) else "f8"))
         while True:
@@ -254,13 +287,13 @@ def _binary(data: bytes, where: str) -> dict:
                 numbers = np.frombuffer(payload[k:k + 4 * length], dtype).astype(float)
                 k += 4 * length
                 last = matrix.put(icol, row, numbers, at, after=last)
-        matrices[name] = matrix.A
+        matrices[name] = matrix.result()
     return matrices
 
 
 # --- ASCII ----------------------------------------------------------------------------
 
-def _ascii(data: bytes, where: str) -> dict:
+def _ascii(data: bytes, where: str, sparse: bool = False) -> dict:
     try:
         text = data.decode("ascii")
     except UnicodeDecodeError:
@@ -307,7 +340,7 @@ def _ascii(data: bytes, where: str) -> dict:
             raise ModelError(f"{where}: line {number}: not an OP4 matrix header (NCOL, NROW, "
                              "FORM, TYPE as 4I8, the name, a format like 1P,3E23.16)") from None
         name = line[32:40].strip()
-        matrix = _Matrix(where, name, ncols, nrows, mtype, matrices)
+        matrix = _Matrix(where, name, ncols, nrows, mtype, matrices, sparse)
         found = _FORMAT.search(line[40:])
         if not found:
             raise ModelError(f"{matrix.at}: line {number}: no number format (like "
@@ -348,7 +381,7 @@ def _ascii(data: bytes, where: str) -> dict:
                 row = code[1] if matrix.bigmat else code[0] % 65536
                 values, i = numbers(i + 1, width, matrix.at)
                 last = matrix.put(icol, row, values, at, after=last)
-        matrices[name] = matrix.A
+        matrices[name] = matrix.result()
     return matrices
 
 

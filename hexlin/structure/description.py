@@ -874,7 +874,8 @@ def structure_from_dict(data, name: str = "structure", folder=None) -> Structure
                      residual=arrays.get("residual"))
     arrays, found = {}, None
     if "file" in table:
-        arrays, found = _matrix_file(table["file"], table.get("matrix_names"), folder)
+        arrays, found = _matrix_file(table["file"], table.get("matrix_names"), folder,
+                                     sparse="reduce" in table)
     elif "matrix_names" in table:
         raise ModelError("structure.matrix_names: names the matrices of a file; give file "
                          "(an .npz or .op4)")
@@ -986,12 +987,13 @@ def _sparse_file(value, folder, role: str):
     return _sparse_members(arrays, "", f"structure.{role}: {path.name}")
 
 
-def _matrix_file(value, names, folder) -> tuple:
+def _matrix_file(value, names, folder, sparse: bool = False) -> tuple:
     """M, K (and C) of an .npz or .op4 file, picked by ``names`` or :data:`MATRIX_NAMES`;
-    and what the file holds, for a message."""
+    and what the file holds, for a message (``sparse``: an OP4 file read as sparse
+    arrays, for a structure to be reduced)."""
     path = _file(value, folder, (".npz", ".op4"))
     if path.suffix.lower() == ".op4":
-        arrays = read_op4(path, "structure.file")
+        arrays = read_op4(path, "structure.file", sparse=sparse)
     else:
         arrays = _npz(path, folder)
         for key in [k[:-len("_indptr")] for k in arrays if k.endswith("_indptr")]:
