@@ -10,10 +10,21 @@ solve of the coupled dynamic stiffness (``method="solve"``), and the same
 coupling with the structure given as its receptance FRFs (frequency-based
 substructuring, one batched solve over the grid).
 
-Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_structure.py``
+At FE size (issue 25): the same grillage on a 70 x 48 grid, 20,184 DOF as sparse
+matrices, reduced to its lowest 1,000 modes by shift-invert Lanczos in slices
+(:func:`hexlin.structure.reduce`), coupled at the 36 joint DOFs: the reduction's time,
+the coupled H on 1000 frequencies (modal form, accepted by its measured accuracy)
+against the rigid-base H and against the row-receptance solve, and 10^5 frequencies
+with their peak memory (tracemalloc and the process's maximum resident size).
+
+Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_structure.py`` (``--fe`` for the
+FE-size part only, ``--small`` for the 60-mode part only)
 """
 
+import resource
+import sys
 import time
+import tracemalloc
 
 import numpy as np
 
@@ -79,5 +90,64 @@ def main():
               f"(substructuring, one batched solve) {t_frf * 1e3:.0f} ms (agrees to "
               f"{err(b):.1e})")
 
+
+def fe_size(divisions=(70, 48), n_modes=1000):
+    """The FE-size benchmark (see the module docstring)."""
+    import hexlin
+    from hexlin.structure import couple, matrices, reduce
+    from hexlin.structure.examples import panel_matrices
+
+    start = time.perf_counter()
+    p = panel_matrices(divisions=divisions, sparse=True)
+    t_assemble = time.perf_counter() - start
+    structure = matrices(p["M"], p["K"], modal_damping=0.01, joints=p["joints"],
+                         outputs={f"instrument_{c}": d for c, d in zip("xyz", p["instrument"])})
+    start = time.perf_counter()
+    modes = reduce(structure, n_modes=n_modes)
+    t_reduce = time.perf_counter() - start
+    band = np.sqrt(np.diag(modes.K)) / (2 * np.pi)
+    print(f"FE size: {structure.n} DOF sparse ({p['K'].nnz} stiffness entries, assembled in "
+          f"{t_assemble:.1f} s), reduced to {modes.n} modes ({band[0]:.1f}-{band[-1]:.0f} Hz) "
+          f"in {t_reduce:.1f} s (target < 60 s); 36 interface DOFs", flush=True)
+    f = np.logspace(-1, 3, 1000)
+    model = hexlin.linearize(hexlin.preset("hexapod2").with_bc("pin-pin"))
+    model.transfer_matrix(f)
+    t_rigid = best_of(lambda: model.transfer_matrix(f))
+    system = couple(model, modes)
+    start = time.perf_counter()
+    system.transfer_matrix(f, outputs="structure_acceleration")
+    t_first = time.perf_counter() - start
+    print(f"  first coupled call (eigendecomposition of {len(system._modal[0])} poles and the "
+          f"probes): {t_first:.1f} s, method {system.last_method}, measured error "
+          f"{system.modal_error:.1e}", flush=True)
+    for outputs in ("structure_acceleration", "base_wrench"):
+        t = best_of(lambda: system.transfer_matrix(f, outputs=outputs), 5)
+        H = system.transfer_matrix(f, outputs=outputs).H
+        method, error = system.last_method, system.modal_error
+        t_solve = best_of(lambda: system.transfer_matrix(f, outputs=outputs,
+                                                         method="solve"), 1)
+        exact = system.transfer_matrix(f, outputs=outputs, method="solve").H
+        agree = (np.abs(H - exact).max(axis=2) / np.abs(exact).max(axis=2)).max()
+        print(f"  1000 frequencies, payload wrench -> {outputs}: {t * 1e3:.1f} ms ({method}, "
+              f"probe error {error:.1e}) against the rigid-base 6x6 H {t_rigid * 1e3:.2f} ms: "
+              f"ratio {t / t_rigid:.1f}x (target <= 20x); row-receptance solve "
+              f"{t_solve * 1e3:.0f} ms ({t_solve / t:.0f}x the modal form; they agree to "
+              f"{agree:.1e})", flush=True)
+    long = np.logspace(-1, 3, 100_000)
+    tracemalloc.start()
+    start = time.perf_counter()
+    H = system.transfer_matrix(long, outputs="structure_acceleration").H
+    t_long = time.perf_counter() - start
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20
+    print(f"  10^5 frequencies: {t_long:.1f} s ({system.last_method}), H {H.nbytes / 2 ** 20:.0f} "
+          f"MiB, peak traced memory of the call {peak / 2 ** 30:.2f} GiB, the process's maximum "
+          f"resident size {rss:.2f} GiB (target < 4 GB)", flush=True)
+
+
 if __name__ == "__main__":
-    main()
+    if "--fe" not in sys.argv:
+        main()
+    if "--small" not in sys.argv:
+        fe_size()

@@ -17,6 +17,9 @@ from ..errors import ModelError, shown
 from .convergence import MODE_MARGIN
 from .description import Structure, matrices, modal
 
+#: Modes a Lanczos run computes at most: more are found in slices about higher shifts
+#: (each run's cost grows with the square of its basis).
+SLICE_MODES = 200
 #: Shift of the lowest-mode iteration, as a fraction of the mean ``K_ii / M_ii`` below
 #: zero: a free structure's singular K needs a shift, and a negative one keeps every
 #: mode above it (the lowest come first).
@@ -119,12 +122,53 @@ def lowest_modes(M, K, n_modes=None, band_top_hz=None, margin: float = MODE_MARG
     if negative:
         raise ModelError(f"structure.K: must be positive semi-definite; {negative} "
                          f"eigenvalue(s) of (K, M) below {sigma:.3g} (rad/s)^2")
+    values, vectors = _nearest(K, M, sigma, lu, min(n_modes, SLICE_MODES))
+    while len(values) < n_modes:  # spectrum slicing: the next modes about a higher shift
+        values, vectors = _next_slice(K, M, values, vectors, n_modes)
+    order = np.argsort(values)[:n_modes]
+    values, vectors = values[order], vectors[:, order]
+    if len(values) > SLICE_MODES:  # none missed between the slices: Sylvester's count
+        top = values[-1] + 1e-9 * abs(values[-1])
+        _, below = factor(K - top * M)
+        if below is not None and below != len(values):
+            raise ModelError(f"reduce: the spectrum slices found {len(values)} modes up to "
+                             f"{np.sqrt(max(top, 0)) / (2 * np.pi):.6g} Hz, the inertia counts "
+                             f"{below}; give fewer modes or report the structure")
+    return values, vectors
+
+
+def _nearest(K, M, sigma, lu, k):
+    """The ``k`` eigenpairs nearest ``sigma`` by shift-invert Lanczos on ``lu``."""
+    import scipy.sparse.linalg
+
+    n = K.shape[0]
     operator = scipy.sparse.linalg.LinearOperator((n, n), matvec=lu.solve, dtype=float)
-    ncv = min(n, max(2 * n_modes + 1, 20)) if n_modes < 200 else min(n, n_modes + n_modes // 2)
-    mu, phi = scipy.sparse.linalg.eigsh(K, n_modes, M, sigma=sigma, which="LM",
-                                        OPinv=operator, ncv=ncv)
-    order = np.argsort(mu)
-    return mu[order], phi[:, order]
+    mu, phi = scipy.sparse.linalg.eigsh(K, k, M, sigma=sigma, which="LM", OPinv=operator,
+                                        ncv=min(n, max(2 * k + 1, 20)))
+    return mu, phi
+
+
+def _next_slice(K, M, values, vectors, n_modes):
+    """The found modes and the next slice's above them: the shift a slice's width (from
+    the last one's spread) above the highest found, lowered until the slice reaches
+    down to it (no gap)."""
+    low = values.max()
+    spread = low - np.sort(values)[max(len(values) - SLICE_MODES, 0)]
+    k = min(SLICE_MODES, K.shape[0] - len(values))
+    step = max(spread, 1e-6 * abs(low)) * 0.5
+    for _ in range(20):
+        sigma = low + step
+        lu, _ = factor(K - sigma * M)
+        mu, phi = _nearest(K, M, sigma, lu, k)
+        if mu.min() <= low * (1 + 1e-9) or len(values) + np.sum(mu > low) >= K.shape[0]:
+            new = mu > low * (1 + 1e-9)
+            if not np.any(new):
+                step *= 2
+                continue
+            return np.concatenate([values, mu[new]]), np.hstack([vectors, phi[:, new]])
+        step /= 2
+    raise ModelError("reduce: the spectrum slices did not close (no shift reached the modes "
+                     f"above {np.sqrt(max(low, 0)) / (2 * np.pi):.6g} Hz)")
 
 
 def _positive(value, key: str) -> float:
