@@ -13,9 +13,9 @@ frequency domain and in the time domain.
 from ..description.op4 import read_op4
 from .convergence import check_modes, modal_truncation
 from .coupling import CoupledModes, CoupledSystem, couple, truncation_error
-from .description import Structure, load_structure, matrices, modal, rigid, structure_from_dict
+from .description import (Structure, load_structure, matrices, modal, reduce, rigid,
+                          structure_from_dict)
 from .frf import FRFStructure, frf, read_uff58, write_uff58
-from .reduction import reduce
 
 __all__ = ["CoupledModes", "CoupledSystem", "FRFStructure", "Structure", "check_modes",
            "couple", "frf", "load_structure", "matrices", "modal", "modal_truncation",
