@@ -897,8 +897,11 @@ def test_residual_poles_are_the_descriptor_pencils_and_converge_to_the_matrices(
     with pytest.raises(ModelError, match="^structure.residual: a modal structure with residual "
                                          "flexibility has no regular state space"):
         system.state_space()
-    with pytest.raises(ModelError, match="^method: no modal form"):
-        system.transfer_matrix(F, method="modal")
+    # the descriptor pencil's partial fractions (issue 25): the same H as the solve
+    modal_H = system.transfer_matrix(F, method="modal").H
+    solved = system.transfer_matrix(F, method="solve").H
+    # (forced: auto takes it where the probes measure 1e-8; here 2e-8 at 400 Hz)
+    assert (np.abs(modal_H - solved).max(axis=2) / np.abs(solved).max(axis=2)).max() < 1e-7
 
 
 def test_complete_modes_with_zero_residual_and_a_residual_at_G():

@@ -55,9 +55,10 @@ def chain(n=600, seed=0):
 
 # --- the coupled modal form ------------------------------------------------------------
 
-@pytest.mark.slow
-def test_a_400_mode_structure_takes_the_modal_form_and_agrees_with_the_row_receptance():
-    structure = panel_modal(400, 0.01, divisions=(16, 10))
+@pytest.mark.parametrize("n_modes", [200, pytest.param(400, marks=pytest.mark.slow)])
+def test_a_many_mode_structure_takes_the_modal_form_and_agrees_with_the_row_receptance(
+        n_modes):
+    structure = panel_modal(n_modes, 0.01, divisions=(16, 10))
     system = couple(isolator(), structure)
     A, B, _, _, _ = system._realisation
     lam, V = np.linalg.eig(A)

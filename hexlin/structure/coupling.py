@@ -49,6 +49,14 @@ ENERGY_GROUPS = ("payload", "links", "structure")
 MODAL_ACCURACY_RTOL = 1e-8
 #: Frequencies of a grid at which the modal form is checked against the solve.
 MODAL_PROBES = 7
+#: A pole above this multiple of a block's highest frequency enters the modal form as
+#: the power series of its term (see :meth:`CoupledSystem._modal_H`).
+FAST_POLE_RATIO = 4.0
+#: Terms of that series: ``(1 / FAST_POLE_RATIO)^(terms + 1) / (1 - 1 / ratio)`` < 1e-12.
+FAST_POLE_TERMS = 20
+#: Frequencies in a block of the modal form at most (sorted grids: the low blocks leave
+#: most poles to the series).
+MODAL_BLOCK = 64
 #: Complex temporaries of one block of frequencies (bytes): bounds the memory of a call
 #: on any grid.
 BLOCK_BYTES = 2 ** 26
@@ -360,8 +368,10 @@ class CoupledSystem:
         self.last_method = "modal" if form is not None else "solve"
         H = np.empty((len(f), len(pick_r), len(pick_c)), complex)
         if form is not None:
-            for block in self._blocks(len(f), len(form[0]) + 2 * len(pick_r) * len(pick_c)):
-                H[block] = self._modal_H(2j * np.pi * f[block], pick_r, pick_c)
+            width = len(form[0]) + 2 * len(pick_r) * len(pick_c)
+            terms = self._modal_terms(pick_r, pick_c)
+            for block in self._blocks(len(f), width, MODAL_BLOCK):
+                H[block] = self._modal_H(2j * np.pi * f[block], pick_r, pick_c, terms)
         else:
             for block in self._blocks(len(f), self._solve_width()):
                 H[block] = self._evaluate(2j * np.pi * f[block])[:, pick_r][:, :, pick_c]
@@ -374,11 +384,14 @@ class CoupledSystem:
                                  outputs=tuple(x[2] for x in outs))
 
     @staticmethod
-    def _blocks(n_f: int, width: int) -> list:
+    def _blocks(n_f: int, width: int, most: int | None = None) -> list:
         """Slices of a frequency grid with at most :data:`BLOCK_BYTES` of complex
-        temporaries each, ``width`` complex numbers a frequency: memory bounded on any
-        grid (10^5 frequencies of a 1000-mode structure)."""
+        temporaries each, ``width`` complex numbers a frequency (and at most ``most``
+        frequencies): memory bounded on any grid (10^5 frequencies of a 1000-mode
+        structure)."""
         size = max(1, int(BLOCK_BYTES // (16 * max(width, 1))))
+        if most is not None:
+            size = min(size, most)
         return [slice(i, min(i + size, n_f)) for i in range(0, n_f, size)]
 
     def _solve_width(self) -> int:
@@ -392,7 +405,15 @@ class CoupledSystem:
         N = self._M.shape[0]
         return 2 * N * (N + nr)
 
-    def _modal_H(self, s, pick_r, pick_c) -> np.ndarray:
+    def _modal_terms(self, pick_r, pick_c) -> tuple:
+        """The picked entries' residues ``(poles, out x in)`` and their sizes, and the
+        motion row of each picked row (see :meth:`_modal_H`)."""
+        lam, CV, W, _, twice, _ = self._modal
+        r = np.array([twice.get(i, i) for i in pick_r], int)
+        residues = (CV[r].T[:, :, None] * W[:, None, pick_c]).reshape(len(lam), -1)
+        return r, residues, np.abs(residues)
+
+    def _modal_H(self, s, pick_r, pick_c, terms=None) -> np.ndarray:
         """The modal form's H on ``s`` (rad/s, imaginary) for the picked rows and columns.
 
         Two sums of the same partial fractions, ``H(s) = H(0) + sum_k r_k s / (lambda_k (s
@@ -402,19 +423,39 @@ class CoupledSystem:
         isolator's poles, the payload motion at 1 kHz); each entry at each frequency
         takes the one whose round-off bound ``sum_k |term_k|`` is smaller. A descriptor
         form has no exact feedthrough (its infinite eigenvalues) and takes the first.
-        Acceleration rows (``twice``) are ``s^2`` times their motion rows."""
-        lam, CV, W, H0, twice, D = self._modal
-        r = np.array([twice.get(i, i) for i in pick_r], int)
+        Acceleration rows (``twice``) are ``s^2`` times their motion rows.
+
+        Poles above :data:`FAST_POLE_RATIO` times the block's highest ``|s|`` enter as
+        the power series of their terms in ``s / lambda_k`` (:data:`FAST_POLE_TERMS`
+        terms, truncated below 1e-12 of each term): one polynomial for all of them, so
+        the cost follows the poles near the block, not all of a thousand-mode
+        structure's."""
+        lam, _, _, H0, twice, D = self._modal
+        r, residues, size = terms if terms is not None else self._modal_terms(pick_r, pick_c)
         shape = (len(s), len(r), len(pick_c))
-        residues = (CV[r].T[:, :, None] * W[:, None, pick_c]).reshape(len(lam), -1)
-        g = s[:, None] / (s[:, None] - lam)  # r_k / lambda_k are the residues here
-        H = (g @ residues).reshape(shape) + H0[np.ix_(r, pick_c)]
+        fast = np.abs(lam) > FAST_POLE_RATIO * np.abs(s).max()
+        slow = ~fast
+        x = s[:, None] / lam[slow]
+        g = x / (x - 1.0)  # s / (s - lambda): r_k / lambda_k are the residues here
+        H = g @ residues[slow]
+        bound_static = np.abs(g) @ size[slow]
+        if fast.any():
+            inverse = 1.0 / lam[fast]
+            powers = inverse[None, :] ** np.arange(1, FAST_POLE_TERMS + 1)[:, None]
+            series = powers @ residues[fast]  # sum_k r_k / lambda_k^(m + 1), m = 1 ...
+            grow = s[:, None] ** np.arange(1, FAST_POLE_TERMS + 1)[None, :]
+            H -= grow @ series
+            bound_static += np.abs(s)[:, None] * (np.abs(inverse) @ size[fast])[None, :]
+        H = H.reshape(shape) + H0[np.ix_(r, pick_c)]
         if D is not None:
-            g *= lam / s[:, None]
-            other = (g @ residues).reshape(shape) + D[np.ix_(r, pick_c)]
-            size = np.abs(residues)
-            bound_static = np.abs(s[:, None] / (s[:, None] - lam)) @ size
-            bound_feed = np.abs(g) @ size
+            g /= x  # 1 / (1 - s / lambda) ... times lambda / lambda: r_k / (s - lambda_k)
+            other = g @ residues[slow]
+            bound_feed = np.abs(g) @ size[slow]
+            if fast.any():
+                other -= (np.hstack([np.ones((len(s), 1)), grow])
+                          @ np.vstack([residues[fast].sum(axis=0), series]))
+                bound_feed += size[fast].sum(axis=0)[None, :]
+            other = other.reshape(shape) + D[np.ix_(r, pick_c)]
             better = (bound_feed < bound_static).reshape(shape)
             H = np.where(better, other, H)
         moved = np.array([i in twice for i in pick_r], bool)
