@@ -135,7 +135,8 @@ def test_frequency_blocks_give_the_same_H(monkeypatch):
     assert len(system._blocks(len(F), 1000)) == len(F)
     for method, H in whole.items():
         blocked = system.transfer_matrix(F, method=method).H
-        assert np.allclose(blocked, H, rtol=1e-13, atol=0)
+        # one frequency a block: the poles far above it enter as their series instead
+        assert row_error(blocked, H) < (1e-10 if method == "modal" else 1e-13)
 
 
 def test_a_long_grid_is_evaluated_in_bounded_memory(monkeypatch):

@@ -194,16 +194,7 @@ class Structure:
                 raise ModelError(f"structure.{key}: must be positive semi-definite; smallest "
                                  f"eigenvalue {np.linalg.eigvalsh(value).min():g}")
         if self.joints is not None:
-            if not isinstance(self.joints, (list, tuple)) or not self.joints:
-                raise ModelError("structure.joints: must be a list (one entry per base joint) "
-                                 f"of DOF lists, got {shown(self.joints)}")
-            joints = tuple(indices(j, n, f"structure.joints[{i}]")
-                           for i, j in enumerate(self.joints))
-            for i, j in enumerate(joints):
-                if len(j) not in (3, 6):
-                    raise ModelError(f"structure.joints[{i}]: must list 3 DOFs (x, y, z) or 6 "
-                                     f"(x, y, z, rx, ry, rz), got {len(j)}")
-            object.__setattr__(self, "joints", joints)
+            self._check_joints(n)
         mapped = self.joints is not None or self.shapes is not None
         interface = () if mapped else indices(self.interface, n, "structure.interface")
         if not mapped and len(interface) != 6:
@@ -232,6 +223,19 @@ class Structure:
                                  "flexibility")
             rows = sum(len(v) for k, v in self.shapes.items())
             object.__setattr__(self, "residual", _residual(self.residual, rows))
+
+    def _check_joints(self, n: int) -> None:
+        """The per-joint interface's DOF lists, validated (3 or 6 DOFs each, in range)."""
+        if not isinstance(self.joints, (list, tuple)) or not self.joints:
+            raise ModelError("structure.joints: must be a list (one entry per base joint) "
+                             f"of DOF lists, got {shown(self.joints)}")
+        joints = tuple(indices(j, n, f"structure.joints[{i}]")
+                       for i, j in enumerate(self.joints))
+        for i, j in enumerate(joints):
+            if len(j) not in (3, 6):
+                raise ModelError(f"structure.joints[{i}]: must list 3 DOFs (x, y, z) or 6 "
+                                 f"(x, y, z, rx, ry, rz), got {len(j)}")
+        object.__setattr__(self, "joints", joints)
 
     def _check_sparse(self) -> None:
         """The cheap checks of sparse matrices: shape, finite entries, symmetry, diagonals
@@ -282,13 +286,7 @@ class Structure:
         for key, a in arrays.items():
             object.__setattr__(self, key, a)
         if self.joints is not None:
-            joints = tuple(indices(j, n, f"structure.joints[{i}]")
-                           for i, j in enumerate(self.joints))
-            for i, j in enumerate(joints):
-                if len(j) not in (3, 6):
-                    raise ModelError(f"structure.joints[{i}]: must list 3 DOFs (x, y, z) or 6 "
-                                     f"(x, y, z, rx, ry, rz), got {len(j)}")
-            object.__setattr__(self, "joints", joints)
+            self._check_joints(n)
             object.__setattr__(self, "interface", ())
         else:
             interface = indices(self.interface, n, "structure.interface")

@@ -142,16 +142,8 @@ def panel_matrices(joints=None, reference_point=None, size=(1.0, 0.8), divisions
         idx = np.r_[6 * i:6 * i + 6, 6 * j:6 * j + 6]
         K[np.ix_(idx, idx)] += k
         M[np.ix_(idx, idx)] += m
-    grid_section, bracket_section = _tube(*tube), _tube(*bracket)
-    for r in range(ny):
-        for c in range(nx):
-            i = r * nx + c
-            if c + 1 < nx:
-                add(i, i + 1, grid_section)
-            if r + 1 < ny:
-                add(i, i + nx, grid_section)
-    for j, p in enumerate(joints):
-        add(len(grid) + j, int(np.argmin(np.linalg.norm(grid - p, axis=1))), bracket_section)
+    for i, j, section in _elements(grid, joints, nx, ny, tube, bracket):
+        add(i, j, section)
     for i in range(len(grid)):
         M[6 * i:6 * i + 3, 6 * i:6 * i + 3] += skin_mass / len(grid) * np.eye(3)
     target = G[:2] + np.asarray(instrument, float)
@@ -169,6 +161,21 @@ def panel_matrices(joints=None, reference_point=None, size=(1.0, 0.8), divisions
             "instrument": [new[6 * inst + d] for d in range(3)], "nodes": nodes}
 
 
+def _elements(grid, joints, nx, ny, tube, bracket):
+    """The grillage's frame elements ``(node i, node j, section)``: the grid's tubes, then
+    the brackets from the base joints to their nearest grid nodes."""
+    grid_section, bracket_section = _tube(*tube), _tube(*bracket)
+    for r in range(ny):
+        for c in range(nx):
+            i = r * nx + c
+            if c + 1 < nx:
+                yield i, i + 1, grid_section
+            if r + 1 < ny:
+                yield i, i + nx, grid_section
+    for j, p in enumerate(joints):
+        yield len(grid) + j, int(np.argmin(np.linalg.norm(grid - p, axis=1))), bracket_section
+
+
 def _sparse_panel(nodes, grid, joints, G, nx, ny, tube, bracket, skin_mass,
                   instrument_mass, instrument) -> dict:
     """:func:`panel_matrices` assembled as sparse arrays (same elements, same order)."""
@@ -184,16 +191,8 @@ def _sparse_panel(nodes, grid, joints, G, nx, ny, tube, bracket, skin_mass,
         cols.append(np.tile(idx, 12))
         kv.append(k.ravel())
         mv.append(m.ravel())
-    grid_section, bracket_section = _tube(*tube), _tube(*bracket)
-    for r in range(ny):
-        for c in range(nx):
-            i = r * nx + c
-            if c + 1 < nx:
-                add(i, i + 1, grid_section)
-            if r + 1 < ny:
-                add(i, i + nx, grid_section)
-    for j, p in enumerate(joints):
-        add(len(grid) + j, int(np.argmin(np.linalg.norm(grid - p, axis=1))), bracket_section)
+    for i, j, section in _elements(grid, joints, nx, ny, tube, bracket):
+        add(i, j, section)
     target = G[:2] + np.asarray(instrument, float)
     inst = int(np.argmin(np.linalg.norm(grid[:, :2] - target, axis=1)))
     lumped = np.zeros(6 * N)
