@@ -369,7 +369,12 @@ class CoupledSystem:
         H = np.empty((len(f), len(pick_r), len(pick_c)), complex)
         if form is not None:
             width = len(form[0]) + 2 * len(pick_r) * len(pick_c)
-            terms = self._modal_terms(pick_r, pick_c)
+            key = (tuple(pick_r), tuple(pick_c))
+            terms = self._terms_cache.get(key)
+            if terms is None:  # a few selections kept: repeated calls pay them once
+                if len(self._terms_cache) >= 8:
+                    self._terms_cache.pop(next(iter(self._terms_cache)))
+                terms = self._terms_cache[key] = self._modal_terms(pick_r, pick_c, series=True)
             for block in self._blocks(len(f), width, MODAL_BLOCK):
                 H[block] = self._modal_H(2j * np.pi * f[block], pick_r, pick_c, terms)
         else:
@@ -405,13 +410,29 @@ class CoupledSystem:
         N = self._M.shape[0]
         return 2 * N * (N + nr)
 
-    def _modal_terms(self, pick_r, pick_c) -> tuple:
-        """The picked entries' residues ``(poles, out x in)`` and their sizes, and the
-        motion row of each picked row (see :meth:`_modal_H`)."""
+    def _modal_terms(self, pick_r, pick_c, series: bool = False) -> dict:
+        """The picked entries' residues ``(poles, out x in)``, their sizes and the motion
+        row of each picked row (see :meth:`_modal_H`); with ``series``, the sums over
+        the poles from the fastest down that the series of :meth:`_modal_H` takes, so
+        that a block picks its fast poles' sums instead of forming them."""
         lam, CV, W, _, twice, _ = self._modal
         r = np.array([twice.get(i, i) for i in pick_r], int)
         residues = (CV[r].T[:, :, None] * W[:, None, pick_c]).reshape(len(lam), -1)
-        return r, residues, np.abs(residues)
+        terms = {"rows": r, "residues": residues, "size": np.abs(residues)}
+        if series:
+            order = np.argsort(-np.abs(lam), kind="stable")
+            inverse = 1.0 / lam[order]
+            powers = np.cumprod(np.broadcast_to(inverse, (FAST_POLE_TERMS, len(lam))), axis=0)
+            res, size = residues[order], terms["size"][order]
+            # sums[j, m]: the fastest j poles' sum of r_k / lambda_k^m (m = 0: r_k)
+            parts = np.concatenate([res[None], powers[:, :, None] * res[None]], axis=0)
+            sums = np.zeros((len(lam) + 1, FAST_POLE_TERMS + 1, res.shape[1]), complex)
+            np.cumsum(parts.transpose(1, 0, 2), axis=0, out=sums[1:])
+            bounds = np.zeros((len(lam) + 1, 2, res.shape[1]))
+            np.cumsum(np.stack([size, size * np.abs(inverse)[:, None]], axis=1), axis=0,
+                      out=bounds[1:])
+            terms.update(order=order, speeds=np.abs(lam[order]), sums=sums, bounds=bounds)
+        return terms
 
     def _modal_H(self, s, pick_r, pick_c, terms=None) -> np.ndarray:
         """The modal form's H on ``s`` (rad/s, imaginary) for the picked rows and columns.
@@ -431,30 +452,30 @@ class CoupledSystem:
         the cost follows the poles near the block, not all of a thousand-mode
         structure's."""
         lam, _, _, H0, twice, D = self._modal
-        r, residues, size = terms if terms is not None else self._modal_terms(pick_r, pick_c)
+        if terms is None:
+            terms = self._modal_terms(pick_r, pick_c, series=True)
+        r, residues, size = terms["rows"], terms["residues"], terms["size"]
         shape = (len(s), len(r), len(pick_c))
-        fast = np.abs(lam) > FAST_POLE_RATIO * np.abs(s).max()
-        slow = ~fast
+        n_fast = int(np.searchsorted(-terms["speeds"], -FAST_POLE_RATIO * np.abs(s).max(),
+                                     side="left"))
+        slow = terms["order"][n_fast:]
+        sums, bounds = terms["sums"][n_fast], terms["bounds"][n_fast]
         x = s[:, None] / lam[slow]
         g = x / (x - 1.0)  # s / (s - lambda): r_k / lambda_k are the residues here
         H = g @ residues[slow]
         bound_static = np.abs(g) @ size[slow]
-        if fast.any():
-            inverse = 1.0 / lam[fast]
-            powers = inverse[None, :] ** np.arange(1, FAST_POLE_TERMS + 1)[:, None]
-            series = powers @ residues[fast]  # sum_k r_k / lambda_k^(m + 1), m = 1 ...
-            grow = s[:, None] ** np.arange(1, FAST_POLE_TERMS + 1)[None, :]
-            H -= grow @ series
-            bound_static += np.abs(s)[:, None] * (np.abs(inverse) @ size[fast])[None, :]
+        grow = np.cumprod(np.broadcast_to(s[:, None], (len(s), FAST_POLE_TERMS)), axis=1)
+        if n_fast:
+            H -= grow @ sums[1:]
+            bound_static += np.abs(s)[:, None] * bounds[1][None, :]
         H = H.reshape(shape) + H0[np.ix_(r, pick_c)]
         if D is not None:
-            g /= x  # 1 / (1 - s / lambda) ... times lambda / lambda: r_k / (s - lambda_k)
+            g /= x  # 1 / (x - 1): r_k / (s - lambda_k) with these residues
             other = g @ residues[slow]
             bound_feed = np.abs(g) @ size[slow]
-            if fast.any():
-                other -= (np.hstack([np.ones((len(s), 1)), grow])
-                          @ np.vstack([residues[fast].sum(axis=0), series]))
-                bound_feed += size[fast].sum(axis=0)[None, :]
+            if n_fast:
+                other -= sums[0][None, :] + grow @ sums[1:]
+                bound_feed += bounds[0][None, :]
             other = other.reshape(shape) + D[np.ix_(r, pick_c)]
             better = (bound_feed < bound_static).reshape(shape)
             H = np.where(better, other, H)
@@ -495,6 +516,10 @@ class CoupledSystem:
 
     @functools.cached_property
     def _probe_cache(self) -> dict:
+        return {}
+
+    @functools.cached_property
+    def _terms_cache(self) -> dict:
         return {}
 
     def _columns(self) -> dict:
