@@ -55,8 +55,11 @@ FAST_POLE_RATIO = 4.0
 #: Terms of that series: ``(1 / FAST_POLE_RATIO)^(terms + 1) / (1 - 1 / ratio)`` < 1e-12.
 FAST_POLE_TERMS = 20
 #: Frequencies in a block of the modal form at most (sorted grids: the low blocks leave
-#: most poles to the series).
+#: most poles to the series), or :data:`MODAL_BLOCK_WORK` over the number of poles where
+#: that is more (few poles: fewer blocks, less overhead).
 MODAL_BLOCK = 64
+#: See :data:`MODAL_BLOCK` (frequencies times poles of one block).
+MODAL_BLOCK_WORK = 100_000
 #: Complex temporaries of one block of frequencies (bytes): bounds the memory of a call
 #: on any grid.
 BLOCK_BYTES = 2 ** 26
@@ -354,12 +357,13 @@ class CoupledSystem:
         pick_r = [rows[g] + k for g, k, _ in outs]
         pick_c = [cols[g] + k for g, k, _ in ins]
         frf = self.structure.kind == "frf"
-        form = None
+        form, dual = None, True
         if not frf and (method == "modal" or (method == "auto" and len(f) > 50)):
             form = self._modal
-            if form is not None and method == "auto" and not self._modal_accurate(
-                    f, pick_r, pick_c):
-                form = None
+            if form is not None and method == "auto":
+                dual = self._modal_accurate(f, pick_r, pick_c)
+                if dual is None:
+                    form = None
         if method == "modal" and form is None:
             raise ModelError("method: no modal form for this coupled system (an frf "
                              "structure, rigid-body or defective poles, or a descriptor "
@@ -375,8 +379,9 @@ class CoupledSystem:
                 if len(self._terms_cache) >= 8:
                     self._terms_cache.pop(next(iter(self._terms_cache)))
                 terms = self._terms_cache[key] = self._modal_terms(pick_r, pick_c, series=True)
-            for block in self._blocks(len(f), width, MODAL_BLOCK):
-                H[block] = self._modal_H(2j * np.pi * f[block], pick_r, pick_c, terms)
+            most = max(MODAL_BLOCK, int(MODAL_BLOCK_WORK // len(form[0])))
+            for block in self._blocks(len(f), width, most):
+                H[block] = self._modal_H(2j * np.pi * f[block], pick_r, pick_c, terms, dual)
         else:
             for block in self._blocks(len(f), self._solve_width()):
                 H[block] = self._evaluate(2j * np.pi * f[block])[:, pick_r][:, :, pick_c]
@@ -434,7 +439,7 @@ class CoupledSystem:
             terms.update(order=order, speeds=np.abs(lam[order]), sums=sums, bounds=bounds)
         return terms
 
-    def _modal_H(self, s, pick_r, pick_c, terms=None) -> np.ndarray:
+    def _modal_H(self, s, pick_r, pick_c, terms=None, dual=True) -> np.ndarray:
         """The modal form's H on ``s`` (rad/s, imaginary) for the picked rows and columns.
 
         Two sums of the same partial fractions, ``H(s) = H(0) + sum_k r_k s / (lambda_k (s
@@ -442,8 +447,10 @@ class CoupledSystem:
         cancellation below the poles) and ``H(s) = D + sum_k r_k / (s - lambda_k)`` (the
         feedthrough exact: nothing lost where an output rolls off steeply above the
         isolator's poles, the payload motion at 1 kHz); each entry at each frequency
-        takes the one whose round-off bound ``sum_k |term_k|`` is smaller. A descriptor
-        form has no exact feedthrough (its infinite eigenvalues) and takes the first.
+        takes the one whose round-off bound ``sum_k |term_k|`` is smaller (``dual``;
+        else the first alone, half the work, where the probes find it accurate). A
+        descriptor form has no exact feedthrough (its infinite eigenvalues) and takes
+        the first.
         Acceleration rows (``twice``) are ``s^2`` times their motion rows.
 
         Poles above :data:`FAST_POLE_RATIO` times the block's highest ``|s|`` enter as
@@ -460,17 +467,20 @@ class CoupledSystem:
                                      side="left"))
         slow = terms["order"][n_fast:]
         sums, bounds = terms["sums"][n_fast], terms["bounds"][n_fast]
-        x = s[:, None] / lam[slow]
-        g = x / (x - 1.0)  # s / (s - lambda): r_k / lambda_k are the residues here
+        gap = s[:, None] - lam[slow]
+        g = s[:, None] / gap  # s / (s - lambda): r_k / lambda_k are the residues here
+        dual = dual and D is not None
         H = g @ residues[slow]
-        bound_static = np.abs(g) @ size[slow]
+        if dual:
+            bound_static = np.abs(g) @ size[slow]
         grow = np.cumprod(np.broadcast_to(s[:, None], (len(s), FAST_POLE_TERMS)), axis=1)
         if n_fast:
             H -= grow @ sums[1:]
-            bound_static += np.abs(s)[:, None] * bounds[1][None, :]
+            if dual:
+                bound_static += np.abs(s)[:, None] * bounds[1][None, :]
         H = H.reshape(shape) + H0[np.ix_(r, pick_c)]
-        if D is not None:
-            g /= x  # 1 / (x - 1): r_k / (s - lambda_k) with these residues
+        if dual:
+            g = lam[slow] / gap  # r_k / (s - lambda_k) with these residues
             other = g @ residues[slow]
             bound_feed = np.abs(g) @ size[slow]
             if n_fast:
@@ -484,9 +494,11 @@ class CoupledSystem:
             H[:, moved] *= (s ** 2)[:, None, None]
         return H
 
-    def _modal_accurate(self, f, pick_r, pick_c) -> bool:
+    def _modal_accurate(self, f, pick_r, pick_c):
         """Whether the modal form gives the picked entries of H on the grid ``f`` to
-        :data:`MODAL_ACCURACY_RTOL`, measured against the exact solve
+        :data:`MODAL_ACCURACY_RTOL`: False (its first sum alone is), True (both sums
+        are needed, see :meth:`_modal_H`) or None (it is not); measured against the exact
+        solve
         (:meth:`_evaluate`) at :data:`MODAL_PROBES` frequencies of the grid (its ends
         among them: a polynomial part the partial fractions miss, or a fast pole's
         cancellation, is largest at the top; slow poles' round-off at the bottom).
@@ -495,24 +507,43 @@ class CoupledSystem:
         frequency (the outputs differ in units). The solve at a probe is cached by
         frequency, so repeated calls on one grid pay it once."""
         probes = np.unique(f[np.linspace(0, len(f) - 1, MODAL_PROBES).round().astype(int)])
+        key = (probes.tobytes(), tuple(pick_r), tuple(pick_c))
+        if key in self._verdicts:
+            self.modal_error, verdict = self._verdicts[key]
+            return verdict
+        verdict = self._measure(probes, pick_r, pick_c)
+        if len(self._verdicts) > 64:
+            self._verdicts.clear()
+        self._verdicts[key] = (self.modal_error, verdict)
+        return verdict
+
+    def _measure(self, probes, pick_r, pick_c):
+        """The verdict of :meth:`_modal_accurate` at ``probes`` (Hz)."""
         cache = self._probe_cache
         new = [x for x in probes if x not in cache]
         if new:
             s = 2j * np.pi * np.array(new)
             exact = self._evaluate(s)
             everything = list(range(exact.shape[1]))
-            approx = self._modal_H(s, everything, list(range(exact.shape[2])))
+            columns = list(range(exact.shape[2]))
+            single = self._modal_H(s, everything, columns, dual=False)
+            both = self._modal_H(s, everything, columns)
             for k, x in enumerate(new):
-                cache[x] = (np.abs(approx[k] - exact[k]), np.abs(exact[k]))
-        worst = 0.0
+                cache[x] = (np.abs(single[k] - exact[k]), np.abs(both[k] - exact[k]),
+                            np.abs(exact[k]))
+        worst = [0.0, 0.0]
         for x in probes:
-            diff, size = (a[np.ix_(pick_r, pick_c)] for a in cache[x])
+            *diffs, size = (a[np.ix_(pick_r, pick_c)] for a in cache[x])
             scale = size.max(axis=1, keepdims=True)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                err = np.where(scale > 0, diff / scale, np.where(diff > 0, np.inf, 0.0))
-            worst = max(worst, float(err.max(initial=0.0)))
-        self.modal_error = worst
-        return worst <= MODAL_ACCURACY_RTOL
+            for i, diff in enumerate(diffs):
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    err = np.where(scale > 0, diff / scale, np.where(diff > 0, np.inf, 0.0))
+                worst[i] = max(worst[i], float(err.max(initial=0.0)))
+        if worst[0] <= MODAL_ACCURACY_RTOL:
+            self.modal_error = worst[0]
+            return False
+        self.modal_error = worst[1]
+        return True if worst[1] <= MODAL_ACCURACY_RTOL else None
 
     @functools.cached_property
     def _probe_cache(self) -> dict:
@@ -520,6 +551,10 @@ class CoupledSystem:
 
     @functools.cached_property
     def _terms_cache(self) -> dict:
+        return {}
+
+    @functools.cached_property
+    def _verdicts(self) -> dict:
         return {}
 
     def _columns(self) -> dict:
