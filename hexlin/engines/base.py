@@ -115,13 +115,13 @@ def balance(A, B, C):
     return A, B / scale[:, None], C * scale[None, :]
 
 
-def modal_solve(V, B, limit=MODAL_CONDITION_LIMIT):
+def modal_solve(V, B, checked: bool = True):
     """``V^-1 B`` for a partial-fraction form, or None when ``V`` is ill-conditioned.
 
     One LU factorisation gives the solve and LAPACK's estimate of the condition number
     of ``V`` in the 1-norm (``gecon``, O(n^2) after the factorisation, where a singular-value
     decomposition would cost as much as the eigenproblem itself), compared against
-    ``limit``.
+    :data:`MODAL_CONDITION_LIMIT`.
 
     Parameters
     ----------
@@ -129,16 +129,17 @@ def modal_solve(V, B, limit=MODAL_CONDITION_LIMIT):
         Eigenvector matrix (complex).
     B : ndarray, shape (n, m)
         Right-hand sides.
-    limit : float or None
-        Largest condition number accepted (default :data:`MODAL_CONDITION_LIMIT`).
-        None: no limit; the rows of ``V`` and ``B`` (the states) are first scaled to a
-        largest entry of one, the equilibration that balancing gives, and the caller
-        measures the result's accuracy (None only for a singular ``V``).
+    checked : bool
+        Refuse an ill-conditioned ``V`` (default). False: no limit; the rows of ``V``
+        and ``B`` (the states) are first scaled to a largest entry of one, the
+        equilibration that balancing gives, and the caller measures the result's
+        accuracy (None only for a singular ``V``).
 
     Returns
     -------
     ndarray, shape (n, m), or None
     """
+    limit = MODAL_CONDITION_LIMIT if checked else None
     if limit is None:
         scale = np.abs(V).max(axis=1)
         if not np.all(scale > 0):

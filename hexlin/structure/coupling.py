@@ -496,7 +496,8 @@ class CoupledSystem:
 
     def _modal_accurate(self, f, pick_r, pick_c):
         """Whether the modal form gives the picked entries of H on the grid ``f`` to
-        :data:`MODAL_ACCURACY_RTOL`: False (its first sum alone is), True (both sums
+        :data:`MODAL_ACCURACY_RTOL`: False (its first sum alone is, to a tenth of it),
+        True (both sums
         are needed, see :meth:`_modal_H`) or None (it is not); measured against the exact
         solve
         (:meth:`_evaluate`) at :data:`MODAL_PROBES` frequencies of the grid (its ends
@@ -539,7 +540,7 @@ class CoupledSystem:
                 with np.errstate(divide="ignore", invalid="ignore"):
                     err = np.where(scale > 0, diff / scale, np.where(diff > 0, np.inf, 0.0))
                 worst[i] = max(worst[i], float(err.max(initial=0.0)))
-        if worst[0] <= MODAL_ACCURACY_RTOL:
+        if worst[0] <= MODAL_ACCURACY_RTOL / 10:  # margin: between the probes it may be 2x
             self.modal_error = worst[0]
             return False
         self.modal_error = worst[1]
@@ -638,7 +639,7 @@ class CoupledSystem:
             return None
         W = modal_solve(V, B.astype(complex))
         if W is None:  # equilibrated, no condition limit: the probes judge it
-            W = modal_solve(V, B.astype(complex), limit=None)
+            W = modal_solve(V, B.astype(complex), checked=False)
         if W is None:
             return None
         try:
