@@ -28,6 +28,7 @@ from ..conventions import BOUNDARY_CONDITIONS, MOTIONS
 from ..errors import ModelError, ModelWarning, shown
 from ..kinematics import rotation_321
 from .joints import JointStiffness, joint_from_dict
+from .rotors import check_rotors
 from .validate import known_keys
 from .validate import number as _number
 from .validate import vector as _vector
@@ -296,6 +297,8 @@ class Manipulator(_ValueEquality):
         locks ``y, rx, ry, rz``. Reactions of a lock do not reach the base outputs.
     name : str, optional
         A label used in reports and plots.
+    rotors : sequence of hexlin.description.rotors.Rotor, optional
+        Spinning rotors (reaction wheels) in the payload, each at its ``speed_rpm``.
     """
 
     payload: Payload
@@ -303,6 +306,7 @@ class Manipulator(_ValueEquality):
     reference_point: Any = None
     locked: tuple = ()
     name: str = "model"
+    rotors: tuple = ()
 
     def __post_init__(self):
         if not isinstance(self.payload, Payload):
@@ -339,6 +343,7 @@ class Manipulator(_ValueEquality):
                              f"{len(self.name)}")
         if any(ord(c) < 32 or ord(c) == 127 for c in self.name):
             raise ModelError(f"name: must be one line of printable text, got {shown(self.name)}")
+        object.__setattr__(self, "rotors", check_rotors(self.rotors, self.payload))
         for i, link in enumerate(links):
             if link.points_away_from_base:
                 warnings.warn(f"links[{i}].direction: points away from the base side (+z): "
@@ -464,11 +469,43 @@ class Manipulator(_ValueEquality):
         return dataclasses.replace(self, links=tuple(
             dataclasses.replace(link, strut=link.strut.massless()) for link in self.links))
 
+    def at_speed(self, speed_rpm) -> Manipulator:
+        """The same manipulator with its rotors at other speeds.
+
+        Parameters
+        ----------
+        speed_rpm : float or mapping
+            One speed for every rotor (rpm), or ``{rotor name: rpm}`` (the others keep
+            theirs).
+
+        Returns
+        -------
+        Manipulator
+        """
+        if not self.rotors:
+            raise ModelError("speed_rpm: this model has no rotors ([[rotors]] tables)")
+        if isinstance(speed_rpm, Mapping):
+            names = [r.name for r in self.rotors]
+            for key in speed_rpm:
+                if key not in names:
+                    raise ModelError(f"speed_rpm: no rotor named {shown(key)}; rotors: "
+                                     f"{', '.join(names)}")
+            speeds = {k: _number(v, f"speed_rpm.{k}", minimum=None)
+                      for k, v in speed_rpm.items()}
+        else:
+            speed = _number(speed_rpm, "speed_rpm", minimum=None)
+            speeds = {r.name: speed for r in self.rotors}
+        return dataclasses.replace(self, rotors=tuple(
+            r.at_speed(speeds[r.name]) if r.name in speeds else r for r in self.rotors))
+
     def to_dict(self) -> dict:
         """The fully resolved model as plain data (the ``model`` key of bode.json)."""
-        return {"name": self.name, "payload": self.payload.to_dict(),
+        data = {"name": self.name, "payload": self.payload.to_dict(),
                 "reference_point": self.reference_point.tolist(), "locked": list(self.locked),
                 "links": [link.to_dict() for link in self.links]}
+        if self.rotors:
+            data["rotors"] = [rotor.to_dict() for rotor in self.rotors]
+        return data
 
 
 def links_from_dicts(entries: Iterable, strut: Strut | None, bc: str, joint=None,

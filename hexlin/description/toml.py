@@ -22,6 +22,7 @@ import numpy as np
 from .geometry import PRESETS, hexapod_links, hexapod_parameters, preset
 from .joints import joint_from_dict
 from .model import BOUNDARY_CONDITIONS, Manipulator, Payload, Strut, links_from_dicts
+from .rotors import rotors_from_dicts
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -29,7 +30,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 TOP_LEVEL_KEYS = ("name", "bc", "reference_point", "locked", "payload", "strut", "joint",
-                  "top_joint", "hexapod", "links")
+                  "top_joint", "hexapod", "links", "rotors")
 PAYLOAD_KEYS = ("mass", "inertia", "orientation")
 HEXAPOD_KEYS = ("L", "r_t", "r_b", "beta", "gamma", "phi_t", "cm_below")
 
@@ -95,10 +96,11 @@ def model_from_dict(data: Mapping, name: str = "model") -> Manipulator:
         if not isinstance(entries, list) or not entries:
             raise ModelError(f"links: must be a non-empty array of tables, got {shown(entries)}")
         links = links_from_dicts(entries, strut, bc, **joints)
+    rotors = rotors_from_dicts(data["rotors"]) if "rotors" in data else ()
     return Manipulator(payload=payload, links=links,
                        reference_point=data.get("reference_point"),
                        locked=_locked(data.get("locked", [])),
-                       name=data.get("name", name))
+                       name=data.get("name", name), rotors=rotors)
 
 
 def _locked(value):
@@ -355,6 +357,15 @@ def _toml_value(v) -> str:
     raise ModelError(f"model: cannot write {v!r} as TOML")
 
 
+def _rotor_lines(data: dict) -> list:
+    """``[[rotors]]`` tables of a model's plain data (none without rotors)."""
+    lines = []
+    for rotor in data.get("rotors", []):
+        lines += ["", "[[rotors]]"] + [f"{key} = {_toml_value(value)}"
+                                       for key, value in rotor.items()]
+    return lines
+
+
 def model_toml(manipulator, comment: str = "") -> str:
     """A model file (the README's TOML format) of any Manipulator.
 
@@ -400,7 +411,7 @@ def model_toml(manipulator, comment: str = "") -> str:
             if name in first:
                 lines += table(f"[{name}]", first[name])
         lines += table("[hexapod]  # Sec. 4.4; the strut length is strut.L", geometry)
-        return "\n".join(lines) + "\n"
+        return "\n".join(lines + _rotor_lines(data)) + "\n"
     lines += ["", "[payload]"]
     for key, value in data["payload"].items():
         lines.append(f"{key} = {_toml_value(value)}")
@@ -408,4 +419,4 @@ def model_toml(manipulator, comment: str = "") -> str:
         lines += ["", "[[links]]"]
         for key, value in link.items():
             lines.append(f"{key} = {_toml_value(value)}")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + _rotor_lines(data)) + "\n"

@@ -16,6 +16,7 @@ from ..errors import ModelError
 from .base import FrequencyResponse, LinearModel, Modes
 from .constrained import linearize_compliant
 from .ideal import linearize_ideal
+from .rotors import add_rotors
 
 
 def linearize(manipulator: Manipulator, joint_moments: bool = True) -> LinearModel:
@@ -35,7 +36,9 @@ def linearize(manipulator: Manipulator, joint_moments: bool = True) -> LinearMod
     LinearModel
         From the ideal engine, or the constrained one when a link has a compliant base
         or top joint (``Link.joint``, ``Link.top_joint``); its coordinates then include
-        the strut pieces' joint deformations.
+        the strut pieces' joint deformations. The manipulator's rotors are added at their
+        ``speed_rpm`` (:func:`hexlin.engines.rotors.add_rotors`): a rotor on bearings
+        appends its five coordinates.
 
     Raises
     ------
@@ -45,8 +48,10 @@ def linearize(manipulator: Manipulator, joint_moments: bool = True) -> LinearMod
     if not isinstance(manipulator, Manipulator):
         raise ModelError(f"manipulator: must be a Manipulator, got {type(manipulator).__name__}")
     if manipulator.has_compliant_joints:
-        return linearize_compliant(manipulator, joint_moments=joint_moments)
-    return linearize_ideal(manipulator, joint_moments=joint_moments)
+        model = linearize_compliant(manipulator, joint_moments=joint_moments)
+    else:
+        model = linearize_ideal(manipulator, joint_moments=joint_moments)
+    return add_rotors(model)
 
 
 def transfer_matrix(manipulator: Manipulator, frequency_hz, **kwargs) -> FrequencyResponse:

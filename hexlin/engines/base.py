@@ -372,6 +372,12 @@ class LinearModel:
         function of no arguments that builds them: they are read through :attr:`plant`,
         built at its first use (the default plant and the per-link outputs under
         payload inputs do not need them).
+    gyroscopic : tuple of ndarray, shape (n, n)
+        Per rotor of ``manipulator.rotors``, its skew-symmetric gyroscopic matrix per
+        unit speed (N m s per rad/s): ``C`` holds ``static_damping + sum Omega_i G_i``
+        (:mod:`hexlin.engines.rotors`). Empty without rotors.
+    static_damping : ndarray, shape (n, n), or None
+        ``C`` without the rotors' gyroscopic terms (None without rotors).
     """
 
     manipulator: Manipulator
@@ -388,6 +394,8 @@ class LinearModel:
     link_Wa: np.ndarray
     joint_moments: bool = True
     plant_source: object = None
+    gyroscopic: tuple = ()
+    static_damping: np.ndarray | None = None
 
     def __post_init__(self):
         for name, what in _MATRICES.items():
@@ -397,6 +405,47 @@ class LinearModel:
     def n(self) -> int:
         """Number of degrees of freedom."""
         return len(self.coordinates)
+
+    @property
+    def rotor_speed_rpm(self) -> dict:
+        """Speed of each rotor (rpm) the model is linearised at, by name."""
+        return {r.name: r.speed_rpm for r in self.manipulator.rotors}
+
+    @property
+    def spinning(self) -> bool:
+        """Whether a rotor turns (its gyroscopic term is in ``C``)."""
+        return any(r.speed_rpm != 0 for r in self.manipulator.rotors)
+
+    def at_speed(self, speed_rpm) -> LinearModel:
+        """The same model with its rotors at other speeds, nothing derived again.
+
+        Only the gyroscopic part of ``C`` changes (``C = static_damping + sum Omega_i
+        G_i``); M, K and every signal map are shared.
+
+        Parameters
+        ----------
+        speed_rpm : float or mapping
+            One speed for every rotor (rpm), or ``{rotor name: rpm}`` (the others keep
+            theirs).
+
+        Returns
+        -------
+        LinearModel
+
+        Examples
+        --------
+        >>> import hexlin
+        >>> from hexlin.description.rotors import Rotor
+        >>> wheel = Rotor(name="RW1", polar_inertia=0.05)
+        >>> man = hexlin.preset("hexapod2")
+        >>> import dataclasses
+        >>> model = hexlin.linearize(dataclasses.replace(man, rotors=(wheel,)))
+        >>> model.at_speed(3000).rotor_speed_rpm
+        {'RW1': 3000.0}
+        """
+        from .rotors import at_speed
+
+        return at_speed(self, speed_rpm)
 
     @functools.cached_property
     def plant(self) -> PlantMaps | None:
@@ -1098,22 +1147,40 @@ class LinearModel:
             raise ModelError(f"modes: the generalised eigenproblem (K, M) failed ({error})"
                              ) from None
         w2 = np.clip(w2, 0.0, None)
-        scale = np.array([1.0 if c in ("x", "y", "z") else self.manipulator.length_scale
+        scale = np.array([self.manipulator.length_scale if is_rotation(c) else 1.0
                           for c in self.coordinates])
         shapes = canonical_basis(w2, shapes, scale)
+        own = [j for j, c in enumerate(self.coordinates) if c in MOTIONS]
+        rows = [MOTIONS.index(self.coordinates[j]) for j in own]
         full = np.zeros((len(MOTIONS), self.n))
-        full[[MOTIONS.index(c) for c in self.coordinates]] = shapes
+        full[rows] = shapes[own]
         full = normalise_modes(full)
         energy = np.zeros((len(MOTIONS), self.n))
-        energy[[MOTIONS.index(c) for c in self.coordinates]] = (
-            np.diag(self.M)[:, None] * shapes ** 2)
+        energy[rows] = np.diag(self.M)[own, None] * shapes[own] ** 2
         return Modes(frequencies_hz=np.sqrt(w2) / (2 * np.pi), shapes=full,
                      label=self.manipulator.name,
                      energy=energy / energy.sum(axis=0, keepdims=True))
 
     def natural_frequencies(self) -> np.ndarray:
-        """Sorted undamped natural frequencies (Hz)."""
+        """Sorted undamped natural frequencies (Hz).
+
+        With a rotor turning, the undamped gyroscopic ones: the moduli of the imaginary
+        parts of the eigenvalues of ``M q'' + Omega G q' + K q = 0``
+        (:func:`hexlin.engines.rotors.spinning_modes`); :meth:`modes` stays the
+        non-spinning eigenproblem (K, M).
+        """
+        if self.spinning:
+            from .rotors import spinning_modes
+
+            return spinning_modes(self)[0]
         return self.modes().frequencies_hz
+
+
+def is_rotation(name: str) -> bool:
+    """Whether coordinate ``name`` is an angle (payload rotation, joint bending or
+    torsion, rotor rocking), which is scaled by a length where compared with translations."""
+    return name in ("rx", "ry", "rz") or any(word in name for word in
+                                             ("bending", "torsion", "rocking"))
 
 
 def _describe(vector: np.ndarray, coordinates) -> str:

@@ -104,7 +104,8 @@ from ..description.joints import COMPONENTS, IDEAL_LINKS, JointStiffness
 from ..description.model import Manipulator
 from ..errors import ModelError, shown
 from ..kinematics import joint_frame, skew
-from .base import LinearModel, Modes, PlantMaps, dynamic_solve, normalise_modes, pole_spread
+from .base import (LinearModel, Modes, PlantMaps, dynamic_solve, is_rotation, normalise_modes,
+                   pole_spread)
 
 _ROTATIONAL = np.array([False, False, False, True, True, True])
 #: Above this Jacobi-scaled condition number of K a ConditioningWarning is issued
@@ -324,8 +325,7 @@ class CompliantModel(LinearModel):
         return p, h
 
 
-def _is_rotation(name: str) -> bool:
-    return name in ("rx", "ry", "rz") or "bending" in name or "torsion" in name
+_is_rotation = is_rotation
 
 
 def _select_rows(Y: np.ndarray, order, tol: float = 1e-8):

@@ -1,0 +1,365 @@
+"""Spinning rotors in a linear model: gyroscopic coupling and rotors on bearings.
+
+Linearised about rest with each rotor at constant speed ``Omega`` relative to the payload,
+a rotor of polar inertia ``J_p`` about the space-frame axis ``a = R0 axis`` keeps its
+angular momentum ``h = J_p Omega a`` attached to whatever carries it. With the payload's
+small rotation ``theta`` (space frame, so that its angular velocity is ``theta'`` at rest),
+the rate of change of ``h`` is ``theta' x h``; Euler's equation of the payload gains
+
+    I theta'' - [h x] theta' + ... = T,
+
+a skew-symmetric (gyroscopic) term ``Omega G`` with ``G = -J_p [a x]`` in the
+velocity-proportional matrix. It does no work, so the undamped model's eigenvalues stay on
+the imaginary axis, and reversing the speed transposes it: ``T(Omega) = T(-Omega)^T`` for
+work-conjugate signals.
+
+A rotor on its bearings is one more rigid body with five coordinates appended to the
+model's (``<name>.x, .y, .z``: its CM's translation, space frame; ``<name>.rocking_1, _2``:
+its small rotations about the two transverse axes ``e1, e2``, :meth:`Rotor.transverse_axes`
+in the space frame); its rotation about the spin axis is the payload's (the speed loop).
+Bearing springs and dashpots act between the rotor and the housing point at ``position``:
+radial (along ``e1, e2``), axial (along ``a``) and rocking (about ``e1, e2``). Its
+gyroscopic term acts on its own rocking coordinates.
+
+Everything here is numeric and works on any :class:`~hexlin.engines.base.LinearModel`:
+:func:`add_rotors` once after an engine, :func:`at_speed` for another speed without
+deriving anything again (``C = C_static + sum Omega_i G_i``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import ModelError
+from ..kinematics import skew
+from .base import LinearModel, PlantMaps
+
+#: Coordinate suffixes of a rotor on its bearings.
+ROTOR_COORDINATES = ("x", "y", "z", "rocking_1", "rocking_2")
+
+
+def rotor_coordinates(name: str) -> tuple:
+    """Names of the five coordinates of rotor ``name`` on its bearings (``RW1.x`` ...)."""
+    return tuple(f"{name}.{c}" for c in ROTOR_COORDINATES)
+
+
+def _pad_rows(X, rows):
+    return None if X is None else np.concatenate(
+        [X, np.zeros((rows, *X.shape[1:]))], axis=0)
+
+
+def _pad_cols(X, cols):
+    return None if X is None else np.concatenate(
+        [X, np.zeros((*X.shape[:-1], cols))], axis=-1)
+
+
+def _extended_plant(P: PlantMaps | None, extra: int) -> PlantMaps | None:
+    """The plant maps with ``extra`` coordinates that no base, actuator or sensor sees."""
+    if P is None or extra == 0:
+        return P
+    return dataclasses.replace(
+        P, Mz=_pad_rows(P.Mz, extra), Cz=_pad_rows(P.Cz, extra), Kz=_pad_rows(P.Kz, extra),
+        Bf=_pad_rows(P.Bf, extra), elong_q=_pad_cols(P.elong_q, extra),
+        piece_q=_pad_cols(P.piece_q, extra), payload=_pad_cols(P.payload, extra),
+        joint_z=None if P.joint_z is None else tuple(_pad_rows(X, extra) for X in P.joint_z))
+
+
+def add_rotors(model: LinearModel) -> LinearModel:
+    """The linear model with its manipulator's rotors added, at their ``speed_rpm``.
+
+    Parameters
+    ----------
+    model : LinearModel
+        From an engine, without rotor terms (the rotors are read from
+        ``model.manipulator.rotors``).
+
+    Returns
+    -------
+    LinearModel
+        The same class; ``gyroscopic`` holds each rotor's ``G`` (per rad/s),
+        ``static_damping`` the damping without them, ``C`` both at the rotors' speeds.
+        Without rotors: ``model`` itself.
+    """
+    manipulator = model.manipulator
+    rotors = manipulator.rotors
+    if not rotors:
+        return model
+    if model.gyroscopic:
+        raise ModelError("model: its rotors are already in it (use at_speed for another "
+                         "speed)")
+    R0 = manipulator.payload.rotation
+    n = model.n
+    bearing = [r for r in rotors if r.on_bearings]
+    n2 = n + 5 * len(bearing)
+    S = np.hstack([model._selection(), np.zeros((6, n2 - n))])
+    St, Sr = S[:3], S[3:]
+    M, C, K = (np.zeros((n2, n2)) for _ in range(3))
+    M[:n, :n], C[:n, :n], K[:n, :n] = model.M, model.C, model.K
+    gyroscopic, coordinates, bodies = [], list(model.coordinates), []
+    spin = np.array([[0.0, 1.0], [-1.0, 0.0]])  # -[a x] on (e1, e2), e1 x e2 = a
+    j = n
+    for rotor in rotors:
+        a = R0 @ rotor.axis
+        G = np.zeros((n2, n2))
+        if not rotor.on_bearings:
+            G[:] = Sr.T @ (-rotor.polar_inertia * skew(a)) @ Sr
+            gyroscopic.append(G)
+            continue
+        E = R0 @ rotor.transverse_axes().T          # (3, 2) space-frame e1, e2
+        p = R0 @ rotor.position
+        u, phi = slice(j, j + 3), slice(j + 3, j + 5)
+        T = np.zeros((6, n2))                        # rotor CM translation and rotation
+        T[:3, u] = np.eye(3)
+        T[3:, phi] = E
+        T[3:] += np.outer(a, a) @ Sr                 # the spin-axis rotation is the payload's
+        inertia = (rotor.transverse_inertia * (np.eye(3) - np.outer(a, a))
+                   + rotor.polar_inertia * np.outer(a, a))
+        M += T.T @ _block(rotor.mass * np.eye(3), inertia) @ T
+        # bearing deformation: rotor CM against the housing point p (u_p + theta_p x p)
+        relative = T[:3] - St + skew(p) @ Sr
+        rocking = -E.T @ Sr
+        rocking[:, phi] += np.eye(2)
+        D = np.vstack([E.T @ relative, (a @ relative)[None], rocking])
+        kr, ka, kt = rotor.bearing
+        cr, ca, ct = rotor.bearing_damping
+        K += D.T @ np.diag([kr, kr, ka, kt, kt]) @ D
+        C += D.T @ np.diag([cr, cr, ca, ct, ct]) @ D
+        G[phi, phi] = rotor.polar_inertia * spin
+        gyroscopic.append(G)
+        coordinates += rotor_coordinates(rotor.name)
+        bodies.append((rotor.name, R0 @ rotor.position, T, _block(rotor.mass * np.eye(3),
+                                                                   inertia)))
+        j += 5
+    extra = n2 - n
+    static = C.copy()
+    C = static + sum(r.speed_rad_s * G for r, G in zip(rotors, gyroscopic))
+    source = model.plant_source
+    if extra:
+        def plant_source(model=model, extra=extra):
+            return _extended_plant(model.plant, extra)
+    else:
+        plant_source = source
+    changes = dict(
+        coordinates=tuple(coordinates), M=M, C=C, K=K, B=_pad_rows(model.B, extra),
+        Wq=_pad_cols(model.Wq, extra), Wv=_pad_cols(model.Wv, extra),
+        Wa=_pad_cols(model.Wa, extra), link_Wq=_pad_cols(model.link_Wq, extra),
+        link_Wv=_pad_cols(model.link_Wv, extra), link_Wa=_pad_cols(model.link_Wa, extra),
+        plant_source=plant_source, gyroscopic=tuple(gyroscopic), static_damping=static)
+    if extra and hasattr(model, "body_map"):  # the constrained engine's bodies
+        changes.update(
+            bodies=model.bodies + tuple(b[0] for b in bodies),
+            body_positions=np.vstack([model.body_positions] + [b[1] for b in bodies]),
+            body_map=np.vstack([_pad_cols(model.body_map, extra)] + [b[2] for b in bodies]),
+            body_mass=_block(model.body_mass, *[b[3] for b in bodies]))
+    return dataclasses.replace(model, **changes)
+
+
+def _block(*blocks):
+    import scipy.linalg
+    return scipy.linalg.block_diag(*blocks)
+
+
+def at_speed(model: LinearModel, speed_rpm) -> LinearModel:
+    """The model with its rotors at other speeds, nothing derived again.
+
+    Parameters
+    ----------
+    model : LinearModel
+        A model with rotors (from :func:`hexlin.linearize` of a model with ``[[rotors]]``).
+    speed_rpm : float or mapping
+        One speed for every rotor (rpm) or ``{rotor name: rpm}`` (the others keep theirs).
+
+    Returns
+    -------
+    LinearModel
+        ``C = static_damping + sum_i Omega_i G_i``; every other matrix is shared.
+    """
+    manipulator = model.manipulator.at_speed(speed_rpm)
+    C = model.static_damping + sum(r.speed_rad_s * G for r, G in
+                                   zip(manipulator.rotors, model.gyroscopic))
+
+    def plant_source(model=model):
+        return model.plant
+    return dataclasses.replace(model, manipulator=manipulator, C=C, plant_source=plant_source)
+
+
+def gyroscopic_matrix(model: LinearModel, speeds_rpm=None) -> np.ndarray:
+    """``sum_i Omega_i G_i`` of a model's rotors (the speed-dependent part of ``C``).
+
+    Parameters
+    ----------
+    model : LinearModel
+    speeds_rpm : array_like, shape (n_s,), optional
+        Common speed of every rotor (rpm) for each of ``n_s`` cases; default: the
+        model's own speeds (one case).
+
+    Returns
+    -------
+    ndarray, shape (n_s, n, n)
+    """
+    n = model.n
+    if not model.gyroscopic:
+        count = 1 if speeds_rpm is None else len(np.atleast_1d(speeds_rpm))
+        return np.zeros((count, n, n))
+    if speeds_rpm is None:
+        return sum(r.speed_rad_s * G for r, G in zip(model.manipulator.rotors,
+                                                     model.gyroscopic))[None]
+    omega = np.atleast_1d(np.asarray(speeds_rpm, float)) * np.pi / 30.0
+    return omega[:, None, None] * sum(model.gyroscopic)[None]
+
+
+def gyroscopic_modes(M, K, G, vectors: bool = False):
+    """Undamped natural frequencies of ``M q'' + G q' + K q = 0`` for a batch of ``G``.
+
+    With ``M = L L^T`` and ``K = R R^T`` (Cholesky) and ``z = [R^T q, L^T q']`` the
+    first-order matrix is real skew-symmetric, ``S = [[0, Q], [-Q^T, -L^-1 G L^-T]]``
+    with ``Q = R^T L^-T``: ``i S`` is Hermitian, so its eigenvalues (``+- omega``) are
+    real by construction and one batched ``eigh`` gives every speed.
+
+    Parameters
+    ----------
+    M, K : ndarray, shape (n, n)
+        Symmetric positive definite mass and stiffness.
+    G : ndarray, shape (n_s, n, n)
+        Skew-symmetric gyroscopic matrices.
+    vectors : bool
+        Also return the mode vectors ``q`` (complex; the motion is ``Re(q e^{i omega t})``).
+
+    Returns
+    -------
+    frequencies : ndarray, shape (n_s, n)
+        ``omega / 2 pi`` (Hz), ascending.
+    shapes : ndarray, shape (n_s, n, n), complex
+        Only with ``vectors``: column ``k`` is the mode of ``frequencies[:, k]``.
+    """
+    n = M.shape[0]
+    try:
+        L = np.linalg.cholesky(M)
+        R = np.linalg.cholesky(K)
+    except np.linalg.LinAlgError:
+        raise ModelError("K: the gyroscopic modes need a positive definite mass and "
+                         "stiffness (a free rigid-body motion has no natural frequency)"
+                         ) from None
+    Linv = np.linalg.inv(L)
+    Q = R.T @ Linv.T
+    S = np.zeros((len(G), 2 * n, 2 * n))
+    S[:, :n, n:] = Q
+    S[:, n:, :n] = -Q.T
+    S[:, n:, n:] = -Linv @ G @ Linv.T
+    if not vectors:
+        mu = np.linalg.eigvalsh(1j * S)
+        return -mu[:, :n][:, ::-1] / (2 * np.pi)
+    mu, Z = np.linalg.eigh(1j * S)
+    # eigenvalue mu of i S is lambda = -i mu of S: the n negative ones are +i omega
+    omega = -mu[:, :n][:, ::-1]
+    Z = Z[:, :, :n][:, :, ::-1]
+    shapes = np.linalg.solve(R.T[None], Z[:, :n])
+    return omega / (2 * np.pi), shapes
+
+
+def spinning_modes(model: LinearModel, speeds_rpm=None, vectors: bool = False):
+    """Undamped gyroscopic natural frequencies (and modes) of a model over speed.
+
+    Parameters
+    ----------
+    model : LinearModel
+    speeds_rpm : array_like, optional
+        Common speed of every rotor (rpm) per case; default: the model's own speeds.
+    vectors : bool
+        Also return the mode vectors in the model's coordinates.
+
+    Returns
+    -------
+    frequencies : ndarray, shape (n_s, n)
+        Hz, ascending at each speed.
+    shapes : ndarray, shape (n_s, n, n), complex
+        Only with ``vectors``.
+    """
+    G = gyroscopic_matrix(model, speeds_rpm)
+    w = model._working
+    d = np.ones(model.n) if w is model else model._d
+    result = gyroscopic_modes(w.M, w.K, d[None, :, None] * G * d[None, None, :], vectors)
+    if not vectors:
+        return result
+    return result[0], d[None, :, None] * result[1]
+
+
+#: Share of a mode's (kinetic) norm that must whirl for it to be labelled forward/backward.
+WHIRL_THRESHOLD = 1e-2
+
+
+def whirl_axis(model: LinearModel):
+    """Space-frame unit vector of the rotors' total angular momentum per unit speed.
+
+    Returns
+    -------
+    ndarray, shape (3,), or None
+        None without rotors (or when their momenta cancel).
+    """
+    rotors = model.manipulator.rotors
+    if not rotors:
+        return None
+    R0 = model.manipulator.payload.rotation
+    h = sum(r.polar_inertia * (R0 @ r.axis) for r in rotors)
+    norm = float(np.linalg.norm(h))
+    return h / norm if norm > 1e-12 * sum(r.polar_inertia for r in rotors) else None
+
+
+def whirl_labels(model: LinearModel, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
+    """``forward``, ``backward`` or ``none`` for each mode at each speed.
+
+    The sense of a mode is the sense in which its transverse motions (the payload's
+    translation and rotation, a rotor's CM and rocking) turn about the spin axis ``a``
+    during a period: for ``v(t) = Re(v e^{i omega t})``, ``-Im(a . (conj(v) x v)) / 2``,
+    weighted by the payload's mass and transverse inertia (and the rotors'), against the
+    mode's kinetic norm ``q^H M q``. Forward: the same sense as the spin; below
+    :data:`WHIRL_THRESHOLD` (axial modes, torsion about the axis, no speed): ``none``.
+
+    Parameters
+    ----------
+    model : LinearModel
+    shapes : ndarray, shape (n_s, n, n), complex
+        Mode vectors (:func:`gyroscopic_modes`).
+    speeds_rpm : array_like, shape (n_s,)
+
+    Returns
+    -------
+    ndarray of str, shape (n_s, n)
+    """
+    speeds = np.atleast_1d(np.asarray(speeds_rpm, float))
+    labels = np.full(shapes.shape[::2], "none", dtype=object)
+    a = whirl_axis(model)
+    if a is None:
+        return labels
+    man = model.manipulator
+    S = model._selection()
+    inertia = man.payload.inertia_space
+    parts = [(S[:3], man.payload.mass),
+             (S[3:], 0.5 * (np.trace(inertia) - a @ inertia @ a))]
+    for rotor in man.rotors:
+        if rotor.on_bearings:
+            index = [model.coordinates.index(c) for c in rotor_coordinates(rotor.name)]
+            E = man.payload.rotation @ rotor.transverse_axes().T
+            P = np.zeros((3, model.n))
+            P[:, index[:3]] = np.eye(3)
+            parts.append((P, rotor.mass))
+            P = np.zeros((3, model.n))
+            P[:, index[3:]] = E
+            parts.append((P, rotor.transverse_inertia))
+    score = np.zeros(shapes.shape[::2])
+    for P, weight in parts:
+        v = np.einsum("ij,sjk->sik", P, shapes)
+        score += weight * -np.imag(np.einsum("i,sik->sk", a, np.cross(v.conj(), v, axis=1))) / 2
+    norm = np.real(np.einsum("sjk,jl,slk->sk", shapes.conj(), model.M, shapes))
+    ratio = np.sign(speeds)[:, None] * score / norm
+    labels[ratio > WHIRL_THRESHOLD] = "forward"
+    labels[ratio < -WHIRL_THRESHOLD] = "backward"
+    return labels
+
+
+__all__ = ["ROTOR_COORDINATES", "WHIRL_THRESHOLD", "add_rotors", "at_speed",
+           "gyroscopic_matrix", "gyroscopic_modes", "rotor_coordinates", "spinning_modes",
+           "whirl_axis",
+           "whirl_labels"]

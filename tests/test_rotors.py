@@ -1,0 +1,276 @@
+"""Spinning rotors (issue 23): gyroscopic payloads and wheels on their bearings.
+
+Every check is physics against something derived apart from the code it tests: the model
+without rotors (0 rpm), conservation (a gyroscopic term does no work: purely imaginary
+eigenvalues of the general first-order matrix, not the Hermitian form the code uses),
+reciprocity with the speed reversed, the closed form of a symmetric rotor on an isotropic
+rocking spring, the rigid rotor as the limit of stiff bearings, and a finite-difference
+linearisation of Euler's equation with the rotor's angular momentum.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from conftest import assert_transfer_close
+from hexlin.conventions import OUTPUT_GROUPS
+from hexlin.description.geometry import preset
+from hexlin.description.rotors import Rotor
+from hexlin.description.toml import load_model, model_toml
+from hexlin.engines import linearize
+from hexlin.engines.rotors import spinning_modes, whirl_labels
+from hexlin.errors import ModelError
+from hexlin.studies.planar_joint import table5_joint
+
+F = np.array([0.3, 2.0, 3.1, 17.0, 400.0])
+BEARING = {"radial": 5e6, "axial": 8e6, "rocking": 4e4}
+INPUTS = ["payload_wrench", "strut_force", "base_motion"]
+
+
+def rigid_wheel(**kw):
+    return Rotor(name="RW1", polar_inertia=0.05, axis=[0.0, 0.0, 1.0], **kw)
+
+
+def bearing_wheel(**kw):
+    values = dict(name="RW1", polar_inertia=0.05, axis=[0.0, 0.0, 1.0], mass=3.0,
+                  transverse_inertia=0.03, position=[0.0, 0.01, 0.05], bearing=BEARING,
+                  bearing_damping={"radial": 50.0, "axial": 80.0, "rocking": 2.0})
+    values.update(kw)
+    return Rotor(**values)
+
+
+def compliant(manipulator):
+    return dataclasses.replace(manipulator, links=tuple(
+        dataclasses.replace(link, joint=table5_joint()) for link in manipulator.links))
+
+
+def undamped(manipulator):
+    links = tuple(dataclasses.replace(link, strut=dataclasses.replace(link.strut, c=0.0))
+                  for link in manipulator.links)
+    rotors = tuple(dataclasses.replace(r, bearing_damping=(0.0, 0.0, 0.0))
+                   if r.on_bearings else r for r in manipulator.rotors)
+    return dataclasses.replace(manipulator, links=links, rotors=rotors)
+
+
+BASES = {"pin-slider": lambda: preset("hexapod2"),
+         "pin-pin": lambda: preset("hexapod2").with_bc("pin-pin"),
+         "compliant": lambda: compliant(preset("hexapod2"))}
+WHEELS = {"rigid": rigid_wheel, "bearings": bearing_wheel}
+
+
+def with_rotor(base, wheel, **kw):
+    return dataclasses.replace(BASES[base](), rotors=(WHEELS[wheel](**kw),))
+
+
+# --- 0 rpm ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("base", BASES)
+def test_zero_speed_is_the_model_without_rotors_for_every_output_group(base):
+    """A rigid rotor at rest adds nothing: every input group to every output group, both
+    linearised at 0 rpm and brought back to 0 rpm from a speed by at_speed."""
+    plain = linearize(BASES[base]())
+    spun = linearize(with_rotor(base, "rigid", speed_rpm=2500.0))
+    for model in (linearize(with_rotor(base, "rigid")), spun.at_speed(0.0)):
+        for group in OUTPUT_GROUPS:
+            expected = plain.transfer_matrix(F, inputs=INPUTS, outputs=group).H
+            actual = model.transfer_matrix(F, inputs=INPUTS, outputs=group).H
+            assert_transfer_close(actual, expected, 1e-12)
+        np.testing.assert_allclose(model.natural_frequencies(), plain.natural_frequencies(),
+                                   rtol=1e-12)
+        A0 = plain.state_space_matrices(inputs=INPUTS)
+        for X, Y in zip(model.state_space_matrices(inputs=INPUTS), A0):
+            assert np.abs(X - Y).max() <= 1e-12 * max(np.abs(Y).max(), 1.0)
+
+
+def test_at_speed_derives_nothing_and_keeps_every_other_matrix():
+    model = linearize(with_rotor("pin-slider", "bearings"))
+    fast = model.at_speed({"RW1": 4000.0})
+    assert fast.M is model.M and fast.K is model.K and fast.Wq is model.Wq
+    assert fast.rotor_speed_rpm == {"RW1": 4000.0}
+    G = fast.C - model.C
+    np.testing.assert_allclose(G, -G.T, atol=1e-15 * np.abs(G).max())
+    assert np.abs(G).max() > 0
+
+
+# --- conservation ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("base", BASES)
+@pytest.mark.parametrize("wheel", WHEELS)
+def test_undamped_at_speed_the_eigenvalues_are_purely_imaginary(base, wheel):
+    """The general (non-symmetric) first-order matrix of the state space, undamped, at
+    speed: every eigenvalue on the imaginary axis to 1e-10 of its size, and their moduli
+    are the gyroscopic natural frequencies of the Hermitian form."""
+    model = linearize(undamped(with_rotor(base, wheel, speed_rpm=3000.0)))
+    A = model.state_space_matrices()[0]
+    poles = np.linalg.eigvals(A)
+    assert np.abs(poles.real).max() <= 1e-10 * np.abs(poles).max()
+    imaginary = np.sort(np.abs(poles.imag))[::2] / (2 * np.pi)
+    np.testing.assert_allclose(imaginary, model.natural_frequencies(), rtol=1e-9)
+    # the speed moved the modes (the gyroscopic term is there at all)
+    assert not np.allclose(model.natural_frequencies(),
+                           model.at_speed(0.0).natural_frequencies(), rtol=1e-3)
+
+
+def test_rigid_rotor_term_is_the_linearised_euler_equation():
+    """Finite differences of Euler's equation d/dt (I w + h) = T with h carried by the
+    body (dh/dt = w x h): the torque at rate theta' is -(theta' x h), i.e. C theta'."""
+    speed = 3000.0
+    man = with_rotor("pin-slider", "rigid", speed_rpm=speed)
+    model = linearize(man)
+    plain = linearize(BASES["pin-slider"]())
+    h = 0.05 * speed * math.pi / 30 * np.array([0.0, 0.0, 1.0])
+
+    def torque(omega):  # the gyroscopic torque that the structure must supply
+        return np.cross(omega, h)
+    step = 1e-6
+    J = np.column_stack([(torque(step * e) - torque(-step * e)) / (2 * step)
+                         for e in np.eye(3)])
+    np.testing.assert_allclose((model.C - plain.C)[3:, 3:], J, atol=1e-9 * np.abs(J).max())
+
+
+# --- reciprocity ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("base", BASES)
+@pytest.mark.parametrize("wheel", WHEELS)
+def test_gyroscopic_reciprocity_with_the_speed_reversed(base, wheel):
+    """T(Omega) = T(-Omega)^T for every work-conjugate pair: payload wrench / payload
+    motion (both space frame), strut force / elongation, base motion / base wrench."""
+    model = linearize(with_rotor(base, wheel, speed_rpm=3000.0))
+    R = model.manipulator.payload.rotation
+    outputs = ["payload_motion", "strut_elongation", "base_wrench"]
+
+    def plant(m):
+        A = m.transfer_matrix(F, inputs=INPUTS, outputs=outputs).H
+        A[:, :, :6] = A[:, :, :6] @ scipy.linalg.block_diag(R, R).T
+        return A
+    forward, backward = plant(model), plant(model.at_speed(-3000.0))
+    x, y = forward, np.swapaxes(backward, 1, 2)
+    assert np.abs(x - y).max() < 1e-10 * np.abs(x).max()
+    # and it is not plain reciprocity: the speed breaks the symmetry
+    assert np.abs(x - np.swapaxes(forward, 1, 2)).max() > 1e-6 * np.abs(x).max()
+
+
+# --- limits ---------------------------------------------------------------------------
+
+def rocking_only():
+    """Hexapod 2, massless struts, translations and the twist locked: the payload rocks
+    about x and y on an isotropic rocking spring."""
+    man = dataclasses.replace(preset("hexapod2").massless(), locked=("x", "y", "z", "rz"))
+    return dataclasses.replace(man, rotors=(rigid_wheel(),))
+
+
+def test_rigid_rotor_on_isotropic_rocking_spring_matches_the_closed_form():
+    """I_t w^2 -+ h w - k = 0: w = (+-h + sqrt(h^2 + 4 I_t k)) / (2 I_t); the forward
+    whirl tends to the nutation frequency h / I_t, the backward to zero (as k / h)."""
+    model = linearize(rocking_only())
+    K, M = model.K, model.M
+    assert abs(K[0, 1]) <= 1e-12 * K[0, 0] and abs(K[0, 0] - K[1, 1]) <= 1e-12 * K[0, 0]
+    k, It = K[0, 0], M[0, 0]
+    speeds = np.array([100.0, 3000.0, 3e4, 3e5, 3e6])
+    f = spinning_modes(model, speeds, vectors=True)
+    labels = whirl_labels(model, f[1], speeds)
+    for speed, found, label in zip(speeds, f[0], labels):
+        h = 0.05 * speed * math.pi / 30
+        root = math.sqrt(h * h + 4 * It * k)
+        expected = np.array([(root - h) / (2 * It), (root + h) / (2 * It)]) / (2 * math.pi)
+        np.testing.assert_allclose(found, expected, rtol=1e-10)
+        assert list(label) == ["backward", "forward"]
+    h = 0.05 * speeds[-1] * math.pi / 30
+    small = It * k / h ** 2        # the relative distance from the asymptotes
+    assert small < 1e-5
+    assert abs(f[0][-1, 1] * 2 * math.pi / (h / It) - 1) < 2 * small
+    assert abs(f[0][-1, 0] * 2 * math.pi / (k / h) - 1) < 2 * small
+
+
+def test_stiff_bearings_tend_to_the_rigid_rotor_as_one_over_stiffness():
+    """A rotor at the payload CM on bearings s times stiffer: its modes go to the rigid
+    rotor's (payload mass and inertia including the rotor's) with an error ~ 1 / s."""
+    base = preset("hexapod2")
+    wheel = bearing_wheel(position=[0.0, 0.0, 0.0], speed_rpm=3000.0)
+    inertia = base.payload.inertia + np.diag([0.03, 0.03, 0.05])
+    lumped = dataclasses.replace(base, payload=dataclasses.replace(
+        base.payload, mass=base.payload.mass + 3.0, inertia=inertia),
+        rotors=(rigid_wheel(speed_rpm=3000.0),))
+    reference = linearize(lumped).natural_frequencies()
+    errors = []
+    for s in (1e2, 1e3, 1e4):
+        stiff = dataclasses.replace(wheel, bearing={k: s * v for k, v in BEARING.items()})
+        found = linearize(dataclasses.replace(base, rotors=(stiff,))).natural_frequencies()
+        errors.append(np.abs(found[:6] / reference - 1).max())
+    assert errors[-1] < 1e-4
+    for coarse, fine in zip(errors, errors[1:]):
+        assert 7 < coarse / fine < 13, errors
+
+
+def test_whirl_labels_follow_the_spin_sign():
+    model = linearize(with_rotor("pin-slider", "rigid"))
+    speeds = np.array([-3000.0, 0.0, 3000.0])
+    f, shapes = spinning_modes(model, speeds, vectors=True)
+    labels = whirl_labels(model, shapes, speeds)
+    np.testing.assert_allclose(f[0], f[2], rtol=1e-12)
+    assert list(labels[0]) == list(labels[2])
+    assert set(labels[1]) == {"none"}
+    assert {"forward", "backward", "none"} == set(labels[2])
+    # the axial (z) and twist (rz) modes do not whirl
+    plain = linearize(BASES["pin-slider"]()).modes()
+    axial = [j for j in range(6) if plain.describe(j) in ("translation along z",
+                                                          "rotation about z")]
+    for j in axial:
+        assert labels[2][np.argmin(np.abs(f[2] - plain.frequencies_hz[j]))] == "none"
+
+
+# --- the description ------------------------------------------------------------------
+
+def test_rotors_round_trip_through_toml(tmp_path):
+    man = dataclasses.replace(preset("hexapod2"), rotors=(bearing_wheel(),
+                              Rotor(name="RW2", polar_inertia=0.02, axis=[1, 0, 0])))
+    path = tmp_path / "wheel.toml"
+    path.write_text(model_toml(man))
+    back = load_model(path)
+    assert back == man
+    assert back.rotors[1].axis.tolist() == [1.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("entry, field", [
+    ({"polar_inertia": -0.05}, "rotors.RW1.polar_inertia"),
+    ({"axis": [0.0, 0.0, 0.0]}, "rotors.RW1.axis"),
+    ({"polar_inertia": 0.07, "transverse_inertia": 0.03, "mass": 3.0,
+      "bearing": BEARING}, "rotors.RW1.polar_inertia"),
+    ({"polar_inertia": 5.0}, "rotors.RW1.polar_inertia"),
+    ({"mass": 3.0, "transverse_inertia": 0.03}, "rotors.RW1.bearing"),
+    ({"bearing": {"radial": 1.0, "axial": 1.0}, "mass": 3.0, "transverse_inertia": 0.03},
+     "rotors.RW1.bearing.rocking"),
+    ({"free_spin": True}, "rotors.RW1.free_spin"),
+    ({"spin": 3.0}, "rotors[0]"),
+])
+def test_bad_rotors_are_one_line_naming_the_field(tmp_path, entry, field):
+    """Negative inertia, a zero axis, principal moments breaking the triangle inequality,
+    a rigid rotor bigger than the payload about its axis, incomplete bearings."""
+    table = {"name": "RW1", "polar_inertia": 0.05}
+    table.update(entry)
+    text = model_toml(preset("hexapod2")) + "\n[[rotors]]\n" + "\n".join(
+        f"{k} = {v!r}".replace("'", '"').replace("True", "true") if not isinstance(v, dict)
+        else f"{k} = {{ " + ", ".join(f"{a} = {b}" for a, b in v.items()) + " }"
+        for k, v in table.items()) + "\n"
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ModelError) as error:
+        load_model(path)
+    message = str(error.value)
+    assert message.startswith(field) and "\n" not in message
+
+
+def test_at_speed_of_an_unknown_rotor_names_it():
+    model = linearize(with_rotor("pin-slider", "rigid"))
+    with pytest.raises(ModelError, match=r"^speed_rpm: no rotor named 'RW9'"):
+        model.at_speed({"RW9": 100.0})
+    with pytest.raises(ModelError, match=r"^speed_rpm: this model has no rotors"):
+        linearize(preset("hexapod2")).at_speed(100.0)
+
+
+def test_duplicate_rotor_names_are_refused():
+    with pytest.raises(ModelError, match=r"^rotors.name: 'RW1' is used twice"):
+        dataclasses.replace(preset("hexapod2"), rotors=(rigid_wheel(), rigid_wheel()))
