@@ -181,7 +181,17 @@ class Rotor:
         return np.array([e1, np.cross(a, e1)])
 
     def at_speed(self, rpm: float) -> Rotor:
-        """The same rotor at another speed (rpm)."""
+        """The same rotor at another speed.
+
+        Parameters
+        ----------
+        rpm : float
+            Speed relative to the payload (rpm).
+
+        Returns
+        -------
+        Rotor
+        """
         return dataclasses.replace(self, speed_rpm=rpm)
 
     def to_dict(self) -> dict:

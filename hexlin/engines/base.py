@@ -1177,8 +1177,18 @@ class LinearModel:
 
 
 def is_rotation(name: str) -> bool:
-    """Whether coordinate ``name`` is an angle (payload rotation, joint bending or
-    torsion, rotor rocking), which is scaled by a length where compared with translations."""
+    """Whether a coordinate is an angle (payload rotation, joint bending or torsion, rotor
+    rocking), which is scaled by a length where compared with translations.
+
+    Parameters
+    ----------
+    name : str
+        Coordinate name (``rx``, ``link1.base_bending_a``, ``RW1.rocking_1``).
+
+    Returns
+    -------
+    bool
+    """
     return name in ("rx", "ry", "rz") or any(word in name for word in
                                              ("bending", "torsion", "rocking"))
 

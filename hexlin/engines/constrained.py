@@ -205,6 +205,8 @@ class CompliantModel(LinearModel):
     plant_source : PlantMaps
         Base-motion, actuator and sensor maps, as in the LinearModel (built with the
         model by this engine; read them as ``plant``).
+    gyroscopic, static_damping
+        As in :class:`hexlin.engines.base.LinearModel` (the rotors' terms).
     base_joints, top_joints : tuple of JointStiffness
         The joints used, per link.
     bodies : tuple of str

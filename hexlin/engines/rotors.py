@@ -34,14 +34,27 @@ import numpy as np
 
 from ..errors import ModelError
 from ..kinematics import skew
-from .base import LinearModel, PlantMaps
+
+# LinearModel and PlantMaps (hexlin.engines.base) appear in annotations only: base calls
+# into this module, so it does not import base.
 
 #: Coordinate suffixes of a rotor on its bearings.
 ROTOR_COORDINATES = ("x", "y", "z", "rocking_1", "rocking_2")
 
 
 def rotor_coordinates(name: str) -> tuple:
-    """Names of the five coordinates of rotor ``name`` on its bearings (``RW1.x`` ...)."""
+    """Names of the five coordinates of a rotor on its bearings.
+
+    Parameters
+    ----------
+    name : str
+        The rotor's name.
+
+    Returns
+    -------
+    tuple of str
+        ``RW1.x, RW1.y, RW1.z, RW1.rocking_1, RW1.rocking_2``.
+    """
     return tuple(f"{name}.{c}" for c in ROTOR_COORDINATES)
 
 
@@ -55,7 +68,7 @@ def _pad_cols(X, cols):
         [X, np.zeros((*X.shape[:-1], cols))], axis=-1)
 
 
-def _extended_plant(P: PlantMaps | None, extra: int) -> PlantMaps | None:
+def _extended_plant(P, extra: int):
     """The plant maps with ``extra`` coordinates that no base, actuator or sensor sees."""
     if P is None or extra == 0:
         return P
@@ -66,7 +79,7 @@ def _extended_plant(P: PlantMaps | None, extra: int) -> PlantMaps | None:
         joint_z=None if P.joint_z is None else tuple(_pad_rows(X, extra) for X in P.joint_z))
 
 
-def add_rotors(model: LinearModel) -> LinearModel:
+def add_rotors(model):
     """The linear model with its manipulator's rotors added, at their ``speed_rpm``.
 
     Parameters
@@ -161,7 +174,7 @@ def _block(*blocks):
     return scipy.linalg.block_diag(*blocks)
 
 
-def at_speed(model: LinearModel, speed_rpm) -> LinearModel:
+def at_speed(model, speed_rpm):
     """The model with its rotors at other speeds, nothing derived again.
 
     Parameters
@@ -185,7 +198,7 @@ def at_speed(model: LinearModel, speed_rpm) -> LinearModel:
     return dataclasses.replace(model, manipulator=manipulator, C=C, plant_source=plant_source)
 
 
-def gyroscopic_matrix(model: LinearModel, speeds_rpm=None) -> np.ndarray:
+def gyroscopic_matrix(model, speeds_rpm=None) -> np.ndarray:
     """``sum_i Omega_i G_i`` of a model's rotors (the speed-dependent part of ``C``).
 
     Parameters
@@ -259,7 +272,7 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
     return omega / (2 * np.pi), shapes
 
 
-def spinning_modes(model: LinearModel, speeds_rpm=None, vectors: bool = False):
+def spinning_modes(model, speeds_rpm=None, vectors: bool = False):
     """Undamped gyroscopic natural frequencies (and modes) of a model over speed.
 
     Parameters
@@ -290,8 +303,12 @@ def spinning_modes(model: LinearModel, speeds_rpm=None, vectors: bool = False):
 WHIRL_THRESHOLD = 1e-2
 
 
-def whirl_axis(model: LinearModel):
+def whirl_axis(model):
     """Space-frame unit vector of the rotors' total angular momentum per unit speed.
+
+    Parameters
+    ----------
+    model : LinearModel
 
     Returns
     -------
@@ -307,7 +324,7 @@ def whirl_axis(model: LinearModel):
     return h / norm if norm > 1e-12 * sum(r.polar_inertia for r in rotors) else None
 
 
-def whirl_labels(model: LinearModel, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
+def whirl_labels(model, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
     """``forward``, ``backward`` or ``none`` for each mode at each speed.
 
     The sense of a mode is the sense in which its transverse motions (the payload's
