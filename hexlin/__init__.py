@@ -13,6 +13,8 @@ loads no SymPy, SciPy or Matplotlib):
   :mod:`hexlin.conventions` (``INPUT_GROUPS``, ``OUTPUT_GROUPS``);
 - :func:`closed_loop`: decentralised strut feedback (IFF, DVF) closed around any plant;
 - :func:`validate`: the nonlinear time-domain check of chosen H entries;
+- :class:`Rotor` (``[[rotors]]``): spinning wheels in the payload, ``model.at_speed(rpm)``;
+  :func:`campbell`: natural frequencies and whirl over speed, harmonic crossings;
 - :mod:`hexlin.design` (batched design studies), :mod:`hexlin.budget` (microvibration
   budgets) and :mod:`hexlin.structure` (the isolator on a structure);
 - :class:`ModelError`: every invalid input.
@@ -40,13 +42,15 @@ _LAZY = {
     "linearize": "engines", "LinearModel": "engines.base",
     "FrequencyResponse": "engines.base", "Modes": "engines.base",
     "validate": "timedomain.sweep", "closed_loop": "engines.feedback",
+    "campbell": "campbell", "Rotor": "description.rotors",
 }
 
 #: The analysis packages, also loaded on first use (``hexlin.design.evaluate(...)``).
 _SUBPACKAGES = ("design", "budget", "structure")
 
 __all__ = ["FrequencyResponse", "JointStiffness", "LinearModel", "Link", "Manipulator",
-           "ModelError", "Modes", "Payload", "Strut", "budget", "closed_loop", "design",
+           "ModelError", "Modes", "Payload", "Rotor", "Strut", "budget", "campbell",
+           "closed_loop", "design",
            "linearize",
            "load_model", "preset", "structure", "validate"]
 
@@ -57,6 +61,8 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .description.toml import load_model
     from .engines import linearize
     from .engines.base import FrequencyResponse, LinearModel, Modes
+    from .campbell import campbell
+    from .description.rotors import Rotor
     from .engines.feedback import closed_loop
     from .timedomain.sweep import validate
 

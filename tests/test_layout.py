@@ -24,7 +24,7 @@ import hexlin
 PACKAGE = pathlib.Path(hexlin.__file__).parent
 LAYERS = [("errors", "conventions", "kinematics", "files", "progress", "plot"), ("description",),
           ("symbolic",), ("engines",), ("mobility", "timedomain", "studies", "design", "budget",
-                                                          "structure"),
+                                                          "structure", "campbell"),
           ("cli", "bode", "plateau")]
 
 

@@ -274,3 +274,69 @@ def test_at_speed_of_an_unknown_rotor_names_it():
 def test_duplicate_rotor_names_are_refused():
     with pytest.raises(ModelError, match=r"^rotors.name: 'RW1' is used twice"):
         dataclasses.replace(preset("hexapod2"), rotors=(rigid_wheel(), rigid_wheel()))
+
+
+# --- the time domain ------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_free_gyrostat_conserves_angular_momentum_and_energy():
+    """A payload with a spinning rotor on struts too soft to matter, set nutating: over
+    100 nutation periods R (I w + h) and w . I w / 2 stay put to 1e-8 (the -w x h term
+    of Euler's equation; with its sign wrong the momentum would not be conserved)."""
+    import scipy.integrate
+
+    from hexlin.kinematics import rotation_321
+    from hexlin.timedomain.nonlinear import NonlinearModel
+
+    base = preset("hexapod2").massless()
+    soft = tuple(dataclasses.replace(link, strut=dataclasses.replace(link.strut, k=1e-9,
+                                                                     c=0.0))
+                 for link in base.links[:1])  # one soft strut: the body is free
+    man = dataclasses.replace(base, links=soft, rotors=(rigid_wheel(speed_rpm=3000.0),))
+    model = NonlinearModel(man, backend="numpy")
+    h = model.rotor_momentum
+    inertia = model.inertia
+    nutation = np.linalg.norm(h) / inertia[0, 0]
+    y0 = np.zeros(12)
+    y0[9:12] = [0.02 * nutation, -0.01 * nutation, 0.5]
+
+    def momentum(y):
+        R = man.payload.rotation @ rotation_321(y[3:6])
+        return R @ (inertia @ y[9:12] + h)
+    end = 100 * 2 * math.pi / nutation
+    sol = scipy.integrate.solve_ivp(lambda t, y: model.rhs_numpy(t, y, lambda t: np.zeros(6)),
+                                    (0.0, end), y0, method="DOP853", rtol=1e-12, atol=1e-14,
+                                    dense_output=False, t_eval=np.linspace(0, end, 201))
+    assert sol.success
+    L = np.array([momentum(y) for y in sol.y.T])
+    E = np.array([0.5 * y[9:12] @ inertia @ y[9:12] for y in sol.y.T])
+    assert np.abs(L - L[0]).max() < 1e-8 * np.linalg.norm(L[0])
+    assert np.abs(E - E[0]).max() < 1e-8 * E[0]
+    # the body did nutate: the angular velocity turned about the momentum
+    assert np.ptp(sol.y[9]) > 0.02 * nutation
+
+
+@pytest.mark.slow
+def test_linear_model_at_speed_agrees_with_the_nonlinear_one():
+    """A payload torque about x at 3000 rpm: the time domain (the rotor spinning in the
+    nonlinear equations) gives the linear model's H44 and its gyroscopic cross term H54 to
+    0.05 dB; at rest H54 would be some 20 dB lower."""
+    from hexlin.timedomain import validate
+
+    man = with_rotor("pin-slider", "rigid", speed_rpm=3000.0)
+    result = validate(man, [2.0], ["Tx"], executor="serial", progress=False)
+    difference = result.difference_db()[0]
+    assert abs(difference[3, 3]) < 0.05 and abs(difference[4, 3]) < 0.05
+    at_rest = linearize(man).at_speed(0.0).transfer_matrix([2.0]).H[0]
+    assert abs(result.H_linear[0][4, 3]) > 3 * abs(at_rest[4, 3])
+
+
+def test_time_domain_refuses_what_it_does_not_carry():
+    from hexlin.timedomain.nonlinear import NonlinearModel
+
+    with pytest.raises(ModelError, match=r"^rotors.RW1.bearing: the time-domain model"):
+        NonlinearModel(with_rotor("pin-slider", "bearings"), backend="numpy")
+    with pytest.raises(ModelError, match=r"^backend: the compiled right-hand side"):
+        NonlinearModel(with_rotor("pin-slider", "rigid", speed_rpm=100.0),
+                       backend="compiled")
+    assert NonlinearModel(with_rotor("pin-slider", "rigid", speed_rpm=100.0)).backend == "numpy"

@@ -47,6 +47,11 @@ def build_parser() -> common.Parser:
         help="boundary condition of every link: pin-slider (planar base joints), pin-pin "
              "(spherical base joints), both (one run each, overlaid) or model (as the model "
              "says); default: both without MODEL, model with one")
+    parser.add_argument(
+        "--speed-rpm", type=common.number_type(), default=None, metavar="N",
+        help="linearise with every rotor ([[rotors]] tables) at N rpm instead of its "
+             "speed_rpm; bode.json then has rotor_speed_rpm and the gyroscopic natural "
+             "frequencies at that speed")
     parser.add_argument("--massless", action="store_true",
                         help="massless struts (m_t = m_b = I_t = I_b = 0) instead of real ones")
     parser.add_argument("--fmin", type=common.number_type(), default=0.1,
@@ -357,6 +362,17 @@ def run(argv=None) -> int:
     bc = args.bc or ("both" if args.model is None else "model")
     if args.massless:
         manipulator = manipulator.massless()
+    if args.speed_rpm is not None:
+        if not math.isfinite(args.speed_rpm):
+            raise ModelError(f"--speed-rpm: must be a finite speed (rpm), got "
+                             f"{shown(args.speed_rpm)}")
+        if not manipulator.rotors:
+            raise ModelError(f"--speed-rpm: the model {shown(manipulator.name)} has no rotors "
+                             "([[rotors]] tables)")
+        if args.validate:
+            raise ModelError("--validate: the time-domain check does not carry rotors yet; "
+                             "leave out --validate with --speed-rpm")
+        manipulator = manipulator.at_speed(args.speed_rpm)
     variants = manipulator.bc_variants(bc, "--bc")
     joint_moments = args.moments == "physical"
     plant = dict(inputs=args.inputs, outputs=args.outputs)
@@ -411,6 +427,8 @@ def run(argv=None) -> int:
         "columns": ([f"payload {i}" for i in INPUTS] if default else runs[0]["inputs"]),
         "layout": "H_db[output][input][frequency]",
         "moments": args.moments, "hexlin_version": __version__})
+    if args.speed_rpm is not None:
+        document["rotor_speed_rpm"] = args.speed_rpm
     if args.base is not None:
         document["base"] = "structure"
         document["truncation"] = truncation
@@ -453,7 +471,11 @@ def run(argv=None) -> int:
           f"({runs[0]['struts']} struts, {args.moments} moments)")
     for r, label in zip(runs, labels):
         print(f"Natural frequencies: {label}")
-        print(r["_modes"].table())
+        if args.speed_rpm is not None:  # the modes' table is the non-spinning one
+            print(f"at {args.speed_rpm:g} rpm (gyroscopic, Hz): " + ", ".join(
+                f"{f:.4f}" for f in r["natural_frequencies_hz"]))
+        else:
+            print(r["_modes"].table())
     print(f"Wrote {out / 'bode.json'}, {out / 'bode.csv'}"
           + ("" if args.no_plot else f" and {out / 'bode.png'}"))
     if interrupted:

@@ -55,7 +55,7 @@ from ..description.model import Manipulator
 from ..errors import ModelError
 from ..kinematics import euler_basis, joint_frame, skew
 from ..symbolic import codegen
-from .nonlinear import _ROTATIONS, _TRANSLATIONS, _backend
+from .nonlinear import _ROTATIONS, _TRANSLATIONS, _backend, rotor_momentum
 
 #: Code of the strut compression among the link coordinates (0-5: top joint components).
 COMPRESSION = 6
@@ -146,6 +146,9 @@ class CompliantNonlinearModel:
                       np.array(offsets, dtype=np.int64), self.reference_point,
                       self.joint_moments, np.array(base_rigid), float(baumgarte))
         self.constrained = bool(np.array(base_rigid).any())
+        if np.any(rotor_momentum(manipulator) != 0):
+            raise ModelError("rotors: the compliant-joint time-domain model does not carry "
+                             "spinning rotors; check the ideal-joint model at speed")
         self.backend = _backend(backend)
         self._kernel = codegen.compiled(self.backend == "compiled").module.compliant_eval
         y0 = np.zeros(self.n_states)

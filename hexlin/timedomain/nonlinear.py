@@ -72,6 +72,37 @@ from ..symbolic import codegen
 BACKENDS = ("auto", "compiled", "numpy")
 
 
+def rotor_momentum(manipulator: Manipulator) -> np.ndarray:
+    """Angular momentum ``h`` of the rigid rotors relative to the payload (body frame).
+
+    Each rotor turns at constant speed relative to the payload (its speed loop), so ``h``
+    is constant in the body frame and Euler's equation of the payload (whose inertia
+    includes the rotors) becomes ``I w' = tau - w x (I w + h)``: a gyrostat, whose
+    ``R (I w + h)`` and ``w . I w / 2`` a free payload conserves.
+
+    Parameters
+    ----------
+    manipulator : Manipulator
+
+    Returns
+    -------
+    ndarray, shape (3,)
+
+    Raises
+    ------
+    ModelError
+        For a rotor on its bearings (its own body is not in the nonlinear model).
+    """
+    h = np.zeros(3)
+    for rotor in manipulator.rotors:
+        if rotor.on_bearings:
+            raise ModelError(f"rotors.{rotor.name}.bearing: the time-domain model carries "
+                             "rigid rotors only (no mass/bearing); a rotor on its bearings "
+                             "is checked in the linear model")
+        h = h + rotor.angular_momentum
+    return h
+
+
 def _backend(backend: str) -> str:
     """The back end to use: ``compiled`` or ``numpy`` (see :class:`NonlinearModel`)."""
     if backend not in BACKENDS:
@@ -148,6 +179,13 @@ class NonlinearModel:
         payload = manipulator.payload
         self.mass = payload.mass
         self.inertia = np.array(payload.inertia, dtype=float)
+        self.rotor_momentum = rotor_momentum(manipulator)
+        spinning = bool(np.any(self.rotor_momentum != 0))
+        if spinning and backend == "compiled":
+            raise ModelError("backend: the compiled right-hand side does not carry spinning "
+                             "rotors; use backend='numpy' (or 'auto', which picks it)")
+        if spinning and backend == "auto":
+            backend = "numpy"
         self.R0 = payload.rotation
         self._R0_identity = bool(np.array_equal(self.R0, np.eye(3)))
         links = manipulator.links
@@ -301,7 +339,7 @@ class NonlinearModel:
         mass[:, 3:, :3] = np.swapaxes(mass[:, :3, 3:], 1, 2)
         mass[:, 3:, 3:] = (np.moveaxis(np.einsum("jils,jkls->iks", Q, MsQ), -1, 0)
                            + self.inertia)
-        Iw = self.inertia @ w
+        Iw = self.inertia @ w + self.rotor_momentum[:, None]  # + h: a gyrostat
         force = np.einsum("ijs,js->is", R, wrench[:3]) - F.sum(1)
         torque = wrench[3:] - cross(w, Iw) + np.einsum("jils,jls->is", Q, F)
         g = np.moveaxis(np.concatenate([force, torque]), -1, 0)[:, :, None]  # (ns, 6, 1)
@@ -414,7 +452,7 @@ class NonlinearModel:
         mass[3:, 3:] += (np.swapaxes(Q, 1, 2) @ MsQ).sum(0)
         g = np.empty(6)
         g[:3] = R @ wrench[:3] - F.sum(0)
-        g[3:] = (wrench[3:] - cross(w, self.inertia @ w)
+        g[3:] = (wrench[3:] - cross(w, self.inertia @ w + self.rotor_momentum)
                  + np.einsum("lji,lj->i", Q, F))
         if self.locked:
             N = self._free_basis(R[:, :, None])[0]

@@ -1,0 +1,281 @@
+"""Campbell diagrams: natural frequencies over rotor speed, whirl, and harmonic crossings.
+
+A rotor's angular momentum splits each rocking pair of the payload into a forward whirl
+(turning with the spin, rising with speed towards the nutation frequency ``h / I_t``) and
+a backward whirl (falling towards zero). :func:`campbell` follows every undamped
+gyroscopic natural frequency over a sweep of speeds (every rotor at the same speed), labels
+each ``forward``, ``backward`` or ``none`` (:func:`hexlin.engines.rotors.whirl_labels`)
+and finds where each harmonic line ``f = h |speed| / 60`` crosses each mode by root
+finding between the samples (not the nearest sample).
+
+The whole sweep is one batched Hermitian eigenproblem: the gyroscopic term is linear in
+the speed, so nothing is linearised again per speed.
+
+Examples
+--------
+>>> import dataclasses, hexlin
+>>> from hexlin.description.rotors import Rotor
+>>> man = dataclasses.replace(hexlin.preset("hexapod2"),
+...                           rotors=(Rotor(name="RW1", polar_inertia=0.05),))
+>>> diagram = hexlin.campbell(man, [0.0, 1000.0, 2000.0], harmonics=[1])
+>>> diagram.natural_frequencies_hz.shape
+(3, 6)
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import types
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..description.model import Manipulator
+from ..description.validate import real_array
+from ..errors import ModelError, shown
+
+#: Whirl labels and their colours in :meth:`CampbellDiagram.plot`.
+WHIRL_COLOURS = {"forward": "tab:red", "backward": "tab:blue", "none": "0.45"}
+
+
+@dataclass(frozen=True)
+class CampbellDiagram:
+    """Natural frequencies over speed, their whirl, and the harmonic crossings.
+
+    Attributes
+    ----------
+    speed_rpm : ndarray, shape (n_s,)
+        Speed of every rotor (rpm), ascending.
+    natural_frequencies_hz : ndarray, shape (n_s, n)
+        Undamped gyroscopic natural frequencies (Hz), ascending at each speed.
+    whirl : ndarray of str, shape (n_s, n)
+        ``forward``, ``backward`` or ``none``.
+    harmonics : tuple of float
+        The harmonic orders ``h`` of the lines ``f = h |speed| / 60``.
+    crossings : list of dict
+        ``{"harmonic", "mode", "speed_rpm", "frequency_hz"}``: harmonic line ``harmonic``
+        meets the ``mode``-th natural frequency (1-based, ascending) at that speed.
+    label : str
+        The model's name.
+    """
+
+    speed_rpm: np.ndarray
+    natural_frequencies_hz: np.ndarray
+    whirl: np.ndarray
+    harmonics: tuple = (1.0,)
+    crossings: list = field(default_factory=list)
+    label: str = ""
+
+    def to_dict(self) -> dict:
+        """The ``campbell.json`` document.
+
+        Returns
+        -------
+        dict
+            ``speed_rpm`` (list), ``natural_frequencies_hz`` ([speed][mode]), ``whirl``
+            ([speed][mode]), ``harmonics``, ``crossings`` and ``model`` (the name).
+        """
+        return {"model": self.label, "speed_rpm": self.speed_rpm.tolist(),
+                "natural_frequencies_hz": self.natural_frequencies_hz.tolist(),
+                "whirl": self.whirl.tolist(), "harmonics": list(self.harmonics),
+                "crossings": [dict(c) for c in self.crossings]}
+
+    def summary(self) -> str:
+        """A plain-text table of the crossings."""
+        lines = [f"Campbell diagram of {self.label}: {len(self.speed_rpm)} speeds "
+                 f"{self.speed_rpm[0]:g} to {self.speed_rpm[-1]:g} rpm, "
+                 f"{self.natural_frequencies_hz.shape[1]} modes"]
+        if not self.crossings:
+            lines.append("No harmonic line crosses a mode in the sweep.")
+            return "\n".join(lines)
+        lines.append(f"{'harmonic':>8}  {'mode':>4}  {'whirl':>8}  {'speed (rpm)':>12}  "
+                     f"{'f (Hz)':>10}")
+        for c in self.crossings:
+            lines.append(f"{c['harmonic']:>8g}  {c['mode']:>4d}  {c['whirl']:>8}  "
+                         f"{c['speed_rpm']:>12.2f}  {c['frequency_hz']:>10.4f}")
+        return "\n".join(lines)
+
+    def plot(self, ax=None, title=None):
+        """The Campbell diagram: modes coloured by whirl, harmonic lines, crossings.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw in (default: a new figure).
+        title : str, optional
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(7.5, 5.0))
+        else:
+            fig = ax.figure
+        speed, f = self.speed_rpm, self.natural_frequencies_hz
+        for label, colour in WHIRL_COLOURS.items():
+            shown_once = False
+            for k in range(f.shape[1]):
+                mask = self.whirl[:, k] == label
+                if not mask.any():
+                    continue
+                # segments of one label, joined to their neighbours so that no gap shows
+                grow = mask | np.r_[False, mask[:-1]] | np.r_[mask[1:], False]
+                ax.plot(speed, np.where(grow, f[:, k], np.nan), color=colour, lw=1.6,
+                        label=None if shown_once else f"{label} whirl" if label != "none"
+                        else "no whirl")
+                shown_once = True
+        top = float(np.nanmax(f)) * 1.15 if f.size else 1.0
+        span = np.abs(speed)
+        for h in self.harmonics:
+            ax.plot(speed, h * span / 60.0, "k--", lw=0.8)
+            end = np.argmax(span)
+            x, y = speed[end], h * span[end] / 60.0
+            if y > top:  # label the line where it leaves the axes
+                x = math.copysign(top * 60.0 / h, speed[end])
+                y = top
+            ax.annotate(f"{h:g}x", (x, y), fontsize=8, xytext=(2, -10),
+                        textcoords="offset points")
+        if self.crossings:
+            ax.plot([c["speed_rpm"] for c in self.crossings],
+                    [c["frequency_hz"] for c in self.crossings], "o", mfc="none", mec="k",
+                    ms=6, label="crossing")
+        ax.set_ylim(0.0, top)
+        ax.set_xlim(speed[0], speed[-1])
+        ax.set_xlabel("rotor speed (rpm)")
+        ax.set_ylabel("natural frequency (Hz)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left")
+        ax.set_title(title or f"{self.label}: Campbell diagram")
+        return fig
+
+
+def _speeds(speeds_rpm) -> np.ndarray:
+    speeds = real_array(speeds_rpm, "speeds_rpm")
+    if speeds.ndim != 1 or len(speeds) < 1:
+        raise ModelError(f"speeds_rpm: must be a 1-D list of speeds (rpm), got shape "
+                         f"{speeds.shape}")
+    if not np.all(np.isfinite(speeds)):
+        raise ModelError("speeds_rpm: must be finite numbers (rpm)")
+    if len(speeds) > 1 and not np.all(np.diff(speeds) > 0):
+        raise ModelError("speeds_rpm: must be strictly ascending")
+    return speeds
+
+
+def _harmonics(harmonics) -> tuple:
+    values = real_array(harmonics, "harmonics")
+    if values.ndim != 1 or not np.all(np.isfinite(values)) or not np.all(values > 0):
+        raise ModelError(f"harmonics: must be positive numbers (orders of the speed), got "
+                         f"{shown(np.asarray(harmonics).tolist())}")
+    return tuple(float(h) for h in values)
+
+
+def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None) -> list:
+    """Where each harmonic line ``h |speed| / 60`` meets each natural frequency.
+
+    Between consecutive samples where ``f_k(speed) - h |speed| / 60`` changes sign, the
+    speed is found by Brent's method on the model's frequency at any speed (one small
+    eigenproblem per evaluation): the crossing does not depend on the sampling.
+
+    Parameters
+    ----------
+    model : LinearModel
+        With rotors (:func:`hexlin.linearize`).
+    speeds_rpm : ndarray, shape (n_s,)
+    frequencies_hz : ndarray, shape (n_s, n)
+        The natural frequencies at the samples.
+    harmonics : sequence of float
+    whirl : ndarray of str, shape (n_s, n), optional
+        Labels at the samples; a crossing takes the label of the nearer sample.
+
+    Returns
+    -------
+    list of dict
+        ``{"harmonic", "mode", "speed_rpm", "frequency_hz", "whirl"}``, by harmonic, then
+        speed.
+    """
+    import scipy.optimize
+
+    from ..engines.rotors import spinning_modes
+
+    out = []
+    speeds = np.asarray(speeds_rpm, float)
+    for h in harmonics:
+        gap = frequencies_hz - h * np.abs(speeds)[:, None] / 60.0
+        found = []
+        for k in range(gap.shape[1]):
+            g = gap[:, k]
+            for i in range(len(speeds) - 1):
+                if g[i] == 0.0:
+                    root = speeds[i]
+                elif g[i] * g[i + 1] < 0:
+                    def residual(s, k=k, h=h):
+                        return spinning_modes(model, [s])[0, k] - h * abs(s) / 60.0
+                    root = scipy.optimize.brentq(residual, speeds[i], speeds[i + 1],
+                                                 xtol=1e-10 * max(abs(speeds[i + 1]), 1.0),
+                                                 rtol=4 * np.finfo(float).eps)
+                else:
+                    continue
+                near = i if abs(root - speeds[i]) <= abs(root - speeds[i + 1]) else i + 1
+                found.append({"harmonic": h, "mode": k + 1, "speed_rpm": float(root),
+                              "frequency_hz": float(h * abs(root) / 60.0),
+                              "whirl": "none" if whirl is None else str(whirl[near, k])})
+            if g[-1] == 0.0 and len(speeds) > 1:
+                found.append({"harmonic": h, "mode": k + 1, "speed_rpm": float(speeds[-1]),
+                              "frequency_hz": float(h * abs(speeds[-1]) / 60.0),
+                              "whirl": "none" if whirl is None else str(whirl[-1, k])})
+        out += sorted(found, key=lambda c: (c["speed_rpm"], c["mode"]))
+    return out
+
+
+def campbell(model, speeds_rpm, harmonics=(1,)) -> CampbellDiagram:
+    """The Campbell diagram of a model over a sweep of rotor speeds.
+
+    Parameters
+    ----------
+    model : Manipulator or LinearModel
+        A model with ``[[rotors]]`` (every rotor is set to each speed of the sweep); a
+        model without rotors gives constant frequencies, all ``none``.
+    speeds_rpm : array_like
+        Speeds (rpm), strictly ascending.
+    harmonics : sequence of float
+        Orders ``h`` of the excitation lines ``f = h |speed| / 60`` (1: the imbalance).
+
+    Returns
+    -------
+    CampbellDiagram
+    """
+    from ..engines import linearize
+    from ..engines.base import LinearModel
+    from ..engines.rotors import spinning_modes, whirl_labels
+
+    if isinstance(model, Manipulator):
+        model = linearize(model)
+    elif not isinstance(model, LinearModel):
+        raise ModelError(f"model: must be a Manipulator or a LinearModel, got {shown(model)}")
+    speeds = _speeds(speeds_rpm)
+    orders = _harmonics(harmonics)
+    frequencies, shapes = spinning_modes(model, speeds, vectors=True)
+    whirl = whirl_labels(model, shapes, speeds)
+    found = crossings(model, speeds, frequencies, orders, whirl)
+    return CampbellDiagram(speed_rpm=speeds, natural_frequencies_hz=frequencies,
+                           whirl=whirl.astype(str), harmonics=orders, crossings=found,
+                           label=model.manipulator.name)
+
+
+__all__ = ["WHIRL_COLOURS", "CampbellDiagram", "campbell", "crossings"]
+
+
+class _CallableModule(types.ModuleType):
+    """``hexlin.campbell`` is both this module (``python -m hexlin.campbell``) and the
+    function: importing the submodule rebinds the package's attribute to the module, so the
+    module calls the function."""
+
+    def __call__(self, *args, **kwargs):
+        return campbell(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
