@@ -15,7 +15,7 @@ from ..conventions import refine_peaks, resonance_grid
 from ..engines import LinearModel, linearize
 from ..engines.base import FrequencyResponse, balance
 
-from . import spectra
+from . import at_speed, spectra
 from .requirement import Requirement, load_requirement, requirement_from_dict
 from .results import Budget, BudgetResult, TonalResult, WaterfallResult
 from .sources import (BroadbandSource, TonalSource, WheelSource, check_line_points,
@@ -398,13 +398,23 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
     points = 0  # (speed, line) points so far, resonance crossings included
     for s in sources:
         if isinstance(s, WheelSource):
-            speeds = (crossing_speeds(s, modes.frequencies_hz) if resonance_speeds
-                      else s.speeds_rpm)
+            worst = None
+            if s.rotor is not None:  # the plant at each speed (issue 23)
+                at_speed.check_rotor(model, s)
+                speeds = (at_speed.resonance_speeds(model, s) if resonance_speeds
+                          else s.speeds_rpm)
+            else:
+                speeds = (crossing_speeds(s, modes.frequencies_hz) if resonance_speeds
+                          else s.speeds_rpm)
             check_line_points(f"source {s.name!r} (its sweep and the resonance crossings)",
                               len(speeds), len(s.lines), points)
             points += len(speeds) * len(s.lines)
             with np.errstate(all="ignore"):  # out of range: _finite says which source
-                f, amp, hard = spectra.waterfall(model, s, speeds)
+                if s.rotor is None:
+                    f, amp, hard = spectra.waterfall(model, s, speeds)
+                else:
+                    f, amp, hard = at_speed.waterfall_at_speed(model, s, speeds)
+                    worst = at_speed.worst_lines(model, s, speeds, amp)
             for values in (f, amp, hard):
                 _finite(values, s, "line frequencies and transmitted amplitudes")
             inside = ((f >= band[0]) & (f <= band[1]))[..., None]
@@ -414,7 +424,7 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
                 harmonics=np.array([x.harmonic for x in s.lines]),
                 components=tuple(x.component for x in s.lines), frequency_hz=f,
                 amplitude=amp, hard=hard, peaks=_peak(f, amp, speeds, s, band, modes, outputs),
-                outputs=outputs))
+                outputs=outputs, line_worst=worst))
         elif isinstance(s, TonalSource):
             f = s.line_frequencies_hz()
             w = s.line_wrenches()

@@ -70,6 +70,10 @@ class WaterfallResult:
         component and nearest mode.
     outputs : tuple of str
         Names of the outputs (``Fx ... Mz``, then a structure's outputs).
+    line_worst : list of dict or None
+        A wheel that is one of the model's rotors: the worst level of each line and
+        output over the sweep, located between the samples
+        (:func:`hexlin.budget.at_speed.worst_lines`); None otherwise.
     """
 
     source: str
@@ -81,14 +85,18 @@ class WaterfallResult:
     hard: np.ndarray
     peaks: dict
     outputs: tuple = OUTPUTS
+    line_worst: list | None = None
 
     def to_dict(self) -> dict:
         """Plain data for ``budget.json``."""
-        return {"source": self.source, "speeds_rpm": self.speeds_rpm.tolist(),
+        data = {"source": self.source, "speeds_rpm": self.speeds_rpm.tolist(),
                 "harmonics": self.harmonics.tolist(), "components": list(self.components),
                 "frequency_hz": self.frequency_hz.tolist(),
                 "amplitude": _axes(self.amplitude, self.outputs),
                 "amplitude_hard": _axes(self.hard), "peaks": self.peaks}
+        if self.line_worst is not None:
+            data["line_worst"] = self.line_worst
+        return data
 
     def plot(self, axis: str = "Fx", ax=None, title: str | None = None):
         """Campbell (waterfall) plot: speed against frequency, colour = level in dB.

@@ -168,6 +168,9 @@ class WheelSource:
     kind : str
         The source kind, always ``"wheel"`` (the ``kind`` key of its ``[[sources]]``
         table).
+    rotor : str or None
+        The model's rotor (``[[rotors]]`` name) this wheel is: the plant is then taken
+        with that rotor at each speed of the sweep (:mod:`hexlin.budget.at_speed`).
     """
 
     name: str
@@ -176,6 +179,7 @@ class WheelSource:
     speeds_rpm: np.ndarray
     lines: tuple
     kind: str = "wheel"
+    rotor: str | None = None
 
     @property
     def speeds_rad_s(self) -> np.ndarray:
@@ -478,8 +482,12 @@ def _coefficients(value, where):
 
 def _wheel(entry, where, name, base):
     known_keys(entry, _COMMON_KEYS + ("position", "axis", "speed_rpm", "speed_points",
-                                      "speeds_rpm", "coefficient_speed_unit")
+                                      "speeds_rpm", "coefficient_speed_unit", "rotor")
                + WHEEL_COMPONENTS, where)
+    rotor = entry.get("rotor")
+    if rotor is not None and not (isinstance(rotor, str) and rotor):
+        raise ModelError(f"{where}.rotor: must be the name of one of the model's [[rotors]], "
+                         f"got {shown(rotor)}")
     position = _position(entry, where)
     if "axis" not in entry:
         raise ModelError(f"{where}.axis: missing (the spin axis, body frame, e.g. [0, 0, 1])")
@@ -538,7 +546,7 @@ def _wheel(entry, where, name, base):
                          + ", ".join(WHEEL_COMPONENTS))
     check_line_points(where, len(speeds), len(lines))
     return WheelSource(name=name, position=position, axis=a, speeds_rpm=speeds,
-                       lines=tuple(lines))
+                       lines=tuple(lines), rotor=rotor)
 
 
 def _tonal(entry, where, name, base):

@@ -148,7 +148,7 @@ class CampbellDiagram:
         ax.set_xlabel("rotor speed (rpm)")
         ax.set_ylabel("natural frequency (Hz)")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="upper left")
+        ax.legend(fontsize=8, loc="best")
         ax.set_title(title or f"{self.label}: Campbell diagram")
         return fig
 
@@ -173,12 +173,13 @@ def _harmonics(harmonics) -> tuple:
     return tuple(float(h) for h in values)
 
 
-def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None) -> list:
+def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None, rotor=None) -> list:
     """Where each harmonic line ``h |speed| / 60`` meets each natural frequency.
 
-    Between consecutive samples where ``f_k(speed) - h |speed| / 60`` changes sign, the
-    speed is found by Brent's method on the model's frequency at any speed (one small
-    eigenproblem per evaluation): the crossing does not depend on the sampling.
+    Between consecutive samples where ``f_k(speed) - h |speed| / 60`` changes sign the
+    speed is found by root finding on the model's frequency at any speed (the Illinois
+    variant of regula falsi, every bracket at once, one batched eigenproblem per step):
+    the crossing does not depend on the sampling.
 
     Parameters
     ----------
@@ -190,6 +191,8 @@ def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None) -> list:
     harmonics : sequence of float
     whirl : ndarray of str, shape (n_s, n), optional
         Labels at the samples; a crossing takes the label of the nearer sample.
+    rotor : str, optional
+        Only this rotor runs at the speeds (the others keep the model's); default all.
 
     Returns
     -------
@@ -197,38 +200,56 @@ def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None) -> list:
         ``{"harmonic", "mode", "speed_rpm", "frequency_hz", "whirl"}``, by harmonic, then
         speed.
     """
-    import scipy.optimize
-
     from ..engines.rotors import spinning_modes
 
-    out = []
     speeds = np.asarray(speeds_rpm, float)
+    f = np.asarray(frequencies_hz, float)
+    brackets = []  # (harmonic, mode, sample i): a sign change between samples i and i + 1
+    exact = []     # (harmonic, mode, sample i): the line passes through sample i
     for h in harmonics:
-        gap = frequencies_hz - h * np.abs(speeds)[:, None] / 60.0
-        found = []
-        for k in range(gap.shape[1]):
-            g = gap[:, k]
-            for i in range(len(speeds) - 1):
-                if g[i] == 0.0:
-                    root = speeds[i]
-                elif g[i] * g[i + 1] < 0:
-                    def residual(s, k=k, h=h):
-                        return spinning_modes(model, [s])[0, k] - h * abs(s) / 60.0
-                    root = scipy.optimize.brentq(residual, speeds[i], speeds[i + 1],
-                                                 xtol=1e-10 * max(abs(speeds[i + 1]), 1.0),
-                                                 rtol=4 * np.finfo(float).eps)
-                else:
-                    continue
-                near = i if abs(root - speeds[i]) <= abs(root - speeds[i + 1]) else i + 1
-                found.append({"harmonic": h, "mode": k + 1, "speed_rpm": float(root),
-                              "frequency_hz": float(h * abs(root) / 60.0),
-                              "whirl": "none" if whirl is None else str(whirl[near, k])})
-            if g[-1] == 0.0 and len(speeds) > 1:
-                found.append({"harmonic": h, "mode": k + 1, "speed_rpm": float(speeds[-1]),
-                              "frequency_hz": float(h * abs(speeds[-1]) / 60.0),
-                              "whirl": "none" if whirl is None else str(whirl[-1, k])})
-        out += sorted(found, key=lambda c: (c["speed_rpm"], c["mode"]))
-    return out
+        gap = f - h * np.abs(speeds)[:, None] / 60.0
+        for i, k in zip(*np.nonzero(gap == 0.0)):
+            exact.append((h, k, i))
+        for i, k in zip(*np.nonzero(gap[:-1] * gap[1:] < 0)):
+            brackets.append((h, k, i))
+    roots = np.array([speeds[i] for _, _, i in exact], float)
+    if brackets:
+        h = np.array([b[0] for b in brackets])
+        k = np.array([b[1] for b in brackets])
+        i = np.array([b[2] for b in brackets])
+        a, b = speeds[i], speeds[i + 1]
+        ga = f[i, k] - h * np.abs(a) / 60.0
+        gb = f[i + 1, k] - h * np.abs(b) / 60.0
+        tol = 1e-12 * np.maximum(np.abs(speeds).max(), 1.0)
+        index = np.arange(len(brackets))
+        for _ in range(100):
+            live = np.abs(b - a) > tol
+            if not live.any():
+                break
+            with np.errstate(divide="ignore", invalid="ignore"):
+                secant = b - gb * (b - a) / (gb - ga)
+            c = np.where(live & np.isfinite(secant), secant, np.where(live, (a + b) / 2, b))
+            c = np.clip(c, np.minimum(a, b), np.maximum(a, b))
+            gc = spinning_modes(model, c, rotor=rotor)[index, k] - h * np.abs(c) / 60.0
+            same = np.sign(gc) == np.sign(gb)
+            # Illinois: halve the kept end's value when the same end is kept twice
+            ga = np.where(same, ga / 2, gb)
+            a = np.where(same, a, b)
+            b, gb = c, gc
+            done = gc == 0
+            a, ga = np.where(done, c, a), np.where(done, gc, ga)
+        roots = np.concatenate([roots, (a + b) / 2])
+        exact += brackets
+    found = []
+    for (h, k, i), root in zip(exact, roots):
+        near = i if i + 1 >= len(speeds) or abs(root - speeds[i]) <= abs(
+            root - speeds[i + 1]) else i + 1
+        found.append({"harmonic": float(h), "mode": int(k) + 1, "speed_rpm": float(root),
+                      "frequency_hz": float(h * abs(root) / 60.0),
+                      "whirl": "none" if whirl is None else str(whirl[near, k])})
+    return sorted(found, key=lambda c: (c["harmonic"] not in harmonics
+                                        or list(harmonics).index(c["harmonic"]),
+                                        c["speed_rpm"], c["mode"]))
 
 
 def campbell(model, speeds_rpm, harmonics=(1,)) -> CampbellDiagram:

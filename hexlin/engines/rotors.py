@@ -198,29 +198,39 @@ def at_speed(model, speed_rpm):
     return dataclasses.replace(model, manipulator=manipulator, C=C, plant_source=plant_source)
 
 
-def gyroscopic_matrix(model, speeds_rpm=None) -> np.ndarray:
+def gyroscopic_matrix(model, speeds_rpm=None, rotor=None) -> np.ndarray:
     """``sum_i Omega_i G_i`` of a model's rotors (the speed-dependent part of ``C``).
 
     Parameters
     ----------
     model : LinearModel
     speeds_rpm : array_like, shape (n_s,), optional
-        Common speed of every rotor (rpm) for each of ``n_s`` cases; default: the
-        model's own speeds (one case).
+        Speed (rpm) for each of ``n_s`` cases: of every rotor, or of ``rotor`` alone;
+        default: the model's own speeds (one case).
+    rotor : str, optional
+        The rotor whose speed ``speeds_rpm`` sets (the others keep the model's speeds).
 
     Returns
     -------
     ndarray, shape (n_s, n, n)
     """
     n = model.n
-    if not model.gyroscopic:
-        count = 1 if speeds_rpm is None else len(np.atleast_1d(speeds_rpm))
-        return np.zeros((count, n, n))
+    own = sum((r.speed_rad_s * G for r, G in zip(model.manipulator.rotors,
+                                                 model.gyroscopic)), np.zeros((n, n)))
     if speeds_rpm is None:
-        return sum(r.speed_rad_s * G for r, G in zip(model.manipulator.rotors,
-                                                     model.gyroscopic))[None]
+        return own[None]
     omega = np.atleast_1d(np.asarray(speeds_rpm, float)) * np.pi / 30.0
-    return omega[:, None, None] * sum(model.gyroscopic)[None]
+    if not model.gyroscopic:
+        return np.zeros((len(omega), n, n))
+    if rotor is None:
+        return omega[:, None, None] * sum(model.gyroscopic)[None]
+    names = [r.name for r in model.manipulator.rotors]
+    if rotor not in names:
+        raise ModelError(f"rotor: no rotor named {rotor!r}; rotors: {', '.join(names)}")
+    k = names.index(rotor)
+    G = model.gyroscopic[k]
+    rest = own - model.manipulator.rotors[k].speed_rad_s * G
+    return rest[None] + omega[:, None, None] * G[None]
 
 
 def gyroscopic_modes(M, K, G, vectors: bool = False):
@@ -272,7 +282,7 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
     return omega / (2 * np.pi), shapes
 
 
-def spinning_modes(model, speeds_rpm=None, vectors: bool = False):
+def spinning_modes(model, speeds_rpm=None, vectors: bool = False, rotor=None):
     """Undamped gyroscopic natural frequencies (and modes) of a model over speed.
 
     Parameters
@@ -282,6 +292,8 @@ def spinning_modes(model, speeds_rpm=None, vectors: bool = False):
         Common speed of every rotor (rpm) per case; default: the model's own speeds.
     vectors : bool
         Also return the mode vectors in the model's coordinates.
+    rotor : str, optional
+        Only this rotor takes ``speeds_rpm`` (:func:`gyroscopic_matrix`).
 
     Returns
     -------
@@ -290,7 +302,7 @@ def spinning_modes(model, speeds_rpm=None, vectors: bool = False):
     shapes : ndarray, shape (n_s, n, n), complex
         Only with ``vectors``.
     """
-    G = gyroscopic_matrix(model, speeds_rpm)
+    G = gyroscopic_matrix(model, speeds_rpm, rotor)
     w = model._working
     d = np.ones(model.n) if w is model else model._d
     result = gyroscopic_modes(w.M, w.K, d[None, :, None] * G * d[None, None, :], vectors)

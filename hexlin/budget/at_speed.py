@@ -1,0 +1,236 @@
+"""A wheel's waterfall with the plant at each speed of its sweep (issue 23 item 4).
+
+A wheel source that names one of the model's rotors (``rotor = "RW1"`` in its
+``[[sources]]`` table) is that rotor: at each speed of the sweep the plant is the model
+with that rotor at that speed. Only the gyroscopic term changes with speed and it is
+linear in it, ``C(Omega) = C_0 + Omega G``, so the whole waterfall is one batched solve of
+the dynamic stiffness ``s^2 M + s C(Omega) + K`` over (speed, line) points: no
+linearisation per speed. The resonance speeds added to the sweep are where each line
+crosses a natural frequency of the plant at that speed (:func:`hexlin.campbell.crossings`,
+found by root finding), and the worst level of each line and output over the sweep is
+located between the samples (:func:`worst_lines`), not taken at the worst sample.
+
+The lines act on the payload (the wheel's housing) as in :func:`hexlin.budget.spectra.waterfall`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..conventions import OUTPUTS
+from ..errors import ModelError
+from .spectra import drop_roundoff, hard_mount_matrix
+
+#: Matrix entries per block of the batched solve (keeps temporaries in cache and bounded).
+_BLOCK_ENTRIES = 1 << 18
+#: Golden-section steps of the refinement (the bracket shrinks by 0.618 each).
+_REFINE_STEPS = 45
+
+
+def check_rotor(model, source) -> None:
+    """Raise a one-line ModelError unless the source's rotor is one of the model's.
+
+    Parameters
+    ----------
+    model : LinearModel
+    source : hexlin.budget.sources.WheelSource
+    """
+    names = [r.name for r in model.manipulator.rotors]
+    if source.rotor not in names:
+        have = ", ".join(names) if names else "none"
+        raise ModelError(f"sources.{source.name}.rotor: no rotor named {source.rotor!r} in "
+                         f"the model {model.manipulator.name!r} (its rotors: {have})")
+    if not hasattr(model, "static_damping") or model.static_damping is None:
+        raise ModelError(f"sources.{source.name}.rotor: the plant at speed is computed on "
+                         "rigid ground only; leave out rotor with --base")
+
+
+def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches,
+                      scale=None) -> np.ndarray:
+    """Base wrench of unit CM wrenches, each speed's lines with the rotor at that speed.
+
+    Parameters
+    ----------
+    model : LinearModel
+        With rotors (:func:`hexlin.linearize`).
+    rotor : str
+        The rotor that runs at ``speeds_rpm`` (the others keep the model's speeds).
+    speeds_rpm : ndarray, shape (n_s,)
+    frequency_hz : ndarray, shape (n_s, n_l)
+        Line frequencies (Hz); <= 0 gives 0.
+    unit_wrenches : ndarray, shape (n_l, 6), complex
+        Body-frame CM wrench of each line per unit ``scale``.
+    scale : ndarray, shape (n_s,), optional
+        Factor per speed (``Omega^2`` for a wheel); default 1.
+
+    Returns
+    -------
+    ndarray, shape (n_s, n_l, 6), complex
+        Base force and moment about G.
+    """
+    from ..engines.rotors import gyroscopic_matrix
+
+    speeds = np.asarray(speeds_rpm, dtype=float)
+    f = np.asarray(frequency_hz, dtype=float)
+    n_s, n_l = f.shape
+    scale = np.ones(n_s) if scale is None else np.asarray(scale, dtype=float)
+    C = model.static_damping[None] + gyroscopic_matrix(model, speeds, rotor)
+    forces = np.asarray(unit_wrenches, dtype=complex) @ model.B.T          # (n_l, n)
+    out = _base_wrench(model, C, 2j * math.pi * f, forces[None]) * scale[:, None, None]
+    out[f <= 0] = 0.0
+    return out
+
+
+def _base_wrench(model, C, s, forces) -> np.ndarray:
+    """``(Wq + s Wv + s^2 Wa) (s^2 M + s C + K)^-1 F`` for damping matrices ``C`` (n_s, n,
+    n), Laplace variables ``s`` (n_s, n_l) and forces ``F`` (n_s or 1, n_l, n)."""
+    n_s, n_l = s.shape
+    n = model.n
+    out = np.empty((n_s, n_l, len(OUTPUTS)), dtype=complex)
+    block = max(1, _BLOCK_ENTRIES // max(n_l * n * n, 1))
+    for start in range(0, n_s, block):
+        rows = slice(start, start + block)
+        ss = s[rows][..., None, None]                                       # (b, n_l, 1, 1)
+        Z = ss ** 2 * model.M + ss * C[rows, None] + model.K
+        F = forces[rows] if len(forces) > 1 else forces
+        X = np.linalg.solve(Z, np.broadcast_to(F[..., None], (*Z.shape[:2], n, 1)))
+        out[rows] = ((model.Wq + ss * model.Wv + ss ** 2 * model.Wa) @ X)[..., 0]
+    return out
+
+
+def _unit(source):
+    return np.array([line.wrench for line in source.lines])
+
+
+def waterfall_at_speed(model, source, speeds_rpm):
+    """:func:`hexlin.budget.spectra.waterfall` with the plant at each speed.
+
+    Parameters
+    ----------
+    model : LinearModel
+    source : WheelSource
+        With ``rotor`` set.
+    speeds_rpm : array_like
+
+    Returns
+    -------
+    frequency_hz : ndarray, shape (n_speeds, n_lines)
+    amplitude : ndarray, shape (n_speeds, n_lines, 6)
+    hard : ndarray, shape (n_speeds, n_lines, 6)
+        The same source hard-mounted.
+    """
+    speeds = np.asarray(speeds_rpm, dtype=float)
+    f = source.line_frequencies_hz(speeds)
+    omega2 = (speeds * (2.0 * math.pi / 60.0)) ** 2
+    unit = _unit(source)
+    amp = drop_roundoff(np.abs(response_at_speed(model, source.rotor, speeds, f, unit,
+                                                 omega2)))
+    hard_unit = np.abs(unit @ hard_mount_matrix(model.manipulator).T)
+    hard = drop_roundoff(omega2[:, None, None] * hard_unit[None])
+    return f, amp, hard
+
+
+def resonance_speeds(model, source) -> np.ndarray:
+    """The sweep plus the speeds where a line crosses a natural frequency at that speed.
+
+    Parameters
+    ----------
+    model : LinearModel
+    source : WheelSource
+        With ``rotor`` set.
+
+    Returns
+    -------
+    ndarray
+        Sorted unique speeds (rpm) within the sweep's range.
+    """
+    from ..campbell import crossings
+    from ..engines.rotors import spinning_modes
+
+    sweep = np.unique(np.asarray(source.speeds_rpm, dtype=float))
+    if len(sweep) < 2:
+        return sweep
+    frequencies = spinning_modes(model, sweep, rotor=source.rotor)
+    harmonics = sorted({float(line.ratio) for line in source.lines})
+    found = crossings(model, sweep, frequencies, harmonics, rotor=source.rotor)
+    return np.unique(np.concatenate([sweep, [c["speed_rpm"] for c in found]]))
+
+
+def worst_lines(model, source, speeds_rpm, amplitude) -> list:
+    """The worst level of each line and output over the sweep, between the samples.
+
+    Around each line's largest sampled amplitude the speed is refined by golden-section
+    search between the neighbouring samples (every (line, output) pair at once, one
+    batched solve per step); the refined level is never below the sampled one.
+
+    Parameters
+    ----------
+    model : LinearModel
+    source : WheelSource
+        With ``rotor`` set.
+    speeds_rpm : ndarray, shape (n_s,)
+        The sweep evaluated (ascending).
+    amplitude : ndarray, shape (n_s, n_l, 6)
+        Its amplitudes (:func:`waterfall_at_speed`).
+
+    Returns
+    -------
+    list of dict
+        ``{"harmonic", "component", "output", "speed_rpm", "frequency_hz", "amplitude",
+        "sampled_amplitude"}`` for every line and output that transmits anything.
+    """
+    speeds = np.asarray(speeds_rpm, dtype=float)
+    unit = _unit(source)
+    ratios = np.array([line.ratio for line in source.lines])
+    pairs = [(l, k) for l in range(amplitude.shape[1]) for k in range(amplitude.shape[2])
+             if amplitude[:, l, k].max() > 0]
+    if not pairs:
+        return []
+    lines = np.array([p[0] for p in pairs])
+    outputs = np.array([p[1] for p in pairs])
+    best = np.array([int(np.argmax(amplitude[:, l, k])) for l, k in pairs])
+    lo = speeds[np.maximum(best - 1, 0)]
+    hi = speeds[np.minimum(best + 1, len(speeds) - 1)]
+    index = np.arange(len(pairs))
+
+    forces = (unit[lines] @ model.B.T)[:, None, :]                         # (P, 1, n)
+
+    def level(x):
+        """Amplitude of every pair's line and output with the rotor at speeds ``x``."""
+        from ..engines.rotors import gyroscopic_matrix
+
+        C = model.static_damping[None] + gyroscopic_matrix(model, x, source.rotor)
+        s = (2j * math.pi * ratios[lines] * x / 60.0)[:, None]
+        y = _base_wrench(model, C, s, forces)[:, 0]
+        return np.abs(y[index, outputs]) * (x * (2.0 * math.pi / 60.0)) ** 2
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo.copy(), hi.copy()
+    c, d = b - golden * (b - a), a + golden * (b - a)
+    fc, fd = level(c), level(d)
+    for _ in range(_REFINE_STEPS):
+        left = fc > fd
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        c2, d2 = b - golden * (b - a), a + golden * (b - a)
+        new = np.where(left, c2, d2)
+        fnew = level(new)
+        c, d = np.where(left, c2, d), np.where(left, c, d2)
+        fc, fd = np.where(left, fnew, fd), np.where(left, fc, fnew)
+    x = (a + b) / 2
+    fx = level(x)
+    sampled = amplitude[best, lines, outputs]
+    refined = fx > sampled
+    speed = np.where(refined, x, speeds[best])
+    value = np.where(refined, fx, sampled)
+    names = OUTPUTS
+    return [{"harmonic": float(source.lines[l].harmonic),
+             "component": source.lines[l].component, "output": names[k],
+             "speed_rpm": float(speed[p]), "frequency_hz": float(ratios[l] * speed[p] / 60.0),
+             "amplitude": float(value[p]), "sampled_amplitude": float(sampled[p])}
+            for p, (l, k) in enumerate(pairs)]
+
+
+__all__ = ["check_rotor", "resonance_speeds", "response_at_speed", "waterfall_at_speed",
+           "worst_lines"]
