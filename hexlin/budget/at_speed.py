@@ -184,13 +184,13 @@ def worst_lines(model, source, speeds_rpm, amplitude) -> list:
     speeds = np.asarray(speeds_rpm, dtype=float)
     unit = _unit(source)
     ratios = np.array([line.ratio for line in source.lines])
-    pairs = [(l, k) for l in range(amplitude.shape[1]) for k in range(amplitude.shape[2])
-             if amplitude[:, l, k].max() > 0]
+    pairs = [(j, k) for j in range(amplitude.shape[1]) for k in range(amplitude.shape[2])
+             if amplitude[:, j, k].max() > 0]
     if not pairs:
         return []
     lines = np.array([p[0] for p in pairs])
     outputs = np.array([p[1] for p in pairs])
-    best = np.array([int(np.argmax(amplitude[:, l, k])) for l, k in pairs])
+    best = np.array([int(np.argmax(amplitude[:, j, k])) for j, k in pairs])
     lo = speeds[np.maximum(best - 1, 0)]
     hi = speeds[np.minimum(best + 1, len(speeds) - 1)]
     index = np.arange(len(pairs))
@@ -225,11 +225,11 @@ def worst_lines(model, source, speeds_rpm, amplitude) -> list:
     speed = np.where(refined, x, speeds[best])
     value = np.where(refined, fx, sampled)
     names = OUTPUTS
-    return [{"harmonic": float(source.lines[l].harmonic),
-             "component": source.lines[l].component, "output": names[k],
-             "speed_rpm": float(speed[p]), "frequency_hz": float(ratios[l] * speed[p] / 60.0),
+    return [{"harmonic": float(source.lines[j].harmonic),
+             "component": source.lines[j].component, "output": names[k],
+             "speed_rpm": float(speed[p]), "frequency_hz": float(ratios[j] * speed[p] / 60.0),
              "amplitude": float(value[p]), "sampled_amplitude": float(sampled[p])}
-            for p, (l, k) in enumerate(pairs)]
+            for p, (j, k) in enumerate(pairs)]
 
 
 __all__ = ["check_rotor", "resonance_speeds", "response_at_speed", "waterfall_at_speed",

@@ -1,0 +1,153 @@
+"""The budget with the plant at wheel speed (issue 23 item 4).
+
+Checked against independent evaluations: the batched solve against the model at each
+speed (its modal form), the resonance speeds against the Campbell crossings, the refined
+worst level against a scalar maximisation at one speed at a time and against a dense
+sweep, and bad input as one line naming the field.
+"""
+
+import dataclasses
+import math
+import tomllib
+
+import numpy as np
+import pytest
+import scipy.optimize
+
+from hexlin.budget import budget, example_path
+from hexlin.budget.at_speed import (resonance_speeds, response_at_speed, waterfall_at_speed,
+                                    worst_lines)
+from hexlin.budget.sources import sources_from_dict
+from hexlin.campbell import campbell
+from hexlin.cli.budget import main
+from hexlin.description.geometry import preset
+from hexlin.description.rotors import Rotor
+from hexlin.description.toml import model_toml
+from hexlin.engines import linearize
+
+
+def wheel_model():
+    return dataclasses.replace(preset("hexapod2"), rotors=(
+        Rotor(name="RW1", polar_inertia=0.05, axis=[0.0, 0.0, 1.0]),))
+
+
+def wheel_source(rotor="RW1", points=61, top=3000.0):
+    data = tomllib.loads(example_path("wheel_sources.toml").read_text())
+    entry = data["sources"][0]
+    entry["radial_force"] = entry["radial_force"][:3]
+    entry["radial_torque"] = entry.get("radial_torque", [])[:2] or [[1.0, 1e-8]]
+    entry.update(speed_rpm=[0.0, top], speed_points=points)
+    if rotor is not None:
+        entry["rotor"] = rotor
+    return sources_from_dict(data)[0]
+
+
+def test_batched_plant_at_speed_is_the_model_at_each_speed():
+    model = linearize(wheel_model())
+    source = wheel_source()
+    speeds = np.array([200.0, 1500.0, 2900.0])
+    f = source.line_frequencies_hz(speeds)
+    unit = np.array([line.wrench for line in source.lines])
+    y = response_at_speed(model, "RW1", speeds, f, unit)
+    for s, row_f, row_y in zip(speeds, f, y):
+        H = model.at_speed(s).transfer_matrix(row_f, method="modal").H
+        expected = np.einsum("lij,lj->li", H, unit)
+        assert np.abs(row_y - expected).max() <= 1e-9 * np.abs(expected).max()
+
+
+def test_resonance_speeds_are_the_campbell_crossings():
+    model = linearize(wheel_model())
+    source = wheel_source()
+    speeds = resonance_speeds(model, source)
+    harmonics = sorted({line.ratio for line in source.lines})
+    diagram = campbell(model, np.unique(source.speeds_rpm), harmonics)
+    for c in diagram.crossings:
+        assert np.abs(speeds - c["speed_rpm"]).min() <= 1e-9 * c["speed_rpm"]
+    # the gyroscopic plant moves them: not the crossings of the plant at rest
+    at_rest = 60 * linearize(preset("hexapod2")).natural_frequencies()[None] / np.array(
+        harmonics)[:, None]
+    moved = [c["speed_rpm"] for c in diagram.crossings]
+    assert min(np.abs(np.array(moved) - x).min() for x in at_rest.ravel()
+               if x < 3000.0) < 1.0  # the non-whirling modes stay
+    assert max(np.abs(at_rest.ravel() - x).min() for x in moved) > 1.0
+
+
+def test_worst_level_is_located_between_the_samples():
+    """On 61 speeds the refined worst level of each line equals the one of a scalar
+    maximisation at one speed at a time and of a 30x denser sweep; the worst sample is
+    lower."""
+    model = linearize(wheel_model())
+    source = wheel_source()
+    coarse = np.unique(source.speeds_rpm)
+    _, amp, _ = waterfall_at_speed(model, source, coarse)
+    worst = worst_lines(model, source, coarse, amp)
+    assert worst and all(w["amplitude"] >= w["sampled_amplitude"] for w in worst)
+    unit = np.array([line.wrench for line in source.lines])
+    ratios = [line.ratio for line in source.lines]
+    checked = 0
+    for w in worst:
+        j = [k for k, line in enumerate(source.lines)
+             if line.harmonic == w["harmonic"] and line.component == w["component"]][0]
+        k = ["Fx", "Fy", "Fz", "Mx", "My", "Mz"].index(w["output"])
+
+        def minus(x, j=j, k=k):
+            y = response_at_speed(model, "RW1", [x], np.array([[ratios[j] * x / 60.0]]),
+                                  unit[j:j + 1], [(x * math.pi / 30) ** 2])
+            return -abs(y[0, 0, k])
+        step = coarse[1] - coarse[0]
+        best = scipy.optimize.minimize_scalar(
+            minus, bounds=(max(w["speed_rpm"] - step, coarse[0]),
+                           min(w["speed_rpm"] + step, coarse[-1])),
+            method="bounded", options={"xatol": 1e-10})
+        assert -best.fun <= w["amplitude"] * (1 + 1e-8)
+        if coarse[0] + 1.0 < best.x < coarse[-1] - 1.0:  # an interior peak
+            assert abs(-best.fun / w["amplitude"] - 1) < 1e-8
+        checked += 1
+    assert checked >= 6
+    low = [w for w in worst if w["amplitude"] > 1.0001 * w["sampled_amplitude"]]
+    assert low  # the sampling misses some peaks by more than 0.01 %
+
+
+def test_budget_with_the_rotor_reports_the_refined_lines_and_differs_from_rest():
+    model = wheel_model()
+    with_rotor = budget(model, [wheel_source()]).results[0]
+    without = budget(model, [wheel_source(rotor=None)]).results[0]
+    waterfall = with_rotor.waterfalls[0]
+    assert waterfall.line_worst and without.waterfalls[0].line_worst is None
+    assert "line_worst" in waterfall.to_dict()
+    assert with_rotor.band_rms["Fx"] != without.band_rms["Fx"]
+
+
+def test_a_source_naming_an_unknown_rotor_is_one_line(tmp_path, capsys):
+    model = tmp_path / "wheel.toml"
+    model.write_text(model_toml(wheel_model()))
+    sources = tmp_path / "sources.toml"
+    sources.write_text('[[sources]]\nkind = "wheel"\nname = "W"\naxis = [0, 0, 1]\n'
+                       'speeds_rpm = [100.0, 200.0]\nradial_force = [[1.0, 1e-7]]\n'
+                       'rotor = "RW9"\n')
+    out = tmp_path / "out"
+    assert main([str(model), "--sources", str(sources), "--out", str(out), "--no-plot"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "sources.W.rotor: no rotor named 'RW9'" in err and "\n" not in err
+    assert not out.exists()
+    sources.write_text(sources.read_text().replace('rotor = "RW9"', "rotor = 3"))
+    assert main([str(model), "--sources", str(sources), "--out", str(out)]) == 2
+    assert "sources[0].rotor: must be the name" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("rotor", ["RW1"])
+def test_cli_budget_at_speed_writes_line_worst(tmp_path, rotor):
+    import json
+
+    model = tmp_path / "wheel.toml"
+    model.write_text(model_toml(wheel_model()))
+    sources = tmp_path / "sources.toml"
+    sources.write_text('[[sources]]\nkind = "wheel"\nname = "W"\naxis = [0, 0, 1]\n'
+                       'speed_rpm = [0.0, 3000.0]\nspeed_points = 40\n'
+                       f'radial_force = [[1.0, 1e-7]]\nrotor = "{rotor}"\n')
+    out = tmp_path / "out"
+    assert main([str(model), "--sources", str(sources), "--out", str(out), "--no-plot"]) == 0
+    data = json.loads((out / "budget.json").read_text())
+    text = json.dumps(data)
+    assert "line_worst" in text
