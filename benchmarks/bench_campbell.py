@@ -84,11 +84,13 @@ def main():
           f"   ratio {t_all_speed / t_all_rest:5.2f}")
 
     coarse = wheel(61, True)
-    amp = waterfall_at_speed(model, coarse, coarse.speeds_rpm)[1]
-    worst = worst_lines(model, coarse, coarse.speeds_rpm, amp)
-    low = max(1 - w["sampled_amplitude"] / w["amplitude"] for w in worst)
-    print(f"61 speeds, no resonance speeds: the worst sample is up to {100 * low:.1f} % below "
-          "the refined worst level of a line")
+    for label, s in (("no resonance speeds", coarse.speeds_rpm),
+                     ("with the Campbell crossings", resonance_speeds(model, coarse))):
+        amp = waterfall_at_speed(model, coarse, s)[1]
+        worst = worst_lines(model, coarse, s, amp)
+        low = max(1 - w["sampled_amplitude"] / w["amplitude"] for w in worst)
+        print(f"61 speeds, {label}: the worst sample is up to {100 * low:.2f} % below the "
+              "refined worst level of a line")
 
 
 if __name__ == "__main__":

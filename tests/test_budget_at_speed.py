@@ -42,8 +42,16 @@ def wheel_source(rotor="RW1", points=61, top=3000.0):
     return sources_from_dict(data)[0]
 
 
-def test_batched_plant_at_speed_is_the_model_at_each_speed():
-    model = linearize(wheel_model())
+@pytest.mark.parametrize("bearing", [False, True])
+def test_batched_plant_at_speed_is_the_model_at_each_speed(bearing):
+    """The low-rank (Woodbury) update of one modal form against the model at each speed
+    (its own eigendecomposition), for a rigid rotor and a rotor on its bearings."""
+    man = wheel_model()
+    if bearing:
+        man = dataclasses.replace(man, rotors=(dataclasses.replace(
+            man.rotors[0], mass=3.0, transverse_inertia=0.03, position=[0.0, 0.0, 0.05],
+            bearing={"radial": 5e6, "axial": 8e6, "rocking": 4e4}),))
+    model = linearize(man)
     source = wheel_source()
     speeds = np.array([200.0, 1500.0, 2900.0])
     f = source.line_frequencies_hz(speeds)

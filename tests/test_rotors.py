@@ -340,3 +340,20 @@ def test_time_domain_refuses_what_it_does_not_carry():
         NonlinearModel(with_rotor("pin-slider", "rigid", speed_rpm=100.0),
                        backend="compiled")
     assert NonlinearModel(with_rotor("pin-slider", "rigid", speed_rpm=100.0)).backend == "numpy"
+
+
+def test_on_a_structure_the_rotor_enters_the_coupled_plant():
+    """``--base``: the coupled system of the model with a rigid rotor at 0 rpm is the one
+    without rotors; at speed its rocking pair splits (and a rotor on bearings couples)."""
+    from hexlin.structure import couple
+    from hexlin.structure.examples import panel
+
+    structure = panel()
+    plain = couple(linearize(BASES["pin-slider"]()), structure)
+    rest = couple(linearize(with_rotor("pin-slider", "rigid")), structure)
+    assert_transfer_close(rest.transfer_matrix(F).H, plain.transfer_matrix(F).H, 1e-10)
+    for wheel in WHEELS:
+        spun = couple(linearize(with_rotor("pin-slider", wheel, speed_rpm=3000.0)), structure)
+        H = spun.transfer_matrix(F).H
+        assert np.all(np.isfinite(H))
+        assert np.abs(H - plain.transfer_matrix(F).H).max() > 1e-3 * np.abs(H).max()

@@ -23,6 +23,9 @@ from ..conventions import OUTPUTS
 from ..errors import ModelError
 from .spectra import drop_roundoff, hard_mount_matrix
 
+#: Singular values of a rotor's G below this fraction of the largest are its null space.
+_RANK_RTOL = 1e-12
+
 #: Matrix entries per block of the batched solve (keeps temporaries in cache and bounded).
 _BLOCK_ENTRIES = 1 << 18
 #: Golden-section steps of the refinement (the bracket shrinks by 0.618 each).
@@ -76,11 +79,96 @@ def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches
     f = np.asarray(frequency_hz, dtype=float)
     n_s, n_l = f.shape
     scale = np.ones(n_s) if scale is None else np.asarray(scale, dtype=float)
-    C = model.static_damping[None] + gyroscopic_matrix(model, speeds, rotor)
-    forces = np.asarray(unit_wrenches, dtype=complex) @ model.B.T          # (n_l, n)
-    out = _base_wrench(model, C, 2j * math.pi * f, forces[None]) * scale[:, None, None]
+    unit = np.asarray(unit_wrenches, dtype=complex)
+    form = _speed_form(model, rotor)
+    if form is not None:
+        s = 2j * math.pi * f
+        omega = np.broadcast_to((speeds * math.pi / 30.0)[:, None], f.shape)
+        out = form(s.ravel(), omega.ravel(), np.broadcast_to(unit[None], (*f.shape, 6))
+                   .reshape(-1, 6)).reshape(n_s, n_l, -1) * scale[:, None, None]
+    else:  # an ill-conditioned modal form: the dynamic stiffness itself
+        C = model.static_damping[None] + gyroscopic_matrix(model, speeds, rotor)
+        forces = unit @ model.B.T                                           # (n_l, n)
+        out = _base_wrench(model, C, 2j * math.pi * f, forces[None]) * scale[:, None, None]
     out[f <= 0] = 0.0
     return out
+
+
+def _speed_form(model, rotor: str):
+    """The plant with ``rotor`` at any speed as a low-rank update of one modal form.
+
+    With the other rotors at their speeds, ``Z(s, Omega) = Z0(s) + s Omega U V^T``, where
+    ``U V^T`` is the rotor's gyroscopic matrix (rank 2: a skew matrix on two transverse
+    rotations). The partial fractions of ``Z0`` (one eigendecomposition) give, at every
+    point, the base wrench ``y0`` and ``a = V^T q`` of the line and the responses
+    ``Y_U = W Z0^-1 U``, ``T = V^T Z0^-1 U`` to ``U``; Woodbury's identity then gives
+
+        y = y0 - Y_U (I + s Omega T)^-1 s Omega a,
+
+    exactly, one small (rank x rank) solve per point.
+
+    Returns
+    -------
+    callable or None
+        ``form(s, omega, wrench)`` for points ``s`` (n,), rotor speeds ``omega`` (rad/s,
+        n) and body-frame CM wrenches (n, 6) -> base wrench (n, 6); None when the modal
+        form is ill-conditioned.
+    """
+    from ..engines.base import first_order, modal_solve
+    from ..engines.rotors import gyroscopic_matrix
+
+    cache = model.__dict__.setdefault("_speed_forms", {})
+    if rotor in cache:
+        return cache[rotor]
+    names = [r.name for r in model.manipulator.rotors]
+    k = names.index(rotor)
+    G = model.gyroscopic[k]
+    C0 = model.static_damping + gyroscopic_matrix(model, [0.0], rotor)[0]
+    left, sigma, right = np.linalg.svd(G)
+    r = int(np.sum(sigma > _RANK_RTOL * max(sigma.max(), 1e-300)))
+    U, Vt = left[:, :r] * sigma[:r], right[:r]
+    n, p = model.n, len(OUTPUTS)
+    zeros = np.zeros((r, n))
+    A, B1, C1, D1 = first_order(model.M, C0, model.K, np.hstack([model.B, U]),
+                                np.vstack([model.Wq, Vt]), np.vstack([model.Wv, zeros]),
+                                np.vstack([model.Wa, zeros]))
+    poles, V = np.linalg.eig(A)
+    VinvB = modal_solve(V, B1.astype(complex))
+    if VinvB is None:
+        cache[rotor] = None
+        return None
+    CV = C1 @ V
+    PU = VinvB[:, 6:]                                                       # (2n, r)
+    # residues of W Z0^-1 U and V^T Z0^-1 U, one column per (row, column): each point is
+    # then one product with 1 / (s - poles)
+    m = len(poles)
+    RU = (CV.T[:, :, None] * PU[:, None, :]).reshape(m, (p + r) * r)
+    DU = D1[:, 6:].reshape(1, -1)
+
+    def form(s, omega, wrench):
+        out = np.empty((len(s), p), dtype=complex)
+        block = max(1, _BLOCK_ENTRIES // max(m * (p + r) * (r + 1), 1))
+        for start in range(0, len(s), block):
+            rows = slice(start, start + block)
+            d = 1.0 / (s[rows, None] - poles[None])                          # (b, 2n)
+            w = wrench[rows]
+            ya = (d * (w @ VinvB[:, :6].T)) @ CV.T + w @ D1[:, :6].T         # (b, p + r)
+            both = (d @ RU + DU).reshape(-1, p + r, r)
+            YU, T = both[:, :p], both[:, p:]
+            so = (s[rows] * omega[rows])[:, None]
+            rhs = so * ya[:, p:]                                             # (b, r)
+            if r == 2:  # the rank of one rotor's G: Cramer's rule
+                a11, a12 = 1 + so[:, 0] * T[:, 0, 0], so[:, 0] * T[:, 0, 1]
+                a21, a22 = so[:, 0] * T[:, 1, 0], 1 + so[:, 0] * T[:, 1, 1]
+                det = a11 * a22 - a12 * a21
+                z = np.stack([(a22 * rhs[:, 0] - a12 * rhs[:, 1]) / det,
+                              (a11 * rhs[:, 1] - a21 * rhs[:, 0]) / det], axis=1)
+            else:
+                z = np.linalg.solve(np.eye(r) + so[:, :, None] * T, rhs[..., None])[..., 0]
+            out[rows] = ya[:, :p] - np.einsum("bor,br->bo", YU, z)
+        return out
+    cache[rotor] = form
+    return form
 
 
 def _base_wrench(model, C, s, forces) -> np.ndarray:
@@ -197,14 +285,20 @@ def worst_lines(model, source, speeds_rpm, amplitude) -> list:
 
     forces = (unit[lines] @ model.B.T)[:, None, :]                         # (P, 1, n)
 
+    form = _speed_form(model, source.rotor)
+
     def level(x):
         """Amplitude of every pair's line and output with the rotor at speeds ``x``."""
-        from ..engines.rotors import gyroscopic_matrix
+        omega = x * (2.0 * math.pi / 60.0)
+        s = 2j * math.pi * ratios[lines] * x / 60.0
+        if form is not None:
+            y = form(s, omega, unit[lines])
+        else:
+            from ..engines.rotors import gyroscopic_matrix
 
-        C = model.static_damping[None] + gyroscopic_matrix(model, x, source.rotor)
-        s = (2j * math.pi * ratios[lines] * x / 60.0)[:, None]
-        y = _base_wrench(model, C, s, forces)[:, 0]
-        return np.abs(y[index, outputs]) * (x * (2.0 * math.pi / 60.0)) ** 2
+            C = model.static_damping[None] + gyroscopic_matrix(model, x, source.rotor)
+            y = _base_wrench(model, C, s[:, None], forces)[:, 0]
+        return np.abs(y[index, outputs]) * omega ** 2
     golden = (math.sqrt(5.0) - 1.0) / 2.0
     a, b = lo.copy(), hi.copy()
     c, d = b - golden * (b - a), a + golden * (b - a)

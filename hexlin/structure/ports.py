@@ -42,7 +42,8 @@ def joint_maps(model):
     m = model.manipulator
     S = np.zeros((6, model.n))
     for j, c in enumerate(model.coordinates):
-        S[MOTIONS.index(c), j] = 1.0
+        if c in MOTIONS:  # not a rotor's own coordinates (RW1.x ...)
+            S[MOTIONS.index(c), j] = 1.0
     arm = np.array([link.base_joint - m.reference_point for link in m.links])
     J = np.zeros((len(arm), 6, 6))
     J[:, :3, :3] = J[:, 3:, 3:] = np.eye(3)
