@@ -159,3 +159,46 @@ def test_cli_budget_at_speed_writes_line_worst(tmp_path, rotor):
     data = json.loads((out / "budget.json").read_text())
     text = json.dumps(data)
     assert "line_worst" in text
+
+
+def bearing_model(scale=1.0):
+    bearing = {"radial": 5e6 * scale, "axial": 8e6 * scale, "rocking": 4e4 * scale}
+    return dataclasses.replace(preset("hexapod2"), rotors=(Rotor(
+        name="RW1", polar_inertia=0.05, mass=3.0, transverse_inertia=0.03,
+        position=[0.1, 0.0, 0.05], bearing=bearing),))
+
+
+def test_lines_on_the_rotor_body_tend_to_lines_on_the_housing_with_stiff_bearings():
+    """A static imbalance acting on the rotor on its bearings: with bearings 1e4 times
+    stiffer the rotor follows the housing and the base sees what a force on the housing at
+    the rotor's CM gives (to ~1e-4); with the real bearings above their modes it does not."""
+    from hexlin.budget.at_speed import input_map
+
+    on_rotor = dataclasses.replace(wheel_source(), acts_on="rotor",
+                                   position=np.array([0.1, 0.0, 0.05]))
+    on_housing = wheel_source()
+    speeds = np.array([300.0, 2000.0])
+    for scale, close in ((1e4, True), (1.0, False)):
+        model = linearize(bearing_model(scale))
+        a = waterfall_at_speed(model, on_rotor, speeds)[1]
+        b = waterfall_at_speed(model, on_housing, speeds)[1]
+        error = np.abs(a - b).max() / np.abs(b).max()
+        assert (error < 1e-3) if close else (error > 1e-3), (scale, error)
+    # a force at the rotor's CM (as a CM wrench, [F, p x F]) loads the rotor's translations
+    # only: nothing on the housing
+    from hexlin.budget.sources import transport
+
+    g = input_map(model, on_rotor) @ transport([0.1, 0.0, 0.05]) @ np.r_[1.0, 2.0, 3.0, 0, 0, 0]
+    assert np.abs(g[:6]).max() <= 1e-15 and np.abs(g[6:9] - [1.0, 2.0, 3.0]).max() <= 1e-15
+
+
+def test_acts_on_rotor_needs_a_rotor_on_bearings(tmp_path):
+    from hexlin.errors import ModelError
+
+    source = dataclasses.replace(wheel_source(), acts_on="rotor")
+    with pytest.raises(ModelError, match=r"^sources.RW1.acts_on: 'rotor' needs a rotor on"):
+        budget(wheel_model(), [source])
+    with pytest.raises(ModelError, match=r"^sources\[0\].acts_on: must be payload or rotor"):
+        sources_from_dict({"sources": [{"kind": "wheel", "axis": [0, 0, 1],
+                                        "speeds_rpm": [1.0], "radial_force": [[1.0, 1e-7]],
+                                        "rotor": "RW1", "acts_on": "hub"}]})

@@ -10,7 +10,9 @@ crosses a natural frequency of the plant at that speed (:func:`hexlin.campbell.c
 found by root finding), and the worst level of each line and output over the sweep is
 located between the samples (:func:`worst_lines`), not taken at the worst sample.
 
-The lines act on the payload (the wheel's housing) as in :func:`hexlin.budget.spectra.waterfall`.
+The lines act on the payload (the wheel's housing) as in :func:`hexlin.budget.spectra.waterfall`,
+or with ``acts_on = "rotor"`` on the rotor body of a rotor on its bearings (its static
+imbalance: a force rotating at the speed, at the rotor's CM; :func:`input_map`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 
 from ..conventions import OUTPUTS
 from ..errors import ModelError
+from .sources import transport
 from .spectra import drop_roundoff, hard_mount_matrix
 
 #: Singular values of a rotor's G below this fraction of the largest are its null space.
@@ -48,10 +51,50 @@ def check_rotor(model, source) -> None:
     if not hasattr(model, "static_damping") or model.static_damping is None:
         raise ModelError(f"sources.{source.name}.rotor: the plant at speed is computed on "
                          "rigid ground only; leave out rotor with --base")
+    rotor = model.manipulator.rotors[names.index(source.rotor)]
+    if source.acts_on == "rotor" and not rotor.on_bearings:
+        raise ModelError(f"sources.{source.name}.acts_on: 'rotor' needs a rotor on its "
+                         f"bearings (mass, bearing); {rotor.name!r} is rigid in the payload")
+
+
+def input_map(model, source) -> np.ndarray:
+    """Generalised forces of a body-frame CM wrench of the source's lines, (n, 6).
+
+    ``acts_on = "payload"``: the model's ``B``. ``"rotor"``: the line's force acts at the
+    rotor's CM on the rotor body (its translation coordinates) and its moment about that
+    point on the rotor's rocking; the moment about the spin axis goes to the payload
+    through the speed loop. The lines are stored as wrenches at the payload CM
+    (``[F, T + r x F]``), so the moment about the rotor's CM ``p`` is ``T_cm - p x F``.
+
+    Parameters
+    ----------
+    model : LinearModel
+    source : WheelSource
+
+    Returns
+    -------
+    ndarray, shape (n, 6)
+    """
+    if source.acts_on != "rotor":
+        return model.B
+    from ..engines.rotors import rotor_coordinates
+
+    man = model.manipulator
+    rotor = [r for r in man.rotors if r.name == source.rotor][0]
+    R0 = man.payload.rotation
+    a = R0 @ rotor.axis
+    E = R0 @ rotor.transverse_axes().T
+    index = [model.coordinates.index(c) for c in rotor_coordinates(rotor.name)]
+    shift = transport(-rotor.position)  # the CM wrench -> the wrench about the rotor's CM
+    B = np.zeros((model.n, 6))
+    B[index[:3], :3] = R0
+    B[index[3:], 3:] = E.T @ R0
+    B[:, 3:] += model._selection()[3:].T @ np.outer(a, a) @ R0
+    return B @ shift
 
 
 def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches,
-                      scale=None) -> np.ndarray:
+                      scale=None, inputs=None) -> np.ndarray:
     """Base wrench of unit CM wrenches, each speed's lines with the rotor at that speed.
 
     Parameters
@@ -67,6 +110,9 @@ def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches
         Body-frame CM wrench of each line per unit ``scale``.
     scale : ndarray, shape (n_s,), optional
         Factor per speed (``Omega^2`` for a wheel); default 1.
+    inputs : ndarray, shape (n, 6), optional
+        Generalised forces per unit wrench (:func:`input_map`); default the payload's
+        ``B``.
 
     Returns
     -------
@@ -80,7 +126,8 @@ def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches
     n_s, n_l = f.shape
     scale = np.ones(n_s) if scale is None else np.asarray(scale, dtype=float)
     unit = np.asarray(unit_wrenches, dtype=complex)
-    form = _speed_form(model, rotor)
+    inputs = model.B if inputs is None else inputs
+    form = _speed_form(model, rotor, inputs)
     if form is not None:
         s = 2j * math.pi * f
         omega = np.broadcast_to((speeds * math.pi / 30.0)[:, None], f.shape)
@@ -88,13 +135,13 @@ def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches
                    .reshape(-1, 6)).reshape(n_s, n_l, -1) * scale[:, None, None]
     else:  # an ill-conditioned modal form: the dynamic stiffness itself
         C = model.static_damping[None] + gyroscopic_matrix(model, speeds, rotor)
-        forces = unit @ model.B.T                                           # (n_l, n)
+        forces = unit @ inputs.T                                            # (n_l, n)
         out = _base_wrench(model, C, 2j * math.pi * f, forces[None]) * scale[:, None, None]
     out[f <= 0] = 0.0
     return out
 
 
-def _speed_form(model, rotor: str):
+def _speed_form(model, rotor: str, inputs):
     """The plant with ``rotor`` at any speed as a low-rank update of one modal form.
 
     With the other rotors at their speeds, ``Z(s, Omega) = Z0(s) + s Omega U V^T``, where
@@ -118,8 +165,9 @@ def _speed_form(model, rotor: str):
     from ..engines.rotors import gyroscopic_matrix
 
     cache = model.__dict__.setdefault("_speed_forms", {})
-    if rotor in cache:
-        return cache[rotor]
+    key = (rotor, inputs.tobytes())
+    if key in cache:
+        return cache[key]
     names = [r.name for r in model.manipulator.rotors]
     k = names.index(rotor)
     G = model.gyroscopic[k]
@@ -129,13 +177,13 @@ def _speed_form(model, rotor: str):
     U, Vt = left[:, :r] * sigma[:r], right[:r]
     n, p = model.n, len(OUTPUTS)
     zeros = np.zeros((r, n))
-    A, B1, C1, D1 = first_order(model.M, C0, model.K, np.hstack([model.B, U]),
+    A, B1, C1, D1 = first_order(model.M, C0, model.K, np.hstack([inputs, U]),
                                 np.vstack([model.Wq, Vt]), np.vstack([model.Wv, zeros]),
                                 np.vstack([model.Wa, zeros]))
     poles, V = np.linalg.eig(A)
     VinvB = modal_solve(V, B1.astype(complex))
     if VinvB is None:
-        cache[rotor] = None
+        cache[key] = None
         return None
     CV = C1 @ V
     PU = VinvB[:, 6:]                                                       # (2n, r)
@@ -167,7 +215,7 @@ def _speed_form(model, rotor: str):
                 z = np.linalg.solve(np.eye(r) + so[:, :, None] * T, rhs[..., None])[..., 0]
             out[rows] = ya[:, :p] - np.einsum("bor,br->bo", YU, z)
         return out
-    cache[rotor] = form
+    cache[key] = form
     return form
 
 
@@ -214,7 +262,7 @@ def waterfall_at_speed(model, source, speeds_rpm):
     omega2 = (speeds * (2.0 * math.pi / 60.0)) ** 2
     unit = _unit(source)
     amp = drop_roundoff(np.abs(response_at_speed(model, source.rotor, speeds, f, unit,
-                                                 omega2)))
+                                                 omega2, input_map(model, source))))
     hard_unit = np.abs(unit @ hard_mount_matrix(model.manipulator).T)
     hard = drop_roundoff(omega2[:, None, None] * hard_unit[None])
     return f, amp, hard
@@ -283,9 +331,10 @@ def worst_lines(model, source, speeds_rpm, amplitude) -> list:
     hi = speeds[np.minimum(best + 1, len(speeds) - 1)]
     index = np.arange(len(pairs))
 
-    forces = (unit[lines] @ model.B.T)[:, None, :]                         # (P, 1, n)
+    inputs = input_map(model, source)
+    forces = (unit[lines] @ inputs.T)[:, None, :]                          # (P, 1, n)
 
-    form = _speed_form(model, source.rotor)
+    form = _speed_form(model, source.rotor, inputs)
 
     def level(x):
         """Amplitude of every pair's line and output with the rotor at speeds ``x``."""
@@ -326,5 +375,5 @@ def worst_lines(model, source, speeds_rpm, amplitude) -> list:
             for p, (j, k) in enumerate(pairs)]
 
 
-__all__ = ["check_rotor", "resonance_speeds", "response_at_speed", "waterfall_at_speed",
-           "worst_lines"]
+__all__ = ["check_rotor", "input_map", "resonance_speeds", "response_at_speed",
+           "waterfall_at_speed", "worst_lines"]

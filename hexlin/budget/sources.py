@@ -171,6 +171,9 @@ class WheelSource:
     rotor : str or None
         The model's rotor (``[[rotors]]`` name) this wheel is: the plant is then taken
         with that rotor at each speed of the sweep (:mod:`hexlin.budget.at_speed`).
+    acts_on : str
+        Where the lines act: ``"payload"`` (the housing, default) or ``"rotor"`` (the
+        rotor body of a rotor on its bearings, e.g. its static imbalance).
     """
 
     name: str
@@ -180,6 +183,7 @@ class WheelSource:
     lines: tuple
     kind: str = "wheel"
     rotor: str | None = None
+    acts_on: str = "payload"
 
     @property
     def speeds_rad_s(self) -> np.ndarray:
@@ -482,12 +486,19 @@ def _coefficients(value, where):
 
 def _wheel(entry, where, name, base):
     known_keys(entry, _COMMON_KEYS + ("position", "axis", "speed_rpm", "speed_points",
-                                      "speeds_rpm", "coefficient_speed_unit", "rotor")
+                                      "speeds_rpm", "coefficient_speed_unit", "rotor",
+                                      "acts_on")
                + WHEEL_COMPONENTS, where)
     rotor = entry.get("rotor")
     if rotor is not None and not (isinstance(rotor, str) and rotor):
         raise ModelError(f"{where}.rotor: must be the name of one of the model's [[rotors]], "
                          f"got {shown(rotor)}")
+    acts_on = entry.get("acts_on", "payload")
+    if acts_on not in ("payload", "rotor"):
+        raise ModelError(f"{where}.acts_on: must be payload or rotor, got {shown(acts_on)}")
+    if acts_on == "rotor" and rotor is None:
+        raise ModelError(f"{where}.acts_on: rotor needs the source's rotor key (the name of "
+                         "a rotor on its bearings)")
     position = _position(entry, where)
     if "axis" not in entry:
         raise ModelError(f"{where}.axis: missing (the spin axis, body frame, e.g. [0, 0, 1])")
@@ -546,7 +557,7 @@ def _wheel(entry, where, name, base):
                          + ", ".join(WHEEL_COMPONENTS))
     check_line_points(where, len(speeds), len(lines))
     return WheelSource(name=name, position=position, axis=a, speeds_rpm=speeds,
-                       lines=tuple(lines), rotor=rotor)
+                       lines=tuple(lines), rotor=rotor, acts_on=acts_on)
 
 
 def _tonal(entry, where, name, base):
