@@ -82,8 +82,8 @@ def test_resonance_speeds_are_the_campbell_crossings():
 
 def test_worst_level_is_located_between_the_samples():
     """On 61 speeds the refined worst level of each line equals the one of a scalar
-    maximisation at one speed at a time and of a 30x denser sweep; the worst sample is
-    lower."""
+    maximisation at one speed at a time (about the refined speed); the worst sample is
+    lower (against a dense sweep: test_line_mask_margin_is_the_refined_worst_level)."""
     model = linearize(wheel_model())
     source = wheel_source()
     coarse = np.unique(source.speeds_rpm)
@@ -102,7 +102,9 @@ def test_worst_level_is_located_between_the_samples():
             y = response_at_speed(model, "RW1", [x], np.array([[ratios[j] * x / 60.0]]),
                                   unit[j:j + 1], [(x * math.pi / 30) ** 2])
             return -abs(y[0, 0, k])
-        step = coarse[1] - coarse[0]
+        # a window about the refined speed (a line may have several resonances within
+        # one step of the sweep: the search must stay on the refined one)
+        step = (coarse[1] - coarse[0]) / 50
         best = scipy.optimize.minimize_scalar(
             minus, bounds=(max(w["speed_rpm"] - step, coarse[0]),
                            min(w["speed_rpm"] + step, coarse[-1])),
@@ -202,3 +204,58 @@ def test_acts_on_rotor_needs_a_rotor_on_bearings(tmp_path):
         sources_from_dict({"sources": [{"kind": "wheel", "axis": [0, 0, 1],
                                         "speeds_rpm": [1.0], "radial_force": [[1.0, 1e-7]],
                                         "rotor": "RW1", "acts_on": "hub"}]})
+
+
+@pytest.mark.parametrize("axis", ["Fx", "My"])
+def test_line_mask_margin_is_the_refined_worst_level(axis):
+    """A line mask's margin for a wheel at speed is taken at each line's refined worst
+    level: on 61 speeds without the resonance speeds it equals the margin of a dense
+    sweep (0.1 rpm and every crossing) within 0.01 dB, where the worst sample is several
+    dB short; a sloped mask (its margin is not the level's maximum) included."""
+    from hexlin.budget import spectra
+
+    band = (0.5, 200.0)
+    mask = [[0.5, 1e-4], [200.0, 1e-2]]
+    source = wheel_source()
+    result = budget(wheel_model(), [source], band_hz=band, resonance_speeds=False,
+                    requirement={"masks": {axis: {"kind": "amplitude", "points": mask}}}
+                    ).results[0]
+    margin = result.margins[axis]["mask"]["worst"]["margin_db"]
+
+    model = linearize(wheel_model())
+    dense = np.unique(np.concatenate([np.linspace(0.0, 3000.0, 30001),
+                                      resonance_speeds(model, source)]))
+    f, amp, _ = waterfall_at_speed(model, source, dense)
+    k = ["Fx", "Fy", "Fz", "Mx", "My", "Mz"].index(axis)
+    a = amp[..., k]
+    inside = (f >= band[0]) & (f <= band[1]) & (a > 0)
+    limit = np.exp(np.interp(np.log(f[inside]), np.log([0.5, 200.0]), np.log([1e-4, 1e-2])))
+    expected = spectra.margin_db(limit, a[inside]).min()
+    assert abs(margin - expected) < 0.01
+    sampled = [w for w in result.waterfalls[0].line_worst if w["output"] == axis]
+    # the samples alone: the same margin computed from the sampled levels is well above
+    coarse = result.waterfalls[0]
+    a = coarse.amplitude[..., k]
+    inside = (coarse.frequency_hz >= band[0]) & (coarse.frequency_hz <= band[1]) & (a > 0)
+    f_in = coarse.frequency_hz[inside]
+    limit = np.exp(np.interp(np.log(f_in), np.log([0.5, 200.0]), np.log([1e-4, 1e-2])))
+    assert sampled and spectra.margin_db(limit, a[inside]).min() > expected + 0.1
+
+
+def test_budgets_without_rotors_keep_their_line_margins():
+    """Without a rotor the line mask's margin is the sampled one, as before."""
+    from hexlin.budget import spectra
+
+    band = (0.5, 200.0)
+    source = wheel_source(rotor=None)
+    result = budget(wheel_model(), [source], band_hz=band,
+                    requirement={"masks": {"Fx": {"kind": "amplitude",
+                                                  "points": [[0.5, 1e-3], [200.0, 1e-3]]}}}
+                    ).results[0]
+    w = result.waterfalls[0]
+    a = w.amplitude[..., 0]
+    inside = (w.frequency_hz >= band[0]) & (w.frequency_hz <= band[1]) & (a > 0)
+    assert w.line_worst is None
+    # the mask's log-log interpolation of a constant rounds: 1e-12 relative
+    assert result.margins["Fx"]["mask"]["worst"]["margin_db"] == pytest.approx(float(
+        spectra.margin_db(1e-3, a[inside]).min()), rel=1e-12)

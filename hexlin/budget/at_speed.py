@@ -294,12 +294,13 @@ def resonance_speeds(model, source) -> np.ndarray:
     return np.unique(np.concatenate([sweep, [c["speed_rpm"] for c in found]]))
 
 
-def worst_lines(model, source, speeds_rpm, amplitude) -> list:
+def worst_lines(model, source, speeds_rpm, amplitude, weight=None, outputs=None) -> list:
     """The worst level of each line and output over the sweep, between the samples.
 
-    Around each line's largest sampled amplitude the speed is refined by golden-section
-    search between the neighbouring samples (every (line, output) pair at once, one
-    batched solve per step); the refined level is never below the sampled one.
+    Around every local maximum of each line's sampled (weighted) amplitude the speed is
+    refined by golden-section search between the neighbouring samples (every (line,
+    output, maximum) at once, one batched solve per step); the largest refined value of
+    each line and output is kept, never below the sampled one.
 
     Parameters
     ----------
@@ -310,26 +311,48 @@ def worst_lines(model, source, speeds_rpm, amplitude) -> list:
         The sweep evaluated (ascending).
     amplitude : ndarray, shape (n_s, n_l, 6)
         Its amplitudes (:func:`waterfall_at_speed`).
+    weight : callable, optional
+        ``weight(frequency_hz) -> factor`` (array in, array out): the search maximises
+        ``weight(f) * amplitude`` (``1 / mask``: the worst margin to a line mask; 0
+        outside the band); default 1.
+    outputs : sequence of int, optional
+        The outputs (columns of ``amplitude``) to refine; default all.
 
     Returns
     -------
     list of dict
         ``{"harmonic", "component", "output", "speed_rpm", "frequency_hz", "amplitude",
-        "sampled_amplitude"}`` for every line and output that transmits anything.
+        "sampled_amplitude"}`` for every line and output that transmits anything
+        (with ``weight``: with a positive weighted amplitude); ``amplitude`` is the level
+        at the refined speed, ``sampled_amplitude`` the one at the worst sample.
     """
     speeds = np.asarray(speeds_rpm, dtype=float)
     unit = _unit(source)
     ratios = np.array([line.ratio for line in source.lines])
-    pairs = [(j, k) for j in range(amplitude.shape[1]) for k in range(amplitude.shape[2])
-             if amplitude[:, j, k].max() > 0]
+    columns = range(amplitude.shape[2]) if outputs is None else outputs
+    f_lines = ratios[None, :] * speeds[:, None] / 60.0                      # (n_s, n_l)
+    factor = (np.ones_like(f_lines) if weight is None
+              else np.asarray(weight(f_lines.ravel()), dtype=float).reshape(f_lines.shape))
+    pairs, starts = [], []  # (line, output) and, per bracket, (pair, sample)
+    for j in range(amplitude.shape[1]):
+        for k in columns:
+            r = factor[:, j] * amplitude[:, j, k]
+            if not r.max() > 0:
+                continue
+            up = np.r_[True, r[1:] > r[:-1]]
+            down = np.r_[r[:-1] >= r[1:], True]
+            peaks = np.nonzero(up & down & (r > 0))[0]
+            starts += [(len(pairs), i) for i in peaks]
+            pairs.append((j, k))
     if not pairs:
         return []
-    lines = np.array([p[0] for p in pairs])
-    outputs = np.array([p[1] for p in pairs])
-    best = np.array([int(np.argmax(amplitude[:, j, k])) for j, k in pairs])
-    lo = speeds[np.maximum(best - 1, 0)]
-    hi = speeds[np.minimum(best + 1, len(speeds) - 1)]
-    index = np.arange(len(pairs))
+    owner = np.array([b[0] for b in starts])
+    sample = np.array([b[1] for b in starts])
+    lines = np.array([pairs[p][0] for p in owner])
+    out = np.array([pairs[p][1] for p in owner])
+    lo = speeds[np.maximum(sample - 1, 0)]
+    hi = speeds[np.minimum(sample + 1, len(speeds) - 1)]
+    index = np.arange(len(starts))
 
     inputs = input_map(model, source)
     forces = (unit[lines] @ inputs.T)[:, None, :]                          # (P, 1, n)
@@ -337,7 +360,7 @@ def worst_lines(model, source, speeds_rpm, amplitude) -> list:
     form = _speed_form(model, source.rotor, inputs)
 
     def level(x):
-        """Amplitude of every pair's line and output with the rotor at speeds ``x``."""
+        """Amplitude of every bracket's line and output with the rotor at speeds ``x``."""
         omega = x * (2.0 * math.pi / 60.0)
         s = 2j * math.pi * ratios[lines] * x / 60.0
         if form is not None:
@@ -347,32 +370,42 @@ def worst_lines(model, source, speeds_rpm, amplitude) -> list:
 
             C = model.static_damping[None] + gyroscopic_matrix(model, x, source.rotor)
             y = _base_wrench(model, C, s[:, None], forces)[:, 0]
-        return np.abs(y[index, outputs]) * omega ** 2
+        return np.abs(y[index, out]) * omega ** 2
+
+    def weighted(x):
+        value = level(x)
+        return value if weight is None else value * np.asarray(
+            weight(ratios[lines] * x / 60.0), dtype=float)
     golden = (math.sqrt(5.0) - 1.0) / 2.0
     a, b = lo.copy(), hi.copy()
     c, d = b - golden * (b - a), a + golden * (b - a)
-    fc, fd = level(c), level(d)
+    fc, fd = weighted(c), weighted(d)
     for _ in range(_REFINE_STEPS):
         left = fc > fd
         b = np.where(left, d, b)
         a = np.where(left, a, c)
         c2, d2 = b - golden * (b - a), a + golden * (b - a)
         new = np.where(left, c2, d2)
-        fnew = level(new)
+        fnew = weighted(new)
         c, d = np.where(left, c2, d), np.where(left, c, d2)
         fc, fd = np.where(left, fnew, fd), np.where(left, fc, fnew)
     x = (a + b) / 2
-    fx = level(x)
-    sampled = amplitude[best, lines, outputs]
-    refined = fx > sampled
-    speed = np.where(refined, x, speeds[best])
-    value = np.where(refined, fx, sampled)
-    names = OUTPUTS
-    return [{"harmonic": float(source.lines[j].harmonic),
-             "component": source.lines[j].component, "output": names[k],
-             "speed_rpm": float(speed[p]), "frequency_hz": float(ratios[j] * speed[p] / 60.0),
-             "amplitude": float(value[p]), "sampled_amplitude": float(sampled[p])}
-            for p, (j, k) in enumerate(pairs)]
+    fx = weighted(x)
+    at_x = level(x)
+    found = []
+    for p, (j, k) in enumerate(pairs):
+        mine = np.nonzero(owner == p)[0]
+        r = factor[:, j] * amplitude[:, j, k]
+        best = int(np.argmax(r))
+        q = mine[int(np.argmax(fx[mine]))]
+        refined = fx[q] > r[best]
+        speed = float(x[q]) if refined else float(speeds[best])
+        found.append({"harmonic": float(source.lines[j].harmonic),
+                      "component": source.lines[j].component, "output": OUTPUTS[k],
+                      "speed_rpm": speed, "frequency_hz": float(ratios[j] * speed / 60.0),
+                      "amplitude": float(at_x[q] if refined else amplitude[best, j, k]),
+                      "sampled_amplitude": float(amplitude[best, j, k])})
+    return found
 
 
 __all__ = ["check_rotor", "input_map", "resonance_speeds", "response_at_speed",

@@ -478,9 +478,15 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
 
     margins, verdict = {}, None
     if requirement is not None:
+        by_name = {s.name: s for s in sources}
+
+        def refine_lines(w, k, weight):
+            return at_speed.worst_lines(model, by_name[w.source], w.speeds_rpm, w.amplitude,
+                                        weight, [k])
         margins, verdict = _margins(requirement, grid, band, asd, env, total, waterfalls,
                                     tonals, sources, bool(broadband), outputs,
-                                    asd_at if isinstance(model, OnStructure) else None)
+                                    asd_at if isinstance(model, OnStructure) else None,
+                                    refine_lines)
     return BudgetResult(
         label=label, bc=bc, band_hz=band, frequency_hz=np.asarray(grid),
         natural_frequencies_hz=np.sort(modes.frequencies_hz), asd=asd, asd_hard=asd_hard,
@@ -505,10 +511,11 @@ def _finite(values, source, what) -> None:
 
 
 def _margins(requirement, grid, band, asd, env, total, waterfalls, tonals, sources,
-             has_broadband, outputs=OUTPUTS, asd_at=None):
+             has_broadband, outputs=OUTPUTS, asd_at=None, refine_lines=None):
     """Margins per output; with ``asd_at`` (on a structure) an ASD mask's worst point is
     located between the grid points (:func:`hexlin.conventions.refine_peaks` on
-    ``ASD / mask``)."""
+    ``ASD / mask``); with ``refine_lines`` a line mask's worst point of a wheel at speed
+    between the sweep's samples (:func:`_line_worst`)."""
     margins = {}
     by_name = {s.name: s for s in sources}
     for k, axis in enumerate(outputs):
@@ -550,6 +557,9 @@ def _margins(requirement, grid, band, asd, env, total, waterfalls, tonals, sourc
                                  "source": name, "harmonic": float(line.harmonic),
                                  "component": line.component,
                                  "speed_rpm": None if speeds is None else float(speeds[s])}
+                for w in waterfalls:  # a wheel at speed: its lines' refined worst margins
+                    if w.line_worst is not None and refine_lines is not None:
+                        worst = _line_worst(w, k, mask, band, worst, refine_lines)
                 if worst is None:  # no line in band: nothing transmitted there
                     worst = {"frequency_hz": None, "level": 0.0, "mask": None,
                              "margin_db": 400.0}
@@ -572,6 +582,32 @@ def _margins(requirement, grid, band, asd, env, total, waterfalls, tonals, sourc
     checks = [e["pass"] for e in margins.values() if e["pass"] is not None]
     verdict = None if not checks else ("pass" if all(checks) else "fail")
     return margins, verdict
+
+
+def _line_worst(waterfall, k, mask, band, worst, refine_lines):
+    """``worst``, or the smallest margin of a wheel-at-speed waterfall's lines to a line
+    mask on output ``k`` where smaller, located between the sweep's samples.
+
+    ``refine_lines(waterfall, k, weight)`` is :func:`at_speed.worst_lines` of the
+    waterfall's source with ``weight = 1 / mask`` in the band (0 outside): the worst
+    margin of every local maximum of each line, never less severe than the samples'."""
+    def weight(f):
+        f = np.asarray(f, dtype=float)
+        out = np.zeros(f.shape)
+        inside = (f >= band[0]) & (f <= band[1])
+        out[inside] = 1.0 / mask.level(f[inside])
+        return out
+    for line in refine_lines(waterfall, k, weight):
+        f, level = line["frequency_hz"], line["amplitude"]
+        if not (band[0] <= f <= band[1]) or not level > 0:
+            continue
+        limit = float(mask.level(np.array([f]))[0])
+        margin = float(spectra.margin_db(limit, level))
+        if worst is None or margin < worst["margin_db"]:
+            worst = {"frequency_hz": f, "level": level, "mask": limit, "margin_db": margin,
+                     "source": waterfall.source, "harmonic": line["harmonic"],
+                     "component": line["component"], "speed_rpm": line["speed_rpm"]}
+    return worst
 
 
 def _refined_worst(asd_at, mask, grid, level, mask_grid, k, worst) -> dict:
