@@ -259,3 +259,58 @@ def test_budgets_without_rotors_keep_their_line_margins():
     # the mask's log-log interpolation of a constant rounds: 1e-12 relative
     assert result.margins["Fx"]["mask"]["worst"]["margin_db"] == pytest.approx(float(
         spectra.margin_db(1e-3, a[inside]).min()), rel=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["rigid", "modal"])
+def test_budget_at_speed_on_a_structure_is_the_coupled_plant_at_each_speed(kind):
+    """A wheel naming its rotor on a structure (--base): the waterfall's coupled base
+    wrench and structure accelerations at each speed are those of the model at that speed
+    coupled to the structure (couple(model.at_speed(rpm), structure)), for a rigid body
+    and a modal panel with its residual flexibility."""
+    from hexlin.structure import couple, rigid
+    from hexlin.structure.examples import panel_modal
+
+    structure = (rigid(mass=30.0, inertia=[1.5, 1.2, 2.0], cm=[0.0, 0.0, -0.2])
+                 if kind == "rigid" else panel_modal(n_modes=12, residual=True))
+    man = wheel_model()
+    source = wheel_source(points=7)
+    result = budget(man, [source], base=structure, resonance_speeds=False).results[0]
+    waterfall = result.waterfalls[0]
+    assert waterfall.line_worst
+    model = linearize(man)
+    unit = np.array([line.wrench for line in source.lines])
+    checked = 0
+    for i, rpm in enumerate(waterfall.speeds_rpm):
+        f = waterfall.frequency_hz[i]
+        if not np.all(f > 0):
+            continue
+        system = couple(model.at_speed(rpm), structure)
+        H = system.transfer_matrix(f, outputs=["base_wrench", "structure_acceleration"],
+                                   method="solve").H
+        expected = np.abs(np.einsum("lij,lj->li", H, unit)) * (rpm * math.pi / 30) ** 2
+        got = waterfall.amplitude[i]
+        for group in (slice(0, 6), slice(6, None)):  # base wrench, structure outputs
+            # per output against its own size, above the group's round-off (dropped)
+            size = np.abs(expected[:, group]).max(axis=0)
+            floor = 1e-12 * size.max()
+            error = np.abs(got[:, group] - expected[:, group]).max(axis=0)
+            assert np.all(error <= 1e-9 * size + floor), (rpm, error / size)
+        checked += 1
+    assert checked >= 5
+    # the speed matters: at rest the coupled plant differs by more than round-off
+    rest = couple(model, structure).transfer_matrix(
+        waterfall.frequency_hz[-1], outputs="base_wrench", method="solve").H
+    moving = couple(model.at_speed(waterfall.speeds_rpm[-1]), structure).transfer_matrix(
+        waterfall.frequency_hz[-1], outputs="base_wrench", method="solve").H
+    assert np.abs(rest - moving).max() > 1e-3 * np.abs(moving).max()
+
+
+def test_budget_at_speed_on_a_structure_refuses_lines_on_the_rotor():
+    from hexlin.errors import ModelError
+    from hexlin.structure import rigid
+
+    source = dataclasses.replace(wheel_source(points=5), acts_on="rotor")
+    with pytest.raises(ModelError, match=r"^sources.RW1.acts_on: 'rotor' is computed on "
+                                         "rigid ground only"):
+        budget(bearing_model(), [source],
+               base=rigid(mass=30.0, inertia=[1.5, 1.2, 2.0], cm=[0.0, 0.0, -0.2]))

@@ -48,10 +48,11 @@ def check_rotor(model, source) -> None:
         have = ", ".join(names) if names else "none"
         raise ModelError(f"sources.{source.name}.rotor: no rotor named {source.rotor!r} in "
                          f"the model {model.manipulator.name!r} (its rotors: {have})")
-    if not hasattr(model, "static_damping") or model.static_damping is None:
-        raise ModelError(f"sources.{source.name}.rotor: the plant at speed is computed on "
-                         "rigid ground only; leave out rotor with --base")
     rotor = model.manipulator.rotors[names.index(source.rotor)]
+    if _on_structure(model):
+        if source.acts_on == "rotor":
+            raise ModelError(f"sources.{source.name}.acts_on: 'rotor' is computed on rigid "
+                             "ground only; use payload (the housing) with --base")
     if source.acts_on == "rotor" and not rotor.on_bearings:
         raise ModelError(f"sources.{source.name}.acts_on: 'rotor' needs a rotor on its "
                          f"bearings (mass, bearing); {rotor.name!r} is rigid in the payload")
@@ -99,8 +100,10 @@ def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches
 
     Parameters
     ----------
-    model : LinearModel
-        With rotors (:func:`hexlin.linearize`).
+    model : LinearModel or OnStructure
+        With rotors (:func:`hexlin.linearize`); on a structure
+        (:class:`hexlin.budget.core.OnStructure`, its interface at G) the coupled plant
+        with the isolator's ports at each speed (:func:`isolator_ports`).
     rotor : str
         The rotor that runs at ``speeds_rpm`` (the others keep the model's speeds).
     speeds_rpm : ndarray, shape (n_s,)
@@ -116,8 +119,9 @@ def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches
 
     Returns
     -------
-    ndarray, shape (n_s, n_l, 6), complex
-        Base force and moment about G.
+    ndarray, shape (n_s, n_l, n_out), complex
+        Base force and moment about G (on a structure: then the structure's
+        accelerations, ``OnStructure.outputs``).
     """
     from ..engines.rotors import gyroscopic_matrix
 
@@ -126,6 +130,14 @@ def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches
     n_s, n_l = f.shape
     scale = np.ones(n_s) if scale is None else np.asarray(scale, dtype=float)
     unit = np.asarray(unit_wrenches, dtype=complex)
+    if _on_structure(model):
+        s = 2j * math.pi * f.ravel()
+        omega = np.broadcast_to((speeds * math.pi / 30.0)[:, None], f.shape).ravel()
+        wrench = np.broadcast_to(unit[None], (*f.shape, 6)).reshape(-1, 6)
+        out = _coupled_response(model, rotor, s, omega, wrench).reshape(n_s, n_l, -1)
+        out *= scale[:, None, None]
+        out[f <= 0] = 0.0
+        return out
     inputs = model.B if inputs is None else inputs
     form = _speed_form(model, rotor, inputs)
     if form is not None:
@@ -219,6 +231,96 @@ def _speed_form(model, rotor: str, inputs):
     return form
 
 
+#: The isolator's ports the coupling to a structure reads (interface at G).
+_PORT_INPUTS, _PORT_OUTPUTS = ("payload_wrench", "base_motion"), ("payload_motion",
+                                                                   "base_wrench")
+
+
+def isolator_ports(model, rotor: str, s, omega, per_joint: bool = False) -> np.ndarray:
+    """The isolator's ports with ``rotor`` at each point's speed, one batched solve.
+
+    Payload wrench and base motion to payload motion and base wrench, as
+    ``model.at_speed({rotor: rpm}).transfer_matrix(f, method="solve", inputs=...,
+    outputs=...)`` at each point: the dynamic stiffness of the model's working
+    coordinates with the point's gyroscopic term (base-motion columns in absolute
+    coordinates where the rotor spins: its gyroscopic torque loads under rigid motion).
+
+    Parameters
+    ----------
+    model : LinearModel
+        With rotors.
+    rotor : str
+    s : ndarray, shape (n_p,)
+        Laplace variables ``2 pi i f``.
+    omega : ndarray, shape (n_p,)
+        The rotor's speed (rad/s) at each point.
+    per_joint : bool
+        The ports per base joint instead (:func:`hexlin.structure.ports.joint_ports`,
+        with each point's damping matrix).
+
+    Returns
+    -------
+    ndarray, shape (n_p, 12, 12), complex
+        Per joint: (n_p, 6 + 6 n_links, 6 + 6 n_links).
+    """
+    names = [r.name for r in model.manipulator.rotors]
+    k = names.index(rotor)
+    if per_joint:
+        from ..structure.ports import joint_ports
+
+        change = np.asarray(omega, float) - model.manipulator.rotors[k].speed_rad_s
+        C = model.C[None] + change[:, None, None] * model.gyroscopic[k][None]
+        return joint_ports(model, np.abs(s) / (2 * math.pi), damping=C)
+    w = model._working
+    d = np.ones(model.n) if w is model else model._d
+    G = d[:, None] * model.gyroscopic[k] * d[None, :]
+    inputs, outputs = model._resolve(list(_PORT_INPUTS), list(_PORT_OUTPUTS))
+    omega = np.asarray(omega, float)
+    change = omega - model.manipulator.rotors[k].speed_rad_s
+    out = np.empty((len(s), len(outputs), len(inputs)), dtype=complex)
+    block = max(1, _BLOCK_ENTRIES // (4 * model.n * model.n))
+    for start in range(0, len(s), block):
+        rows = slice(start, start + block)
+        C = w.C[None] + change[rows, None, None] * G[None]
+        # the base-motion columns relative to the rigid motion need dampers that see none
+        # of it; a spinning rotor's gyroscopic torque does (as at_speed's model: absolute)
+        relative = bool(w._rigid[1]) and not np.any(omega[rows])
+        out[rows] = w._evaluate_form(s[rows], inputs, outputs, relative, None, damping=C)
+    return out
+
+
+def _coupled_response(plant, rotor: str, s, omega, wrench) -> np.ndarray:
+    """The outputs of an :class:`~hexlin.budget.core.OnStructure` plant (base wrench and
+    structure accelerations) for CM wrenches (n_p, 6) at points ``s`` with the rotor at
+    ``omega`` (rad/s): the coupling of :meth:`CoupledSystem._evaluate` on the isolator's
+    ports at speed (:func:`isolator_ports`). On an frf structure, points outside its
+    grid give 0 (as :meth:`OnStructure.transfer_matrix`), and so do points at 0 Hz."""
+    system = plant.system
+    rows, cols = system._rows(), system._columns()
+    pick_r = [rows[g] + k for g, k, _ in system._select(list(plant.groups), "output")]
+    pick_c = [cols[g] + k for g, k, _ in system._select("payload_wrench", "input")]
+    out = np.zeros((len(s), len(pick_r)), dtype=complex)
+    live = np.abs(s) > 0  # a line at 0 Hz (at rest) transmits nothing
+    if plant.frf:
+        grid = system.structure.frequency_hz
+        f = np.abs(s) / (2 * math.pi)
+        live &= (f >= grid[0] * (1 - 1e-12)) & (f <= grid[-1] * (1 + 1e-12))
+    index = np.flatnonzero(live)
+    block = max(1, _BLOCK_ENTRIES // (4 * 144))
+    for start in range(0, len(index), block):
+        at = index[start:start + block]
+        iso = isolator_ports(plant.model, rotor, s[at], omega[at], system.per_joint)
+        H = system._evaluate(s[at], iso)[:, pick_r][:, :, pick_c]
+        out[at] = np.einsum("pij,pj->pi", H, wrench[at])
+    return out
+
+
+def _on_structure(model) -> bool:
+    from ..engines.base import LinearModel
+
+    return not isinstance(model, LinearModel)
+
+
 def _base_wrench(model, C, s, forces) -> np.ndarray:
     """``(Wq + s Wv + s^2 Wa) (s^2 M + s C + K)^-1 F`` for damping matrices ``C`` (n_s, n,
     n), Laplace variables ``s`` (n_s, n_l) and forces ``F`` (n_s or 1, n_l, n)."""
@@ -245,7 +347,7 @@ def waterfall_at_speed(model, source, speeds_rpm):
 
     Parameters
     ----------
-    model : LinearModel
+    model : LinearModel or OnStructure
     source : WheelSource
         With ``rotor`` set.
     speeds_rpm : array_like
@@ -253,7 +355,7 @@ def waterfall_at_speed(model, source, speeds_rpm):
     Returns
     -------
     frequency_hz : ndarray, shape (n_speeds, n_lines)
-    amplitude : ndarray, shape (n_speeds, n_lines, 6)
+    amplitude : ndarray, shape (n_speeds, n_lines, n_out)
     hard : ndarray, shape (n_speeds, n_lines, 6)
         The same source hard-mounted.
     """
@@ -261,8 +363,10 @@ def waterfall_at_speed(model, source, speeds_rpm):
     f = source.line_frequencies_hz(speeds)
     omega2 = (speeds * (2.0 * math.pi / 60.0)) ** 2
     unit = _unit(source)
+    inputs = None if _on_structure(model) else input_map(model, source)
     amp = drop_roundoff(np.abs(response_at_speed(model, source.rotor, speeds, f, unit,
-                                                 omega2, input_map(model, source))))
+                                                 omega2, inputs)),
+                        groups=getattr(model, "output_groups", None))
     hard_unit = np.abs(unit @ hard_mount_matrix(model.manipulator).T)
     hard = drop_roundoff(omega2[:, None, None] * hard_unit[None])
     return f, amp, hard
@@ -304,12 +408,12 @@ def worst_lines(model, source, speeds_rpm, amplitude, weight=None, outputs=None)
 
     Parameters
     ----------
-    model : LinearModel
+    model : LinearModel or OnStructure
     source : WheelSource
         With ``rotor`` set.
     speeds_rpm : ndarray, shape (n_s,)
         The sweep evaluated (ascending).
-    amplitude : ndarray, shape (n_s, n_l, 6)
+    amplitude : ndarray, shape (n_s, n_l, n_out)
         Its amplitudes (:func:`waterfall_at_speed`).
     weight : callable, optional
         ``weight(frequency_hz) -> factor`` (array in, array out): the search maximises
@@ -354,16 +458,19 @@ def worst_lines(model, source, speeds_rpm, amplitude, weight=None, outputs=None)
     hi = speeds[np.minimum(sample + 1, len(speeds) - 1)]
     index = np.arange(len(starts))
 
-    inputs = input_map(model, source)
-    forces = (unit[lines] @ inputs.T)[:, None, :]                          # (P, 1, n)
-
-    form = _speed_form(model, source.rotor, inputs)
+    structure = _on_structure(model)
+    if not structure:
+        inputs = input_map(model, source)
+        forces = (unit[lines] @ inputs.T)[:, None, :]                      # (P, 1, n)
+        form = _speed_form(model, source.rotor, inputs)
 
     def level(x):
         """Amplitude of every bracket's line and output with the rotor at speeds ``x``."""
         omega = x * (2.0 * math.pi / 60.0)
         s = 2j * math.pi * ratios[lines] * x / 60.0
-        if form is not None:
+        if structure:
+            y = _coupled_response(model, source.rotor, s, omega, unit[lines])
+        elif form is not None:
             y = form(s, omega, unit[lines])
         else:
             from ..engines.rotors import gyroscopic_matrix
@@ -393,6 +500,7 @@ def worst_lines(model, source, speeds_rpm, amplitude, weight=None, outputs=None)
     fx = weighted(x)
     at_x = level(x)
     found = []
+    names = getattr(model, "outputs", OUTPUTS)
     for p, (j, k) in enumerate(pairs):
         mine = np.nonzero(owner == p)[0]
         r = factor[:, j] * amplitude[:, j, k]
@@ -401,7 +509,7 @@ def worst_lines(model, source, speeds_rpm, amplitude, weight=None, outputs=None)
         refined = fx[q] > r[best]
         speed = float(x[q]) if refined else float(speeds[best])
         found.append({"harmonic": float(source.lines[j].harmonic),
-                      "component": source.lines[j].component, "output": OUTPUTS[k],
+                      "component": source.lines[j].component, "output": names[k],
                       "speed_rpm": speed, "frequency_hz": float(ratios[j] * speed / 60.0),
                       "amplitude": float(at_x[q] if refined else amplitude[best, j, k]),
                       "sampled_amplitude": float(amplitude[best, j, k])})

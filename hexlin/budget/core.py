@@ -401,8 +401,15 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
             worst = None
             if s.rotor is not None:  # the plant at each speed (issue 23)
                 at_speed.check_rotor(model, s)
-                speeds = (at_speed.resonance_speeds(model, s) if resonance_speeds
-                          else s.speeds_rpm)
+                if not resonance_speeds:
+                    speeds = s.speeds_rpm
+                elif isinstance(model, OnStructure):
+                    # the coupled modes at rest and the isolator's at speed: where the
+                    # peaks are searched from (worst_lines refines every local maximum)
+                    speeds = np.union1d(crossing_speeds(s, modes.frequencies_hz),
+                                        at_speed.resonance_speeds(model.model, s))
+                else:
+                    speeds = at_speed.resonance_speeds(model, s)
             else:
                 speeds = (crossing_speeds(s, modes.frequencies_hz) if resonance_speeds
                           else s.speeds_rpm)

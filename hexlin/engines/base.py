@@ -1069,7 +1069,9 @@ class LinearModel:
             Y[k] = scipy.linalg.solve_triangular(shifted, rhs[k], check_finite=False)
         return Zq @ Y
 
-    def _evaluate_form(self, s, inputs, outputs, relative, modal):
+    def _evaluate_form(self, s, inputs, outputs, relative, modal, damping=None):
+        """``Y(s)`` in one form; ``damping`` (n_s, n, n), with ``modal`` None: the damping
+        matrix of each point (a rotor at each point's speed) in place of ``C``."""
         groups, (rows, F0, F1, F2, D, q, terms) = self._prepared(inputs, outputs, relative,
                                                                    modal)
         p, m = len(outputs), len(inputs)
@@ -1077,11 +1079,12 @@ class LinearModel:
         if modal is None:
             Wq, Wv, Wa = rows[:3]
             R = F0 + ss * F1 + ss ** 2 * F2
-            if self.n > DENSE_SOLVE_LIMIT:
+            if self.n > DENSE_SOLVE_LIMIT and damping is None:
                 X = self._pencil_solve(s, R)
             else:
+                C = self.C if damping is None else damping
                 try:
-                    X = np.linalg.solve(ss ** 2 * self.M + ss * self.C + self.K, R)
+                    X = np.linalg.solve(ss ** 2 * self.M + ss * C + self.K, R)
                 except np.linalg.LinAlgError:
                     raise ModelError("frequency_hz: the dynamic stiffness s^2 M + s C + K is "
                                      "singular at one of the frequencies") from None

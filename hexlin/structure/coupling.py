@@ -356,11 +356,18 @@ class CoupledSystem:
         return {"payload_motion": 0, "payload_acceleration": 6, "base_wrench": 12,
                 "structure_motion": 18, "structure_acceleration": 18 + no}
 
-    def _evaluate(self, s) -> np.ndarray:
-        """Every output per every input, shape (n_f, 18 + 2 n_out, 6 + n_out)."""
+    def _evaluate(self, s, iso=None) -> np.ndarray:
+        """Every output per every input, shape (n_f, 18 + 2 n_out, 6 + n_out).
+
+        ``iso``, optional: the isolator's ports at each point in place of the model's
+        (payload wrench and base motion, or per joint its motion, to payload motion and
+        base wrench, or per joint its loads: :func:`joint_ports`), e.g. with a rotor at
+        each point's speed."""
         st, T = self.structure, self.Tz
         f = np.abs(s) / (2 * np.pi)
-        if self.per_joint:
+        if iso is not None:
+            pass
+        elif self.per_joint:
             iso = joint_ports(self.model, f)
         else:
             iso = self.model.transfer_matrix(f, inputs=["payload_wrench", "base_motion"],

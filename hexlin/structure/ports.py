@@ -74,7 +74,7 @@ def wrench_about_G(arm) -> np.ndarray:
     return W
 
 
-def joint_ports(model, frequency_hz) -> np.ndarray:
+def joint_ports(model, frequency_hz, damping=None) -> np.ndarray:
     """The isolator's multi-port on a frequency grid (batched, no loop over frequency).
 
     Parameters
@@ -83,6 +83,9 @@ def joint_ports(model, frequency_hz) -> np.ndarray:
         With ideal joints.
     frequency_hz : array_like
         Frequencies (Hz), > 0.
+    damping : ndarray, shape (n_f, n, n), optional
+        The damping matrix at each frequency in place of ``model.C`` (a rotor at each
+        point's speed, :func:`hexlin.budget.at_speed.isolator_ports`).
 
     Returns
     -------
@@ -96,7 +99,7 @@ def joint_ports(model, frequency_hz) -> np.ndarray:
     s = (2j * np.pi * f)[:, None, None]
     nl = maps["J"].shape[0]
     n = model.n
-    Zq = s ** 2 * model.M + s * model.C + model.K
+    Zq = s ** 2 * model.M + s * (model.C if damping is None else damping) + model.K
     Mv, Cv, Kv = (X.reshape(n, 6 * nl) for X in (maps["Mv"], maps["Cv"], maps["Kv"]))
     rhs = np.concatenate([np.broadcast_to(model.B.astype(complex), (len(f), n, 6)),
                           -(s ** 2 * Mv + s * Cv + Kv)], axis=2)
