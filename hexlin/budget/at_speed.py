@@ -221,11 +221,12 @@ def _speed_form(model, rotor: str, inputs):
                 a11, a12 = 1 + so[:, 0] * T[:, 0, 0], so[:, 0] * T[:, 0, 1]
                 a21, a22 = so[:, 0] * T[:, 1, 0], 1 + so[:, 0] * T[:, 1, 1]
                 det = a11 * a22 - a12 * a21
-                z = np.stack([(a22 * rhs[:, 0] - a12 * rhs[:, 1]) / det,
-                              (a11 * rhs[:, 1] - a21 * rhs[:, 0]) / det], axis=1)
-            else:
-                z = np.linalg.solve(np.eye(r) + so[:, :, None] * T, rhs[..., None])[..., 0]
-            out[rows] = ya[:, :p] - np.einsum("bor,br->bo", YU, z)
+                z1 = (a22 * rhs[:, 0] - a12 * rhs[:, 1]) / det
+                z2 = (a11 * rhs[:, 1] - a21 * rhs[:, 0]) / det
+                out[rows] = ya[:, :p] - YU[:, :, 0] * z1[:, None] - YU[:, :, 1] * z2[:, None]
+                continue
+            z = np.linalg.solve(np.eye(r) + so[:, :, None] * T, rhs[..., None])[..., 0]
+            out[rows] = ya[:, :p] - (YU @ z[..., None])[..., 0]
         return out
     cache[key] = form
     return form
