@@ -277,8 +277,8 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
     mu, Z = np.linalg.eigh(1j * S)
     # eigenvalue mu of i S is lambda = -i mu of S: the n negative ones are +i omega
     omega = -mu[:, :n][:, ::-1]
-    Z = Z[:, :, :n][:, :, ::-1]
-    shapes = np.linalg.solve(R.T[None], Z[:, :n])
+    # q = R^-T (R^T q): one inverse of the triangular factor for every speed
+    shapes = np.linalg.inv(R.T) @ Z[:, :n, :n][:, :, ::-1]
     return omega / (2 * np.pi), shapes
 
 
@@ -379,9 +379,9 @@ def whirl_labels(model, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
             parts.append((P, rotor.transverse_inertia))
     score = np.zeros(shapes.shape[::2])
     for P, weight in parts:
-        v = np.einsum("ij,sjk->sik", P, shapes)
+        v = P @ shapes
         score += weight * -np.imag(np.einsum("i,sik->sk", a, np.cross(v.conj(), v, axis=1))) / 2
-    norm = np.real(np.einsum("sjk,jl,slk->sk", shapes.conj(), model.M, shapes))
+    norm = np.real(np.sum(shapes.conj() * (model.M @ shapes), axis=1))
     ratio = np.sign(speeds)[:, None] * score / norm
     labels[ratio > WHIRL_THRESHOLD] = "forward"
     labels[ratio < -WHIRL_THRESHOLD] = "backward"
