@@ -357,3 +357,43 @@ def test_on_a_structure_the_rotor_enters_the_coupled_plant():
         H = spun.transfer_matrix(F).H
         assert np.all(np.isfinite(H))
         assert np.abs(H - plain.transfer_matrix(F).H).max() > 1e-3 * np.abs(H).max()
+
+
+@pytest.mark.parametrize("case", ["rigid", "tilted", "bearings", "none"])
+def test_gyroscopic_modes_are_the_first_order_eigenvalues(case):
+    """The Hermitian form in the modes at rest (decoupled modes left out of it) against
+    the eigenvalues of the first-order matrix [[0, I], [-M^-1 K, -M^-1 G]] at each speed,
+    1e-10 relative, for a rotor along z (two modes decoupled), a tilted one (one), a
+    rotor on bearings and no speed at all; each shape solves the quadratic problem."""
+    import scipy.linalg
+
+    from hexlin.engines.rotors import DECOUPLED_RTOL
+
+    axis = [0.3, -0.2, 0.9] if case == "tilted" else [0.0, 0.0, 1.0]
+    man = with_rotor("pin-slider", "bearings" if case == "bearings" else "rigid")
+    man = dataclasses.replace(man, rotors=(dataclasses.replace(man.rotors[0], axis=axis),))
+    model = linearize(man)
+    speeds = np.array([0.0, 800.0, 3000.0, 9000.0]) * (0.0 if case == "none" else 1.0)
+    frequencies, shapes = spinning_modes(model, speeds, vectors=True)
+    G = sum(model.gyroscopic)
+    for speed, f, q in zip(speeds, frequencies, shapes):
+        Gs = speed * math.pi / 30 * G
+        n = model.n
+        A = np.block([[np.zeros((n, n)), np.eye(n)],
+                      [-np.linalg.solve(model.M, model.K), -np.linalg.solve(model.M, Gs)]])
+        lam = scipy.linalg.eigvals(A)
+        expected = np.sort(np.abs(lam.imag))[1::2] / (2 * math.pi)
+        assert np.abs(f - expected).max() <= 1e-10 * expected.max()
+        # each shape is a mode: (K - w^2 M + i w G) q = 0
+        w = 2 * math.pi * f
+        residual = (model.K[None] - (w ** 2)[:, None, None] * model.M[None]
+                    + 1j * w[:, None, None] * Gs[None]) @ q.T[:, :, None]
+        assert np.abs(residual).max() <= 1e-9 * np.abs(model.K).max() * np.abs(q).max()
+    if case in ("rigid", "tilted"):
+        # the z rotor on the symmetric Hexapod 2 leaves its axial and torsion modes alone
+        # (the smaller eigenproblem); a tilted one couples every mode but the axial
+        # translation, which does not rotate the payload
+        w2, Phi = scipy.linalg.eigh(model.K, model.M)
+        g = np.abs(Phi.T @ G @ Phi).max(axis=0)
+        decoupled = int(np.sum(g <= DECOUPLED_RTOL * g.max()))
+        assert decoupled == {"rigid": 2, "tilted": 1}[case]

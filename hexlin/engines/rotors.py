@@ -233,13 +233,22 @@ def gyroscopic_matrix(model, speeds_rpm=None, rotor=None) -> np.ndarray:
     return rest[None] + omega[:, None, None] * G[None]
 
 
+#: A modal coordinate whose gyroscopic coupling is below this fraction of the largest
+#: is decoupled from the speed: its frequency and shape are those at rest.
+DECOUPLED_RTOL = 1e-13
+
+
 def gyroscopic_modes(M, K, G, vectors: bool = False):
     """Undamped natural frequencies of ``M q'' + G q' + K q = 0`` for a batch of ``G``.
 
-    With ``M = L L^T`` and ``K = R R^T`` (Cholesky) and ``z = [R^T q, L^T q']`` the
-    first-order matrix is real skew-symmetric, ``S = [[0, Q], [-Q^T, -L^-1 G L^-T]]``
-    with ``Q = R^T L^-T``: ``i S`` is Hermitian, so its eigenvalues (``+- omega``) are
-    real by construction and one batched ``eigh`` gives every speed.
+    In the modes at rest (``Phi^T M Phi = I``, ``Phi^T K Phi = W^2``, one generalised
+    eigenproblem) and ``z = [W eta, eta']`` with ``q = Phi eta`` the first-order matrix
+    is real skew-symmetric, ``S = [[0, W], [-W, -Phi^T G Phi]]``: ``i S`` is Hermitian, so
+    its eigenvalues (``+- omega``) are real by construction and one batched ``eigh``
+    gives every speed. Modes at rest that no ``G`` of the batch couples (rows of
+    ``Phi^T G Phi`` below :data:`DECOUPLED_RTOL` of its largest entry: the axial and
+    torsion modes about the spin axis of a symmetric isolator) keep their frequency and
+    shape at every speed and are left out of the eigenproblem, which is then smaller.
 
     Parameters
     ----------
@@ -255,30 +264,49 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
     frequencies : ndarray, shape (n_s, n)
         ``omega / 2 pi`` (Hz), ascending.
     shapes : ndarray, shape (n_s, n, n), complex
-        Only with ``vectors``: column ``k`` is the mode of ``frequencies[:, k]``.
+        Only with ``vectors``: column ``k`` is the mode of ``frequencies[:, k]`` (unit
+        energy norm, ``|W eta|^2 + |omega eta|^2 = 1`` for a decoupled mode).
     """
+    import scipy.linalg
+
     n = M.shape[0]
+    message = ("K: the gyroscopic modes need a positive definite mass and stiffness (a "
+               "free rigid-body motion has no natural frequency)")
     try:
-        L = np.linalg.cholesky(M)
-        R = np.linalg.cholesky(K)
-    except np.linalg.LinAlgError:
-        raise ModelError("K: the gyroscopic modes need a positive definite mass and "
-                         "stiffness (a free rigid-body motion has no natural frequency)"
-                         ) from None
-    Linv = np.linalg.inv(L)
-    Q = R.T @ Linv.T
-    S = np.zeros((len(G), 2 * n, 2 * n))
-    S[:, :n, n:] = Q
-    S[:, n:, :n] = -Q.T
-    S[:, n:, n:] = -Linv @ G @ Linv.T
+        np.linalg.cholesky(K)
+        w2, Phi = scipy.linalg.eigh(K, M)
+    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
+        raise ModelError(message) from None
+    if not np.all(w2 > 0):
+        raise ModelError(message)
+    W = np.sqrt(w2)
+    g = Phi.T @ G @ Phi                                                    # (n_s, n, n)
+    size = np.abs(g).max(axis=(0, 1)) if len(g) else np.zeros(n)
+    live = (np.flatnonzero(size > DECOUPLED_RTOL * size.max()) if size.max() > 0
+            else np.zeros(0, dtype=int))
+    rest = np.setdiff1d(np.arange(n), live)
+    c = len(live)
+    S = np.zeros((len(G), 2 * c, 2 * c))
+    S[:, :c, c:] = np.diag(W[live])
+    S[:, c:, :c] = -np.diag(W[live])
+    S[:, c:, c:] = -g[:, live][:, :, live]
+    # eigenvalue mu of i S is lambda = -i mu of S: the c negative ones are +i omega
     if not vectors:
-        mu = np.linalg.eigvalsh(1j * S)
-        return -mu[:, :n][:, ::-1] / (2 * np.pi)
-    mu, Z = np.linalg.eigh(1j * S)
-    # eigenvalue mu of i S is lambda = -i mu of S: the n negative ones are +i omega
-    omega = -mu[:, :n][:, ::-1]
-    # q = R^-T (R^T q): one inverse of the triangular factor for every speed
-    shapes = np.linalg.inv(R.T) @ Z[:, :n, :n][:, :, ::-1]
+        mu = np.linalg.eigvalsh(1j * S) if c else np.zeros((len(G), 0))
+        omega = np.concatenate([-mu[:, :c], np.broadcast_to(W[rest], (len(G), len(rest)))],
+                               axis=1)
+        return np.sort(omega, axis=1) / (2 * np.pi)
+    mu, Z = np.linalg.eigh(1j * S) if c else (np.zeros((len(G), 0)),
+                                              np.zeros((len(G), 0, 0)))
+    omega = np.concatenate([-mu[:, :c], np.broadcast_to(W[rest], (len(G), len(rest)))],
+                           axis=1)
+    eta = np.zeros((len(G), n, n), dtype=complex)
+    if c:
+        eta[:, live[:, None], np.arange(c)] = Z[:, :c, :c] / W[live][None, :, None]
+    eta[:, rest, c + np.arange(len(rest))] = 1.0 / (np.sqrt(2.0) * W[rest])
+    order = np.argsort(omega, axis=1, kind="stable")
+    omega = np.take_along_axis(omega, order, axis=1)
+    shapes = np.take_along_axis(Phi @ eta, order[:, None, :], axis=2)
     return omega / (2 * np.pi), shapes
 
 
@@ -388,7 +416,7 @@ def whirl_labels(model, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
     return labels
 
 
-__all__ = ["ROTOR_COORDINATES", "WHIRL_THRESHOLD", "add_rotors", "at_speed",
+__all__ = ["DECOUPLED_RTOL", "ROTOR_COORDINATES", "WHIRL_THRESHOLD", "add_rotors", "at_speed",
            "gyroscopic_matrix", "gyroscopic_modes", "rotor_coordinates", "spinning_modes",
            "whirl_axis",
            "whirl_labels"]
