@@ -143,8 +143,7 @@ def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches
     if form is not None:
         s = 2j * math.pi * f
         omega = np.broadcast_to((speeds * math.pi / 30.0)[:, None], f.shape)
-        out = form(s.ravel(), omega.ravel(), np.broadcast_to(unit[None], (*f.shape, 6))
-                   .reshape(-1, 6)).reshape(n_s, n_l, -1) * scale[:, None, None]
+        out = form.lines(s, omega, unit) * scale[:, None, None]
     else:  # an ill-conditioned modal form: the dynamic stiffness itself
         C = model.static_damping[None] + gyroscopic_matrix(model, speeds, rotor)
         forces = unit @ inputs.T                                            # (n_l, n)
@@ -205,6 +204,21 @@ def _speed_form(model, rotor: str, inputs):
     RU = (CV.T[:, :, None] * PU[:, None, :]).reshape(m, (p + r) * r)
     DU = D1[:, 6:].reshape(1, -1)
 
+    def woodbury(ya, both, so):
+        """``y0 - Y_U (I + s Omega T)^-1 s Omega a`` for points on the leading axes."""
+        both = both.reshape(*both.shape[:-1], p + r, r)
+        YU, T = both[..., :p, :], both[..., p:, :]
+        rhs = so[..., None] * ya[..., p:]                                   # (..., r)
+        if r == 2:  # the rank of one rotor's G: Cramer's rule
+            a11, a12 = 1 + so * T[..., 0, 0], so * T[..., 0, 1]
+            a21, a22 = so * T[..., 1, 0], 1 + so * T[..., 1, 1]
+            det = a11 * a22 - a12 * a21
+            z1 = (a22 * rhs[..., 0] - a12 * rhs[..., 1]) / det
+            z2 = (a11 * rhs[..., 1] - a21 * rhs[..., 0]) / det
+            return ya[..., :p] - YU[..., 0] * z1[..., None] - YU[..., 1] * z2[..., None]
+        z = np.linalg.solve(np.eye(r) + so[..., None, None] * T, rhs[..., None])[..., 0]
+        return ya[..., :p] - (YU @ z[..., None])[..., 0]
+
     def form(s, omega, wrench):
         out = np.empty((len(s), p), dtype=complex)
         block = max(1, _BLOCK_ENTRIES // max(m * (p + r) * (r + 1), 1))
@@ -213,21 +227,29 @@ def _speed_form(model, rotor: str, inputs):
             d = 1.0 / (s[rows, None] - poles[None])                          # (b, 2n)
             w = wrench[rows]
             ya = (d * (w @ VinvB[:, :6].T)) @ CV.T + w @ D1[:, :6].T         # (b, p + r)
-            both = (d @ RU + DU).reshape(-1, p + r, r)
-            YU, T = both[:, :p], both[:, p:]
-            so = (s[rows] * omega[rows])[:, None]
-            rhs = so * ya[:, p:]                                             # (b, r)
-            if r == 2:  # the rank of one rotor's G: Cramer's rule
-                a11, a12 = 1 + so[:, 0] * T[:, 0, 0], so[:, 0] * T[:, 0, 1]
-                a21, a22 = so[:, 0] * T[:, 1, 0], 1 + so[:, 0] * T[:, 1, 1]
-                det = a11 * a22 - a12 * a21
-                z1 = (a22 * rhs[:, 0] - a12 * rhs[:, 1]) / det
-                z2 = (a11 * rhs[:, 1] - a21 * rhs[:, 0]) / det
-                out[rows] = ya[:, :p] - YU[:, :, 0] * z1[:, None] - YU[:, :, 1] * z2[:, None]
-                continue
-            z = np.linalg.solve(np.eye(r) + so[:, :, None] * T, rhs[..., None])[..., 0]
-            out[rows] = ya[:, :p] - (YU @ z[..., None])[..., 0]
+            out[rows] = woodbury(ya, d @ RU + DU, s[rows] * omega[rows])
         return out
+
+    def lines(s, omega, unit):
+        """``form`` on a (speed, line) grid: ``s``, ``omega`` (n_s, n_l), one wrench per
+        line (n_l, 6); each line's residues are formed once (one batched product per
+        block of speeds) -> (n_s, n_l, p)."""
+        n_s, n_l = s.shape
+        residues = np.concatenate(
+            [(unit @ VinvB[:, :6].T)[:, :, None] * CV.T[None],
+             np.broadcast_to(RU[None], (n_l, m, RU.shape[1]))], axis=2)      # (n_l, m, k)
+        direct = np.concatenate([unit @ D1[:, :6].T,
+                                 np.broadcast_to(DU, (n_l, DU.shape[1]))], axis=1)
+        out = np.empty((n_l, n_s, p), dtype=complex)
+        block = max(1, _BLOCK_ENTRIES // max(n_l * m * (p + r) * (r + 1), 1))
+        for start in range(0, n_s, block):
+            rows = slice(start, start + block)
+            d = 1.0 / (s[rows].T[:, :, None] - poles)                        # (n_l, b, m)
+            X = d @ residues + direct[:, None, :]
+            out[:, rows] = woodbury(X[..., :p + r], X[..., p + r:],
+                                    (s[rows] * omega[rows]).T)
+        return out.transpose(1, 0, 2)
+    form.lines = lines
     cache[key] = form
     return form
 
