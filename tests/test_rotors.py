@@ -334,8 +334,12 @@ def test_linear_model_at_speed_agrees_with_the_nonlinear_one():
 def test_time_domain_refuses_what_it_does_not_carry():
     from hexlin.timedomain.nonlinear import NonlinearModel
 
+    from hexlin.timedomain.nonlinear import rotor_momentum
+
     with pytest.raises(ModelError, match=r"^rotors.RW1.bearing: the time-domain model"):
-        NonlinearModel(with_rotor("pin-slider", "bearings"), backend="numpy")
+        rotor_momentum(with_rotor("pin-slider", "bearings"))  # (the compliant engine's)
+    on_bearings = NonlinearModel(with_rotor("pin-slider", "bearings"))
+    assert on_bearings.backend == "numpy" and on_bearings.n_states == 24
     with pytest.raises(ModelError, match=r"^backend: the compiled right-hand side"):
         NonlinearModel(with_rotor("pin-slider", "rigid", speed_rpm=100.0),
                        backend="compiled")
@@ -397,3 +401,47 @@ def test_gyroscopic_modes_are_the_first_order_eigenvalues(case):
         g = np.abs(Phi.T @ G @ Phi).max(axis=0)
         decoupled = int(np.sum(g <= DECOUPLED_RTOL * g.max()))
         assert decoupled == {"rigid": 2, "tilted": 1}[case]
+
+
+@pytest.mark.parametrize("speed", [0.0, 3000.0])
+def test_nonlinear_rotor_on_bearings_linearises_to_the_linear_model(speed):
+    """The time domain's rotor body on its bearings (numpy back end): the Jacobian of its
+    equations about rest (central differences) has the linear model's eigenvalues at
+    speed, 1e-8 relative (the two extra zeros are the axis' length, fixed at second
+    order)."""
+    from hexlin.timedomain.nonlinear import NonlinearModel
+
+    man = with_rotor("pin-slider", "bearings", speed_rpm=speed)
+    nonlinear = NonlinearModel(man, backend="numpy")
+    n, h = nonlinear.n_states, 1e-7
+    J = np.empty((n, n))
+    for k in range(n):
+        e = np.zeros((n, 1))
+        e[k] = h
+        J[:, k] = (nonlinear.derivative(e, np.zeros((6, 1)))
+                   - nonlinear.derivative(-e, np.zeros((6, 1))))[:, 0] / (2 * h)
+    lam = np.linalg.eigvals(J)
+    model = linearize(man)
+    A = np.block([[np.zeros((model.n, model.n)), np.eye(model.n)],
+                  [-np.linalg.solve(model.M, model.K), -np.linalg.solve(model.M, model.C)]])
+    expected = np.linalg.eigvals(A)
+    size = np.abs(expected).max()
+    assert np.sum(np.abs(lam) < 1e-6 * size) == 2
+    found = lam[np.abs(lam) >= 1e-6 * size]
+    assert len(found) == len(expected)
+    for x in expected:
+        assert np.abs(found - x).min() <= 1e-8 * abs(x)
+
+
+@pytest.mark.slow
+def test_linear_model_with_bearings_at_speed_agrees_with_the_nonlinear_one():
+    """A payload torque about x at 3000 rpm with the rotor on its bearings: the time
+    domain (the rotor's own body, bearings and speed loop) gives the linear model's H44
+    and H54 to 0.05 dB, at 2 Hz (between the payload's rocking modes and far below the
+    bearing modes)."""
+    from hexlin.timedomain import validate
+
+    man = with_rotor("pin-slider", "bearings", speed_rpm=3000.0)
+    result = validate(man, [2.0], ["Tx"], executor="serial", progress=False)
+    difference = result.difference_db()[0]
+    assert abs(difference[3, 3]) < 0.05 and abs(difference[4, 3]) < 0.05

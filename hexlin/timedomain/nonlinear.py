@@ -72,7 +72,7 @@ from ..symbolic import codegen
 BACKENDS = ("auto", "compiled", "numpy")
 
 
-def rotor_momentum(manipulator: Manipulator) -> np.ndarray:
+def rotor_momentum(manipulator: Manipulator, bearings: bool = False) -> np.ndarray:
     """Angular momentum ``h`` of the rigid rotors relative to the payload (body frame).
 
     Each rotor turns at constant speed relative to the payload (its speed loop), so ``h``
@@ -83,6 +83,9 @@ def rotor_momentum(manipulator: Manipulator) -> np.ndarray:
     Parameters
     ----------
     manipulator : Manipulator
+    bearings : bool
+        Leave out the rotors on their bearings (bodies of their own,
+        :class:`NonlinearModel`); otherwise they are refused.
 
     Returns
     -------
@@ -91,10 +94,12 @@ def rotor_momentum(manipulator: Manipulator) -> np.ndarray:
     Raises
     ------
     ModelError
-        For a rotor on its bearings (its own body is not in the nonlinear model).
+        For a rotor on its bearings, unless ``bearings``.
     """
     h = np.zeros(3)
     for rotor in manipulator.rotors:
+        if rotor.on_bearings and bearings:
+            continue
         if rotor.on_bearings:
             raise ModelError(f"rotors.{rotor.name}.bearing: the time-domain model carries "
                              "rigid rotors only (no mass/bearing); a rotor on its bearings "
@@ -142,6 +147,63 @@ class _LinkGroup:
         return out[:9].T.reshape(-1, 3, 3), out[9:].T
 
 
+class _BearingRotor:
+    """A rotor on its bearings in the nonlinear equations: its CM ``r`` and spin axis
+    ``a`` (space frame), at constant speed ``Omega`` relative to the housing.
+
+    States (12, after the payload's): CM displacement from rest, its rate, the change of
+    the axis from rest ``a - a0`` and its rate. The bearing deforms by
+    ``delta = R^T (r - x_p - R p)`` (housing frame) and tilts by ``beta = a_b x R^T a``;
+    its springs and dashpots act on the deformation and its rate seen in the housing
+    (radial, axial; rocking). A symmetric rotor's transverse Euler equation
+    ``I_t a x a'' + J_p s a' = T_perp`` (``s = a . omega_p + Omega``: the speed loop) gives
+    ``a''``; its axial one gives the motor torque ``tau = J_p s' - T . a``, whose reaction
+    ``-tau a`` loads the housing (its ``J_p b b^T omega_p'`` part joins the payload's mass).
+    """
+
+    def __init__(self, rotor, R0):
+        self.mass, self.transverse, self.polar = (rotor.mass, rotor.transverse_inertia,
+                                                  rotor.polar_inertia)
+        self.speed = rotor.speed_rad_s
+        self.p = np.asarray(rotor.position, float)                       # body frame
+        self.axis = np.asarray(rotor.axis, float)                        # body frame
+        self.rest_cm = R0 @ self.p                                       # from the CM
+        self.a0 = R0 @ self.axis
+        a = self.axis
+        kr, ka, self.kt = rotor.bearing
+        cr, ca, self.ct = rotor.bearing_damping
+        across = np.eye(3) - np.outer(a, a)
+        self.K = kr * across + ka * np.outer(a, a)
+        self.C = cr * across + ca * np.outer(a, a)
+
+    def terms(self, y, j, R):
+        """The wrench on the payload (space force, body torque; (6, ns)), the spin axis in
+        the body frame (3, ns) and the rotor's ``[r'', a'']`` (6, ns)."""
+        d, dv, w = y[0:3], y[6:9], y[9:12]
+        rv, a, av = y[j + 3:j + 6], self.a0[:, None] + y[j + 6:j + 9], y[j + 9:j + 12]
+        ws = np.einsum("ijs,js->is", R, w)                                 # space
+        ps = np.einsum("ijs,j->is", R, self.p)
+        delta = y[j:j + 3] + self.rest_cm[:, None] - d - ps
+        delta_v = rv - dv - cross(ws, ps)
+        dh = np.einsum("jis,js->is", R, delta)                              # housing frame
+        dh_v = np.einsum("jis,js->is", R, delta_v) - cross(w, dh)
+        force = -np.einsum("ijs,js->is", R, self.K @ dh + self.C @ dh_v)   # on the rotor
+        ah = np.einsum("jis,js->is", R, a)
+        ah_v = np.einsum("jis,js->is", R, av) - cross(w, ah)
+        beta, beta_v = cross(self.axis[:, None], ah), cross(self.axis[:, None], ah_v)
+        torque = -np.einsum("ijs,js->is", R, self.kt * beta + self.ct * beta_v)
+        s = np.sum(a * ws, 0) + self.speed
+        along = np.sum(torque * a, 0)
+        X = (torque - along * a - self.polar * s * av) / self.transverse   # a x a''
+        a_dd = cross(X, a) - np.sum(av * av, 0) * a
+        # the housing: -force at R p, -torque, and the speed loop's -tau a with
+        # tau = J_p (a' . omega_p + b . omega_p') - T . a (the omega_p' part: mass)
+        reaction = -cross(ps, force) - torque
+        tau_known = self.polar * np.sum(av * ws, 0) - along
+        body = np.einsum("jis,js->is", R, reaction) - tau_known * ah
+        return np.concatenate([-force, body]), ah, np.concatenate([force / self.mass, a_dd])
+
+
 class NonlinearModel:
     """Nonlinear Newton-Euler equations of a manipulator (see the module docstring).
 
@@ -179,8 +241,10 @@ class NonlinearModel:
         payload = manipulator.payload
         self.mass = payload.mass
         self.inertia = np.array(payload.inertia, dtype=float)
-        self.rotor_momentum = rotor_momentum(manipulator)
-        spinning = bool(np.any(self.rotor_momentum != 0))
+        self.rotor_momentum = rotor_momentum(manipulator, bearings=True)
+        self.bearing_rotors = [_BearingRotor(r, payload.rotation)
+                               for r in manipulator.rotors if r.on_bearings]
+        spinning = bool(np.any(self.rotor_momentum != 0)) or bool(self.bearing_rotors)
         if spinning and backend == "compiled":
             raise ModelError("backend: the compiled right-hand side does not carry spinning "
                              "rotors; use backend='numpy' (or 'auto', which picks it)")
@@ -212,7 +276,10 @@ class NonlinearModel:
                                if m not in manipulator.locked]
         self.locked = len(self.free_translations) + len(self.free_rotations) < 6
         self.length = manipulator.pin_radius
-        self.n_states = 12
+        if self.bearing_rotors and self.locked:
+            raise ModelError("locked: a rotor on its bearings is carried in the time domain "
+                             "with every payload motion free; unlock the motions")
+        self.n_states = 12 + 12 * len(self.bearing_rotors)
         self.backend = _backend(backend)
         if self.backend == "compiled":
             self._setup_compiled()
@@ -342,9 +409,19 @@ class NonlinearModel:
         Iw = self.inertia @ w + self.rotor_momentum[:, None]  # + h: a gyrostat
         force = np.einsum("ijs,js->is", R, wrench[:3]) - F.sum(1)
         torque = wrench[3:] - cross(w, Iw) + np.einsum("jils,jls->is", Q, F)
+        rotors = []
+        for i, rotor in enumerate(self.bearing_rotors):
+            on_payload, axial, accelerations = rotor.terms(y, 12 + 12 * i, R)
+            force += on_payload[:3]
+            torque += on_payload[3:]
+            b = axial  # the spin axis, body frame: the speed loop's inertia about it
+            mass[:, 3:, 3:] += rotor.polar * np.einsum("is,js->sij", b, b)
+            rotors.append(accelerations)
         g = np.moveaxis(np.concatenate([force, torque]), -1, 0)[:, :, None]  # (ns, 6, 1)
         if not self.locked:
             z = np.linalg.solve(mass, g)[:, :, 0].T
+            if rotors:
+                z = np.concatenate([z] + rotors)
         else:
             N = self._free_basis(R)                                       # (ns, 6, nf)
             Nt = np.swapaxes(N, 1, 2)
@@ -379,7 +456,11 @@ class NonlinearModel:
         ndarray, shape (12, ns)
         """
         z, _ = self._solve(y, wrench)
-        return np.concatenate([y[6:9], angle_rates(y[3:6], y[9:12]), z])
+        parts = [y[6:9], angle_rates(y[3:6], y[9:12]), z[:6]]
+        for i in range(len(self.bearing_rotors)):  # [r', r'', a', a''] of each rotor
+            j, k = 12 + 12 * i, 6 + 6 * i
+            parts += [y[j + 3:j + 6], z[k:k + 3], y[j + 9:j + 12], z[k + 3:k + 6]]
+        return np.concatenate(parts)
 
     def rhs(self, t: float, y: np.ndarray, forcing) -> np.ndarray:
         """Right-hand side for ``solve_ivp``: ``forcing(t)`` gives the (6,) wrench.
@@ -422,6 +503,9 @@ class NonlinearModel:
         ndarray, shape (12,)
         """
         wrench = forcing(t)
+        if self.bearing_rotors:  # the rotors' bodies: the batched equations, one column
+            return self.derivative(np.asarray(y, float)[:, None],
+                                   np.asarray(wrench, float)[:, None])[:, 0]
         theta, phi = y[4], y[5]
         change = rotation_321_change(y[3:6])                              # R_rel - E
         R = change + _E
@@ -489,7 +573,7 @@ class NonlinearModel:
         ndarray, shape (6, ns), or (ndarray, ndarray)
         """
         z, (R, u, v, kappa, Q) = self._solve(y, wrench)
-        a = z[:3, None, :] - np.einsum("ijls,js->ils", Q, z[3:]) + kappa
+        a = z[:3, None, :] - np.einsum("ijls,js->ils", Q, z[3:6]) + kappa
         nl, ns = u.shape[1], u.shape[2]
         force, couple = np.empty((3, nl, ns)), np.empty((3, nl, ns))
         for group in self.groups:
@@ -522,6 +606,9 @@ class NonlinearModel:
         ndarray or float
             The energy, shape ``(ns,)`` (a float for a single state of shape (12,)).
         """
+        if self.bearing_rotors:
+            raise ModelError("rotors: the energy of a model with a rotor on its bearings is "
+                             "not computed (its speed loop does work)")
         y = np.asarray(y, dtype=float)
         single = y.ndim == 1
         y = y[:, None] if single else y
@@ -558,7 +645,10 @@ class NonlinearModel:
         -------
         ndarray, shape (n_states,)
         """
-        return np.repeat([trans, rot, w * trans, w * rot], 3)
+        own = np.repeat([trans, rot, w * trans, w * rot], 3)
+        # a rotor on its bearings: CM displacement, rate, axis change, rate
+        return np.concatenate([own] + [np.repeat([trans, rot, w * trans, w * rot], 3)
+                                       for _ in self.bearing_rotors])
 
     def state_from_linear(self, q6, qdot6) -> np.ndarray:
         """A state ``y`` whose first-order coordinates are ``q6, qdot6`` (all 6 motions).
@@ -572,4 +662,7 @@ class NonlinearModel:
         -------
         ndarray, shape (12,)
         """
+        if self.bearing_rotors:
+            raise ModelError("start: the steady start is for the payload's six motions; "
+                             "with a rotor on its bearings use start='ramp'")
         return np.linalg.solve(self.linear_map(), np.concatenate([q6, qdot6]))
