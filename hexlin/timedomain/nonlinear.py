@@ -2,6 +2,10 @@
 
 Time-domain validation: the nonlinear Newton-Euler model, ramped sines, steady state.
 
+Rotors (issue 23): a rigid rotor adds its momentum to the payload's Euler equation (a
+gyrostat, :func:`rotor_momentum`); a rotor on its bearings is a body of its own with
+twelve more states (:class:`_BearingRotor`), numpy back end.
+
 The linear transfer matrix of :mod:`hexlin.engines` is checked here the way the paper
 does it (Sec. 5.1): the full nonlinear equations of motion are integrated under a
 smoothly ramped sinusoidal payload force or torque, and the steady-state amplitude and
