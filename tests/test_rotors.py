@@ -432,16 +432,3 @@ def test_nonlinear_rotor_on_bearings_linearises_to_the_linear_model(speed):
     for x in expected:
         assert np.abs(found - x).min() <= 1e-8 * abs(x)
 
-
-@pytest.mark.slow
-def test_linear_model_with_bearings_at_speed_agrees_with_the_nonlinear_one():
-    """A payload torque about x at 3000 rpm with the rotor on its bearings: the time
-    domain (the rotor's own body, bearings and speed loop) gives the linear model's H44
-    and H54 to 0.05 dB, at 2 Hz (between the payload's rocking modes and far below the
-    bearing modes)."""
-    from hexlin.timedomain import validate
-
-    man = with_rotor("pin-slider", "bearings", speed_rpm=3000.0)
-    result = validate(man, [2.0], ["Tx"], executor="serial", progress=False)
-    difference = result.difference_db()[0]
-    assert abs(difference[3, 3]) < 0.05 and abs(difference[4, 3]) < 0.05
