@@ -427,6 +427,12 @@ class LinearModel:
         function of no arguments that builds them: they are read through :attr:`plant`,
         built at its first use (the default plant and the per-link outputs under
         payload inputs do not need them).
+    gyroscopic : tuple of ndarray, shape (n, n)
+        Per rotor of ``manipulator.rotors``, its skew-symmetric gyroscopic matrix per
+        unit speed (N m s per rad/s): ``C`` holds ``static_damping + sum Omega_i G_i``
+        (:mod:`hexlin.engines.rotors`). Empty without rotors.
+    static_damping : ndarray, shape (n, n), or None
+        ``C`` without the rotors' gyroscopic terms (None without rotors).
     """
 
     manipulator: Manipulator
@@ -443,6 +449,8 @@ class LinearModel:
     link_Wa: np.ndarray
     joint_moments: bool = True
     plant_source: object = None
+    gyroscopic: tuple = ()
+    static_damping: np.ndarray | None = None
 
     def __post_init__(self):
         for name, what in _MATRICES.items():
@@ -452,6 +460,47 @@ class LinearModel:
     def n(self) -> int:
         """Number of degrees of freedom."""
         return len(self.coordinates)
+
+    @property
+    def rotor_speed_rpm(self) -> dict:
+        """Speed of each rotor (rpm) the model is linearised at, by name."""
+        return {r.name: r.speed_rpm for r in self.manipulator.rotors}
+
+    @property
+    def spinning(self) -> bool:
+        """Whether a rotor turns (its gyroscopic term is in ``C``)."""
+        return any(r.speed_rpm != 0 for r in self.manipulator.rotors)
+
+    def at_speed(self, speed_rpm) -> LinearModel:
+        """The same model with its rotors at other speeds, nothing derived again.
+
+        Only the gyroscopic part of ``C`` changes (``C = static_damping + sum Omega_i
+        G_i``); M, K and every signal map are shared.
+
+        Parameters
+        ----------
+        speed_rpm : float or mapping
+            One speed for every rotor (rpm), or ``{rotor name: rpm}`` (the others keep
+            theirs).
+
+        Returns
+        -------
+        LinearModel
+
+        Examples
+        --------
+        >>> import hexlin
+        >>> from hexlin.description.rotors import Rotor
+        >>> wheel = Rotor(name="RW1", polar_inertia=0.05)
+        >>> man = hexlin.preset("hexapod2")
+        >>> import dataclasses
+        >>> model = hexlin.linearize(dataclasses.replace(man, rotors=(wheel,)))
+        >>> model.at_speed(3000).rotor_speed_rpm
+        {'RW1': 3000.0}
+        """
+        from .rotors import at_speed
+
+        return at_speed(self, speed_rpm)
 
     @functools.cached_property
     def plant(self) -> PlantMaps | None:
@@ -1109,9 +1158,11 @@ class LinearModel:
             Y[k] = scipy.linalg.solve_triangular(shifted, rhs[k], check_finite=False)
         return Zq @ Y
 
-    def _evaluate_form(self, s, inputs, outputs, relative, modal, out=None):
+    def _evaluate_form(self, s, inputs, outputs, relative, modal, out=None, damping=None):
         """``Y(s)`` in one form; the modal form writes into ``out`` (C-contiguous,
-        shape (n_f, n_out, n_in)) when given."""
+        shape (n_f, n_out, n_in)) when given; ``damping`` (n_s, n, n), with ``modal``
+        None: the damping matrix of each point (a rotor at each point's speed) in place
+        of ``C``."""
         groups, (rows, F0, F1, F2, D, q, terms) = self._prepared(inputs, outputs, relative,
                                                                    modal)
         p, m = len(outputs), len(inputs)
@@ -1119,11 +1170,12 @@ class LinearModel:
         if modal is None:
             Wq, Wv, Wa = rows[:3]
             R = F0 + ss * F1 + ss ** 2 * F2
-            if self.n > DENSE_SOLVE_LIMIT:
+            if self.n > DENSE_SOLVE_LIMIT and damping is None:
                 X = self._pencil_solve(s, R)
             else:
+                C = self.C if damping is None else damping
                 try:
-                    X = np.linalg.solve(ss ** 2 * self.M + ss * self.C + self.K, R)
+                    X = np.linalg.solve(ss ** 2 * self.M + ss * C + self.K, R)
                 except np.linalg.LinAlgError:
                     raise ModelError("frequency_hz: the dynamic stiffness s^2 M + s C + K is "
                                      "singular at one of the frequencies") from None
@@ -1188,7 +1240,17 @@ class LinearModel:
                               self.manipulator.length_scale, self.manipulator.name)
 
     def natural_frequencies(self) -> np.ndarray:
-        """Sorted undamped natural frequencies (Hz)."""
+        """Sorted undamped natural frequencies (Hz).
+
+        With a rotor turning, the undamped gyroscopic ones: the moduli of the imaginary
+        parts of the eigenvalues of ``M q'' + Omega G q' + K q = 0``
+        (:func:`hexlin.engines.rotors.spinning_modes`); :meth:`modes` stays the
+        non-spinning eigenproblem (K, M).
+        """
+        if self.spinning:
+            from .rotors import spinning_modes
+
+            return spinning_modes(self)[0]
         return self.modes().frequencies_hz
 
 
@@ -1200,7 +1262,8 @@ def undamped_modes(M, K, coordinates, length_scale: float, label: str = "") -> M
     M, K : ndarray, shape (n, n)
         Mass and stiffness matrices over ``coordinates``.
     coordinates : sequence of str
-        The free payload motions (the order of ``q``).
+        The coordinates (the order of ``q``): payload motions and others (a rotor's on
+        its bearings), of which only the payload motions enter the shapes.
     length_scale : float
         Rotation scale (m) that makes rotations and translations comparable when a
         repeated mode's basis is chosen (:func:`canonical_basis`).
@@ -1217,18 +1280,35 @@ def undamped_modes(M, K, coordinates, length_scale: float, label: str = "") -> M
         raise ModelError(f"modes: the generalised eigenproblem (K, M) failed ({error})"
                          ) from None
     w2 = np.clip(w2, 0.0, None)
-    scale = np.array([1.0 if c in ("x", "y", "z") else length_scale
-                      for c in coordinates])
+    scale = np.array([length_scale if is_rotation(c) else 1.0 for c in coordinates])
     shapes = canonical_basis(w2, shapes, scale)
+    own = [j for j, c in enumerate(coordinates) if c in MOTIONS]
+    rows = [MOTIONS.index(coordinates[j]) for j in own]
     full = np.zeros((len(MOTIONS), len(coordinates)))
-    full[[MOTIONS.index(c) for c in coordinates]] = shapes
+    full[rows] = shapes[own]
     full = normalise_modes(full)
     energy = np.zeros((len(MOTIONS), len(coordinates)))
-    energy[[MOTIONS.index(c) for c in coordinates]] = (
-        np.diag(M)[:, None] * shapes ** 2)
+    energy[rows] = np.diag(M)[own, None] * shapes[own] ** 2
     return Modes(frequencies_hz=np.sqrt(w2) / (2 * np.pi), shapes=full,
                  label=label,
                  energy=energy / energy.sum(axis=0, keepdims=True))
+
+
+def is_rotation(name: str) -> bool:
+    """Whether a coordinate is an angle (payload rotation, joint bending or torsion, rotor
+    rocking), which is scaled by a length where compared with translations.
+
+    Parameters
+    ----------
+    name : str
+        Coordinate name (``rx``, ``link1.base_bending_a``, ``RW1.rocking_1``).
+
+    Returns
+    -------
+    bool
+    """
+    return name in ("rx", "ry", "rz") or any(word in name for word in
+                                             ("bending", "torsion", "rocking"))
 
 
 def _describe(vector: np.ndarray, coordinates) -> str:

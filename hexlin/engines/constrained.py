@@ -104,7 +104,8 @@ from ..description.joints import COMPONENTS, IDEAL_LINKS, JointStiffness
 from ..description.model import Manipulator
 from ..errors import ModelError, shown
 from ..kinematics import joint_frame, skew
-from .base import LinearModel, Modes, PlantMaps, dynamic_solve, normalise_modes, pole_spread
+from .base import (LinearModel, Modes, PlantMaps, dynamic_solve, is_rotation, normalise_modes,
+                   pole_spread)
 
 _ROTATIONAL = np.array([False, False, False, True, True, True])
 #: Above this Jacobi-scaled condition number of K a ConditioningWarning is issued
@@ -204,6 +205,8 @@ class CompliantModel(LinearModel):
     plant_source : PlantMaps
         Base-motion, actuator and sensor maps, as in the LinearModel (built with the
         model by this engine; read them as ``plant``).
+    gyroscopic, static_damping
+        As in :class:`hexlin.engines.base.LinearModel` (the rotors' terms).
     base_joints, top_joints : tuple of JointStiffness
         The joints used, per link.
     bodies : tuple of str
@@ -324,8 +327,7 @@ class CompliantModel(LinearModel):
         return p, h
 
 
-def _is_rotation(name: str) -> bool:
-    return name in ("rx", "ry", "rz") or "bending" in name or "torsion" in name
+_is_rotation = is_rotation
 
 
 def _select_rows(Y: np.ndarray, order, tol: float = 1e-8):
