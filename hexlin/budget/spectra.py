@@ -188,22 +188,145 @@ def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None
     participation = w @ VinvB.T                                  # (n_l, n)
     n_s, n_l = f.shape
     direct = w @ D.T
+    first, second, single = _conjugate_pairs(poles)
     y = np.empty((n_s, n_l, CV.shape[0]), dtype=complex)
-    # blocks of speeds keep the temporaries in cache; within a block everything is one
-    # array operation and one BLAS product (no loop over speeds or lines)
-    block = max(1, _BLOCK_POINTS // max(n_l, 1))
-    for start in range(0, n_s, block):
-        rows = slice(start, start + block)
-        q = (2j * np.pi * f[rows])[..., None] - poles            # (b, n_l, n)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            np.divide(participation[None], q, out=q)
-        part = y[rows]
-        part[...] = (q.reshape(-1, q.shape[-1]) @ CV.T).reshape(part.shape)
-        part += direct[None]
-        part *= scale[rows, None, None]
-        if progress is not None:
-            progress(part.shape[0] * n_l)
+    if len(first):  # the oscillatory poles two at a time, in real arithmetic
+        y[...] = _paired_lines(f, poles[first], CV[:, first] * participation[:, None, first],
+                               CV[:, second] * participation[:, None, second],
+                               None if single.size else progress)
+    else:
+        y[...] = 0.0
+        if not single.size and progress is not None:
+            progress(f.size)
+    if single.size:  # real (or unpaired) poles: one complex division each
+        # blocks of speeds keep the temporaries in cache; within a block everything is one
+        # array operation and one BLAS product (no loop over speeds or lines)
+        p_single, CV_single = participation[:, single], CV[:, single]
+        block = max(1, _BLOCK_POINTS // max(n_l, 1))
+        for start in range(0, n_s, block):
+            rows = slice(start, start + block)
+            q = (2j * np.pi * f[rows])[..., None] - poles[single]   # (b, n_l, n)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                np.divide(p_single[None], q, out=q)
+            part = y[rows]
+            part += (q.reshape(-1, q.shape[-1]) @ CV_single.T).reshape(part.shape)
+            if progress is not None:
+                progress(part.shape[0] * n_l)
+    y += direct[None]
+    y *= scale[:, None, None]
     y[f <= 0] = 0.0
+    return y
+
+
+def _pair_reciprocals(w, modulus, sigma, g):
+    """``g = [Re 1/d, Im 1/d]`` (in place) with ``d = (|p| - w)(|p| + w) - 2 j w Re p``
+    for each angular frequency ``w`` (rows) and pole pair (columns)."""
+    K = modulus.shape[0]
+    for s in range(w.shape[0]):
+        for k in range(K):
+            re = (modulus[k] - w[s]) * (modulus[k] + w[s])
+            im = (-2.0 * w[s]) * sigma[k]
+            size = re * re + im * im
+            g[s, k] = re / size
+            g[s, K + k] = -im / size
+
+
+def _pair_reciprocals_numpy(w, modulus, sigma, g):
+    """:func:`_pair_reciprocals` by array operations (the same operations in the same
+    order: the same bits)."""
+    K = modulus.shape[0]
+    re = (modulus[None, :] - w[:, None]) * (modulus[None, :] + w[:, None])
+    im = (-2.0 * w)[:, None] * sigma[None, :]
+    size = re * re + im * im
+    np.divide(re, size, out=g[:, :K])
+    np.divide(-im, size, out=g[:, K:])
+
+
+_KERNEL: list = []
+
+
+def _reciprocal_kernel():
+    """:func:`_pair_reciprocals` compiled by numba when available (one fused pass instead
+    of eight array passes), else its array form."""
+    if not _KERNEL:
+        from ..symbolic.codegen import numba_available
+
+        kernel = _pair_reciprocals_numpy
+        if numba_available():
+            import numba
+
+            kernel = numba.njit(cache=True, error_model="numpy")(_pair_reciprocals)
+        _KERNEL.append(kernel)
+    return _KERNEL[0]
+
+
+def _conjugate_pairs(poles):
+    """Indices ``(first, second, single)``: ``poles[second] == conj(poles[first])`` exactly
+    with ``Im poles[first] > 0``, and the poles left over (real or unpaired)."""
+    poles = np.asarray(poles)
+    up = np.flatnonzero(poles.imag > 0)
+    down = np.flatnonzero(poles.imag < 0)
+    key = {complex(p): i for i, p in zip(down, poles[down])}
+    first, second = [], []
+    for i in up:
+        j = key.pop(complex(np.conj(poles[i])), None)
+        if j is not None:
+            first.append(i)
+            second.append(j)
+    paired = np.zeros(len(poles), dtype=bool)
+    paired[first] = paired[second] = True
+    return (np.array(first, dtype=int), np.array(second, dtype=int),
+            np.flatnonzero(~paired))
+
+
+def _paired_lines(f, poles, R1, R2, progress=None):
+    """``sum_k R1_k / (s - p_k) + R2_k / (s - conj p_k)`` at ``s = 2 pi j f`` per line.
+
+    One pair over its common denominator: ``(s (R1 + R2) - (R1 conj p + R2 p)) / d`` with
+    ``d = (s - p)(s - conj p) = (|p| - w)(|p| + w) - 2 j w Re p`` (no cancellation at a
+    resonance), so each (speed, line) point costs one real reciprocal per pair and one
+    real BLAS product: half the poles and no complex division.
+
+    Parameters
+    ----------
+    f : ndarray, shape (n_s, n_l)
+    poles : ndarray, shape (K,)
+        One pole of each pair (Im > 0).
+    R1, R2 : ndarray, shape (n_l, n_out, K)
+        Residues of each line at ``poles`` and at their conjugates.
+    progress : callable, optional
+
+    Returns
+    -------
+    ndarray, shape (n_s, n_l, n_out), complex
+    """
+    n_s, n_l = f.shape
+    n_out, K = R1.shape[1], len(poles)
+    A = R1 + R2                                                  # (n_l, n_out, K)
+    B = R1 * np.conj(poles) + R2 * poles
+    # [Re P, Im P] = [Re g, Im g] @ [[Re M, Im M], [-Im M, Re M]] for P = g M, M = A or B
+    blocks = np.empty((n_l, 2 * K, 4 * n_out))
+    for col, M in ((0, A), (2 * n_out, B)):
+        Mt = np.swapaxes(M, 1, 2)                                # (n_l, K, n_out)
+        blocks[:, :K, col:col + n_out] = Mt.real
+        blocks[:, :K, col + n_out:col + 2 * n_out] = Mt.imag
+        blocks[:, K:, col:col + n_out] = -Mt.imag
+        blocks[:, K:, col + n_out:col + 2 * n_out] = Mt.real
+    modulus, sigma = np.abs(poles), poles.real
+    reciprocals = _reciprocal_kernel()
+    y = np.empty((n_s, n_l, n_out), dtype=complex)
+    g = np.empty((n_s, 2 * K))
+    for i in range(n_l):
+        w = 2 * np.pi * f[:, i]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            reciprocals(w, modulus, sigma, g)
+        out = g @ blocks[i]                                      # (n_s, 4 n_out)
+        P_re, P_im = out[:, :n_out], out[:, n_out:2 * n_out]
+        Q_re, Q_im = out[:, 2 * n_out:3 * n_out], out[:, 3 * n_out:]
+        y[:, i].real = -w[:, None] * P_im - Q_re                 # s P - Q, s = j w
+        y[:, i].imag = w[:, None] * P_re - Q_im
+        if progress is not None:
+            progress(n_s)
     return y
 
 
@@ -502,10 +625,20 @@ def sweep_envelope(line_frequency_hz, amplitude, grid_hz) -> np.ndarray:
             continue
         # g is increasing: the grid points inside the line's range are one slice
         lo, hi = np.searchsorted(g, fi[0], "left"), np.searchsorted(g, fi[-1], "right")
-        inside = g[lo:hi]
-        part = out[lo:hi]
-        for k, column in enumerate(np.ascontiguousarray(ai.T)):
-            np.maximum(part[:, k], np.interp(inside, fi, column), out=part[:, k])
+        np.maximum(out[lo:hi], _interp_columns(g[lo:hi], fi, ai), out=out[lo:hi])
+    return out
+
+
+def _interp_columns(x, xp, fp):
+    """``np.interp(x, xp, fp[:, k])`` for every column ``k`` at once, by numpy's own
+    formula (the same bits); ``x`` within ``[xp[0], xp[-1]]``, ``xp`` increasing."""
+    j = np.clip(np.searchsorted(xp, x, "right") - 1, 0, len(xp) - 2)
+    with np.errstate(all="ignore"):
+        slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])[:, None]
+        out = slope * (x - xp[j])[:, None] + fp[j]
+    out[x == xp[-1]] = fp[-1]
+    if not np.isfinite(out).all():  # numpy's own handling of the non-finite cases
+        return np.stack([np.interp(x, xp, column) for column in fp.T], axis=-1)
     return out
 
 
