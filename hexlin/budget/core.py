@@ -311,7 +311,7 @@ def crossing_speeds(source: WheelSource, natural_frequencies_hz) -> np.ndarray:
 
 def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label: str = "",
             bc: str = "", resonance_speeds: bool = True, base=None,
-            rigid_base: bool = True, progress=None) -> BudgetResult:
+            rigid_base: bool = True, progress=None, details: bool = True) -> BudgetResult:
     """The budget of one linear model, on rigid ground or on a structure.
 
     Parameters
@@ -339,6 +339,11 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
         coupled result).
     progress : callable, optional
         ``progress(points)`` as the (speed, line) points of the lines are evaluated.
+    details : bool
+        False: only what the margins and the band RMS values read (a design study's
+        columns): a wheel's lines outside the band are not evaluated (amplitude 0 in
+        its waterfall), its envelopes and peaks are not formed (0 and None). The
+        margins, verdict and band RMS values are those of ``details=True``.
 
     Returns
     -------
@@ -346,7 +351,7 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
     """
     if base is None:
         return _analyse(model, sources, grid, band_hz, requirement, label, bc,
-                        resonance_speeds, progress)
+                        resonance_speeds, progress, details)
     if not isinstance(base, OnStructure):
         from ..structure import check_modes, load_structure
 
@@ -359,14 +364,15 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
     rigid = None if not rigid_base else _analyse(
         model, sources, grid, band_hz,
         None if requirement is None else requirement.restricted(OUTPUTS), label, bc,
-        resonance_speeds, progress)
+        resonance_speeds, progress, details)
     coupled = _analyse(plant, sources, grid, band_hz, requirement,
-                       f"{label} on {plant.structure.name}", bc, resonance_speeds, progress)
+                       f"{label} on {plant.structure.name}", bc, resonance_speeds, progress,
+                       details)
     return dataclasses.replace(coupled, rigid_base=rigid, base=plant.structure.to_dict())
 
 
 def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_speeds,
-             progress=None):
+             progress=None, details=True):
     """:func:`analyse` of a LinearModel or an :class:`OnStructure` plant."""
     band = tuple(band_hz)
     outputs = tuple(getattr(model, "outputs", OUTPUTS))
@@ -419,7 +425,8 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
                               len(speeds), len(s.lines), points)
             points += len(speeds) * len(s.lines)
             with np.errstate(all="ignore"):  # out of range: _finite says which source
-                f, amp, hard = spectra.waterfall(model, s, speeds, progress=progress)
+                f, amp, hard = spectra.waterfall(model, s, speeds, progress=progress,
+                                                 band_hz=None if details else band)
             for values in (f, amp, hard):
                 _finite(values, s, "line frequencies and transmitted amplitudes")
             inside = ((f >= band[0]) & (f <= band[1]))[..., None]
@@ -428,7 +435,9 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
                 source=s.name, speeds_rpm=speeds,
                 harmonics=np.array([x.harmonic for x in s.lines]),
                 components=tuple(x.component for x in s.lines), frequency_hz=f,
-                amplitude=amp, hard=hard, peaks=_peak(f, amp, speeds, s, band, modes, outputs),
+                amplitude=amp, hard=hard,
+                peaks=(_peak(f, amp, speeds, s, band, modes, outputs) if details
+                       else dict.fromkeys(outputs)),
                 outputs=outputs))
         elif isinstance(s, TonalSource):
             f = s.line_frequencies_hz()
@@ -449,6 +458,8 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
         else:
             continue
         if isinstance(s, WheelSource):
+            if not details:  # what the margins read of the lines is their points
+                continue
             env = np.maximum(env, spectra.sweep_envelope(f, amp, grid))
             env_hard = np.maximum(env_hard, spectra.sweep_envelope(f, hard, grid))
         else:

@@ -144,7 +144,7 @@ def _modal_form(model):
 
 
 def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None,
-                      progress=None):
+                      progress=None, where=None):
     """``H(f) w`` for many lines without forming the 6x6 H at each frequency.
 
     The wrench is projected on the modes first (``V^-1 B w``, once per line), so each
@@ -164,6 +164,9 @@ def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None
         :func:`modal_form` of the model, if already computed.
     progress : callable, optional
         ``progress(points)`` after each block of (speed, line) points.
+    where : ndarray of bool, shape (n_s, n_l), optional
+        The points to evaluate (the others are 0); default all. Only the pole pairs'
+        evaluation skips the others (:func:`_paired_lines`); what it saves is theirs.
 
     Returns
     -------
@@ -193,7 +196,7 @@ def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None
     if len(first):  # the oscillatory poles two at a time, in real arithmetic
         y[...] = _paired_lines(f, poles[first], CV[:, first] * participation[:, None, first],
                                CV[:, second] * participation[:, None, second],
-                               None if single.size else progress)
+                               None if single.size else progress, where)
     else:
         y[...] = 0.0
         if not single.size and progress is not None:
@@ -215,6 +218,8 @@ def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None
     y += direct[None]
     y *= scale[:, None, None]
     y[f <= 0] = 0.0
+    if where is not None:
+        y[~np.asarray(where, dtype=bool)] = 0.0
     return y
 
 
@@ -279,7 +284,7 @@ def _conjugate_pairs(poles):
             np.flatnonzero(~paired))
 
 
-def _paired_lines(f, poles, R1, R2, progress=None):
+def _paired_lines(f, poles, R1, R2, progress=None, where=None):
     """``sum_k R1_k / (s - p_k) + R2_k / (s - conj p_k)`` at ``s = 2 pi j f`` per line.
 
     One pair over its common denominator: ``(s (R1 + R2) - (R1 conj p + R2 p)) / d`` with
@@ -295,6 +300,8 @@ def _paired_lines(f, poles, R1, R2, progress=None):
     R1, R2 : ndarray, shape (n_l, n_out, K)
         Residues of each line at ``poles`` and at their conjugates.
     progress : callable, optional
+    where : ndarray of bool, shape (n_s, n_l), optional
+        The points to evaluate; the others are left 0.
 
     Returns
     -------
@@ -314,23 +321,25 @@ def _paired_lines(f, poles, R1, R2, progress=None):
         blocks[:, K:, col + n_out:col + 2 * n_out] = Mt.real
     modulus, sigma = np.abs(poles), poles.real
     reciprocals = _reciprocal_kernel()
-    y = np.empty((n_s, n_l, n_out), dtype=complex)
-    g = np.empty((n_s, 2 * K))
+    y = np.zeros((n_s, n_l, n_out), dtype=complex)
+    buffer = np.empty((n_s, 2 * K))
     for i in range(n_l):
-        w = 2 * np.pi * f[:, i]
+        rows = slice(None) if where is None else np.flatnonzero(where[:, i])
+        w = 2 * np.pi * f[rows, i]
+        g = buffer[:len(w)]
         with np.errstate(divide="ignore", invalid="ignore"):
             reciprocals(w, modulus, sigma, g)
-        out = g @ blocks[i]                                      # (n_s, 4 n_out)
+        out = g @ blocks[i]                                      # (n, 4 n_out)
         P_re, P_im = out[:, :n_out], out[:, n_out:2 * n_out]
         Q_re, Q_im = out[:, 2 * n_out:3 * n_out], out[:, 3 * n_out:]
-        y[:, i].real = -w[:, None] * P_im - Q_re                 # s P - Q, s = j w
-        y[:, i].imag = w[:, None] * P_re - Q_im
+        # s P - Q, s = j w
+        y[rows, i] = (-w[:, None] * P_im - Q_re) + 1j * (w[:, None] * P_re - Q_im)
         if progress is not None:
             progress(n_s)
     return y
 
 
-def waterfall(model, source, speeds_rpm=None, progress=None):
+def waterfall(model, source, speeds_rpm=None, progress=None, band_hz=None):
     """Transmitted amplitudes of a wheel's lines over its speeds (vectorised).
 
     Parameters
@@ -341,6 +350,9 @@ def waterfall(model, source, speeds_rpm=None, progress=None):
         Default: the source's sweep.
     progress : callable, optional
         ``progress(points)`` as blocks of (speed, line) points are done.
+    band_hz : (float, float), optional
+        Evaluate only the lines in this band (the amplitudes of the others are 0); default
+        all.
 
     Returns
     -------
@@ -355,7 +367,9 @@ def waterfall(model, source, speeds_rpm=None, progress=None):
     speeds = source.speeds_rpm if speeds_rpm is None else np.asarray(speeds_rpm, dtype=float)
     omega2 = (speeds * (2.0 * np.pi / 60.0)) ** 2
     unit = np.array([line.wrench for line in source.lines])
-    amp = _drop_roundoff(np.abs(response_to_lines(model, f, unit, omega2, progress=progress)),
+    where = None if band_hz is None else (f >= band_hz[0]) & (f <= band_hz[1])
+    amp = _drop_roundoff(np.abs(response_to_lines(model, f, unit, omega2, progress=progress,
+                                                  where=where)),
                          ROUNDOFF, getattr(model, "output_groups", None))
     hard_unit = np.abs(unit @ hard_mount_matrix(model.manipulator).T)
     return f, amp, _scaled_roundoff(omega2, hard_unit)

@@ -235,7 +235,8 @@ def budget_table(table, folder, model=None) -> BudgetOptions:
 
 def design_budget(model, options: BudgetOptions):
     """The budget of one design, as :func:`hexlin.budget.budget` computes it on that
-    design alone (without the rigid-base comparison on a structure).
+    design alone (without the rigid-base comparison on a structure, and with only what
+    its margins read: :func:`hexlin.budget.core.analyse`'s ``details=False``).
 
     Parameters
     ----------
@@ -252,12 +253,12 @@ def design_budget(model, options: BudgetOptions):
     if options.base is None:
         grid = core.frequency_grid(band, options.points)
         return core.analyse(model, list(options.sources), grid, band, options.requirement,
-                            resonance_speeds=options.resonance_speeds)
+                            resonance_speeds=options.resonance_speeds, details=False)
     plant = core.OnStructure(model, options.base)
     grid = core.structure_grid([plant], band, options.points)
     return core.analyse(model, list(options.sources), grid, band, options.requirement,
                         resonance_speeds=options.resonance_speeds, base=plant,
-                        rigid_base=False)
+                        rigid_base=False, details=False)
 
 
 def margin_columns(result, options: BudgetOptions) -> dict:
