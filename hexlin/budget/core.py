@@ -267,6 +267,19 @@ class OnStructure:
             inputs="payload_wrench", outputs=list(self.groups)))
         return (*balance(A, B, C), D)
 
+    def _oscillatory(self) -> np.ndarray:
+        """The coupled oscillatory poles as :meth:`hexlin.structure.CoupledSystem.poles`
+        selects them (the ``2 x rigid_body_modes`` smallest left out, Im > 0, by
+        magnitude), from the eigenvalues of the modal form the lines are evaluated with
+        (:func:`spectra.modal_form`, cached): one eigen-decomposition per plant."""
+        modal = spectra.modal_form(self)
+        if modal is None:
+            return self.system._oscillatory()
+        p = modal[0][np.argsort(np.abs(modal[0]), kind="stable")]
+        osc = p[2 * self.structure.rigid_body_modes:]
+        osc = osc[osc.imag > 0]
+        return osc[np.argsort(np.abs(osc), kind="stable")]
+
     def modes(self) -> _CoupledModes:
         """The coupled natural frequencies and damping ratios (none on an frf structure).
 
@@ -279,7 +292,7 @@ class OnStructure:
             if self.frf:
                 self._modes = _CoupledModes([], [])
             else:  # natural_frequencies() and damping_ratios() from one eigenvalue solve
-                osc = self.system._oscillatory()
+                osc = self._oscillatory()
                 self._modes = _CoupledModes(np.abs(osc) / (2 * np.pi), -osc.real / np.abs(osc))
         return self._modes
 
