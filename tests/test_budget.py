@@ -325,6 +325,23 @@ def test_modal_line_evaluation_matches_transfer_matrix(hexapod2, monkeypatch):
     assert np.max(np.abs(fallback - expected)) <= 1e-12 * np.max(np.abs(expected))
 
 
+@pytest.mark.parametrize("c, pairs, real", [(100.0, 6, 0), (400.0, 2, 8), (3e4, 0, 12)])
+def test_line_evaluation_with_real_and_paired_poles_matches_transfer_matrix(c, pairs, real):
+    """Struts damped from light to overdamped: the oscillatory poles two at a time, the
+    real ones one at a time, and both mixed, against ``H(f) w``."""
+    from hexlin.design.batch import build, design_base
+
+    lm = linearize(build(design_base("hexapod2"), {"strut.c": c, "strut.k": 2e3}))
+    first, _, single = spectra._conjugate_pairs(spectra.modal_form(lm)[0])
+    assert (len(first), len(single)) == (pairs, real)
+    rng = np.random.default_rng(4)
+    f = rng.uniform(0.1, 900.0, (30, 2))
+    unit = rng.normal(size=(2, 6)) + 1j * rng.normal(size=(2, 6))
+    expected = spectra.line_response(spectra.transfer_on(lm, f), unit[None].repeat(30, 0))
+    got = spectra.response_to_lines(lm, f, unit)
+    assert np.max(np.abs(got - expected)) <= 1e-11 * np.max(np.abs(expected))
+
+
 def test_waterfall_equals_its_definition_and_reuses_the_modal_form(hexapod2, monkeypatch):
     """The waterfall (modal form cached per model, round-off dropped without a pass per
     speed for the hard-mounted lines) against ``|H(f) w|`` with drop_roundoff of its own,

@@ -402,3 +402,31 @@ def test_frf_structure_gives_the_modal_budget_and_must_cover_the_band(pin_pin):
     assert np.all(b.tonals[0].amplitude[2] == 0) and np.all(a.tonals[0].amplitude[2] > 0)
     with pytest.raises(ModelError, match="structure.frequency_hz: the FRFs cover 2-500 Hz"):
         budget(pin_pin, sources, band_hz=(1.0, 500.0), points=50, bc="model", base=measured)
+
+
+def test_paired_line_evaluation_on_a_structure_equals_transfer_matrix(panel30, pin_pin):
+    """The lines through the coupled modal form, its oscillatory poles taken two at a time
+    (real arithmetic, no complex division), against ``H(f) w`` from the coupled transfer
+    matrix; with ``where``, the points asked for and 0 elsewhere; the coupled modes from
+    that modal form are those of :class:`hexlin.structure.CoupledSystem`."""
+    from hexlin.budget import OnStructure, spectra
+
+    plant = OnStructure(pin_pin, panel30)
+    rng = np.random.default_rng(4)
+    f = np.sort(rng.uniform(1.0, 900.0, (40, 3)), axis=0)
+    f[5, 1] = plant.modes().frequencies_hz[3]  # on a lightly damped coupled mode
+    unit = rng.normal(size=(3, 6)) + 1j * rng.normal(size=(3, 6))
+    scale = rng.uniform(0.5, 2.0, 40)
+    H = plant.transfer_matrix(f.ravel()).H.reshape(40, 3, len(plant.outputs), 6)
+    expected = scale[:, None, None] * np.einsum("slij,lj->sli", H, unit)
+    first, _, single = spectra._conjugate_pairs(spectra.modal_form(plant)[0])
+    assert len(first) > 0 and single.size == 0
+    got = spectra.response_to_lines(plant, f, unit, scale)
+    peak = np.abs(expected).max(axis=-1, keepdims=True)
+    assert np.all(np.abs(got - expected) <= 1e-9 * peak)
+    where = f > 300.0
+    part = spectra.response_to_lines(plant, f, unit, scale, where=where)
+    assert np.all(part[~where] == 0)
+    assert np.all(np.abs(part - got)[where] <= 1e-12 * np.broadcast_to(peak, got.shape)[where])
+    np.testing.assert_allclose(plant.modes().frequencies_hz,
+                               np.sort(plant.system.natural_frequencies()), rtol=1e-9)
