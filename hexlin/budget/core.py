@@ -269,6 +269,19 @@ class OnStructure:
             inputs="payload_wrench", outputs=list(self.groups)))
         return (*balance(A, B, C), D)
 
+    def _oscillatory(self) -> np.ndarray:
+        """The coupled oscillatory poles as :meth:`hexlin.structure.CoupledSystem.poles`
+        selects them (the ``2 x rigid_body_modes`` smallest left out, Im > 0, by
+        magnitude), from the eigenvalues of the modal form the lines are evaluated with
+        (:func:`spectra.modal_form`, cached): one eigen-decomposition per plant."""
+        modal = spectra.modal_form(self)
+        if modal is None:
+            return self.system._oscillatory()
+        p = modal[0][np.argsort(np.abs(modal[0]), kind="stable")]
+        osc = p[2 * self.structure.rigid_body_modes:]
+        osc = osc[osc.imag > 0]
+        return osc[np.argsort(np.abs(osc), kind="stable")]
+
     def modes(self) -> _CoupledModes:
         """The coupled natural frequencies and damping ratios (none on an frf structure).
 
@@ -281,7 +294,7 @@ class OnStructure:
             if self.frf:
                 self._modes = _CoupledModes([], [])
             else:  # natural_frequencies() and damping_ratios() from one eigenvalue solve
-                osc = self.system._oscillatory()
+                osc = self._oscillatory()
                 self._modes = _CoupledModes(np.abs(osc) / (2 * np.pi), -osc.real / np.abs(osc))
         return self._modes
 
@@ -313,7 +326,7 @@ def crossing_speeds(source: WheelSource, natural_frequencies_hz) -> np.ndarray:
 
 def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label: str = "",
             bc: str = "", resonance_speeds: bool = True, base=None,
-            rigid_base: bool = True, progress=None) -> BudgetResult:
+            rigid_base: bool = True, progress=None, details: bool = True) -> BudgetResult:
     """The budget of one linear model, on rigid ground or on a structure.
 
     Parameters
@@ -341,6 +354,11 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
         coupled result).
     progress : callable, optional
         ``progress(points)`` as the (speed, line) points of the lines are evaluated.
+    details : bool
+        False: only what the margins and the band RMS values read (a design study's
+        columns): a wheel's lines outside the band are not evaluated (amplitude 0 in
+        its waterfall), its envelopes and peaks are not formed (0 and None). The
+        margins, verdict and band RMS values are those of ``details=True``.
 
     Returns
     -------
@@ -348,7 +366,7 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
     """
     if base is None:
         return _analyse(model, sources, grid, band_hz, requirement, label, bc,
-                        resonance_speeds, progress)
+                        resonance_speeds, progress, details)
     if not isinstance(base, OnStructure):
         from ..structure import check_modes, load_structure
 
@@ -361,14 +379,15 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
     rigid = None if not rigid_base else _analyse(
         model, sources, grid, band_hz,
         None if requirement is None else requirement.restricted(OUTPUTS), label, bc,
-        resonance_speeds, progress)
+        resonance_speeds, progress, details)
     coupled = _analyse(plant, sources, grid, band_hz, requirement,
-                       f"{label} on {plant.structure.name}", bc, resonance_speeds, progress)
+                       f"{label} on {plant.structure.name}", bc, resonance_speeds, progress,
+                       details)
     return dataclasses.replace(coupled, rigid_base=rigid, base=plant.structure.to_dict())
 
 
 def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_speeds,
-             progress=None):
+             progress=None, details=True):
     """:func:`analyse` of a LinearModel or an :class:`OnStructure` plant."""
     band = tuple(band_hz)
     outputs = tuple(getattr(model, "outputs", OUTPUTS))
@@ -435,7 +454,8 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
             points += len(speeds) * len(s.lines)
             with np.errstate(all="ignore"):  # out of range: _finite says which source
                 if s.rotor is None:
-                    f, amp, hard = spectra.waterfall(model, s, speeds, progress=progress)
+                    f, amp, hard = spectra.waterfall(model, s, speeds, progress=progress,
+                                                     band_hz=None if details else band)
                 else:
                     f, amp, hard = at_speed.waterfall_at_speed(model, s, speeds)
                     worst = at_speed.worst_lines(model, s, speeds, amp)
@@ -447,7 +467,9 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
                 source=s.name, speeds_rpm=speeds,
                 harmonics=np.array([x.harmonic for x in s.lines]),
                 components=tuple(x.component for x in s.lines), frequency_hz=f,
-                amplitude=amp, hard=hard, peaks=_peak(f, amp, speeds, s, band, modes, outputs),
+                amplitude=amp, hard=hard,
+                peaks=(_peak(f, amp, speeds, s, band, modes, outputs) if details
+                       else dict.fromkeys(outputs)),
                 outputs=outputs, line_worst=worst))
         elif isinstance(s, TonalSource):
             f = s.line_frequencies_hz()
@@ -468,6 +490,8 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
         else:
             continue
         if isinstance(s, WheelSource):
+            if not details:  # what the margins read of the lines is their points
+                continue
             env = np.maximum(env, spectra.sweep_envelope(f, amp, grid))
             env_hard = np.maximum(env_hard, spectra.sweep_envelope(f, hard, grid))
         else:
