@@ -293,7 +293,7 @@ def test_design_geometry_has_one_scale_equal_aspect_and_its_legend_outside(tmp_p
     study = SimpleNamespace(objectives=[("isotropy", "max"), ("f1_hz", "max")],
                             parameters=[SimpleNamespace(name="hexapod.gamma")], name="s",
                             method="grid", base=SimpleNamespace(manipulator=models[1]),
-                            bc=None)
+                            bc=None, options=SimpleNamespace(budget=None))
     columns = {"isotropy": np.array([0.5, 0.7]), "f1_hz": np.array([2.0, 3.0])}
     writers = dict(design_study._figures(study, columns, np.array([True, True]),
                                          np.array([True, True]), [0, 1], [4, 7], models,
