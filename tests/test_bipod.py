@@ -124,6 +124,7 @@ def test_effective_mass_identity():
 
 # -------------------------------------------------------------- against the engine
 
+@pytest.mark.slow
 @pytest.mark.parametrize("alpha", [0.0, 0.4, math.pi / 2, 2.5, -1.1])
 def test_table2_matches_engine(alpha):
     b1, b2, total = engine_response(preset("bipod"), alpha)
@@ -137,6 +138,7 @@ def test_table2_matches_engine(alpha):
     assert rel(tf["total_magnitude"], np.abs(tf["total"])) < 1e-12
 
 
+@pytest.mark.slow
 def test_table2_axial_shear_match_engine_alpha0():
     b1, b2, total = engine_response(preset("bipod"), 0.0)
     tf = bipod.transfer_functions(TABLE2, F_GRID)
@@ -218,6 +220,7 @@ def test_lissajous_of_non_degenerate_ellipse_against_engine():
 
 # -------------------------------------------------------- massless idealisation
 
+@pytest.mark.slow
 def test_orthogonal_massless_direction_independent_symbolic():
     assert bipod.is_direction_independent(sp.pi / 2)
     assert bipod.is_direction_independent(math.pi / 2)

@@ -19,6 +19,7 @@ def run_cli(*args, cwd=None):
                           text=True, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_default_run_writes_the_contract(tmp_path):
     result = run_cli("--points", "30", "--out", str(tmp_path / "out"))
     assert result.returncode == 0, result.stderr
@@ -42,6 +43,7 @@ def test_default_run_writes_the_contract(tmp_path):
     assert len(rows) == 31 and rows[0][0] == "frequency_hz"
 
 
+@pytest.mark.slow
 def test_options_and_exact_zeros(tmp_path):
     code = main(["bipod", "--bc", "pin-slider", "--massless", "--fmin", "1", "--fmax", "100",
                  "--points", "5", "--entries", "11,33,13", "--out", str(tmp_path)])
@@ -54,6 +56,7 @@ def test_options_and_exact_zeros(tmp_path):
     assert "alternatives" not in doc
 
 
+@pytest.mark.slow
 def test_moments_option_gives_the_printed_definition(tmp_path):
     assert main(["hexapod2", "--moments", "axial", "--points", "3", "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "bode.json").read_text())
@@ -112,6 +115,7 @@ def test_validate_adds_time_domain_points(tmp_path):
         assert len(list(csv.reader(stream))) == 3
 
 
+@pytest.mark.slow
 def test_output_path_problems_are_one_line_and_replace_nothing(tmp_path):
     target = tmp_path / "afile"
     target.write_text("keep")
@@ -125,6 +129,7 @@ def test_output_path_problems_are_one_line_and_replace_nothing(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["bode.json"]  # nothing else written
 
 
+@pytest.mark.slow
 def test_compliant_models_reject_bc_and_time_domain(tmp_path):
     model = tmp_path / "j.toml"
     model.write_text(
@@ -139,6 +144,7 @@ def test_compliant_models_reject_bc_and_time_domain(tmp_path):
     assert main([str(model), "--points", "3", "--out", str(tmp_path / "ok")]) == 0
 
 
+@pytest.mark.slow
 def test_inputs_and_outputs_choose_the_plant(tmp_path):
     code = main(["hexapod2", "--bc", "pin-pin", "--inputs", "base_motion", "--outputs",
                  "payload_motion,strut_force_sensor", "--points", "7",
@@ -159,6 +165,7 @@ def test_inputs_and_outputs_choose_the_plant(tmp_path):
     assert "payload_z/base_z_db" in header and len(header) == 1 + 2 * 12 * 6
 
 
+@pytest.mark.slow
 def test_default_json_carries_the_signal_names(tmp_path):
     assert main(["hexapod1", "--points", "3", "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "bode.json").read_text())
@@ -167,6 +174,7 @@ def test_default_json_carries_the_signal_names(tmp_path):
     assert doc["outputs"][2] == "base_Fz" and np.array(doc["H_db"]).shape == (6, 6, 3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, needle", [
     (["--inputs", "base_wobble"], "'base_wobble'"),
     (["--outputs", "payload_motion,strut9_elongation"], "'strut9_elongation'"),

@@ -46,6 +46,7 @@ def wheel(position, speeds_rpm, **components):
 # Parseval against the time domain
 # ----------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_parseval_against_time_domain(hexapod2):
     """A random realisation of the ASD through the StateSpace: RMS within 3 %, Welch ASD
     within 1 dB of the frequency-domain result over the band.

@@ -261,6 +261,7 @@ def test_budgets_without_rotors_keep_their_line_margins():
         spectra.margin_db(1e-3, a[inside]).min()), rel=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["rigid", "modal"])
 def test_budget_at_speed_on_a_structure_is_the_coupled_plant_at_each_speed(kind):
     """A wheel naming its rotor on a structure (--base): the waterfall's coupled base
@@ -305,6 +306,7 @@ def test_budget_at_speed_on_a_structure_is_the_coupled_plant_at_each_speed(kind)
     assert np.abs(rest - moving).max() > 1e-3 * np.abs(moving).max()
 
 
+@pytest.mark.slow
 def test_budget_at_speed_on_a_structure_refuses_lines_on_the_rotor():
     from hexlin.errors import ModelError
     from hexlin.structure import rigid

@@ -92,6 +92,7 @@ def test_heavy_stiffly_mounted_rigid_base_reproduces_the_rigid_base_budget():
     assert t.amplitude[:, k] == pytest.approx(az, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_coupled_base_wrench_and_instrument_are_H_of_the_coupling(pin_pin, panel30):
     """Broadband: the budget's ASD is diag(H S H^H) with H from couple(...).transfer_matrix
     formed here; lines: |H(f) w| with H solved on the coupled dynamic stiffness (the

@@ -210,6 +210,7 @@ def test_bad_band_and_model(tmp_path, capsys):
     assert "model" in _bad(tmp_path, capsys, ["hexapod9", "--sources", sources])
 
 
+@pytest.mark.slow
 def test_existing_outputs_are_kept_when_a_run_fails(tmp_path, capsys):
     f, cols = asd_columns()
     write_csv(tmp_path / "asd.csv", f, cols)
@@ -251,6 +252,7 @@ def test_uff_without_pyuff_names_the_extra(tmp_path, monkeypatch, capsys):
 # budget.json compact by default, --full, to_dataframe, progress (issue 22 item 4)
 # ----------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_compact_json_reads_back_as_the_full_document(tmp_path):
     sources = example_path("wheel_sources.toml")
     req = example_path("wheel_requirement.toml")

@@ -52,6 +52,7 @@ def rows(b):
 # 3. The +-400 dB stand-ins for a ratio with an exact zero are shown as inf / -inf
 # ----------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_3_exact_zero_ratios_are_inf_in_the_summary_and_csv(wheel_only, on_panel):
     r = on_panel.results[0]
     assert r.rigid_base.band_rms["Fz"] == 0.0 < r.band_rms["Fz"]
@@ -88,6 +89,7 @@ def test_3_finite_values_are_unchanged(wheel_only):
 # 4. budget_summary.csv: a pass/fail per axis beside the result's verdict
 # ----------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_4_summary_csv_has_a_verdict_per_axis_beside_the_results(wheel_only, on_panel):
     table = rows(wheel_only)
     pin_pin = {row["axis"]: row for row in table if row["bc"] == "pin-pin"}
@@ -158,6 +160,7 @@ def test_22_a_free_structure_drops_exactly_its_rigid_body_modes():
 # 2. On a structure the insertion loss is named for its reference
 # ----------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_2_insertion_loss_on_a_structure_is_named_against_the_rigid_hard_mount(wheel_only,
                                                                              on_panel):
     from hexlin.budget import spectra

@@ -35,6 +35,7 @@ def imported_modules(argv, cwd):
     return result.returncode, names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv", ANSWERS, ids=lambda a: a[0])
 @pytest.mark.parametrize("name", PROGRAMS)
 def test_quick_answers_import_no_scipy_sympy_matplotlib(name, argv, tmp_path):
@@ -109,6 +110,7 @@ def test_budget_no_plot_writes_no_figure(tmp_path, capsys):
     assert ".png" not in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_budget_no_plot_loads_neither_matplotlib_nor_python_control(tmp_path):
     """The budget's line evaluation needs the state-space matrices, not a
     ``control.StateSpace`` (python-control imports Matplotlib and scipy.signal)."""

@@ -542,6 +542,7 @@ def test_ideal_joints_as_rigid_components_give_the_ideal_time_domain():
         assert np.abs(db(a[big]) - db(b[big])).max() < 1e-5, bc
 
 
+@pytest.mark.slow
 def test_compliant_models_the_time_domain_cannot_take_say_why():
     free_spin = JointStiffness(axial=None, shear=None, bending=0.0, torsion=0.0)
     with pytest.raises(ModelError, match="no mass"):
@@ -555,6 +556,7 @@ def test_compliant_models_the_time_domain_cannot_take_say_why():
         NonlinearModel(table5_model())
 
 
+@pytest.mark.slow
 def test_validate_takes_compliant_models():
     result = hexlin.validate(table5_model(), [200.0], ["Fz"], outputs=["Fz", "Mx"],
                              executor="serial", progress=False)
@@ -565,6 +567,7 @@ def test_validate_takes_compliant_models():
 # Warm start
 # --------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, f, j", [("hexapod1", 10.0, 2), ("hexapod3", 1.0, 4),
                                         ("table5", 100.0, 0)])
 def test_warm_start_agrees_with_ramped_start(name, f, j):

@@ -99,6 +99,7 @@ def test_cube_stiffness_is_the_closed_form(tmp_path):
                                                     2 * L ** 2]), atol=1e-9)
 
 
+@pytest.mark.slow
 def test_differential_evolution_finds_the_isotropic_cube(tmp_path):
     L, Ixx = 0.3, 0.5
     write(tmp_path, cube_model(L, Ixx), "cube.toml")
@@ -127,6 +128,7 @@ best = 1
     assert f[-1] / f[0] == pytest.approx(1.0, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_nsga2_reaches_the_grid_front(tmp_path):
     common = """
 model = "hexapod2"
@@ -220,6 +222,7 @@ def test_interrupted_study_resumes_to_the_same_table(tmp_path, monkeypatch, caps
         shutil.rmtree(out)
 
 
+@pytest.mark.slow
 def test_best_designs_are_model_files_that_load_back(tmp_path):
     study = write(tmp_path, SMALL.format(method="sobol", budget=128, chunk=128))
     out = tmp_path / "out"
@@ -483,6 +486,7 @@ def test_assembly_refuses_a_chunk_that_another_run_replaced(tmp_path, capsys, mo
     assert not (out / "results.parquet").exists()
 
 
+@pytest.mark.slow
 def test_files_hexlin_did_not_write_are_kept(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
@@ -556,6 +560,7 @@ def test_a_bad_name_is_refused_before_anything_is_evaluated(tmp_path, capsys, mo
     assert count["n"] == 0 and not out.exists()
 
 
+@pytest.mark.slow
 def test_a_name_with_dollar_signs_is_plain_text_in_the_figures(tmp_path):
     study = quick(tmp_path, best=1)
     study.write_text('name = "a$$b"\n' + study.read_text())

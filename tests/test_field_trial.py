@@ -172,6 +172,7 @@ def test_4_extreme_joint_damping_is_refused_and_large_damping_tends_to_rigid():
 
 # ------------------------------------------------------------------ 5: names
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["$\\\\foo$", "_hidden", "a $b$ and \\\\c"])
 def test_5_names_reach_plots_safely(tmp_path, capsys, name):
     code, out = run_bode(tmp_path, MODEL.replace('name = "trial"', f'name = "{name}"'))
@@ -225,6 +226,7 @@ def test_6_devices_and_fifos_are_refused_without_reading(tmp_path, capsys):
     assert "regular file" in one_error_line(capsys.readouterr().err)
 
 
+@pytest.mark.slow
 def test_6_huge_invalid_array_is_not_echoed(tmp_path, capsys):
     text = MODEL.replace("inertia = [0.7608, 0.7608, 0.48]",
                          "inertia = [" + ", ".join(["1.0"] * 200000) + "]")
@@ -358,6 +360,7 @@ def test_11_ctrl_c_in_a_plain_run_is_one_line(tmp_path):
 
 # ------------------------------------------------------------------ 12, 13: streams
 
+@pytest.mark.slow
 def test_12_closed_stdout_is_not_an_error(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "hexlin.bode", "hexapod2", "--points", "20",
                              "--out", str(tmp_path / "o")], env=ENV, stdout=subprocess.PIPE,
@@ -380,6 +383,7 @@ def test_13_progress_is_plain_lines_when_not_a_terminal(tmp_path):
 
 # ------------------------------------------------------------------ 14, 15: outputs
 
+@pytest.mark.slow
 def test_14_all_entries_draw_the_matrix():
     import matplotlib
     matplotlib.use("Agg")
@@ -395,6 +399,7 @@ def test_14_all_entries_draw_the_matrix():
     assert not any(t.get_text() == "zero (symmetry)" for t in axes[0].texts)
 
 
+@pytest.mark.slow
 def test_15_csv_columns_read_with_pandas(tmp_path):
     pandas = pytest.importorskip("pandas")
     assert bode_main(["--points", "4", "--out", str(tmp_path)]) == 0
@@ -420,6 +425,7 @@ def test_16_repeated_modes_have_a_canonical_basis():
                    or "about" in modes.describe(j) for j in range(6))
 
 
+@pytest.mark.slow
 def test_17_angles_in_degrees_warn_naming_the_field(tmp_path):
     path = tmp_path / "deg.toml"
     path.write_text(MODEL.replace("beta = 1.5707963267948966", "beta = 90").replace(
@@ -442,6 +448,7 @@ def test_17_struts_pointing_up_warn():
 
 # ------------------------------------------------------------------ 18, 19
 
+@pytest.mark.slow
 def test_18_exact_zero_entries_are_at_the_noise_floor():
     result = hexlin.validate(hexlin.preset("hexapod1"), [20.0], ["Fx"], executor="serial",
                              progress=False)
@@ -454,6 +461,7 @@ def test_18_exact_zero_entries_are_at_the_noise_floor():
                for e, r in records.items())
 
 
+@pytest.mark.slow
 def test_19_first_line_names_the_bcs_and_console_scripts(tmp_path, capsys):
     assert bode_main(["hexapod2", "--points", "3", "--out", str(tmp_path)]) == 0
     assert capsys.readouterr().out.splitlines()[0].startswith("Analysed hexapod2: pin-slider")

@@ -120,6 +120,7 @@ def test_bode_phase_is_the_phase_of_h(responses):
     assert np.allclose(np.exp(1j * np.radians(wrapped)), H / abs(H), atol=1e-9)
 
 
+@pytest.mark.slow
 def test_bode_on_a_structure_has_its_legend_outside_and_units(tmp_path, monkeypatch):
     from hexlin.cli import bode
     from hexlin.structure.examples import write_panel
@@ -134,6 +135,7 @@ def test_bode_on_a_structure_has_its_legend_outside_and_units(tmp_path, monkeypa
     assert any("(m/s^2)/N" in ax.get_ylabel() for ax in fig.axes)
 
 
+@pytest.mark.slow
 def test_bode_cli_colour_by_model_style_by_bc_markers_in_line_colour(tmp_path, monkeypatch):
     from hexlin.cli import bode
 
@@ -203,6 +205,7 @@ def wheel_budget(tmp_path_factory):
                   requirement=example_path("wheel_requirement.toml"))
 
 
+@pytest.mark.slow
 def test_budget_lines_legend_outside_colour_by_model_style_by_bc(wheel_budget):
     fig = wheel_budget.plot("lines", title="lines")
     assert_legends_outside(fig)  # it covered the Fx mask and the hard-mounted curve
@@ -282,6 +285,7 @@ def test_waterfalls_draw_the_outputs_asked_for(wheel_budget):
 
 # ------------------------------------------------------------------ design (item 8)
 
+@pytest.mark.slow
 def test_design_geometry_has_one_scale_equal_aspect_and_its_legend_outside(tmp_path,
                                                                            monkeypatch):
     from types import SimpleNamespace

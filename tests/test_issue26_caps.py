@@ -149,6 +149,7 @@ def test_op4_header_declaring_a_huge_matrix_is_refused(tmp_path):
         read_op4(path)
 
 
+@pytest.mark.slow
 def test_npz_header_declaring_a_huge_matrix_is_refused_before_reading(tmp_path):
     """A compressed npz of zeros inflates to 200 MB: refused from its header."""
     from hexlin.structure import load_structure
@@ -338,6 +339,7 @@ def test_unsupported_scheduler_schemes_are_one_line(address):
         connect_scheduler(address)
 
 
+@pytest.mark.slow
 def test_a_silent_scheduler_times_out():
     """A peer that accepts the connection and never answers: refused after the timeout
     (distributed.Client waited forever for the handshake)."""

@@ -227,6 +227,7 @@ def test_bipod_plateau_is_the_closed_form_lambda():
 
 # --- linearisation against finite differences of the nonlinear link equations
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bc", ["pin-slider", "pin-pin"])
 def test_symbolic_linearisation_equals_finite_differences(bc):
     rng = np.random.default_rng(3)

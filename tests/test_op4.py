@@ -182,6 +182,7 @@ def test_op4_structure_gives_the_numpy_coupled_result(tmp_path, file, names):
             < 1e-12
 
 
+@pytest.mark.slow
 def test_bode_cli_on_an_op4_structure(tmp_path, capsys):
     from hexlin.cli.bode import main
     from hexlin.conventions import magnitude_db
@@ -333,6 +334,7 @@ def test_a_bad_op4_structure_file_names_the_field(tmp_path):
         load_structure(path)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(st.sampled_from(sorted(FIXTURES)), st.floats(0.0, 1.0), st.integers(0, 255),
        st.booleans())

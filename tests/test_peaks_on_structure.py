@@ -28,6 +28,7 @@ def _dense_peaks(system, outputs, lo=10.0, hi=1000.0):
     return 20 * np.log10(np.abs(H).max(axis=0)), fn[inside], zeta[inside]
 
 
+@pytest.mark.slow
 def test_bode_on_a_structure_reports_the_peaks_of_lightly_damped_modes(tmp_path):
     files = write_panel(tmp_path / "panel", n_modes=12, modal_damping=ZETA, residual=False)
     iso = hexlin.linearize(hexlin.preset("hexapod2").with_bc("pin-pin"))
@@ -54,6 +55,7 @@ def test_bode_on_a_structure_reports_the_peaks_of_lightly_damped_modes(tmp_path)
     assert doc["truncation"]["modes"] == 12 and not doc["truncation"]["converged"]
 
 
+@pytest.mark.slow
 def test_rigid_ground_bode_json_keeps_its_grid_and_values(tmp_path):
     assert main(["hexapod2", "--bc", "pin-slider", "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "bode.json").read_text())

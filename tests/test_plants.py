@@ -628,6 +628,7 @@ def traced_peaks(manipulator):
     return model, linear, plants
 
 
+@pytest.mark.slow
 def test_thousands_of_links_make_no_links_squared_array():
     """2400 links: linearize allocates less than half of one dense n_links x n_links
     array (the dense actuator map was 9 of them), no plant map grows as n_links^2, and

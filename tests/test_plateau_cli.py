@@ -295,6 +295,7 @@ def test_module_docstring_states_the_syntax():
     assert "--k 4e3" in textwrap.dedent(plateau.__doc__)
 
 
+@pytest.mark.slow
 def test_compliant_joints_are_rejected(tmp_path):
     import subprocess
     import sys

@@ -15,6 +15,7 @@ def _two_modes(f):
     return np.abs(np.hstack([h, h2, h + h2]))
 
 
+@pytest.mark.slow
 def test_a_mode_damped_0p1_percent_between_grid_points_is_resolved():
     fn, zeta = np.array([401.3, 733.7]), np.array([0.001, 0.003])
     dense = np.geomspace(300, 900, 2_000_001)

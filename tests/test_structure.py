@@ -284,6 +284,7 @@ MOUNT = ("[structure.mount]\nstiffness = [1e6, 1e6, 2e6, 1e5, 1e5, 1e5]\n"
          "damping = [100, 100, 100, 10, 10, 10]\n")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("outputs", ["structure_acceleration", "base_wrench"])
 def test_bode_cli_on_a_structure_writes_the_coupled_plant(tmp_path, outputs, capsys):
     import json
@@ -1042,6 +1043,7 @@ def test_mode_energy_of_the_isolators_own_modes_on_a_heavy_stiff_base():
     assert modes.kinetic[2, iso.n:].min() > 1 - 1e-3
 
 
+@pytest.mark.slow
 def test_mode_energy_with_stiffness_proportional_damping_gives_the_damping_ratios():
     """Struts with c / k = beta_l (Hexapod 2: 7.2 / 5000) on the example panel with
     C = beta_s K: each group's damping ratio is beta_g omega / 2, so every coupled pole
@@ -1061,6 +1063,7 @@ def test_mode_energy_with_stiffness_proportional_damping_gives_the_damping_ratio
     assert np.abs(w / 2 * strut.c / strut.k / modes.damping_ratios - 1).max() > 1
 
 
+@pytest.mark.slow
 def test_mode_energy_explains_the_low_damping_on_the_example_panel():
     """Hexapod 2 (pin-slider) on the example panel (1 % modal damping): the coupled modes
     damped below 0.3 % (132-213 Hz) are the strut pieces swinging on the panel's local
@@ -1137,6 +1140,7 @@ def test_mode_energy_needs_poles():
         couple(model("pin-slider"), frf(grid, H, interface=list(range(6)))).modes()
 
 
+@pytest.mark.slow
 def test_bode_cli_on_a_structure_prints_and_writes_the_mode_energy(tmp_path, capsys):
     import json
 

@@ -65,6 +65,7 @@ def _jacobian(model):
     return J
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bc", BCS)
 @pytest.mark.parametrize("which", ["hexapod3", "bipod", "random"])
 def test_linearisation_of_the_nonlinear_rhs_is_the_linear_model(which, bc):
@@ -109,6 +110,7 @@ def test_rhs_at_sub_nanometre_motions_is_the_linear_model(bc, backend):
     assert np.array_equal(model.rhs(0.0, np.zeros(12), lambda t: np.zeros(6)), np.zeros(12))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["hexapod2", "random"])
 def test_single_state_rhs_equals_batched_equations(which):
     manipulator = random_model(5) if which == "random" else preset(which)
@@ -289,6 +291,7 @@ def agreement_results():
     return results
 
 
+@pytest.mark.slow
 def test_time_domain_agrees_with_linear_model(agreement_results):
     worst_diag = worst_off = 0.0
     for (name, bc, f, j), run in agreement_results.items():
@@ -397,6 +400,7 @@ def test_sweep_is_identical_on_every_executor(reference_sweep):
     assert np.abs(reference_sweep.difference_db()[:, [0, 5], [0, 5]]).max() < 0.01
 
 
+@pytest.mark.slow
 def test_sweep_on_dask_local_cluster(reference_sweep):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
