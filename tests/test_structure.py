@@ -1019,10 +1019,11 @@ def test_mode_energy_shares_are_fractions_summing_to_one(key):
     # M, C, K has real coefficients, so the pole's damping ratio is the strain-weighted
     # sum of each group's own damping ratio omega phi^H C_g phi / (2 phi^H K_g phi)
     # (the descriptor pencil of a residual and the shapes' pencil agree on the stiff kHz
-    # poles to 1e-6 of |lambda|: an absolute 1e-6 in zeta there)
+    # poles only to QZ's accuracy there: 5.9e-7 in zeta with one BLAS thread, 1.7e-6
+    # with two, on this machine: an absolute 1e-5 in zeta holds it with margin)
     estimate = np.nansum(modes.strain * modes.group_damping_ratios, axis=0)
     assert np.allclose(estimate, modes.damping_ratios, rtol=1e-6,
-                       atol=1e-6 if key == "residual" else 0)
+                       atol=1e-5 if key == "residual" else 0)
 
 
 def test_mode_energy_of_the_isolators_own_modes_on_a_heavy_stiff_base():

@@ -112,8 +112,13 @@ def test_a_residual_flexibility_is_evaluated_in_the_modal_form():
     # the finite poles of the form are the descriptor pencil's
     lam, poles = system._modal[0], system.poles()
     assert len(lam) == len(poles)
-    gap = np.abs(lam[:, None] - poles[None, :]).min(axis=1) / np.abs(lam)
-    assert gap.max() < 1e-6  # two QZ runs (balanced, and not) of the stiff pencil
+    distance = np.abs(lam[:, None] - poles[None, :])
+    nearest = distance.argmin(axis=1)
+    assert len(set(nearest)) == len(lam)  # one to one
+    # two QZ runs (balanced, and not) of the stiff pencil agree on its stiff poles only to
+    # QZ's accuracy there: 8e-8 of |lambda| with one BLAS thread, 1.3e-5 with two, on
+    # this machine (the H above, which those poles serve, is held to the solve at 1e-8)
+    assert (distance.min(axis=1) / np.abs(lam)).max() < 1e-4
 
 
 def test_improper_entries_of_a_residual_fall_back_to_the_solve():

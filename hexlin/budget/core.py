@@ -274,13 +274,12 @@ class OnStructure:
         selects them (the ``2 x rigid_body_modes`` smallest left out, Im > 0, by
         magnitude), from the eigenvalues of the modal form the lines are evaluated with
         (:func:`spectra.modal_form`, cached): one eigen-decomposition per plant."""
+        from ..structure.coupling import oscillatory_poles
+
         modal = spectra.modal_form(self)
         if modal is None:
             return self.system._oscillatory()
-        p = modal[0][np.argsort(np.abs(modal[0]), kind="stable")]
-        osc = p[2 * self.structure.rigid_body_modes:]
-        osc = osc[osc.imag > 0]
-        return osc[np.argsort(np.abs(osc), kind="stable")]
+        return oscillatory_poles(modal[0], self.structure.rigid_body_modes)
 
     def modes(self) -> _CoupledModes:
         """The coupled natural frequencies and damping ratios (none on an frf structure).

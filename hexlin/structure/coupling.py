@@ -164,6 +164,29 @@ class CoupledModes:
                                                            self.group_damping_ratios)}}
 
 
+def oscillatory_poles(poles, rigid_body_modes: int) -> np.ndarray:
+    """The oscillatory poles of a coupled system: the ``2 x rigid_body_modes`` smallest
+    (its rigid-body motions, double poles at zero, counted rather than recognised by
+    size) left out, those with imaginary part > 0, by magnitude.
+
+    Parameters
+    ----------
+    poles : ndarray
+        Every pole (any order).
+    rigid_body_modes : int
+        Rigid-body motions of the structure (its ``rigid_body_modes``).
+
+    Returns
+    -------
+    ndarray
+    """
+    p = np.asarray(poles)
+    p = p[np.argsort(np.abs(p), kind="stable")]
+    osc = p[2 * rigid_body_modes:]
+    osc = osc[osc.imag > 0]
+    return osc[np.argsort(np.abs(osc), kind="stable")]
+
+
 class CoupledSystem:
     """A linear isolator model standing on a structure.
 
@@ -1142,10 +1165,7 @@ class CoupledSystem:
         counted, not recognised by size: against the largest pole, a stiff mount (1e15 N/m
         penalty springs, poles near 3e6 Hz) made the isolator's own 2.5 Hz modes look like
         round-off."""
-        p = self.poles()  # sorted by magnitude
-        osc = p[2 * self.structure.rigid_body_modes:]
-        osc = osc[osc.imag > 0]
-        return osc[np.argsort(np.abs(osc), kind="stable")]
+        return oscillatory_poles(self.poles(), self.structure.rigid_body_modes)
 
     def damping_ratios(self) -> np.ndarray:
         """Damping ratio ``-Re lambda / |lambda|`` of each oscillatory pole, in the order of
@@ -1370,4 +1390,4 @@ def couple(model, structure) -> CoupledSystem:
 
 
 __all__ = ["COUPLED_INPUTS", "COUPLED_OUTPUTS", "ENERGY_GROUPS", "CoupledModes",
-           "CoupledSystem", "Structure", "couple", "truncation_error"]
+           "CoupledSystem", "Structure", "couple", "oscillatory_poles", "truncation_error"]
