@@ -41,7 +41,7 @@ from hexlin.budget.uncertainty import budget_uncertainty, sample_models  # noqa:
 from hexlin.correlate import predict, update  # noqa: E402
 from hexlin.design.batch import build, design_base  # noqa: E402
 from hexlin.engines import linearize  # noqa: E402
-from hexlin.engines.base import FrequencyResponse  # noqa: E402
+from hexlin.results import FrequencyResponse  # noqa: E402
 
 NAMES = ([f"link{i}.k" for i in range(1, 7)] + [f"link{i}.c" for i in range(1, 7)]
          + ["payload.mass", "payload.Ixx", "payload.Iyy", "payload.Izz", "strut.m_t",

@@ -39,8 +39,8 @@ _LAZY = {
     "Manipulator": "description.model", "Link": "description.model",
     "Payload": "description.model", "Strut": "description.model",
     "JointStiffness": "description.joints",
-    "linearize": "engines", "LinearModel": "engines.base",
-    "FrequencyResponse": "engines.base", "Modes": "engines.base",
+    "linearize": "engines", "LinearModel": "engines.model",
+    "FrequencyResponse": "results", "Modes": "results",
     "validate": "timedomain.sweep", "closed_loop": "engines.feedback",
     "campbell": "campbell", "Rotor": "description.rotors",
 }
@@ -60,7 +60,8 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .description.model import Link, Manipulator, Payload, Strut
     from .description.toml import load_model
     from .engines import linearize
-    from .engines.base import FrequencyResponse, LinearModel, Modes
+    from .engines.model import LinearModel
+    from .results import FrequencyResponse, Modes
     from .campbell import campbell
     from .description.rotors import Rotor
     from .engines.feedback import closed_loop

@@ -9,7 +9,7 @@ from hexlin.correlate import (identify_modes, load_measured, model_modes, pair_m
                               update, used_points)
 from hexlin.design.batch import build, design_base
 from hexlin.engines import linearize
-from hexlin.engines.base import FrequencyResponse
+from hexlin.results import FrequencyResponse
 from hexlin.errors import ModelError, ModelWarning
 
 #: The built article: per-link k and c, the payload mass and the strut pieces' masses off
@@ -283,7 +283,7 @@ def test_the_paired_frequencies_alone_pin_the_stiffness():
 def test_model_poles_batched_equal_the_exact_models():
     """The batched poles the mode residuals use against each design's exact model."""
     from hexlin.correlate.updating import model_poles
-    from hexlin.engines.base import first_order
+    from hexlin.engines.linalg import first_order
 
     base = design_base("hexapod2")
     names = ["link2.k", "strut.c", "payload.Izz"]

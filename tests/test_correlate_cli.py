@@ -10,7 +10,7 @@ from hexlin.cli.bode import main as bode_main
 from hexlin.cli.correlate import main
 from hexlin.design.batch import build, design_base
 from hexlin.engines import linearize
-from hexlin.engines.base import FrequencyResponse
+from hexlin.results import FrequencyResponse
 
 TRUTH = {"link2.k": 5250.0, "payload.mass": 25.6}
 

@@ -45,7 +45,7 @@ def test_docs_build_without_warnings(tmp_path):
         assert (html / f"{page}.html").is_file(), page
     engines = (html / "api" / "engines.html").read_text()
     assert 'id="hexlin.engines.linearize"' in engines
-    assert 'id="hexlin.engines.base.LinearModel.transfer_matrix"' in engines
+    assert 'id="hexlin.engines.model.LinearModel.transfer_matrix"' in engines
     notebook = (html / "examples" / "05_three_hexapods.html").read_text()
     assert "Table 4" in notebook and "cell_input" in notebook
 

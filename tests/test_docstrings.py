@@ -98,7 +98,7 @@ def undocumented_parameters(obj) -> list:
 
 def test_public_objects_are_found():
     names = {name for name, _ in public_objects()}
-    for expected in ("hexlin.engines.base.LinearModel.transfer_matrix",
+    for expected in ("hexlin.engines.model.LinearModel.transfer_matrix",
                      "hexlin.engines.linearize", "hexlin.description.model.Manipulator",
                      "hexlin.description.model.Strut.from_dict", "hexlin.cli.common.main"):
         assert expected in names

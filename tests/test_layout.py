@@ -6,7 +6,8 @@ inside a function):
 0. ``errors``, ``conventions``, ``kinematics``, ``files``, ``plot`` (names, units,
    kinematics, atomic output files, figures: they import nothing else of hexlin, so
    every result object may carry a ``.plot()``);
-1. ``description`` (what the user describes);
+1. ``description`` (what the user describes), ``results`` (what analyses hand back:
+   frequency responses, modes);
 2. ``symbolic`` (SymPy derivations and code generation);
 3. ``engines`` (the numeric linear models);
 4. ``mobility``, ``timedomain``, ``studies``, ``design``, ``budget`` (analyses);
@@ -22,9 +23,10 @@ import sys
 import hexlin
 
 PACKAGE = pathlib.Path(hexlin.__file__).parent
-LAYERS = [("errors", "conventions", "kinematics", "files", "progress", "plot"), ("description",),
-          ("symbolic",), ("engines",), ("mobility", "timedomain", "studies", "design", "budget",
-                                                          "structure", "correlate", "campbell"),
+LAYERS = [("errors", "conventions", "kinematics", "files", "progress", "plot"),
+          ("description", "results"), ("symbolic",), ("engines",),
+          ("mobility", "timedomain", "studies", "design", "budget", "structure", "correlate",
+           "campbell"),
           ("cli", "bode", "plateau")]
 
 

@@ -22,7 +22,7 @@ from hexlin.conventions import INPUT_GROUPS, OUTPUT_GROUPS, group_signals
 from hexlin.description.geometry import TABLE2_STRUT, preset
 from hexlin.description.model import Link, Manipulator
 from hexlin.engines import linearize
-from hexlin.engines.base import LinearModel
+from hexlin.engines.model import LinearModel
 from hexlin.errors import ModelError
 from hexlin.studies.planar_joint import table5_joint
 

@@ -17,7 +17,7 @@ import scipy.sparse
 
 from hexlin.description.geometry import preset
 from hexlin.engines import linearize
-from hexlin.engines.base import modal_solve
+from hexlin.engines.linalg import modal_solve
 from hexlin.errors import ModelError
 from hexlin.structure import couple, load_structure, matrices, modal, reduce
 from hexlin.structure import coupling

@@ -172,7 +172,7 @@ def _speed_form(model, rotor: str, inputs):
         n) and body-frame CM wrenches (n, 6) -> base wrench (n, 6); None when the modal
         form is ill-conditioned.
     """
-    from ..engines.base import first_order, modal_solve
+    from ..engines.linalg import first_order, modal_solve
     from ..engines.rotors import gyroscopic_matrix
 
     cache = model.__dict__.setdefault("_speed_forms", {})
@@ -339,7 +339,7 @@ def _coupled_response(plant, rotor: str, s, omega, wrench) -> np.ndarray:
 
 
 def _on_structure(model) -> bool:
-    from ..engines.base import LinearModel
+    from ..engines.model import LinearModel
 
     return not isinstance(model, LinearModel)
 

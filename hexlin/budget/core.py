@@ -13,7 +13,8 @@ from ..conventions import OUTPUTS
 from ..conventions import frequency_grid as log_grid
 from ..conventions import refine_peaks, resonance_grid
 from ..engines import LinearModel, linearize
-from ..engines.base import FrequencyResponse, balance
+from ..results import FrequencyResponse
+from ..engines.linalg import balance
 
 from . import at_speed, spectra
 from .requirement import Requirement, load_requirement, requirement_from_dict
@@ -159,7 +160,7 @@ class OnStructure:
     accelerations (the ``structure_acceleration`` group of
     :class:`hexlin.structure.CoupledSystem`: ``structure_<name>_acceleration`` at each
     output DOF, or ``structure_ax ... structure_arz`` of a rigid body's CM), with the
-    interface a :class:`hexlin.engines.base.LinearModel` offers the budget
+    interface a :class:`hexlin.engines.model.LinearModel` offers the budget
     (``transfer_matrix``, ``state_space``, ``modes``, ``manipulator``).
 
     Parameters
@@ -239,7 +240,7 @@ class OnStructure:
         and with a residual flexibility (a descriptor system): then the lines are
         evaluated through :meth:`transfer_matrix`, exactly.
 
-        The states are scaled by :func:`hexlin.engines.base.balance` (a diagonal
+        The states are scaled by :func:`hexlin.engines.linalg.balance` (a diagonal
         similarity: the same H); unbalanced, the modal line evaluation
         (:func:`spectra.modal_form`) of the 234-DOF example panel would fall back to one
         solve per line frequency.

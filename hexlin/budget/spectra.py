@@ -1,6 +1,6 @@
 """Transmitted spectra: harmonic waterfalls, broadband ASD/CSD, RMS, insertion loss, margins.
 
-All functions work on a :class:`hexlin.engines.base.LinearModel` (or on H arrays) and are
+All functions work on a :class:`hexlin.engines.model.LinearModel` (or on H arrays) and are
 vectorised: a waterfall over ``n_speeds x n_lines`` evaluates H with one
 ``transfer_matrix`` call on the flattened frequency grid and contracts it with the line
 wrenches by ``einsum``.
@@ -17,7 +17,7 @@ from scipy.integrate import cumulative_trapezoid
 from ..errors import ModelError, shown
 from ..conventions import OUTPUTS
 
-from ..engines.base import modal_solve
+from ..engines.linalg import modal_solve
 from ..kinematics import skew
 
 

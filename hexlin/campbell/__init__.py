@@ -270,7 +270,7 @@ def campbell(model, speeds_rpm, harmonics=(1,)) -> CampbellDiagram:
     CampbellDiagram
     """
     from ..engines import linearize
-    from ..engines.base import LinearModel
+    from ..engines.model import LinearModel
     from ..engines.rotors import spinning_modes, whirl_labels
 
     if isinstance(model, Manipulator):

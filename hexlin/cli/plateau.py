@@ -1,7 +1,7 @@
 """``python -m hexlin.plateau``: the high-frequency plateau of any model; closed forms for a bipod.
 
 For any model, the report gives the exact limit of the 6x6 transfer matrix as
-f -> infinity (:meth:`hexlin.engines.base.LinearModel.high_frequency_limit`, no
+f -> infinity (:meth:`hexlin.engines.model.LinearModel.high_frequency_limit`, no
 frequency grid), in dB per entry, with the worst force-row and moment-row entries.
 
 For a bipod it is also a report on the planar bipod of Sec. 2.3 (two perpendicular

@@ -1,4 +1,4 @@
-"""Measured FRFs in: files read as :class:`~hexlin.engines.base.FrequencyResponse`, checked
+"""Measured FRFs in: files read as :class:`~hexlin.results.response.FrequencyResponse`, checked
 against the model's signals and the band, and the entries an update may use.
 
 A measured set is the computed result type, so it plots, indexes by signal names and
@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..conventions import check_frequencies, resolve_signals, transfer_unit
-from ..engines.base import FrequencyResponse
+from ..results import FrequencyResponse
 from ..errors import ModelError, shown
 
 #: Points of an entry below this fraction of its own peak are left out (anti-resonances

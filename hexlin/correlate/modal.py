@@ -29,7 +29,9 @@ import dataclasses
 
 import numpy as np
 
-from ..engines.base import FrequencyResponse, LinearModel, first_order
+from ..results import FrequencyResponse
+from ..engines.model import LinearModel
+from ..engines.linalg import first_order
 from ..errors import ModelError, shown
 
 #: Poles closer than this (relative) form one mode of higher multiplicity.

@@ -19,7 +19,7 @@ import dataclasses
 import numpy as np
 
 from ..engines import linearize
-from ..engines.base import FrequencyResponse
+from ..results import FrequencyResponse
 from .measured import DEFAULT_MIN_COHERENCE, DEFAULT_NOISE_FLOOR, load_measured, used_points
 from .modal import identify_modes, mac_matrix, model_modes, pair_modes
 from .updating import UpdateResult, as_base, frf_error_db, predict, update

@@ -51,7 +51,8 @@ from ..design.batch import (DesignBase, assemble_valid, batch_first_order, batch
                             batchable, build, check_parameter_names, design_base,
                             link_parameter)
 from ..engines import linearize
-from ..engines.base import LinearModel, first_order
+from ..engines.model import LinearModel
+from ..engines.linalg import first_order
 from ..errors import ModelError, ModelWarning, shown
 from .measured import (DEFAULT_MIN_COHERENCE, DEFAULT_NOISE_FLOOR, entry_floor, load_measured,
                        used_points)

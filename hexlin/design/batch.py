@@ -26,8 +26,9 @@ import numpy as np
 from ..errors import ModelError
 from ..description.geometry import PRESETS, TABLE3, hexapod_links, preset
 from ..description.toml import load_model, model_from_dict, read_toml
-from ..engines.base import (MODAL_CONDITION_LIMIT, MODAL_SPREAD_LIMIT, FrequencyResponse,
-                           LinearModel, first_order, undamped_modes)
+from ..engines.linalg import MODAL_CONDITION_LIMIT, MODAL_SPREAD_LIMIT, first_order
+from ..results import FrequencyResponse
+from ..engines.model import LinearModel, undamped_modes
 from ..symbolic import codegen
 from ..conventions import BOUNDARY_CONDITIONS, MOTIONS, check_frequencies, group_signals
 from ..description.model import (STRUT_FIELDS, Manipulator, Payload,
@@ -625,7 +626,7 @@ def batch_response(arrays, frequency_hz, columns=None):
 
 
 def batch_first_order(arrays) -> tuple:
-    """:func:`hexlin.engines.base.first_order` of every design of a batch at once.
+    """:func:`hexlin.engines.linalg.first_order` of every design of a batch at once.
 
     Parameters
     ----------
@@ -653,12 +654,12 @@ def batch_first_order(arrays) -> tuple:
 def batch_transfer(arrays, frequency_hz) -> np.ndarray:
     """Base wrench per unit payload wrench of every design of a batch, by partial fractions.
 
-    The first-order form of each design (as :func:`hexlin.engines.base.first_order`),
+    The first-order form of each design (as :func:`hexlin.engines.linalg.first_order`),
     its eigenvalues and eigenvectors in one batched call, and ``H(s) = C V (s -
     lambda)^-1 V^-1 B + D`` as one batched product over designs and frequencies, like
     ``LinearModel.transfer_matrix``'s modal evaluation; a design whose eigenvector
     matrix is ill-conditioned or whose poles spread too far (the limits of
-    :mod:`hexlin.engines.base`) is solved directly (:func:`batch_response`).
+    :mod:`hexlin.engines.linalg`) is solved directly (:func:`batch_response`).
 
     Parameters
     ----------
@@ -705,7 +706,7 @@ def batch_transfer(arrays, frequency_hz) -> np.ndarray:
 
 class DesignModel:
     """One design of a batch with the interface the budget reads of a
-    :class:`~hexlin.engines.base.LinearModel` on its default plant (payload wrench to
+    :class:`~hexlin.engines.model.LinearModel` on its default plant (payload wrench to
     base wrench): ``manipulator``, ``transfer_matrix``, ``state_space_matrices``,
     ``modes``.
 
@@ -754,7 +755,7 @@ class DesignModel:
                                  outputs=group_signals("base_wrench", 0))
 
     def state_space_matrices(self) -> tuple:
-        """``(A, B, C, D)`` of the default plant (:func:`hexlin.engines.base.first_order`).
+        """``(A, B, C, D)`` of the default plant (:func:`hexlin.engines.linalg.first_order`).
 
         Returns
         -------

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..errors import ModelError, shown
 from ..conventions import MAX_FREQUENCY_HZ, magnitude_db
-from ..engines.base import MODAL_CONDITION_LIMIT
+from ..engines.linalg import MODAL_CONDITION_LIMIT
 
 
 ENTRIES = tuple(f"{i}{j}" for i in range(1, 7) for j in range(1, 7))
@@ -197,7 +197,7 @@ class Batch:
     N is the number of designs in the chunk and n the number of coordinates (the same
     for every design of a chunk). Every parameter is kept as the attribute of the same
     name; units are SI, translations in m and rotations in rad, as in
-    :class:`hexlin.engines.base.LinearModel`, whose per-design matrices these arrays
+    :class:`hexlin.engines.model.LinearModel`, whose per-design matrices these arrays
     stack along their first axis.
 
     Parameters
@@ -256,7 +256,7 @@ class Batch:
         Vectorised over designs: the modal (partial-fraction) form of the first-order
         system, ``H(s) = sum_k R_k / (s - lambda_k) + D``, with a batched solve of
         ``(s^2 M + s C + K) X = B`` for designs whose eigenvector matrix is
-        ill-conditioned (as :meth:`hexlin.engines.base.LinearModel.transfer_matrix`).
+        ill-conditioned (as :meth:`hexlin.engines.model.LinearModel.transfer_matrix`).
 
         Parameters
         ----------

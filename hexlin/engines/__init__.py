@@ -1,4 +1,4 @@
-"""Engines: a model description in, a :class:`~hexlin.engines.base.LinearModel` out.
+"""Engines: a model description in, a :class:`~hexlin.engines.model.LinearModel` out.
 
 Two formulations behind one interface, as sympy.physics.mechanics keeps Kane's and
 Lagrange's methods behind one linearizer: :mod:`.ideal` sums the symbolic link
@@ -13,7 +13,8 @@ import numpy as np
 
 from ..description.model import Manipulator
 from ..errors import ModelError
-from .base import FrequencyResponse, LinearModel, Modes
+from ..results import FrequencyResponse, Modes
+from .model import LinearModel
 from .constrained import linearize_compliant
 from .ideal import linearize_ideal
 from .rotors import add_rotors

@@ -2,7 +2,7 @@
 
 The paper's conclusions rest on ideal joints. A real planar joint (Sec. 6, Table 5) has
 finite shear, bending, torsion and axial stiffness; this module puts such joints into
-the linear model and returns the same :class:`hexlin.engines.base.LinearModel`, so transfer
+the linear model and returns the same :class:`hexlin.engines.model.LinearModel`, so transfer
 matrices, modes, state space and the CLI work unchanged.
 
 Model (maximal coordinates, small motions about rest, space frame)
@@ -104,8 +104,10 @@ from ..description.joints import COMPONENTS, IDEAL_LINKS, JointStiffness
 from ..description.model import Manipulator
 from ..errors import ModelError, shown
 from ..kinematics import joint_frame, skew
-from .base import (LinearModel, Modes, PlantMaps, dynamic_solve, is_rotation, normalise_modes,
-                   pole_spread)
+from .model import LinearModel
+from ..results import Modes, is_rotation
+from .plants import PlantMaps
+from .linalg import dynamic_solve, normalise_modes, pole_spread
 
 _ROTATIONAL = np.array([False, False, False, True, True, True])
 #: Above this Jacobi-scaled condition number of K a ConditioningWarning is issued
@@ -158,9 +160,9 @@ class CompliantModes(Modes):
     Attributes
     ----------
     frequencies_hz, shapes, label
-        As in :class:`hexlin.engines.base.Modes`.
+        As in :class:`hexlin.results.modes.Modes`.
     energy : ndarray, shape (6, n), optional
-        As in :class:`hexlin.engines.base.Modes` (share of each payload motion in each
+        As in :class:`hexlin.results.modes.Modes` (share of each payload motion in each
         mode's kinetic energy); :meth:`CompliantModel.modes` leaves it None, and
         :meth:`describe` names the dominant entries of :attr:`vectors` instead.
     coordinates : tuple of str
@@ -195,18 +197,18 @@ class CompliantModes(Modes):
 
 @dataclass(frozen=True)
 class CompliantModel(LinearModel):
-    """A :class:`hexlin.engines.base.LinearModel` whose coordinates include joint deformations.
+    """A :class:`hexlin.engines.model.LinearModel` whose coordinates include joint deformations.
 
     Attributes
     ----------
     manipulator, coordinates, M, C, K, B, Wq, Wv, Wa, link_Wq, link_Wv, link_Wa, joint_moments
-        As in :class:`hexlin.engines.base.LinearModel`; the coordinates are the free
+        As in :class:`hexlin.engines.model.LinearModel`; the coordinates are the free
         payload motions followed by the joint deformations (``link1.base_bending_a``).
     plant_source : PlantMaps
         Base-motion, actuator and sensor maps, as in the LinearModel (built with the
         model by this engine; read them as ``plant``).
     gyroscopic, static_damping
-        As in :class:`hexlin.engines.base.LinearModel` (the rotors' terms).
+        As in :class:`hexlin.engines.model.LinearModel` (the rotors' terms).
     base_joints, top_joints : tuple of JointStiffness
         The joints used, per link.
     bodies : tuple of str
@@ -371,7 +373,7 @@ def linearize_compliant(manipulator: Manipulator, base_joint=None, top_joint=Non
     Returns
     -------
     CompliantModel
-        A :class:`hexlin.engines.base.LinearModel`; coordinates are the free payload motions
+        A :class:`hexlin.engines.model.LinearModel`; coordinates are the free payload motions
         followed by joint deformations such as ``link1.base_shear_a`` (m) or
         ``link1.base_bending_b`` (rad) and ``link1.spring_compression`` (m).
 

@@ -14,7 +14,7 @@ strut's own collocated sensor, with negative feedback ``u = -K(s) y``:
   in parallel with each strut.
 
 The loop is closed with ``control.feedback`` on the model's state space
-(:meth:`hexlin.engines.base.LinearModel.state_space`), so any of the plants' other
+(:meth:`hexlin.engines.model.LinearModel.state_space`), so any of the plants' other
 inputs and outputs stay available around it.
 
 Examples

@@ -2,7 +2,7 @@
 
 Coordinates ``q`` are the payload's small motions about rest in the space frame,
 ``[x, y, z, rx, ry, rz]`` (translation of the CM in m, small rotation in rad), minus
-any locked ones; the equations are those of :mod:`hexlin.engines.base`.
+any locked ones; the equations are those of :mod:`hexlin.engines.model`.
 
 Each link's contribution comes from the cached symbolic derivation in
 :mod:`hexlin.symbolic.links`, evaluated for all links of one boundary condition at once.
@@ -20,7 +20,10 @@ from ..description.model import Manipulator
 from ..errors import ModelError
 from ..symbolic import codegen
 from ..kinematics import skew
-from .base import LinearModel, PlantMaps, _describe, check_finite
+from .model import LinearModel
+from .plants import PlantMaps
+from ..results.modes import _describe
+from .linalg import check_finite
 
 
 def link_parameters(manipulator: Manipulator) -> dict:

@@ -21,7 +21,7 @@ Bearing springs and dashpots act between the rotor and the housing point at ``po
 radial (along ``e1, e2``), axial (along ``a``) and rocking (about ``e1, e2``). Its
 gyroscopic term acts on its own rocking coordinates.
 
-Everything here is numeric and works on any :class:`~hexlin.engines.base.LinearModel`:
+Everything here is numeric and works on any :class:`~hexlin.engines.model.LinearModel`:
 :func:`add_rotors` once after an engine, :func:`at_speed` for another speed without
 deriving anything again (``C = C_static + sum Omega_i G_i``).
 """
@@ -35,8 +35,8 @@ import numpy as np
 from ..errors import ModelError
 from ..kinematics import skew
 
-# LinearModel and PlantMaps (hexlin.engines.base) appear in annotations only: base calls
-# into this module, so it does not import base.
+# LinearModel and PlantMaps (hexlin.engines.model, .plants) appear in annotations only:
+# the model calls into this module, so it does not import the model.
 
 #: Coordinate suffixes of a rotor on its bearings.
 ROTOR_COORDINATES = ("x", "y", "z", "rocking_1", "rocking_2")

@@ -30,7 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..conventions import MOTIONS, OUTPUTS, check_frequencies
-from ..engines.base import FrequencyResponse, modal_solve
+from ..results import FrequencyResponse
+from ..engines.linalg import modal_solve
 from ..errors import ModelError, shown
 from .description import Structure, load_structure
 from .ports import joint_maps, joint_ports, wrench_about_G

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engines.base import LinearModel, dynamic_solve
+from ..engines.model import LinearModel
+from ..engines.linalg import dynamic_solve
 from ..errors import ModelError, shown
 from .signals import _HARMONICS, _fit_basis
 

@@ -75,7 +75,8 @@ from scipy.integrate import LSODA, solve_ivp
 
 from ..conventions import INPUTS, MOTIONS
 from ..description.model import Manipulator
-from ..engines.base import LinearModel, dynamic_solve
+from ..engines.model import LinearModel
+from ..engines.linalg import dynamic_solve
 from ..errors import ModelError, shown
 from ..kinematics import cross
 from .models import _cached

@@ -15,7 +15,7 @@ import numpy as np
 from ..conventions import INPUTS, OUTPUTS, check_frequencies, magnitude_db, parse_entry
 from ..description.model import Manipulator
 from ..engines import linearize
-from ..engines.base import LinearModel
+from ..engines.model import LinearModel
 from ..errors import ModelError
 from ..progress import Progress
 from .planning import reference_amplitudes
