@@ -185,15 +185,18 @@ def test_rigid_rotor_on_isotropic_rocking_spring_matches_the_closed_form():
     assert abs(f[0][-1, 0] * 2 * math.pi / (k / h) - 1) < 2 * small
 
 
-def test_stiff_bearings_tend_to_the_rigid_rotor_as_one_over_stiffness():
+@pytest.mark.parametrize("free_spin", [False, True])
+def test_stiff_bearings_tend_to_the_rigid_rotor_as_one_over_stiffness(free_spin):
     """A rotor at the payload CM on bearings s times stiffer: its modes go to the rigid
-    rotor's (payload mass and inertia including the rotor's) with an error ~ 1 / s."""
+    rotor's (payload mass and inertia including the rotor's) with an error ~ 1 / s. With
+    ``free_spin`` the two routes differ: on bearings the rotor body simply does not turn
+    with its housing about the axis; rigid, its polar inertia leaves the payload's."""
     base = preset("hexapod2")
-    wheel = bearing_wheel(position=[0.0, 0.0, 0.0], speed_rpm=3000.0)
+    wheel = bearing_wheel(position=[0.0, 0.0, 0.0], speed_rpm=3000.0, free_spin=free_spin)
     inertia = base.payload.inertia + np.diag([0.03, 0.03, 0.05])
     lumped = dataclasses.replace(base, payload=dataclasses.replace(
         base.payload, mass=base.payload.mass + 3.0, inertia=inertia),
-        rotors=(rigid_wheel(speed_rpm=3000.0),))
+        rotors=(rigid_wheel(speed_rpm=3000.0, free_spin=free_spin),))
     reference = linearize(lumped).natural_frequencies()
     errors = []
     for s in (1e2, 1e3, 1e4):
@@ -243,12 +246,15 @@ def test_rotors_round_trip_through_toml(tmp_path):
     ({"mass": 3.0, "transverse_inertia": 0.03}, "rotors.RW1.bearing"),
     ({"bearing": {"radial": 1.0, "axial": 1.0}, "mass": 3.0, "transverse_inertia": 0.03},
      "rotors.RW1.bearing.rocking"),
-    ({"free_spin": True}, "rotors.RW1.free_spin"),
+    ({"free_spin": True, "polar_inertia": 0.48}, "rotors.RW1.free_spin"),
+    ({"free_spin": 1}, "rotors.RW1.free_spin"),
     ({"spin": 3.0}, "rotors[0]"),
 ])
 def test_bad_rotors_are_one_line_naming_the_field(tmp_path, entry, field):
     """Negative inertia, a zero axis, principal moments breaking the triangle inequality,
-    a rigid rotor bigger than the payload about its axis, incomplete bearings."""
+    a rigid rotor bigger than the payload about its axis, incomplete bearings, a
+    free-spinning rigid rotor as big as the payload about its axis (Hexapod 2's
+    I_zz = 0.48 kg m^2: nothing would be left to carry), a free_spin that is not a bool."""
     table = {"name": "RW1", "polar_inertia": 0.05}
     table.update(entry)
     text = model_toml(preset("hexapod2")) + "\n[[rotors]]\n" + "\n".join(
@@ -401,6 +407,113 @@ def test_gyroscopic_modes_are_the_first_order_eigenvalues(case):
         g = np.abs(Phi.T @ G @ Phi).max(axis=0)
         decoupled = int(np.sum(g <= DECOUPLED_RTOL * g.max()))
         assert decoupled == {"rigid": 2, "tilted": 1}[case]
+
+
+def test_free_spin_at_rest_is_the_payload_without_the_rotors_polar_inertia():
+    """A free-spinning rigid rotor at 0 rpm: the payload with ``J_p a a^T`` taken out of
+    its inertia and no rotor, to round-off, for every output group; the speed-held one is
+    the payload as given."""
+    base = preset("hexapod2")
+    tilted = np.array([0.0, 0.6, 0.8])
+    rotor = Rotor(name="RW1", polar_inertia=0.05, axis=tilted, free_spin=True)
+    model = linearize(dataclasses.replace(base, rotors=(rotor,)))
+    lighter = dataclasses.replace(base, payload=dataclasses.replace(
+        base.payload, inertia=base.payload.inertia - 0.05 * np.outer(tilted, tilted)))
+    reference = linearize(lighter)
+    np.testing.assert_allclose(model.M, reference.M, rtol=0, atol=1e-14 * np.abs(
+        reference.M).max())
+    for group in OUTPUT_GROUPS:
+        assert_transfer_close(model.transfer_matrix(F, outputs=group, inputs=INPUTS).H,
+                              reference.transfer_matrix(F, outputs=group, inputs=INPUTS).H,
+                              1e-12)
+    held = linearize(dataclasses.replace(base, rotors=(dataclasses.replace(
+        rotor, free_spin=False),)))
+    np.testing.assert_array_equal(held.M, linearize(base).M)
+
+
+@pytest.mark.parametrize("wheel", WHEELS)
+def test_nonlinear_free_spin_linearises_to_the_linear_model(wheel):
+    """``free_spin`` at 3000 rpm: the Jacobian of the time domain's equations about rest
+    (central differences; a gyrostat with the carried inertia, or the rotor body whose
+    bearing passes no torque about its axis) has the linear model's eigenvalues, 1e-8
+    relative (on bearings, the two extra zeros are the axis' length)."""
+    from hexlin.timedomain.nonlinear import NonlinearModel
+
+    man = with_rotor("pin-slider", wheel, speed_rpm=3000.0, free_spin=True)
+    nonlinear = NonlinearModel(man, backend="numpy")
+    n, h = nonlinear.n_states, 1e-7
+    J = np.empty((n, n))
+    for k in range(n):
+        e = np.zeros((n, 1))
+        e[k] = h
+        J[:, k] = (nonlinear.derivative(e, np.zeros((6, 1)))
+                   - nonlinear.derivative(-e, np.zeros((6, 1))))[:, 0] / (2 * h)
+    lam = np.linalg.eigvals(J)
+    model = linearize(man)
+    A = np.block([[np.zeros((model.n, model.n)), np.eye(model.n)],
+                  [-np.linalg.solve(model.M, model.K), -np.linalg.solve(model.M, model.C)]])
+    expected = np.linalg.eigvals(A)
+    size = np.abs(expected).max()
+    assert np.sum(np.abs(lam) < 1e-6 * size) == {"rigid": 0, "bearings": 2}[wheel]
+    found = lam[np.abs(lam) >= 1e-6 * size]
+    assert len(found) == len(expected)
+    for x in expected:
+        assert np.abs(found - x).min() <= 1e-8 * abs(x)
+    held = linearize(with_rotor("pin-slider", wheel, speed_rpm=3000.0))
+    assert not np.allclose(np.sort(np.abs(expected)), np.sort(np.abs(np.linalg.eigvals(
+        np.block([[np.zeros((held.n, held.n)), np.eye(held.n)],
+                  [-np.linalg.solve(held.M, held.K), -np.linalg.solve(held.M, held.C)]])))),
+        rtol=1e-6)
+
+
+@pytest.mark.slow
+def test_free_spinning_rotor_on_bearings_conserves_the_total_angular_momentum():
+    """A payload on struts too soft to matter with a free-spinning rotor on undamped
+    bearings, set tumbling: over 8 nutation periods the total angular momentum about the
+    system's CM (payload R I w, rotor I_t a x a' + J_p Omega a, and both bodies' m r x r')
+    stays put to 1e-8. The spin rate is not a state: it is conserved (no axial torque).
+    The bearing is isotropic in translation: its spring joins the housing point to the
+    rotor's CM, and an anisotropic one would pass a force not along that line, whose
+    couple the model leaves out (second order in the deformation)."""
+    import scipy.integrate
+
+    from hexlin.kinematics import rotation_321
+    from hexlin.timedomain.nonlinear import NonlinearModel
+
+    base = preset("hexapod2").massless()
+    soft = tuple(dataclasses.replace(link, strut=dataclasses.replace(link.strut, k=1e-9,
+                                                                     c=0.0))
+                 for link in base.links[:1])
+    wheel = bearing_wheel(speed_rpm=3000.0, free_spin=True,
+                          bearing={"radial": 5e6, "axial": 5e6, "rocking": 4e4},
+                          bearing_damping={"radial": 0.0, "axial": 0.0, "rocking": 0.0})
+    man = dataclasses.replace(base, links=soft, rotors=(wheel,))
+    model = NonlinearModel(man, backend="numpy")
+    R0, rotor = man.payload.rotation, model.bearing_rotors[0]
+    m_p, m_r = man.payload.mass, wheel.mass
+    omega = wheel.speed_rad_s
+    nutation = wheel.polar_inertia * omega / wheel.transverse_inertia
+
+    def momentum(y):
+        R = R0 @ rotation_321(y[3:6])
+        x, v = y[0:3], y[6:9]                       # payload CM displacement and rate
+        r, rv = rotor.rest_cm + y[12:15], y[15:18]  # rotor CM and rate
+        a, av = rotor.a0 + y[18:21], y[21:24]
+        a = a / np.linalg.norm(a)
+        L = R @ (model.inertia @ y[9:12])
+        L = L + wheel.transverse_inertia * np.cross(a, av) + wheel.polar_inertia * omega * a
+        return L + m_p * np.cross(x, v) + m_r * np.cross(r, rv)
+    y0 = np.zeros(model.n_states)
+    y0[9:12] = [0.3, -0.2, 0.5]
+    y0[6:9] = [1e-3, 0.0, -2e-3]
+    end = 8 * 2 * math.pi / nutation
+    sol = scipy.integrate.solve_ivp(
+        lambda t, y: model.derivative(y[:, None], np.zeros((6, 1)))[:, 0], (0.0, end), y0,
+        method="DOP853", rtol=1e-12, atol=1e-14, t_eval=np.linspace(0, end, 101))
+    assert sol.success
+    L = np.array([momentum(y) for y in sol.y.T])
+    assert np.abs(L - L[0]).max() < 1e-8 * np.linalg.norm(L[0])
+    assert np.ptp(sol.y[21]) > 1e-3 * nutation  # the rotor's axis did move
 
 
 @pytest.mark.parametrize("speed", [0.0, 3000.0])

@@ -85,8 +85,12 @@ class Rotor:
     bearing_damping : mapping or tuple, optional
         ``{radial, axial, rocking}`` viscous damping (N s/m, N s/m, N m s/rad), >= 0.
     free_spin : bool
-        Leave the rotation about the axis free (no speed loop). Not supported: it
-        raises a ModelError.
+        Leave the rotation about the axis free (no speed loop): a frictionless wheel
+        whose absolute spin rate about its axis stays ``speed_rpm`` (nothing can torque
+        an axisymmetric rotor about its axis), so the payload no longer drags the
+        rotor's polar inertia about the axis (:func:`carried_inertia`). Default false:
+        the speed loop holds the speed relative to the payload, and the rotor turns
+        with the payload about the axis.
     """
 
     name: str
@@ -128,9 +132,6 @@ class Rotor:
         if not isinstance(self.free_spin, bool):
             raise ModelError(f"{where}.free_spin: must be true or false, got "
                              f"{shown(self.free_spin)}")
-        if self.free_spin:
-            raise ModelError(f"{where}.free_spin: true is not supported (the rotor's speed "
-                             "is held relative to the payload); use false")
         if isinstance(self.bearing, tuple) and len(self.bearing) == 3:
             self_bearing = dict(zip(BEARING_KEYS, self.bearing))
         else:
@@ -206,6 +207,8 @@ class Rotor:
             data["mass"] = self.mass
             data["bearing"] = dict(zip(BEARING_KEYS, self.bearing))
             data["bearing_damping"] = dict(zip(BEARING_KEYS, self.bearing_damping))
+        if self.free_spin:
+            data["free_spin"] = True
         return data
 
     def __eq__(self, other):
@@ -274,7 +277,48 @@ def check_rotors(rotors, payload) -> tuple:
                     f"rotors.{rotor.name}.polar_inertia: {rotor.polar_inertia:g} kg m^2 "
                     f"exceeds the payload's inertia about the spin axis ({about:g}), which "
                     "includes a rigid rotor; give mass and bearing for a separate rotor")
+    carried_inertia(rotors, payload.inertia)
     return rotors
 
 
-__all__ = ["BEARING_KEYS", "ROTOR_KEYS", "Rotor", "check_rotors", "rotors_from_dicts"]
+def carried_inertia(rotors, inertia) -> np.ndarray:
+    """The payload's inertia without the polar inertia of its free-spinning rigid rotors.
+
+    A rigid rotor is part of the payload's ``inertia``. With its speed loop it turns with
+    the payload about its axis, so all of it is carried. With ``free_spin`` nothing
+    torques it about its axis: its spin momentum ``J_p Omega`` is constant, it is carried
+    in the transverse rotations only, and ``J_p a a^T`` leaves the payload's inertia (the
+    gyroscopic term, ``-[h x]`` with ``h = J_p Omega a``, is the same in both cases).
+
+    Parameters
+    ----------
+    rotors : sequence of Rotor
+    inertia : array_like, shape (3, 3)
+        The payload's inertia about its CM (body frame), rigid rotors included.
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        Body frame.
+
+    Raises
+    ------
+    ModelError
+        If what is left is not positive definite (the rotors' polar inertia is not
+        smaller than the payload's inertia about their axes).
+    """
+    carried = np.array(inertia, dtype=float)
+    free = [r for r in rotors if r.free_spin and not r.on_bearings]
+    for rotor in free:
+        carried = carried - rotor.polar_inertia * np.outer(rotor.axis, rotor.axis)
+    if free and not np.linalg.eigvalsh(carried).min() > 1e-12 * np.abs(inertia).max():
+        names = ", ".join(r.name for r in free)
+        raise ModelError(
+            f"rotors.{free[0].name}.free_spin: the payload's inertia without the polar "
+            f"inertia of its free-spinning rigid rotors ({names}) is not positive definite; "
+            "the payload's inertia must exceed it about every spin axis")
+    return carried
+
+
+__all__ = ["BEARING_KEYS", "ROTOR_KEYS", "Rotor", "carried_inertia", "check_rotors",
+           "rotors_from_dicts"]

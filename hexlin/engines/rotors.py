@@ -17,6 +17,13 @@ A rotor on its bearings is one more rigid body with five coordinates appended to
 model's (``<name>.x, .y, .z``: its CM's translation, space frame; ``<name>.rocking_1, _2``:
 its small rotations about the two transverse axes ``e1, e2``, :meth:`Rotor.transverse_axes`
 in the space frame); its rotation about the spin axis is the payload's (the speed loop).
+
+A rotor with ``free_spin`` has no speed loop: nothing torques it about its axis, so its
+spin momentum stays ``J_p Omega`` and its rotation about the axis is a cyclic coordinate
+that nothing else depends on (left out). The gyroscopic term is the same; only the
+inertia changes: a rigid rotor's ``J_p a a^T`` leaves the payload's mass matrix
+(:func:`hexlin.description.rotors.carried_inertia`), and a rotor on its bearings no longer
+turns with its housing about the axis.
 Bearing springs and dashpots act between the rotor and the housing point at ``position``:
 radial (along ``e1, e2``), axial (along ``a``) and rocking (about ``e1, e2``). Its
 gyroscopic term acts on its own rocking coordinates.
@@ -119,6 +126,8 @@ def add_rotors(model):
         if not rotor.on_bearings:
             G[:] = Sr.T @ (-rotor.polar_inertia * skew(a)) @ Sr
             gyroscopic.append(G)
+            if rotor.free_spin:  # the payload no longer drags J_p about the axis
+                M -= rotor.polar_inertia * Sr.T @ np.outer(a, a) @ Sr
             continue
         E = R0 @ rotor.transverse_axes().T          # (3, 2) space-frame e1, e2
         p = R0 @ rotor.position
@@ -126,7 +135,8 @@ def add_rotors(model):
         T = np.zeros((6, n2))                        # rotor CM translation and rotation
         T[:3, u] = np.eye(3)
         T[3:, phi] = E
-        T[3:] += np.outer(a, a) @ Sr                 # the spin-axis rotation is the payload's
+        if not rotor.free_spin:                      # the spin-axis rotation is the payload's
+            T[3:] += np.outer(a, a) @ Sr
         inertia = (rotor.transverse_inertia * (np.eye(3) - np.outer(a, a))
                    + rotor.polar_inertia * np.outer(a, a))
         M += T.T @ _block(rotor.mass * np.eye(3), inertia) @ T

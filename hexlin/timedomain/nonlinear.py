@@ -68,6 +68,7 @@ import numpy as np
 import scipy.linalg
 
 from ..description.model import Manipulator
+from ..description.rotors import carried_inertia
 from ..engines.ideal import link_parameters
 from ..errors import ModelError, shown
 from ..kinematics import angle_rates, cross, euler_basis, rotation_321_change, skew
@@ -163,12 +164,15 @@ class _BearingRotor:
     ``I_t a x a'' + J_p s a' = T_perp`` (``s = a . omega_p + Omega``: the speed loop) gives
     ``a''``; its axial one gives the motor torque ``tau = J_p s' - T . a``, whose reaction
     ``-tau a`` loads the housing (its ``J_p b b^T omega_p'`` part joins the payload's mass).
+    With ``free_spin`` there is no motor: the bearing passes no torque about the axis, the
+    absolute spin rate stays ``s = Omega`` and the housing carries ``-T_perp`` alone.
     """
 
     def __init__(self, rotor, R0):
         self.mass, self.transverse, self.polar = (rotor.mass, rotor.transverse_inertia,
                                                   rotor.polar_inertia)
         self.speed = rotor.speed_rad_s
+        self.free_spin = rotor.free_spin
         self.p = np.asarray(rotor.position, float)                       # body frame
         self.axis = np.asarray(rotor.axis, float)                        # body frame
         self.rest_cm = R0 @ self.p                                       # from the CM
@@ -196,10 +200,14 @@ class _BearingRotor:
         ah_v = np.einsum("jis,js->is", R, av) - cross(w, ah)
         beta, beta_v = cross(self.axis[:, None], ah), cross(self.axis[:, None], ah_v)
         torque = -np.einsum("ijs,js->is", R, self.kt * beta + self.ct * beta_v)
-        s = np.sum(a * ws, 0) + self.speed
         along = np.sum(torque * a, 0)
+        s = self.speed if self.free_spin else np.sum(a * ws, 0) + self.speed
         X = (torque - along * a - self.polar * s * av) / self.transverse   # a x a''
         a_dd = cross(X, a) - np.sum(av * av, 0) * a
+        if self.free_spin:  # no speed loop: the bearing passes no torque about the axis
+            reaction = -cross(ps, force) - (torque - along * a)
+            body = np.einsum("jis,js->is", R, reaction)
+            return np.concatenate([-force, body]), ah, np.concatenate([force / self.mass, a_dd])
         # the housing: -force at R p, -torque, and the speed loop's -tau a with
         # tau = J_p (a' . omega_p + b . omega_p') - T . a (the omega_p' part: mass)
         reaction = -cross(ps, force) - torque
@@ -244,7 +252,7 @@ class NonlinearModel:
         self.joint_moments = bool(joint_moments)
         payload = manipulator.payload
         self.mass = payload.mass
-        self.inertia = np.array(payload.inertia, dtype=float)
+        self.inertia = carried_inertia(manipulator.rotors, payload.inertia)
         self.rotor_momentum = rotor_momentum(manipulator, bearings=True)
         self.bearing_rotors = [_BearingRotor(r, payload.rotation)
                                for r in manipulator.rotors if r.on_bearings]
@@ -418,8 +426,8 @@ class NonlinearModel:
             on_payload, axial, accelerations = rotor.terms(y, 12 + 12 * i, R)
             force += on_payload[:3]
             torque += on_payload[3:]
-            b = axial  # the spin axis, body frame: the speed loop's inertia about it
-            mass[:, 3:, 3:] += rotor.polar * np.einsum("is,js->sij", b, b)
+            if not rotor.free_spin:  # the spin axis, body frame: the speed loop's inertia
+                mass[:, 3:, 3:] += rotor.polar * np.einsum("is,js->sij", axial, axial)
             rotors.append(accelerations)
         g = np.moveaxis(np.concatenate([force, torque]), -1, 0)[:, :, None]  # (ns, 6, 1)
         if not self.locked:
