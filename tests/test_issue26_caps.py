@@ -113,11 +113,11 @@ UFF_TOML = '[[sources]]\nkind = "uff"\nfile = "psd.uff"\n'
 
 
 def test_uff_size_is_capped(tmp_path, monkeypatch):
-    from hexlin.description import toml
+    from hexlin.io import uff
 
     size = write_psd_uff(tmp_path / "psd.uff").stat().st_size
     assert len(load_sources(write_sources(tmp_path, UFF_TOML))) == 1
-    monkeypatch.setattr(toml, "MAX_UFF_BYTES", 1000, raising=False)
+    monkeypatch.setattr(uff, "MAX_UFF_BYTES", 1000)
     with pytest.raises(ModelError, match=rf"^sources\[0\]\.file: '.*psd.uff' has {size} bytes, "
                                          r"more than the 1000 accepted$"):
         load_sources(write_sources(tmp_path, UFF_TOML))
@@ -137,7 +137,7 @@ STRUCTURE_TOML = ('[structure]\nkind = "matrices"\nfile = "{name}"\n'
 
 def test_op4_header_declaring_a_huge_matrix_is_refused(tmp_path):
     """A 100-byte sparse OP4 declaring 4001 x 4001 (the cap is the largest structure)."""
-    from hexlin.description.op4 import read_op4
+    from hexlin.io.op4 import read_op4
 
     header = "    4001    4001       6       2M       1P,3E23.16\n"
     body = "       1       0       3\n       1       1\n 1.0000000000000000E+00\n"
@@ -430,7 +430,7 @@ def test_stale_partial_files_of_a_dead_process_are_cleaned(tmp_path):
     import subprocess
     import sys
 
-    from hexlin.files import atomic_write, text_writer
+    from hexlin.io.files import atomic_write, text_writer
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True, check=True).stdout.strip()

@@ -324,7 +324,7 @@ def test_24_band_integration_is_exact_scaling_and_guards_equal_logs():
 
 
 def test_24_json_writer_names_the_non_finite_field(tmp_path):
-    from hexlin.files import atomic_write_all, json_writer
+    from hexlin.io.files import atomic_write_all, json_writer
 
     with pytest.raises(ModelError, match=r"^JSON output: results\[0\].band_rms.Fx is not a "
                                          r"finite number"):

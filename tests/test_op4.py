@@ -21,9 +21,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import assert_db_close
-import hexlin.description.op4 as op4
+import hexlin.io.op4 as op4
 from hexlin.description.geometry import preset
-from hexlin.description.op4 import read_op4
+from hexlin.io.op4 import read_op4
 from hexlin.engines import linearize
 from hexlin.errors import ModelError
 from hexlin.structure import couple, load_structure, matrices

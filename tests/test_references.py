@@ -15,7 +15,7 @@ import pytest
 from hexlin.budget import load_sources
 from hexlin.cli.budget import main as budget_main
 from hexlin.errors import ModelError
-from hexlin.files import ALLOW_OUTSIDE_REFERENCES
+from hexlin.io.files import ALLOW_OUTSIDE_REFERENCES
 from hexlin.structure import load_structure
 
 SECRET = "root:x:0:0:SECRET-FIRST-LINE:/root:/bin/bash"

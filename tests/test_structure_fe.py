@@ -312,7 +312,7 @@ def test_an_indefinite_sparse_stiffness_is_found_by_the_factorisation(monkeypatc
 # --- OP4 sparse records ----------------------------------------------------------------
 
 def test_op4_sparse_records_read_as_sparse_arrays_are_the_dense_ones(tmp_path):
-    import hexlin.description.op4 as op4
+    import hexlin.io.op4 as op4
     import importlib.util
     import pathlib
 

@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from ..description.validate import known_keys, number
-from ..description.toml import read_toml
 from ..errors import ModelError
+from ..io.toml import read_toml
 from ..conventions import OUTPUTS
 
 from .spectra import MASK_KINDS

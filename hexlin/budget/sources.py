@@ -16,8 +16,6 @@ as data only; nothing is evaluated.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import os
 import sys
@@ -27,10 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from ..description.validate import known_keys, number, parse_number, vector
-from ..description.toml import read_text, read_toml, read_uff
-from ..description.uff import check_psd_units
 from ..errors import ModelError, shown
-from ..files import referenced_file
+from ..io.csv import read_csv_table
+from ..io.files import referenced_file
+from ..io.toml import read_toml
+from ..io.uff import check_psd_units, read_uff
 from ..kinematics import skew
 
 
@@ -602,29 +601,10 @@ MAX_SPECTRUM_ROWS = 2 ** 18
 
 
 def _read_csv(path, where):
-    text = read_text(path, f"{where}.file", limit=MAX_SPECTRUM_BYTES)
-    text = text.removeprefix("\ufeff")  # Excel's "CSV UTF-8" starts with a byte-order mark
-    rows = [row for row in csv.reader(io.StringIO(text, newline=""))
-            if row and any(c.strip() for c in row)]
-    if not rows:
-        raise ModelError(f"{where}.file: {shown(str(path))} is empty (need a header row)")
-    header = [c.strip() for c in rows[0]]
-    if "frequency_hz" not in header:
-        raise ModelError(f"{where}.file: {path.name}: missing column 'frequency_hz' (the "
-                         "first row is the header of a spectrum CSV)")
-    if len(set(header)) != len(header):
-        raise ModelError(f"{where}.file: {path.name}: repeated column names in the header")
-    body = rows[1:]
-    if len(body) > MAX_SPECTRUM_ROWS:
-        raise ModelError(f"{where}.file: {path.name}: {len(body)} data rows, more than the "
-                         f"{MAX_SPECTRUM_ROWS} accepted")
-    if len(body) < 2:
-        raise ModelError(f"{where}.file: {path.name}: need at least 2 data rows, got {len(body)}")
+    header, body = read_csv_table(path, f"{where}.file", MAX_SPECTRUM_BYTES, MAX_SPECTRUM_ROWS,
+                                  "frequency_hz", "a spectrum CSV")
     table = np.empty((len(body), len(header)))
     for r, row in enumerate(body):
-        if len(row) != len(header):
-            raise ModelError(f"{where}.file: {path.name} row {r + 2}: {len(row)} values for "
-                             f"{len(header)} columns")
         for c, cell in enumerate(row):
             try:   # neither the cell nor the header is quoted: no message shows a
                 # referenced file's content

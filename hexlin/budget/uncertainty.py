@@ -319,7 +319,7 @@ def uncertainty_writers(args, nominal, out) -> list:
     -------
     list
     """
-    from ..files import figure_writer, json_writer
+    from ..io.files import figure_writer, json_writer
 
     if len(args.models) != 1:
         raise ModelError(f"--uncertainty: give one MODEL (the updated one), got "

@@ -12,7 +12,7 @@ from pathlib import Path
 from ..budget.defaults import BC_CHOICES, DEFAULT_BAND_HZ, DEFAULT_POINTS
 from ..description import PRESETS
 from ..errors import ModelError, shown
-from ..files import (atomic_write_all, figure_writer, json_writer, npz_writer, output_folder,
+from ..io.files import (atomic_write_all, figure_writer, json_writer, npz_writer, output_folder,
                      text_writer)
 from . import common
 

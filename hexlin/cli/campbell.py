@@ -12,7 +12,7 @@ import numpy as np
 
 from ..description import PRESETS, load_model
 from ..errors import ModelError, shown
-from ..files import atomic_write_all, figure_writer, json_writer, output_folder
+from ..io.files import atomic_write_all, figure_writer, json_writer, output_folder
 from . import common
 
 #: Default number of speeds of the sweep.

@@ -16,7 +16,7 @@ import math
 from pathlib import Path
 
 from ..errors import ModelError, shown
-from ..files import atomic_write_all, figure_writer, json_writer, output_folder, text_writer
+from ..io.files import atomic_write_all, figure_writer, json_writer, output_folder, text_writer
 from . import common
 
 

@@ -14,7 +14,7 @@ from concurrent.futures import BrokenExecutor
 from pathlib import Path
 
 from ..errors import ModelError
-from ..files import output_folder
+from ..io.files import output_folder
 from . import common
 
 

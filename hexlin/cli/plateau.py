@@ -42,7 +42,7 @@ from ..description import load_model
 from ..description.model import STRUT_FIELDS, Manipulator
 from ..description.validate import parse_number
 from ..errors import ModelError, shown
-from ..files import atomic_write, atomic_write_all, figure_writer, output_file, text_writer
+from ..io.files import atomic_write, atomic_write_all, figure_writer, output_file, text_writer
 from ..plot import plain_text
 from ..symbolic import bipod_names
 from . import common

@@ -1,33 +1,30 @@
-"""Model files in TOML: the description a user writes, read as data.
+"""Model files in TOML: the description a user writes, turned into a Manipulator.
 
-The TOML format (SI units, angles in radians) is documented in the README. Values are
-read as data only: nothing from a file is ever evaluated.
+The TOML format (SI units, angles in radians) is documented in the README and
+docs/file_formats.rst. The file is read and parsed by :mod:`hexlin.io.toml` (values as
+data only: nothing from a file is ever evaluated); this module builds the
+:class:`~hexlin.description.model.Manipulator` from those plain data
+(:func:`model_from_dict`) and writes one back (:func:`model_toml`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
-import math
 import os
-import stat
-import sys
 from collections.abc import Mapping
 from pathlib import Path
 
-from ..errors import SHOWN_PATH_LIMIT, ModelError, shown
-from .validate import known_keys
 import numpy as np
 
+from ..errors import ModelError, shown
+# read_text and parse_toml stay importable from here (design's study reader uses them)
+from ..io.files import read_text  # noqa: F401
+from ..io.toml import parse_toml, read_toml, toml_value  # noqa: F401
+from .validate import known_keys
 from .geometry import PRESETS, hexapod_links, hexapod_parameters, preset
 from .joints import joint_from_dict
 from .model import BOUNDARY_CONDITIONS, Manipulator, Payload, Strut, links_from_dicts
 from .rotors import rotors_from_dicts
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 TOP_LEVEL_KEYS = ("name", "bc", "reference_point", "locked", "payload", "strut", "joint",
                   "top_joint", "hexapod", "links", "rotors")
@@ -109,209 +106,6 @@ def _locked(value):
     return tuple(value)
 
 
-#: Largest model, sources or study file read (bytes): a description is a few kB.
-MAX_FILE_BYTES = 16 * 2 ** 20
-
-
-def read_bytes(path, field: str, limit: int = MAX_FILE_BYTES) -> bytes:
-    """The bytes of a regular file, at most ``limit`` of them, or a ModelError.
-
-    A FIFO, a device (``/dev/zero``) or a folder is refused before anything is read.
-
-    Parameters
-    ----------
-    path : path-like
-        The file.
-    field : str
-        What the file is, for the message (``model``, ``sources``, ...).
-    limit : int
-        Largest size accepted (bytes).
-
-    Returns
-    -------
-    bytes
-    """
-    text = os.fspath(path)
-    where = shown(text, SHOWN_PATH_LIMIT)
-    try:
-        info = os.stat(text)
-    except FileNotFoundError:
-        raise ModelError(f"{field}: file {where} does not exist") from None
-    except OSError as error:
-        raise ModelError(f"{field}: cannot read {where}: {error.strerror}") from None
-    if not stat.S_ISREG(info.st_mode):
-        raise ModelError(f"{field}: {where} is not a regular file")
-    if info.st_size > limit:
-        raise ModelError(f"{field}: {where} has {info.st_size} bytes, more than the "
-                         f"{limit} accepted")
-    try:
-        with open(text, "rb") as stream:
-            data = stream.read(limit + 1)
-    except OSError as error:
-        raise ModelError(f"{field}: cannot read {where}: {error.strerror}") from None
-    if len(data) > limit:
-        raise ModelError(f"{field}: {where} is larger than {limit} bytes")
-    return data
-
-
-def read_text(path, field: str, limit: int = MAX_FILE_BYTES) -> str:
-    """The UTF-8 text of a regular file, at most ``limit`` bytes (:func:`read_bytes`).
-
-    Parameters
-    ----------
-    path : path-like
-        The file.
-    field : str
-        What the file is, for the message (``model``, ``sources``, ...).
-    limit : int
-        Largest size accepted (bytes).
-
-    Returns
-    -------
-    str
-    """
-    try:
-        return read_bytes(path, field, limit).decode("utf-8")
-    except UnicodeDecodeError:
-        raise ModelError(f"{field}: {shown(os.fspath(path), SHOWN_PATH_LIMIT)} is not UTF-8 "
-                         "text") from None
-
-
-def parse_toml(text: str, path, field: str) -> dict:
-    """Parse TOML text read from ``path`` (values as data: nothing is evaluated).
-
-    Parameters
-    ----------
-    text : str
-        The file's content.
-    path : path-like
-        Where it came from, for the message.
-    field : str
-        What the file is, for the message.
-
-    Returns
-    -------
-    dict
-    """
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ModelError(f"{field}: {shown(os.fspath(path))} is not valid TOML: "
-                         f"{str(error)[:200]}") from None
-    except RecursionError:
-        raise ModelError(f"{field}: {shown(os.fspath(path))} is not valid TOML: nested too "
-                         "deeply") from None
-
-
-def read_toml(path, field: str) -> dict:
-    """Read (:func:`read_text`) and parse (:func:`parse_toml`) a TOML file.
-
-    Parameters
-    ----------
-    path : path-like
-        The file.
-    field : str
-        What the file is, for the message.
-
-    Returns
-    -------
-    dict
-    """
-    return parse_toml(read_text(path, field), path, field)
-
-
-#: Largest UFF file read (bytes): pyuff reads a file whole, in memory, several times its
-#: size; a measured PSD or FRF set is a few MB.
-MAX_UFF_BYTES = 256 * 2 ** 20
-
-
-def check_npz_sizes(path, field: str, limit: int) -> None:
-    """Refuse an ``.npz`` whose array headers declare more than ``limit`` entries.
-
-    Only the ``.npy`` headers are read (the shape is declared there), so a small
-    compressed member that would inflate to gigabytes is refused before that.
-
-    Parameters
-    ----------
-    path : path-like
-        The ``.npz`` file.
-    field : str
-        What the file is, for the message (``structure.file``).
-    limit : int
-        Largest number of entries of one array.
-
-    Raises
-    ------
-    ModelError
-        Naming the file, the array, its shape and the limit (or saying that the file is
-        not an ``.npz``).
-    """
-    import zipfile
-
-    text = shown(os.fspath(path))
-    try:
-        with zipfile.ZipFile(path) as archive:
-            for info in archive.infolist():
-                if not info.filename.endswith(".npy"):
-                    continue
-                with archive.open(info) as stream:
-                    version = np.lib.format.read_magic(stream)
-                    read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
-                            else np.lib.format.read_array_header_2_0)
-                    shape = read(stream, max_header_size=10_000)[0]
-                entries = math.prod(shape)
-                if entries > limit:
-                    raise ModelError(f"{field}: {text}: array {shown(info.filename[:-4])} "
-                                     f"is {' x '.join(map(str, shape))}, {entries} entries, "
-                                     f"more than the {limit} accepted")
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
-        if isinstance(error, ModelError):
-            raise
-        raise ModelError(f"{field}: cannot read {text} as .npz ({str(error)[:100]})") from None
-
-
-def read_uff(path, field: str) -> list:
-    """The records of a Universal File Format file (the test labs' exchange format).
-
-    Read through pyuff (the ``budget`` extra), imported only here.
-
-    Parameters
-    ----------
-    path : path-like
-        The ``.uff``/``.unv`` file.
-    field : str
-        What the file is, for the message (``sources[0].file``, ``structure.file``).
-
-    Returns
-    -------
-    list of dict
-        pyuff's records (``type``, ``func_type``, ``x``, ``data``, ...).
-    """
-    try:
-        import pyuff
-    except ImportError:
-        raise ModelError(f"{field}: reading UFF needs pyuff; install it with "
-                         "pip install \"hexlin[budget]\"") from None
-    path = Path(os.fspath(path))
-    if not path.is_file():
-        raise ModelError(f"{field}: {shown(os.fspath(path))} does not exist")
-    size = path.stat().st_size
-    if size > MAX_UFF_BYTES:
-        raise ModelError(f"{field}: {shown(os.fspath(path))} has {size} bytes, more than the "
-                         f"{MAX_UFF_BYTES} accepted")
-    try:
-        records = pyuff.UFF(os.fspath(path)).read_sets()
-    except Exception as error:  # pyuff raises bare Exceptions on malformed files
-        # pyuff's message may quote the file: name the error's type only
-        raise ModelError(f"{field}: {path.name} is not a readable UFF file (UFF 58 records "
-                         f"expected; pyuff raised {type(error).__name__})") from None
-    records = [records] if isinstance(records, dict) else list(records)
-    if not records and size:  # pyuff skips a set it cannot finish: a cut file reads empty
-        raise ModelError(f"{field}: {path.name} is truncated or unreadable: {size} bytes "
-                         "but no complete UFF record")
-    return records
-
-
 def load_model(source: str | os.PathLike) -> Manipulator:
     """A preset name (``hexapod1``, ``hexapod2``, ``hexapod3``, ``bipod``) or a TOML file.
 
@@ -335,33 +129,11 @@ def load_model(source: str | os.PathLike) -> Manipulator:
     return model_from_dict(read_toml(path, "model"), name=path.stem)
 
 
-def _toml_value(v) -> str:
-    """One TOML value (numbers in full precision, strings JSON-quoted)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
-    raise ModelError(f"model: cannot write {v!r} as TOML")
-
-
 def _rotor_lines(data: dict) -> list:
     """``[[rotors]]`` tables of a model's plain data (none without rotors)."""
     lines = []
     for rotor in data.get("rotors", []):
-        lines += ["", "[[rotors]]"] + [f"{key} = {_toml_value(value)}"
+        lines += ["", "[[rotors]]"] + [f"{key} = {toml_value(value)}"
                                        for key, value in rotor.items()]
     return lines
 
@@ -391,21 +163,21 @@ def model_toml(manipulator, comment: str = "") -> str:
     data = manipulator.to_dict()
     links = manipulator.links
     lines = [f"# {line}" for line in comment.splitlines()] if comment else []
-    lines.append(f"name = {_toml_value(data['name'])}")
+    lines.append(f"name = {toml_value(data['name'])}")
     centroid = np.mean([link.base_joint for link in links], axis=0)
     scale = max(float(np.abs(centroid).max()), manipulator.length_scale)
     if np.abs(manipulator.reference_point - centroid).max() > 1e-12 * scale:
-        lines.append(f"reference_point = {_toml_value(data['reference_point'])}")
-    lines.append(f"locked = {_toml_value(data['locked'])}")
+        lines.append(f"reference_point = {toml_value(data['reference_point'])}")
+    lines.append(f"locked = {toml_value(data['locked'])}")
     geometry = hexapod_parameters(links)
     uniform = all((link.bc, link.joint, link.top_joint)
                   == (links[0].bc, links[0].joint, links[0].top_joint) for link in links)
     def table(header, values):
-        return ["", header] + [f"{key} = {_toml_value(value)}" for key, value in values.items()]
+        return ["", header] + [f"{key} = {toml_value(value)}" for key, value in values.items()]
 
     if geometry is not None and uniform:
         first = data["links"][0]
-        lines.append(f"bc = {_toml_value(links[0].bc)}")
+        lines.append(f"bc = {toml_value(links[0].bc)}")
         lines += table("[payload]", data["payload"]) + table("[strut]", first["strut"])
         for name in ("joint", "top_joint"):
             if name in first:
@@ -414,9 +186,10 @@ def model_toml(manipulator, comment: str = "") -> str:
         return "\n".join(lines + _rotor_lines(data)) + "\n"
     lines += ["", "[payload]"]
     for key, value in data["payload"].items():
-        lines.append(f"{key} = {_toml_value(value)}")
+        lines.append(f"{key} = {toml_value(value)}")
     for link in data["links"]:
         lines += ["", "[[links]]"]
         for key, value in link.items():
-            lines.append(f"{key} = {_toml_value(value)}")
+            lines.append(f"{key} = {toml_value(value)}")
     return "\n".join(lines + _rotor_lines(data)) + "\n"
+

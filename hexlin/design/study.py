@@ -601,7 +601,7 @@ def sample_chunks(study: Study):
 def read_record(path, field: str):
     """A JSON record hexlin wrote (``chunks/study.json``, ``.hexlin-design.json``).
 
-    Read through :func:`hexlin.description.toml.read_text` (a regular file, at most
+    Read through :func:`hexlin.io.files.read_text` (a regular file, at most
     :data:`MAX_RECORD_BYTES`, UTF-8): a FIFO, ``/dev/zero`` or a folder is refused
     before anything is read.
 

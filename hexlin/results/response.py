@@ -227,8 +227,7 @@ class FrequencyResponse:
                        inputs=inputs, outputs=outputs, coherence=coherence)
         if suffix not in (".uff", ".unv"):
             raise ModelError(f"path: must end in .npz, .uff or .unv, got {str(path)!r}")
-        from ..description.toml import read_uff
-        from ..description.uff import check_abscissa
+        from ..io.uff import check_abscissa, read_uff
         entries, f, label = {}, None, ""
         for k, r in enumerate(read_uff(path, "path")):
             where = f"{field}: record {k + 1}"

@@ -2,7 +2,7 @@
 
 :mod:`hexlin.structure.description` reads what the base stands on (a rigid body on an
 optional mount, mass, damping and stiffness matrices, from numpy, ``.npz`` or Nastran
-OP4 files, :func:`~hexlin.description.op4.read_op4`, or modal data);
+OP4 files, :func:`~hexlin.io.op4.read_op4`, or modal data);
 :mod:`hexlin.structure.frf` reads receptance FRFs (``.npz`` or UFF 58);
 :mod:`hexlin.structure.reduction` reduces a (sparse) finite-element structure to its
 lowest modes or its Craig-Bampton form;
@@ -10,7 +10,7 @@ lowest modes or its Craig-Bampton form;
 frequency domain and in the time domain.
 """
 
-from ..description.op4 import read_op4
+from ..io.op4 import read_op4
 from .convergence import check_modes, modal_truncation
 from .coupling import CoupledModes, CoupledSystem, couple, truncation_error
 from .description import (Structure, load_structure, matrices, modal, reduce, rigid,

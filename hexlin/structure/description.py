@@ -16,7 +16,7 @@ Three kinds (the structure file's ``[structure] kind``):
   interface node at G, all base joints moving with it); optional ``outputs``: names of
   other DOFs (an instrument), a table ``name = index``. The arrays come from numpy, from
   an ``.npz`` file or from a Nastran OUTPUT4 file (``.op4``,
-  :func:`hexlin.description.op4.read_op4`): ``M``, ``K``, ``C`` if the file has them,
+  :func:`hexlin.io.op4.read_op4`): ``M``, ``K``, ``C`` if the file has them,
   else Nastran's ``MAA``, ``KAA``, ``BAA`` or ``MHH``, ``KHH``, ``BHH``
   (:data:`MATRIX_NAMES`), or the names given in ``[structure.matrix_names]``
   (``M = "MGG"``, ...). Instead of ``interface``,
@@ -42,11 +42,12 @@ from pathlib import Path
 import numpy as np
 
 from ..conventions import MOTIONS
-from ..description.op4 import read_op4
-from ..description.toml import check_npz_sizes, read_toml
+from ..io.op4 import read_op4
+from ..io.npz import check_npz_sizes
+from ..io.toml import read_toml
 from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
-from ..files import referenced_file
+from ..io.files import referenced_file
 from .convergence import MODE_MARGIN
 from .frf import FRFStructure, load_frf
 from .reduction import factor, lowest_modes

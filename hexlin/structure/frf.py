@@ -24,27 +24,14 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from ..description.toml import check_npz_sizes, read_uff
-from ..description.uff import check_abscissa, si_label
 from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
-from ..files import referenced_file
-
-#: UFF 58 ordinate data types: displacement, velocity, acceleration (numerator).
-UFF_DISPLACEMENT, UFF_VELOCITY, UFF_ACCELERATION = 8, 11, 12
-#: UFF 58 denominator data types accepted as a force or moment.
-UFF_FORCE = (9, 13)
-#: UFF 58 function type of a frequency response function.
-UFF_FRF = 4
-#: What FRFs may be given as: response per force as displacement, velocity, acceleration.
-QUANTITIES = ("receptance", "mobility", "accelerance")
-#: The UFF ordinate data type of each quantity.
-_UFF_QUANTITY = {UFF_DISPLACEMENT: "receptance", UFF_VELOCITY: "mobility",
-                 UFF_ACCELERATION: "accelerance"}
+from ..io.files import referenced_file
+from ..io.npz import check_npz_sizes
+from ..io.uff import QUANTITIES, read_uff58, write_uff58
 
 
 #: Largest array of an FRF ``.npz`` (entries): 2^24 complex receptances (268 MB), e.g.
@@ -274,129 +261,6 @@ def frf(frequency_hz, receptance, interface=None, joints=None, outputs=None,
                         n_interface=len(rows), per_joint=joints is not None,
                         output_dofs={k: i for i, k in enumerate(names)}, name=name,
                         widths=tuple(widths) if joints is not None else None)
-
-
-def read_uff58(path, quantity=None):
-    """Receptances from a UFF file of type-58 FRF records (through ``pyuff``).
-
-    The DOFs are the (node, direction) pairs of the records' responses and references
-    (direction 1-6: x, y, z, rx, ry, rz; a negative direction flips the sign), sorted
-    by node and direction. Accelerance (ordinate type 12) and mobility (11) are turned
-    into receptance; a missing ``(i, j)`` record is taken from ``(j, i)`` (reciprocity).
-    The abscissa must be frequency in Hz and the unit labels SI (or ``NONE``): a record
-    labelled ``g/N``, ``in/lbf`` or ``rad/s`` (abscissa) is refused, not converted.
-
-    Parameters
-    ----------
-    path : path-like
-        The ``.uff`` / ``.unv`` file.
-    quantity : str, optional
-        The quantity the records must hold (``receptance``, ``mobility`` or
-        ``accelerance``); a record of another ordinate type is refused. None: any.
-
-    Returns
-    -------
-    frequency_hz : ndarray, shape (n_f,)
-    receptance : ndarray, shape (n_f, n, n), complex
-    dofs : list of tuple
-        ``(node, direction)`` of each row.
-    """
-    path = Path(os.fspath(path))
-    records = read_uff(path, "structure.file")
-    records = [r for r in records if r.get("type") == 58 and r.get("func_type") == UFF_FRF]
-    if not records:
-        raise ModelError(f"structure.file: {path.name} holds no type-58 FRF records")
-    f = np.asarray(records[0]["x"], float)
-    entries = {}
-    for r in records:
-        x = np.asarray(r["x"], float)
-        if x.shape != f.shape or np.abs(x - f).max() > 1e-9 * f.max():
-            raise ModelError(f"structure.file: the FRF records of {path.name} are on different "
-                             "frequency grids")
-        label = f"record {r.get('rsp_node')}:{r.get('rsp_dir')}/{r.get('ref_node')}:" \
-                f"{r.get('ref_dir')}"
-        num, den = r.get("ordinate_spec_data_type"), r.get("orddenom_spec_data_type")
-        if den not in UFF_FORCE:
-            raise ModelError(f"structure.file: {label} is not per unit force "
-                             f"(denominator data type {shown(den)}, want 13)")
-        check_abscissa(r, f"structure.file: {label}")
-        for key in ("ordinate_axis_units_lab", "orddenom_axis_units_lab"):
-            if not si_label(r.get(key)):
-                raise ModelError(f"structure.file: {label} is in units "
-                                 f"{shown(r.get(key))} ({key}); hexlin reads SI only (m, s, "
-                                 "N, rad): convert the file")
-        if quantity is not None and num in _UFF_QUANTITY and _UFF_QUANTITY[num] != quantity:
-            raise ModelError(f"structure.quantity: {shown(quantity)} declared, but {label} "
-                             f"of {path.name} holds {_UFF_QUANTITY[num]} (ordinate data type "
-                             f"{num})")
-        data = np.asarray(r["data"], complex)
-        w = 2 * np.pi * f
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if num == UFF_ACCELERATION:
-                data = -data / w ** 2
-            elif num == UFF_VELOCITY:
-                data = data / (1j * w)
-            elif num != UFF_DISPLACEMENT:
-                raise ModelError(f"structure.file: {label} has ordinate data type "
-                                 f"{shown(num)} (want 8 displacement, 11 velocity or 12 "
-                                 "acceleration)")
-        rsp, ref = (int(r["rsp_node"]), int(r["rsp_dir"])), (int(r["ref_node"]),
-                                                              int(r["ref_dir"]))
-        for node, d in (rsp, ref):
-            if not 1 <= abs(d) <= 6:
-                raise ModelError(f"structure.file: node {node} direction {d} is not 1-6 "
-                                 "(x, y, z, rx, ry, rz)")
-        sign = np.sign(rsp[1]) * np.sign(ref[1])
-        entries[(rsp[0], abs(rsp[1])), (ref[0], abs(ref[1]))] = sign * data
-    dofs = sorted({d for pair in entries for d in pair})
-    index = {d: i for i, d in enumerate(dofs)}
-    H = np.zeros((len(f), len(dofs), len(dofs)), complex)
-    for a in dofs:
-        for b in dofs:
-            value = entries.get((a, b))
-            if value is None:
-                value = entries.get((b, a))
-            if value is None:
-                raise ModelError(f"structure.file: no FRF between node {a[0]} direction {a[1]} "
-                                 f"and node {b[0]} direction {b[1]} in {path.name}")
-            H[:, index[a], index[b]] = value
-    return f, H, dofs
-
-
-def write_uff58(path, frequency_hz, receptance, dofs) -> None:
-    """Write receptances as UFF 58 records (one a DOF pair), through ``pyuff``.
-
-    Parameters
-    ----------
-    path : path-like
-        The file (overwritten).
-    frequency_hz : array_like, shape (n_f,)
-        The grid (Hz).
-    receptance : array_like, shape (n_f, n, n)
-        Receptances (m/N ...).
-    dofs : sequence of tuple
-        ``(node, direction)`` of each row (direction 1-6).
-    """
-    try:
-        import pyuff
-    except ImportError:
-        raise ModelError("structure.file: writing UFF needs pyuff; install it with "
-                         "pip install \"hexlin[budget]\"") from None
-    path = Path(os.fspath(path))
-    if path.exists():
-        path.unlink()
-    writer = pyuff.UFF(os.fspath(path))
-    H = np.asarray(receptance, complex)
-    sets = []
-    for i, (node_i, dir_i) in enumerate(dofs):
-        for j, (node_j, dir_j) in enumerate(dofs):
-            sets.append(pyuff.prepare_58(
-                func_type=UFF_FRF, rsp_node=int(node_i), rsp_dir=int(dir_i),
-                ref_node=int(node_j), ref_dir=int(dir_j), ref_ent_name="hexlin",
-                rsp_ent_name="hexlin", data=H[:, i, j], x=np.asarray(frequency_hz, float),
-                id1="receptance", ordinate_spec_data_type=UFF_DISPLACEMENT,
-                orddenom_spec_data_type=13, abscissa_spec_data_type=18, binary=0))
-    writer.write_sets(sets, mode="add")
 
 
 def load_frf(table, folder, name) -> FRFStructure:

@@ -47,7 +47,7 @@ import struct
 import numpy as np
 
 from ..errors import ModelError, shown
-from .toml import read_bytes
+from .files import read_bytes
 
 #: Largest OP4 file read (bytes).
 MAX_OP4_BYTES = 2 ** 30
@@ -93,7 +93,7 @@ def read_op4(path, field: str = "op4", sparse: bool = False) -> dict:
     --------
     A reduced model's a-set matrices on a structure with one interface node at G::
 
-        from hexlin.description.op4 import read_op4
+        from hexlin.io.op4 import read_op4
         from hexlin.structure import matrices
 
         arrays = read_op4("panel.op4")

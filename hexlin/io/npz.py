@@ -1,0 +1,64 @@
+"""NumPy ``.npz`` archives read with their sizes checked first.
+
+A structure's or an FRF set's arrays come in ``.npz`` files; :func:`check_npz_sizes` reads
+only the ``.npy`` headers, so a small compressed member that declares gigabytes is refused
+before anything is inflated.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from ..errors import ModelError, shown
+
+
+def check_npz_sizes(path, field: str, limit: int) -> None:
+    """Refuse an ``.npz`` whose array headers declare more than ``limit`` entries.
+
+    Only the ``.npy`` headers are read (the shape is declared there), so a small
+    compressed member that would inflate to gigabytes is refused before that.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.npz`` file.
+    field : str
+        What the file is, for the message (``structure.file``).
+    limit : int
+        Largest number of entries of one array.
+
+    Raises
+    ------
+    ModelError
+        Naming the file, the array, its shape and the limit (or saying that the file is
+        not an ``.npz``).
+    """
+    import zipfile
+
+    text = shown(os.fspath(path))
+    try:
+        with zipfile.ZipFile(path) as archive:
+            for info in archive.infolist():
+                if not info.filename.endswith(".npy"):
+                    continue
+                with archive.open(info) as stream:
+                    version = np.lib.format.read_magic(stream)
+                    read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                            else np.lib.format.read_array_header_2_0)
+                    shape = read(stream, max_header_size=10_000)[0]
+                entries = math.prod(shape)
+                if entries > limit:
+                    raise ModelError(f"{field}: {text}: array {shown(info.filename[:-4])} "
+                                     f"is {' x '.join(map(str, shape))}, {entries} entries, "
+                                     f"more than the {limit} accepted")
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+        if isinstance(error, ModelError):
+            raise
+        raise ModelError(f"{field}: cannot read {text} as .npz ({str(error)[:100]})") from None
+
+
+
+__all__ = ["check_npz_sizes"]
