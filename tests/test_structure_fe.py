@@ -181,7 +181,7 @@ def test_small_sparse_matrices_are_the_dense_structure():
 
 
 def sparse_chain(monkeypatch, n=600, **options):
-    from hexlin.structure import description
+    from hexlin.structure import matrix_structure as description
 
     monkeypatch.setattr(description, "MAX_DOF", 400)  # keep 600 DOFs sparse
     M, K = chain(n)
@@ -288,7 +288,7 @@ def test_sparse_npz_files_and_a_reduce_table(tmp_path, monkeypatch):
     (lambda M, K: (M, K.astype(complex)), "^structure.K: must be real"),
 ])
 def test_bad_sparse_matrices_are_refused_naming_the_field(monkeypatch, change, message):
-    from hexlin.structure import description
+    from hexlin.structure import matrix_structure as description
 
     monkeypatch.setattr(description, "MAX_DOF", 400)
     M, K = chain()
@@ -298,7 +298,7 @@ def test_bad_sparse_matrices_are_refused_naming_the_field(monkeypatch, change, m
 
 
 def test_an_indefinite_sparse_stiffness_is_found_by_the_factorisation(monkeypatch):
-    from hexlin.structure import description
+    from hexlin.structure import matrix_structure as description
 
     monkeypatch.setattr(description, "MAX_DOF", 400)
     M, K = chain()

@@ -51,7 +51,7 @@ def parse_toml(text: str, path, field: str) -> dict:
 
 
 def read_toml(path, field: str) -> dict:
-    """Read (:func:`read_text`) and parse (:func:`parse_toml`) a TOML file.
+    """Read (:func:`~hexlin.io.files.read_text`) and parse (:func:`parse_toml`) a TOML file.
 
     Parameters
     ----------

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from ..io.files import atomic_write_all, npz_writer, text_writer
 from .description import Structure, matrices, modal
 
 #: Aluminium: Young's modulus (Pa), shear modulus (Pa), density (kg/m^3).
@@ -289,7 +290,8 @@ def write_panel(folder, n_modes=None, modal_damping=0.01, residual=True,
     Parameters
     ----------
     folder : path-like
-        Where to write (created if missing; the four files are overwritten).
+        Where to write (created if missing; the four files are replaced all-or-nothing,
+        :func:`hexlin.io.files.atomic_write_all`).
     n_modes : int, optional
         Modes kept in the modal files; default: enough for a band up to
         ``band_top_hz``, the lowest modes up to the first at or above
@@ -319,25 +321,28 @@ def write_panel(folder, n_modes=None, modal_damping=0.01, residual=True,
 
         w2 = scipy.linalg.eigh(p["K"], p["M"], eigvals_only=True)
         n_modes = modes_for_band(np.sqrt(np.clip(w2, 0, None)) / (2 * np.pi), band_top_hz)
-    np.savez(folder / "panel.npz", M=p["M"], K=p["K"])
     joints = ", ".join("[" + ", ".join(map(str, j)) + "]" for j in p["joints"])
     outputs = ", ".join(f"instrument_{c} = {d}" for c, d in zip("xyz", p["instrument"]))
-    (folder / "panel.toml").write_text(
+    matrices_toml = (
         '# The example panel (hexlin.structure.examples): matrices, per-joint interface\n'
         f'[structure]\nkind = "matrices"\nname = "example panel"\nfile = "panel.npz"\n'
         f"modal_damping = {modal_damping!r}\njoints = [{joints}]\n"
         f"outputs = {{ {outputs} }}\n")
     m = panel_modal(n_modes, modal_damping, residual=residual)
     extra = {} if m.residual is None else {"residual": m.residual}
-    np.savez(folder / "panel_modes.npz", frequencies_hz=np.sqrt(np.diag(m.K)) / (2 * np.pi),
-             joints=m.shapes["joints"].reshape(-1, 6, m.n), outputs=m.shapes["outputs"],
-             **extra)
-    (folder / "panel_modes.toml").write_text(
+    modes = {"frequencies_hz": np.sqrt(np.diag(m.K)) / (2 * np.pi),
+             "joints": m.shapes["joints"].reshape(-1, 6, m.n), "outputs": m.shapes["outputs"],
+             **extra}
+    modal_toml = (
         f"# The example panel's lowest {m.n} modes"
         f"{' and their residual flexibility' if extra else ''} (hexlin.structure.examples)\n"
         f'[structure]\nkind = "modal"\nname = "example panel"\nfile = "panel_modes.npz"\n'
         f"modal_damping = {modal_damping!r}\n"
         'outputs = ["instrument_x", "instrument_y", "instrument_z"]\n')
+    atomic_write_all([(folder / "panel.npz", npz_writer({"M": p["M"], "K": p["K"]}, False)),
+                      (folder / "panel.toml", text_writer(matrices_toml)),
+                      (folder / "panel_modes.npz", npz_writer(modes, False)),
+                      (folder / "panel_modes.toml", text_writer(modal_toml))])
     return {"matrices": folder / "panel.toml", "modal": folder / "panel_modes.toml"}
 
 

@@ -30,8 +30,10 @@ import numpy as np
 from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
 from ..io.files import referenced_file
+from .base import Structure
 from ..io.npz import check_npz_sizes
-from ..io.uff import QUANTITIES, read_uff58, write_uff58
+# read_uff58 and write_uff58 stay importable from here (hexlin.structure exports them)
+from ..io.uff import QUANTITIES, read_uff58, write_uff58  # noqa: F401
 
 
 #: Largest array of an FRF ``.npz`` (entries): 2^24 complex receptances (268 MB), e.g.
@@ -41,7 +43,7 @@ MAX_FRF_ENTRIES = 2 ** 24
 
 
 @dataclass(frozen=True, eq=False)
-class FRFStructure:
+class FRFStructure(Structure):
     """A structure known by its receptance FRFs at the interface and output DOFs.
 
     Attributes
@@ -73,6 +75,30 @@ class FRFStructure:
     name: str = "structure"
     kind: str = "frf"
     widths: tuple | None = None
+
+    KIND = "frf"
+
+    @property
+    def rigid_body_modes(self) -> int:
+        """Not known from FRFs: a ModelError (an FRF structure has no modes)."""
+        raise ModelError("structure.kind: an frf structure has no modes (no poles); its "
+                         "rigid-body motions are in its FRFs")
+
+    def dof_receptance(self, frequency_hz, columns) -> np.ndarray:
+        """The FRFs on ``frequency_hz`` (:meth:`at`) times ``columns``.
+
+        Parameters
+        ----------
+        frequency_hz : array_like, shape (n_f,)
+            Frequencies (Hz) inside the grid.
+        columns : ndarray, shape (n, m)
+            Where the loads act.
+
+        Returns
+        -------
+        ndarray, shape (n_f, n, m), complex
+        """
+        return self.at(np.atleast_1d(np.asarray(frequency_hz, float))) @ np.asarray(columns)
 
     @property
     def n(self) -> int:
@@ -316,4 +342,4 @@ def load_frf(table, folder, name) -> FRFStructure:
                outputs=table.get("outputs"), name=name, quantity=quantity)
 
 
-__all__ = ["FRFStructure", "frf", "load_frf", "read_uff58", "write_uff58"]
+__all__ = ["FRFStructure", "frf", "load_frf"]
