@@ -7,12 +7,13 @@ the readers of :mod:`hexlin.io` (TOML, spectrum CSV, UFF 58 PSD records).
 Every source is reduced to wrenches at the payload CM in the payload body frame,
 ``w = [F, T + r x F]`` for a source at ``r`` (body frame, relative to the CM):
 
-- discrete lines (:class:`Line`): a complex amplitude vector per line, the physical
-  signal being ``Re(w e^{j 2 pi f t})``; a reaction wheel gives lines whose frequency
-  and amplitude scale with its speed (``f = h Omega / (2 pi)``, ``|w| = C Omega^2``),
-  a tonal source gives lines at fixed frequencies;
-- broadband spectra (:class:`BroadbandSource`): a 6x6 cross-spectral density of the
-  wrench at the CM on any frequency grid (N^2/Hz, N^2 m/Hz, N^2 m^2/Hz).
+- discrete lines (:class:`~hexlin.budget.source_types.Line`): a complex amplitude vector
+  per line, the physical signal being ``Re(w e^{j 2 pi f t})``; a reaction wheel gives
+  lines whose frequency and amplitude scale with its speed (``f = h Omega / (2 pi)``,
+  ``|w| = C Omega^2``), a tonal source gives lines at fixed frequencies;
+- broadband spectra (:class:`~hexlin.budget.source_types.BroadbandSource`): a 6x6
+  cross-spectral density of the wrench at the CM on any frequency grid (N^2/Hz, N^2 m/Hz,
+  N^2 m^2/Hz).
 
 The file format is documented in the README ("Microvibration budget"). Values are read
 as data only; nothing is evaluated.

@@ -14,8 +14,9 @@ Layer 0 (beside ``errors``, ``conventions`` and ``kinematics``): every reader re
 plain data (dicts, arrays, lists of cells) and imports nothing of hexlin above
 ``errors``, so every layer may read files, and the objects a file describes
 (:class:`~hexlin.description.model.Manipulator`, a
-:class:`~hexlin.structure.Structure`, a budget's sources) are built by their own layer
+:class:`~hexlin.structure.base.Structure`, a budget's sources) are built by their own layer
 from what these readers return: :func:`hexlin.description.toml.model_from_dict`,
-:func:`hexlin.structure.structure_from_dict`, :func:`hexlin.budget.sources_from_dict`.
+:func:`hexlin.structure.description.structure_from_dict`,
+:func:`hexlin.budget.sources.sources_from_dict`.
 Importing this package loads none of its modules.
 """

@@ -52,7 +52,7 @@ from .files import read_bytes
 #: Largest OP4 file read (bytes).
 MAX_OP4_BYTES = 2 ** 30
 #: Largest matrix read (rows x columns): 4,000 x 4,000, the largest structure coupled
-#: (:data:`hexlin.structure.description.MAX_DOF`). The header declares the size, so a
+#: (:data:`hexlin.structure.matrix_structure.MAX_DOF`). The header declares the size, so a
 #: 200-byte sparse file could otherwise ask for 20,000 x 20,000 (3.2 GB, then about an
 #: hour of eigenvalues).
 MAX_OP4_ENTRIES = 4_000 ** 2

@@ -57,9 +57,10 @@ class Structure(abc.ABC):
     ``Structure(M=..., C=..., K=..., kind=...)`` builds the subclass of that ``kind``
     (``matrices`` by default), with the arguments of
     :class:`~hexlin.structure.matrix_structure.MatrixStructure`; the constructors
-    :func:`~hexlin.structure.rigid`, :func:`~hexlin.structure.matrices`,
-    :func:`~hexlin.structure.modal` and :func:`~hexlin.structure.frf` validate their
-    inputs as data first.
+    :func:`~hexlin.structure.rigid_structure.rigid`,
+    :func:`~hexlin.structure.matrix_structure.matrices`,
+    :func:`~hexlin.structure.modal_structure.modal` and :func:`~hexlin.structure.frf.frf`
+    validate their inputs as data first.
 
     Attributes
     ----------

@@ -66,7 +66,7 @@ MAX_NPZ_ENTRIES = MAX_DOF ** 2
 #: ``[structure.matrix_names]``, in this order: hexlin's own, then Nastran's a-set
 #: (``MAA``, ``KAA``, damping ``BAA``) and modal (``MHH``, ``KHH``, ``BHH``) matrices.
 MATRIX_NAMES = (("M", "K", "C"), ("MAA", "KAA", "BAA"), ("MHH", "KHH", "BHH"))
-#: The keys of a ``[structure.reduce]`` table (:func:`hexlin.structure.reduce`).
+#: The keys of a ``[structure.reduce]`` table (:func:`hexlin.structure.reduced.reduce`).
 REDUCE_KEYS = ("modes", "band_top_hz", "residual", "craig_bampton")
 _STRUCTURE_KEYS = {"rigid": ("kind", "name", "mass", "inertia", "cm", "mount"),
                    "matrices": ("kind", "name", "file", "matrix_names", "M", "K", "C",

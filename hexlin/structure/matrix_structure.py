@@ -2,7 +2,7 @@
 
 :class:`MatrixStructure` holds ``M x'' + C x' + K x = f`` in the structure's DOFs ``x``
 (a reduced finite-element model, say), dense or, above :data:`MAX_DOF` DOFs,
-``scipy.sparse`` (coupled through its reduction, :func:`hexlin.structure.reduce`), with
+``scipy.sparse`` (coupled through its reduction, :func:`hexlin.structure.reduced.reduce`), with
 an interface of six DOFs at G or one port a base joint and named output DOFs;
 :func:`matrices` builds one from arrays and a damping model (a matrix ``C``, modal
 damping or Rayleigh), everything validated as data. A rigid body
@@ -28,7 +28,7 @@ from .reduction import factor
 #: smaller.
 MAX_DOF = 4_000
 #: Largest sparse structure accepted (DOFs): it is coupled through its reduction
-#: (:func:`hexlin.structure.reduce`), whose factorisation and Lanczos basis scale with it.
+#: (:func:`hexlin.structure.reduced.reduce`), whose factorisation and Lanczos basis scale with it.
 MAX_SPARSE_DOF = 1_000_000
 
 
@@ -68,12 +68,12 @@ class MatrixStructure(Structure):
     modal_damping : float, ndarray or None
         For a sparse ``matrices`` structure given modal damping: the damping ratio of
         every mode (one for all or one a mode), applied by its reduction
-        (:func:`hexlin.structure.reduce`); ``C`` is then zero. None otherwise.
+        (:func:`hexlin.structure.reduced.reduce`); ``C`` is then zero. None otherwise.
 
     A ``matrices`` structure larger than :data:`MAX_DOF` keeps ``M, C, K`` as
     ``scipy.sparse`` arrays (checked cheaply: shape, finite entries, symmetry, the sign
     of the diagonals; definiteness by the factorisation of its reduction) and is coupled
-    through its modes or Craig-Bampton form (:func:`hexlin.structure.reduce`).
+    through its modes or Craig-Bampton form (:func:`hexlin.structure.reduced.reduce`).
     """
 
     M: np.ndarray
@@ -465,7 +465,7 @@ def matrices(M, K, C=None, modal_damping=None, rayleigh=None, interface=tuple(ra
     ``M``, ``K`` and ``C`` may be ``scipy.sparse`` matrices: up to :data:`MAX_DOF` DOFs
     they are made dense (exactly the structure of the same dense arrays); larger ones stay
     sparse, to be reduced to their modes or Craig-Bampton form before coupling
-    (:func:`hexlin.structure.reduce`; ``modal_damping`` is then applied to the kept
+    (:func:`hexlin.structure.reduced.reduce`; ``modal_damping`` is then applied to the kept
     modes).
     """
     if any(_is_sparse(x) for x in (M, K, C)):

@@ -29,7 +29,7 @@ class ModalStructure(MatrixStructure):
     """Normal modes: ``M = I``, ``C = diag(2 zeta omega)``, ``K = diag(omega^2)`` over the
     modes, ``shapes`` at the interface (or joints) and outputs, ``residual`` the
     truncated modes' static receptance over those rows (or None). Built by
-    :func:`modal` (or :func:`hexlin.structure.reduce`).
+    :func:`modal` (or :func:`hexlin.structure.reduced.reduce`).
 
     Attributes
     ----------

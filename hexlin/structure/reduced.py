@@ -70,7 +70,8 @@ def reduce(structure, n_modes=None, band_top_hz=None, residual: bool = False,
     Parameters
     ----------
     structure : Structure
-        A ``matrices`` structure, dense or sparse (:func:`hexlin.structure.matrices`).
+        A ``matrices`` structure, dense or sparse
+        (:func:`hexlin.structure.matrix_structure.matrices`).
     n_modes : int, optional
         Modes kept (fixed-interface modes for Craig-Bampton).
     band_top_hz : float, optional
