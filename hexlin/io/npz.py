@@ -1,6 +1,7 @@
 """NumPy ``.npz`` archives read with their sizes checked first.
 
-A structure's or an FRF set's arrays come in ``.npz`` files; :func:`check_npz_sizes` reads
+A structure's or an FRF set's arrays come in ``.npz`` files, read by :func:`read_npz`;
+:func:`check_npz_sizes` reads
 only the ``.npy`` headers, so a small compressed member that declares gigabytes is refused
 before anything is inflated.
 """
@@ -61,4 +62,33 @@ def check_npz_sizes(path, field: str, limit: int) -> None:
 
 
 
-__all__ = ["check_npz_sizes"]
+def read_npz(path, field: str, limit: int, keys=None) -> dict:
+    """The arrays of an ``.npz`` file, its sizes checked first (:func:`check_npz_sizes`),
+    read without pickle.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.npz`` file.
+    field : str
+        What the file is, for the message (``structure.file``).
+    limit : int
+        Largest number of entries of one array.
+    keys : collection of str, optional
+        The arrays to read (the others are skipped); None: all.
+
+    Returns
+    -------
+    dict
+        Name -> ndarray.
+    """
+    check_npz_sizes(path, field, limit)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: np.array(data[k]) for k in data.files if keys is None or k in keys}
+    except (OSError, ValueError) as error:
+        raise ModelError(f"{field}: cannot read {shown(os.fspath(path))} as .npz "
+                         f"(a numpy zip archive; {type(error).__name__})") from None
+
+
+__all__ = ["check_npz_sizes", "read_npz"]

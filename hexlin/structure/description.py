@@ -43,7 +43,7 @@ import numpy as np
 from ..description.validate import real_array
 from ..errors import ModelError, shown
 from ..io.files import referenced_file
-from ..io.npz import check_npz_sizes
+from ..io.npz import read_npz
 from ..io.op4 import read_op4
 from ..io.toml import read_toml
 # the structures, their constructors and limits stay importable from here
@@ -206,13 +206,7 @@ def _file(value, folder, suffixes) -> Path:
 
 def _npz(value, folder, keys=None) -> dict:
     path = value if isinstance(value, Path) else _file(value, folder, (".npz",))
-    check_npz_sizes(path, "structure.file", MAX_NPZ_ENTRIES)
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: np.array(data[k]) for k in data.files if keys is None or k in keys}
-    except (OSError, ValueError) as error:
-        raise ModelError(f"structure.file: cannot read {shown(os.fspath(path))} as .npz "
-                         f"(a numpy zip archive; {type(error).__name__})") from None
+    return read_npz(path, "structure.file", MAX_NPZ_ENTRIES, keys)
 
 
 #: The members of one sparse matrix in an ``.npz`` (``scipy.sparse.save_npz``'s, or with a

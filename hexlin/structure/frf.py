@@ -22,7 +22,6 @@ as given. A request outside the grid is refused.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,7 +30,7 @@ from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
 from ..io.files import referenced_file
 from .base import Structure
-from ..io.npz import check_npz_sizes
+from ..io.npz import read_npz
 # read_uff58 and write_uff58 stay importable from here (hexlin.structure exports them)
 from ..io.uff import QUANTITIES, read_uff58, write_uff58  # noqa: F401
 
@@ -324,18 +323,10 @@ def load_frf(table, folder, name) -> FRFStructure:
         f, H, _ = read_uff58(path, table.get("quantity"))
         quantity = "receptance"
     elif suffix == ".npz":
-        check_npz_sizes(path, "structure.file", MAX_FRF_ENTRIES)
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                if "frequency_hz" not in data.files or "receptance" not in data.files:
-                    raise ModelError("structure.file: the npz needs frequency_hz and "
-                                     "receptance")
-                f, H = np.array(data["frequency_hz"]), np.array(data["receptance"])
-        except ModelError:
-            raise
-        except (OSError, ValueError) as error:
-            raise ModelError(f"structure.file: cannot read {shown(os.fspath(path))} as .npz "
-                             f"(a numpy zip archive; {type(error).__name__})") from None
+        data = read_npz(path, "structure.file", MAX_FRF_ENTRIES, ("frequency_hz", "receptance"))
+        if "frequency_hz" not in data or "receptance" not in data:
+            raise ModelError("structure.file: the npz needs frequency_hz and receptance")
+        f, H = data["frequency_hz"], data["receptance"]
     else:
         raise ModelError(f"structure.file: must end in .npz, .uff or .unv, got {shown(value)}")
     return frf(f, H, interface=table.get("interface"), joints=table.get("joints"),
