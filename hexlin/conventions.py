@@ -32,24 +32,45 @@ DIAGONAL = tuple((i, i) for i in range(1, 7))
 ZERO_DB = -400.0
 
 
-def magnitude_db(H) -> np.ndarray:
-    """``20 log10 |H|`` of a complex array; exact zeros give :data:`ZERO_DB`, NaN stays NaN.
+def magnitude_db(H, *, zero: float = ZERO_DB, bounded: bool = False) -> np.ndarray:
+    """``20 log10 |H|``: hexlin's one dB function (transfer values, amplitudes, ratios).
 
-    Round-off values can lie below -400 dB; only an exact zero is reported as -400.
+    What a value without a finite logarithm gives is the caller's choice, stated here:
+    an exact zero gives ``zero``, NaN stays NaN and infinity gives infinity, unless
+    ``bounded``. Round-off values can lie below -400 dB; only an exact zero is reported
+    as ``zero``.
 
     Parameters
     ----------
     H : array_like
-        Complex (or real) transfer values.
+        Complex (or real) values; their modulus is taken.
+    zero : float
+        The level of an exact zero: :data:`ZERO_DB` (default; JSON has no -inf) or
+        ``np.nan`` (a figure leaves the point out).
+    bounded : bool
+        Keep every level inside ``[ZERO_DB, -ZERO_DB]`` (the budget's ratios and margins
+        in ``budget.json``): infinity gives ``-ZERO_DB`` (+400 dB), NaN gives ``ZERO_DB``
+        and levels beyond the bounds are clipped to them.
 
     Returns
     -------
     ndarray
+
+    Examples
+    --------
+    >>> from hexlin.conventions import magnitude_db
+    >>> magnitude_db([10.0, 0.0]).tolist()
+    [20.0, -400.0]
+    >>> magnitude_db([0.0, float("inf")], bounded=True).tolist()
+    [-400.0, 400.0]
     """
     mag = np.abs(np.asarray(H))
     out = np.zeros(mag.shape)
     np.log10(mag, out=out, where=mag > 0)
-    return np.where(mag > 0, 20 * out, np.where(np.isnan(mag), np.nan, ZERO_DB))
+    db = np.where(mag > 0, 20 * out, np.where(np.isnan(mag), np.nan, zero))
+    if bounded:
+        db = np.clip(np.where(np.isnan(db), ZERO_DB, db), ZERO_DB, -ZERO_DB)
+    return db
 
 
 def parse_entry(entry) -> tuple:

@@ -8,6 +8,7 @@ import pytest
 
 import hexlin
 from hexlin.budget import budget, example_path
+from hexlin.conventions import magnitude_db
 from hexlin.errors import ModelError
 
 
@@ -163,7 +164,6 @@ def test_22_a_free_structure_drops_exactly_its_rigid_body_modes():
 @pytest.mark.slow
 def test_2_insertion_loss_on_a_structure_is_named_against_the_rigid_hard_mount(wheel_only,
                                                                              on_panel):
-    from hexlin.budget import spectra
 
     r = on_panel.results[0]
     # the reference is the source hard-mounted on rigid ground, whatever the structure
@@ -174,7 +174,7 @@ def test_2_insertion_loss_on_a_structure_is_named_against_the_rigid_hard_mount(w
     assert name in header and "insertion_loss_band_db" not in header
     fx = [row for row in rows(on_panel) if row["axis"] == "Fx"][0]
     assert float(fx[name]) == pytest.approx(
-        float(spectra.db20(r.band_rms_hard["Fx"] / r.band_rms["Fx"])), abs=1e-9)
+        float(magnitude_db(r.band_rms_hard["Fx"] / r.band_rms["Fx"], bounded=True)), abs=1e-9)
     spectra_header = next(csv.reader(io.StringIO(table["budget_spectra.csv"])))
     assert f"Fx_{name}" in spectra_header and "Fx_insertion_loss_db" not in spectra_header
     text = on_panel.summary()

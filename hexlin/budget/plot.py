@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..conventions import OUTPUTS
+from ..conventions import OUTPUTS, magnitude_db
 from ..errors import ModelError, shown
 from ..plot import curve_styles, figure_legend, plain_text
 
@@ -284,8 +284,7 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     amp = result.amplitude[..., k]
     freq = np.asarray(result.frequency_hz, float)
     speeds = np.asarray(result.speeds_rpm, float)
-    with np.errstate(divide="ignore"):
-        level = 20 * np.log10(np.where(amp > 0, amp, np.nan))
+    level = magnitude_db(amp, zero=np.nan)
     if mask is not None and getattr(mask, "kind", None) != "amplitude":
         mask = None
     if mask is not None:  # level re the mask where the mask is defined
@@ -293,8 +292,7 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
         inside = (freq >= lo_m) & (freq <= hi_m)
         ref = np.full(freq.shape, np.nan)
         ref[inside] = mask.level(freq[inside])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            level = level - 20 * np.log10(ref)
+        level = level - magnitude_db(ref, zero=np.nan)
     finite = np.isfinite(level)
     top = float(np.nanmax(level)) if finite.any() else 0.0
     if not finite.any():

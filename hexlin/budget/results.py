@@ -8,8 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..conventions import OUTPUTS, ZERO_DB
-from . import spectra
+from ..conventions import OUTPUTS, ZERO_DB, magnitude_db
 
 #: On a structure: the insertion loss's name in the tables, for what it is (the reference
 #: is the source hard-mounted on rigid ground, not on the structure).
@@ -24,7 +23,8 @@ INF_NOTE = ("inf, -inf: a dB ratio with an exact zero, e.g. margin inf = nothing
 
 def _db(value) -> float:
     """A dB value as shown in the summary and CSV tables: the +-400 dB that stand for a
-    ratio with an exact zero (:func:`spectra.db20`, clipped there) as +-inf."""
+    ratio with an exact zero (:func:`hexlin.conventions.magnitude_db` with ``bounded``) as
+    +-inf."""
     v = float(value)
     return np.inf if v >= -ZERO_DB else (-np.inf if v <= ZERO_DB else v)
 
@@ -345,7 +345,7 @@ class BudgetResult:
         for a in OUTPUTS:
             level, rigid = self.band_rms[a], self.rigid_base.band_rms[a]
             ratio = level / rigid if rigid > 0 else (np.inf if level > 0 else 1.0)
-            out[a] = float(spectra.db20(ratio))
+            out[a] = float(magnitude_db(ratio, bounded=True))
         return out
 
     def _fields(self) -> dict:
@@ -544,13 +544,8 @@ class Budget:
         -------
         pandas.DataFrame
         """
-        import importlib
-        try:
-            pandas = importlib.import_module("pandas")
-        except ImportError:
-            from ..errors import ModelError
-            raise ModelError('pandas: not installed; Budget.to_dataframe needs it: pip install '
-                             '"hexlin[design]"') from None
+        from ..results.frames import optional_module
+        pandas = optional_module("pandas", "Budget.to_dataframe")
         rows = []
         for r in self.results:
             for result, base in ((r, "structure" if r.rigid_base is not None else "rigid"),

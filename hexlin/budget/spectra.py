@@ -15,7 +15,7 @@ import numpy as np
 from scipy.integrate import cumulative_trapezoid
 
 from ..errors import ModelError, shown
-from ..conventions import OUTPUTS
+from ..conventions import OUTPUTS, magnitude_db
 
 from ..engines.linalg import modal_solve
 from ..kinematics import skew
@@ -533,20 +533,6 @@ def band_rms(frequency_hz, psd, band_hz) -> np.ndarray:
     return (np.sqrt(np.clip(total, 0.0, None)) * np.sqrt(scale[:, 0])).reshape(psd.shape[:-1])
 
 
-def db20(ratio) -> np.ndarray:
-    """``20 log10`` of a non-negative ratio, with 0 as -400 dB and inf as +400 dB.
-
-    Parameters
-    ----------
-    ratio : array_like
-    """
-    r = np.asarray(ratio, dtype=float)
-    out = np.full(r.shape, -400.0)
-    np.log10(r, out=out, where=(r > 0) & np.isfinite(r))
-    out = np.where((r > 0) & np.isfinite(r), 20.0 * out, out)
-    return np.clip(np.where(np.isinf(r), 400.0, out), -400.0, 400.0)
-
-
 def insertion_loss_db(hard, isolated, rtol: float = 1e-9) -> np.ndarray:
     """Insertion loss ``20 log10(|hard-mounted| / |isolated|)`` (dB, > 0 = attenuation).
 
@@ -574,7 +560,7 @@ def insertion_loss_db(hard, isolated, rtol: float = 1e-9) -> np.ndarray:
     both_zero = (hard == 0) & (isolated == 0)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(both_zero, 1.0, hard / np.where(isolated > 0, isolated, 0.0))
-    return db20(ratio)
+    return magnitude_db(ratio, bounded=True)
 
 
 def envelope(line_frequency_hz, amplitude, grid_hz) -> np.ndarray:
@@ -728,7 +714,8 @@ def margin_db(mask, level) -> np.ndarray:
     mask = np.asarray(mask, dtype=float)
     level = np.asarray(level, dtype=float)
     with np.errstate(divide="ignore"):
-        return db20(np.where(level > 0, mask / np.where(level > 0, level, 1.0), np.inf))
+        ratio = np.where(level > 0, mask / np.where(level > 0, level, 1.0), np.inf)
+    return magnitude_db(ratio, bounded=True)
 
 
 def check_band(band_hz, name: str = "band") -> tuple:
@@ -755,6 +742,6 @@ def check_band(band_hz, name: str = "band") -> tuple:
     return lo, hi
 
 
-__all__ = ["OUTPUTS", "band_rms", "cumulative_rms", "db20", "envelope", "hard_mount_matrix",
+__all__ = ["OUTPUTS", "band_rms", "cumulative_rms", "envelope", "hard_mount_matrix",
            "insertion_loss_db", "line_response", "margin_db", "mask_level", "nearest_mode",
            "output_csd", "power_scale", "transfer_on", "waterfall", "check_band"]

@@ -207,11 +207,7 @@ def analyse(manipulator, frequency_hz, joint_moments=True, inputs=None, outputs=
         else (bcs[0] if len(bcs) == 1 else "mixed"),
         "struts": "massless" if all(link.strut.is_massless for link in manipulator.links)
         else "real",
-        "frequency_hz": response.frequency_hz.tolist(),
-        "inputs": list(response.inputs),
-        "outputs": list(response.outputs),
-        "H_db": np.moveaxis(response.magnitude_db(), 0, -1).tolist(),
-        "H_phase_deg": np.moveaxis(response.phase_deg(), 0, -1).tolist(),
+        **response.to_dict(),
         "natural_frequencies_hz": sorted(model.natural_frequencies().tolist()),
         "model": manipulator.to_dict(),
         "_response": response,
@@ -295,11 +291,7 @@ def _analyse_coupled(model, base, frequency_hz, inputs, outputs) -> dict:
         "bc": _run_bc(manipulator),
         "struts": "massless" if all(link.strut.is_massless for link in manipulator.links)
         else "real",
-        "frequency_hz": response.frequency_hz.tolist(),
-        "inputs": list(response.inputs),
-        "outputs": list(response.outputs),
-        "H_db": np.moveaxis(response.magnitude_db(), 0, -1).tolist(),
-        "H_phase_deg": np.moveaxis(response.phase_deg(), 0, -1).tolist(),
+        **response.to_dict(),
         "natural_frequencies_hz": natural.tolist(),
         "damping_ratios": damping.tolist(),
         "rigid_base_natural_frequencies_hz": sorted(model.natural_frequencies().tolist()),
@@ -425,7 +417,6 @@ def run(argv=None) -> int:
     document.update({
         "rows": ([f"base {o}" for o in OUTPUTS] if default else runs[0]["outputs"]),
         "columns": ([f"payload {i}" for i in INPUTS] if default else runs[0]["inputs"]),
-        "layout": "H_db[output][input][frequency]",
         "moments": args.moments, "hexlin_version": __version__})
     if args.speed_rpm is not None:
         document["rotor_speed_rpm"] = args.speed_rpm

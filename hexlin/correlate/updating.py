@@ -45,7 +45,7 @@ import warnings
 
 import numpy as np
 
-from ..conventions import group_signals
+from ..conventions import group_signals, magnitude_db
 from ..description.model import Manipulator
 from ..design.batch import (DesignBase, assemble_valid, batch_first_order, batch_response,
                             batchable, build, check_parameter_names, design_base,
@@ -358,8 +358,8 @@ def frf_error_db(tests, masks, predicted, noise_floor: float = DEFAULT_NOISE_FLO
         floor = entry_floor(t, noise_floor)[None]
         test, model = np.abs(t.H), np.abs(Y[0])
         keep = m & ((test >= floor) | (model >= floor))
-        diff.append(np.abs(20 * np.log10(np.maximum(test, floor)
-                                         / np.maximum(model, floor)))[keep])
+        ratio = np.maximum(test, floor) / np.maximum(model, floor)
+        diff.append(np.abs(magnitude_db(ratio))[keep])
     diff = np.concatenate(diff)
     return float(np.median(diff)) if diff.size else 0.0
 

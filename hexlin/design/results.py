@@ -19,13 +19,8 @@ def require(module: str):
     -------
     module
     """
-    import importlib
-    try:
-        return importlib.import_module(module)
-    except ImportError:
-        top = module.split(".")[0]
-        raise ModelError(f"{top}: not installed; hexlin.design needs it: "
-                         'pip install "hexlin[design]"') from None
+    from ..results.frames import optional_module
+    return optional_module(module, "hexlin.design")
 
 
 class DesignTable:

@@ -65,36 +65,170 @@ class FrequencyResponse:
                                  label=f"{self.label} - {other.label}", inputs=self.inputs,
                                  outputs=self.outputs)
 
-    def __getitem__(self, key) -> np.ndarray:
-        """``fr["base_Fz", "payload_Fz"]``: one entry over frequency, by signal names.
+    def __getitem__(self, key) -> FrequencyResponse:
+        """The response of some outputs per some inputs, by signal names.
+
+        ``fr["base_Fz", "payload_Fz"]`` (one entry: ``n_out = n_in = 1``),
+        ``fr[["base_Fx", "base_Fz"], "payload_Fz"]``, ``fr["base_Fz", :]`` and 0-based
+        indices alike (as python-control's ``FrequencyResponseData``): every selector
+        keeps its axis, so the result is a smaller :class:`FrequencyResponse` whose ``H``
+        is ``self.H[:, rows][:, :, columns]``, with ``links`` and ``coherence`` cut the
+        same way.
 
         Parameters
         ----------
-        key : tuple of (str or int)
-            Output and input, as names or 0-based indices.
+        key : tuple (outputs, inputs)
+            Each a signal name, a 0-based index, a list of names or indices, or a slice.
 
         Returns
         -------
-        ndarray, shape (n_f,)
+        FrequencyResponse
         """
         if not (isinstance(key, tuple) and len(key) == 2):
-            raise ModelError(f"index: must be (output, input), got {key!r}")
-        out, inp = (self._position(k, names, what) for k, names, what in
-                    ((key[0], self.outputs, "output"), (key[1], self.inputs, "input")))
-        return self.H[:, out, inp]
+            raise ModelError(f"index: must be (outputs, inputs), got {shown(key)}")
+        rows = self._positions(key[0], self.outputs, "output")
+        columns = self._positions(key[1], self.inputs, "input")
+        cut = (lambda a: None if a is None else a[:, rows][:, :, columns])
+        return FrequencyResponse(
+            self.frequency_hz, cut(self.H), label=self.label,
+            links=None if self.links is None else self.links[..., columns],
+            inputs=tuple(self.inputs[j] for j in columns),
+            outputs=tuple(self.outputs[i] for i in rows), coherence=cut(self.coherence))
+
+    @classmethod
+    def _positions(cls, key, names, what) -> list:
+        """0-based positions of a selector (name, index, list of them, or slice)."""
+        if isinstance(key, slice):
+            return list(range(len(names)))[key]
+        if isinstance(key, (list, tuple, np.ndarray)):
+            return [cls._position(k, names, what) for k in key]
+        return [cls._position(key, names, what)]
 
     @staticmethod
     def _position(key, names, what):
         if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
             if not -len(names) <= key < len(names):
                 raise ModelError(f"{what}: index {key} out of range (0-{len(names) - 1})")
-            return int(key)
+            return int(key) % len(names)
         if key not in names:
             shown = ", ".join(names) if len(names) <= 12 else \
                 ", ".join(names[:12]) + f", ... ({len(names)} in all)"
             raise ModelError(f"{what}: {key!r} is not one of this response's {what}s "
                              f"({shown})")
         return names.index(key)
+
+    def to_dict(self, exact: bool = False) -> dict:
+        """The response as JSON-ready lists: the ``bode.json`` contract.
+
+        Keys ``frequency_hz`` (Hz), ``inputs``, ``outputs`` (signal names), ``H_db``
+        (:func:`hexlin.conventions.magnitude_db`, exact zeros -400) and ``H_phase_deg``
+        (in (-180, 180]), both nested ``[n_out][n_in][n_f]`` as ``layout`` says. Every
+        ``bode.json`` run is written by this method.
+
+        Parameters
+        ----------
+        exact : bool
+            Also ``H_real``, ``H_imag`` (the complex values, ``[n_out][n_in][n_f]``),
+            ``label`` and, when there is one, ``coherence``: what :meth:`from_dict` needs
+            to give back this response bit for bit (``bode.json`` has no such keys).
+
+        Returns
+        -------
+        dict
+        """
+        def nested(a):
+            return np.moveaxis(a, 0, -1).tolist()
+
+        data = {"frequency_hz": self.frequency_hz.tolist(), "inputs": list(self.inputs),
+                "outputs": list(self.outputs), "H_db": nested(self.magnitude_db()),
+                "H_phase_deg": nested(self.phase_deg()),
+                "layout": "H_db[output][input][frequency]"}
+        if exact:
+            H = np.asarray(self.H, complex)
+            data.update({"H_real": nested(H.real), "H_imag": nested(H.imag),
+                         "label": self.label})
+            if self.coherence is not None:
+                data["coherence"] = nested(np.asarray(self.coherence, float))
+        return data
+
+    @classmethod
+    def from_dict(cls, data) -> FrequencyResponse:
+        """A response from :meth:`to_dict` (or a ``bode.json`` document or run).
+
+        With ``H_real`` and ``H_imag`` the values are those (exact); otherwise ``H`` is
+        ``10^(H_db / 20) exp(i H_phase_deg)`` (-400 dB: an exact zero), as close as the
+        dB and degree values' round-off (about 1e-15 relative).
+
+        Parameters
+        ----------
+        data : mapping
+            Keys ``frequency_hz``, ``inputs``, ``outputs``, ``H_db`` and ``H_phase_deg``
+            (``[n_out][n_in][n_f]``), optionally ``H_real``, ``H_imag``, ``label`` and
+            ``coherence``.
+
+        Returns
+        -------
+        FrequencyResponse
+        """
+        from ..conventions import ZERO_DB, check_frequencies
+
+        missing = [k for k in ("frequency_hz", "inputs", "outputs", "H_db", "H_phase_deg")
+                   if k not in data]
+        if missing:
+            raise ModelError(f"response: missing key {missing[0]!r} (need frequency_hz, "
+                             "inputs, outputs, H_db, H_phase_deg)")
+        f = check_frequencies(data["frequency_hz"], "response: frequency_hz")
+        inputs = tuple(str(x) for x in data["inputs"])
+        outputs = tuple(str(x) for x in data["outputs"])
+        shape = (len(outputs), len(inputs), len(f))
+
+        def array(key, dtype=float):
+            try:
+                a = np.asarray(data[key], dtype=dtype)
+            except (TypeError, ValueError):
+                raise ModelError(f"response: {key} must be numbers [n_out][n_in][n_f]"
+                                 ) from None
+            if a.shape != shape:
+                raise ModelError(f"response: {key} has shape {a.shape}, expected [n_out, "
+                                 f"n_in, n_f] = {shape}")
+            return np.moveaxis(a, -1, 0)
+
+        if "H_real" in data and "H_imag" in data:
+            H = array("H_real") + 1j * array("H_imag")
+        else:
+            db = array("H_db")
+            H = np.where(db == ZERO_DB, 0.0, 10.0 ** (db / 20)) * np.exp(
+                1j * np.radians(array("H_phase_deg")))
+        coherence = array("coherence") if data.get("coherence") is not None else None
+        return cls(frequency_hz=f, H=H, label=str(data.get("label", "")), inputs=inputs,
+                   outputs=outputs, coherence=coherence)
+
+    def to_dataframe(self):
+        """The response as a long table: one row per frequency, output and input (pandas).
+
+        Columns ``frequency_hz``, ``output``, ``input``, ``H`` (complex), ``magnitude_db``,
+        ``phase_deg`` and, of a measured response, ``coherence``; rows ordered by output,
+        input, frequency (``bode.json``'s nesting).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        from .frames import optional_module
+        pandas = optional_module("pandas", "FrequencyResponse.to_dataframe")
+        n_f, n_out, n_in = self.H.shape
+
+        def column(a):
+            return np.moveaxis(np.asarray(a), 0, -1).reshape(-1)
+
+        table = {"frequency_hz": np.tile(self.frequency_hz, n_out * n_in),
+                 "output": np.repeat(np.array(self.outputs, dtype=object), n_in * n_f),
+                 "input": np.tile(np.repeat(np.array(self.inputs, dtype=object), n_f), n_out),
+                 "H": column(self.H), "magnitude_db": column(self.magnitude_db()),
+                 "phase_deg": column(self.phase_deg())}
+        if self.coherence is not None:
+            table["coherence"] = column(self.coherence)
+        return pandas.DataFrame(table)
 
     def to_frd(self):
         """The response as a python-control ``FrequencyResponseData`` (rad/s, names kept).
