@@ -150,3 +150,147 @@ def test_save_writes_the_state_space_or_the_descriptor(tmp_path):
     assert np.abs(_descriptor_H(d, [30.0]) - H).max() < 1e-9 * np.abs(H).max()
     with pytest.raises(ModelError, match="must end in .mat or .npz"):
         system.save(tmp_path / "x.txt")
+
+
+# --- the result family: dict, names, tables, the one dB function (issue 21 item 4) -------
+
+def _rigid():
+    return hexlin.linearize(hexlin.preset("hexapod2")).transfer_matrix(
+        F, inputs=["payload_wrench", "strut_force"], outputs=["base_wrench", "payload_motion"])
+
+
+def test_to_dict_from_dict_round_trips_exactly(coupled):
+    import json
+
+    for fr in (_rigid(), coupled):
+        back = hexlin.FrequencyResponse.from_dict(json.loads(json.dumps(fr.to_dict(exact=True))))
+        np.testing.assert_array_equal(back.H, fr.H)
+        np.testing.assert_array_equal(back.frequency_hz, fr.frequency_hz)
+        assert (back.inputs, back.outputs, back.label) == (fr.inputs, fr.outputs, fr.label)
+        # From dB and degrees alone (bode.json): H to the round-off of those two numbers,
+        # exact zeros (-400 dB) back to exact zeros, and the same dict again.
+        plain = fr.to_dict()
+        assert not {"H_real", "H_imag", "label"} & set(plain)
+        again = hexlin.FrequencyResponse.from_dict(plain)
+        assert np.all(np.abs(again.H - fr.H) <= 1e-13 * np.abs(fr.H))
+        assert np.array_equal(again.H == 0, fr.H == 0)
+        redo = again.to_dict()
+        np.testing.assert_allclose(redo["H_db"], plain["H_db"], rtol=0, atol=1e-11)
+
+
+def test_from_dict_refuses_a_wrong_shape_in_one_line():
+    data = _rigid().to_dict()
+    data["H_db"] = data["H_db"][:-1]
+    with pytest.raises(ModelError, match=r"^response: H_db has shape") as info:
+        hexlin.FrequencyResponse.from_dict(data)
+    assert "\n" not in str(info.value)
+    with pytest.raises(ModelError, match=r"^response: missing key 'H_phase_deg'"):
+        hexlin.FrequencyResponse.from_dict({k: v for k, v in data.items()
+                                            if k != "H_phase_deg"})
+
+
+def test_indexing_by_names_equals_slicing_H_by_their_positions():
+    fr = _rigid()
+    rows, columns = ["payload_z", "base_Fx", "base_Mz"], ["strut3_force", "payload_Fz"]
+    sub = fr[rows, columns]
+    i = [fr.outputs.index(r) for r in rows]
+    j = [fr.inputs.index(c) for c in columns]
+    np.testing.assert_array_equal(sub.H, fr.H[:, i][:, :, j])
+    assert sub.outputs == tuple(rows) and sub.inputs == tuple(columns)
+    one = fr["base_Fz", "payload_Fz"]
+    assert one.H.shape == (len(F), 1, 1)
+    np.testing.assert_array_equal(one.H[:, 0, 0], fr.H[:, 2, 2])
+    np.testing.assert_array_equal(fr["base_Fz", 2:4].H, fr.H[:, 2:3, 2:4])
+    np.testing.assert_array_equal(fr[:, [0, -1]].H, fr.H[:, :, [0, len(fr.inputs) - 1]])
+    np.testing.assert_array_equal(fr[["base_Fz"], :].to_dict()["H_db"],
+                                  [fr.to_dict()["H_db"][2]])
+    with pytest.raises(ModelError, match=r"^input: 'payload_Fq' is not one of"):
+        fr["base_Fz", "payload_Fq"]
+    with pytest.raises(ModelError, match=r"^output: index 99 out of range"):
+        fr[99, 0]
+
+
+def test_links_follow_the_selected_inputs():
+    model = hexlin.linearize(hexlin.preset("hexapod2"))
+    fr = model.transfer_matrix(F[:3], links=True)
+    sub = fr[:, ["payload_Tz", "payload_Fx"]]
+    np.testing.assert_array_equal(sub.links, fr.links[..., [5, 0]])
+
+
+def test_the_bode_json_of_the_cli_is_to_dict_of_the_same_evaluation(tmp_path):
+    import json
+
+    from hexlin.cli.bode import main
+    from hexlin.conventions import frequency_grid
+
+    assert main(["hexapod2", "--bc", "pin-pin", "--inputs", "payload_wrench,strut_force",
+                 "--points", "7", "--no-plot", "--out", str(tmp_path / "rigid")]) == 0
+    document = json.loads((tmp_path / "rigid" / "bode.json").read_text())
+    model = hexlin.linearize(hexlin.preset("hexapod2").with_bc("pin-pin"))
+    expected = model.transfer_matrix(frequency_grid(0.1, 1000.0, 7),
+                                     inputs="payload_wrench,strut_force").to_dict()
+    assert {k: document[k] for k in expected} == expected
+
+
+def test_the_bode_json_on_a_structure_is_to_dict_of_the_coupled_evaluation(tmp_path):
+    import json
+
+    from hexlin.cli.bode import main
+    from hexlin.structure import load_structure
+    from hexlin.structure.examples import write_panel
+
+    paths = write_panel(tmp_path / "panel", n_modes=6)
+    assert main(["hexapod2", "--bc", "pin-slider", "--base", str(paths["modal"]),
+                 "--points", "9", "--no-plot", "--out", str(tmp_path / "out")]) == 0
+    document = json.loads((tmp_path / "out" / "bode.json").read_text())
+    system = couple(hexlin.linearize(hexlin.preset("hexapod2")),
+                    load_structure(paths["modal"]))
+    expected = system.transfer_matrix(document["frequency_hz"], inputs="payload_wrench",
+                                      outputs="base_wrench").to_dict()
+    assert {k: document[k] for k in expected} == expected
+
+
+def test_the_dataframe_holds_the_same_numbers():
+    pytest.importorskip("pandas")
+    fr = _rigid()
+    table = fr.to_dataframe()
+    assert len(table) == fr.H.size
+    row = table[(table.output == "payload_z") & (table.input == "strut2_force")]
+    np.testing.assert_array_equal(row.frequency_hz, F)
+    np.testing.assert_array_equal(
+        row.H, fr.H[:, fr.outputs.index("payload_z"), fr.inputs.index("strut2_force")])
+    np.testing.assert_array_equal(table.magnitude_db, np.moveaxis(fr.magnitude_db(), 0, -1).ravel())
+
+
+def test_modes_round_trip_and_table():
+    from hexlin.results import Modes
+
+    modes = hexlin.linearize(hexlin.preset("hexapod1")).modes()
+    back = Modes.from_dict(modes.to_dict())
+    for name in ("frequencies_hz", "shapes", "energy"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(modes, name))
+    assert back.label == modes.label and back.table() == modes.table()
+    with pytest.raises(ModelError, match=r"^modes.shapes: has shape"):
+        Modes.from_dict({**modes.to_dict(), "shapes": [[0.0]]})
+    pytest.importorskip("pandas")
+    table = modes.to_dataframe()
+    np.testing.assert_array_equal(table.frequency_hz, modes.frequencies_hz)
+    np.testing.assert_array_equal(table.rz, modes.shapes[5])
+    np.testing.assert_allclose(table[[f"energy_{c}" for c in ("x", "y", "z", "rx", "ry", "rz")]]
+                               .sum(axis=1), 1.0, rtol=1e-12)
+    assert list(table.motion) == [modes.describe(j) for j in range(len(table))]
+
+
+def test_the_one_db_function_states_what_a_zero_and_infinity_give():
+    from hexlin.conventions import ZERO_DB, magnitude_db
+
+    x = np.array([0.0, 1e-30, 1e-3, 10.0, np.inf, np.nan])
+    plain = magnitude_db(x)
+    np.testing.assert_array_equal(plain[[1, 2, 3]], 20 * np.log10(x[[1, 2, 3]]))
+    assert plain[0] == ZERO_DB and plain[4] == np.inf and np.isnan(plain[5])
+    assert plain[1] < ZERO_DB                       # round-off is not an exact zero
+    nan_zero = magnitude_db(x, zero=np.nan)         # a figure leaves the zero out
+    assert np.isnan(nan_zero[0]) and np.array_equal(nan_zero[1:4], plain[1:4])
+    bounded = magnitude_db(x, bounded=True)         # budget.json: no inf, no nan
+    np.testing.assert_array_equal(bounded, [ZERO_DB, ZERO_DB, -60.0, 20.0, -ZERO_DB, ZERO_DB])
+    assert magnitude_db(-10 * np.exp(0.3j)) == pytest.approx(20.0, abs=1e-13)  # the modulus

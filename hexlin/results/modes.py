@@ -12,8 +12,6 @@ _MOTION_WORDS = {"x": "translation along x", "y": "translation along y",
                  "z": "translation along z", "rx": "rotation about x",
                  "ry": "rotation about y", "rz": "rotation about z"}
 
-
-
 def is_rotation(name: str) -> bool:
     """Whether a coordinate is an angle (payload rotation, joint bending or torsion, rotor
     rocking), which is scaled by a length where compared with translations.
@@ -39,9 +37,6 @@ def _describe(vector: np.ndarray, coordinates) -> str:
     if len(parts) == 1:
         return _MOTION_WORDS[coordinates[int(np.abs(vector).argmax())]]
     return "combined motion " + " ".join(p for _, p in sorted(parts, reverse=True))
-
-
-
 
 @dataclass(frozen=True)
 class Modes:
@@ -95,6 +90,88 @@ class Modes:
         for j, f in enumerate(self.frequencies_hz):
             lines.append(f"{j + 1:>4}  {f:>10.4f}  {self.describe(j)}")
         return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """The modes as JSON-ready lists.
+
+        Keys ``frequencies_hz``, ``coordinates`` (``x ... rz``), ``shapes`` and
+        ``energy`` (``[6][n]``, ``energy`` null when there is none), ``label``;
+        :meth:`from_dict` gives back these modes bit for bit.
+
+        Returns
+        -------
+        dict
+        """
+        return {"frequencies_hz": np.asarray(self.frequencies_hz, float).tolist(),
+                "coordinates": list(MOTIONS),
+                "shapes": np.asarray(self.shapes, float).tolist(),
+                "energy": None if self.energy is None else
+                np.asarray(self.energy, float).tolist(),
+                "label": self.label}
+
+    @classmethod
+    def from_dict(cls, data) -> Modes:
+        """Modes from :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : mapping
+            Keys ``frequencies_hz`` and ``shapes`` (``[6][n]``), optionally ``energy``
+            (``[6][n]`` or null) and ``label``.
+
+        Returns
+        -------
+        Modes
+        """
+        from ..errors import ModelError
+
+        missing = [k for k in ("frequencies_hz", "shapes") if k not in data]
+        if missing:
+            raise ModelError(f"modes: missing key {missing[0]!r} (need frequencies_hz, "
+                             "shapes)")
+        coordinates = tuple(data.get("coordinates", MOTIONS))
+        if coordinates != MOTIONS:
+            raise ModelError(f"modes.coordinates: must be {', '.join(MOTIONS)}, got "
+                             f"{', '.join(map(str, coordinates))}")
+
+        def array(key):
+            try:
+                a = np.asarray(data[key], dtype=float)
+            except (TypeError, ValueError):
+                raise ModelError(f"modes.{key}: must be numbers") from None
+            if not np.all(np.isfinite(a)):
+                raise ModelError(f"modes.{key}: must be finite numbers")
+            return a
+
+        f = array("frequencies_hz")
+        shapes = array("shapes")
+        energy = None if data.get("energy") is None else array("energy")
+        for key, a in (("shapes", shapes), ("energy", energy)):
+            if a is not None and a.shape != (len(MOTIONS), len(f)):
+                raise ModelError(f"modes.{key}: has shape {a.shape}, expected "
+                                 f"[6, n_modes] = {(len(MOTIONS), len(f))}")
+        return cls(frequencies_hz=f, shapes=shapes, label=str(data.get("label", "")),
+                   energy=energy)
+
+    def to_dataframe(self):
+        """The modes as a table: one row per mode (pandas).
+
+        Columns ``mode`` (1-based), ``frequency_hz``, ``motion`` (:meth:`describe`), the
+        shape ``x ... rz`` and, with energy shares, ``energy_x ... energy_rz``.
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        from .frames import optional_module
+        pandas = optional_module("pandas", "Modes.to_dataframe")
+        n = len(self.frequencies_hz)
+        table = {"mode": np.arange(1, n + 1), "frequency_hz": np.asarray(self.frequencies_hz),
+                 "motion": [self.describe(j) for j in range(n)]}
+        table.update({c: self.shapes[i] for i, c in enumerate(MOTIONS)})
+        if self.energy is not None:
+            table.update({f"energy_{c}": self.energy[i] for i, c in enumerate(MOTIONS)})
+        return pandas.DataFrame(table)
 
     def plot(self, ax=None):
         """Bar chart of the mode shapes; see :mod:`hexlin.plot`.

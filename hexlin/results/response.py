@@ -88,7 +88,10 @@ class FrequencyResponse:
             raise ModelError(f"index: must be (outputs, inputs), got {shown(key)}")
         rows = self._positions(key[0], self.outputs, "output")
         columns = self._positions(key[1], self.inputs, "input")
-        cut = (lambda a: None if a is None else a[:, rows][:, :, columns])
+
+        def cut(a):
+            return None if a is None else a[:, rows][:, :, columns]
+
         return FrequencyResponse(
             self.frequency_hz, cut(self.H), label=self.label,
             links=None if self.links is None else self.links[..., columns],
