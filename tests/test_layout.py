@@ -23,7 +23,7 @@ import sys
 import hexlin
 
 PACKAGE = pathlib.Path(hexlin.__file__).parent
-LAYERS = [("errors", "conventions", "kinematics", "files", "progress", "plot"),
+LAYERS = [("errors", "conventions", "kinematics", "files", "progress", "plot", "validation"),
           ("description", "results"), ("symbolic",), ("engines",),
           ("mobility", "timedomain", "studies", "design", "budget", "structure", "correlate",
            "campbell"),

@@ -354,7 +354,7 @@ def test_a_reduce_table_is_checked(tmp_path):
                             "^structure.reduce.residual: must be true or false"),
                            ("reduce = { }\n", "^reduce: give n_modes or band_top_hz"),
                            ("reduce = { band_top_hz = -1.0 }\n",
-                            r"^reduce.band_top_hz: must be a number > 0")):
+                            r"^reduce.band_top_hz: must be a finite number > 0")):
         (tmp_path / "s.toml").write_text(base + extra)
         with pytest.raises(ModelError, match=message):
             load_structure(tmp_path / "s.toml")

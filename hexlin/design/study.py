@@ -35,6 +35,7 @@ from ..description.toml import model_from_dict, model_toml, parse_toml, read_tex
 from ..files import atomic_write_all, figure_writer, json_writer, run_lock, text_writer
 from ..plot import plain_text
 from ..progress import Progress
+from ..validation import number
 
 from .batch import DesignBase, build, check_parameter_names, design_base
 from .core import chunk_bounds, run_chunks
@@ -269,12 +270,6 @@ def _integer(value, field, minimum=1, maximum=None):
     return value
 
 
-def _number(value, field):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ModelError(f"{field}: must be a finite number, got {shown(value)}")
-    return float(value)
-
-
 def _parameter(name, spec) -> Parameter:
     field = f"parameters.{name}"
     if isinstance(spec, list):
@@ -300,13 +295,14 @@ def _parameter(name, spec) -> Parameter:
                     raise ModelError(f"{field}.values: must be pin-slider or pin-pin, "
                                      f"got {shown(v)}")
             return Parameter(name, values=tuple(values))
-        return Parameter(name, values=tuple(_number(v, f"{field}.values") for v in values))
+        return Parameter(name, values=tuple(number(v, f"{field}.values", minimum=None)
+                                            for v in values))
     if name == "bc":
         raise ModelError(f"{field}: bc takes values = [\"pin-slider\", \"pin-pin\"], not a range")
     bounds = spec["range"]
     if not isinstance(bounds, list) or len(bounds) != 2:
         raise ModelError(f"{field}: a range must be [lo, hi], got {shown(bounds)}")
-    lo, hi = (_number(v, field) for v in bounds)
+    lo, hi = (number(v, field, minimum=None) for v in bounds)
     if not lo < hi:
         raise ModelError(f"{field}: empty range [{lo!r}, {hi!r}]; give [lo, hi] with lo < hi")
     if log and not lo > 0:
@@ -442,7 +438,7 @@ def load_study(path) -> Study:
         if band[2] > MAX_BAND_POINTS:
             raise ModelError(f"metrics.band_hz: {band[2]} points, more than the "
                              f"{MAX_BAND_POINTS} accepted")
-        fmin, fmax = (_number(v, "metrics.band_hz") for v in band[:2])
+        fmin, fmax = (number(v, "metrics.band_hz", minimum=None) for v in band[:2])
         if not 0 < fmin < fmax:
             raise ModelError(f"metrics.band_hz: need 0 < fmin < fmax, got {shown(band)}")
         band = np.geomspace(fmin, fmax, band[2])

@@ -47,6 +47,7 @@ from ..description.toml import check_npz_sizes, read_toml
 from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
 from ..files import referenced_file
+from ..validation import number
 from .convergence import MODE_MARGIN
 from .frf import FRFStructure, load_frf
 from .reduction import factor, lowest_modes
@@ -512,24 +513,10 @@ def _definite(a, strict: bool) -> bool:
     return bool(w.min() > tol) if strict else bool(w.min() >= -tol)
 
 
-def _number(value, key: str, minimum=0.0, strict=False) -> float:
-    if isinstance(value, (bool, complex, np.complexfloating)) or not isinstance(
-            value, (int, float, np.number)):
-        raise ModelError(f"{key}: must be a (real) number, got {shown(value)}")
-    try:
-        x = float(value)
-    except OverflowError:  # an integer beyond the float range
-        x = math.inf
-    if not math.isfinite(x) or x < minimum or (strict and x == minimum):
-        word = ">" if strict else ">="
-        raise ModelError(f"{key}: must be a finite number {word} {minimum:g}, got {shown(value)}")
-    return x
-
-
 def _vector(value, key: str, size: int, **limits) -> np.ndarray:
     if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != size:
         raise ModelError(f"{key}: must be a list of {size} numbers, got {shown(value)}")
-    return np.array([_number(v, f"{key}[{i}]", **limits) for i, v in enumerate(value)])
+    return np.array([number(v, f"{key}[{i}]", **limits) for i, v in enumerate(value)])
 
 
 def _vector3(value, key: str) -> np.ndarray:
@@ -557,7 +544,7 @@ def rigid(mass, inertia, cm, stiffness=None, damping=None, name="structure") -> 
     -------
     Structure
     """
-    m = _number(mass, "structure.mass", strict=True)
+    m = number(mass, "structure.mass", strict=True)
     if isinstance(inertia, (list, tuple, np.ndarray)) and len(inertia) == 3 and all(
             np.ndim(v) == 0 for v in inertia):
         J = np.diag(_vector(inertia, "structure.inertia", 3, strict=True))
@@ -650,7 +637,7 @@ def matrices(M, K, C=None, modal_damping=None, rayleigh=None, interface=tuple(ra
                              f"{_shape(Ka)}")
         n = Ma.shape[0]
         if np.ndim(modal_damping) == 0:
-            zeta = np.full(n, _number(modal_damping, "structure.modal_damping"))
+            zeta = np.full(n, number(modal_damping, "structure.modal_damping"))
         else:
             zeta = _vector(modal_damping, "structure.modal_damping", n)
         _symmetric(Ma, "M")
@@ -695,7 +682,7 @@ def _sparse_matrices(M, K, C, modal_damping, rayleigh, interface, outputs, name,
     else:
         Cs = scipy.sparse.csr_array(Ms.shape)
         if modal_damping is not None:
-            zeta = (_number(modal_damping, "structure.modal_damping")
+            zeta = (number(modal_damping, "structure.modal_damping")
                     if np.ndim(modal_damping) == 0 else
                     _vector(modal_damping, "structure.modal_damping", len(modal_damping)))
     return Structure(M=Ms, C=Cs, K=Ks, kind="matrices", interface=interface,
@@ -757,7 +744,7 @@ def modal(frequencies_hz, modal_damping=0.0, interface=None, joints=None, output
         raise ModelError(f"structure.frequencies_hz: {nm} modes, more than the {MAX_DOF} "
                          "accepted")
     if np.ndim(modal_damping) == 0:
-        zeta = np.full(nm, _number(modal_damping, "structure.modal_damping"))
+        zeta = np.full(nm, number(modal_damping, "structure.modal_damping"))
     else:
         zeta = _vector(modal_damping, "structure.modal_damping", nm)
     if (interface is None) == (joints is None):

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ModelError, shown
+from ..validation import number
 from .convergence import MODE_MARGIN
 
 #: Modes a Lanczos run computes at most: more are found in slices about higher shifts
@@ -92,7 +93,7 @@ def lowest_modes(M, K, n_modes=None, band_top_hz=None, margin: float = MODE_MARG
     if (n_modes is None) == (band_top_hz is None):
         raise ModelError("reduce: give n_modes or band_top_hz (one of them)")
     if band_top_hz is not None:
-        top = _positive(band_top_hz, "reduce.band_top_hz") * margin
+        top = number(band_top_hz, "reduce.band_top_hz", strict=True) * margin
         _, below = factor(K - (2 * np.pi * top) ** 2 * M)
         if below is None:
             raise ModelError("reduce.band_top_hz: the modes below the band's top could not "
@@ -160,13 +161,6 @@ def _next_slice(K, M, values, vectors, n_modes):
         step /= 2
     raise ModelError("reduce: the spectrum slices did not close (no shift reached the modes "
                      f"above {np.sqrt(max(low, 0)) / (2 * np.pi):.6g} Hz)")
-
-
-def _positive(value, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) \
-            or not np.isfinite(value) or value <= 0:
-        raise ModelError(f"{key}: must be a number > 0 (Hz), got {shown(value)}")
-    return float(value)
 
 
 __all__ = ["factor", "lowest_modes"]

@@ -10,23 +10,10 @@ import numpy as np
 from ..engines.model import LinearModel
 from ..engines.linalg import dynamic_solve
 from ..errors import ModelError, shown
+from ..validation import number
 from .signals import _HARMONICS, _fit_basis
 
 _ROTATIONS = ("rx", "ry", "rz")
-
-
-def _positive(value, name: str, *, integer: bool = False, allow_none: bool = True):
-    if value is None and allow_none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ModelError(f"{name}: must be a number > 0, got {shown(value)}")
-    if not (math.isfinite(float(value)) and value > 0):
-        raise ModelError(f"{name}: must be a finite number > 0, got {shown(value)}")
-    if integer:
-        if int(value) != value:
-            raise ModelError(f"{name}: must be a whole number > 0, got {shown(value)}")
-        return int(value)
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -270,13 +257,14 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
     -------
     RunPlan
     """
-    f = _positive(frequency_hz, "frequency_hz", allow_none=False)
-    accuracy = _positive(accuracy, "accuracy", allow_none=False)
-    motion_accuracy = _positive(motion_accuracy, "motion_accuracy", allow_none=False)
-    ramp_time = _positive(ramp_time, "ramp_time")
-    duration = _positive(duration, "duration")
-    fit_periods = _positive(fit_periods, "fit_periods", integer=True)
-    max_duration = _positive(max_duration, "max_duration", allow_none=False)
+    f = number(frequency_hz, "frequency_hz", strict=True)
+    accuracy = number(accuracy, "accuracy", strict=True)
+    motion_accuracy = number(motion_accuracy, "motion_accuracy", strict=True)
+    ramp_time = number(ramp_time, "ramp_time", strict=True, allow_none=True)
+    duration = number(duration, "duration", strict=True, allow_none=True)
+    fit_periods = number(fit_periods, "fit_periods", strict=True, integer=True,
+                         allow_none=True)
+    max_duration = number(max_duration, "max_duration", strict=True)
     if isinstance(detrend, bool) or not isinstance(detrend, (int, np.integer)) or not (
             0 <= detrend <= 4):
         raise ModelError(f"detrend: must be a whole number from 0 to 4, got {shown(detrend)}")

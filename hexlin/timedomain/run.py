@@ -79,9 +79,10 @@ from ..engines.model import LinearModel
 from ..engines.linalg import dynamic_solve
 from ..errors import ModelError, shown
 from ..kinematics import cross
+from ..validation import number
 from .models import _cached
 from .nonlinear import BACKENDS
-from .planning import RunPlan, _positive, plan_run
+from .planning import RunPlan, plan_run
 from .signals import ramped_sine, steady_state
 
 #: The solve_ivp method used by default: the fastest at rtol = 1e-9 in
@@ -270,14 +271,14 @@ class RunOptions:
 
     def __post_init__(self):
         for name in ("amplitude", "ramp_time", "duration", "max_step"):
-            object.__setattr__(self, name, _positive(getattr(self, name), name))
-        object.__setattr__(self, "rtol", _positive(self.rtol, "rtol", allow_none=False))
-        object.__setattr__(self, "accuracy", _positive(self.accuracy, "accuracy",
-                                                       allow_none=False))
-        object.__setattr__(self, "fit_periods", _positive(self.fit_periods, "fit_periods",
-                                                          integer=True))
-        spp = _positive(self.samples_per_period, "samples_per_period", integer=True,
-                        allow_none=False)
+            object.__setattr__(self, name, number(getattr(self, name), name, strict=True,
+                                                  allow_none=True))
+        object.__setattr__(self, "rtol", number(self.rtol, "rtol", strict=True))
+        object.__setattr__(self, "accuracy", number(self.accuracy, "accuracy", strict=True))
+        object.__setattr__(self, "fit_periods", number(self.fit_periods, "fit_periods",
+                                                       strict=True, integer=True,
+                                                       allow_none=True))
+        spp = number(self.samples_per_period, "samples_per_period", strict=True, integer=True)
         if spp < 4:
             raise ModelError(f"samples_per_period: must be a whole number >= 4, got {spp}")
         object.__setattr__(self, "samples_per_period", spp)
@@ -289,8 +290,8 @@ class RunOptions:
                              f"{shown(self.detrend)}")
         if self.start not in STARTS:
             raise ModelError(f"start: must be one of {', '.join(STARTS)}, got {self.start!r}")
-        object.__setattr__(self, "settle_periods", _positive(
-            self.settle_periods, "settle_periods", integer=True, allow_none=False))
+        object.__setattr__(self, "settle_periods", number(
+            self.settle_periods, "settle_periods", strict=True, integer=True))
         if self.backend not in BACKENDS:
             raise ModelError(f"backend: must be one of {', '.join(BACKENDS)}, got "
                              f"{self.backend!r}")
@@ -499,7 +500,7 @@ def simulate(model: Manipulator, frequency_hz: float, input, options: RunOptions
     -------
     Run
     """
-    f = _positive(frequency_hz, "frequency_hz", allow_none=False)
+    f = number(frequency_hz, "frequency_hz", strict=True)
     options = RunOptions.of(options, **changes)
     (j,) = _parse_channels(input, INPUTS, "input")
     nonlinear, linear = _cached(model, options.joint_moments, options.backend)
