@@ -40,6 +40,40 @@ def cross(a, b) -> np.ndarray:
                      a[0] * b[1] - a[1] * b[0]])
 
 
+def transport(r) -> np.ndarray:
+    """The rigid-body transport of small motions and, transposed, of wrenches (6 x 6).
+
+    For two points of one rigid body, ``b = c + r``: ``[u_b, theta] = T [u_c, theta]``
+    (``u_b = u_c + theta x r``) with ``T = [[I, -[r x]], [0, I]]``, and the transpose
+    moves a wrench the other way, ``[f, m_c] = T^T [f, m_b]`` (``m_c = m_b + r x f``:
+    ``T^T = [[I, 0], [[r x], I]]``). hexlin's only such map: structures move their
+    motions to G with it, sources their wrenches to the payload CM, the isolator its
+    joint loads to G.
+
+    Parameters
+    ----------
+    r : array_like, shape (3, ...)
+        From the point c to the point b (m).
+
+    Returns
+    -------
+    ndarray, shape (6, 6, ...)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from hexlin.kinematics import transport
+    >>> T = transport([1.0, 0.0, 0.0])
+    >>> (T @ [0, 0, 0, 0, 0, 1.0]).tolist()   # a turn about z moves b = c + x along y
+    [0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    """
+    r = np.asarray(r, dtype=float)
+    T = np.zeros((6, 6) + r.shape[1:])
+    T[range(6), range(6)] = 1.0
+    T[:3, 3:] = -skew(r)
+    return T
+
+
 def rotation_321(alpha) -> np.ndarray:
     """Rotation matrix of 3-2-1 Tait-Bryan angles ``(psi, theta, phi)`` (paper's R-hat).
 

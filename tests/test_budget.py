@@ -13,11 +13,11 @@ import pytest
 import scipy.signal
 
 from hexlin.budget import budget, spectra
-from hexlin.budget.sources import (BroadbandSource, sources_from_dict, transport,
-                                   wheel_frame)
+from hexlin.budget.sources import BroadbandSource, sources_from_dict, wheel_frame
 from hexlin.description.geometry import preset
 from hexlin.conventions import OUTPUTS
 from hexlin.engines import linearize
+from hexlin.kinematics import transport
 from hexlin.timedomain import steady_state
 
 
@@ -162,7 +162,7 @@ def test_broadband_source_off_the_cm_is_transported():
     r = np.array([0.1, 0.2, -0.05])
     src = asd_source({0: 1.0, 1: 0.5}, (1.0, 100.0), position=r)
     S = src.csd([10.0])[0]
-    T = transport(r)
+    T = transport(r).T
     S0 = np.diag([1.0, 0.25, 0, 0, 0, 0]).astype(complex)
     assert np.allclose(S, T @ S0 @ T.T, atol=1e-15)
     assert abs(S[5, 0]) > 0  # Tz correlated with Fx through r x F

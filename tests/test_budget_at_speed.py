@@ -188,9 +188,9 @@ def test_lines_on_the_rotor_body_tend_to_lines_on_the_housing_with_stiff_bearing
         assert (error < 1e-3) if close else (error > 1e-3), (scale, error)
     # a force at the rotor's CM (as a CM wrench, [F, p x F]) loads the rotor's translations
     # only: nothing on the housing
-    from hexlin.budget.sources import transport
+    from hexlin.kinematics import transport
 
-    g = input_map(model, on_rotor) @ transport([0.1, 0.0, 0.05]) @ np.r_[1.0, 2.0, 3.0, 0, 0, 0]
+    g = input_map(model, on_rotor) @ transport([0.1, 0.0, 0.05]).T @ np.r_[1.0, 2.0, 3.0, 0, 0, 0]
     assert np.abs(g[:6]).max() <= 1e-15 and np.abs(g[6:9] - [1.0, 2.0, 3.0]).max() <= 1e-15
 
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..conventions import OUTPUTS
 from ..errors import ModelError
-from .sources import transport
+from ..kinematics import transport
 from .spectra import drop_roundoff, hard_mount_matrix
 
 #: Singular values of a rotor's G below this fraction of the largest are its null space.
@@ -86,7 +86,7 @@ def input_map(model, source) -> np.ndarray:
     a = R0 @ rotor.axis
     E = R0 @ rotor.transverse_axes().T
     index = [model.coordinates.index(c) for c in rotor_coordinates(rotor.name)]
-    shift = transport(-rotor.position)  # the CM wrench -> the wrench about the rotor's CM
+    shift = transport(-rotor.position).T  # the CM wrench -> the wrench about the rotor's CM
     B = np.zeros((model.n, 6))
     B[index[:3], :3] = R0
     B[index[3:], 3:] = E.T @ R0

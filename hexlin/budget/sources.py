@@ -31,7 +31,7 @@ from ..description.toml import read_text, read_toml, read_uff
 from ..description.uff import check_psd_units
 from ..errors import ModelError, shown
 from ..files import referenced_file
-from ..kinematics import skew
+from ..kinematics import transport
 
 
 #: Payload wrench components (body frame), the columns of H and of the CSV files.
@@ -58,24 +58,6 @@ MAX_LINES = 1000
 #: costs about 300 bytes in memory and in ``budget.json``/``budget_lines.csv`` (so at most
 #: about 1 GB); unchecked, a 3.5 MB sources file asked for 1.89 TiB.
 MAX_LINE_POINTS = 2_000_000
-
-
-def transport(position) -> np.ndarray:
-    """The 6x6 map from a wrench ``[F, T]`` at ``position`` to the wrench at the CM.
-
-    Parameters
-    ----------
-    position : array_like, shape (3,)
-        Point of application (m, body frame, relative to the payload CM).
-
-    Returns
-    -------
-    ndarray, shape (6, 6)
-        ``[[I, 0], [skew(r), I]]``: the force is unchanged, the torque gains ``r x F``.
-    """
-    T = np.eye(6)
-    T[3:, :3] = skew(position)
-    return T
 
 
 def equivalent_wrench(force, torque, position) -> np.ndarray:
@@ -314,7 +296,7 @@ class BroadbandSource:
         if self.kind == "csd":  # 3 or more coherent inputs whose phases wrap apart
             check_psd(f, out, f"source {shown(self.name)}: between the rows of "
                                      f"{Path(self.file).name}")
-        T = transport(self.position)
+        T = transport(self.position).T  # the wrench at the position -> at the CM
         return T @ out @ T.T
 
 

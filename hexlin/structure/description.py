@@ -47,6 +47,7 @@ from ..description.toml import check_npz_sizes, read_toml
 from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
 from ..files import referenced_file
+from ..kinematics import transport
 from ..validation import number
 from .convergence import MODE_MARGIN
 from .frf import FRFStructure, load_frf
@@ -83,30 +84,6 @@ _STRUCTURE_KEYS = {"rigid": ("kind", "name", "mass", "inertia", "cm", "mount"),
                    "modal": ("kind", "name", "file", "modal_damping", "outputs"),
                    "frf": ("kind", "name", "file", "interface", "joints", "outputs",
                            "quantity")}
-
-
-def _skew(v) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def transport(r) -> np.ndarray:
-    """``T`` with ``[u_G, theta] = T [u_c, theta]`` for ``r = G - c`` (small motions).
-
-    Its transpose moves a wrench the other way: force and moment about G to force and
-    moment about c (``m_c = m_G + r x f``).
-
-    Parameters
-    ----------
-    r : array_like, shape (3,)
-        From the body's reference point c to G (m).
-
-    Returns
-    -------
-    ndarray, shape (6, 6)
-    """
-    T = np.eye(6)
-    T[:3, 3:] = -_skew(np.asarray(r, float))
-    return T
 
 
 @dataclass(frozen=True, eq=False)

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..conventions import MOTIONS, check_frequencies
 from ..errors import ModelError
-from ..kinematics import skew
+from ..kinematics import transport
 
 
 def joint_maps(model):
@@ -45,9 +45,7 @@ def joint_maps(model):
         if c in MOTIONS:  # not a rotor's own coordinates (RW1.x ...)
             S[MOTIONS.index(c), j] = 1.0
     arm = np.array([link.base_joint - m.reference_point for link in m.links])
-    J = np.zeros((len(arm), 6, 6))
-    J[:, :3, :3] = J[:, 3:, 3:] = np.eye(3)
-    J[:, :3, 3:] = -np.array([skew(a) for a in arm])
+    J = np.moveaxis(transport(arm.T), -1, 0)  # each link's base joint from G
     Mv, Cv, Kv = P.joint_z
     return {"Mv": Mv, "Cv": Cv, "Kv": Kv, "D": P.joint_direct,
             "W": tuple(W[:, :6, :] for W in (model.link_Wq, model.link_Wv, model.link_Wa)),
@@ -66,12 +64,7 @@ def wrench_about_G(arm) -> np.ndarray:
     -------
     ndarray, shape (6, 6 n_links)
     """
-    W = np.zeros((6, 6 * len(arm)))
-    for i, a in enumerate(arm):
-        W[:3, 6 * i:6 * i + 3] = np.eye(3)
-        W[3:, 6 * i:6 * i + 3] = skew(a)
-        W[3:, 6 * i + 3:6 * i + 6] = np.eye(3)
-    return W
+    return np.hstack([transport(a).T for a in arm])
 
 
 def joint_ports(model, frequency_hz, damping=None) -> np.ndarray:
