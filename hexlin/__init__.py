@@ -40,7 +40,7 @@ _LAZY = {
     "Payload": "description.model", "Strut": "description.model",
     "JointStiffness": "description.joints",
     "linearize": "engines", "LinearModel": "engines.model",
-    "FrequencyResponse": "results", "Modes": "results",
+    "FrequencyResponse": "results", "Modes": "results", "Spectrum": "results",
     "validate": "timedomain.sweep", "closed_loop": "engines.feedback",
     "campbell": "campbell", "Rotor": "description.rotors",
 }
@@ -49,7 +49,7 @@ _LAZY = {
 _SUBPACKAGES = ("design", "budget", "structure", "correlate")
 
 __all__ = ["FrequencyResponse", "JointStiffness", "LinearModel", "Link", "Manipulator",
-           "ModelError", "Modes", "Payload", "Rotor", "Strut", "budget", "campbell",
+           "ModelError", "Modes", "Payload", "Rotor", "Spectrum", "Strut", "budget", "campbell",
            "closed_loop", "correlate", "design",
            "linearize",
            "load_model", "preset", "structure", "validate"]
@@ -61,7 +61,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .description.toml import load_model
     from .engines import linearize
     from .engines.model import LinearModel
-    from .results import FrequencyResponse, Modes
+    from .results import FrequencyResponse, Modes, Spectrum
     from .campbell import campbell
     from .description.rotors import Rotor
     from .engines.feedback import closed_loop

@@ -17,6 +17,7 @@ from hexlin.budget.sources import BroadbandSource, sources_from_dict, wheel_fram
 from hexlin.description.geometry import preset
 from hexlin.conventions import OUTPUTS
 from hexlin.engines import linearize
+from hexlin.errors import ModelError
 from hexlin.kinematics import transport
 from hexlin.timedomain import steady_state
 
@@ -404,3 +405,34 @@ def test_hard_mounted_roundoff_from_the_unit_wrench_equals_the_full_pass():
     for row in (unit, np.vstack([unit, [1.0, spectra.ROUNDOFF, 0.5, 0.0, 0.2, 0.1]])):
         full = spectra.drop_roundoff(scale[:, None, None] * row[None])
         assert np.array_equal(spectra._scaled_roundoff(scale, row), full)
+
+
+def test_the_budgets_spectra_are_spectrum_objects_that_write_budget_json(hexapod2):
+    """A result's spectra as the result family's Spectrum: the same arrays under the
+    same names, budget.json's spectra written from them, a lossless dict round trip,
+    the cumulative RMS reaching the band RMS."""
+    from hexlin.results import Spectrum
+
+    src = asd_source({0: 1.0, 2: 0.5, 5: 0.01}, (1.0, 300.0))
+    result = budget(hexapod2, [src], band_hz=(1.0, 300.0), points=200).results[0]
+    document = result.to_dict()
+    for quantity in ("asd", "asd_hard", "cumulative_rms", "insertion_loss_db", "envelope",
+                     "envelope_hard"):
+        spectrum = result.spectrum(quantity)
+        np.testing.assert_array_equal(spectrum.values, getattr(result, quantity))
+        assert spectrum.names == OUTPUTS and document[quantity] == spectrum.axes()
+        back = Spectrum.from_dict(spectrum.to_dict())
+        np.testing.assert_array_equal(back.values, spectrum.values)
+        assert (back.names, back.quantity, back.label) == (spectrum.names, quantity,
+                                                           result.label)
+    rms = result.spectrum("cumulative_rms")[["Fz", "Mz"]]
+    assert rms.names == ("Fz", "Mz")
+    np.testing.assert_allclose(rms.values[-1], [result.band_rms["Fz"], result.band_rms["Mz"]],
+                               rtol=1e-12)
+    lines = rms.plot().axes[0].get_lines()
+    assert [line.get_label() for line in lines] == ["Fz", "Mz"]
+    np.testing.assert_array_equal(lines[1].get_ydata(), rms.values[:, 1])
+    with pytest.raises(ModelError, match=r"^quantity: must be one of asd"):
+        result.spectrum("psd")
+    with pytest.raises(ModelError, match=r"^signal: 'Tq' is not one of"):
+        result.spectrum()["Tq"]

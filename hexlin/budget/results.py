@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..conventions import OUTPUTS, ZERO_DB, magnitude_db
+from ..errors import ModelError, shown
+from ..results.spectrum import QUANTITIES, Spectrum
 
 #: On a structure: the insertion loss's name in the tables, for what it is (the reference
 #: is the source hard-mounted on rigid ground, not on the structure).
@@ -40,6 +42,9 @@ def _axis_verdict(result, axis) -> str:
     ok = result.margins.get(axis, {}).get("pass")
     return "" if ok is None else ("pass" if ok else "fail")
 
+
+#: The spectra of the six base outputs only (the hard-mounted ones and their ratio).
+_BASE_ONLY = ("asd_hard", "insertion_loss_db", "envelope_hard")
 
 #: The keys whose arrays (one value per grid point, or per speed and line) the compact
 #: ``budget.json`` keeps in ``budget.npz`` beside it (:func:`split_arrays`).
@@ -349,7 +354,6 @@ class BudgetResult:
         return out
 
     def _fields(self) -> dict:
-        names = self.outputs
         return {
             "label": self.label, "bc": self.bc, "band_hz": list(self.band_hz),
             "band_rms": self.band_rms, "band_rms_hard": self.band_rms_hard,
@@ -357,15 +361,32 @@ class BudgetResult:
             "insertion_loss_band_db": self.insertion_loss_band_db,
             "natural_frequencies_hz": self.natural_frequencies_hz.tolist(),
             "frequency_hz": self.frequency_hz.tolist(),
-            "outputs": list(names),
-            "asd": _axes(self.asd, names), "asd_hard": _axes(self.asd_hard),
-            "cumulative_rms": _axes(self.cumulative_rms, names),
-            "insertion_loss_db": _axes(self.insertion_loss_db),
-            "envelope": _axes(self.envelope, names), "envelope_hard": _axes(self.envelope_hard),
+            "outputs": list(self.outputs),
+            **{quantity: self.spectrum(quantity).axes() for quantity in QUANTITIES},
             "waterfalls": [w.to_dict() for w in self.waterfalls],
             "tonals": [t.to_dict() for t in self.tonals],
             "margins": self.margins, "verdict": self.verdict, "model": self.model,
         }
+
+    def spectrum(self, quantity: str = "asd") -> Spectrum:
+        """One of this result's spectra as a :class:`hexlin.results.Spectrum`.
+
+        Parameters
+        ----------
+        quantity : str
+            ``asd``, ``cumulative_rms``, ``envelope`` (every output), ``asd_hard``,
+            ``insertion_loss_db`` or ``envelope_hard`` (the six base outputs).
+
+        Returns
+        -------
+        Spectrum
+        """
+        if quantity not in QUANTITIES:
+            raise ModelError(f"quantity: must be one of {', '.join(QUANTITIES)}, got "
+                             f"{shown(quantity)}")
+        values = getattr(self, quantity)
+        names = OUTPUTS if quantity in _BASE_ONLY else self.outputs
+        return Spectrum(self.frequency_hz, values, tuple(names), quantity, self.label)
 
     def plot(self, kind: str = "spectra", axis: str = "Fx", **kwargs):
         """Figures of this result.
