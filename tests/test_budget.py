@@ -431,7 +431,8 @@ def test_the_budgets_spectra_are_spectrum_objects_that_write_budget_json(hexapod
                                rtol=1e-12)
     lines = rms.plot().axes[0].get_lines()
     assert [line.get_label() for line in lines] == ["Fz", "Mz"]
-    np.testing.assert_array_equal(lines[1].get_ydata(), rms.values[:, 1])
+    y = rms.values[:, 1]
+    np.testing.assert_array_equal(lines[1].get_ydata(), np.where(y > 0, y, np.nan))  # log axis
     with pytest.raises(ModelError, match=r"^quantity: must be one of asd"):
         result.spectrum("psd")
     with pytest.raises(ModelError, match=r"^signal: 'Tq' is not one of"):
