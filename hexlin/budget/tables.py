@@ -1,0 +1,112 @@
+"""The CSV tables of a budget (``budget_spectra.csv``, ``budget_lines.csv``,
+``budget_summary.csv``, ``budget_margins.csv``): :meth:`Budget.csv_tables`."""
+
+from __future__ import annotations
+
+import csv
+import io as _stringio
+
+from ..conventions import OUTPUTS
+from .results import IL_ON_STRUCTURE, _axis_verdict, _db_cell
+
+
+def _writer():
+    buffer = _stringio.StringIO()
+    return buffer, csv.writer(buffer, lineterminator="\n")
+
+
+def spectra_csv(results) -> str:
+    """The text of ``budget_spectra.csv`` of these results."""
+    buffer, writer = _writer()
+    prefix = len(results) > 1
+    header, columns, cells = ["frequency_hz"], [], []
+    for r in results:
+        quantities = [("asd", r.asd, r.outputs), ("asd_hard", r.asd_hard, OUTPUTS),
+                      ("cumulative_rms", r.cumulative_rms, r.outputs),
+                      ("insertion_loss_db" if r.rigid_base is None else IL_ON_STRUCTURE,
+                       r.insertion_loss_db, OUTPUTS),
+                      ("envelope", r.envelope, r.outputs),
+                      ("envelope_hard", r.envelope_hard, OUTPUTS)]
+        if r.rigid_base is not None:
+            rigid = r.rigid_base
+            quantities += [("asd_rigid_base", rigid.asd, OUTPUTS),
+                           ("cumulative_rms_rigid_base", rigid.cumulative_rms, OUTPUTS),
+                           ("envelope_rigid_base", rigid.envelope, OUTPUTS)]
+        for quantity, array, names in quantities:
+            for k, axis in enumerate(names):
+                name = f"{axis}_{quantity}"
+                header.append(f"{r.label} {name}" if prefix else name)
+                columns.append(array[:, k])
+                cells.append(_db_cell if quantity.startswith("insertion_loss")
+                             else lambda x: repr(float(x)))
+    writer.writerow(header)
+    for i, f in enumerate(results[0].frequency_hz):
+        writer.writerow([repr(float(f))] + [cell(c[i]) for c, cell in zip(columns, cells)])
+    return buffer.getvalue()
+
+
+def lines_csv(results) -> str:
+    """The text of ``budget_lines.csv`` of these results."""
+    buffer, writer = _writer()
+    outputs = results[0].outputs if results else OUTPUTS
+    writer.writerow(["result", "source", "speed_rpm", "harmonic", "component", "frequency_hz"]
+                    + list(outputs) + [f"{a}_hard" for a in OUTPUTS])
+    for r in results:
+        for w in r.waterfalls:
+            for k, speed in enumerate(w.speeds_rpm):
+                for i, h in enumerate(w.harmonics):
+                    writer.writerow([r.label, w.source, repr(float(speed)), repr(float(h)),
+                                     w.components[i], repr(float(w.frequency_hz[k, i]))]
+                                    + [repr(float(x)) for x in w.amplitude[k, i]]
+                                    + [repr(float(x)) for x in w.hard[k, i]])
+        for t in r.tonals:
+            for i, h in enumerate(t.harmonics):
+                writer.writerow([r.label, t.source, "", repr(float(h)), "tonal",
+                                 repr(float(t.frequency_hz[i]))]
+                                + [repr(float(x)) for x in t.amplitude[i]]
+                                + [repr(float(x)) for x in t.hard[i]])
+    return buffer.getvalue()
+
+
+def summary_csv(results) -> str:
+    """The text of ``budget_summary.csv`` of these results."""
+    buffer, writer = _writer()
+    coupled = any(r.rigid_base is not None for r in results)
+    writer.writerow(["result", "bc", "axis", "band_rms", "band_rms_hard", "band_rms_broadband",
+                     "band_rms_lines", IL_ON_STRUCTURE if coupled else "insertion_loss_band_db",
+                     "worst_margin_db",
+                     "axis_verdict", "verdict"]
+                    + (["band_rms_rigid_base", "change_db", "axis_verdict_rigid_base",
+                        "verdict_rigid_base"] if coupled else []))
+    for r in results:
+        for axis in r.outputs:
+            m = r.margins.get(axis, {}).get("worst_margin_db")
+            base = axis in OUTPUTS
+            row = [r.label, r.bc, axis, repr(r.band_rms[axis]),
+                   repr(r.band_rms_hard[axis]) if base else "",
+                   repr(r.band_rms_broadband[axis]), repr(r.band_rms_lines[axis]),
+                   _db_cell(r.insertion_loss_band_db[axis]) if base else "",
+                   "" if m is None else _db_cell(m), _axis_verdict(r, axis), r.verdict or ""]
+            if coupled:
+                rigid = r.rigid_base
+                row += ([repr(rigid.band_rms[axis]), _db_cell(r.change_db[axis]),
+                         _axis_verdict(rigid, axis), rigid.verdict or ""]
+                        if rigid is not None and base else ["", "", "", ""])
+            writer.writerow(row)
+    return buffer.getvalue()
+
+
+def margins_csv(results) -> str:
+    """The text of ``budget_margins.csv`` of these results."""
+    buffer, writer = _writer()
+    writer.writerow(["result", "axis", "kind", "frequency_hz", "level", "mask", "margin_db"])
+    for r in results:
+        for axis, entry in r.margins.items():
+            m = entry.get("mask")
+            if m is None:
+                continue
+            for f, level, mask, margin in zip(m["frequency_hz"], m["level"], m["mask"],
+                                              m["margin_db"]):
+                writer.writerow([r.label, axis, m["kind"], repr(f), repr(level), repr(mask),
+                                 _db_cell(margin)])
+    return buffer.getvalue()
