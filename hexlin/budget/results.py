@@ -6,40 +6,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..conventions import OUTPUTS, ZERO_DB, magnitude_db
+from ..conventions import OUTPUTS, magnitude_db
 from ..errors import ModelError, shown
 from ..results.spectrum import QUANTITIES, Spectrum
+from .tables import _db, lines_csv, margins_csv, spectra_csv, summary_csv
 
-#: On a structure: the insertion loss's name in the tables, for what it is (the reference
-#: is the source hard-mounted on rigid ground, not on the structure).
-IL_ON_STRUCTURE = "insertion_loss_vs_rigid_hard_mount_db"
 #: The note under a summary table on a structure.
 IL_NOTE = ("IL vs rigid hard: 20 log10(hard-mounted on rigid ground / isolated on the "
            "structure); hard RMS: on rigid ground")
 #: The note under a summary table that shows an infinite dB value.
 INF_NOTE = ("inf, -inf: a dB ratio with an exact zero, e.g. margin inf = nothing "
             "transmitted; budget.json holds +-400")
-
-
-def _db(value) -> float:
-    """A dB value as shown in the summary and CSV tables: the +-400 dB that stand for a
-    ratio with an exact zero (:func:`hexlin.conventions.magnitude_db` with ``bounded``) as
-    +-inf."""
-    v = float(value)
-    return np.inf if v >= -ZERO_DB else (-np.inf if v <= ZERO_DB else v)
-
-
-def _db_cell(value) -> str:
-    """CSV text of a dB value (``inf`` / ``-inf`` for a ratio with an exact zero)."""
-    return repr(_db(value))
-
-
-def _axis_verdict(result, axis) -> str:
-    """``pass`` / ``fail`` of one axis against the requirement; "" when it has no limit
-    on that axis (or only a mask of a kind the sources do not produce)."""
-    ok = result.margins.get(axis, {}).get("pass")
-    return "" if ok is None else ("pass" if ok else "fail")
-
 
 #: The spectra of the six base outputs only (the hard-mounted ones and their ratio).
 _BASE_ONLY = ("asd_hard", "insertion_loss_db", "envelope_hard")
@@ -591,7 +568,6 @@ class Budget:
         and (with a requirement) ``budget_margins.csv``; dB cells with an exact zero in
         the ratio read ``inf`` / ``-inf``, and the summary has a pass/fail per axis
         (``axis_verdict``) beside the result's ``verdict``."""
-        from .tables import lines_csv, margins_csv, spectra_csv, summary_csv
         tables = {"budget_spectra.csv": spectra_csv(self.results),
                   "budget_lines.csv": lines_csv(self.results),
                   "budget_summary.csv": summary_csv(self.results)}

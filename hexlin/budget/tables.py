@@ -6,8 +6,33 @@ from __future__ import annotations
 import csv
 import io as _stringio
 
-from ..conventions import OUTPUTS
-from .results import IL_ON_STRUCTURE, _axis_verdict, _db_cell
+import numpy as np
+
+from ..conventions import OUTPUTS, ZERO_DB
+
+#: On a structure: the insertion loss's name in the tables, for what it is (the reference
+#: is the source hard-mounted on rigid ground, not on the structure).
+IL_ON_STRUCTURE = "insertion_loss_vs_rigid_hard_mount_db"
+
+
+def _db(value) -> float:
+    """A dB value as shown in the summary and CSV tables: the +-400 dB that stand for a
+    ratio with an exact zero (:func:`hexlin.conventions.magnitude_db` with ``bounded``) as
+    +-inf."""
+    v = float(value)
+    return np.inf if v >= -ZERO_DB else (-np.inf if v <= ZERO_DB else v)
+
+
+def _db_cell(value) -> str:
+    """CSV text of a dB value (``inf`` / ``-inf`` for a ratio with an exact zero)."""
+    return repr(_db(value))
+
+
+def _axis_verdict(result, axis) -> str:
+    """``pass`` / ``fail`` of one axis against the requirement; "" when it has no limit
+    on that axis (or only a mask of a kind the sources do not produce)."""
+    ok = result.margins.get(axis, {}).get("pass")
+    return "" if ok is None else ("pass" if ok else "fail")
 
 
 def _writer():
@@ -16,7 +41,16 @@ def _writer():
 
 
 def spectra_csv(results) -> str:
-    """The text of ``budget_spectra.csv`` of these results."""
+    """The text of ``budget_spectra.csv``.
+
+    Parameters
+    ----------
+    results : list of BudgetResult
+
+    Returns
+    -------
+    str
+    """
     buffer, writer = _writer()
     prefix = len(results) > 1
     header, columns, cells = ["frequency_hz"], [], []
@@ -46,7 +80,16 @@ def spectra_csv(results) -> str:
 
 
 def lines_csv(results) -> str:
-    """The text of ``budget_lines.csv`` of these results."""
+    """The text of ``budget_lines.csv``.
+
+    Parameters
+    ----------
+    results : list of BudgetResult
+
+    Returns
+    -------
+    str
+    """
     buffer, writer = _writer()
     outputs = results[0].outputs if results else OUTPUTS
     writer.writerow(["result", "source", "speed_rpm", "harmonic", "component", "frequency_hz"]
@@ -69,7 +112,16 @@ def lines_csv(results) -> str:
 
 
 def summary_csv(results) -> str:
-    """The text of ``budget_summary.csv`` of these results."""
+    """The text of ``budget_summary.csv``.
+
+    Parameters
+    ----------
+    results : list of BudgetResult
+
+    Returns
+    -------
+    str
+    """
     buffer, writer = _writer()
     coupled = any(r.rigid_base is not None for r in results)
     writer.writerow(["result", "bc", "axis", "band_rms", "band_rms_hard", "band_rms_broadband",
@@ -97,7 +149,16 @@ def summary_csv(results) -> str:
 
 
 def margins_csv(results) -> str:
-    """The text of ``budget_margins.csv`` of these results."""
+    """The text of ``budget_margins.csv``.
+
+    Parameters
+    ----------
+    results : list of BudgetResult
+
+    Returns
+    -------
+    str
+    """
     buffer, writer = _writer()
     writer.writerow(["result", "axis", "kind", "frequency_hz", "level", "mask", "margin_db"])
     for r in results:
