@@ -427,6 +427,7 @@ def test_the_budgets_spectra_are_spectrum_objects_that_write_budget_json(hexapod
                                                            result.label)
     rms = result.spectrum("cumulative_rms")[["Fz", "Mz"]]
     assert rms.names == ("Fz", "Mz")
+    np.testing.assert_array_equal(rms["Mz"], result.cumulative_rms[:, 5])
     np.testing.assert_allclose(rms.values[-1], [result.band_rms["Fz"], result.band_rms["Mz"]],
                                rtol=1e-12)
     lines = rms.plot().axes[0].get_lines()

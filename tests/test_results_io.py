@@ -197,8 +197,9 @@ def test_indexing_by_names_equals_slicing_H_by_their_positions():
     j = [fr.inputs.index(c) for c in columns]
     np.testing.assert_array_equal(sub.H, fr.H[:, i][:, :, j])
     assert sub.outputs == tuple(rows) and sub.inputs == tuple(columns)
-    one = fr["base_Fz", "payload_Fz"]
-    assert one.H.shape == (len(F), 1, 1)
+    np.testing.assert_array_equal(fr["base_Fz", "payload_Fz"], fr.H[:, 2, 2])  # one entry
+    one = fr[["base_Fz"], ["payload_Fz"]]
+    assert one.H.shape == (len(F), 1, 1) and one.outputs == ("base_Fz",)
     np.testing.assert_array_equal(one.H[:, 0, 0], fr.H[:, 2, 2])
     np.testing.assert_array_equal(fr["base_Fz", 2:4].H, fr.H[:, 2:3, 2:4])
     np.testing.assert_array_equal(fr[:, [0, -1]].H, fr.H[:, :, [0, len(fr.inputs) - 1]])
@@ -208,6 +209,8 @@ def test_indexing_by_names_equals_slicing_H_by_their_positions():
         fr["base_Fz", "payload_Fq"]
     with pytest.raises(ModelError, match=r"^output: index 99 out of range"):
         fr[99, 0]
+    with pytest.raises(ModelError, match=r"^index: must be \(outputs, inputs\)"):
+        fr["base_Fz"]
 
 
 def test_links_follow_the_selected_inputs():

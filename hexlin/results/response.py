@@ -65,15 +65,16 @@ class FrequencyResponse:
                                  label=f"{self.label} - {other.label}", inputs=self.inputs,
                                  outputs=self.outputs)
 
-    def __getitem__(self, key) -> FrequencyResponse:
-        """The response of some outputs per some inputs, by signal names.
+    def __getitem__(self, key):
+        """Entries by signal names: one entry over frequency, or a smaller response.
 
-        ``fr["base_Fz", "payload_Fz"]`` (one entry: ``n_out = n_in = 1``),
-        ``fr[["base_Fx", "base_Fz"], "payload_Fz"]``, ``fr["base_Fz", :]`` and 0-based
-        indices alike (as python-control's ``FrequencyResponseData``): every selector
-        keeps its axis, so the result is a smaller :class:`FrequencyResponse` whose ``H``
-        is ``self.H[:, rows][:, :, columns]``, with ``links`` and ``coherence`` cut the
-        same way.
+        ``fr["base_Fz", "payload_Fz"]`` (one output and one input, names or 0-based
+        indices) is that entry over frequency, an array (as it has always been);
+        ``fr[["base_Fx", "base_Fz"], "payload_Fz"]``, ``fr["base_Fz", :]`` and any other
+        key with a list or a slice is a smaller :class:`FrequencyResponse` (as
+        python-control's ``FrequencyResponseData[...]``): a list or a slice keeps its
+        axis, so ``H`` is ``self.H[:, rows][:, :, columns]``, with ``links`` and
+        ``coherence`` cut the same way.
 
         Parameters
         ----------
@@ -82,12 +83,14 @@ class FrequencyResponse:
 
         Returns
         -------
-        FrequencyResponse
+        ndarray, shape (n_f,), or FrequencyResponse
         """
         if not (isinstance(key, tuple) and len(key) == 2):
             raise ModelError(f"index: must be (outputs, inputs), got {shown(key)}")
         rows = self._positions(key[0], self.outputs, "output")
         columns = self._positions(key[1], self.inputs, "input")
+        if all(isinstance(k, (str, int, np.integer)) for k in key):
+            return self.H[:, rows[0], columns[0]]
 
         def cut(a):
             return None if a is None else a[:, rows][:, :, columns]

@@ -39,8 +39,12 @@ class Spectrum:
     quantity: str = "asd"
     label: str = ""
 
-    def __getitem__(self, key) -> Spectrum:
-        """The spectrum of some signals: a name, a list of names or indices, or a slice.
+    def __getitem__(self, key):
+        """Signals by name: one signal over frequency, or a smaller spectrum.
+
+        As :class:`FrequencyResponse`: a name (or a 0-based index) gives that signal's
+        values over frequency, an array; a list of names or indices, or a slice, a
+        :class:`Spectrum` of those signals.
 
         Parameters
         ----------
@@ -48,10 +52,12 @@ class Spectrum:
 
         Returns
         -------
-        Spectrum
+        ndarray, shape (n_f,), or Spectrum
         """
         from .response import FrequencyResponse
         columns = FrequencyResponse._positions(key, self.names, "signal")
+        if isinstance(key, (str, int, np.integer)):
+            return self.values[:, columns[0]]
         return Spectrum(self.frequency_hz, self.values[:, columns],
                         tuple(self.names[i] for i in columns), self.quantity, self.label)
 
