@@ -23,7 +23,8 @@ import sys
 import hexlin
 
 PACKAGE = pathlib.Path(hexlin.__file__).parent
-LAYERS = [("errors", "conventions", "kinematics", "files", "io", "progress", "plot"),
+LAYERS = [("errors", "conventions", "kinematics", "files", "io", "progress", "plot",
+           "validation"),
           ("description", "results"), ("symbolic",), ("engines",),
           ("mobility", "timedomain", "studies", "design", "budget", "structure", "correlate",
            "campbell"),

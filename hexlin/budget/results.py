@@ -2,18 +2,15 @@
 
 from __future__ import annotations
 
-import csv
-import io as _stringio
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..conventions import OUTPUTS, ZERO_DB
-from . import spectra
+from ..conventions import OUTPUTS, magnitude_db
+from ..errors import ModelError, shown
+from ..results.spectrum import QUANTITIES, Spectrum
+from .tables import _db, lines_csv, margins_csv, spectra_csv, summary_csv
 
-#: On a structure: the insertion loss's name in the tables, for what it is (the reference
-#: is the source hard-mounted on rigid ground, not on the structure).
-IL_ON_STRUCTURE = "insertion_loss_vs_rigid_hard_mount_db"
 #: The note under a summary table on a structure.
 IL_NOTE = ("IL vs rigid hard: 20 log10(hard-mounted on rigid ground / isolated on the "
            "structure); hard RMS: on rigid ground")
@@ -21,25 +18,8 @@ IL_NOTE = ("IL vs rigid hard: 20 log10(hard-mounted on rigid ground / isolated o
 INF_NOTE = ("inf, -inf: a dB ratio with an exact zero, e.g. margin inf = nothing "
             "transmitted; budget.json holds +-400")
 
-
-def _db(value) -> float:
-    """A dB value as shown in the summary and CSV tables: the +-400 dB that stand for a
-    ratio with an exact zero (:func:`spectra.db20`, clipped there) as +-inf."""
-    v = float(value)
-    return np.inf if v >= -ZERO_DB else (-np.inf if v <= ZERO_DB else v)
-
-
-def _db_cell(value) -> str:
-    """CSV text of a dB value (``inf`` / ``-inf`` for a ratio with an exact zero)."""
-    return repr(_db(value))
-
-
-def _axis_verdict(result, axis) -> str:
-    """``pass`` / ``fail`` of one axis against the requirement; "" when it has no limit
-    on that axis (or only a mask of a kind the sources do not produce)."""
-    ok = result.margins.get(axis, {}).get("pass")
-    return "" if ok is None else ("pass" if ok else "fail")
-
+#: The spectra of the six base outputs only (the hard-mounted ones and their ratio).
+_BASE_ONLY = ("asd_hard", "insertion_loss_db", "envelope_hard")
 
 #: The keys whose arrays (one value per grid point, or per speed and line) the compact
 #: ``budget.json`` keeps in ``budget.npz`` beside it (:func:`split_arrays`).
@@ -345,11 +325,10 @@ class BudgetResult:
         for a in OUTPUTS:
             level, rigid = self.band_rms[a], self.rigid_base.band_rms[a]
             ratio = level / rigid if rigid > 0 else (np.inf if level > 0 else 1.0)
-            out[a] = float(spectra.db20(ratio))
+            out[a] = float(magnitude_db(ratio, bounded=True))
         return out
 
     def _fields(self) -> dict:
-        names = self.outputs
         return {
             "label": self.label, "bc": self.bc, "band_hz": list(self.band_hz),
             "band_rms": self.band_rms, "band_rms_hard": self.band_rms_hard,
@@ -357,15 +336,32 @@ class BudgetResult:
             "insertion_loss_band_db": self.insertion_loss_band_db,
             "natural_frequencies_hz": self.natural_frequencies_hz.tolist(),
             "frequency_hz": self.frequency_hz.tolist(),
-            "outputs": list(names),
-            "asd": _axes(self.asd, names), "asd_hard": _axes(self.asd_hard),
-            "cumulative_rms": _axes(self.cumulative_rms, names),
-            "insertion_loss_db": _axes(self.insertion_loss_db),
-            "envelope": _axes(self.envelope, names), "envelope_hard": _axes(self.envelope_hard),
+            "outputs": list(self.outputs),
+            **{quantity: self.spectrum(quantity).axes() for quantity in QUANTITIES},
             "waterfalls": [w.to_dict() for w in self.waterfalls],
             "tonals": [t.to_dict() for t in self.tonals],
             "margins": self.margins, "verdict": self.verdict, "model": self.model,
         }
+
+    def spectrum(self, quantity: str = "asd") -> Spectrum:
+        """One of this result's spectra as a :class:`hexlin.results.Spectrum`.
+
+        Parameters
+        ----------
+        quantity : str
+            ``asd``, ``cumulative_rms``, ``envelope`` (every output), ``asd_hard``,
+            ``insertion_loss_db`` or ``envelope_hard`` (the six base outputs).
+
+        Returns
+        -------
+        Spectrum
+        """
+        if quantity not in QUANTITIES:
+            raise ModelError(f"quantity: must be one of {', '.join(QUANTITIES)}, got "
+                             f"{shown(quantity)}")
+        values = getattr(self, quantity)
+        names = OUTPUTS if quantity in _BASE_ONLY else self.outputs
+        return Spectrum(self.frequency_hz, values, tuple(names), quantity, self.label)
 
     def plot(self, kind: str = "spectra", axis: str = "Fx", **kwargs):
         """Figures of this result.
@@ -544,13 +540,8 @@ class Budget:
         -------
         pandas.DataFrame
         """
-        import importlib
-        try:
-            pandas = importlib.import_module("pandas")
-        except ImportError:
-            from ..errors import ModelError
-            raise ModelError('pandas: not installed; Budget.to_dataframe needs it: pip install '
-                             '"hexlin[design]"') from None
+        from ..results.frames import optional_module
+        pandas = optional_module("pandas", "Budget.to_dataframe")
         rows = []
         for r in self.results:
             for result, base in ((r, "structure" if r.rigid_base is not None else "rigid"),
@@ -577,107 +568,9 @@ class Budget:
         and (with a requirement) ``budget_margins.csv``; dB cells with an exact zero in
         the ratio read ``inf`` / ``-inf``, and the summary has a pass/fail per axis
         (``axis_verdict``) beside the result's ``verdict``."""
-        tables = {"budget_spectra.csv": _spectra_csv(self.results),
-                  "budget_lines.csv": _lines_csv(self.results),
-                  "budget_summary.csv": _summary_csv(self.results)}
+        tables = {"budget_spectra.csv": spectra_csv(self.results),
+                  "budget_lines.csv": lines_csv(self.results),
+                  "budget_summary.csv": summary_csv(self.results)}
         if self.requirement is not None:
-            tables["budget_margins.csv"] = _margins_csv(self.results)
+            tables["budget_margins.csv"] = margins_csv(self.results)
         return tables
-
-
-def _writer():
-    buffer = _stringio.StringIO()
-    return buffer, csv.writer(buffer, lineterminator="\n")
-
-
-def _spectra_csv(results) -> str:
-    buffer, writer = _writer()
-    prefix = len(results) > 1
-    header, columns, cells = ["frequency_hz"], [], []
-    for r in results:
-        quantities = [("asd", r.asd, r.outputs), ("asd_hard", r.asd_hard, OUTPUTS),
-                      ("cumulative_rms", r.cumulative_rms, r.outputs),
-                      ("insertion_loss_db" if r.rigid_base is None else IL_ON_STRUCTURE,
-                       r.insertion_loss_db, OUTPUTS),
-                      ("envelope", r.envelope, r.outputs),
-                      ("envelope_hard", r.envelope_hard, OUTPUTS)]
-        if r.rigid_base is not None:
-            rigid = r.rigid_base
-            quantities += [("asd_rigid_base", rigid.asd, OUTPUTS),
-                           ("cumulative_rms_rigid_base", rigid.cumulative_rms, OUTPUTS),
-                           ("envelope_rigid_base", rigid.envelope, OUTPUTS)]
-        for quantity, array, names in quantities:
-            for k, axis in enumerate(names):
-                name = f"{axis}_{quantity}"
-                header.append(f"{r.label} {name}" if prefix else name)
-                columns.append(array[:, k])
-                cells.append(_db_cell if quantity.startswith("insertion_loss")
-                             else lambda x: repr(float(x)))
-    writer.writerow(header)
-    for i, f in enumerate(results[0].frequency_hz):
-        writer.writerow([repr(float(f))] + [cell(c[i]) for c, cell in zip(columns, cells)])
-    return buffer.getvalue()
-
-
-def _lines_csv(results) -> str:
-    buffer, writer = _writer()
-    outputs = results[0].outputs if results else OUTPUTS
-    writer.writerow(["result", "source", "speed_rpm", "harmonic", "component", "frequency_hz"]
-                    + list(outputs) + [f"{a}_hard" for a in OUTPUTS])
-    for r in results:
-        for w in r.waterfalls:
-            for k, speed in enumerate(w.speeds_rpm):
-                for i, h in enumerate(w.harmonics):
-                    writer.writerow([r.label, w.source, repr(float(speed)), repr(float(h)),
-                                     w.components[i], repr(float(w.frequency_hz[k, i]))]
-                                    + [repr(float(x)) for x in w.amplitude[k, i]]
-                                    + [repr(float(x)) for x in w.hard[k, i]])
-        for t in r.tonals:
-            for i, h in enumerate(t.harmonics):
-                writer.writerow([r.label, t.source, "", repr(float(h)), "tonal",
-                                 repr(float(t.frequency_hz[i]))]
-                                + [repr(float(x)) for x in t.amplitude[i]]
-                                + [repr(float(x)) for x in t.hard[i]])
-    return buffer.getvalue()
-
-
-def _summary_csv(results) -> str:
-    buffer, writer = _writer()
-    coupled = any(r.rigid_base is not None for r in results)
-    writer.writerow(["result", "bc", "axis", "band_rms", "band_rms_hard", "band_rms_broadband",
-                     "band_rms_lines", IL_ON_STRUCTURE if coupled else "insertion_loss_band_db",
-                     "worst_margin_db",
-                     "axis_verdict", "verdict"]
-                    + (["band_rms_rigid_base", "change_db", "axis_verdict_rigid_base",
-                        "verdict_rigid_base"] if coupled else []))
-    for r in results:
-        for axis in r.outputs:
-            m = r.margins.get(axis, {}).get("worst_margin_db")
-            base = axis in OUTPUTS
-            row = [r.label, r.bc, axis, repr(r.band_rms[axis]),
-                   repr(r.band_rms_hard[axis]) if base else "",
-                   repr(r.band_rms_broadband[axis]), repr(r.band_rms_lines[axis]),
-                   _db_cell(r.insertion_loss_band_db[axis]) if base else "",
-                   "" if m is None else _db_cell(m), _axis_verdict(r, axis), r.verdict or ""]
-            if coupled:
-                rigid = r.rigid_base
-                row += ([repr(rigid.band_rms[axis]), _db_cell(r.change_db[axis]),
-                         _axis_verdict(rigid, axis), rigid.verdict or ""]
-                        if rigid is not None and base else ["", "", "", ""])
-            writer.writerow(row)
-    return buffer.getvalue()
-
-
-def _margins_csv(results) -> str:
-    buffer, writer = _writer()
-    writer.writerow(["result", "axis", "kind", "frequency_hz", "level", "mask", "margin_db"])
-    for r in results:
-        for axis, entry in r.margins.items():
-            m = entry.get("mask")
-            if m is None:
-                continue
-            for f, level, mask, margin in zip(m["frequency_hz"], m["level"], m["mask"],
-                                              m["margin_db"]):
-                writer.writerow([r.label, axis, m["kind"], repr(f), repr(level), repr(mask),
-                                 _db_cell(margin)])
-    return buffer.getvalue()

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ModelError, shown
-from ..kinematics import skew
+from ..kinematics import transport
 
 
 #: Payload wrench components (body frame), the columns of H and of the CSV files.
@@ -30,24 +30,6 @@ WHEEL_COMPONENTS = ("radial_force", "axial_force", "radial_torque", "axial_torqu
 #: with the factor that turns a speed in rad/s into that unit.
 SPEED_UNITS = {"rad/s": 1.0, "rev/s": 1.0 / (2.0 * math.pi), "rpm": 60.0 / (2.0 * math.pi)}
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
-
-
-def transport(position) -> np.ndarray:
-    """The 6x6 map from a wrench ``[F, T]`` at ``position`` to the wrench at the CM.
-
-    Parameters
-    ----------
-    position : array_like, shape (3,)
-        Point of application (m, body frame, relative to the payload CM).
-
-    Returns
-    -------
-    ndarray, shape (6, 6)
-        ``[[I, 0], [skew(r), I]]``: the force is unchanged, the torque gains ``r x F``.
-    """
-    T = np.eye(6)
-    T[3:, :3] = skew(position)
-    return T
 
 
 def equivalent_wrench(force, torque, position) -> np.ndarray:
@@ -286,7 +268,7 @@ class BroadbandSource:
         if self.kind == "csd":  # 3 or more coherent inputs whose phases wrap apart
             check_psd(f, out, f"source {shown(self.name)}: between the rows of "
                                      f"{Path(self.file).name}")
-        T = transport(self.position)
+        T = transport(self.position).T  # the wrench at the position -> at the CM
         return T @ out @ T.T
 
 

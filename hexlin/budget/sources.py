@@ -38,8 +38,7 @@ from ..io.uff import check_psd_units, read_uff
 # the source types stay importable from here
 from .source_types import (RPM, SPEED_UNITS, WHEEL_COMPONENTS, WRENCH,  # noqa: F401
                            BroadbandSource, Line, TonalSource, WheelSource, describe_source,
-                           PSD_RTOL, check_psd, equivalent_wrench, loglog_interp, transport,
-                           wheel_frame)
+                           PSD_RTOL, check_psd, equivalent_wrench, loglog_interp, wheel_frame)
 
 
 #: Source kinds of the ``[[sources]]`` tables.

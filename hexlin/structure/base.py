@@ -28,27 +28,7 @@ import abc
 import numpy as np
 
 from ..errors import ModelError, shown
-from ..kinematics import skew
-
-
-def transport(r) -> np.ndarray:
-    """``T`` with ``[u_G, theta] = T [u_c, theta]`` for ``r = G - c`` (small motions).
-
-    Its transpose moves a wrench the other way: force and moment about G to force and
-    moment about c (``m_c = m_G + r x f``).
-
-    Parameters
-    ----------
-    r : array_like, shape (3,)
-        From the body's reference point c to G (m).
-
-    Returns
-    -------
-    ndarray, shape (6, 6)
-    """
-    T = np.eye(6)
-    T[:3, 3:] = -skew(np.asarray(r, float))
-    return T
+from ..kinematics import transport
 
 
 class Structure(abc.ABC):
@@ -223,4 +203,4 @@ class Structure(abc.ABC):
         """
 
 
-__all__ = ["Structure", "transport"]
+__all__ = ["Structure"]

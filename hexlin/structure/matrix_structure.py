@@ -19,6 +19,7 @@ import numpy as np
 
 from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
+from ..validation import number
 from .base import Structure, transport
 from .reduction import factor
 
@@ -405,24 +406,10 @@ def _definite(a, strict: bool) -> bool:
     return bool(w.min() > tol) if strict else bool(w.min() >= -tol)
 
 
-def _number(value, key: str, minimum=0.0, strict=False) -> float:
-    if isinstance(value, (bool, complex, np.complexfloating)) or not isinstance(
-            value, (int, float, np.number)):
-        raise ModelError(f"{key}: must be a (real) number, got {shown(value)}")
-    try:
-        x = float(value)
-    except OverflowError:  # an integer beyond the float range
-        x = math.inf
-    if not math.isfinite(x) or x < minimum or (strict and x == minimum):
-        word = ">" if strict else ">="
-        raise ModelError(f"{key}: must be a finite number {word} {minimum:g}, got {shown(value)}")
-    return x
-
-
 def _vector(value, key: str, size: int, **limits) -> np.ndarray:
     if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != size:
         raise ModelError(f"{key}: must be a list of {size} numbers, got {shown(value)}")
-    return np.array([_number(v, f"{key}[{i}]", **limits) for i, v in enumerate(value)])
+    return np.array([number(v, f"{key}[{i}]", **limits) for i, v in enumerate(value)])
 
 
 def _vector3(value, key: str) -> np.ndarray:
@@ -496,7 +483,7 @@ def matrices(M, K, C=None, modal_damping=None, rayleigh=None, interface=tuple(ra
                              f"{_shape(Ka)}")
         n = Ma.shape[0]
         if np.ndim(modal_damping) == 0:
-            zeta = np.full(n, _number(modal_damping, "structure.modal_damping"))
+            zeta = np.full(n, number(modal_damping, "structure.modal_damping"))
         else:
             zeta = _vector(modal_damping, "structure.modal_damping", n)
         _symmetric(Ma, "M")
@@ -541,7 +528,7 @@ def _sparse_matrices(M, K, C, modal_damping, rayleigh, interface, outputs, name,
     else:
         Cs = scipy.sparse.csr_array(Ms.shape)
         if modal_damping is not None:
-            zeta = (_number(modal_damping, "structure.modal_damping")
+            zeta = (number(modal_damping, "structure.modal_damping")
                     if np.ndim(modal_damping) == 0 else
                     _vector(modal_damping, "structure.modal_damping", len(modal_damping)))
     return MatrixStructure(M=Ms, C=Cs, K=Ks, kind="matrices", interface=interface,

@@ -15,7 +15,8 @@ import numpy as np
 
 from ..description.validate import real_array
 from ..errors import ModelError, shown
-from .matrix_structure import (_DAMPING_HINT, MAX_DOF, MatrixStructure, _definite, _number, _shape,
+from ..validation import number
+from .matrix_structure import (_DAMPING_HINT, MAX_DOF, MatrixStructure, _definite, _shape,
                        _symmetric, _vector)
 
 #: Largest entry of a modal structure's residual flexibility (m/N, rad/(N m)): a
@@ -240,7 +241,7 @@ def modal(frequencies_hz, modal_damping=0.0, interface=None, joints=None, output
         raise ModelError(f"structure.frequencies_hz: {nm} modes, more than the {MAX_DOF} "
                          "accepted")
     if np.ndim(modal_damping) == 0:
-        zeta = np.full(nm, _number(modal_damping, "structure.modal_damping"))
+        zeta = np.full(nm, number(modal_damping, "structure.modal_damping"))
     else:
         zeta = _vector(modal_damping, "structure.modal_damping", nm)
     if (interface is None) == (joints is None):

@@ -3,7 +3,7 @@
 One body, 6 DOF ``x = [u (3), theta (3)]``: the translation of its CM and its small
 rotation, space frame (m, rad); its outputs are those six motions
 (``structure_x`` ... ``structure_rz``). The interface is the body's motion at G,
-transported from the CM (:func:`hexlin.structure.base.transport`).
+transported from the CM (:func:`hexlin.kinematics.transport`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ import numpy as np
 
 from ..conventions import MOTIONS
 from ..errors import ModelError, shown
-from .matrix_structure import MatrixStructure, _definite, _number, _symmetric, _vector, _vector3
+from ..validation import number
+from .matrix_structure import MatrixStructure, _definite, _symmetric, _vector, _vector3
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,7 +93,7 @@ def rigid(mass, inertia, cm, stiffness=None, damping=None, name="structure") -> 
     -------
     RigidStructure
     """
-    m = _number(mass, "structure.mass", strict=True)
+    m = number(mass, "structure.mass", strict=True)
     if isinstance(inertia, (list, tuple, np.ndarray)) and len(inertia) == 3 and all(
             np.ndim(v) == 0 for v in inertia):
         J = np.diag(_vector(inertia, "structure.inertia", 3, strict=True))
