@@ -318,9 +318,9 @@ def test_modal_line_evaluation_matches_transfer_matrix(hexapod2, monkeypatch):
     got = spectra.response_to_lines(hexapod2, f, unit, omega2)
     assert np.max(np.abs(got - expected)) <= 1e-12 * np.max(np.abs(expected))
     assert spectra.modal_form(hexapod2) is spectra.modal_form(hexapod2)  # once per model
-    from hexlin.engines import linalg, model
-    for module in (linalg, model):  # force the fallback
-        monkeypatch.setattr(module, "MODAL_CONDITION_LIMIT", 0.0)
+    from hexlin.engines import linalg
+    # force the fallback (every modal form reads the limit from linalg when it is built)
+    monkeypatch.setattr(linalg, "MODAL_CONDITION_LIMIT", 0.0)
     fresh = linearize(preset("hexapod2"))  # a model whose form was not computed yet
     assert spectra.modal_form(fresh) is None
     fallback = spectra.response_to_lines(fresh, f, unit, omega2)

@@ -17,7 +17,7 @@ from scipy.integrate import cumulative_trapezoid
 from ..errors import ModelError, shown
 from ..conventions import OUTPUTS
 
-from ..engines.linalg import modal_solve
+from ..engines.modal import ModalForm
 from ..kinematics import skew
 
 
@@ -136,11 +136,10 @@ def _modal_form(model):
     if matrices is None:  # a coupled frf structure: no state space
         return None
     A, B, C, D = (np.asarray(x, dtype=float) for x in matrices)
-    poles, V = np.linalg.eig(A)
-    VinvB = modal_solve(V, B.astype(complex))
-    if VinvB is None:
+    form = ModalForm.of(A, B, C, D, estimate="1-norm estimate")
+    if not form.accepted:
         return None
-    return poles, C @ V, VinvB, D
+    return form.poles, form.outputs, form.inputs, form.direct
 
 
 def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None,

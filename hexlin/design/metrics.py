@@ -38,7 +38,8 @@ import numpy as np
 
 from ..errors import ModelError, shown
 from ..conventions import MAX_FREQUENCY_HZ, magnitude_db
-from ..engines.linalg import MODAL_CONDITION_LIMIT
+from ..engines.linalg import first_order
+from ..engines.modal import ModalForm
 
 
 ENTRIES = tuple(f"{i}{j}" for i in range(1, 7) for j in range(1, 7))
@@ -270,12 +271,12 @@ class Batch:
         f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
         if self.models is not None:
             return np.array([m.transfer_matrix(f).H for m in self.models])
-        poles, residues, D, ok = self._modal
+        form = self._modal
+        ok = form.accepted
         s = 2j * np.pi * f
         out = np.full((len(self), len(f), 6, 6), np.nan, complex)  # NaN on invalid rows
         if ok.any():
-            w = 1.0 / (s[None, :, None] - poles[ok][:, None, :])
-            out[ok] = (w @ residues[ok]).reshape(-1, len(f), 6, 6) + D[ok][:, None]
+            out[ok] = form.transfer(s)
         for k in np.flatnonzero(~ok & self.valid):
             for j, sj in enumerate(s):
                 out[k, j] = self._solve_at(sj, slice(k, k + 1))[0]
@@ -283,33 +284,11 @@ class Batch:
 
     @functools.cached_property
     def _modal(self):
-        """Poles (N, 2n), residues (N, 2n, 36), feedthrough D and the well-conditioned rows."""
-        N, n = self.M.shape[0], self.M.shape[1]
-        X = np.linalg.solve(self.M, np.concatenate([self.K, self.C, self.B], axis=2))
-        MK, MC, MB = X[:, :, :n], X[:, :, n:2 * n], X[:, :, 2 * n:]
-        A = np.zeros((N, 2 * n, 2 * n))
-        A[:, :n, n:] = np.eye(n)
-        A[:, n:, :n], A[:, n:, n:] = -MK, -MC
-        C1 = np.concatenate([self.Wq - self.Wa @ MK, self.Wv - self.Wa @ MC], axis=2)
-        D = self.Wa @ MB
-        # only valid rows whose A is finite: one overflowing design (or the placeholder of
-        # an invalid one) would make eig refuse the whole chunk
-        rows = np.asarray(self.valid, bool) & np.all(np.isfinite(A), axis=(1, 2))
-        if rows.all():
-            poles, V = np.linalg.eig(A)
-        else:
-            poles = np.zeros((N, 2 * n), complex)
-            V = np.broadcast_to(np.eye(2 * n, dtype=complex), (N, 2 * n, 2 * n)).copy()
-            if rows.any():
-                poles[rows], V[rows] = np.linalg.eig(A[rows])
-        Vinv = np.linalg.inv(V)
-        cond = np.abs(V).sum(axis=1).max(axis=1) * np.abs(Vinv).sum(axis=1).max(axis=1)
-        ok = rows & np.isfinite(cond) & (cond < MODAL_CONDITION_LIMIT)
-        Bt = Vinv[:, :, n:] @ MB  # V^-1 [0; M^-1 B]
-        CV = C1 @ V
-        residues = (CV.transpose(0, 2, 1)[:, :, :, None] * Bt[:, :, None, :]).reshape(
-            N, 2 * n, 36)
-        return poles, residues, D, ok
+        """The designs' :class:`~hexlin.engines.modal.ModalForm` (poles (N, 2n), residues
+        (N, 2n, 36), feedthrough D, ``accepted``: the well-conditioned rows); only valid
+        rows whose A is finite are decomposed."""
+        A, B1, C1, D = first_order(self.M, self.C, self.K, self.B, self.Wq, self.Wv, self.Wa)
+        return ModalForm.of(A, B1, C1, D, estimate="1-norm", rows=self.valid)
 
     def band_peaks(self, frequency_hz):
         """Largest ``|H_ij|`` over a band: off the diagonal and on it, per design.
@@ -338,7 +317,8 @@ class Batch:
                 mag = np.abs(self.transfer_matrix(f[start:start + BAND_SLAB])).max(axis=1)
                 peaks = np.maximum(peaks, mag.reshape(N, 36)) if start else mag.reshape(N, 36)
             return _split_peaks(peaks[:, _DIAGONAL_FIRST])
-        poles, residues, D, ok = self._modal
+        form = self._modal
+        poles, residues, D, ok = form.poles, form.residues, form.direct, form.accepted
         rows = np.flatnonzero(ok)
         if rows.size:
             n_poles = poles.shape[1]

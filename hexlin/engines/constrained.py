@@ -805,7 +805,7 @@ def _check_damping(model: CompliantModel) -> None:
     if not np.any(w.C) or w.n == 0:
         return
     try:
-        poles = np.linalg.eigvals(w._first_order(w.Wq, w.Wv, w.Wa)[0])
+        poles = np.linalg.eigvals(w.first_order()[0])
     except np.linalg.LinAlgError:
         return  # modes() and H report their own failures
     spread = pole_spread(poles)

@@ -78,6 +78,35 @@ def balance(A, B, C):
     return A, B / scale[:, None], C * scale[None, :]
 
 
+def lu_solve_condition(V, B):
+    """``(V^-1 B, rcond)``: one LU factorisation gives the solve and LAPACK's estimate
+    of the reciprocal condition number of ``V`` in the 1-norm (``gecon``).
+
+    Parameters
+    ----------
+    V : ndarray, shape (n, n)
+        The matrix (complex).
+    B : ndarray, shape (n, m)
+        Right-hand sides.
+
+    Returns
+    -------
+    X : ndarray, shape (n, m), or None
+        None when the factorisation or the estimate fails or ``V`` is singular.
+    rcond : float
+        The reciprocal condition estimate (0 when ``X`` is None).
+    """
+    try:
+        lu, piv = scipy.linalg.lu_factor(V, check_finite=False)
+    except (ValueError, np.linalg.LinAlgError):
+        return None, 0.0
+    gecon, = scipy.linalg.get_lapack_funcs(("gecon",), (lu,))
+    rcond, info = gecon(lu, np.linalg.norm(V, 1), norm="1")
+    if info != 0 or rcond == 0:
+        return None, 0.0
+    return scipy.linalg.lu_solve((lu, piv), B, check_finite=False), float(rcond)
+
+
 def modal_solve(V, B, checked: bool = True):
     """``V^-1 B`` for a partial-fraction form, or None when ``V`` is ill-conditioned.
 
@@ -108,15 +137,10 @@ def modal_solve(V, B, checked: bool = True):
         if not np.all(scale > 0):
             return None
         V, B = V / scale[:, None], B / scale[:, None]
-    try:
-        lu, piv = scipy.linalg.lu_factor(V, check_finite=False)
-    except (ValueError, np.linalg.LinAlgError):
+    X, rcond = lu_solve_condition(V, B)
+    if X is None or (limit is not None and not rcond * limit >= 1):
         return None
-    gecon, = scipy.linalg.get_lapack_funcs(("gecon",), (lu,))
-    rcond, info = gecon(lu, np.linalg.norm(V, 1), norm="1")
-    if info != 0 or (limit is not None and not rcond * limit >= 1) or rcond == 0:
-        return None
-    return scipy.linalg.lu_solve((lu, piv), B, check_finite=False)
+    return X
 
 
 #: Below this bound on ``|H|`` (see :meth:`LinearModel._modal_bound`) a modal evaluation
@@ -166,13 +190,15 @@ def _merged_groups(groups, n_poles: int, p: int) -> list:
 def first_order(M, C, K, B, Wq, Wv, Wa):
     """The first-order form ``x' = A x + B1 w``, ``y = C1 x + D1 w`` with ``x = [q, q']``.
 
+    Every argument may carry the same leading axis (a batch of systems).
+
     Parameters
     ----------
-    M, C, K : ndarray, shape (n, n)
+    M, C, K : ndarray, shape (..., n, n)
         Mass, damping and stiffness matrices (M invertible).
-    B : ndarray, shape (n, m)
+    B : ndarray, shape (..., n, m)
         Input map.
-    Wq, Wv, Wa : ndarray, shape (p, n)
+    Wq, Wv, Wa : ndarray, shape (..., p, n)
         Output maps of ``q``, ``q'`` and ``q''``.
 
     Returns
@@ -180,13 +206,17 @@ def first_order(M, C, K, B, Wq, Wv, Wa):
     A, B1, C1, D1 : ndarray
         ``D1 = Wa M^-1 B`` is the feedthrough, the exact limit of H as f -> infinity.
     """
-    n = M.shape[0]
-    m = B.shape[1]
-    Minv = np.linalg.solve(M, np.hstack([K, C, B]))
-    Minv_K, Minv_C, Minv_B = Minv[:, :n], Minv[:, n:2 * n], Minv[:, 2 * n:2 * n + m]
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv_K, -Minv_C]])
-    B1 = np.vstack([np.zeros((n, m)), Minv_B])
-    C1 = np.hstack([Wq - Wa @ Minv_K, Wv - Wa @ Minv_C])
+    n = M.shape[-1]
+    m = B.shape[-1]
+    lead = M.shape[:-2]
+    Minv = np.linalg.solve(M, np.concatenate([K, C, B], axis=-1))
+    Minv_K, Minv_C, Minv_B = (Minv[..., :n], Minv[..., n:2 * n],
+                              Minv[..., 2 * n:2 * n + m])
+    A = np.zeros((*lead, 2 * n, 2 * n))
+    A[..., :n, n:] = np.eye(n)
+    A[..., n:, :n], A[..., n:, n:] = -Minv_K, -Minv_C
+    B1 = np.concatenate([np.zeros((*lead, n, m)), Minv_B], axis=-2)
+    C1 = np.concatenate([Wq - Wa @ Minv_K, Wv - Wa @ Minv_C], axis=-1)
     return A, B1, C1, Wa @ Minv_B
 
 

@@ -44,7 +44,6 @@ from ..results import FrequencyResponse, Modes, is_rotation
 from .linalg import (
     _FINITE_BOUND,
     DENSE_SOLVE_LIMIT,
-    MODAL_CONDITION_LIMIT,
     MODAL_SPREAD_LIMIT,
     _all_finite,
     _merged_groups,
@@ -52,9 +51,10 @@ from .linalg import (
     check_finite,
     first_order,
     normalise_modes,
-    pole_spread,
 )
+from .modal import ModalForm
 from .plants import PlantMaps
+from .system import LinearSystem
 
 _MATRICES = {"M": "mass matrix", "C": "damping matrix", "K": "stiffness matrix",
              "B": "input map", "Wq": "output map of q", "Wv": "output map of q'",
@@ -63,8 +63,8 @@ _MATRICES = {"M": "mass matrix", "C": "damping matrix", "K": "stiffness matrix",
 
 
 @dataclass(frozen=True)
-class LinearModel:
-    """Linearised equations of a manipulator about rest.
+class LinearModel(LinearSystem):
+    """Linearised equations of a manipulator about rest (a :class:`LinearSystem`).
 
     Attributes
     ----------
@@ -184,6 +184,36 @@ class LinearModel:
     def _first_order(self, Wq, Wv, Wa):
         return first_order(self.M, self.C, self.K, self.B, Wq, Wv, Wa)
 
+    def first_order(self) -> tuple:
+        """``(A, B1, C1, D1)`` of the default plant in the model's own coordinates.
+
+        ``x = [q, q']``, payload wrench (body frame) in, base wrench (space frame, about
+        G) out (:func:`hexlin.engines.linalg.first_order` of ``M, C, K, B, Wq, Wv, Wa``);
+        ``D1`` is :meth:`high_frequency_limit` to round-off. :meth:`state_space` gives
+        any other plant.
+
+        Returns
+        -------
+        tuple of ndarray
+        """
+        return self._first_order(self.Wq, self.Wv, self.Wa)
+
+    def poles(self) -> np.ndarray:
+        """Eigenvalues (rad/s) of the first-order form, sorted by magnitude.
+
+        The roots of ``det(s^2 M + s C + K) = 0`` (with the rotors' gyroscopic terms in
+        ``C`` when they turn), from the working coordinates (equilibrated for the
+        constrained engine: the same eigenvalues, better conditioned). A conjugate pair
+        comes negative imaginary part first.
+
+        Returns
+        -------
+        ndarray, shape (2 n,), complex
+        """
+        w = self._working
+        p = np.linalg.eigvals(w.first_order()[0])
+        return p[np.lexsort((p.imag, np.abs(p)))]
+
     def high_frequency_limit(self) -> np.ndarray:
         """The exact limit of H as f -> infinity (6x6), without a frequency grid.
 
@@ -198,7 +228,7 @@ class LinearModel:
             Rows base Fx..Mz (space frame, about G), columns payload Fx..Tz (body frame).
         """
         w = self._working
-        return w._first_order(w.Wq, w.Wv, w.Wa)[3]
+        return w.first_order()[3]
 
     # --- signals -------------------------------------------------------------------
 
@@ -538,16 +568,14 @@ class LinearModel:
         w = self._working
         n = w.n
         try:
-            A, _, _, _ = first_order(w.M, w.C, w.K, w.B, w.Wq, w.Wv, w.Wa)
-            poles, V = np.linalg.eig(A)
-            if not np.linalg.cond(V) <= MODAL_CONDITION_LIMIT:
-                return None
-            if pole_spread(poles) > MODAL_SPREAD_LIMIT:
-                return None
-            psi = np.linalg.solve(V, np.vstack([np.zeros((n, n)), np.linalg.inv(w.M)]))
+            A = first_order(w.M, w.C, w.K, w.B, w.Wq, w.Wv, w.Wa)[0]
+            B = np.vstack([np.zeros((n, n)), np.linalg.inv(w.M)])
+            form = ModalForm.of(A, B, estimate="2-norm", spread_limit=MODAL_SPREAD_LIMIT)
         except np.linalg.LinAlgError:
             return None
-        return poles, V[:n], psi
+        if not form.accepted:
+            return None
+        return form.poles, form.vectors[:n], form.inputs
 
     @functools.cached_property
     def _laurent(self):
@@ -905,10 +933,17 @@ class LinearModel:
     def natural_frequencies(self) -> np.ndarray:
         """Sorted undamped natural frequencies (Hz).
 
-        With a rotor turning, the undamped gyroscopic ones: the moduli of the imaginary
-        parts of the eigenvalues of ``M q'' + Omega G q' + K q = 0``
-        (:func:`hexlin.engines.rotors.spinning_modes`); :meth:`modes` stays the
-        non-spinning eigenproblem (K, M).
+        At rest (no rotor turning): ``sqrt(w2) / 2 pi`` for the eigenvalues ``w2`` of
+        ``K v = w2 M v`` (:meth:`modes`), the damping left out, so that they do not
+        depend on it (the pole moduli :meth:`poles` and :meth:`damping_ratios` give the
+        damped ones). With a rotor turning, the undamped gyroscopic ones: the moduli of
+        the imaginary parts of the eigenvalues of ``M q'' + Omega G q' + K q = 0``
+        (:func:`hexlin.engines.rotors.spinning_modes`, the damping left out again);
+        :meth:`modes` stays the non-spinning eigenproblem (K, M).
+
+        Returns
+        -------
+        ndarray, shape (n,)
         """
         if self.spinning:
             from .rotors import spinning_modes

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..engines.model import LinearModel
 from ..engines.linalg import dynamic_solve
+from ..engines.modal import ModalForm
 from ..errors import ModelError, shown
 from .signals import _HARMONICS, _fit_basis
 
@@ -108,9 +109,12 @@ def _modes(linear: LinearModel, input_index: int):
     (the others get ``beta = 0``), which is the same for every basis. The free response
     of each eigenvalue is unchanged.
     """
-    A, Bu, Cy, _ = linear._first_order(linear.Wq, linear.Wv, linear.Wa)
-    lam, V = np.linalg.eig(A)
-    beta = np.linalg.solve(V, Bu[:, input_index])
+    A, Bu, Cy, _ = linear.first_order()
+    form = ModalForm.of(A, Bu[:, input_index:input_index + 1], estimate=None)
+    if form.inputs is None:
+        raise ModelError("linear: the eigenvector matrix of the first-order system is "
+                         "singular (a defective system); no transient bound")
+    lam, V, beta = form.poles, form.vectors.copy(), form.inputs[:, 0].copy()
     merged = np.zeros(len(lam), dtype=bool)
     for k in range(len(lam)):
         if merged[k]:
