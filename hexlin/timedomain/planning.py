@@ -274,16 +274,9 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
     -------
     RunPlan
     """
-    f = _positive(frequency_hz, "frequency_hz", allow_none=False)
-    accuracy = _positive(accuracy, "accuracy", allow_none=False)
-    motion_accuracy = _positive(motion_accuracy, "motion_accuracy", allow_none=False)
-    ramp_time = _positive(ramp_time, "ramp_time")
-    duration = _positive(duration, "duration")
-    fit_periods = _positive(fit_periods, "fit_periods", integer=True)
-    max_duration = _positive(max_duration, "max_duration", allow_none=False)
-    if isinstance(detrend, bool) or not isinstance(detrend, (int, np.integer)) or not (
-            0 <= detrend <= 4):
-        raise ModelError(f"detrend: must be a whole number from 0 to 4, got {shown(detrend)}")
+    f, accuracy, motion_accuracy, ramp_time, duration, fit_periods, max_duration = (
+        _plan_options(frequency_hz, accuracy, motion_accuracy, ramp_time, duration,
+                      fit_periods, max_duration, detrend))
     period = 1.0 / f
     ref = reference_amplitudes(linear, f, input_index)
     periods = fit_periods or 4
@@ -334,6 +327,33 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
                                   * decay(np.maximum(delay, 0.0))), np.inf)
         k = int(np.argmin(b))
         return RunPlan(f, float(candidates[k]), duration, periods, float(b[k]), True)
+    return _shortest_run(f, candidates, lam, beta, bound, decay, accuracy, max_duration,
+                         periods, ramp_time is None)
+
+
+def _plan_options(frequency_hz, accuracy, motion_accuracy, ramp_time, duration, fit_periods,
+                  max_duration, detrend):
+    """:func:`plan_run`'s options, checked (ModelError naming the bad one)."""
+    checked = (_positive(frequency_hz, "frequency_hz", allow_none=False),
+               _positive(accuracy, "accuracy", allow_none=False),
+               _positive(motion_accuracy, "motion_accuracy", allow_none=False),
+               _positive(ramp_time, "ramp_time"), _positive(duration, "duration"),
+               _positive(fit_periods, "fit_periods", integer=True),
+               _positive(max_duration, "max_duration", allow_none=False))
+    if isinstance(detrend, bool) or not isinstance(detrend, (int, np.integer)) or not (
+            0 <= detrend <= 4):
+        raise ModelError(f"detrend: must be a whole number from 0 to 4, got {shown(detrend)}")
+    return checked
+
+
+def _shortest_run(f, candidates, lam, beta, bound, decay, accuracy, max_duration,
+                  periods, automatic_ramp):
+    """:func:`plan_run`'s automatic choice: over the ramp ``candidates`` and window starts
+    at whole periods after each ramp's end (log-spaced delays), the shortest run whose
+    transient ``bound`` is within ``accuracy``, else the smallest bound within
+    ``max_duration``."""
+    period = 1.0 / f
+    window = periods * period
     # window starts at whole periods n0 after the ramp's end (log-spaced delays)
     first = np.ceil(candidates * f - 1e-9)
     extra = np.unique(np.concatenate([[0], np.ceil(np.geomspace(1, max_duration * f, 300))]))
@@ -347,7 +367,7 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
         total = np.where(ok, starts_s + window, np.inf)
         k, m = np.unravel_index(int(np.argmin(total)), total.shape)
         return RunPlan(f, float(candidates[k]), float(starts_s[k, m] + window), periods,
-                       float(b[k, m]), ramp_time is None)
+                       float(b[k, m]), automatic_ramp)
     feasible = np.where(starts_s + window <= max_duration, b, np.inf)
     if not np.isfinite(feasible).any():
         shortest = float((first[:, None] * period + window).min())
@@ -358,4 +378,4 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
                          "duration explicitly")
     k, m = np.unravel_index(int(np.argmin(feasible)), feasible.shape)
     return RunPlan(f, float(candidates[k]), float(starts_s[k, m] + window), periods,
-                   float(b[k, m]), ramp_time is None)
+                   float(b[k, m]), automatic_ramp)
