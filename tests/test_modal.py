@@ -152,3 +152,18 @@ def test_an_ill_conditioned_form_is_refused_by_every_estimate():
         form = ModalForm.of(A, B, C, estimate=estimate)
         assert not form.accepted and form.condition > form.limit, estimate
     assert bool(ModalForm.of(A, B, C, estimate=None).accepted)
+
+
+def test_signals_name_what_transfer_matrix_labels(models):
+    """Every group the model offers evaluates, labelled by the names signals() gives."""
+    model = models["compliant"]
+    inputs, outputs = model.signals("input"), model.signals("output")
+    assert set(inputs) == {"payload_wrench", "base_motion", "base_acceleration",
+                           "strut_force"}
+    for group, names in outputs.items():
+        H = model.transfer_matrix([2.0], inputs="strut_force", outputs=group)
+        assert H.outputs == names and H.inputs == inputs["strut_force"]
+    bare = dataclasses.replace(models["hexapod1"], plant_source=None)
+    assert set(bare.signals("input")) == {"payload_wrench"}
+    assert bare.transfer_matrix([2.0], outputs=tuple(bare.signals("output"))).H.shape[1] == (
+        6 + 2 * 3 * bare.n_links + bare.n_links)  # base wrench, link rows, sensors

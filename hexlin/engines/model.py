@@ -32,7 +32,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ..conventions import MOTIONS, check_frequencies
+from ..conventions import (
+    INPUT_GROUPS,
+    MOTIONS,
+    OUTPUT_GROUPS,
+    check_frequencies,
+    group_signals,
+)
 from ..description.model import Manipulator
 from ..errors import ModelError, shown
 from ..results import FrequencyResponse, Modes, is_rotation
@@ -228,6 +234,32 @@ class LinearModel(PlantAssembly, Evaluation, LinearSystem):
     def n_links(self) -> int:
         """Number of links."""
         return len(self.manipulator.links)
+
+    def signals(self, kind: str) -> dict:
+        """Group -> signal names of the inputs or the outputs this model offers.
+
+        The groups of :data:`hexlin.conventions.INPUT_GROUPS` or
+        :data:`~hexlin.conventions.OUTPUT_GROUPS` (per-link groups named per link);
+        a model without plant maps offers the payload wrench in and the base wrench,
+        per-link base forces and joint couples and strut force sensors out.
+
+        Parameters
+        ----------
+        kind : {"input", "output"}
+
+        Returns
+        -------
+        dict
+            e.g. ``{"payload_wrench": ("payload_Fx", ...), "strut_force": ...}``.
+        """
+        if kind not in ("input", "output"):
+            raise ModelError(f"kind: must be 'input' or 'output', got {shown(kind)}")
+        groups = INPUT_GROUPS if kind == "input" else OUTPUT_GROUPS
+        if self.plant_source is None:
+            groups = [g for g in groups if g in ("payload_wrench", "base_wrench",
+                                                 "link_base_force", "link_joint_couple",
+                                                 "strut_force_sensor")]
+        return {group: group_signals(group, self.n_links, kind) for group in groups}
 
     def state_space(self, links: bool = False, inputs=None, outputs=None):
         """The model as a python-control ``StateSpace`` with named signals.
