@@ -167,3 +167,18 @@ def test_signals_name_what_transfer_matrix_labels(models):
     assert set(bare.signals("input")) == {"payload_wrench"}
     assert bare.transfer_matrix([2.0], outputs=tuple(bare.signals("output"))).H.shape[1] == (
         6 + 2 * 3 * bare.n_links + bare.n_links)  # base wrench, link rows, sensors
+
+
+def test_unchecked_estimate_is_modal_solve_unchecked():
+    """checked=False: the equilibrated solve without a limit (the coupled system's probes
+    judge it), the same numbers as linalg.modal_solve(checked=False), accepted where the
+    checked form is refused."""
+    from hexlin.engines.linalg import modal_solve
+
+    A = np.array([[-1.0, 1.0], [0.0, -1.0 - 1e-9]])
+    B, C = np.array([[1.0], [2.0]]), np.eye(2)
+    form = ModalForm.of(A, B, C, estimate="1-norm estimate", checked=False)
+    assert bool(form.accepted) and form.condition > 1.0
+    assert not ModalForm.of(A, B, C, estimate="1-norm estimate").accepted
+    assert np.array_equal(form.inputs, modal_solve(form.vectors, B.astype(complex),
+                                                   checked=False))

@@ -83,7 +83,7 @@ class ModalForm:
 
     @classmethod
     def of(cls, A, B, C=None, D=None, *, estimate="2-norm", spread_limit=None,
-           rows=None) -> ModalForm:
+           rows=None, checked=True) -> ModalForm:
         """The modal form of ``(A, B, C, D)``, each with an optional leading axis.
 
         Parameters
@@ -107,6 +107,11 @@ class ModalForm:
             Batched: the systems to decompose (besides those with a non-finite ``A``,
             which are never decomposed); the others get poles 0, ``V = I`` and are
             not accepted.
+        checked : bool
+            With ``estimate="1-norm estimate"``: False accepts any solvable ``V`` (no
+            limit) after scaling the rows of ``V`` and ``B`` (the states) to a largest
+            entry of one, for a caller that measures the form's accuracy itself (the
+            coupled system's probes); the condition is that of the scaled ``V``.
 
         Returns
         -------
@@ -129,7 +134,7 @@ class ModalForm:
             live = np.array(True)
         B = np.asarray(B)
         limit = float(linalg.MODAL_CONDITION_LIMIT)
-        inputs, condition, within = _projections(V, B, estimate, batched, limit)
+        inputs, condition, within = _projections(V, B, estimate, batched, limit, checked)
         outputs = V if C is None else np.asarray(C) @ V
         if D is None:
             D = np.zeros((*outputs.shape[:-1], B.shape[-1]))
@@ -204,25 +209,14 @@ def _batched_eig(A, rows):
     return poles, V, live
 
 
-def _projections(V, B, estimate, batched, limit):
-    """``(V^-1 B, condition of V, condition within limit)`` as ``estimate`` measures it
-    (``V^-1 B`` None and condition inf: singular)."""
+def _projections(V, B, estimate, batched, limit, checked):
+    """``(V^-1 B, condition of V, condition within limit)`` as ``estimate`` measures it.
+
+    A system whose ``V`` cannot be solved with has condition inf, is not within the
+    limit and (batched) NaN projections; unbatched, ``V^-1 B`` is then None.
+    """
     if estimate == "1-norm estimate":
-        Bs = np.broadcast_to(B, (*V.shape[:-2], *B.shape[-2:])).astype(complex)
-        if batched:
-            parts = [lu_solve_condition(v, b) for v, b in zip(V, Bs)]
-        else:
-            parts = [lu_solve_condition(V, Bs)]
-        rcond = np.array([r for _, r in parts])
-        within = rcond * limit >= 1  # as modal_solve decides
-        with np.errstate(divide="ignore"):
-            condition = 1.0 / rcond
-        if any(x is None for x, _ in parts):
-            X = None
-        else:
-            X = np.array([x for x, _ in parts]) if batched else parts[0][0]
-        return X, (condition if batched else condition[0]), (within if batched else
-                                                              within[0])
+        return _estimated(V, B, batched, limit, checked)
     if estimate == "1-norm":
         Vinv = np.linalg.inv(V)
         condition = (np.abs(V).sum(axis=-2).max(axis=-1)
@@ -239,5 +233,40 @@ def _projections(V, B, estimate, batched, limit):
     try:
         X = np.linalg.solve(V, B)
     except np.linalg.LinAlgError:
-        return None, np.full(shape, np.inf), np.zeros(shape, bool)
+        if not batched:
+            return None, np.inf, np.array(False)
+        X = np.full(np.broadcast_shapes(V.shape[:-1], B.shape[:-2]) + B.shape[-1:],
+                    np.nan, complex)  # one singular V: the others solved alone
+        for k in range(len(V)):
+            try:
+                X[k] = np.linalg.solve(V[k], B[k] if B.ndim == 3 else B)
+            except np.linalg.LinAlgError:
+                condition[k], within[k] = np.inf, False
     return X, condition, within
+
+
+def _estimated(V, B, batched, limit, checked):
+    """The ``"1-norm estimate"`` projections (:func:`~hexlin.engines.linalg.
+    lu_solve_condition`), system by system; ``checked`` False: the rows of ``V`` and
+    ``B`` first scaled to a largest entry of one and no limit (as
+    :func:`~hexlin.engines.linalg.modal_solve` with ``checked=False``)."""
+    Vs = V if batched else V[None]
+    Bs = np.broadcast_to(B, (len(Vs), *B.shape[-2:])).astype(complex)
+    X = np.full((*Vs.shape[:-1], B.shape[-1]), np.nan, complex)
+    rcond = np.zeros(len(Vs))
+    for k, (v, b) in enumerate(zip(Vs, Bs)):
+        if not checked:
+            scale = np.abs(v).max(axis=1)
+            if not np.all(scale > 0):
+                continue
+            v, b = v / scale[:, None], b / scale[:, None]
+        x, rcond[k] = lu_solve_condition(v, b)
+        if x is not None:
+            X[k] = x
+    solved = rcond > 0
+    within = solved & (rcond * limit >= 1) if checked else solved  # as modal_solve decides
+    with np.errstate(divide="ignore"):
+        condition = 1.0 / rcond
+    if batched:
+        return X, condition, within
+    return (X[0] if solved[0] else None), condition[0], within[0]
