@@ -101,11 +101,12 @@ _MODAL_FORMS: dict = {}
 
 
 def modal_form(model):
-    """Eigen-decomposition of the model's first-order system for line evaluations.
+    """The model's :class:`~hexlin.engines.modal.ModalForm` for line evaluations.
 
     From the public ``state_space_matrices()`` (the matrices of ``state_space()``, without
-    importing python-control): ``H(s) w = C V (s - lambda)^-1 V^-1 B w + D w``. Computed
-    once per model (kept while the model lives).
+    importing python-control): ``H(s) w = C V (s - lambda)^-1 V^-1 B w + D w``, its
+    condition the LU's 1-norm estimate (``"1-norm estimate"``). Computed once per model
+    (kept while the model lives).
 
     Parameters
     ----------

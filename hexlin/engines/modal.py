@@ -22,7 +22,12 @@ existed (its accept/refuse decision on a given system is unchanged): ``"2-norm"`
 singular values of ``V``; the linear model), ``"1-norm"`` (``||V||_1 ||V^-1||_1`` from
 the inverse, batched; the design metrics), ``"1-norm estimate"`` (LAPACK's ``gecon`` on
 the LU factors that also give ``V^-1 B``, O(n^2) after the factorisation; the budget's
-lines) or None (no check: the run planning bounds its own accuracy).
+lines) or None (no check: the run planning bounds its own accuracy). Every estimate is
+held against the one limit, inclusive (the design metrics refused a condition number
+equal to the limit; no double-precision estimate lands on 1e6 exactly). The three
+estimates differ by at most a factor ``n`` (the state count), so one of them for every
+caller would move the decision on systems within that factor of the limit: a change of
+numbers that this form leaves to a change of its own.
 """
 
 from __future__ import annotations
@@ -31,9 +36,10 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..errors import ModelError, shown
 from . import linalg
 from .linalg import lu_solve_condition
-from ..errors import ModelError, shown
 
 #: The ways :class:`ModalForm` measures the condition of the eigenvector matrix.
 CONDITION_ESTIMATES = ("2-norm", "1-norm", "1-norm estimate", None)

@@ -66,8 +66,14 @@ class LinearSystem(abc.ABC):
 
     @abc.abstractmethod
     def natural_frequencies(self) -> np.ndarray:
-        """Natural frequencies (Hz), sorted; each subclass says which (undamped from
-        ``K`` and ``M`` where they exist, or pole moduli).
+        """Natural frequencies (Hz), sorted.
+
+        Undamped where ``M`` and ``K`` exist: ``sqrt(w2) / 2 pi`` for ``K v = w2 M v``,
+        the damping left out (so a rigid-ground model and a coupled one compare like
+        with like); with gyroscopic terms (a turning rotor) the undamped gyroscopic
+        frequencies (``M q'' + Omega G q' + K q = 0``). A subclass without ``M`` and
+        ``K`` says in its docstring what it returns instead. The damped frequencies
+        are the moduli of :meth:`poles`, their damping :meth:`damping_ratios`.
 
         Returns
         -------
@@ -107,6 +113,11 @@ class LinearSystem(abc.ABC):
     def damping_ratios(self) -> np.ndarray:
         """Damping ratio ``-Re lambda / |lambda|`` of each oscillatory pole (imaginary part
         > 0), sorted by ``|lambda|``.
+
+        For a proportionally damped system (``C = a M + b K``) these are the modal
+        ratios ``a / (2 w) + b w / 2`` (``c / (2 sqrt(k m))`` for one oscillator); with
+        non-proportional or gyroscopic terms they are the poles' ratios, and a mode
+        damped beyond critical (two real poles) has none.
 
         Returns
         -------
