@@ -15,6 +15,8 @@ from ..description.model import Manipulator
 from ..errors import ModelError
 from ..results import FrequencyResponse, Modes
 from .model import LinearModel
+from .modal import ModalForm
+from .system import LinearSystem
 from .constrained import linearize_compliant
 from .ideal import linearize_ideal
 from .rotors import add_rotors
@@ -89,5 +91,5 @@ def natural_frequencies(manipulator: Manipulator) -> np.ndarray:
     return linearize(manipulator).natural_frequencies()
 
 
-__all__ = ["FrequencyResponse", "LinearModel", "Modes", "linearize", "linearize_compliant",
-           "linearize_ideal", "natural_frequencies", "transfer_matrix"]
+__all__ = ["FrequencyResponse", "LinearModel", "LinearSystem", "ModalForm", "Modes", "linearize",
+           "linearize_compliant", "linearize_ideal", "natural_frequencies", "transfer_matrix"]
