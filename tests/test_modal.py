@@ -182,3 +182,20 @@ def test_unchecked_estimate_is_modal_solve_unchecked():
     assert not ModalForm.of(A, B, C, estimate="1-norm estimate").accepted
     assert np.array_equal(form.inputs, modal_solve(form.vectors, B.astype(complex),
                                                    checked=False))
+
+
+def test_fallback_takes_the_checked_solve_within_the_limit_and_the_scaled_one_beyond():
+    from hexlin.engines.linalg import modal_solve
+
+    rng = np.random.default_rng(3)
+    good = _stable(rng, 4)
+    bad = np.zeros((4, 4))
+    bad[:2, :2] = [[-1.0, 1.0], [0.0, -1.0 - 1e-9]]
+    bad[2:, 2:] = np.diag([-2.0, -3.0])
+    B = rng.normal(size=(4, 2))
+    forms = ModalForm.of(np.array([good, bad]), B, estimate="1-norm estimate",
+                         checked="fallback")
+    assert forms.accepted.all() and forms.condition[1] > forms.limit
+    assert np.array_equal(forms.inputs[0], modal_solve(forms.vectors[0], B.astype(complex)))
+    assert np.array_equal(forms.inputs[1], modal_solve(forms.vectors[1], B.astype(complex),
+                                                       checked=False))

@@ -113,11 +113,14 @@ class ModalForm:
             Batched: the systems to decompose (besides those with a non-finite ``A``,
             which are never decomposed); the others get poles 0, ``V = I`` and are
             not accepted.
-        checked : bool
+        checked : bool or "fallback"
             With ``estimate="1-norm estimate"``: False accepts any solvable ``V`` (no
             limit) after scaling the rows of ``V`` and ``B`` (the states) to a largest
             entry of one, for a caller that measures the form's accuracy itself (the
-            coupled system's probes); the condition is that of the scaled ``V``.
+            coupled system's probes), the condition that of the scaled ``V``;
+            ``"fallback"`` takes the checked solve where it is within the limit and the
+            scaled one elsewhere (one eigendecomposition for both), the condition that
+            of ``V``.
 
         Returns
         -------
@@ -260,19 +263,26 @@ def _estimated(V, B, batched, limit, checked):
     Bs = np.broadcast_to(B, (len(Vs), *B.shape[-2:])).astype(complex)
     X = np.full((*Vs.shape[:-1], B.shape[-1]), np.nan, complex)
     rcond = np.zeros(len(Vs))
+    within = np.zeros(len(Vs), bool)
     for k, (v, b) in enumerate(zip(Vs, Bs)):
-        if not checked:
-            scale = np.abs(v).max(axis=1)
-            if not np.all(scale > 0):
+        if checked:
+            x, rcond[k] = lu_solve_condition(v, b)
+            within[k] = x is not None and rcond[k] * limit >= 1  # as modal_solve decides
+            if within[k] or (x is not None and checked != "fallback"):
+                X[k] = x
                 continue
-            v, b = v / scale[:, None], b / scale[:, None]
-        x, rcond[k] = lu_solve_condition(v, b)
+            if checked != "fallback":
+                continue
+        scale = np.abs(v).max(axis=1)
+        if not np.all(scale > 0):
+            continue
+        x, r = lu_solve_condition(v / scale[:, None], b / scale[:, None])
         if x is not None:
-            X[k] = x
-    solved = rcond > 0
-    within = solved & (rcond * limit >= 1) if checked else solved  # as modal_solve decides
+            X[k], within[k] = x, True
+            rcond[k] = rcond[k] if checked else r
     with np.errstate(divide="ignore"):
         condition = 1.0 / rcond
     if batched:
         return X, condition, within
-    return (X[0] if solved[0] else None), condition[0], within[0]
+    solved = np.isfinite(X[0]).all()
+    return (X[0] if solved else None), condition[0], within[0]
