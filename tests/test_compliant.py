@@ -132,6 +132,8 @@ def test_massless_spin_is_condensed_exactly():
     Ha, Hb = a.transfer_matrix(F).H, b.transfer_matrix(F).H
     assert np.abs(Ha - Hb).max() <= 1e-9 * np.abs(Hb).max()
     a.state_space()  # nonsingular M after condensation
+    with pytest.raises(ModelError, match="poles: the mass matrix is singular"):
+        b.poles()
 
 
 def test_damped_massless_coordinate_warns():

@@ -209,7 +209,12 @@ class LinearModel(PlantAssembly, Evaluation, LinearSystem):
         ndarray, shape (2 n,), complex
         """
         w = self._working
-        p = np.linalg.eigvals(w.first_order()[0])
+        try:
+            p = np.linalg.eigvals(w.first_order()[0])
+        except np.linalg.LinAlgError:
+            raise ModelError("poles: the mass matrix is singular (massless coordinates "
+                             "kept with condense=False); use transfer_matrix, or "
+                             "condense=True") from None
         return p[np.lexsort((p.imag, np.abs(p)))]
 
     def high_frequency_limit(self) -> np.ndarray:
