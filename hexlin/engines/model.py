@@ -209,7 +209,8 @@ class LinearModel(PlantAssembly, Evaluation, LinearSystem):
         ndarray, shape (2 n,), complex
         """
         w = self._working
-        try:
+        try:  # a singular M (the test of modes()) would give poles from round-off
+            np.linalg.cholesky(w.M)
             p = np.linalg.eigvals(w.first_order()[0])
         except np.linalg.LinAlgError:
             raise ModelError("poles: the mass matrix is singular (massless coordinates "
