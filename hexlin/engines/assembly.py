@@ -1,5 +1,5 @@
-"""The compliant engine's assembly stages (:func:`hexlin.engines.constrained.
-linearize_compliant`): the bodies and their mass matrix, every joint component as a
+"""The compliant engine's assembly stages
+(:func:`hexlin.engines.constrained.linearize_compliant`): the bodies and their mass matrix, every joint component as a
 spring or a constraint, the elimination of the constraints link by link, the springs in
 the reduced coordinates and the base joints' reactions."""
 

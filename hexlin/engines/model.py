@@ -20,8 +20,8 @@ Both engines (:mod:`hexlin.engines.ideal`, :mod:`hexlin.engines.constrained`) re
 :class:`LinearModel`, a :class:`hexlin.engines.system.LinearSystem`; everything here
 (first-order form, poles, H(f), modes, state space, high-frequency limit) works on any of
 them. The signal and plant assembly is :class:`hexlin.engines.plants.PlantAssembly`, the
-evaluation of H (modal form, QZ pencil, dense solve) :class:`hexlin.engines.evaluation.
-Evaluation`, both base classes of :class:`LinearModel`.
+evaluation of H (modal form, QZ pencil, dense solve)
+:class:`hexlin.engines.evaluation.Evaluation`, both base classes of :class:`LinearModel`.
 """
 
 from __future__ import annotations
