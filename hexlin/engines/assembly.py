@@ -1,7 +1,8 @@
 """The compliant engine's assembly stages
-(:func:`hexlin.engines.constrained.linearize_compliant`): the bodies and their mass matrix, every joint component as a
-spring or a constraint, the elimination of the constraints link by link, the springs in
-the reduced coordinates and the base joints' reactions."""
+(:func:`hexlin.engines.constrained.linearize_compliant`): the bodies and their mass
+matrix, every joint component as a spring or a constraint, the elimination of the
+constraints link by link, the springs in the reduced coordinates and the base joints'
+reactions."""
 
 from __future__ import annotations
 

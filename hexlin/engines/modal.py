@@ -256,9 +256,9 @@ def _projections(V, B, estimate, batched, limit, checked):
 
 def _estimated(V, B, batched, limit, checked):
     """The ``"1-norm estimate"`` projections
-    (:func:`~hexlin.engines.linalg.lu_solve_condition`), system by system; ``checked`` False: the rows of ``V`` and
-    ``B`` first scaled to a largest entry of one and no limit (as
-    :func:`~hexlin.engines.linalg.modal_solve` with ``checked=False``)."""
+    (:func:`~hexlin.engines.linalg.lu_solve_condition`), system by system; ``checked``
+    False: the rows of ``V`` and ``B`` first scaled to a largest entry of one and no
+    limit (as :func:`~hexlin.engines.linalg.modal_solve` with ``checked=False``)."""
     Vs = V if batched else V[None]
     Bs = np.broadcast_to(B, (len(Vs), *B.shape[-2:])).astype(complex)
     X = np.full((*Vs.shape[:-1], B.shape[-1]), np.nan, complex)
