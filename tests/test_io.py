@@ -117,7 +117,7 @@ def test_free_rigid_body_receptance_is_one_over_minus_w2_m():
         np.testing.assert_allclose(H[:, 3 + k, 3 + k], -1.0 / (w ** 2 * (5.0, 6.0, 7.0)[k]),
                                    rtol=1e-13)
     # elsewhere it is the same body moved: the transport's identity T H T^T
-    from hexlin.structure.base import transport
+    from hexlin.kinematics import transport
 
     T = transport(G - body.cm)
     np.testing.assert_allclose(body.port_receptance(F, G)[:, :6, :6], T @ H[:, :6, :6] @ T.T,

@@ -14,7 +14,7 @@ from hexlin.description.geometry import preset
 from hexlin.engines import linearize
 from hexlin.errors import ModelError
 from hexlin.structure import couple, load_structure, matrices, rigid
-from hexlin.structure.description import transport
+from hexlin.kinematics import transport
 
 F = np.array([0.3, 2.0, 17.0, 400.0])
 CM = np.array([0.05, -0.02, -0.35])

@@ -17,7 +17,7 @@ from scipy.integrate import cumulative_trapezoid
 from ..errors import ModelError, shown
 from ..conventions import OUTPUTS, magnitude_db
 
-from ..engines.linalg import modal_solve
+from ..engines.modal import ModalForm
 from ..kinematics import skew
 
 
@@ -101,11 +101,12 @@ _MODAL_FORMS: dict = {}
 
 
 def modal_form(model):
-    """Eigen-decomposition of the model's first-order system for line evaluations.
+    """The model's :class:`~hexlin.engines.modal.ModalForm` for line evaluations.
 
     From the public ``state_space_matrices()`` (the matrices of ``state_space()``, without
-    importing python-control): ``H(s) w = C V (s - lambda)^-1 V^-1 B w + D w``. Computed
-    once per model (kept while the model lives).
+    importing python-control): ``H(s) w = C V (s - lambda)^-1 V^-1 B w + D w``, its
+    condition the LU's 1-norm estimate (``"1-norm estimate"``). Computed once per model
+    (kept while the model lives).
 
     Parameters
     ----------
@@ -136,11 +137,10 @@ def _modal_form(model):
     if matrices is None:  # a coupled frf structure: no state space
         return None
     A, B, C, D = (np.asarray(x, dtype=float) for x in matrices)
-    poles, V = np.linalg.eig(A)
-    VinvB = modal_solve(V, B.astype(complex))
-    if VinvB is None:
+    form = ModalForm.of(A, B, C, D, estimate="1-norm estimate")
+    if not form.accepted:
         return None
-    return poles, C @ V, VinvB, D
+    return form.poles, form.outputs, form.inputs, form.direct
 
 
 def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None,

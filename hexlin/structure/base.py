@@ -28,7 +28,6 @@ import abc
 import numpy as np
 
 from ..errors import ModelError, shown
-from ..kinematics import transport
 
 
 class Structure(abc.ABC):

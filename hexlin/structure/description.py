@@ -47,7 +47,7 @@ from ..io.npz import read_npz
 from ..io.op4 import read_op4
 from ..io.toml import read_toml
 # the structures, their constructors and limits stay importable from here
-from .base import Structure, transport  # noqa: F401
+from .base import Structure  # noqa: F401
 from .frf import FRFStructure, load_frf
 from .matrix_structure import (_DAMPING_HINT, MAX_DOF, MAX_SPARSE_DOF, MatrixStructure,  # noqa: F401
                        _is_sparse, matrices)

@@ -20,7 +20,8 @@ import numpy as np
 from ..description.validate import indices, real_array
 from ..errors import ModelError, shown
 from ..validation import number
-from .base import Structure, transport
+from ..kinematics import transport
+from .base import Structure
 from .reduction import factor
 
 #: Largest structure (DOFs, or modes of a modal structure) accepted: the checks and the

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..engines.model import LinearModel
 from ..engines.linalg import dynamic_solve
+from ..engines.modal import ModalForm
 from ..errors import ModelError, shown
 from ..validation import number
 from .signals import _HARMONICS, _fit_basis
@@ -95,9 +96,12 @@ def _modes(linear: LinearModel, input_index: int):
     (the others get ``beta = 0``), which is the same for every basis. The free response
     of each eigenvalue is unchanged.
     """
-    A, Bu, Cy, _ = linear._first_order(linear.Wq, linear.Wv, linear.Wa)
-    lam, V = np.linalg.eig(A)
-    beta = np.linalg.solve(V, Bu[:, input_index])
+    A, Bu, Cy, _ = linear.first_order()
+    form = ModalForm.of(A, Bu[:, input_index:input_index + 1], estimate=None)
+    if form.inputs is None:
+        raise ModelError("linear: the eigenvector matrix of the first-order system is "
+                         "singular (a defective system); no transient bound")
+    lam, V, beta = form.poles, form.vectors.copy(), form.inputs[:, 0].copy()
     merged = np.zeros(len(lam), dtype=bool)
     for k in range(len(lam)):
         if merged[k]:
@@ -257,17 +261,9 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
     -------
     RunPlan
     """
-    f = number(frequency_hz, "frequency_hz", strict=True)
-    accuracy = number(accuracy, "accuracy", strict=True)
-    motion_accuracy = number(motion_accuracy, "motion_accuracy", strict=True)
-    ramp_time = number(ramp_time, "ramp_time", strict=True, allow_none=True)
-    duration = number(duration, "duration", strict=True, allow_none=True)
-    fit_periods = number(fit_periods, "fit_periods", strict=True, integer=True,
-                         allow_none=True)
-    max_duration = number(max_duration, "max_duration", strict=True)
-    if isinstance(detrend, bool) or not isinstance(detrend, (int, np.integer)) or not (
-            0 <= detrend <= 4):
-        raise ModelError(f"detrend: must be a whole number from 0 to 4, got {shown(detrend)}")
+    f, accuracy, motion_accuracy, ramp_time, duration, fit_periods, max_duration = (
+        _plan_options(frequency_hz, accuracy, motion_accuracy, ramp_time, duration,
+                      fit_periods, max_duration, detrend))
     period = 1.0 / f
     ref = reference_amplitudes(linear, f, input_index)
     periods = fit_periods or 4
@@ -318,6 +314,34 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
                                   * decay(np.maximum(delay, 0.0))), np.inf)
         k = int(np.argmin(b))
         return RunPlan(f, float(candidates[k]), duration, periods, float(b[k]), True)
+    return _shortest_run(f, candidates, lam, beta, bound, decay, accuracy, max_duration,
+                         periods, ramp_time is None)
+
+
+def _plan_options(frequency_hz, accuracy, motion_accuracy, ramp_time, duration, fit_periods,
+                  max_duration, detrend):
+    """:func:`plan_run`'s options, checked (ModelError naming the bad one)."""
+    checked = (number(frequency_hz, "frequency_hz", strict=True),
+               number(accuracy, "accuracy", strict=True),
+               number(motion_accuracy, "motion_accuracy", strict=True),
+               number(ramp_time, "ramp_time", strict=True, allow_none=True),
+               number(duration, "duration", strict=True, allow_none=True),
+               number(fit_periods, "fit_periods", strict=True, integer=True, allow_none=True),
+               number(max_duration, "max_duration", strict=True))
+    if isinstance(detrend, bool) or not isinstance(detrend, (int, np.integer)) or not (
+            0 <= detrend <= 4):
+        raise ModelError(f"detrend: must be a whole number from 0 to 4, got {shown(detrend)}")
+    return checked
+
+
+def _shortest_run(f, candidates, lam, beta, bound, decay, accuracy, max_duration,
+                  periods, automatic_ramp):
+    """:func:`plan_run`'s automatic choice: over the ramp ``candidates`` and window starts
+    at whole periods after each ramp's end (log-spaced delays), the shortest run whose
+    transient ``bound`` is within ``accuracy``, else the smallest bound within
+    ``max_duration``."""
+    period = 1.0 / f
+    window = periods * period
     # window starts at whole periods n0 after the ramp's end (log-spaced delays)
     first = np.ceil(candidates * f - 1e-9)
     extra = np.unique(np.concatenate([[0], np.ceil(np.geomspace(1, max_duration * f, 300))]))
@@ -331,7 +355,7 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
         total = np.where(ok, starts_s + window, np.inf)
         k, m = np.unravel_index(int(np.argmin(total)), total.shape)
         return RunPlan(f, float(candidates[k]), float(starts_s[k, m] + window), periods,
-                       float(b[k, m]), ramp_time is None)
+                       float(b[k, m]), automatic_ramp)
     feasible = np.where(starts_s + window <= max_duration, b, np.inf)
     if not np.isfinite(feasible).any():
         shortest = float((first[:, None] * period + window).min())
@@ -342,4 +366,4 @@ def plan_run(linear: LinearModel, frequency_hz: float, input_index: int, *,
                          "duration explicitly")
     k, m = np.unravel_index(int(np.argmin(feasible)), feasible.shape)
     return RunPlan(f, float(candidates[k]), float(starts_s[k, m] + window), periods,
-                   float(b[k, m]), ramp_time is None)
+                   float(b[k, m]), automatic_ramp)
