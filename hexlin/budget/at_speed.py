@@ -278,7 +278,7 @@ def isolator_ports(model, rotor: str, s, omega, per_joint: bool = False) -> np.n
     omega : ndarray, shape (n_p,)
         The rotor's speed (rad/s) at each point.
     per_joint : bool
-        The ports per base joint instead (:func:`hexlin.structure.ports.joint_ports`,
+        The ports per base joint instead (:func:`hexlin.engines.ports.joint_ports`,
         with each point's damping matrix).
 
     Returns
@@ -289,7 +289,7 @@ def isolator_ports(model, rotor: str, s, omega, per_joint: bool = False) -> np.n
     names = [r.name for r in model.manipulator.rotors]
     k = names.index(rotor)
     if per_joint:
-        from ..structure.ports import joint_ports
+        from ..engines.ports import joint_ports
 
         change = np.asarray(omega, float) - model.manipulator.rotors[k].speed_rad_s
         C = model.C[None] + change[:, None, None] * model.gyroscopic[k][None]
