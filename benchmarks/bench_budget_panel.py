@@ -53,9 +53,9 @@ def case(folder, label, structure):
     size = (folder / f"{label}-compact" / "budget.json").stat().st_size
     npz = (folder / f"{label}-compact" / "budget.npz").stat().st_size
     full = (folder / f"{label}-full" / "budget.json").stat().st_size
-    plant = core.OnStructure(linearize(preset("hexapod2")), structure)
+    plant = core.on_structure(linearize(preset("hexapod2")), structure)
     wheel = load_sources(sources)[0]
-    speeds = core.crossing_speeds(wheel, plant.modes().frequencies_hz)
+    speeds = core.crossing_speeds(wheel, core.plant_modes(plant).frequencies_hz)
     t_lines = best_of(lambda: spectra.waterfall(plant, wheel, speeds), repeat=3)
     f = wheel.line_frequencies_hz(speeds)
     unit = np.array([line.wrench for line in wheel.lines])

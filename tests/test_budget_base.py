@@ -165,17 +165,17 @@ def test_wheel_lines_on_the_234_dof_panel_from_the_balanced_modes(pin_pin):
     """The example panel as matrices (stiff joint brackets: poles four decades above the
     isolator's): the balanced coupled state space passes the modal form's conditioning
     check, and its wheel lines agree with the coupled dynamic stiffness solved per line."""
-    from hexlin.budget import OnStructure, spectra
+    from hexlin.budget import on_structure, spectra
     from hexlin.structure.examples import panel
 
-    plant = OnStructure(pin_pin, panel())
+    plant = on_structure(pin_pin, panel())
     assert spectra.modal_form(plant) is not None
     wheel = sources_from_dict({"sources": [{
         "kind": "wheel", "name": "w", "position": [0.1, 0.0, 0.05], "axis": [0.0, 0.0, 1.0],
         "speeds_rpm": [600.0, 2500.0, 4100.0, 6000.0], "radial_force": [[1.0, 2e-7]],
         "radial_torque": [[5.2, 5e-9]]}]})[0]
     f, amp, _ = spectra.waterfall(plant, wheel)
-    H = plant.system.transfer_matrix(f.ravel(), outputs=list(plant.GROUPS), method="solve").H
+    H = plant.transfer_matrix(f.ravel(), method="solve").H
     unit = np.array([line.wrench for line in wheel.lines])
     omega2 = (wheel.speeds_rpm * np.pi / 30) ** 2
     expected = np.abs(np.einsum("slab,lb->sla", H.reshape(*f.shape, 9, 6), unit))
@@ -410,12 +410,13 @@ def test_paired_line_evaluation_on_a_structure_equals_transfer_matrix(panel30, p
     (real arithmetic, no complex division), against ``H(f) w`` from the coupled transfer
     matrix; with ``where``, the points asked for and 0 elsewhere; the coupled modes from
     that modal form are those of :class:`hexlin.structure.CoupledSystem`."""
-    from hexlin.budget import OnStructure, spectra
+    from hexlin.budget import on_structure, spectra
+    from hexlin.budget.core import plant_modes
 
-    plant = OnStructure(pin_pin, panel30)
+    plant = on_structure(pin_pin, panel30)
     rng = np.random.default_rng(4)
     f = np.sort(rng.uniform(1.0, 900.0, (40, 3)), axis=0)
-    f[5, 1] = plant.modes().frequencies_hz[3]  # on a lightly damped coupled mode
+    f[5, 1] = plant_modes(plant).frequencies_hz[3]  # on a lightly damped coupled mode
     unit = rng.normal(size=(3, 6)) + 1j * rng.normal(size=(3, 6))
     scale = rng.uniform(0.5, 2.0, 40)
     H = plant.transfer_matrix(f.ravel()).H.reshape(40, 3, len(plant.outputs), 6)
@@ -429,5 +430,5 @@ def test_paired_line_evaluation_on_a_structure_equals_transfer_matrix(panel30, p
     part = spectra.response_to_lines(plant, f, unit, scale, where=where)
     assert np.all(part[~where] == 0)
     assert np.all(np.abs(part - got)[where] <= 1e-12 * np.broadcast_to(peak, got.shape)[where])
-    np.testing.assert_allclose(plant.modes().frequencies_hz,
-                               np.sort(plant.system.natural_frequencies()), rtol=1e-9)
+    np.testing.assert_allclose(plant_modes(plant).frequencies_hz,
+                               np.sort(plant.natural_frequencies()), rtol=1e-9)

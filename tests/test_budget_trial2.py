@@ -126,7 +126,8 @@ def test_22_a_penalty_mount_gives_the_rigid_ground_natural_frequencies():
     m_payload / k, so the coupled modes below the mount's own (~1e6 Hz) are the
     isolator's rigid-ground ones (relative 1e-6: the penalty shifts them by ~1e-12, the
     eigenvalues of A, whose norm is ~1e15, are accurate to ~1e-8 relative here)."""
-    from hexlin.budget import OnStructure
+    from hexlin.budget import on_structure
+    from hexlin.budget.core import plant_modes
     from hexlin.structure import couple
 
     iso = hexlin.linearize(hexlin.preset("hexapod2"))
@@ -138,7 +139,7 @@ def test_22_a_penalty_mount_gives_the_rigid_ground_natural_frequencies():
     assert len(low) == 6 and fn[fn >= 1e3].min() > 1e5
     np.testing.assert_allclose(low, rigid_ground, rtol=1e-6)
     # what the budget reads as the modes (nearest mode of a peak)
-    np.testing.assert_allclose(OnStructure(iso, stiff).modes().frequencies_hz[:6],
+    np.testing.assert_allclose(plant_modes(on_structure(iso, stiff)).frequencies_hz[:6],
                                rigid_ground, rtol=1e-6)
 
 

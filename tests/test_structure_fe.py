@@ -20,7 +20,7 @@ from hexlin.engines import linearize
 from hexlin.engines.linalg import modal_solve
 from hexlin.errors import ModelError
 from hexlin.structure import couple, load_structure, matrices, modal, reduce
-from hexlin.structure import coupling
+from hexlin.engines import coupled as coupling
 from hexlin.structure.convergence import modes_for_band
 from hexlin.structure.examples import panel, panel_matrices, panel_modal
 

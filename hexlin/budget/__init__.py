@@ -30,7 +30,7 @@ from .defaults import DEFAULT_BAND_HZ, DEFAULT_POINTS
 #: Public name -> module that defines it, loaded on first use (``import hexlin.budget``
 #: and the command line's ``--help`` load no SciPy).
 _LAZY = {
-    "OnStructure": "core", "analyse": "core", "budget": "core", "frequency_grid": "core",
+    "on_structure": "core", "analyse": "core", "budget": "core", "frequency_grid": "core",
     "Mask": "requirement", "Requirement": "requirement", "load_requirement": "requirement",
     "requirement_from_dict": "requirement",
     "Budget": "results", "BudgetResult": "results", "TonalResult": "results",
@@ -45,7 +45,7 @@ _SUBMODULES = ("core", "defaults", "plot", "requirement", "results", "sources", 
                "uncertainty")
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
-    from .core import OnStructure, analyse, budget, frequency_grid
+    from .core import analyse, budget, frequency_grid, on_structure
     from .requirement import Mask, Requirement, load_requirement, requirement_from_dict
     from .results import Budget, BudgetResult, TonalResult, WaterfallResult, read_budget_json
     from .sources import (BroadbandSource, Line, TonalSource, WheelSource, equivalent_wrench,
@@ -93,10 +93,10 @@ def example_path(name: str) -> Path:
 
 
 __all__ = ["DEFAULT_BAND_HZ", "DEFAULT_POINTS", "BroadbandSource", "Budget", "BudgetResult",
-           "Line", "Mask", "OnStructure", "Requirement", "TonalResult", "TonalSource",
+           "Line", "Mask", "Requirement", "TonalResult", "TonalSource",
            "WaterfallResult", "WheelSource", "analyse", "budget", "equivalent_wrench",
            "example_names", "example_path", "frequency_grid", "load_requirement", "load_sources",
-           "read_budget_json", "requirement_from_dict", "sources_from_dict"]
+           "on_structure", "read_budget_json", "requirement_from_dict", "sources_from_dict"]
 
 
 def __getattr__(name):

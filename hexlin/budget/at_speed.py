@@ -100,9 +100,9 @@ def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches
 
     Parameters
     ----------
-    model : LinearModel or OnStructure
+    model : LinearModel or CoupledSystem
         With rotors (:func:`hexlin.linearize`); on a structure
-        (:class:`hexlin.budget.core.OnStructure`, its interface at G) the coupled plant
+        (:func:`hexlin.budget.core.on_structure`) the coupled plant
         with the isolator's ports at each speed (:func:`isolator_ports`).
     rotor : str
         The rotor that runs at ``speeds_rpm`` (the others keep the model's speeds).
@@ -121,7 +121,7 @@ def response_at_speed(model, rotor: str, speeds_rpm, frequency_hz, unit_wrenches
     -------
     ndarray, shape (n_s, n_l, n_out), complex
         Base force and moment about G (on a structure: then the structure's
-        accelerations, ``OnStructure.outputs``).
+        accelerations, :func:`output_names`).
     """
     from ..engines.rotors import gyroscopic_matrix
 
@@ -312,19 +312,16 @@ def isolator_ports(model, rotor: str, s, omega, per_joint: bool = False) -> np.n
     return out
 
 
-def _coupled_response(plant, rotor: str, s, omega, wrench) -> np.ndarray:
-    """The outputs of an :class:`~hexlin.budget.core.OnStructure` plant (base wrench and
-    structure accelerations) for CM wrenches (n_p, 6) at points ``s`` with the rotor at
-    ``omega`` (rad/s): the coupling of :meth:`CoupledSystem._evaluate` on the isolator's
-    ports at speed (:func:`isolator_ports`). On an frf structure, points outside its
-    grid give 0 (as :meth:`OnStructure.transfer_matrix`), and so do points at 0 Hz."""
-    system = plant.system
-    rows, cols = system._rows(), system._columns()
-    pick_r = [rows[g] + k for g, k, _ in system._select(list(plant.groups), "output")]
-    pick_c = [cols[g] + k for g, k, _ in system._select("payload_wrench", "input")]
-    out = np.zeros((len(s), len(pick_r)), dtype=complex)
+def _coupled_response(system, rotor: str, s, omega, wrench) -> np.ndarray:
+    """The default plant's outputs of a coupled system (:func:`hexlin.budget.core.on_structure`:
+    base wrench and structure accelerations) for CM wrenches (n_p, 6) at points ``s`` with
+    the rotor at ``omega`` (rad/s): the coupling on the isolator's ports at speed
+    (:meth:`~hexlin.engines.coupled.CoupledSystem.response_with_ports` of
+    :func:`isolator_ports`). On an frf structure, points outside its grid give 0 (as the
+    plant's ``transfer_matrix``), and so do points at 0 Hz."""
+    out = np.zeros((len(s), len(system.outputs)), dtype=complex)
     live = np.abs(s) > 0  # a line at 0 Hz (at rest) transmits nothing
-    if plant.frf:
+    if system.structure.kind == "frf":
         grid = system.structure.frequency_hz
         f = np.abs(s) / (2 * math.pi)
         live &= (f >= grid[0] * (1 - 1e-12)) & (f <= grid[-1] * (1 + 1e-12))
@@ -332,10 +329,27 @@ def _coupled_response(plant, rotor: str, s, omega, wrench) -> np.ndarray:
     block = max(1, _BLOCK_ENTRIES // (4 * 144))
     for start in range(0, len(index), block):
         at = index[start:start + block]
-        iso = isolator_ports(plant.model, rotor, s[at], omega[at], system.per_joint)
-        H = system._evaluate(s[at], iso)[:, pick_r][:, :, pick_c]
+        iso = isolator_ports(system.model, rotor, s[at], omega[at], system.per_joint)
+        H = system.response_with_ports(s[at], iso)
         out[at] = np.einsum("pij,pj->pi", H, wrench[at])
     return out
+
+
+def output_names(model) -> tuple:
+    """The budget's names of a plant's outputs: ``Fx ... Mz`` (the base wrench), then on a
+    structure its acceleration signals (``structure_<name>_acceleration``).
+
+    Parameters
+    ----------
+    model : LinearModel or CoupledSystem
+
+    Returns
+    -------
+    tuple of str
+    """
+    if not _on_structure(model):
+        return tuple(OUTPUTS)
+    return tuple(OUTPUTS) + tuple(model.outputs[len(OUTPUTS):])
 
 
 def _on_structure(model) -> bool:
@@ -370,7 +384,7 @@ def waterfall_at_speed(model, source, speeds_rpm):
 
     Parameters
     ----------
-    model : LinearModel or OnStructure
+    model : LinearModel or CoupledSystem
     source : WheelSource
         With ``rotor`` set.
     speeds_rpm : array_like
@@ -431,7 +445,7 @@ def worst_lines(model, source, speeds_rpm, amplitude, weight=None, outputs=None)
 
     Parameters
     ----------
-    model : LinearModel or OnStructure
+    model : LinearModel or CoupledSystem
     source : WheelSource
         With ``rotor`` set.
     speeds_rpm : ndarray, shape (n_s,)
@@ -523,7 +537,7 @@ def worst_lines(model, source, speeds_rpm, amplitude, weight=None, outputs=None)
     fx = weighted(x)
     at_x = level(x)
     found = []
-    names = getattr(model, "outputs", OUTPUTS)
+    names = output_names(model)
     for p, (j, k) in enumerate(pairs):
         mine = np.nonzero(owner == p)[0]
         r = factor[:, j] * amplitude[:, j, k]
@@ -539,5 +553,5 @@ def worst_lines(model, source, speeds_rpm, amplitude, weight=None, outputs=None)
     return found
 
 
-__all__ = ["check_rotor", "input_map", "resonance_speeds", "response_at_speed",
+__all__ = ["check_rotor", "input_map", "output_names", "resonance_speeds", "response_at_speed",
            "waterfall_at_speed", "worst_lines"]

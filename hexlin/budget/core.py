@@ -13,8 +13,7 @@ from ..conventions import OUTPUTS
 from ..conventions import frequency_grid as log_grid
 from ..conventions import refine_peaks, resonance_grid
 from ..engines import LinearModel, linearize
-from ..results import FrequencyResponse
-from ..engines.linalg import balance
+from ..engines.coupled import CoupledSystem
 
 from . import at_speed, spectra
 from .requirement import Requirement, load_requirement, requirement_from_dict
@@ -50,7 +49,7 @@ def structure_grid(plants, band_hz, points: int = DEFAULT_POINTS) -> np.ndarray:
 
     Parameters
     ----------
-    plants : sequence of OnStructure
+    plants : sequence of CoupledSystem
         The isolators on the structure (one grid for all: the rigid-base comparison and
         the tables share it).
     band_hz : (float, float)
@@ -62,7 +61,7 @@ def structure_grid(plants, band_hz, points: int = DEFAULT_POINTS) -> np.ndarray:
     ndarray
     """
     lo, hi = spectra.check_band(band_hz)
-    modes = [p.modes() for p in plants]
+    modes = [plant_modes(p) for p in plants]
     fn = np.concatenate([[]] + [m.frequencies_hz for m in modes])
     zeta = np.concatenate([[]] + [m.damping for m in modes])
     return resonance_grid(lo, hi, points, fn, zeta, fields=("band", "band", "points"))
@@ -139,29 +138,15 @@ def _peak(w_result_freq, amplitude, speeds, source, band, modes, outputs=OUTPUTS
     return peaks
 
 
-class _CoupledModes:
-    """The coupled natural frequencies, as :func:`spectra.nearest_mode` reads modes."""
-
-    def __init__(self, frequencies_hz, damping):
-        order = np.argsort(frequencies_hz, kind="stable")
-        self.frequencies_hz = np.asarray(frequencies_hz, float)[order]
-        self.damping = np.asarray(damping, float)[order]
-
-    def describe(self, j: int) -> str:
-        return f"coupled mode (isolator on the structure), damping ratio {self.damping[j]:.3g}"
-
-
-class OnStructure:
-    """An isolator model standing on a structure, as the budget evaluates it.
-
-    The plant from the payload wrench (body frame, at the CM) to the coupled base wrench
-    (``base_Fx ... base_Mz``: force and moment about G of the struts on the structure,
-    joint couples included; the budget's ``Fx ... Mz``) and the structure's
-    accelerations (the ``structure_acceleration`` group of
-    :class:`hexlin.structure.CoupledSystem`: ``structure_<name>_acceleration`` at each
-    output DOF, or ``structure_ax ... structure_arz`` of a rigid body's CM), with the
-    interface a :class:`hexlin.engines.model.LinearModel` offers the budget
-    (``transfer_matrix``, ``state_space``, ``modes``, ``manipulator``).
+def on_structure(model, structure) -> CoupledSystem:
+    """The isolator ``model`` on ``structure`` as the budget evaluates it: a
+    :class:`~hexlin.engines.coupled.CoupledSystem` whose default plant is the payload wrench
+    (body frame, at the CM) to the coupled base wrench (``base_Fx ... base_Mz``: force and
+    moment about G of the struts on the structure, joint couples included; the budget's
+    ``Fx ... Mz``) and the structure's accelerations (``structure_<name>_acceleration`` at
+    each output DOF, or ``structure_ax ... structure_arz`` of a rigid body's CM), and on
+    which an frf structure gives H = 0 outside its grid (wheel lines outside the band:
+    :func:`check_band` makes the FRFs cover the band).
 
     Parameters
     ----------
@@ -170,133 +155,52 @@ class OnStructure:
     structure : Structure, FRFStructure or path-like
         What its base stands on (a structure TOML file is read).
 
-    Attributes
-    ----------
-    system : hexlin.structure.CoupledSystem
-    structure : Structure or FRFStructure
-    outputs : tuple of str
-        ``Fx ... Mz`` and the structure's acceleration signal names.
-    output_groups : tuple of int
-        ``(6, n_structure_outputs)``: outputs of one unit, compared together when
-        round-off is dropped (:func:`spectra.drop_roundoff`).
+    Returns
+    -------
+    CoupledSystem
     """
+    from ..structure import couple, load_structure
 
-    #: The coupled output groups the budget reads.
-    GROUPS = ("base_wrench", "structure_acceleration")
+    structure = load_structure(structure)
+    groups = ["base_wrench"] + (["structure_acceleration"] if structure.output_names() else [])
+    return couple(model, structure, outputs=groups, beyond_frf="zero")
 
-    def __init__(self, model, structure):
-        from ..structure import couple
 
-        self.model = model
-        self.manipulator = model.manipulator
-        self.system = couple(model, structure)
-        self.structure = self.system.structure
-        self.structure_outputs = tuple(self.system.signals("output")["structure_acceleration"])
-        self.outputs = tuple(OUTPUTS) + self.structure_outputs
-        self.output_groups = (len(OUTPUTS), len(self.structure_outputs))
-        #: The groups of :attr:`GROUPS` this structure has signals in.
-        self.groups = self.GROUPS if self.structure_outputs else self.GROUPS[:1]
-        self.frf = self.structure.kind == "frf"
-        self._modes = None
+def check_band(system, band_hz) -> None:
+    """An frf structure must cover the band (one line naming its range otherwise).
 
-    def check_band(self, band_hz) -> None:
-        """An frf structure must cover the band (one line naming its range otherwise).
+    Parameters
+    ----------
+    system : CoupledSystem
+    band_hz : (float, float)
+    """
+    if system.structure.kind == "frf":
+        system.structure.at(np.asarray(band_hz, float))
 
-        Parameters
-        ----------
-        band_hz : (float, float)
-        """
-        if self.frf:
-            self.structure.at(np.asarray(band_hz, float))
 
-    def transfer_matrix(self, frequency_hz):
-        """The coupled H from the payload wrench to :attr:`outputs`.
+def plant_modes(model):
+    """The modes the budget reads of a plant (grids, crossing speeds, nearest modes).
 
-        On an frf structure, frequencies outside the FRFs' grid get H = 0 (wheel lines
-        outside the band: :meth:`check_band` makes the FRFs cover the band).
+    On rigid ground ``model.modes()``; on a structure the coupled oscillatory poles as a
+    light table (:meth:`~hexlin.engines.coupled.CoupledSystem.pole_modes`) from the
+    eigenvalues of the modal form the lines are evaluated with
+    (:func:`spectra.modal_form`, cached: one eigendecomposition per plant), or of the
+    coupled realisation where there is none (a residual flexibility); none for an frf
+    structure.
 
-        Parameters
-        ----------
-        frequency_hz : array_like
-            Frequencies (Hz), > 0.
+    Parameters
+    ----------
+    model : LinearModel or CoupledSystem
 
-        Returns
-        -------
-        FrequencyResponse
-        """
-        f = np.asarray(frequency_hz, float)
-        if not self.frf:
-            return self.system.transfer_matrix(f, outputs=self.groups)
-        grid = self.structure.frequency_hz
-        inside = (f >= grid[0] * (1 - 1e-12)) & (f <= grid[-1] * (1 + 1e-12))
-        H = np.zeros((len(f), len(self.outputs), 6), dtype=complex)
-        if np.any(inside):
-            H[inside] = self.system.transfer_matrix(f[inside], outputs=self.groups).H
-        return FrequencyResponse(frequency_hz=f, H=H, outputs=tuple(
-            f"base_{c}" for c in OUTPUTS) + self.structure_outputs)
-
-    def state_space(self):
-        """The coupled ``control.StateSpace``, balanced; None on an frf structure (no poles)
-        and with a residual flexibility (a descriptor system): then the lines are
-        evaluated through :meth:`transfer_matrix`, exactly.
-
-        The states are scaled by :func:`hexlin.engines.linalg.balance` (a diagonal
-        similarity: the same H); unbalanced, the modal line evaluation
-        (:func:`spectra.modal_form`) of the 234-DOF example panel would fall back to one
-        solve per line frequency.
-
-        Returns
-        -------
-        control.StateSpace or None
-        """
-        if self.frf or self.system.residual_rank:
-            return None
-        import control
-
-        ss = self.system.state_space(inputs="payload_wrench", outputs=list(self.groups))
-        return control.ss(*self.state_space_matrices(), inputs=ss.input_labels,
-                          outputs=ss.output_labels)
-
-    def state_space_matrices(self):
-        """``(A, B, C, D)`` of :meth:`state_space` as arrays (no python-control), or None.
-
-        Returns
-        -------
-        tuple of ndarray or None
-        """
-        if self.frf or self.system.residual_rank:
-            return None
-        A, B, C, D = (np.asarray(x, dtype=float) for x in self.system.state_space_matrices(
-            inputs="payload_wrench", outputs=list(self.groups)))
-        return (*balance(A, B, C), D)
-
-    def _oscillatory(self) -> np.ndarray:
-        """The coupled oscillatory poles as :meth:`hexlin.structure.CoupledSystem.poles`
-        selects them (the ``2 x rigid_body_modes`` smallest left out, Im > 0, by
-        magnitude), from the eigenvalues of the modal form the lines are evaluated with
-        (:func:`spectra.modal_form`, cached): one eigen-decomposition per plant."""
-        from ..structure.coupling import oscillatory_poles
-
-        modal = spectra.modal_form(self)
-        if modal is None:
-            return self.system._oscillatory()
-        return oscillatory_poles(modal[0], self.structure.rigid_body_modes)
-
-    def modes(self) -> _CoupledModes:
-        """The coupled natural frequencies and damping ratios (none on an frf structure).
-
-        Returns
-        -------
-        object
-            With ``frequencies_hz`` and ``describe(j)``.
-        """
-        if self._modes is None:  # cached: the grid, the crossings and the peaks all ask
-            if self.frf:
-                self._modes = _CoupledModes([], [])
-            else:  # natural_frequencies() and damping_ratios() from one eigenvalue solve
-                osc = self._oscillatory()
-                self._modes = _CoupledModes(np.abs(osc) / (2 * np.pi), -osc.real / np.abs(osc))
-        return self._modes
+    Returns
+    -------
+    object
+        With ``frequencies_hz`` and ``describe(j)``.
+    """
+    if not isinstance(model, CoupledSystem):
+        return model.modes()
+    modal = None if model.structure.kind == "frf" else spectra.modal_form(model)
+    return model.pole_modes(None if modal is None else modal[0])
 
 
 def crossing_speeds(source: WheelSource, natural_frequencies_hz) -> np.ndarray:
@@ -343,10 +247,10 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
     resonance_speeds : bool
         Add to each wheel's sweep the speeds where a harmonic crosses a natural
         frequency (:func:`crossing_speeds`; on a structure the coupled ones).
-    base : Structure, FRFStructure, path-like or OnStructure, optional
+    base : Structure, FRFStructure, path-like or CoupledSystem, optional
         What the base stands on (None: rigid ground). Then the base outputs are the
         coupled base wrench, the structure's accelerations are added as outputs
-        (:class:`OnStructure`), and the same model on rigid ground is analysed too, as
+        (:func:`on_structure`), and the same model on rigid ground is analysed too, as
         the result's ``rigid_base``.
     rigid_base : bool
         With ``base``: also analyse the model on rigid ground (the result's
@@ -367,15 +271,15 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
     if base is None:
         return _analyse(model, sources, grid, band_hz, requirement, label, bc,
                         resonance_speeds, progress, details)
-    if not isinstance(base, OnStructure):
+    if not isinstance(base, CoupledSystem):
         from ..structure import check_modes, load_structure
 
         base = load_structure(base)
         check_modes(base, band_hz)
-    plant = base if isinstance(base, OnStructure) else OnStructure(model, base)
-    plant.check_band(band_hz)
+    plant = base if isinstance(base, CoupledSystem) else on_structure(model, base)
+    check_band(plant, band_hz)
     if requirement is not None:
-        requirement.check_outputs(plant.outputs)
+        requirement.check_outputs(at_speed.output_names(plant))
     rigid = None if not rigid_base else _analyse(
         model, sources, grid, band_hz,
         None if requirement is None else requirement.restricted(OUTPUTS), label, bc,
@@ -388,12 +292,12 @@ def analyse(model: LinearModel, sources, grid, band_hz, requirement=None, label:
 
 def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_speeds,
              progress=None, details=True):
-    """:func:`analyse` of a LinearModel or an :class:`OnStructure` plant."""
+    """:func:`analyse` of a LinearModel or a :func:`on_structure` plant."""
     band = tuple(band_hz)
-    outputs = tuple(getattr(model, "outputs", OUTPUTS))
+    outputs = at_speed.output_names(model)
     groups = getattr(model, "output_groups", None)
     n_out = len(outputs)
-    modes = model.modes()
+    modes = plant_modes(model)
     hard_matrix = spectra.hard_mount_matrix(model.manipulator)
     n_f = len(grid)
     # broadband, on the input CSD over an exact scale (a power of 4): a PSD of 1e306
@@ -439,7 +343,7 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
                 at_speed.check_rotor(model, s)
                 if not resonance_speeds:
                     speeds = s.speeds_rpm
-                elif isinstance(model, OnStructure):
+                elif isinstance(model, CoupledSystem):
                     # the coupled modes at rest and the isolator's at speed: where the
                     # peaks are searched from (worst_lines refines every local maximum)
                     speeds = np.union1d(crossing_speeds(s, modes.frequencies_hz),
@@ -535,7 +439,7 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
                                         weight, [k])
         margins, verdict = _margins(requirement, grid, band, asd, env, total, waterfalls,
                                     tonals, sources, bool(broadband), outputs,
-                                    asd_at if isinstance(model, OnStructure) else None,
+                                    asd_at if isinstance(model, CoupledSystem) else None,
                                     refine_lines)
     return BudgetResult(
         label=label, bc=bc, band_hz=band, frequency_hz=np.asarray(grid),
@@ -688,7 +592,7 @@ def _line_points(sources, model, resonance_speeds: bool) -> int:
     n = 0
     for s in sources:
         if isinstance(s, WheelSource):
-            speeds = (crossing_speeds(s, model.modes().frequencies_hz) if resonance_speeds
+            speeds = (crossing_speeds(s, plant_modes(model).frequencies_hz) if resonance_speeds
                       else s.speeds_rpm)
             n += len(speeds) * len(s.lines)
         elif isinstance(s, TonalSource):
@@ -760,10 +664,10 @@ def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str =
         from ..structure import check_modes
 
         check_modes(structure, band)
-        plants = [OnStructure(lm, structure) for _, _, lm in variants]
-        outputs = plants[0].outputs
+        plants = [on_structure(lm, structure) for _, _, lm in variants]
+        outputs = at_speed.output_names(plants[0])
         for plant in plants:
-            plant.check_band(band)
+            check_band(plant, band)
         grid = structure_grid(plants, band, points)
     # on rigid ground a requirement may carry structure masks too (one file for both
     # runs): those are reported as not applicable, the rest judges the results

@@ -169,7 +169,7 @@ def requirement_from_dict(data, name: str = "requirement", outputs=None) -> Requ
         Label used when ``data`` has no ``name``.
     outputs : sequence of str, optional
         The valid output names (``Fx ... Mz`` and a structure's outputs, see
-        :class:`hexlin.budget.core.OnStructure`); default ``Fx ... Mz`` and any name
+        :func:`hexlin.budget.core.on_structure`); default ``Fx ... Mz`` and any name
         starting with ``structure_`` (checked against the structure when the budget
         runs, :meth:`Requirement.check_outputs`).
 

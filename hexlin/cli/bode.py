@@ -193,18 +193,22 @@ def analyse(manipulator, frequency_hz, joint_moments=True, inputs=None, outputs=
         The ``bode.json`` keys, plus private ``_response`` and ``_modes`` objects.
     """
     from ..engines import linearize
-    from ..structure import CoupledSystem
+    from ..engines.coupled import CoupledSystem
 
     if isinstance(base, CoupledSystem):
-        return _analyse_coupled(base.model, base, frequency_hz, inputs, outputs)
-    model = linearize(manipulator, joint_moments=joint_moments)
-    if base is not None:
-        return _analyse_coupled(model, base, frequency_hz, inputs, outputs)
-    response = model.transfer_matrix(frequency_hz, inputs=inputs, outputs=outputs)
-    bcs = manipulator.bcs
-    return {
-        "bc": "compliant" if manipulator.has_compliant_joints
-        else (bcs[0] if len(bcs) == 1 else "mixed"),
+        system, model = base, base.model
+    else:
+        model = linearize(manipulator, joint_moments=joint_moments)
+        if base is None:
+            system = model
+        else:
+            from ..structure import couple
+
+            system = couple(model, base)
+    response = system.transfer_matrix(frequency_hz, inputs=inputs, outputs=outputs)
+    manipulator = model.manipulator
+    run = {
+        "bc": _run_bc(manipulator),
         "struts": "massless" if all(link.strut.is_massless for link in manipulator.links)
         else "real",
         "frequency_hz": response.frequency_hz.tolist(),
@@ -212,30 +216,29 @@ def analyse(manipulator, frequency_hz, joint_moments=True, inputs=None, outputs=
         "outputs": list(response.outputs),
         "H_db": np.moveaxis(response.magnitude_db(), 0, -1).tolist(),
         "H_phase_deg": np.moveaxis(response.phase_deg(), 0, -1).tolist(),
-        "natural_frequencies_hz": sorted(model.natural_frequencies().tolist()),
-        "model": manipulator.to_dict(),
-        "_response": response,
-        "_modes": model.modes(),
     }
+    if system is model:
+        return {**run, "natural_frequencies_hz": sorted(model.natural_frequencies().tolist()),
+                "model": manipulator.to_dict(), "_response": response,
+                "_modes": model.modes()}
+    frf = system.structure.kind == "frf"  # no poles from FRFs
+    modes = None if frf else system.modes()
+    return {**run,
+            "natural_frequencies_hz": [] if frf else system.natural_frequencies().tolist(),
+            "damping_ratios": [] if frf else system.damping_ratios().tolist(),
+            "rigid_base_natural_frequencies_hz": sorted(model.natural_frequencies().tolist()),
+            "peaks": _peaks(system, response, inputs, outputs),
+            "structure": system.structure.to_dict(),
+            "model": manipulator.to_dict(),
+            "_response": response,
+            "mode_energy": None if modes is None else modes.to_dict(),
+            "_modes": modes}
 
 
 def _run_bc(manipulator) -> str:
     bcs = manipulator.bcs
     return ("compliant" if manipulator.has_compliant_joints
             else (bcs[0] if len(bcs) == 1 else "mixed"))
-
-
-class _CoupledModes:
-    """The coupled modes (with their energy split) as a printable table."""
-
-    def __init__(self, modes, rigid_hz):
-        self.modes, self.rigid_hz = modes, rigid_hz
-
-    def table(self) -> str:
-        lines = [self.modes.table()] if self.modes is not None else [
-            "(an frf structure: no coupled poles)"]
-        lines.append("(rigid base: " + ", ".join(f"{f:.4f}" for f in self.rigid_hz) + " Hz)")
-        return "\n".join(lines)
 
 
 def coupled_grid(systems, fmin: float, fmax: float, points: int) -> np.ndarray:
@@ -279,37 +282,6 @@ def _peaks(system, response, inputs, outputs) -> list:
     return [{"output": response.outputs[i], "input": response.inputs[j],
              "frequency_hz": float(where[i * n_in + j]), "db": float(db[i * n_in + j])}
             for i in range(n_out) for j in range(n_in)]
-
-
-def _analyse_coupled(model, base, frequency_hz, inputs, outputs) -> dict:
-    from ..structure import CoupledSystem, couple
-
-    system = base if isinstance(base, CoupledSystem) else couple(model, base)
-    response = system.transfer_matrix(frequency_hz, inputs=inputs, outputs=outputs)
-    manipulator = model.manipulator
-    frf = system.structure.kind == "frf"  # no poles from FRFs
-    natural = np.array([]) if frf else system.natural_frequencies()
-    damping = np.array([]) if frf else system.damping_ratios()
-    modes = None if frf else system.modes()
-    return {
-        "bc": _run_bc(manipulator),
-        "struts": "massless" if all(link.strut.is_massless for link in manipulator.links)
-        else "real",
-        "frequency_hz": response.frequency_hz.tolist(),
-        "inputs": list(response.inputs),
-        "outputs": list(response.outputs),
-        "H_db": np.moveaxis(response.magnitude_db(), 0, -1).tolist(),
-        "H_phase_deg": np.moveaxis(response.phase_deg(), 0, -1).tolist(),
-        "natural_frequencies_hz": natural.tolist(),
-        "damping_ratios": damping.tolist(),
-        "rigid_base_natural_frequencies_hz": sorted(model.natural_frequencies().tolist()),
-        "peaks": _peaks(system, response, inputs, outputs),
-        "structure": system.structure.to_dict(),
-        "model": manipulator.to_dict(),
-        "_response": response,
-        "mode_energy": None if modes is None else modes.to_dict(),
-        "_modes": _CoupledModes(modes, sorted(model.natural_frequencies().tolist())),
-    }
 
 
 def _csv_text(runs) -> str:
@@ -474,8 +446,13 @@ def run(argv=None) -> int:
         if args.speed_rpm is not None:  # the modes' table is the non-spinning one
             print(f"at {args.speed_rpm:g} rpm (gyroscopic, Hz): " + ", ".join(
                 f"{f:.4f}" for f in r["natural_frequencies_hz"]))
-        else:
+        elif "rigid_base_natural_frequencies_hz" not in r:
             print(r["_modes"].table())
+        else:  # on a structure: the coupled modes, then the same isolator on rigid ground
+            print(r["_modes"].table() if r["_modes"] is not None
+                  else "(an frf structure: no coupled poles)")
+            print("(rigid base: " + ", ".join(
+                f"{f:.4f}" for f in r["rigid_base_natural_frequencies_hz"]) + " Hz)")
     print(f"Wrote {out / 'bode.json'}, {out / 'bode.csv'}"
           + ("" if args.no_plot else f" and {out / 'bode.png'}"))
     if interrupted:

@@ -164,9 +164,9 @@ def budget_options(sources, requirement, base=None, band_hz=None, points=None,
 
             model = preset("hexapod2")
         lm = model if isinstance(model, LinearModel) else linearize(model)
-        plant = core.OnStructure(lm, structure)
-        plant.check_band(band)
-        outputs = plant.outputs
+        plant = core.on_structure(lm, structure)
+        core.check_band(plant, band)
+        outputs = core.at_speed.output_names(plant)
     req = core._requirement(requirement, None if structure is None else outputs)
     if req is None:
         raise ModelError("requirement: a study's budget metrics need a requirement file")
@@ -254,7 +254,7 @@ def design_budget(model, options: BudgetOptions):
         grid = core.frequency_grid(band, options.points)
         return core.analyse(model, list(options.sources), grid, band, options.requirement,
                             resonance_speeds=options.resonance_speeds, details=False)
-    plant = core.OnStructure(model, options.base)
+    plant = core.on_structure(model, options.base)
     grid = core.structure_grid([plant], band, options.points)
     return core.analyse(model, list(options.sources), grid, band, options.requirement,
                         resonance_speeds=options.resonance_speeds, base=plant,

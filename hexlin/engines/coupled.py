@@ -36,6 +36,7 @@ structure file into one. The modal form and the exact solve are in
 
 from __future__ import annotations
 
+import functools
 import itertools
 import os
 
@@ -158,15 +159,28 @@ class CoupledSystem(_Realisation, _ModalForm, LinearSystem):
         self._attach_residual()
         self._default = {"input": "payload_wrench" if inputs is None else inputs,
                          "output": "structure_acceleration" if outputs is None else outputs}
-        #: The signal names of the default plant's outputs (in the order of ``H``'s rows).
-        self.outputs = tuple(x[2] for x in self._select(None, "output"))
-        #: The signal names of the default plant's inputs.
-        self.inputs = tuple(x[2] for x in self._select(None, "input"))
-        #: The sizes of the default plant's output groups, in order (outputs of one unit:
-        #: compared together where round-off is dropped).
-        self.output_groups = tuple(
-            sum(1 for _ in group) for _, group in
-            itertools.groupby(self._select(None, "output"), key=lambda x: x[0]))
+
+    @property
+    def manipulator(self):
+        """The isolator's description (``model.manipulator``)."""
+        return self.model.manipulator
+
+    @property
+    def outputs(self) -> tuple:
+        """The signal names of the default plant's outputs (the rows of its H)."""
+        return tuple(x[2] for x in self._select(None, "output"))
+
+    @property
+    def inputs(self) -> tuple:
+        """The signal names of the default plant's inputs (the columns of its H)."""
+        return tuple(x[2] for x in self._select(None, "input"))
+
+    @property
+    def output_groups(self) -> tuple:
+        """The sizes of the default plant's output groups, in order (outputs of one unit:
+        compared together where round-off is dropped)."""
+        return tuple(sum(1 for _ in group) for _, group in
+                     itertools.groupby(self._select(None, "output"), key=lambda x: x[0]))
 
     def _joint_interface(self) -> None:
         """The per-joint interface map ``Tz`` and the wrench about G from the joint loads."""
@@ -485,6 +499,10 @@ class CoupledSystem(_Realisation, _ModalForm, LinearSystem):
         -------
         ndarray, complex
         """
+        return self._poles.copy()
+
+    @functools.cached_property
+    def _poles(self) -> np.ndarray:
         if self.residual_rank:
             p = self._finite_poles()
         else:
