@@ -197,6 +197,11 @@ def coupled_modes(system) -> CoupledModes:
     ``zeta_s omega / omega_r`` for strain in its modes ``omega_r`` far above):
     :attr:`CoupledModes.group_damping_ratios`.
 
+    Parameters
+    ----------
+    system : CoupledSystem
+        The isolator on a structure with matrices or modes.
+
     Returns
     -------
     CoupledModes
