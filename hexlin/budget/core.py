@@ -11,12 +11,13 @@ from ..errors import ModelError, shown
 from ..description.toml import load_model
 from ..conventions import OUTPUTS
 from ..conventions import frequency_grid as log_grid
-from ..conventions import refine_peaks, resonance_grid
+from ..conventions import resonance_grid
 from ..engines import LinearModel, linearize
 from ..engines.coupled import CoupledSystem
 
 from . import at_speed, spectra
 from .requirement import Requirement, load_requirement, requirement_from_dict
+from .margins import judge
 from .results import Budget, BudgetResult, TonalResult, WaterfallResult
 from .sources import (BroadbandSource, TonalSource, WheelSource, check_line_points,
                       load_sources)
@@ -330,7 +331,68 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
     bb_hard = spectra.band_rms(grid, psd_hard.T, band) * root
     for values in (asd, asd_hard, cum, bb, bb_hard):
         _finite(values, broadband, "transmitted ASD and band RMS")
-    # lines
+    waterfalls, tonals, env, env_hard, in_band = _lines(
+        model, sources, grid, band, modes, outputs, groups, hard_matrix, resonance_speeds,
+        progress, details)
+    # the powers (squares) over an exact scale, so that lines of 1e300 N do not overflow
+    c = np.sqrt(spectra.power_scale([bb.max(initial=0.0), bb_hard.max(initial=0.0)]
+                                    + [x.max(initial=0.0) for a, h, _ in in_band
+                                       for x in (a, h)]))
+    line_power = np.zeros(n_out)
+    line_power_hard = np.zeros(6)
+    for amp, hard, wheel in in_band:
+        if wheel:  # worst speed per output: RMS of the in-band lines at each speed
+            line_power += np.max(np.sum((amp / c) ** 2 / 2, axis=1), axis=0)
+            line_power_hard += np.max(np.sum((hard / c) ** 2 / 2, axis=1), axis=0)
+        else:
+            line_power += np.sum((amp / c) ** 2 / 2, axis=0)
+            line_power_hard += np.sum((hard / c) ** 2 / 2, axis=0)
+    total = np.sqrt((bb / c) ** 2 + line_power) * c
+    total_hard = np.sqrt((bb_hard / c) ** 2 + line_power_hard) * c
+    line_rms = np.sqrt(line_power) * c
+    for values in (total, total_hard):
+        _finite(values, sources, "band RMS")
+    base = slice(0, len(OUTPUTS))  # the hard-mounted reference exists for the base only
+    il_band = spectra.insertion_loss_db(total_hard, total[base])
+
+    def per_axis(values, names=outputs):
+        return {axis: float(values[k]) for k, axis in enumerate(names)}
+
+    def asd_at(f):  # the transmitted ASD anywhere (the peak locator's)
+        S = sum(s.csd(f) for s in broadband) / scale
+        p = np.real(np.einsum("fii->fi", spectra.output_csd(model.transfer_matrix(f).H, S)))
+        return np.sqrt(np.clip(p, 0.0, None)) * root
+
+    margins, verdict = {}, None
+    if requirement is not None:
+        by_name = {s.name: s for s in sources}
+
+        def refine_lines(w, k, weight):
+            return at_speed.worst_lines(model, by_name[w.source], w.speeds_rpm, w.amplitude,
+                                        weight, [k])
+        margins, verdict = judge(requirement, grid, band, asd, env, total, waterfalls,
+                                    tonals, sources, bool(broadband), outputs,
+                                    asd_at if isinstance(model, CoupledSystem) else None,
+                                    refine_lines)
+    return BudgetResult(
+        label=label, bc=bc, band_hz=band, frequency_hz=np.asarray(grid),
+        natural_frequencies_hz=np.sort(modes.frequencies_hz), asd=asd, asd_hard=asd_hard,
+        csd=csd, cumulative_rms=cum,
+        insertion_loss_db=spectra.insertion_loss_db(asd_hard, asd[:, base]),
+        envelope=env, envelope_hard=env_hard, band_rms=per_axis(total),
+        band_rms_hard=per_axis(total_hard, OUTPUTS), band_rms_broadband=per_axis(bb),
+        band_rms_lines=per_axis(line_rms),
+        insertion_loss_band_db=per_axis(il_band, OUTPUTS), waterfalls=waterfalls,
+        tonals=tonals, margins=margins, verdict=verdict, model=model.manipulator.to_dict(),
+        outputs=outputs)
+
+
+def _lines(model, sources, grid, band, modes, outputs, groups, hard_matrix, resonance_speeds,
+           progress, details):
+    """The line sources of :func:`_analyse`: ``(waterfalls, tonals, env, env_hard,
+    in_band)``, ``in_band`` the (amplitudes, hard-mounted ones, wheel?) of the in-band
+    lines."""
+    n_f, n_out = len(grid), len(outputs)
     waterfalls, tonals = [], []
     env = np.zeros((n_f, n_out))
     env_hard = np.zeros((n_f, 6))
@@ -401,57 +463,7 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
         else:
             env = np.maximum(env, spectra.envelope(f, amp, grid))
             env_hard = np.maximum(env_hard, spectra.envelope(f, hard, grid))
-    # the powers (squares) over an exact scale, so that lines of 1e300 N do not overflow
-    c = np.sqrt(spectra.power_scale([bb.max(initial=0.0), bb_hard.max(initial=0.0)]
-                                    + [x.max(initial=0.0) for a, h, _ in in_band
-                                       for x in (a, h)]))
-    line_power = np.zeros(n_out)
-    line_power_hard = np.zeros(6)
-    for amp, hard, wheel in in_band:
-        if wheel:  # worst speed per output: RMS of the in-band lines at each speed
-            line_power += np.max(np.sum((amp / c) ** 2 / 2, axis=1), axis=0)
-            line_power_hard += np.max(np.sum((hard / c) ** 2 / 2, axis=1), axis=0)
-        else:
-            line_power += np.sum((amp / c) ** 2 / 2, axis=0)
-            line_power_hard += np.sum((hard / c) ** 2 / 2, axis=0)
-    total = np.sqrt((bb / c) ** 2 + line_power) * c
-    total_hard = np.sqrt((bb_hard / c) ** 2 + line_power_hard) * c
-    line_rms = np.sqrt(line_power) * c
-    for values in (total, total_hard):
-        _finite(values, sources, "band RMS")
-    base = slice(0, len(OUTPUTS))  # the hard-mounted reference exists for the base only
-    il_band = spectra.insertion_loss_db(total_hard, total[base])
-
-    def per_axis(values, names=outputs):
-        return {axis: float(values[k]) for k, axis in enumerate(names)}
-
-    def asd_at(f):  # the transmitted ASD anywhere (the peak locator's)
-        S = sum(s.csd(f) for s in broadband) / scale
-        p = np.real(np.einsum("fii->fi", spectra.output_csd(model.transfer_matrix(f).H, S)))
-        return np.sqrt(np.clip(p, 0.0, None)) * root
-
-    margins, verdict = {}, None
-    if requirement is not None:
-        by_name = {s.name: s for s in sources}
-
-        def refine_lines(w, k, weight):
-            return at_speed.worst_lines(model, by_name[w.source], w.speeds_rpm, w.amplitude,
-                                        weight, [k])
-        margins, verdict = _margins(requirement, grid, band, asd, env, total, waterfalls,
-                                    tonals, sources, bool(broadband), outputs,
-                                    asd_at if isinstance(model, CoupledSystem) else None,
-                                    refine_lines)
-    return BudgetResult(
-        label=label, bc=bc, band_hz=band, frequency_hz=np.asarray(grid),
-        natural_frequencies_hz=np.sort(modes.frequencies_hz), asd=asd, asd_hard=asd_hard,
-        csd=csd, cumulative_rms=cum,
-        insertion_loss_db=spectra.insertion_loss_db(asd_hard, asd[:, base]),
-        envelope=env, envelope_hard=env_hard, band_rms=per_axis(total),
-        band_rms_hard=per_axis(total_hard, OUTPUTS), band_rms_broadband=per_axis(bb),
-        band_rms_lines=per_axis(line_rms),
-        insertion_loss_band_db=per_axis(il_band, OUTPUTS), waterfalls=waterfalls,
-        tonals=tonals, margins=margins, verdict=verdict, model=model.manipulator.to_dict(),
-        outputs=outputs)
+    return waterfalls, tonals, env, env_hard, in_band
 
 
 def _finite(values, source, what) -> None:
@@ -462,125 +474,6 @@ def _finite(values, source, what) -> None:
     raise ModelError(f"sources: {', '.join(map(shown, names))}: the {what} are beyond double "
                      "precision (inf or nan); the source's values are out of range (check "
                      "their size and units)")
-
-
-def _margins(requirement, grid, band, asd, env, total, waterfalls, tonals, sources,
-             has_broadband, outputs=OUTPUTS, asd_at=None, refine_lines=None):
-    """Margins per output; with ``asd_at`` (on a structure) an ASD mask's worst point is
-    located between the grid points (:func:`hexlin.conventions.refine_peaks` on
-    ``ASD / mask``); with ``refine_lines`` a line mask's worst point of a wheel at speed
-    between the sweep's samples (:func:`_line_worst`)."""
-    margins = {}
-    by_name = {s.name: s for s in sources}
-    for k, axis in enumerate(outputs):
-        entry = {}
-        mask = requirement.masks.get(axis)
-        if mask is not None:
-            level_grid = asd[:, k] if mask.kind == "asd" else env[:, k]
-            mask_grid = mask.level(grid)
-            item = {"kind": mask.kind, "frequency_hz": grid.tolist(),
-                    "level": level_grid.tolist(), "mask": mask_grid.tolist(),
-                    "margin_db": spectra.margin_db(mask_grid, level_grid).tolist()}
-            if mask.kind == "asd":
-                item["applicable"] = has_broadband
-                m = np.array(item["margin_db"])
-                j = int(np.argmin(m))
-                worst = {"frequency_hz": float(grid[j]), "level": float(asd[j, k]),
-                         "mask": float(mask_grid[j]), "margin_db": float(m[j])}
-                if asd_at is not None and has_broadband:
-                    worst = _refined_worst(asd_at, mask, grid, asd[:, k], mask_grid, k,
-                                           worst)
-            else:
-                item["applicable"] = bool(waterfalls or tonals)
-                worst = None
-                candidates = [(w.source, w.frequency_hz, w.amplitude[..., k], w.speeds_rpm)
-                              for w in waterfalls]
-                candidates += [(t.source, t.frequency_hz[None, :], t.amplitude[None, :, k],
-                                None) for t in tonals]
-                for name, f, a, speeds in candidates:
-                    inside = (f >= band[0]) & (f <= band[1]) & (a > 0)
-                    if not np.any(inside):
-                        continue
-                    m = np.full(f.shape, np.inf)
-                    m[inside] = spectra.margin_db(mask.level(f[inside]), a[inside])
-                    s, i = np.unravel_index(int(np.argmin(m)), m.shape)
-                    if worst is None or m[s, i] < worst["margin_db"]:
-                        line = by_name[name].lines[i]
-                        worst = {"frequency_hz": float(f[s, i]), "level": float(a[s, i]),
-                                 "mask": float(mask.level(f[s, i])), "margin_db": float(m[s, i]),
-                                 "source": name, "harmonic": float(line.harmonic),
-                                 "component": line.component,
-                                 "speed_rpm": None if speeds is None else float(speeds[s])}
-                for w in waterfalls:  # a wheel at speed: its lines' refined worst margins
-                    if w.line_worst is not None and refine_lines is not None:
-                        worst = _line_worst(w, k, mask, band, worst, refine_lines)
-                if worst is None:  # no line in band: nothing transmitted there
-                    worst = {"frequency_hz": None, "level": 0.0, "mask": None,
-                             "margin_db": 400.0}
-            item["worst"] = worst
-            entry["mask"] = item
-        limit = requirement.band_rms.get(axis)
-        if limit is not None:
-            entry["band_rms"] = {"limit": limit, "rms": float(total[k]),
-                                 "margin_db": float(spectra.margin_db(limit, total[k]))}
-        if not entry:
-            continue
-        values = []
-        if "mask" in entry and entry["mask"]["applicable"]:
-            values.append(entry["mask"]["worst"]["margin_db"])
-        if "band_rms" in entry:
-            values.append(entry["band_rms"]["margin_db"])
-        entry["worst_margin_db"] = min(values) if values else None
-        entry["pass"] = None if not values else bool(min(values) >= 0)
-        margins[axis] = entry
-    checks = [e["pass"] for e in margins.values() if e["pass"] is not None]
-    verdict = None if not checks else ("pass" if all(checks) else "fail")
-    return margins, verdict
-
-
-def _line_worst(waterfall, k, mask, band, worst, refine_lines):
-    """``worst``, or the smallest margin of a wheel-at-speed waterfall's lines to a line
-    mask on output ``k`` where smaller, located between the sweep's samples.
-
-    ``refine_lines(waterfall, k, weight)`` is :func:`at_speed.worst_lines` of the
-    waterfall's source with ``weight = 1 / mask`` in the band (0 outside): the worst
-    margin of every local maximum of each line, never less severe than the samples'."""
-    def weight(f):
-        f = np.asarray(f, dtype=float)
-        out = np.zeros(f.shape)
-        inside = (f >= band[0]) & (f <= band[1])
-        out[inside] = 1.0 / mask.level(f[inside])
-        return out
-    for line in refine_lines(waterfall, k, weight):
-        f, level = line["frequency_hz"], line["amplitude"]
-        if not (band[0] <= f <= band[1]) or not level > 0:
-            continue
-        limit = float(mask.level(np.array([f]))[0])
-        margin = float(spectra.margin_db(limit, level))
-        if worst is None or margin < worst["margin_db"]:
-            worst = {"frequency_hz": f, "level": level, "mask": limit, "margin_db": margin,
-                     "source": waterfall.source, "harmonic": line["harmonic"],
-                     "component": line["component"], "speed_rpm": line["speed_rpm"]}
-    return worst
-
-
-def _refined_worst(asd_at, mask, grid, level, mask_grid, k, worst) -> dict:
-    """The worst point of an ASD mask, between the grid points (never less severe)."""
-    if not np.any((mask_grid > 0) & (level > 0)):
-        return worst
-    ratio = np.where(mask_grid > 0, level / np.where(mask_grid > 0, mask_grid, 1.0), 0.0)
-
-    def magnitude(f):
-        m = mask.level(f)
-        return np.where(m > 0, asd_at(f)[:, k] / np.where(m > 0, m, 1.0), 0.0)[:, None]
-
-    where, _ = refine_peaks(magnitude, grid, ratio[:, None])
-    f = float(where[0])
-    lvl, msk = float(asd_at(np.array([f]))[0, k]), float(mask.level(np.array([f]))[0])
-    margin = float(spectra.margin_db(msk, lvl))
-    if margin >= worst["margin_db"]:
-        return worst
-    return {"frequency_hz": f, "level": lvl, "mask": msk, "margin_db": margin}
 
 
 #: A budget run shows its progress (with ``progress=True``) once it has taken this long (s).
