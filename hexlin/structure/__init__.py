@@ -6,8 +6,10 @@ OP4 files, :func:`~hexlin.description.op4.read_op4`, or modal data);
 :mod:`hexlin.structure.frf` reads receptance FRFs (``.npz`` or UFF 58);
 :mod:`hexlin.structure.reduction` reduces a (sparse) finite-element structure to its
 lowest modes or its Craig-Bampton form;
-:mod:`hexlin.structure.coupling` couples it to an isolator's linear model in the
-frequency domain and in the time domain.
+:func:`~hexlin.structure.coupling.couple` couples it to an isolator's linear model
+(:class:`hexlin.engines.coupled.CoupledSystem`, a
+:class:`~hexlin.engines.system.LinearSystem` beside the engines, in the frequency domain
+and in the time domain).
 """
 
 from ..description.op4 import read_op4
