@@ -54,6 +54,8 @@ def number(value: Any, name: str, *, minimum: float | None = 0.0, strict: bool =
     """
     if value is None and allow_none:
         return None
+    if isinstance(value, (complex, np.complexfloating)):
+        raise ModelError(f"{name}: must be a (real) number, got {shown(value)}")
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ModelError(f"{name}: must be a number, got {shown(value)}")
     try:
