@@ -172,7 +172,8 @@ def _speed_form(model, rotor: str, inputs):
         n) and body-frame CM wrenches (n, 6) -> base wrench (n, 6); None when the modal
         form is ill-conditioned.
     """
-    from ..engines.linalg import first_order, modal_solve
+    from ..engines.linalg import first_order
+    from ..engines.modal import ModalForm
     from ..engines.rotors import gyroscopic_matrix
 
     cache = model.__dict__.setdefault("_speed_forms", {})
@@ -191,12 +192,11 @@ def _speed_form(model, rotor: str, inputs):
     A, B1, C1, D1 = first_order(model.M, C0, model.K, np.hstack([inputs, U]),
                                 np.vstack([model.Wq, Vt]), np.vstack([model.Wv, zeros]),
                                 np.vstack([model.Wa, zeros]))
-    poles, V = np.linalg.eig(A)
-    VinvB = modal_solve(V, B1.astype(complex))
-    if VinvB is None:
+    modal = ModalForm.of(A, B1.astype(complex), C1, D1, estimate="1-norm estimate")
+    if not modal.accepted:
         cache[key] = None
         return None
-    CV = C1 @ V
+    poles, VinvB, CV = modal.poles, modal.inputs, modal.outputs
     PU = VinvB[:, 6:]                                                       # (2n, r)
     # residues of W Z0^-1 U and V^T Z0^-1 U, one column per (row, column): each point is
     # then one product with 1 / (s - poles)
