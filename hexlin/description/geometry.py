@@ -16,7 +16,6 @@ import warnings
 import numpy as np
 
 from ..errors import ModelError, ModelWarning, shown
-from ..kinematics import rotation_321
 from .validate import number as _number
 from .model import Link, Manipulator, Payload, Strut
 
@@ -37,39 +36,97 @@ TABLE3 = {
 PRESETS = ("hexapod1", "hexapod2", "hexapod3", "bipod")
 
 
-def _rz(angle: float) -> np.ndarray:
-    return rotation_321([angle, 0.0, 0.0])
+def layout(beta, gamma, phi_t):
+    """Unit pin azimuth vectors ``a`` and strut directions ``n`` of the six links, batched.
 
+    Link ``i = 2 b + j`` (bipod ``b``, sign ``s = +1, -1`` for ``j = 0, 1``) has
+    ``n = Rz(psi_b) Rx(gamma - pi) Rz(pi/2 + s beta/2) e_x`` and
+    ``a = Rz(psi_b + s phi_t/2) e_y``, written out in closed form.
 
-def _rx(angle: float) -> np.ndarray:
-    return rotation_321([0.0, 0.0, angle])
+    Parameters
+    ----------
+    beta, gamma, phi_t : array_like, shape (N,)
+        Hexapod angles of Sec. 4.4 (rad), one per design.
 
-
-def _layout(beta: float, gamma: float, phi_t: float):
-    """Unit pin azimuth vectors ``a`` and strut directions ``n`` of the six links."""
-    a, n = [], []
+    Returns
+    -------
+    a, n : ndarray, shape (N, 6, 3)
+    """
+    beta, gamma, phi_t = (np.asarray(x, dtype=float) for x in (beta, gamma, phi_t))
+    N = beta.shape[0]
+    a = np.zeros((N, 6, 3))
+    n = np.zeros((N, 6, 3))
+    cb, sb = np.cos(beta / 2), np.sin(beta / 2)
+    cg, sg = np.cos(gamma), np.sin(gamma)
     for b in range(3):
         psi = 2 * math.pi * b / 3
-        for sign in (+1.0, -1.0):
-            n.append(_rz(psi) @ _rx(gamma - math.pi) @ _rz(math.pi / 2 + sign * beta / 2)
-                     @ np.array([1.0, 0.0, 0.0]))
-            a.append(_rz(psi + sign * phi_t / 2) @ np.array([0.0, 1.0, 0.0]))
-    return np.array(a), np.array(n)
+        cp, sp_ = math.cos(psi), math.sin(psi)
+        for j, sign in enumerate((1.0, -1.0)):
+            i = 2 * b + j
+            # Rz(psi) Rx(gamma - pi) Rz(pi/2 + s beta/2) e_x
+            x, y, z = -sign * sb, -cb * cg, -cb * sg
+            n[:, i, 0], n[:, i, 1], n[:, i, 2] = cp * x - sp_ * y, sp_ * x + cp * y, z
+            angle = psi + sign * phi_t / 2
+            a[:, i, 0], a[:, i, 1] = -np.sin(angle), np.cos(angle)
+    return a, n
 
 
-def _positive_root(a2: float, a1: float, a0: float, what: str) -> float:
-    """Largest real root of ``a2 x^2 + a1 x + a0`` if positive, else a ModelError."""
-    disc = a1 * a1 - 4 * a2 * a0
-    if a2 <= 0 or disc < 0:
-        raise ModelError(f"hexapod: no geometry with these values gives {what}")
-    root = (-a1 + math.sqrt(disc)) / (2 * a2)
-    if not root > 0:
-        raise ModelError(f"hexapod: no geometry with these values gives a positive {what}")
-    return root
+#: :func:`resolve_lengths_batch` status codes: resolved; no real root; a root but not a
+#: positive one; three lengths given that disagree.
+RESOLVED, NO_ROOT, NOT_POSITIVE, INCONSISTENT = 0, 1, 2, 3
+
+
+def resolve_lengths_batch(beta, gamma, phi_t, L=None, r_t=None, r_b=None):
+    """:func:`resolve_lengths` of N designs at once (any two of ``L, r_t, r_b``).
+
+    Parameters
+    ----------
+    beta, gamma, phi_t : array_like, shape (N,)
+        Hexapod angles (rad).
+    L, r_t, r_b : ndarray, shape (N,), optional
+        The given lengths (m); ``(L, r_t)``, ``(r_t, r_b)``, ``(L, r_b)`` or all three.
+
+    Returns
+    -------
+    L, r_t, r_b : ndarray, shape (N,)
+        The completed lengths (``r_b`` computed from ``L`` and ``r_t``); unspecified
+        where ``status`` is not :data:`RESOLVED`.
+    status : ndarray of int, shape (N,)
+        :data:`RESOLVED`, :data:`NO_ROOT`, :data:`NOT_POSITIVE` or :data:`INCONSISTENT`.
+    a, n : ndarray, shape (N, 6, 3)
+        The :func:`layout`.
+    """
+    a, n = layout(beta, gamma, phi_t)
+    a0, nxy = a[:, 0, :2], n[:, 0, :2]
+    status = np.zeros(a.shape[0], int)
+    given = sum(x is not None for x in (L, r_t, r_b))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if r_b is not None and r_t is not None and L is None:  # |r_t a + L n_xy| = r_b
+            A2 = np.einsum("ij,ij->i", nxy, nxy)
+            A1 = 2 * r_t * np.einsum("ij,ij->i", a0, nxy)
+            A0 = r_t ** 2 - r_b ** 2
+            disc = A1 * A1 - 4 * A2 * A0
+            L = (-A1 + np.sqrt(np.where(disc >= 0, disc, 0.0))) / (2 * np.where(A2 > 0, A2, 1))
+            status[~(L > 0)] = NOT_POSITIVE
+            status[~((A2 > 0) & (disc >= 0))] = NO_ROOT
+        elif r_b is not None and L is not None and r_t is None:
+            A1 = 2 * L * np.einsum("ij,ij->i", a0, nxy)
+            A0 = L ** 2 * np.einsum("ij,ij->i", nxy, nxy) - r_b ** 2
+            disc = A1 * A1 - 4 * A0
+            r_t = (-A1 + np.sqrt(np.where(disc >= 0, disc, 0.0))) / 2
+            status[~(r_t > 0)] = NOT_POSITIVE
+            status[~(disc >= 0)] = NO_ROOT
+        radius = np.linalg.norm(r_t[:, None] * a0 + L[:, None] * nxy, axis=1)
+        if given == 3:
+            agree = np.abs(radius - r_b) <= 1e-9 * np.maximum(np.abs(radius), np.abs(r_b))
+            status[~agree] = INCONSISTENT
+    return L, r_t, radius, status, a, n
 
 
 def resolve_lengths(beta: float, gamma: float, phi_t: float, *, L=None, r_t=None, r_b=None):
     """Complete ``(L, r_t, r_b)`` from any two of them (Fig. 9: any two suffice).
+
+    The batch of one of :func:`resolve_lengths_batch`, with a message for a failure.
 
     Parameters
     ----------
@@ -89,20 +146,15 @@ def resolve_lengths(beta: float, gamma: float, phi_t: float, *, L=None, r_t=None
     if len(given) < 2:
         raise ModelError("hexapod: give two of L, r_t, r_b (got "
                          + (", ".join(given) or "none") + ")")
-    a, n = _layout(beta, gamma, phi_t)
-    a0, nxy = a[0][:2], n[0][:2]
-    if "L" in given and "r_t" in given:
-        L, r_t = given["L"], given["r_t"]
-    elif "r_t" in given:  # r_t, r_b -> L: |r_t a + L n_xy| = r_b
-        r_t = given["r_t"]
-        L = _positive_root(nxy @ nxy, 2 * r_t * (a0 @ nxy), r_t ** 2 - given["r_b"] ** 2,
-                           "a strut length L")
-    else:  # L, r_b -> r_t
-        L = given["L"]
-        r_t = _positive_root(1.0, 2 * L * (a0 @ nxy), L ** 2 * (nxy @ nxy) - given["r_b"] ** 2,
-                             "a top radius r_t")
-    radius = float(np.linalg.norm(r_t * a0 + L * nxy))
-    if "r_b" in given and len(given) == 3 and not math.isclose(radius, given["r_b"], rel_tol=1e-9):
+    one = {k: np.array([v]) for k, v in given.items()}
+    L, r_t, radius, status, _, _ = resolve_lengths_batch([beta], [gamma], [phi_t], **one)
+    L, r_t, radius, status = float(L[0]), float(r_t[0]), float(radius[0]), int(status[0])
+    what = "a top radius r_t" if "L" in given else "a strut length L"
+    if status == NO_ROOT:
+        raise ModelError(f"hexapod: no geometry with these values gives {what}")
+    if status == NOT_POSITIVE:
+        raise ModelError(f"hexapod: no geometry with these values gives a positive {what}")
+    if status == INCONSISTENT:
         raise ModelError(f"hexapod.r_b: {shown(given['r_b'])} is inconsistent with L = "
                          f"{shown(L)} and "
                          f"r_t = {shown(r_t)}, which give r_b = {shown(radius)}; give only two "
@@ -150,10 +202,30 @@ def hexapod_links(strut: Strut, *, beta: float, gamma: float, phi_t: float = 0.0
         L = strut.L
     L, r_t, _ = resolve_lengths(beta, gamma, phi_t, L=L, r_t=r_t, r_b=r_b)
     strut = Strut.from_dict({"L": L}, strut)
-    a, n = _layout(beta, gamma, phi_t)
-    lift = np.array([0.0, 0.0, cm_below])
-    return tuple(Link(pin=r_t * a[i] + lift, direction=n[i], strut=strut, bc=bc)
-                 for i in range(6))
+    pins, n = hexapod_geometry([beta], [gamma], [phi_t], [cm_below], np.array([r_t]))
+    return tuple(Link(pin=pins[0, i], direction=n[0, i], strut=strut, bc=bc) for i in range(6))
+
+
+def hexapod_geometry(beta, gamma, phi_t, cm_below, r_t, layout_an=None):
+    """Pins and strut directions of N radially symmetric hexapods (Sec. 4.4), batched.
+
+    Parameters
+    ----------
+    beta, gamma, phi_t, cm_below : array_like, shape (N,)
+        Angles (rad) and height of the pin plane above the payload CM (m).
+    r_t : ndarray, shape (N,)
+        Pin radius (m), e.g. of :func:`resolve_lengths_batch`.
+    layout_an : tuple of ndarray, optional
+        ``(a, n)`` of :func:`layout` if already computed for these angles.
+
+    Returns
+    -------
+    pins, directions : ndarray, shape (N, 6, 3)
+    """
+    a, n = layout(beta, gamma, phi_t) if layout_an is None else layout_an
+    pins = np.asarray(r_t, dtype=float)[:, None, None] * a
+    pins[:, :, 2] += np.asarray(cm_below, dtype=float)[:, None]
+    return pins, n
 
 
 #: How closely links regenerated from recovered Sec. 4.4 parameters must match (m, and unit
