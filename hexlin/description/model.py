@@ -29,14 +29,13 @@ from ..errors import ModelError, ModelWarning, shown
 from ..kinematics import rotation_321
 from .joints import JointStiffness, joint_from_dict
 from .rotors import check_rotors
-from .validate import known_keys
+from .validate import STRUT_FIELDS, known_keys, strut_value
 from .validate import number as _number
 from .validate import vector as _vector
 
 #: Longest model name (it goes into plots, reports and file headers).
 MAX_NAME_LENGTH = 200
 
-STRUT_FIELDS = ("L", "k", "c", "eta_t", "m_t", "I_t", "eta_b", "m_b", "I_b")
 
 #: How far from 1 the norm of a direction may be for it to count as normalised already (a
 #: few units of round-off of the norm of a normalised 3-vector).
@@ -89,14 +88,7 @@ class Strut:
 
     def __post_init__(self):
         for name in STRUT_FIELDS:
-            value = getattr(self, name)
-            if name in ("L", "k"):
-                v = _number(value, f"strut.{name}", strict=True)
-            elif name.startswith("eta"):
-                v = _number(value, f"strut.{name}", maximum=1.0)
-            else:
-                v = _number(value, f"strut.{name}")
-            object.__setattr__(self, name, v)
+            object.__setattr__(self, name, strut_value(getattr(self, name), name))
 
     @property
     def m_s(self) -> float:

@@ -53,6 +53,55 @@ def number(value: Any, name: str, *, minimum: float | None = 0.0, strict: bool =
     return x
 
 
+#: Bounds of the Table 2 strut fields (Sec. 2.3), in :data:`STRUT_FIELDS` order: field ->
+#: ``(minimum, strict, maximum)``: a length and a stiffness > 0, CM fractions in [0, 1],
+#: damping, masses and inertias >= 0. The one table that the model classes
+#: (:func:`strut_value`) and the vectorised design checks (:func:`within_strut_limits`) read.
+STRUT_LIMITS = {"L": (0.0, True, None), "k": (0.0, True, None), "c": (0.0, False, None),
+                "eta_t": (0.0, False, 1.0), "m_t": (0.0, False, None), "I_t": (0.0, False, None),
+                "eta_b": (0.0, False, 1.0), "m_b": (0.0, False, None), "I_b": (0.0, False, None)}
+
+#: The Table 2 strut fields, in order.
+STRUT_FIELDS = tuple(STRUT_LIMITS)
+
+
+def strut_value(value: Any, field: str) -> float:
+    """A strut field's value as a float within :data:`STRUT_LIMITS`, or a ModelError.
+
+    Parameters
+    ----------
+    value : object
+    field : str
+        The field (``k``); the message names ``strut.<field>``.
+
+    Returns
+    -------
+    float
+    """
+    minimum, strict, maximum = STRUT_LIMITS[field]
+    return number(value, f"strut.{field}", minimum=minimum, strict=strict, maximum=maximum)
+
+
+def within_strut_limits(values, field: str) -> np.ndarray:
+    """Where an array of a strut field's values is within :data:`STRUT_LIMITS`.
+
+    Parameters
+    ----------
+    values : array_like
+    field : str
+
+    Returns
+    -------
+    ndarray of bool
+        False also for NaN.
+    """
+    minimum, strict, maximum = STRUT_LIMITS[field]
+    v = np.asarray(values, dtype=float)
+    with np.errstate(invalid="ignore"):
+        ok = v > minimum if strict else v >= minimum
+        return ok & (v <= maximum) if maximum is not None else ok
+
+
 #: A decimal number as CSV and text files write it: no ``_`` separators, no ``nan``.
 _SPECIAL = ("nan", "inf", "infinity")
 _DECIMAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")

@@ -24,12 +24,15 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..errors import ModelError
-from ..description.geometry import PRESETS, TABLE3, hexapod_links, preset
+from ..description.geometry import (PRESETS, RESOLVED, TABLE3, hexapod_geometry, hexapod_links,
+                                    preset, resolve_lengths_batch)
+from ..description.validate import STRUT_LIMITS, within_strut_limits
 from ..description.toml import load_model, model_from_dict, read_toml
 from ..engines.linalg import MODAL_CONDITION_LIMIT, MODAL_SPREAD_LIMIT, first_order
 from ..results import FrequencyResponse
 from ..engines.model import LinearModel, undamped_modes
-from ..symbolic import codegen
+from ..engines import ideal
+from ..engines.ideal import unconstrained
 from ..conventions import BOUNDARY_CONDITIONS, MOTIONS, check_frequencies, group_signals
 from ..description.model import (STRUT_FIELDS, Manipulator, Payload,
                           Strut, joint_from_dict)
@@ -50,9 +53,6 @@ PARAMETERS = (tuple(f"hexapod.{k}" for k in HEXAPOD_KEYS)
 #: Strut fields that one link can take on its own: ``link<i>.<field>``, ``i`` 1-based
 #: (``link3.k``); a per-link value overrides that link's ``strut.<field>``.
 LINK_FIELDS = tuple(f for f in STRUT_FIELDS if f != "L")
-
-_PIN_PARAMETERS = codegen.PIN_PARAMETERS
-
 
 def link_parameter(name: str):
     """``(link index, 0-based, strut field)`` of a per-link name like ``link3.k``, else None.
@@ -253,48 +253,6 @@ def build(base: DesignBase, row: Mapping) -> Manipulator:
                        locked=m.locked, name=m.name)
 
 
-def _layout(beta, gamma, phi_t):
-    """Vectorised Sec. 4.4 layout: pin azimuth vectors a and directions n, (N, 6, 3)."""
-    N = beta.shape[0]
-    a = np.zeros((N, 6, 3))
-    n = np.zeros((N, 6, 3))
-    cb, sb = np.cos(beta / 2), np.sin(beta / 2)
-    cg, sg = np.cos(gamma), np.sin(gamma)
-    for b in range(3):
-        psi = 2 * math.pi * b / 3
-        cp, sp_ = math.cos(psi), math.sin(psi)
-        for j, sign in enumerate((1.0, -1.0)):
-            i = 2 * b + j
-            # Rz(psi) Rx(gamma - pi) Rz(pi/2 + s beta/2) e_x
-            x, y, z = -sign * sb, -cb * cg, -cb * sg
-            n[:, i, 0], n[:, i, 1], n[:, i, 2] = cp * x - sp_ * y, sp_ * x + cp * y, z
-            angle = psi + sign * phi_t / 2
-            a[:, i, 0], a[:, i, 1] = -np.sin(angle), np.cos(angle)
-    return a, n
-
-
-def _resolve(a0, nxy, L, r_t, r_b, bad):
-    """Vectorised :func:`hexlin.geometry.resolve_lengths`; flags failures in ``bad``."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        if r_b is not None and r_t is not None and L is None:
-            A2 = np.einsum("ij,ij->i", nxy, nxy)
-            A1 = 2 * r_t * np.einsum("ij,ij->i", a0, nxy)
-            A0 = r_t ** 2 - r_b ** 2
-            disc = A1 * A1 - 4 * A2 * A0
-            L = (-A1 + np.sqrt(np.where(disc >= 0, disc, 0.0))) / (2 * np.where(A2 > 0, A2, 1))
-            bad |= ~((A2 > 0) & (disc >= 0) & (L > 0))
-        elif r_b is not None and L is not None and r_t is None:
-            A1 = 2 * L * np.einsum("ij,ij->i", a0, nxy)
-            A0 = L ** 2 * np.einsum("ij,ij->i", nxy, nxy) - r_b ** 2
-            disc = A1 * A1 - 4 * A0
-            r_t = (-A1 + np.sqrt(np.where(disc >= 0, disc, 0.0))) / 2
-            bad |= ~((disc >= 0) & (r_t > 0))
-        elif r_b is not None:  # all three: must be consistent (else the exact message)
-            radius = np.linalg.norm(r_t[:, None] * a0 + L[:, None] * nxy, axis=1)
-            bad |= ~(np.abs(radius - r_b) <= 1e-9 * np.maximum(np.abs(radius), np.abs(r_b)))
-    return L, r_t
-
-
 class _Flags:
     """Rows found invalid by the vectorised checks."""
 
@@ -343,13 +301,7 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
         base_values = np.array([getattr(link.strut, f) for link in m.links])
         if f"strut.{f}" in params:
             v = np.asarray(params[f"strut.{f}"], dtype=float)
-            with np.errstate(invalid="ignore"):
-                if f in ("L", "k"):
-                    flags.need(v > 0)
-                elif f.startswith("eta"):
-                    flags.need((v >= 0) & (v <= 1))
-                else:
-                    flags.need(v >= 0)
+            flags.need(within_strut_limits(v, f))
             strut[f] = np.broadcast_to(v[:, None], (N, nl))
         else:
             strut[f] = np.broadcast_to(base_values, (N, nl))
@@ -357,9 +309,7 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
         if link_parameter(name) is not None:
             i, f = link_parameter(name)
             v = np.asarray(value, dtype=float)
-            with np.errstate(invalid="ignore"):
-                flags.need(v > 0 if f == "k" else (v >= 0) & (v <= 1) if f.startswith("eta")
-                           else v >= 0)
+            flags.need(within_strut_limits(v, f))
             strut[f] = np.array(strut[f], dtype=float)
             strut[f][:, i] = v
     mass = _column(params, "payload.mass", m.payload.mass, N)
@@ -386,22 +336,21 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
         hexa = base.hexapod
         angle = {k: _column(params, f"hexapod.{k}", hexa.get(k, 0.0), N)
                  for k in ("beta", "gamma", "phi_t", "cm_below")}
-        a, n = _layout(angle["beta"], angle["gamma"], angle["phi_t"])
         given = _lengths(hexa, {k: params[k] for k in params})
-        lengths = {k: (None if k not in given else np.broadcast_to(
-            np.asarray(given[k], dtype=float), (N,)).astype(float)) for k in ("L", "r_t", "r_b")}
-        if lengths["L"] is None and (lengths["r_t"] is None or lengths["r_b"] is None):
+        lengths = {k: np.broadcast_to(np.asarray(given[k], dtype=float), (N,)).astype(float)
+                   for k in ("L", "r_t", "r_b") if k in given}
+        if "L" not in lengths and ("r_t" not in lengths or "r_b" not in lengths):
             lengths["L"] = strut["L"][:, 0].astype(float)
         with np.errstate(invalid="ignore"):
-            for k, v in lengths.items():
-                if v is not None:
-                    flags.need(v > 0)
-        L, r_t = _resolve(a[:, 0, :2], n[:, 0, :2], lengths["L"], lengths["r_t"],
-                          lengths["r_b"], flags.bad)
+            for v in lengths.values():
+                flags.need(v > 0)
+        L, r_t, _, status, a, n = resolve_lengths_batch(
+            angle["beta"], angle["gamma"], angle["phi_t"], **lengths)
+        flags.need(status == RESOLVED)
         L = np.where(flags.bad, 1.0, L)
         r_t = np.where(flags.bad, 1.0, r_t)
-        pins = r_t[:, None, None] * a
-        pins[:, :, 2] += angle["cm_below"][:, None]
+        pins, n = hexapod_geometry(angle["beta"], angle["gamma"], angle["phi_t"],
+                                   angle["cm_below"], r_t, (a, n))
         strut["L"] = np.broadcast_to(L[:, None], (N, nl))
     else:
         pins = np.broadcast_to(np.array([link.pin for link in m.links]), (N, nl, 3)).copy()
@@ -418,108 +367,16 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
         g = joints.mean(axis=1)
     # Safe placeholder values on flagged rows keep the linear algebra finite.
     bad = flags.bad
-    strut = {f: np.where(bad[:, None], 1.0 if f in ("L", "k") else 0.0, v).astype(float)
+    strut = {f: np.where(bad[:, None], 1.0 if STRUT_LIMITS[f][1] else 0.0, v).astype(float)
              for f, v in strut.items()}
     mass = np.where(bad, 1.0, mass)
     inertia[bad] = np.eye(3)
-
-    R = N * nl
-    pin_level = np.zeros((81, R))
-    # Link-major rows (R = link * N + design): summing over links adds contiguous rows.
-    flat_bc = np.ascontiguousarray(bcs.T).reshape(R)
-    columns = [n[..., 0], n[..., 1], n[..., 2]] + [strut[f] for f in STRUT_FIELDS]
-    columns = [np.ascontiguousarray(np.asarray(c, dtype=float).T).reshape(R) for c in columns]
-    for bc in BOUNDARY_CONDITIONS:
-        rows = flat_bc == bc
-        if rows.all():
-            pin_level[:] = codegen.numeric_pin(bc)(*columns)
-        elif rows.any():
-            pin_level[:, rows] = codegen.numeric_pin(bc)(*[c[rows] for c in columns])
-    pin_level = pin_level.reshape(9, 3, 3, nl, N)
-
-    # 3x3 matrices as nested lists of (nl, N) arrays (None = exact zero): every product
-    # is a few whole-array operations, links summed along the contiguous last axis.
-    def mm(A, B):
-        out = []
-        for i in range(3):
-            row = []
-            for k in range(3):
-                terms = [A[i][j] * B[j][k] for j in range(3)
-                         if A[i][j] is not None and B[j][k] is not None]
-                row.append(sum(terms[1:], terms[0]) if terms else None)
-            out.append(row)
-        return out
-
-    def skew(v):
-        x, y, z = (np.ascontiguousarray(v[..., i].T) for i in range(3))
-        return [[None, -z, y], [z, None, -x], [-y, x, None]]
-
-    def block(out, rows, cols, A, sign=1.0):
-        for i in range(3):
-            for k in range(3):
-                out[:, rows + i, cols + k] = 0.0 if A[i][k] is None else \
-                    sign * A[i][k].sum(axis=0)
-
-    def matrix(b):
-        return [[pin_level[b, i, j] for j in range(3)] for i in range(3)]
-
-    S = skew(pins)  # J = [E, -S], J^T = [E; S]
-    arm = skew(joints - g[:, None, :])
-    M, C, K = (np.empty((N, 6, 6)) for _ in range(3))
-    for target, b in zip((M, C, K), range(3)):
-        X = matrix(b)
-        SX = mm(S, X)
-        block(target, 0, 0, X)
-        block(target, 0, 3, mm(X, S), -1.0)
-        block(target, 3, 0, SX)
-        block(target, 3, 3, mm(SX, S), -1.0)
-    W = []
-    for i in range(3):
-        F, Cp = matrix(3 + i), matrix(6 + i)
-        moment = mm(arm, F)
-        if joint_moments:
-            moment = [[a + c for a, c in zip(ra, rc)] for ra, rc in zip(moment, Cp)]
-        out = np.empty((N, 6, 6))
-        block(out, 0, 0, F)
-        block(out, 0, 3, mm(F, S), -1.0)
-        block(out, 3, 0, moment)
-        block(out, 3, 3, mm(moment, S), -1.0)
-        W.append(out)
-    R0 = m.payload.rotation
-    M[:, :3, :3] += mass[:, None, None] * np.eye(3)
-    M[:, 3:, 3:] += R0 @ inertia @ R0.T
-    B = np.zeros((6, 6))
-    B[:3, :3], B[3:, 3:] = R0, R0
     free = [MOTIONS.index(c) for c in m.free_motions]
-    ix = np.ix_(free, free)
-    M, C, K = M[:, ix[0], ix[1]], C[:, ix[0], ix[1]], K[:, ix[0], ix[1]]
-    W = [w[:, :, free] for w in W]
+    arrays = ideal.assemble(n, pins, g, strut, bcs, mass, inertia, m.payload.rotation, free,
+                            joint_moments=joint_moments)
     length = np.maximum(np.linalg.norm(joints, axis=2).mean(axis=1), 1e-3)
-    return dict(M=M, C=C, K=K, B=np.broadcast_to(B[free], (N, len(free), 6)), Wq=W[0],
-                Wv=W[1], Wa=W[2], length=length, bad=bad,
-                strut_mass=(strut["m_t"] + strut["m_b"]).sum(1),
+    return dict(arrays, length=length, bad=bad, strut_mass=(strut["m_t"] + strut["m_b"]).sum(1),
                 coordinates=m.free_motions)
-
-
-def unconstrained(K, coordinates, length):
-    """Vectorised ``hexlin.engines.ideal._check_constrained``: True where a motion is free.
-
-    Parameters
-    ----------
-    K : ndarray, shape (N, n, n)
-    coordinates : tuple of str
-    length : ndarray, shape (N,)
-        Rotation scale (mean base-joint distance from the CM, >= 1 mm).
-
-    Returns
-    -------
-    ndarray of bool, shape (N,)
-    """
-    rot = np.array([c not in ("x", "y", "z") for c in coordinates])
-    scale = np.where(rot[None, :], length[:, None], 1.0)
-    k_hat = K / (scale[:, :, None] * scale[:, None, :])
-    values = np.linalg.eigvalsh(k_hat)
-    return np.sum(values <= 1e-9 * np.maximum(values.max(axis=1), 0.0)[:, None], axis=1) > 0
 
 
 def modes_hf(M, K, B, Wa):
