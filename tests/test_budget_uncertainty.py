@@ -146,13 +146,14 @@ def test_batched_partial_fractions_equal_the_direct_solve(monkeypatch):
     """batch_transfer's partial fractions against its fallback, the direct solve of
     (s^2 M + s C + K) (every design sent there when the condition limit is 0)."""
     import hexlin.design.batch as batch
+    import hexlin.engines.batched as batched
 
     base = design_base("hexapod2")
     arrays = batch.assemble(base, {"strut.k": np.array([4000.0, 5000.0, 6500.0]),
                                    "link4.c": np.array([3.0, 7.2, 20.0])})
     f = np.geomspace(0.1, 1000, 50)
     modal = batch.batch_transfer(arrays, f)
-    monkeypatch.setattr(batch, "MODAL_CONDITION_LIMIT", 0.0)
+    monkeypatch.setattr(batched, "MODAL_CONDITION_LIMIT", 0.0)
     direct = batch.batch_transfer(arrays, f)
     assert np.array_equal(direct, batch.batch_response(arrays, f)[1])
     floor = 1e-12 * np.abs(direct).max(axis=(1, 2, 3))[:, None, None, None]

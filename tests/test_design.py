@@ -406,8 +406,9 @@ def test_modes_prove_constrained_only_where_the_stiffness_check_agrees(seed):
     """Where :func:`constrained_by_modes` says constrained, the scaled-stiffness
     eigenvalue check of the exact path (:func:`unconstrained`) finds no free motion, on
     random designs with masses, inertias and stiffnesses over many decades."""
-    from hexlin.design.batch import (_modes_hf, assemble, constrained_by_modes,
-                                     design_base, unconstrained)
+    from hexlin.design.batch import assemble, design_base
+    from hexlin.engines.batched import _modes_hf
+    from hexlin.engines.ideal import constrained_by_modes, unconstrained
     rng = np.random.default_rng(seed)
     n = 400
     p = {"hexapod.gamma": rng.uniform(0.01, 3.1, n), "hexapod.beta": rng.uniform(0.0, 3.1, n),

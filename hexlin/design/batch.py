@@ -1,13 +1,13 @@
-"""The batched engine: linear models of many designs at once, vectorised with numpy.
+"""Designs: the starting model with parameters changed, as batched descriptions.
 
 A *design* is the starting model with some parameters changed (see
-:data:`PARAMETERS`). For ideal joints the whole chain is vectorised over designs AND
-links: the geometry of Sec. 4.4, the pin-level link matrices (lambdified once per
-process from :func:`hexlin.symbolic.links.derive`), their transformation to payload
-coordinates (``J^T M_s J`` with ``J = [E, -[d x]]``), the sums over links, batched
-generalised eigenproblems (Cholesky of M, then ``eigh``) and the high-frequency limits
-``Wa M^-1 B``. Designs with compliant joints take the slower path of one
-:func:`hexlin.linear.linearize` per design.
+:data:`PARAMETERS`). This module turns parameter columns into what the engines take: one
+:class:`~hexlin.description.model.Manipulator` per design (:func:`build`, the exact
+path), or for ideal joints the batched description of all designs at once (Sec. 4.4
+geometry of :mod:`hexlin.description.geometry`, strut, payload and boundary-condition
+columns), assembled by :func:`hexlin.engines.ideal.assemble` (:func:`assemble`) and
+evaluated by :mod:`hexlin.engines.batched`. Designs with compliant joints take the
+slower path of one :func:`hexlin.engines.linearize` per design.
 
 Designs that the vectorised checks flag (a non-physical value, a geometry that cannot
 be built, a payload motion no strut resists, a non-finite result) are rebuilt one by
@@ -18,6 +18,7 @@ hexlin's exact message.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 
@@ -28,11 +29,12 @@ from ..description.geometry import (PRESETS, RESOLVED, TABLE3, hexapod_geometry,
                                     preset, resolve_lengths_batch)
 from ..description.validate import STRUT_LIMITS, within_strut_limits
 from ..description.toml import load_model, model_from_dict, read_toml
-from ..engines.linalg import MODAL_CONDITION_LIMIT, MODAL_SPREAD_LIMIT, first_order
 from ..results import FrequencyResponse
-from ..engines.model import LinearModel, undamped_modes
+from ..engines.model import LinearModel
 from ..engines import ideal
-from ..engines.ideal import unconstrained
+from ..engines.batched import (batch_first_order, batch_response, batch_transfer,  # noqa: F401
+                               linear_model_arrays, modes_hf)
+from ..engines.ideal import constrained_by_modes, unconstrained  # noqa: F401
 from ..conventions import BOUNDARY_CONDITIONS, MOTIONS, check_frequencies, group_signals
 from ..description.model import (STRUT_FIELDS, Manipulator, Payload,
                           Strut, joint_from_dict)
@@ -269,7 +271,8 @@ def _column(params, name, default, n):
     return np.full(n, float(default))
 
 
-def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
+def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True,
+             per_link: bool = False):
     """Vectorised linear models of ideal-joint designs (the fast path).
 
     Parameters
@@ -280,6 +283,8 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
         Parameter name -> array of length N.
     joint_moments : bool
         Include the base joints' reaction couples in the base moment (physical total).
+    per_link : bool
+        Also return each link's output maps (:func:`hexlin.engines.ideal.assemble`).
 
     Returns
     -------
@@ -373,262 +378,67 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
     inertia[bad] = np.eye(3)
     free = [MOTIONS.index(c) for c in m.free_motions]
     arrays = ideal.assemble(n, pins, g, strut, bcs, mass, inertia, m.payload.rotation, free,
-                            joint_moments=joint_moments)
+                            joint_moments=joint_moments, per_link=per_link)
     length = np.maximum(np.linalg.norm(joints, axis=2).mean(axis=1), 1e-3)
     return dict(arrays, length=length, bad=bad, strut_mass=(strut["m_t"] + strut["m_b"]).sum(1),
                 coordinates=m.free_motions)
 
 
-def modes_hf(M, K, B, Wa):
-    """Batched natural frequencies (Hz) and high-frequency limits.
+@dataclasses.dataclass(frozen=True)
+class DesignModel(LinearModel):
+    """One design of a batch: the :class:`~hexlin.engines.model.LinearModel` of that
+    design, whose default plant is solved together with its batch.
 
-    The generalised eigenproblem ``K v = w^2 M v`` through ``M = L L^T``: the
-    eigenvalues of ``L^-1 K L^-T`` (``eigh``); the limit of H is ``Wa M^-1 B``.
+    Made by :func:`design_models` from one :func:`assemble` of the batch (row
+    ``index``); every method is the LinearModel's (shapes of one design: ``M`` (n, n),
+    H (n_f, n_out, n_in), ...), and so is every signal pair of :meth:`transfer_matrix`
+    except the default plant (payload wrench to base wrench), whose H is computed for a
+    block of designs at once (:func:`~hexlin.engines.batched.batch_transfer`) the
+    first time one of them is asked for a grid: analysing the designs in order solves
+    each block once per grid.
 
-    Parameters
+    Attributes
     ----------
-    M, K : ndarray, shape (N, n, n)
-        Positive definite mass and symmetric stiffness matrices.
-    B : ndarray, shape (N, n, 6)
-    Wa : ndarray, shape (N, 6, n)
-
-    Returns
-    -------
-    frequencies_hz : ndarray, shape (N, n)
-    limit : ndarray, shape (N, 6, 6)
-    """
-    return _modes_hf(M, K, B, Wa)[1:3]
-
-
-def _modes_hf(M, K, B, Wa):
-    """:func:`modes_hf` with the eigenvalues ``w2`` (rad^2/s^2) and the Cholesky factor."""
-    chol = np.linalg.cholesky(M)
-    inv = np.linalg.inv(chol)
-    A = inv @ K @ np.swapaxes(inv, 1, 2)
-    w2 = np.linalg.eigvalsh((A + np.swapaxes(A, 1, 2)) / 2)
-    freq = np.sqrt(np.clip(w2, 0.0, None)) / (2 * np.pi)
-    limit = Wa @ np.linalg.solve(M, B)
-    return w2, freq, limit, chol
-
-
-#: Smallest lower bound on ``lambda_min / lambda_max`` of the scaled stiffness that
-#: :func:`constrained_by_modes` accepts: twice the 1e-9 of :func:`unconstrained`, a
-#: margin far above the round-off of either eigen-solve.
-_CONSTRAINED_BOUND = 2e-9
-
-
-def constrained_by_modes(w2, chol, coordinates, length):
-    """True where the modes alone prove :func:`unconstrained` False (no second eigen-solve).
-
-    With ``S`` the rotation scale of :func:`unconstrained`, ``K^ = S^-1 K S^-1`` and
-    ``M^ = S^-1 M S^-1`` have the generalised eigenvalues ``w2`` of (K, M), so by the
-    Rayleigh quotient ``lambda_min(K^) / lambda_max(K^) >= (w2_min / w2_max) / cond(M^)``,
-    and ``cond(M^) <= trace(M^)^n / det(M^)`` (from the Cholesky factor ``L`` of M:
-    ``trace(M^) = |S^-1 L|_F^2``, ``det(M^) = prod(L_ii / s_i)^2``). Where this lower
-    bound is above :data:`_CONSTRAINED_BOUND` every motion is resisted; elsewhere (a
-    near-mechanism, an extreme mass ratio) :func:`unconstrained` decides.
-
-    Parameters
-    ----------
-    w2 : ndarray, shape (N, n)
-        Ascending generalised eigenvalues of (K, M).
-    chol : ndarray, shape (N, n, n)
-        Lower Cholesky factors of M.
-    coordinates : tuple of str
-    length : ndarray, shape (N,)
-        Rotation scale, as for :func:`unconstrained`.
-
-    Returns
-    -------
-    ndarray of bool, shape (N,)
-    """
-    rot = np.array([c not in ("x", "y", "z") for c in coordinates])
-    scale = np.where(rot[None, :], length[:, None], 1.0)
-    L = chol / scale[:, :, None]
-    n = len(coordinates)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        log_cond = (n * np.log(np.einsum("nij,nij->n", L, L))
-                    - 2 * np.log(np.abs(np.einsum("nii->ni", L))).sum(axis=1))
-        log_ratio = np.log(w2[:, 0]) - np.log(w2[:, -1])
-        return (w2[:, 0] > 0) & (log_ratio - log_cond > math.log(_CONSTRAINED_BOUND))
-
-
-def batch_response(arrays, frequency_hz, columns=None):
-    """Payload motion and base wrench per unit payload wrench of every design of a batch.
-
-    ``Q = (s^2 M + s C + K)^-1 B`` and ``W(s) Q`` with ``W(s) = Wq + s Wv + s^2 Wa``,
-    one batched solve over designs and frequencies.
-
-    Parameters
-    ----------
-    arrays : dict
-        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
-    frequency_hz : array_like, shape (n_f,)
-    columns : sequence of int, optional
-        Payload wrench components (inputs) to keep, 0-5; default all six.
-
-    Returns
-    -------
-    Q : ndarray, shape (N, n_f, n, m), complex
-        Payload coordinates per unit input.
-    base_wrench : ndarray, shape (N, n_f, 6, m), complex
-        Base force and moment about G per unit input.
-    """
-    s = 2j * np.pi * np.asarray(frequency_hz, float)[None, :, None, None]
-    B = arrays["B"] if columns is None else arrays["B"][..., list(columns)]
-    M, C, K = (arrays[k][:, None] for k in ("M", "C", "K"))
-    Q = np.linalg.solve(s * s * M + s * C + K, B[:, None].astype(complex))
-    W = arrays["Wq"][:, None] + s * arrays["Wv"][:, None] + s * s * arrays["Wa"][:, None]
-    return Q, W @ Q
-
-
-def batch_first_order(arrays) -> tuple:
-    """:func:`hexlin.engines.linalg.first_order` of every design of a batch at once.
-
-    Parameters
-    ----------
-    arrays : dict
-        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
-
-    Returns
-    -------
-    A, B1, C1, D1 : ndarray
-        Shapes (N, 2n, 2n), (N, 2n, 6), (N, 6, 2n), (N, 6, 6).
-    """
-    M, C, K, B, Wq, Wv, Wa = (np.asarray(arrays[k], float)
-                              for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa"))
-    N, n = M.shape[:2]
-    sol = np.linalg.solve(M, np.concatenate([K, C, B], axis=2))
-    MK, MC, MB = sol[..., :n], sol[..., n:2 * n], sol[..., 2 * n:]
-    A = np.zeros((N, 2 * n, 2 * n))
-    A[:, :n, n:] = np.eye(n)
-    A[:, n:, :n], A[:, n:, n:] = -MK, -MC
-    B1 = np.concatenate([np.zeros_like(MB), MB], axis=1)
-    C1 = np.concatenate([Wq - Wa @ MK, Wv - Wa @ MC], axis=2)
-    return A, B1, C1, Wa @ MB
-
-
-def batch_transfer(arrays, frequency_hz) -> np.ndarray:
-    """Base wrench per unit payload wrench of every design of a batch, by partial fractions.
-
-    The first-order form of each design (as :func:`hexlin.engines.linalg.first_order`),
-    its eigenvalues and eigenvectors in one batched call, and ``H(s) = C V (s -
-    lambda)^-1 V^-1 B + D`` as one batched product over designs and frequencies, like
-    ``LinearModel.transfer_matrix``'s modal evaluation; a design whose eigenvector
-    matrix is ill-conditioned or whose poles spread too far (the limits of
-    :mod:`hexlin.engines.linalg`) is solved directly (:func:`batch_response`).
-
-    Parameters
-    ----------
-    arrays : dict
-        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
-    frequency_hz : array_like, shape (n_f,)
-
-    Returns
-    -------
-    ndarray, shape (N, n_f, 6, 6), complex
-    """
-    A, B1, C1, D = batch_first_order(arrays)
-    N, n = A.shape[0], A.shape[1] // 2
-    poles, V = np.linalg.eig(A)
-    size = np.abs(poles)
-    spread = size.max(axis=1) / np.where(size > 0, size, np.inf).min(axis=1)
-    with np.errstate(invalid="ignore"):
-        good = (np.linalg.cond(V) <= MODAL_CONDITION_LIMIT) & ~(spread > MODAL_SPREAD_LIMIT)
-    s = 2j * np.pi * np.asarray(frequency_hz, float)
-    H = np.empty((N, len(s), D.shape[1], D.shape[2]), complex)
-    if good.any():
-        VinvB = np.linalg.solve(V[good], B1[good].astype(complex))
-        CV = C1[good] @ V[good]                                     # (g, 6, 2n)
-        g = CV.shape[0]
-        # residues of each pole as rows, the feedthrough D as one more row against a
-        # column of ones: one (n_f x (2n + 1)) @ ((2n + 1) x 36) BLAS product per design
-        # (numpy's stacked complex matmul is not BLAS, 2.5x slower)
-        rows = np.empty((g, 2 * n + 1, D.shape[1] * D.shape[2]), complex)
-        rows[:, :-1] = np.einsum("gik,gkj->gkij", CV, VinvB).reshape(g, 2 * n, -1)
-        rows[:, -1] = D[good].reshape(g, -1)
-        R = np.ones((g, len(s), 2 * n + 1), complex)
-        np.divide(1.0, s[None, :, None] - poles[good][:, None, :], out=R[:, :, :-1])
-        out = H if good.all() else np.empty((g,) + H.shape[1:], complex)
-        flat = out.reshape(g, len(s), -1)
-        for k in range(g):
-            np.matmul(R[k], rows[k], out=flat[k])
-        if out is not H:
-            H[good] = out
-    if not good.all():
-        H[~good] = batch_response({k: np.asarray(arrays[k])[~good] for k in
-                                   ("M", "C", "K", "B", "Wq", "Wv", "Wa")}, frequency_hz)[1]
-    return H
-
-
-class DesignModel:
-    """One design of a batch with the interface the budget reads of a
-    :class:`~hexlin.engines.model.LinearModel` on its default plant (payload wrench to
-    base wrench): ``manipulator``, ``transfer_matrix``, ``state_space_matrices``,
-    ``modes``.
-
-    Made by :func:`design_models`; the frequency responses are computed for a block of
-    designs at once (:func:`batch_transfer`) the first time one of them is asked for a
-    grid, so analysing the designs in order solves each block once per grid.
-
-    Parameters
-    ----------
+    manipulator, coordinates, M, C, K, B, Wq, Wv, Wa : object
+        This design's, as for :class:`~hexlin.engines.model.LinearModel`.
+    link_Wq, link_Wv, link_Wa, joint_moments, plant_source, gyroscopic, static_damping : object
+        As for :class:`~hexlin.engines.model.LinearModel` (no rotors: the batched engine
+        has none).
     batch : object
-        The batch's arrays (of :func:`assemble`) and its response cache.
+        The batch's arrays and its response cache.
     index : int
         This design's row in the batch.
-    manipulator : Manipulator
-        This design (:func:`build`).
     """
 
-    def __init__(self, batch, index: int, manipulator: Manipulator):
-        self._batch = batch
-        self._index = index
-        self.manipulator = manipulator
-        self.coordinates = tuple(batch.arrays["coordinates"])
+    batch: object = dataclasses.field(default=None, repr=False, compare=False)
+    index: int = 0
 
-    def _array(self, key):
-        return self._batch.arrays[key][self._index]
-
-    def transfer_matrix(self, frequency_hz) -> FrequencyResponse:
-        """H(f) from the payload wrench to the base wrench (the default plant).
+    def transfer_matrix(self, frequency_hz, links: bool = False, method: str = "auto",
+                        inputs=None, outputs=None) -> FrequencyResponse:
+        """H(f), as :meth:`LinearModel.transfer_matrix`; the default plant in blocks.
 
         Parameters
         ----------
         frequency_hz : array_like
             Frequencies (Hz), > 0.
+        links, method, inputs, outputs
+            As for :meth:`LinearModel.transfer_matrix`.
 
         Returns
         -------
         FrequencyResponse
         """
+        if links or method != "auto" or inputs is not None or outputs is not None:
+            return super().transfer_matrix(frequency_hz, links=links, method=method,
+                                           inputs=inputs, outputs=outputs)
         f = check_frequencies(frequency_hz)
-        H = self._batch.response(f, self._index)
+        H = self.batch.response(f, self.index)
         if not np.all(np.isfinite(H)):
             raise ModelError("H: non-finite values: the model's values overflow double "
                              "precision at these frequencies; check it for extreme values")
         return FrequencyResponse(frequency_hz=f, H=H, label=self.manipulator.name,
                                  inputs=group_signals("payload_wrench", 0, "input"),
                                  outputs=group_signals("base_wrench", 0))
-
-    def state_space_matrices(self) -> tuple:
-        """``(A, B, C, D)`` of the default plant (:func:`hexlin.engines.linalg.first_order`).
-
-        Returns
-        -------
-        tuple of ndarray
-        """
-        return first_order(*(self._array(k) for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa")))
-
-    def modes(self):
-        """Undamped natural frequencies and mode shapes.
-
-        Returns
-        -------
-        Modes
-        """
-        return undamped_modes(self._array("M"), self._array("K"), self.coordinates,
-                              self.manipulator.length_scale, self.manipulator.name)
 
 
 class _Batch:
@@ -724,30 +534,24 @@ def design_models(base: DesignBase, params: Mapping) -> list:
     if not batchable(base, params):
         raise ModelError("design_models: the batched engine has ideal joints only; "
                          "linearize the designs one by one")
-    arrays = assemble(base, params)
+    arrays = assemble(base, params, per_link=True)
     N = len(arrays["bad"])
     bad = arrays["bad"] | unconstrained(arrays["K"], arrays["coordinates"], arrays["length"])
     batch = _Batch(arrays)
+    free = [MOTIONS.index(c) for c in arrays["coordinates"]]
     out = []
     for i in range(N):
         manipulator = build(base, {k: np.asarray(v)[i] for k, v in params.items()})
-        out.append(linearize(manipulator) if bad[i] else DesignModel(batch, i, manipulator))
+        if bad[i]:
+            out.append(linearize(manipulator))
+            continue
+        out.append(DesignModel(
+            manipulator=manipulator, coordinates=arrays["coordinates"],
+            **{k: arrays[k][i] for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa", "link_Wq",
+                                         "link_Wv", "link_Wa")},
+            plant_source=functools.partial(ideal.plant_maps, manipulator, free),
+            batch=batch, index=i))
     return out
-
-
-def linear_model_arrays(model: LinearModel):
-    """The arrays of one LinearModel in the layout of :func:`assemble` (N = 1).
-
-    Parameters
-    ----------
-    model : LinearModel
-
-    Returns
-    -------
-    dict
-    """
-    return dict(M=model.M[None], C=model.C[None], K=model.K[None], B=model.B[None],
-                Wq=model.Wq[None], Wv=model.Wv[None], Wa=model.Wa[None])
 
 
 __all__ = ["LINK_FIELDS", "PARAMETERS", "DesignBase", "DesignModel", "assemble",

@@ -10,8 +10,9 @@ from ..errors import ModelError
 from ..engines import linearize
 from ..conventions import BOUNDARY_CONDITIONS
 
-from .batch import (DesignBase, _modes_hf, assemble, build, check_parameter_names,
-                    constrained_by_modes, design_base, unconstrained)
+from ..engines.batched import _modes_hf
+from ..engines.ideal import constrained_by_modes, unconstrained
+from .batch import DesignBase, assemble, build, check_parameter_names, design_base
 from .metrics import Batch, MetricOptions, compute, metric_options
 from .results import DesignTable
 

@@ -11,6 +11,7 @@ Each link's contribution comes from the cached symbolic derivation in
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
@@ -77,6 +78,48 @@ def unconstrained(K, coordinates, length):
     """
     values = np.linalg.eigvalsh(_scaled_stiffness(K, coordinates, length)[0])
     return np.sum(values <= 1e-9 * np.maximum(values.max(axis=1), 0.0)[:, None], axis=1) > 0
+
+
+#: Smallest lower bound on ``lambda_min / lambda_max`` of the scaled stiffness that
+#: :func:`constrained_by_modes` accepts: twice the 1e-9 of :func:`unconstrained`, a
+#: margin far above the round-off of either eigen-solve.
+_CONSTRAINED_BOUND = 2e-9
+
+
+def constrained_by_modes(w2, chol, coordinates, length):
+    """True where the modes alone prove :func:`unconstrained` False (no second eigen-solve).
+
+    With ``S`` the rotation scale of :func:`unconstrained`, ``K^ = S^-1 K S^-1`` and
+    ``M^ = S^-1 M S^-1`` have the generalised eigenvalues ``w2`` of (K, M), so by the
+    Rayleigh quotient ``lambda_min(K^) / lambda_max(K^) >= (w2_min / w2_max) / cond(M^)``,
+    and ``cond(M^) <= trace(M^)^n / det(M^)`` (from the Cholesky factor ``L`` of M:
+    ``trace(M^) = |S^-1 L|_F^2``, ``det(M^) = prod(L_ii / s_i)^2``). Where this lower
+    bound is above :data:`_CONSTRAINED_BOUND` every motion is resisted; elsewhere (a
+    near-mechanism, an extreme mass ratio) :func:`unconstrained` decides.
+
+    Parameters
+    ----------
+    w2 : ndarray, shape (N, n)
+        Ascending generalised eigenvalues of (K, M).
+    chol : ndarray, shape (N, n, n)
+        Lower Cholesky factors of M.
+    coordinates : tuple of str
+    length : ndarray, shape (N,)
+        Rotation scale, as for :func:`unconstrained`.
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+    """
+    rot = np.array([c not in ("x", "y", "z") for c in coordinates])
+    scale = np.where(rot[None, :], length[:, None], 1.0)
+    L = chol / scale[:, :, None]
+    n = len(coordinates)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        log_cond = (n * np.log(np.einsum("nij,nij->n", L, L))
+                    - 2 * np.log(np.abs(np.einsum("nii->ni", L))).sum(axis=1))
+        log_ratio = np.log(w2[:, 0]) - np.log(w2[:, -1])
+        return (w2[:, 0] > 0) & (log_ratio - log_cond > math.log(_CONSTRAINED_BOUND))
 
 
 def _check_constrained(K: np.ndarray, coordinates, length: float) -> None:
