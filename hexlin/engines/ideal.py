@@ -187,44 +187,41 @@ def _pin_level(directions, strut, bcs):
     return pin_level.reshape(9, 3, 3, nl, N)
 
 
-# 3x3 matrices as nested lists of (nl, N) arrays (None = exact zero): every product is a
-# few whole-array operations, links summed along the contiguous leading axis.
+# 3x3 blocks are arrays (3, 3, nl, N) and vectors (3, nl, N): every product with a skew
+# matrix is written out as a cross product (two products per entry, exact zeros never
+# multiplied), whole-array operations over designs and links, links summed along axis 2.
 
-def _mm(A, B):
-    out = []
-    for i in range(3):
-        row = []
-        for k in range(3):
-            terms = [A[i][j] * B[j][k] for j in range(3)
-                     if A[i][j] is not None and B[j][k] is not None]
-            row.append(sum(terms[1:], terms[0]) if terms else None)
-        out.append(row)
+def _skew_times(v, X):
+    """``[v x] X``: each column of X crossed with v on the left."""
+    out = np.empty_like(X)
+    out[0], out[1], out[2] = (v[1] * X[2] - v[2] * X[1], v[2] * X[0] - v[0] * X[2],
+                              v[0] * X[1] - v[1] * X[0])
     return out
 
 
-def _skew(v):
-    x, y, z = (np.ascontiguousarray(v[..., i].T) for i in range(3))
-    return [[None, -z, y], [z, None, -x], [-y, x, None]]
+def _times_skew(X, v):
+    """``X [v x]``: each row x of X becomes ``x x v``."""
+    out = np.empty_like(X)
+    out[:, 0], out[:, 1], out[:, 2] = (v[2] * X[:, 1] - v[1] * X[:, 2],
+                                       v[0] * X[:, 2] - v[2] * X[:, 0],
+                                       v[1] * X[:, 0] - v[0] * X[:, 1])
+    return out
 
 
 def _block(out, rows, cols, A, sign=1.0):
-    """Sum of ``sign A`` over links into ``out[:, rows:rows+3, cols:cols+3]``."""
-    for i in range(3):
-        for k in range(3):
-            out[:, rows + i, cols + k] = 0.0 if A[i][k] is None else sign * A[i][k].sum(axis=0)
+    """Sum of ``sign A`` over links into ``out[:, rows:rows+3, cols:cols+3]`` (N, ., .)."""
+    out[:, rows:rows + 3, cols:cols + 3] = np.moveaxis(sign * A.sum(axis=2), -1, 0)
 
 
 def _link_block(out, rows, cols, A, sign=1.0):
     """``sign A`` per link into ``out[:, :, rows:rows+3, cols:cols+3]`` (N, nl, ., .)."""
-    for i in range(3):
-        for k in range(3):
-            out[:, :, rows + i, cols + k] = 0.0 if A[i][k] is None else sign * A[i][k].T
+    out[:, :, rows:rows + 3, cols:cols + 3] = np.transpose(sign * A, (3, 2, 0, 1))
 
 
-def _times_jacobian(out, rows, X, S, block=_block):
-    """``X J`` with ``J = [E, -S]`` into ``out`` (rows ``rows``, columns 0-5)."""
+def _times_jacobian(out, rows, X, d, block=_block):
+    """``X J`` with ``J = [E, -[d x]]`` into ``out`` (rows ``rows``, columns 0-5)."""
     block(out, rows, 0, X)
-    block(out, rows, 3, _mm(X, S), -1.0)
+    block(out, rows, 3, _times_skew(X, d), -1.0)
 
 
 def assemble(directions, pins, reference, strut, bcs, mass, inertia, rotation, free,
@@ -273,31 +270,34 @@ def assemble(directions, pins, reference, strut, bcs, mass, inertia, rotation, f
     free = list(free)
     pin_level = _pin_level(directions, strut, bcs)
 
-    def matrix(b):
-        return [[pin_level[b, i, j] for j in range(3)] for i in range(3)]
+    def vectors(v):
+        return np.ascontiguousarray(np.transpose(v, (2, 1, 0)))
 
-    S = _skew(pins)  # J = [E, -S], J^T = [E; S]
-    arm = _skew(pins + strut["L"][:, :, None] * directions - reference[:, None, :])
+    d = vectors(pins)  # J = [E, -[d x]], J^T = [E; [d x]]
+    arm = vectors(pins + strut["L"][:, :, None] * directions - reference[:, None, :])
     M, C, K = (np.empty((N, 6, 6)) for _ in range(3))
     for target, b in zip((M, C, K), range(3)):
-        X = matrix(b)
-        SX = _mm(S, X)
-        _times_jacobian(target, 0, X, S)
-        _times_jacobian(target, 3, SX, S)
+        X = pin_level[b]
+        _times_jacobian(target, 0, X, d)
+        _times_jacobian(target, 3, _skew_times(d, X), d)
     W, link_W = [], []
     for i in range(3):
-        F, Cp = matrix(3 + i), matrix(6 + i)
-        moment = _mm(arm, F)
-        if per_link:
+        F, Cp = pin_level[3 + i], pin_level[6 + i]
+        moment = _skew_times(arm, F)
+        if per_link:  # the totals are the sums of the links' rows
             out = np.empty((N, nl, 9, 6))
             for rows, X in ((0, F), (3, Cp), (6, moment)):
-                _times_jacobian(out, rows, X, S, _link_block)
+                _times_jacobian(out, rows, X, d, _link_block)
             link_W.append(out[..., free])
+            total = out.sum(axis=1)
+            moments = total[:, 6:9] + total[:, 3:6] if joint_moments else total[:, 6:9]
+            W.append(np.concatenate([total[:, 0:3], moments], axis=1)[:, :, free])
+            continue
         if joint_moments:
-            moment = [[a + c for a, c in zip(ra, rc)] for ra, rc in zip(moment, Cp)]
+            moment = moment + Cp
         out = np.empty((N, 6, 6))
-        _times_jacobian(out, 0, F, S)
-        _times_jacobian(out, 3, moment, S)
+        _times_jacobian(out, 0, F, d)
+        _times_jacobian(out, 3, moment, d)
         W.append(out[:, :, free])
     M[:, :3, :3] += mass[:, None, None] * np.eye(3)
     M[:, 3:, 3:] += rotation @ inertia @ rotation.T
