@@ -191,35 +191,46 @@ def _pin_level(directions, strut, bcs):
 # matrix is written out as a cross product (two products per entry, exact zeros never
 # multiplied), whole-array operations over designs and links, links summed along axis 2.
 
-def _skew_times(v, X):
-    """``[v x] X``: each column of X crossed with v on the left."""
-    out = np.empty_like(X)
-    out[0], out[1], out[2] = (v[1] * X[2] - v[2] * X[1], v[2] * X[0] - v[0] * X[2],
-                              v[0] * X[1] - v[1] * X[0])
+#: The index pairs of a cross product's components: ``(v x w)_r = v_a w_b - v_b w_a``.
+_CYCLIC = ((1, 2), (2, 0), (0, 1))
+
+
+def _pieces(X, n):
+    """Indices of an axis of length ``n`` to work through: one at a time for large arrays
+    (the temporaries stay (nl, N), in cache), all at once for small ones (fewer calls)."""
+    return range(n) if X[0, 0].size > 4096 else (slice(None),)
+
+
+def _skew_times(v, X, out=None):
+    """``[v x] X`` (X has 3 rows): each column of X crossed with v on the left."""
+    out = np.empty_like(X) if out is None else out
+    for r, (a, b) in enumerate(_CYCLIC):
+        for k in _pieces(X, 3):
+            np.subtract(v[a] * X[b, k], v[b] * X[a, k], out=out[r, k])
     return out
 
 
 def _times_skew(X, v):
-    """``X [v x]``: each row x of X becomes ``x x v``."""
+    """``X [v x]`` (X has any number of rows): each row x of X becomes ``x x v``."""
     out = np.empty_like(X)
-    out[:, 0], out[:, 1], out[:, 2] = (v[2] * X[:, 1] - v[1] * X[:, 2],
-                                       v[0] * X[:, 2] - v[2] * X[:, 0],
-                                       v[1] * X[:, 0] - v[0] * X[:, 1])
+    for c, (a, b) in enumerate(_CYCLIC):
+        for i in _pieces(X, X.shape[0]):
+            np.subtract(v[b] * X[i, a], v[a] * X[i, b], out=out[i, c])
     return out
 
 
 def _block(out, rows, cols, A, sign=1.0):
-    """Sum of ``sign A`` over links into ``out[:, rows:rows+3, cols:cols+3]`` (N, ., .)."""
-    out[:, rows:rows + 3, cols:cols + 3] = np.moveaxis(sign * A.sum(axis=2), -1, 0)
+    """Sum of ``sign A`` over links into ``out[:, rows:, cols:cols+3]`` (N, ., .)."""
+    out[:, rows:rows + A.shape[0], cols:cols + 3] = np.moveaxis(sign * A.sum(axis=2), -1, 0)
 
 
 def _link_block(out, rows, cols, A, sign=1.0):
-    """``sign A`` per link into ``out[:, :, rows:rows+3, cols:cols+3]`` (N, nl, ., .)."""
-    out[:, :, rows:rows + 3, cols:cols + 3] = np.transpose(sign * A, (3, 2, 0, 1))
+    """``sign A`` per link into ``out[:, :, rows:, cols:cols+3]`` (N, nl, ., .)."""
+    out[:, :, rows:rows + A.shape[0], cols:cols + 3] = np.transpose(sign * A, (3, 2, 0, 1))
 
 
 def _times_jacobian(out, rows, X, d, block=_block):
-    """``X J`` with ``J = [E, -[d x]]`` into ``out`` (rows ``rows``, columns 0-5)."""
+    """``X J`` with ``J = [E, -[d x]]`` into ``out`` (from row ``rows``, columns 0-5)."""
     block(out, rows, 0, X)
     block(out, rows, 3, _times_skew(X, d), -1.0)
 
@@ -276,25 +287,26 @@ def assemble(directions, pins, reference, strut, bcs, mass, inertia, rotation, f
     d = vectors(pins)  # J = [E, -[d x]], J^T = [E; [d x]]
     arm = vectors(pins + strut["L"][:, :, None] * directions - reference[:, None, :])
     M, C, K = (np.empty((N, 6, 6)) for _ in range(3))
-    for target, b in zip((M, C, K), range(3)):
-        X = pin_level[b]
-        _times_jacobian(target, 0, X, d)
-        _times_jacobian(target, 3, _skew_times(d, X), d)
+    for target, b in zip((M, C, K), range(3)):  # J^T X J = [X; [d x] X] J
+        _times_jacobian(target, 0, pin_level[b], d)
+        _times_jacobian(target, 3, _skew_times(d, pin_level[b]), d)
     W, link_W = [], []
-    for i in range(3):
+    for i in range(3):  # rows: base force F, joint couple Cp, moment [(B0 - G) x] F
         F, Cp = pin_level[3 + i], pin_level[6 + i]
-        moment = _skew_times(arm, F)
-        if per_link:  # the totals are the sums of the links' rows
+        if per_link:  # the link's 9 rows at once; the totals are their sums
+            Y = np.empty((9,) + F.shape[1:])
+            Y[:3], Y[3:6] = F, Cp
+            _skew_times(arm, F, out=Y[6:])
             out = np.empty((N, nl, 9, 6))
-            for rows, X in ((0, F), (3, Cp), (6, moment)):
-                _times_jacobian(out, rows, X, d, _link_block)
+            _times_jacobian(out, 0, Y, d, _link_block)
             link_W.append(out[..., free])
             total = out.sum(axis=1)
             moments = total[:, 6:9] + total[:, 3:6] if joint_moments else total[:, 6:9]
             W.append(np.concatenate([total[:, 0:3], moments], axis=1)[:, :, free])
             continue
+        moment = _skew_times(arm, F)
         if joint_moments:
-            moment = moment + Cp
+            moment += Cp
         out = np.empty((N, 6, 6))
         _times_jacobian(out, 0, F, d)
         _times_jacobian(out, 3, moment, d)
