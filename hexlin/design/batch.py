@@ -1,13 +1,13 @@
-"""The batched engine: linear models of many designs at once, vectorised with numpy.
+"""Designs: the starting model with parameters changed, as batched descriptions.
 
 A *design* is the starting model with some parameters changed (see
-:data:`PARAMETERS`). For ideal joints the whole chain is vectorised over designs AND
-links: the geometry of Sec. 4.4, the pin-level link matrices (lambdified once per
-process from :func:`hexlin.symbolic.links.derive`), their transformation to payload
-coordinates (``J^T M_s J`` with ``J = [E, -[d x]]``), the sums over links, batched
-generalised eigenproblems (Cholesky of M, then ``eigh``) and the high-frequency limits
-``Wa M^-1 B``. Designs with compliant joints take the slower path of one
-:func:`hexlin.linear.linearize` per design.
+:data:`PARAMETERS`). This module turns parameter columns into what the engines take: one
+:class:`~hexlin.description.model.Manipulator` per design (:func:`build`, the exact
+path), or for ideal joints the batched description of all designs at once (Sec. 4.4
+geometry of :mod:`hexlin.description.geometry`, strut, payload and boundary-condition
+columns), assembled by :func:`hexlin.engines.ideal.assemble` (:func:`assemble`) and
+evaluated by :mod:`hexlin.engines.batched`. Designs with compliant joints take the
+slower path of one :func:`hexlin.engines.linearize` per design.
 
 Designs that the vectorised checks flag (a non-physical value, a geometry that cannot
 be built, a payload motion no strut resists, a non-finite result) are rebuilt one by
@@ -18,18 +18,23 @@ hexlin's exact message.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 
 import numpy as np
 
 from ..errors import ModelError
-from ..description.geometry import PRESETS, TABLE3, hexapod_links, preset
+from ..description.geometry import (PRESETS, RESOLVED, TABLE3, hexapod_geometry, hexapod_links,
+                                    preset, resolve_lengths_batch)
+from ..description.validate import STRUT_LIMITS, within_strut_limits
 from ..description.toml import load_model, model_from_dict, read_toml
-from ..engines.linalg import MODAL_CONDITION_LIMIT, MODAL_SPREAD_LIMIT, first_order
 from ..results import FrequencyResponse
-from ..engines.model import LinearModel, undamped_modes
-from ..symbolic import codegen
+from ..engines.model import LinearModel
+from ..engines import ideal
+from ..engines.batched import (batch_first_order, batch_response, batch_transfer,  # noqa: F401
+                               linear_model_arrays, modes_hf)
+from ..engines.ideal import constrained_by_modes, unconstrained  # noqa: F401
 from ..conventions import BOUNDARY_CONDITIONS, MOTIONS, check_frequencies, group_signals
 from ..description.model import (STRUT_FIELDS, Manipulator, Payload,
                           Strut, joint_from_dict)
@@ -50,9 +55,6 @@ PARAMETERS = (tuple(f"hexapod.{k}" for k in HEXAPOD_KEYS)
 #: Strut fields that one link can take on its own: ``link<i>.<field>``, ``i`` 1-based
 #: (``link3.k``); a per-link value overrides that link's ``strut.<field>``.
 LINK_FIELDS = tuple(f for f in STRUT_FIELDS if f != "L")
-
-_PIN_PARAMETERS = codegen.PIN_PARAMETERS
-
 
 def link_parameter(name: str):
     """``(link index, 0-based, strut field)`` of a per-link name like ``link3.k``, else None.
@@ -253,48 +255,6 @@ def build(base: DesignBase, row: Mapping) -> Manipulator:
                        locked=m.locked, name=m.name)
 
 
-def _layout(beta, gamma, phi_t):
-    """Vectorised Sec. 4.4 layout: pin azimuth vectors a and directions n, (N, 6, 3)."""
-    N = beta.shape[0]
-    a = np.zeros((N, 6, 3))
-    n = np.zeros((N, 6, 3))
-    cb, sb = np.cos(beta / 2), np.sin(beta / 2)
-    cg, sg = np.cos(gamma), np.sin(gamma)
-    for b in range(3):
-        psi = 2 * math.pi * b / 3
-        cp, sp_ = math.cos(psi), math.sin(psi)
-        for j, sign in enumerate((1.0, -1.0)):
-            i = 2 * b + j
-            # Rz(psi) Rx(gamma - pi) Rz(pi/2 + s beta/2) e_x
-            x, y, z = -sign * sb, -cb * cg, -cb * sg
-            n[:, i, 0], n[:, i, 1], n[:, i, 2] = cp * x - sp_ * y, sp_ * x + cp * y, z
-            angle = psi + sign * phi_t / 2
-            a[:, i, 0], a[:, i, 1] = -np.sin(angle), np.cos(angle)
-    return a, n
-
-
-def _resolve(a0, nxy, L, r_t, r_b, bad):
-    """Vectorised :func:`hexlin.geometry.resolve_lengths`; flags failures in ``bad``."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        if r_b is not None and r_t is not None and L is None:
-            A2 = np.einsum("ij,ij->i", nxy, nxy)
-            A1 = 2 * r_t * np.einsum("ij,ij->i", a0, nxy)
-            A0 = r_t ** 2 - r_b ** 2
-            disc = A1 * A1 - 4 * A2 * A0
-            L = (-A1 + np.sqrt(np.where(disc >= 0, disc, 0.0))) / (2 * np.where(A2 > 0, A2, 1))
-            bad |= ~((A2 > 0) & (disc >= 0) & (L > 0))
-        elif r_b is not None and L is not None and r_t is None:
-            A1 = 2 * L * np.einsum("ij,ij->i", a0, nxy)
-            A0 = L ** 2 * np.einsum("ij,ij->i", nxy, nxy) - r_b ** 2
-            disc = A1 * A1 - 4 * A0
-            r_t = (-A1 + np.sqrt(np.where(disc >= 0, disc, 0.0))) / 2
-            bad |= ~((disc >= 0) & (r_t > 0))
-        elif r_b is not None:  # all three: must be consistent (else the exact message)
-            radius = np.linalg.norm(r_t[:, None] * a0 + L[:, None] * nxy, axis=1)
-            bad |= ~(np.abs(radius - r_b) <= 1e-9 * np.maximum(np.abs(radius), np.abs(r_b)))
-    return L, r_t
-
-
 class _Flags:
     """Rows found invalid by the vectorised checks."""
 
@@ -311,7 +271,8 @@ def _column(params, name, default, n):
     return np.full(n, float(default))
 
 
-def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
+def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True,
+             per_link: bool = False):
     """Vectorised linear models of ideal-joint designs (the fast path).
 
     Parameters
@@ -322,6 +283,8 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
         Parameter name -> array of length N.
     joint_moments : bool
         Include the base joints' reaction couples in the base moment (physical total).
+    per_link : bool
+        Also return each link's output maps (:func:`hexlin.engines.ideal.assemble`).
 
     Returns
     -------
@@ -343,13 +306,7 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
         base_values = np.array([getattr(link.strut, f) for link in m.links])
         if f"strut.{f}" in params:
             v = np.asarray(params[f"strut.{f}"], dtype=float)
-            with np.errstate(invalid="ignore"):
-                if f in ("L", "k"):
-                    flags.need(v > 0)
-                elif f.startswith("eta"):
-                    flags.need((v >= 0) & (v <= 1))
-                else:
-                    flags.need(v >= 0)
+            flags.need(within_strut_limits(v, f))
             strut[f] = np.broadcast_to(v[:, None], (N, nl))
         else:
             strut[f] = np.broadcast_to(base_values, (N, nl))
@@ -357,9 +314,7 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
         if link_parameter(name) is not None:
             i, f = link_parameter(name)
             v = np.asarray(value, dtype=float)
-            with np.errstate(invalid="ignore"):
-                flags.need(v > 0 if f == "k" else (v >= 0) & (v <= 1) if f.startswith("eta")
-                           else v >= 0)
+            flags.need(within_strut_limits(v, f))
             strut[f] = np.array(strut[f], dtype=float)
             strut[f][:, i] = v
     mass = _column(params, "payload.mass", m.payload.mass, N)
@@ -386,22 +341,21 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
         hexa = base.hexapod
         angle = {k: _column(params, f"hexapod.{k}", hexa.get(k, 0.0), N)
                  for k in ("beta", "gamma", "phi_t", "cm_below")}
-        a, n = _layout(angle["beta"], angle["gamma"], angle["phi_t"])
         given = _lengths(hexa, {k: params[k] for k in params})
-        lengths = {k: (None if k not in given else np.broadcast_to(
-            np.asarray(given[k], dtype=float), (N,)).astype(float)) for k in ("L", "r_t", "r_b")}
-        if lengths["L"] is None and (lengths["r_t"] is None or lengths["r_b"] is None):
+        lengths = {k: np.broadcast_to(np.asarray(given[k], dtype=float), (N,)).astype(float)
+                   for k in ("L", "r_t", "r_b") if k in given}
+        if "L" not in lengths and ("r_t" not in lengths or "r_b" not in lengths):
             lengths["L"] = strut["L"][:, 0].astype(float)
         with np.errstate(invalid="ignore"):
-            for k, v in lengths.items():
-                if v is not None:
-                    flags.need(v > 0)
-        L, r_t = _resolve(a[:, 0, :2], n[:, 0, :2], lengths["L"], lengths["r_t"],
-                          lengths["r_b"], flags.bad)
+            for v in lengths.values():
+                flags.need(v > 0)
+        L, r_t, _, status, a, n = resolve_lengths_batch(
+            angle["beta"], angle["gamma"], angle["phi_t"], **lengths)
+        flags.need(status == RESOLVED)
         L = np.where(flags.bad, 1.0, L)
         r_t = np.where(flags.bad, 1.0, r_t)
-        pins = r_t[:, None, None] * a
-        pins[:, :, 2] += angle["cm_below"][:, None]
+        pins, n = hexapod_geometry(angle["beta"], angle["gamma"], angle["phi_t"],
+                                   angle["cm_below"], r_t, (a, n))
         strut["L"] = np.broadcast_to(L[:, None], (N, nl))
     else:
         pins = np.broadcast_to(np.array([link.pin for link in m.links]), (N, nl, 3)).copy()
@@ -418,360 +372,73 @@ def assemble(base: DesignBase, params: Mapping, joint_moments: bool = True):
         g = joints.mean(axis=1)
     # Safe placeholder values on flagged rows keep the linear algebra finite.
     bad = flags.bad
-    strut = {f: np.where(bad[:, None], 1.0 if f in ("L", "k") else 0.0, v).astype(float)
+    strut = {f: np.where(bad[:, None], 1.0 if STRUT_LIMITS[f][1] else 0.0, v).astype(float)
              for f, v in strut.items()}
     mass = np.where(bad, 1.0, mass)
     inertia[bad] = np.eye(3)
-
-    R = N * nl
-    pin_level = np.zeros((81, R))
-    # Link-major rows (R = link * N + design): summing over links adds contiguous rows.
-    flat_bc = np.ascontiguousarray(bcs.T).reshape(R)
-    columns = [n[..., 0], n[..., 1], n[..., 2]] + [strut[f] for f in STRUT_FIELDS]
-    columns = [np.ascontiguousarray(np.asarray(c, dtype=float).T).reshape(R) for c in columns]
-    for bc in BOUNDARY_CONDITIONS:
-        rows = flat_bc == bc
-        if rows.all():
-            pin_level[:] = codegen.numeric_pin(bc)(*columns)
-        elif rows.any():
-            pin_level[:, rows] = codegen.numeric_pin(bc)(*[c[rows] for c in columns])
-    pin_level = pin_level.reshape(9, 3, 3, nl, N)
-
-    # 3x3 matrices as nested lists of (nl, N) arrays (None = exact zero): every product
-    # is a few whole-array operations, links summed along the contiguous last axis.
-    def mm(A, B):
-        out = []
-        for i in range(3):
-            row = []
-            for k in range(3):
-                terms = [A[i][j] * B[j][k] for j in range(3)
-                         if A[i][j] is not None and B[j][k] is not None]
-                row.append(sum(terms[1:], terms[0]) if terms else None)
-            out.append(row)
-        return out
-
-    def skew(v):
-        x, y, z = (np.ascontiguousarray(v[..., i].T) for i in range(3))
-        return [[None, -z, y], [z, None, -x], [-y, x, None]]
-
-    def block(out, rows, cols, A, sign=1.0):
-        for i in range(3):
-            for k in range(3):
-                out[:, rows + i, cols + k] = 0.0 if A[i][k] is None else \
-                    sign * A[i][k].sum(axis=0)
-
-    def matrix(b):
-        return [[pin_level[b, i, j] for j in range(3)] for i in range(3)]
-
-    S = skew(pins)  # J = [E, -S], J^T = [E; S]
-    arm = skew(joints - g[:, None, :])
-    M, C, K = (np.empty((N, 6, 6)) for _ in range(3))
-    for target, b in zip((M, C, K), range(3)):
-        X = matrix(b)
-        SX = mm(S, X)
-        block(target, 0, 0, X)
-        block(target, 0, 3, mm(X, S), -1.0)
-        block(target, 3, 0, SX)
-        block(target, 3, 3, mm(SX, S), -1.0)
-    W = []
-    for i in range(3):
-        F, Cp = matrix(3 + i), matrix(6 + i)
-        moment = mm(arm, F)
-        if joint_moments:
-            moment = [[a + c for a, c in zip(ra, rc)] for ra, rc in zip(moment, Cp)]
-        out = np.empty((N, 6, 6))
-        block(out, 0, 0, F)
-        block(out, 0, 3, mm(F, S), -1.0)
-        block(out, 3, 0, moment)
-        block(out, 3, 3, mm(moment, S), -1.0)
-        W.append(out)
-    R0 = m.payload.rotation
-    M[:, :3, :3] += mass[:, None, None] * np.eye(3)
-    M[:, 3:, 3:] += R0 @ inertia @ R0.T
-    B = np.zeros((6, 6))
-    B[:3, :3], B[3:, 3:] = R0, R0
     free = [MOTIONS.index(c) for c in m.free_motions]
-    ix = np.ix_(free, free)
-    M, C, K = M[:, ix[0], ix[1]], C[:, ix[0], ix[1]], K[:, ix[0], ix[1]]
-    W = [w[:, :, free] for w in W]
+    arrays = ideal.assemble(n, pins, g, strut, bcs, mass, inertia, m.payload.rotation, free,
+                            joint_moments=joint_moments, per_link=per_link)
     length = np.maximum(np.linalg.norm(joints, axis=2).mean(axis=1), 1e-3)
-    return dict(M=M, C=C, K=K, B=np.broadcast_to(B[free], (N, len(free), 6)), Wq=W[0],
-                Wv=W[1], Wa=W[2], length=length, bad=bad,
-                strut_mass=(strut["m_t"] + strut["m_b"]).sum(1),
+    return dict(arrays, length=length, bad=bad, strut_mass=(strut["m_t"] + strut["m_b"]).sum(1),
                 coordinates=m.free_motions)
 
 
-def unconstrained(K, coordinates, length):
-    """Vectorised ``hexlin.engines.ideal._check_constrained``: True where a motion is free.
+@dataclasses.dataclass(frozen=True)
+class DesignModel(LinearModel):
+    """One design of a batch: the :class:`~hexlin.engines.model.LinearModel` of that
+    design, whose default plant is solved together with its batch.
 
-    Parameters
+    Made by :func:`design_models` from one :func:`assemble` of the batch (row
+    ``index``); every method is the LinearModel's (shapes of one design: ``M`` (n, n),
+    H (n_f, n_out, n_in), ...), and so is every signal pair of :meth:`transfer_matrix`
+    except the default plant (payload wrench to base wrench), whose H is computed for a
+    block of designs at once (:func:`~hexlin.engines.batched.batch_transfer`) the
+    first time one of them is asked for a grid: analysing the designs in order solves
+    each block once per grid.
+
+    Attributes
     ----------
-    K : ndarray, shape (N, n, n)
-    coordinates : tuple of str
-    length : ndarray, shape (N,)
-        Rotation scale (mean base-joint distance from the CM, >= 1 mm).
-
-    Returns
-    -------
-    ndarray of bool, shape (N,)
-    """
-    rot = np.array([c not in ("x", "y", "z") for c in coordinates])
-    scale = np.where(rot[None, :], length[:, None], 1.0)
-    k_hat = K / (scale[:, :, None] * scale[:, None, :])
-    values = np.linalg.eigvalsh(k_hat)
-    return np.sum(values <= 1e-9 * np.maximum(values.max(axis=1), 0.0)[:, None], axis=1) > 0
-
-
-def modes_hf(M, K, B, Wa):
-    """Batched natural frequencies (Hz) and high-frequency limits.
-
-    The generalised eigenproblem ``K v = w^2 M v`` through ``M = L L^T``: the
-    eigenvalues of ``L^-1 K L^-T`` (``eigh``); the limit of H is ``Wa M^-1 B``.
-
-    Parameters
-    ----------
-    M, K : ndarray, shape (N, n, n)
-        Positive definite mass and symmetric stiffness matrices.
-    B : ndarray, shape (N, n, 6)
-    Wa : ndarray, shape (N, 6, n)
-
-    Returns
-    -------
-    frequencies_hz : ndarray, shape (N, n)
-    limit : ndarray, shape (N, 6, 6)
-    """
-    return _modes_hf(M, K, B, Wa)[1:3]
-
-
-def _modes_hf(M, K, B, Wa):
-    """:func:`modes_hf` with the eigenvalues ``w2`` (rad^2/s^2) and the Cholesky factor."""
-    chol = np.linalg.cholesky(M)
-    inv = np.linalg.inv(chol)
-    A = inv @ K @ np.swapaxes(inv, 1, 2)
-    w2 = np.linalg.eigvalsh((A + np.swapaxes(A, 1, 2)) / 2)
-    freq = np.sqrt(np.clip(w2, 0.0, None)) / (2 * np.pi)
-    limit = Wa @ np.linalg.solve(M, B)
-    return w2, freq, limit, chol
-
-
-#: Smallest lower bound on ``lambda_min / lambda_max`` of the scaled stiffness that
-#: :func:`constrained_by_modes` accepts: twice the 1e-9 of :func:`unconstrained`, a
-#: margin far above the round-off of either eigen-solve.
-_CONSTRAINED_BOUND = 2e-9
-
-
-def constrained_by_modes(w2, chol, coordinates, length):
-    """True where the modes alone prove :func:`unconstrained` False (no second eigen-solve).
-
-    With ``S`` the rotation scale of :func:`unconstrained`, ``K^ = S^-1 K S^-1`` and
-    ``M^ = S^-1 M S^-1`` have the generalised eigenvalues ``w2`` of (K, M), so by the
-    Rayleigh quotient ``lambda_min(K^) / lambda_max(K^) >= (w2_min / w2_max) / cond(M^)``,
-    and ``cond(M^) <= trace(M^)^n / det(M^)`` (from the Cholesky factor ``L`` of M:
-    ``trace(M^) = |S^-1 L|_F^2``, ``det(M^) = prod(L_ii / s_i)^2``). Where this lower
-    bound is above :data:`_CONSTRAINED_BOUND` every motion is resisted; elsewhere (a
-    near-mechanism, an extreme mass ratio) :func:`unconstrained` decides.
-
-    Parameters
-    ----------
-    w2 : ndarray, shape (N, n)
-        Ascending generalised eigenvalues of (K, M).
-    chol : ndarray, shape (N, n, n)
-        Lower Cholesky factors of M.
-    coordinates : tuple of str
-    length : ndarray, shape (N,)
-        Rotation scale, as for :func:`unconstrained`.
-
-    Returns
-    -------
-    ndarray of bool, shape (N,)
-    """
-    rot = np.array([c not in ("x", "y", "z") for c in coordinates])
-    scale = np.where(rot[None, :], length[:, None], 1.0)
-    L = chol / scale[:, :, None]
-    n = len(coordinates)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        log_cond = (n * np.log(np.einsum("nij,nij->n", L, L))
-                    - 2 * np.log(np.abs(np.einsum("nii->ni", L))).sum(axis=1))
-        log_ratio = np.log(w2[:, 0]) - np.log(w2[:, -1])
-        return (w2[:, 0] > 0) & (log_ratio - log_cond > math.log(_CONSTRAINED_BOUND))
-
-
-def batch_response(arrays, frequency_hz, columns=None):
-    """Payload motion and base wrench per unit payload wrench of every design of a batch.
-
-    ``Q = (s^2 M + s C + K)^-1 B`` and ``W(s) Q`` with ``W(s) = Wq + s Wv + s^2 Wa``,
-    one batched solve over designs and frequencies.
-
-    Parameters
-    ----------
-    arrays : dict
-        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
-    frequency_hz : array_like, shape (n_f,)
-    columns : sequence of int, optional
-        Payload wrench components (inputs) to keep, 0-5; default all six.
-
-    Returns
-    -------
-    Q : ndarray, shape (N, n_f, n, m), complex
-        Payload coordinates per unit input.
-    base_wrench : ndarray, shape (N, n_f, 6, m), complex
-        Base force and moment about G per unit input.
-    """
-    s = 2j * np.pi * np.asarray(frequency_hz, float)[None, :, None, None]
-    B = arrays["B"] if columns is None else arrays["B"][..., list(columns)]
-    M, C, K = (arrays[k][:, None] for k in ("M", "C", "K"))
-    Q = np.linalg.solve(s * s * M + s * C + K, B[:, None].astype(complex))
-    W = arrays["Wq"][:, None] + s * arrays["Wv"][:, None] + s * s * arrays["Wa"][:, None]
-    return Q, W @ Q
-
-
-def batch_first_order(arrays) -> tuple:
-    """:func:`hexlin.engines.linalg.first_order` of every design of a batch at once.
-
-    Parameters
-    ----------
-    arrays : dict
-        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
-
-    Returns
-    -------
-    A, B1, C1, D1 : ndarray
-        Shapes (N, 2n, 2n), (N, 2n, 6), (N, 6, 2n), (N, 6, 6).
-    """
-    M, C, K, B, Wq, Wv, Wa = (np.asarray(arrays[k], float)
-                              for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa"))
-    N, n = M.shape[:2]
-    sol = np.linalg.solve(M, np.concatenate([K, C, B], axis=2))
-    MK, MC, MB = sol[..., :n], sol[..., n:2 * n], sol[..., 2 * n:]
-    A = np.zeros((N, 2 * n, 2 * n))
-    A[:, :n, n:] = np.eye(n)
-    A[:, n:, :n], A[:, n:, n:] = -MK, -MC
-    B1 = np.concatenate([np.zeros_like(MB), MB], axis=1)
-    C1 = np.concatenate([Wq - Wa @ MK, Wv - Wa @ MC], axis=2)
-    return A, B1, C1, Wa @ MB
-
-
-def batch_transfer(arrays, frequency_hz) -> np.ndarray:
-    """Base wrench per unit payload wrench of every design of a batch, by partial fractions.
-
-    The first-order form of each design (as :func:`hexlin.engines.linalg.first_order`),
-    its eigenvalues and eigenvectors in one batched call, and ``H(s) = C V (s -
-    lambda)^-1 V^-1 B + D`` as one batched product over designs and frequencies, like
-    ``LinearModel.transfer_matrix``'s modal evaluation; a design whose eigenvector
-    matrix is ill-conditioned or whose poles spread too far (the limits of
-    :mod:`hexlin.engines.linalg`) is solved directly (:func:`batch_response`).
-
-    Parameters
-    ----------
-    arrays : dict
-        Of :func:`assemble` (``M, C, K, B, Wq, Wv, Wa``, leading axis N).
-    frequency_hz : array_like, shape (n_f,)
-
-    Returns
-    -------
-    ndarray, shape (N, n_f, 6, 6), complex
-    """
-    A, B1, C1, D = batch_first_order(arrays)
-    N, n = A.shape[0], A.shape[1] // 2
-    poles, V = np.linalg.eig(A)
-    size = np.abs(poles)
-    spread = size.max(axis=1) / np.where(size > 0, size, np.inf).min(axis=1)
-    with np.errstate(invalid="ignore"):
-        good = (np.linalg.cond(V) <= MODAL_CONDITION_LIMIT) & ~(spread > MODAL_SPREAD_LIMIT)
-    s = 2j * np.pi * np.asarray(frequency_hz, float)
-    H = np.empty((N, len(s), D.shape[1], D.shape[2]), complex)
-    if good.any():
-        VinvB = np.linalg.solve(V[good], B1[good].astype(complex))
-        CV = C1[good] @ V[good]                                     # (g, 6, 2n)
-        g = CV.shape[0]
-        # residues of each pole as rows, the feedthrough D as one more row against a
-        # column of ones: one (n_f x (2n + 1)) @ ((2n + 1) x 36) BLAS product per design
-        # (numpy's stacked complex matmul is not BLAS, 2.5x slower)
-        rows = np.empty((g, 2 * n + 1, D.shape[1] * D.shape[2]), complex)
-        rows[:, :-1] = np.einsum("gik,gkj->gkij", CV, VinvB).reshape(g, 2 * n, -1)
-        rows[:, -1] = D[good].reshape(g, -1)
-        R = np.ones((g, len(s), 2 * n + 1), complex)
-        np.divide(1.0, s[None, :, None] - poles[good][:, None, :], out=R[:, :, :-1])
-        out = H if good.all() else np.empty((g,) + H.shape[1:], complex)
-        flat = out.reshape(g, len(s), -1)
-        for k in range(g):
-            np.matmul(R[k], rows[k], out=flat[k])
-        if out is not H:
-            H[good] = out
-    if not good.all():
-        H[~good] = batch_response({k: np.asarray(arrays[k])[~good] for k in
-                                   ("M", "C", "K", "B", "Wq", "Wv", "Wa")}, frequency_hz)[1]
-    return H
-
-
-class DesignModel:
-    """One design of a batch with the interface the budget reads of a
-    :class:`~hexlin.engines.model.LinearModel` on its default plant (payload wrench to
-    base wrench): ``manipulator``, ``transfer_matrix``, ``state_space_matrices``,
-    ``modes``.
-
-    Made by :func:`design_models`; the frequency responses are computed for a block of
-    designs at once (:func:`batch_transfer`) the first time one of them is asked for a
-    grid, so analysing the designs in order solves each block once per grid.
-
-    Parameters
-    ----------
+    manipulator, coordinates, M, C, K, B, Wq, Wv, Wa : object
+        This design's, as for :class:`~hexlin.engines.model.LinearModel`.
+    link_Wq, link_Wv, link_Wa, joint_moments, plant_source, gyroscopic, static_damping : object
+        As for :class:`~hexlin.engines.model.LinearModel` (no rotors: the batched engine
+        has none).
     batch : object
-        The batch's arrays (of :func:`assemble`) and its response cache.
+        The batch's arrays and its response cache.
     index : int
         This design's row in the batch.
-    manipulator : Manipulator
-        This design (:func:`build`).
     """
 
-    def __init__(self, batch, index: int, manipulator: Manipulator):
-        self._batch = batch
-        self._index = index
-        self.manipulator = manipulator
-        self.coordinates = tuple(batch.arrays["coordinates"])
+    batch: object = dataclasses.field(default=None, repr=False, compare=False)
+    index: int = 0
 
-    def _array(self, key):
-        return self._batch.arrays[key][self._index]
-
-    def transfer_matrix(self, frequency_hz) -> FrequencyResponse:
-        """H(f) from the payload wrench to the base wrench (the default plant).
+    def transfer_matrix(self, frequency_hz, links: bool = False, method: str = "auto",
+                        inputs=None, outputs=None) -> FrequencyResponse:
+        """H(f), as :meth:`LinearModel.transfer_matrix`; the default plant in blocks.
 
         Parameters
         ----------
         frequency_hz : array_like
             Frequencies (Hz), > 0.
+        links, method, inputs, outputs
+            As for :meth:`LinearModel.transfer_matrix`.
 
         Returns
         -------
         FrequencyResponse
         """
+        if links or method != "auto" or inputs is not None or outputs is not None:
+            return super().transfer_matrix(frequency_hz, links=links, method=method,
+                                           inputs=inputs, outputs=outputs)
         f = check_frequencies(frequency_hz)
-        H = self._batch.response(f, self._index)
+        H = self.batch.response(f, self.index)
         if not np.all(np.isfinite(H)):
             raise ModelError("H: non-finite values: the model's values overflow double "
                              "precision at these frequencies; check it for extreme values")
         return FrequencyResponse(frequency_hz=f, H=H, label=self.manipulator.name,
                                  inputs=group_signals("payload_wrench", 0, "input"),
                                  outputs=group_signals("base_wrench", 0))
-
-    def state_space_matrices(self) -> tuple:
-        """``(A, B, C, D)`` of the default plant (:func:`hexlin.engines.linalg.first_order`).
-
-        Returns
-        -------
-        tuple of ndarray
-        """
-        return first_order(*(self._array(k) for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa")))
-
-    def modes(self):
-        """Undamped natural frequencies and mode shapes.
-
-        Returns
-        -------
-        Modes
-        """
-        return undamped_modes(self._array("M"), self._array("K"), self.coordinates,
-                              self.manipulator.length_scale, self.manipulator.name)
 
 
 class _Batch:
@@ -867,30 +534,24 @@ def design_models(base: DesignBase, params: Mapping) -> list:
     if not batchable(base, params):
         raise ModelError("design_models: the batched engine has ideal joints only; "
                          "linearize the designs one by one")
-    arrays = assemble(base, params)
+    arrays = assemble(base, params, per_link=True)
     N = len(arrays["bad"])
     bad = arrays["bad"] | unconstrained(arrays["K"], arrays["coordinates"], arrays["length"])
     batch = _Batch(arrays)
+    free = [MOTIONS.index(c) for c in arrays["coordinates"]]
     out = []
     for i in range(N):
         manipulator = build(base, {k: np.asarray(v)[i] for k, v in params.items()})
-        out.append(linearize(manipulator) if bad[i] else DesignModel(batch, i, manipulator))
+        if bad[i]:
+            out.append(linearize(manipulator))
+            continue
+        out.append(DesignModel(
+            manipulator=manipulator, coordinates=arrays["coordinates"],
+            **{k: arrays[k][i] for k in ("M", "C", "K", "B", "Wq", "Wv", "Wa", "link_Wq",
+                                         "link_Wv", "link_Wa")},
+            plant_source=functools.partial(ideal.plant_maps, manipulator, free),
+            batch=batch, index=i))
     return out
-
-
-def linear_model_arrays(model: LinearModel):
-    """The arrays of one LinearModel in the layout of :func:`assemble` (N = 1).
-
-    Parameters
-    ----------
-    model : LinearModel
-
-    Returns
-    -------
-    dict
-    """
-    return dict(M=model.M[None], C=model.C[None], K=model.K[None], B=model.B[None],
-                Wq=model.Wq[None], Wv=model.Wv[None], Wa=model.Wa[None])
 
 
 __all__ = ["LINK_FIELDS", "PARAMETERS", "DesignBase", "DesignModel", "assemble",
