@@ -140,3 +140,49 @@ def test_public_api_is_listed_and_resolves():
         assert name in hexlin.__all__ and name in dir(hexlin)
     for name in hexlin.__all__:
         assert getattr(hexlin, name).__doc__, name
+
+
+def _calls(path: pathlib.Path, name: str) -> list:
+    """Lines of ``path`` that call a function or method called ``name``."""
+    tree = ast.parse(path.read_text())
+    return [node.lineno for node in ast.walk(tree) if isinstance(node, ast.Call) and (
+        getattr(node.func, "attr", None) == name or getattr(node.func, "id", None) == name)]
+
+
+def test_every_class_with_a_transfer_matrix_is_a_linear_system():
+    """One interface (issue 21): a class that offers ``transfer_matrix`` implements
+    :class:`hexlin.engines.system.LinearSystem`, whatever its layer.
+
+    One exception stays: :class:`hexlin.design.metrics.Batch`, the chunk of designs a
+    user's metric function receives. Its documented contract (the user metrics written
+    against it) is raw arrays: ``transfer_matrix(f)`` an ``(N, n_f, 6, 6)`` array and
+    ``high_frequency_limit`` an attribute, not the interface's method; the design models
+    themselves (:class:`hexlin.design.batch.DesignModel`) are LinearSystems."""
+    import importlib
+    import inspect
+
+    from hexlin.engines.system import LinearSystem
+
+    outside = []
+    for name in sorted(_modules()):
+        if name.endswith("__main__"):
+            continue
+        module = importlib.import_module(name)
+        for _, cls in inspect.getmembers(module, inspect.isclass):
+            if cls.__module__ != name or "transfer_matrix" not in vars(cls):
+                continue
+            if not issubclass(cls, LinearSystem) and f"{name}.{cls.__name__}" not in (
+                    "hexlin.design.metrics.Batch",):
+                outside.append(f"{name}.{cls.__name__}")
+    assert not outside, "classes with transfer_matrix that are not a LinearSystem: " + (
+        ", ".join(outside))
+
+
+def test_only_the_engines_diagonalise_into_a_modal_form():
+    """One modal form (issue 21): the non-symmetric eigendecomposition with vectors
+    (``eig``) that a modal form is built from happens in ``hexlin.engines`` only;
+    elsewhere the analyses ask the engines for it. (Symmetric ``eigh`` of a structure's
+    ``K, M`` and eigenvalues alone are not modal forms.)"""
+    found = [f"{name}:{line}" for name, path in sorted(_modules().items())
+             if not name.startswith("hexlin.engines") for line in _calls(path, "eig")]
+    assert not found, "eig outside hexlin.engines: " + ", ".join(found)
