@@ -132,9 +132,15 @@ def panel_matrices(joints=None, reference_point=None, size=(1.0, 0.8), divisions
     grid = np.array([[x, y, G[2]] for y in ys for x in xs])
     nodes = np.vstack([grid, joints])
     N = len(nodes)
+    # the instrument's node, nearest its offset from G in the grid's own offsets: exact
+    # arithmetic on the layout, so that a last-bit change of G (which is the isolator's
+    # reference point, zero to round-off in x and y) cannot tip a tie between two nodes
+    offsets = np.array([[x, y] for y in np.linspace(-size[1] / 2, size[1] / 2, ny)
+                        for x in np.linspace(-size[0] / 2, size[0] / 2, nx)])
+    inst = int(np.argmin(np.linalg.norm(offsets - np.asarray(instrument, float), axis=1)))
     if sparse:
         return _sparse_panel(nodes, grid, joints, G, nx, ny, tube, bracket, skin_mass,
-                             instrument_mass, instrument)
+                             instrument_mass, inst)
     K = np.zeros((6 * N, 6 * N))
     M = np.zeros((6 * N, 6 * N))
 
@@ -147,8 +153,6 @@ def panel_matrices(joints=None, reference_point=None, size=(1.0, 0.8), divisions
         add(i, j, section)
     for i in range(len(grid)):
         M[6 * i:6 * i + 3, 6 * i:6 * i + 3] += skin_mass / len(grid) * np.eye(3)
-    target = G[:2] + np.asarray(instrument, float)
-    inst = int(np.argmin(np.linalg.norm(grid[:, :2] - target, axis=1)))
     M[6 * inst:6 * inst + 3, 6 * inst:6 * inst + 3] += instrument_mass * np.eye(3)
     corners = [0, nx - 1, nx * (ny - 1), nx * ny - 1]
     fixed = {6 * c + d for c in corners for d in range(3)}
@@ -178,7 +182,7 @@ def _elements(grid, joints, nx, ny, tube, bracket):
 
 
 def _sparse_panel(nodes, grid, joints, G, nx, ny, tube, bracket, skin_mass,
-                  instrument_mass, instrument) -> dict:
+                  instrument_mass, inst) -> dict:
     """:func:`panel_matrices` assembled as sparse arrays (same elements, same order)."""
     import scipy.sparse
 
@@ -194,8 +198,6 @@ def _sparse_panel(nodes, grid, joints, G, nx, ny, tube, bracket, skin_mass,
         mv.append(m.ravel())
     for i, j, section in _elements(grid, joints, nx, ny, tube, bracket):
         add(i, j, section)
-    target = G[:2] + np.asarray(instrument, float)
-    inst = int(np.argmin(np.linalg.norm(grid[:, :2] - target, axis=1)))
     lumped = np.zeros(6 * N)
     for i in range(len(grid)):
         lumped[6 * i:6 * i + 3] += skin_mass / len(grid)
