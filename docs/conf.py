@@ -1,15 +1,29 @@
 """Sphinx configuration of the hexlin documentation.
 
 Build with ``python -m sphinx -W -b html docs docs/_build/html`` from the repository
-root. Nothing is fetched from the network (no intersphinx) and the notebooks are
-rendered as stored, without executing them (the test suite executes them).
+root. Nothing is fetched from the network (no intersphinx). The notebooks are executed
+during the build (``HEXLIN_NOTEBOOK_FAST=1`` unless set otherwise, their coarse grids),
+their outputs cached beside the output folder (``docs/_build/.jupyter_cache``) keyed by
+their code cells, so a rebuild executes only the notebooks that changed; a notebook that
+fails fails the build. ``HEXLIN_DOCS_EXECUTE=0`` renders them as stored, without
+outputs; ``HEXLIN_DOCS_EXECUTE=01_bipod_plateau,05_*`` executes only the notebooks whose
+names match (``tests/test_docs.py`` executes one, to keep the suite's time down).
 """
 
+import fnmatch
+import os
 import pathlib
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+# The notebook kernels are subprocesses: they import this checkout's hexlin and use the
+# notebooks' fast grids, as tests/test_notebooks.py runs them. Their figures must go to the
+# inline backend (MPLBACKEND=Agg, which the tests set, would draw them nowhere: no image).
+os.environ["PYTHONPATH"] = os.pathsep.join(
+    [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
+os.environ["MPLBACKEND"] = "module://matplotlib_inline.backend_inline"
+os.environ.setdefault("HEXLIN_NOTEBOOK_FAST", "1")
 
 import hexlin  # noqa: E402
 
@@ -26,13 +40,31 @@ extensions = [
     "myst_nb",
 ]
 
-# The notebooks (docs/examples -> ../notebooks) are shown as stored: code and text, no
-# outputs, never executed here.
-nb_execution_mode = "off"
+# The notebooks (docs/examples -> ../notebooks) are executed, with a cache beside the
+# output folder (myst-nb's default: <outdir>/../.jupyter_cache; jupyter-cache keys it by
+# the code cells, so an unchanged notebook is not run again). An exception in a cell fails the
+# build; the notebooks' last cells assert their numbers, so a wrong number fails it too.
+# The cache key is the code, not the environment: after changing HEXLIN_NOTEBOOK_FAST,
+# delete the cache folder (or build into another folder).
+_EXECUTE = os.environ.get("HEXLIN_DOCS_EXECUTE", "1").strip()
+nb_execution_mode = "off" if _EXECUTE == "0" else "cache"
+if _EXECUTE not in ("0", "1"):
+    _wanted = [w.strip().removesuffix(".ipynb") for w in _EXECUTE.split(",") if w.strip()]
+    nb_execution_excludepatterns = [
+        f"examples/{path.name}" for path in sorted((ROOT / "notebooks").glob("*.ipynb"))
+        if not any(fnmatch.fnmatch(path.stem, w) for w in _wanted)]
+nb_execution_raise_on_error = True
+nb_execution_timeout = 300           # per cell, s (tests/test_notebooks.py's CELL_TIMEOUT_S)
+nb_execution_show_tb = True          # the failing cell's traceback in the build log
 myst_enable_extensions = ["dollarmath"]
 myst_heading_anchors = 3
 
-source_suffix = {".rst": "restructuredtext", ".ipynb": "myst-nb"}
+# Every cross-reference must resolve (a broken :func: or :class: fails the -W build).
+nitpicky = True
+
+# The guide pages (docs/guide/*.md) are MyST Markdown, so the text moved from the README
+# keeps its form; their code blocks are run by tests/test_examples.py.
+source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-nb"}
 root_doc = "index"
 exclude_patterns = ["_build", "**.ipynb_checkpoints"]
 
