@@ -11,6 +11,8 @@ names match (``tests/test_docs.py`` executes one, to keep the suite's time down)
 """
 
 import fnmatch
+import importlib
+import inspect
 import os
 import pathlib
 import sys
@@ -82,3 +84,75 @@ html_title = f"hexlin {release}"
 html_static_path = []
 html_theme_options = {"description": "Vibration transmission of hexapod isolation platforms",
                       "fixed_sidebar": True}
+
+
+# --------------------------------------------------------------- cross-references
+# hexlin's docstrings name objects the way Python code would: by a short name visible in
+# the referring module (``:func:`plan_run``` in hexlin.timedomain.run), or by the public
+# re-export (``hexlin.linearize``, ``hexlin.structure.matrices``), while Sphinx knows each
+# object under the module that defines it. A reference Sphinx cannot find is looked up as
+# Python would (the referring class, then its module, then the absolute name), and linked to
+# the object found there if that object is documented under its defining module's name.
+# Nothing is guessed: an unknown name stays a warning (nitpicky, -W: an error).
+
+def _lookup(path):
+    """The object at a dotted path (importing its longest module prefix), or None."""
+    parts = path.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        except Exception:  # noqa: BLE001 - a name that is not a module path
+            return None
+        for part in parts[i:]:
+            obj = getattr(obj, part, _MISSING)
+            if obj is _MISSING:
+                return None
+        return obj
+    return None
+
+
+_MISSING = object()
+
+
+def _documented_name(obj, accessed, objects):
+    """The name under which Sphinx documents ``obj`` (reached as ``accessed``), or None."""
+    if accessed in objects:
+        return accessed
+    if inspect.ismodule(obj):
+        return obj.__name__ if obj.__name__ in objects else None
+    module, qualname = getattr(obj, "__module__", None), getattr(obj, "__qualname__", None)
+    if isinstance(module, str) and isinstance(qualname, str):
+        name = f"{module}.{qualname}"
+        if name in objects:
+            return name
+    # data (a tuple, a number): the documented entry of the same name holding this object
+    leaf = accessed.rsplit(".", 1)[-1]
+    same = [name for name in objects if name.rsplit(".", 1)[-1] == leaf
+            and _lookup(name) is obj]
+    return same[0] if len(same) == 1 else None
+
+
+def _resolve_as_python(app, env, node, contnode):
+    if node.get("refdomain") != "py":
+        return None
+    target = node["reftarget"].lstrip(".~")
+    module, cls = node.get("py:module"), node.get("py:class")
+    domain = env.get_domain("py")
+    objects = domain.objects
+    scopes = [f"{module}.{cls}" if module and cls else None, module, None]
+    for scope in scopes:
+        path = f"{scope}.{target}" if scope else target
+        obj = _lookup(path)
+        if obj is None:
+            continue
+        name = _documented_name(obj, path, objects)
+        if name is not None:
+            return domain.resolve_xref(env, node["refdoc"], app.builder, "obj", name, node,
+                                       contnode)
+    return None
+
+
+def setup(app):
+    app.connect("missing-reference", _resolve_as_python)

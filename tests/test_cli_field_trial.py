@@ -99,11 +99,13 @@ def test_10_plain_help_keeps_the_words():
             == "writes bode.csv; see hexlin.cli.bode.run and hexlin.ModelError")
 
 
-def test_10_readme_bode_usage_lists_every_option():
+def test_10_bode_guide_usage_lists_every_option():
+    """The usage synopsis of the bode guide page (the README's reference moved there)."""
     from hexlin.cli.bode import build_parser
 
-    readme = (ROOT / "README.md").read_text()
-    usage = readme.split("## `python -m hexlin.bode`", 1)[1].split("```", 2)[1]
+    page = (ROOT / "docs" / "guide" / "bode.md").read_text()
+    usage = page.split("# `python -m hexlin.bode`", 1)[1].split("```", 2)[1]
+    assert usage.lstrip().startswith("python -m hexlin.bode [MODEL]"), usage[:80]
     for action in build_parser()._actions:
         long = [o for o in action.option_strings if o.startswith("--")]
         if long and long[0] not in ("--help", "--version", "--list-examples"):
@@ -162,17 +164,17 @@ def test_11_api_example_path_names_the_valid_files():
         example_path("wheel.toml")
 
 
-# ---------------------------------------------------------- README commands (11, 12)
+# ------------------------------------------- README and guide commands (11, 12)
 
 def _readme_commands():
-    """The README's runnable command lines (code blocks; usage synopses with [...] left out),
-    continuation lines joined."""
+    """The runnable command lines of the README and the guide pages (docs/guide/*.md;
+    code blocks; usage synopses with [...] left out), continuation lines joined."""
     import re
 
-    blocks = re.findall(r"```[a-z]*\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
     lines = []
-    for block in blocks:
-        lines += block.replace("\\\n", " ").splitlines()
+    for page in [ROOT / "README.md", *sorted((ROOT / "docs" / "guide").glob("*.md"))]:
+        for block in re.findall(r"```[a-z]*\n(.*?)```", page.read_text(), re.S):
+            lines += block.replace("\\\n", " ").splitlines()
     return [line.strip() for line in lines
             if line.strip().startswith("python ") and "[" not in line]
 

@@ -439,10 +439,10 @@ def test_unknown_signal_is_one_line_naming_it_and_the_valid_ones(spec, kind):
         model.transfer_matrix(F)["base_Fz", "nothing"]
 
 
-def test_readme_documents_every_signal_group():
+def test_signals_guide_documents_every_signal_group():
     import pathlib
-    text = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = text.split("## Signals and plants", 1)[1].split("\n## ", 1)[0]
+    guide = pathlib.Path(__file__).resolve().parents[1] / "docs" / "guide" / "signals.md"
+    section = guide.read_text().split("# Signals and plants", 1)[1].split("\n## ", 1)[0]
     for group in (*INPUT_GROUPS, *OUTPUT_GROUPS):
         assert f"| `{group}` |" in section, group
 

@@ -319,12 +319,12 @@ def test_bode_cli_bad_structure_is_one_line(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-def test_readme_structure_examples_load(tmp_path):
+def test_structure_guide_examples_load(tmp_path):
     import pathlib
     import re
 
-    text = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = text.split("## The isolator on a structure", 1)[1].split("\n## ", 1)[0]
+    guide = pathlib.Path(__file__).resolve().parents[1] / "docs" / "guide" / "structure.md"
+    section = guide.read_text().split("# The isolator on a structure", 1)[1]
     blocks = re.findall(r"```toml\n(.*?)```", section, re.S)
     assert len(blocks) == 4
     p = panel()
