@@ -61,8 +61,30 @@ nb_execution_show_tb = True          # the failing cell's traceback in the build
 myst_enable_extensions = ["dollarmath"]
 myst_heading_anchors = 3
 
-# Every cross-reference must resolve (a broken :func: or :class: fails the -W build).
+# Every cross-reference must resolve (a broken :func: or :class: fails the -W build),
+# except these, which are not documented objects of this site:
 nitpicky = True
+nitpick_ignore_regex = [
+    # Other projects' objects: the build fetches nothing, so there is no intersphinx
+    # inventory of the standard library, SciPy or NumPy to link them to.
+    (r"py:.*", r"(argparse|abc|os|typing|collections|concurrent|pathlib|scipy|numpy|"
+               r"control|matplotlib|pandas|pyarrow|dask|pymoo|sympy)\..*"),
+    # Private names (a leading underscore): a private base class that show-inheritance
+    # names (``_ValueEquality``), a private module or helper a docstring mentions.
+    (r"py:.*", r"(.*\.)?_[A-Za-z]\w*(\..*)?"),
+    # Module constants named in docstrings (``BAND_SLAB``, ``MODAL_PROBES``,
+    # ``PLANAR``): plain module data without a ``#:`` comment is not an autodoc object;
+    # the docstring that names one states what it is.
+    (r"py:data", r"(.*\.)?[A-Z][A-Z0-9_]*"),
+    # Dataclass fields and attributes listed in a numpydoc Attributes section
+    # (``vectors``, ``shapes``, ``coordinates``): numpydoc renders them as a table, not as
+    # objects a reference can point at.
+    (r"py:attr", r".*"),
+]
+nitpick_ignore = [
+    # The compiled right-hand side NonlinearModel.rhs returns: a closure, not an attribute.
+    ("py:meth", "rhs_compiled"),
+]
 
 # The guide pages (docs/guide/*.md) are MyST Markdown, so the text moved from the README
 # keeps its form; their code blocks are run by tests/test_examples.py.
@@ -91,9 +113,9 @@ html_theme_options = {"description": "Vibration transmission of hexapod isolatio
 # the referring module (``:func:`plan_run``` in hexlin.timedomain.run), or by the public
 # re-export (``hexlin.linearize``, ``hexlin.structure.matrices``), while Sphinx knows each
 # object under the module that defines it. A reference Sphinx cannot find is looked up as
-# Python would (the referring class, then its module, then the absolute name), and linked to
-# the object found there if that object is documented under its defining module's name.
-# Nothing is guessed: an unknown name stays a warning (nitpicky, -W: an error).
+# Python would (the referring class, its module, its package, then the absolute name), and
+# linked to the object found there if that object is documented under its defining module's
+# name. Nothing is guessed: an unknown name stays a warning (nitpicky, -W: an error).
 
 def _lookup(path):
     """The object at a dotted path (importing its longest module prefix), or None."""
@@ -141,7 +163,9 @@ def _resolve_as_python(app, env, node, contnode):
     module, cls = node.get("py:module"), node.get("py:class")
     domain = env.get_domain("py")
     objects = domain.objects
-    scopes = [f"{module}.{cls}" if module and cls else None, module, None]
+    package = module.rsplit(".", 1)[0] if module and "." in module else None
+    scopes = [f"{module}.{cls}" if module and cls else None, module, package, None]
+    internal = False
     for scope in scopes:
         path = f"{scope}.{target}" if scope else target
         obj = _lookup(path)
@@ -151,7 +175,25 @@ def _resolve_as_python(app, env, node, contnode):
         if name is not None:
             return domain.resolve_xref(env, node["refdoc"], app.builder, "obj", name, node,
                                        contnode)
-    return None
+        internal = internal or str(getattr(obj, "__module__", "")).startswith("hexlin")
+    # A short name of a sibling module's object (``:func:`steady_state``` in planning.py for
+    # hexlin.timedomain.run.steady_state): the documented objects of that name and the role's
+    # kind, the one nearest the referring module (longest common module prefix), if unique.
+    kinds = domain.objtypes_for_role(node["reftype"]) or []
+    found = [name for name, entry in objects.items()
+             if name.endswith("." + target) and entry.objtype in kinds]
+    if module and found:
+        def shared(name):
+            a, b = name.split("."), module.split(".")
+            return next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), min(len(a), len(b)))
+        best = max(map(shared, found))
+        found = [name for name in found if shared(name) == best]
+    if len(found) == 1 and (module or "").startswith("hexlin"):
+        return domain.resolve_xref(env, node["refdoc"], app.builder, "obj", found[0], node,
+                                   contnode)
+    # A hexlin function that exists but is internal (not in its module's __all__, so on no
+    # API page): the name is right, there is nothing to link to; shown as code.
+    return contnode if internal else None
 
 
 def setup(app):

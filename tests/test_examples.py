@@ -4,8 +4,9 @@ Each page's ```python blocks and shell command lines (``python -m hexlin.X ...``
 ``hexlin-X ...``, ``python -c "..."``) run in the order they are written, in one temporary
 folder and one Python namespace per page, so a later block may use what an earlier one
 made (a variable, a file such as ``hexlin-output/panel/panel.toml``). The command lines run
-in this process through the command line's ``main`` with a coarse grid and ``--no-plot``
-appended (a later option wins), so they check the commands as written, not their figures.
+in this process through the command line's ``main`` with a coarse grid, ``--no-plot`` and
+few uncertainty samples appended (a later option wins), so they check the commands as
+written, not their figures or their resolution.
 Usage synopses (a line with ``[``) and the set-up lines (``pip install``, ``python -m
 pytest``, ``python -m sphinx``: CI runs those) are not examples. Files a page names as the
 user's own data (measured FRFs, a Nastran OP4 file) are made here first, see ``_USER_FILES``.
@@ -93,7 +94,8 @@ def run_command(command, namespace):
         assert words[:2] == ["python", "-m"], command
         program, argv = words[2].removeprefix("hexlin."), words[3:]
     main = importlib.import_module(f"hexlin.cli.{program}").main
-    status = main(argv + _FAST[program])
+    fast = _FAST[program] + (["--samples", "4"] if "--samples" in argv else [])
+    status = main(argv + fast)
     assert status == 0, f"{command}: exit status {status}"
 
 

@@ -18,9 +18,10 @@ measured input is a payload force or torque and every output a base force or mom
 or a payload motion, otherwise one exact model per design.
 
 Optionally (``modes=True`` or a relative standard deviation) the paired modes add one
-residual each: the modes identified from each test (:func:`hexlin.correlate.modal.
-identify_modes`) are paired with the starting model's by MAC (:func:`~hexlin.correlate.
-modal.pair_modes`; pairs with a MAC of at least :data:`MODE_MIN_MAC`), and the residual
+residual each: the modes identified from each test
+(:func:`~hexlin.correlate.modal.identify_modes`) are paired with the starting model's by MAC
+(:func:`~hexlin.correlate.modal.pair_modes`; pairs with a MAC of at least
+:data:`MODE_MIN_MAC`), and the residual
 is the relative frequency error ``(f_model / f_test - 1) / std_f``, ``f_model`` the
 ``|pole| / 2 pi`` of the design's paired poles (the same poles, followed in the order of
 ``|pole|``; a repeated mode by their mean). ``std_f`` is the identified frequencies'

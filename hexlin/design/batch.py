@@ -7,7 +7,7 @@ process from :func:`hexlin.symbolic.links.derive`), their transformation to payl
 coordinates (``J^T M_s J`` with ``J = [E, -[d x]]``), the sums over links, batched
 generalised eigenproblems (Cholesky of M, then ``eigh``) and the high-frequency limits
 ``Wa M^-1 B``. Designs with compliant joints take the slower path of one
-:func:`hexlin.linear.linearize` per design.
+:func:`hexlin.engines.linearize` per design.
 
 Designs that the vectorised checks flag (a non-physical value, a geometry that cannot
 be built, a payload motion no strut resists, a non-finite result) are rebuilt one by

@@ -460,7 +460,7 @@ def evaluate(model, parameters, metrics=None, bc=None, executor=None, *,
     band_hz : array_like, optional
         Frequencies of the band metrics (Hz).
     joint_moments : bool
-        Physical base moment (default), as :func:`hexlin.linear.linearize`.
+        Physical base moment (default), as :func:`hexlin.engines.linearize`.
     progress : callable, optional
         ``progress(done, total)`` after each chunk.
     block_bytes : int, optional

@@ -4,7 +4,7 @@ Two formulations behind one interface, as sympy.physics.mechanics keeps Kane's a
 Lagrange's methods behind one linearizer: :mod:`.ideal` sums the symbolic link
 contributions of ideal joints in payload coordinates; :mod:`.constrained` builds maximal
 coordinates with exact constraints for compliant joints. :func:`linearize` picks one;
-both return the same kind of model and import only :mod:`.base`.
+both return the same kind of model (:mod:`.model`, :mod:`.linalg`, :mod:`.plants`).
 """
 
 from __future__ import annotations
