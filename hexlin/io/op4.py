@@ -47,12 +47,12 @@ import struct
 import numpy as np
 
 from ..errors import ModelError, shown
-from .toml import read_bytes
+from .files import read_bytes
 
 #: Largest OP4 file read (bytes).
 MAX_OP4_BYTES = 2 ** 30
 #: Largest matrix read (rows x columns): 4,000 x 4,000, the largest structure coupled
-#: (:data:`hexlin.structure.description.MAX_DOF`). The header declares the size, so a
+#: (:data:`hexlin.structure.matrix_structure.MAX_DOF`). The header declares the size, so a
 #: 200-byte sparse file could otherwise ask for 20,000 x 20,000 (3.2 GB, then about an
 #: hour of eigenvalues).
 MAX_OP4_ENTRIES = 4_000 ** 2
@@ -93,7 +93,7 @@ def read_op4(path, field: str = "op4", sparse: bool = False) -> dict:
     --------
     A reduced model's a-set matrices on a structure with one interface node at G::
 
-        from hexlin.description.op4 import read_op4
+        from hexlin.io.op4 import read_op4
         from hexlin.structure import matrices
 
         arrays = read_op4("panel.op4")
