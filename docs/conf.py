@@ -188,7 +188,8 @@ def _resolve_as_python(app, env, node, contnode):
             return next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), min(len(a), len(b)))
         best = max(map(shared, found))
         found = [name for name in found if shared(name) == best]
-    if len(found) == 1 and (module or "").startswith("hexlin"):
+    # (Without a referring module, as in an autosummary table of a page: the unique one.)
+    if len(found) == 1 and (module is None or module.startswith("hexlin")):
         return domain.resolve_xref(env, node["refdoc"], app.builder, "obj", found[0], node,
                                    contnode)
     # A hexlin function that exists but is internal (not in its module's __all__, so on no
