@@ -1173,9 +1173,8 @@ def test_descriptor_poles_do_not_depend_on_the_last_bits_of_the_model():
     """The finite poles of the descriptor pencil (a residual) are counted from its
     structure: a one-ulp change of every strut direction gives the same poles, where a
     threshold on their size let QZ's estimates of infinite eigenvalues in or out. The
-    values agree to QZ's accuracy on the unbalanced pencil, whose kHz attachment poles
-    set its scale: a close pair (169.6 and 169.7 Hz) moves by 5e-8 of itself, so the
-    frequencies are held to 1e-6, not to the last bits."""
+    values agree to the accuracy of QZ on the balanced pencil (6e-10 here; unbalanced,
+    its kHz attachment poles set the scale and a close pair moved by 5e-8)."""
     import dataclasses
 
     from hexlin.structure.examples import panel_modal
@@ -1187,7 +1186,6 @@ def test_descriptor_poles_do_not_depend_on_the_last_bits_of_the_model():
         for link in base.links))
     a, b = (couple(linearize(m), structure) for m in (base, nudged))
     assert len(a.poles()) == len(b.poles())
-    np.testing.assert_allclose(a.natural_frequencies(), b.natural_frequencies(), rtol=1e-6)
-    # a damping ratio's error is the pole's relative error, in absolute terms
-    np.testing.assert_allclose(a.damping_ratios(), b.damping_ratios(), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(a.natural_frequencies(), b.natural_frequencies(), rtol=1e-8)
+    np.testing.assert_allclose(a.damping_ratios(), b.damping_ratios(), rtol=1e-6)
     assert np.all(a.damping_ratios() > 0) and np.all(b.damping_ratios() > 0)

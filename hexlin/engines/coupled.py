@@ -6,8 +6,9 @@ The isolator is a two-port (:meth:`hexlin.LinearModel.transfer_matrix` with inpu
     y_p = H_pw w + H_pz z,    F_b = H_bw w + H_bz z,
 
 ``z`` the base motion at G and ``F_b`` the force and moment about G of the struts on the
-base. The structure moves the base, ``z = Tz x`` (:meth:`Structure.interface_map`), and
-takes the struts' wrench as a load, ``Tz^T F_b`` (virtual work), so
+base. The structure moves the base, ``z = Tz x``
+(:meth:`hexlin.structure.base.Structure.interface_map`), and takes the struts' wrench as
+a load, ``Tz^T F_b`` (virtual work), so
 
     (s^2 M + s C + K - Tz^T H_bz Tz) x = Tz^T H_bw w + S^T f
 

@@ -278,6 +278,12 @@ class _Realisation:
 
         E, A = self._pencil
         count = self._finite_count()
+        # balanced first (a diagonal similarity of both, as the modal form): unbalanced,
+        # the kHz attachment poles set QZ's scale and the isolator's poles came out 1e-8
+        # to 1e-5 off, moving with the BLAS threads and the model's last bits
+        _, (scale, _) = scipy.linalg.matrix_balance(np.abs(A) + np.abs(E), permute=False,
+                                                    separate=True)
+        A, E = (X / scale[:, None] * scale[None, :] for X in (A, E))
         alpha, beta = scipy.linalg.eigvals(A, E, homogeneous_eigvals=True)
         with np.errstate(divide="ignore", invalid="ignore"):
             lam = np.where(beta != 0, alpha / np.where(beta != 0, beta, 1.0), np.inf)

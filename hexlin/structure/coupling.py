@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..engines.coupled import (COUPLED_INPUTS, COUPLED_OUTPUTS, ENERGY_GROUPS, CoupledModes,
-                               CoupledSystem, oscillatory_poles)
+from ..engines.coupled import (COUPLED_INPUTS, COUPLED_OUTPUTS, ENERGY_GROUPS,  # noqa: F401
+                               CoupledModes, CoupledSystem, oscillatory_poles)
 from ..errors import ModelError
 from ..results import FrequencyResponse
-from .description import Structure, load_structure
+from .description import Structure, load_structure  # noqa: F401
 
 
 def truncation_error(model, structure, reference, frequency_hz, inputs="payload_wrench",
@@ -105,5 +105,6 @@ def couple(model, structure, inputs=None, outputs=None,
                          beyond_frf=beyond_frf)
 
 
-__all__ = ["COUPLED_INPUTS", "COUPLED_OUTPUTS", "ENERGY_GROUPS", "CoupledModes",
-           "CoupledSystem", "Structure", "couple", "oscillatory_poles", "truncation_error"]
+# COUPLED_INPUTS ... oscillatory_poles stay importable from here (documented where they
+# live, hexlin.engines.coupled); this module's own are:
+__all__ = ["couple", "truncation_error"]
