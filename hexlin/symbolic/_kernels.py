@@ -112,12 +112,17 @@ def angle_rates(alpha, w, out, offset):
 
 
 def cholesky_solve(A, B, n, m):
-    """Solve ``A X = B`` in place (A: n x n SPD, overwritten; B: n x m -> X). False if singular."""
+    """Solve ``A X = B`` in place (A: n x n SPD, overwritten; B: n x m -> X). False if singular
+    (a pivot not above 1e-14 of the largest diagonal entry: a coordinate without mass leaves
+    round-off of either sign there, not an exact zero)."""
+    scale = 0.0
+    for j in range(n):
+        scale = max(scale, abs(A[j, j]))
     for j in range(n):
         s = A[j, j]
         for k in range(j):
             s -= A[j, k] * A[j, k]
-        if not s > 0.0:
+        if not s > 1e-14 * scale:
             return False
         d = math.sqrt(s)
         A[j, j] = d
