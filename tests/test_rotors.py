@@ -431,15 +431,11 @@ def test_free_spin_at_rest_is_the_payload_without_the_rotors_polar_inertia():
     np.testing.assert_array_equal(held.M, linearize(base).M)
 
 
-@pytest.mark.parametrize("wheel", WHEELS)
-def test_nonlinear_free_spin_linearises_to_the_linear_model(wheel):
-    """``free_spin`` at 3000 rpm: the Jacobian of the time domain's equations about rest
-    (central differences; a gyrostat with the carried inertia, or the rotor body whose
-    bearing passes no torque about its axis) has the linear model's eigenvalues, 1e-8
-    relative (on bearings, the two extra zeros are the axis' length)."""
+def _jacobian_and_linear_eigenvalues(man):
+    """Eigenvalues of the time domain's Jacobian about rest (numpy back end, central
+    differences) and of the linear model's first-order matrix."""
     from hexlin.timedomain.nonlinear import NonlinearModel
 
-    man = with_rotor("pin-slider", wheel, speed_rpm=3000.0, free_spin=True)
     nonlinear = NonlinearModel(man, backend="numpy")
     n, h = nonlinear.n_states, 1e-7
     J = np.empty((n, n))
@@ -448,22 +444,29 @@ def test_nonlinear_free_spin_linearises_to_the_linear_model(wheel):
         e[k] = h
         J[:, k] = (nonlinear.derivative(e, np.zeros((6, 1)))
                    - nonlinear.derivative(-e, np.zeros((6, 1))))[:, 0] / (2 * h)
-    lam = np.linalg.eigvals(J)
     model = linearize(man)
     A = np.block([[np.zeros((model.n, model.n)), np.eye(model.n)],
                   [-np.linalg.solve(model.M, model.K), -np.linalg.solve(model.M, model.C)]])
-    expected = np.linalg.eigvals(A)
+    return np.linalg.eigvals(J), np.linalg.eigvals(A)
+
+
+@pytest.mark.parametrize("wheel", WHEELS)
+def test_nonlinear_free_spin_linearises_to_the_linear_model(wheel):
+    """``free_spin`` at 3000 rpm: the Jacobian of the time domain's equations about rest
+    (central differences; a gyrostat with the carried inertia, or the rotor body whose
+    bearing passes no torque about its axis) has the linear model's eigenvalues, 1e-8
+    relative (on bearings, the two extra zeros are the axis' length)."""
+    man = with_rotor("pin-slider", wheel, speed_rpm=3000.0, free_spin=True)
+    lam, expected = _jacobian_and_linear_eigenvalues(man)
     size = np.abs(expected).max()
     assert np.sum(np.abs(lam) < 1e-6 * size) == {"rigid": 0, "bearings": 2}[wheel]
     found = lam[np.abs(lam) >= 1e-6 * size]
     assert len(found) == len(expected)
     for x in expected:
         assert np.abs(found - x).min() <= 1e-8 * abs(x)
-    held = linearize(with_rotor("pin-slider", wheel, speed_rpm=3000.0))
-    assert not np.allclose(np.sort(np.abs(expected)), np.sort(np.abs(np.linalg.eigvals(
-        np.block([[np.zeros((held.n, held.n)), np.eye(held.n)],
-                  [-np.linalg.solve(held.M, held.K), -np.linalg.solve(held.M, held.C)]])))),
-        rtol=1e-6)
+    held = _jacobian_and_linear_eigenvalues(with_rotor("pin-slider", wheel,
+                                                       speed_rpm=3000.0))[1]
+    assert not np.allclose(np.sort(np.abs(expected)), np.sort(np.abs(held)), rtol=1e-6)
 
 
 @pytest.mark.slow
@@ -522,22 +525,8 @@ def test_nonlinear_rotor_on_bearings_linearises_to_the_linear_model(speed):
     equations about rest (central differences) has the linear model's eigenvalues at
     speed, 1e-8 relative (the two extra zeros are the axis' length, fixed at second
     order)."""
-    from hexlin.timedomain.nonlinear import NonlinearModel
-
     man = with_rotor("pin-slider", "bearings", speed_rpm=speed)
-    nonlinear = NonlinearModel(man, backend="numpy")
-    n, h = nonlinear.n_states, 1e-7
-    J = np.empty((n, n))
-    for k in range(n):
-        e = np.zeros((n, 1))
-        e[k] = h
-        J[:, k] = (nonlinear.derivative(e, np.zeros((6, 1)))
-                   - nonlinear.derivative(-e, np.zeros((6, 1))))[:, 0] / (2 * h)
-    lam = np.linalg.eigvals(J)
-    model = linearize(man)
-    A = np.block([[np.zeros((model.n, model.n)), np.eye(model.n)],
-                  [-np.linalg.solve(model.M, model.K), -np.linalg.solve(model.M, model.C)]])
-    expected = np.linalg.eigvals(A)
+    lam, expected = _jacobian_and_linear_eigenvalues(man)
     size = np.abs(expected).max()
     assert np.sum(np.abs(lam) < 1e-6 * size) == 2
     found = lam[np.abs(lam) >= 1e-6 * size]
