@@ -15,7 +15,7 @@ Every source is reduced to wrenches at the payload CM in the payload body frame,
   cross-spectral density of the wrench at the CM on any frequency grid (N^2/Hz, N^2 m/Hz,
   N^2 m^2/Hz).
 
-The file format is documented in the README ("Microvibration budget"). Values are read
+The file format is documented in ``docs/guide/budget.md`` ("Sources file"). Values are read
 as data only; nothing is evaluated.
 """
 
@@ -59,7 +59,7 @@ MAX_LINE_POINTS = 2_000_000
 
 
 def load_sources(path) -> list:
-    """Read a sources TOML file (see the README) into source objects.
+    """Read a sources TOML file (``docs/guide/budget.md``, "Sources file") into sources.
 
     Parameters
     ----------

@@ -4,7 +4,7 @@ A link's base joint (and top joint) may be given as stiffness values instead of 
 ideal kind implied by its boundary condition; :mod:`hexlin.engines.constrained` builds the linear
 model from them. ``None``, ``inf`` or ``"rigid"`` make a component an exact constraint,
 ``0`` or ``"free"`` a free direction. The TOML form is described in
-:func:`joint_from_dict` and the README.
+:func:`joint_from_dict` and the guide page ``docs/guide/models.md``.
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
 """Model files in TOML: the description a user writes, turned into a Manipulator.
 
-The TOML format (SI units, angles in radians) is documented in the README and
-docs/file_formats.rst. The file is read and parsed by :mod:`hexlin.io.toml` (values as
-data only: nothing from a file is ever evaluated); this module builds the
-:class:`~hexlin.description.model.Manipulator` from those plain data
-(:func:`model_from_dict`) and writes one back (:func:`model_toml`).
+The TOML format (SI units, angles in radians) is documented in the guide page
+``docs/guide/models.md`` ("Model files") and ``docs/file_formats.rst``. The file is
+read and parsed by :mod:`hexlin.io.toml` (values as data only: nothing from a file is
+ever evaluated); this module builds the :class:`~hexlin.description.model.Manipulator`
+from those plain data (:func:`model_from_dict`) and writes one back (:func:`model_toml`).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def _table(data: Mapping, key: str, required: bool = True):
 
 
 def model_from_dict(data: Mapping, name: str = "model") -> Manipulator:
-    """Build a Manipulator from the parsed TOML structure (see README).
+    """Build a Manipulator from the parsed TOML structure (``docs/guide/models.md``).
 
     Parameters
     ----------
@@ -113,7 +113,7 @@ def load_model(source: str | os.PathLike) -> Manipulator:
     ----------
     source : str or path-like
         A preset name, or the path of a model file ending in ``.toml`` (the format is
-        described in the README and in ``docs/file_formats.rst``).
+        described in ``docs/guide/models.md`` and ``docs/file_formats.rst``).
 
     Returns
     -------
@@ -139,7 +139,7 @@ def _rotor_lines(data: dict) -> list:
 
 
 def model_toml(manipulator, comment: str = "") -> str:
-    """A model file (the README's TOML format) of any Manipulator.
+    """A model file (the TOML format of ``docs/guide/models.md``) of any Manipulator.
 
     A radially symmetric hexapod of Sec. 4.4 (six links of one strut, one BC and one joint
     each, which :func:`~hexlin.description.geometry.hexapod_parameters` recognises, the

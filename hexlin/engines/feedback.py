@@ -65,7 +65,7 @@ def closed_loop(model, law: str, gain, inputs="payload_wrench", outputs="base_wr
         Zero gives the passive plant.
     inputs, outputs : str or sequence of str
         The channels of the closed-loop plant: any signal groups or single signals of
-        the model except the loop's own ``strut_force`` (README, "Signals and plants").
+        the model except the loop's own ``strut_force`` (``docs/guide/signals.md``).
 
     Returns
     -------

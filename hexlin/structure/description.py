@@ -302,7 +302,7 @@ def _matrix_file(value, names, folder, sparse: bool = False) -> tuple:
 
 
 def load_structure(source) -> Structure:
-    """A structure file (TOML, format in the README, "The isolator on a structure").
+    """A structure file (TOML; format in ``docs/guide/structure.md``, "Structure files").
 
     Parameters
     ----------
