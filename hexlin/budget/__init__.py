@@ -42,7 +42,7 @@ _LAZY = {
 
 #: Submodules reachable as attributes (``hexlin.budget.spectra``), loaded on first use.
 _SUBMODULES = ("core", "defaults", "plot", "requirement", "results", "sources", "spectra",
-               "uncertainty")
+               "statistics", "uncertainty")
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .core import analyse, budget, frequency_grid, on_structure

@@ -15,7 +15,7 @@ from ..conventions import resonance_grid
 from ..engines import LinearModel, linearize
 from ..engines.coupled import CoupledSystem
 
-from . import at_speed, spectra
+from . import at_speed, spectra, statistics
 from .requirement import Requirement, load_requirement, requirement_from_dict
 from .margins import judge
 from .results import Budget, BudgetResult, TonalResult, WaterfallResult
@@ -38,7 +38,7 @@ def frequency_grid(band_hz, points: int = DEFAULT_POINTS) -> np.ndarray:
     -------
     ndarray
     """
-    lo, hi = spectra.check_band(band_hz)
+    lo, hi = statistics.check_band(band_hz)
     return log_grid(lo, hi, points, fields=("band", "band", "points"))
 
 
@@ -61,7 +61,7 @@ def structure_grid(plants, band_hz, points: int = DEFAULT_POINTS) -> np.ndarray:
     -------
     ndarray
     """
-    lo, hi = spectra.check_band(band_hz)
+    lo, hi = statistics.check_band(band_hz)
     modes = [plant_modes(p) for p in plants]
     fn = np.concatenate([[]] + [m.frequencies_hz for m in modes])
     zeta = np.concatenate([[]] + [m.damping for m in modes])
@@ -135,7 +135,7 @@ def _peak(w_result_freq, amplitude, speeds, source, band, modes, outputs=OUTPUTS
         peaks[axis] = {"amplitude": float(amplitude[s, i, k]), "speed_rpm": float(speeds[s]),
                        "frequency_hz": float(f[s, i]), "harmonic": float(line.harmonic),
                        "component": line.component,
-                       "nearest_mode": spectra.nearest_mode(float(f[s, i]), modes)}
+                       "nearest_mode": statistics.nearest_mode(float(f[s, i]), modes)}
     return peaks
 
 
@@ -307,37 +307,37 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
     parts = [s.csd(grid) for s in broadband]
     for s, part in zip(broadband, parts):
         _finite(part, s, "cross-spectral density at the CM")
-    scale = spectra.power_scale([np.abs(p).max() for p in parts]) if parts else 1.0
+    scale = statistics.power_scale([np.abs(p).max() for p in parts]) if parts else 1.0
     root = np.sqrt(scale)
     S_in = np.zeros((n_f, 6, 6), dtype=complex)
     for part in parts:
         S_in += part / scale
     if broadband:
         H = model.transfer_matrix(grid).H
-        csd = spectra.output_csd(H, S_in)
+        csd = statistics.output_csd(H, S_in)
     else:
         csd = np.zeros((n_f, n_out, n_out), dtype=complex)
     csd_hard = (np.einsum("ab,fbc,dc->fad", hard_matrix, S_in, hard_matrix) if broadband
                 else np.zeros((n_f, 6, 6), dtype=complex))
-    psd = spectra.drop_roundoff(np.real(np.einsum("fii->fi", csd)), spectra.ROUNDOFF ** 2,
-                                groups)
-    psd_hard = spectra.drop_roundoff(np.real(np.einsum("fii->fi", csd_hard)),
-                                     spectra.ROUNDOFF ** 2)
+    psd = statistics.drop_roundoff(np.real(np.einsum("fii->fi", csd)),
+                                   statistics.ROUNDOFF ** 2, groups)
+    psd_hard = statistics.drop_roundoff(np.real(np.einsum("fii->fi", csd_hard)),
+                                        statistics.ROUNDOFF ** 2)
     with np.errstate(over="ignore"):  # the stored CSD alone may not fit (asd does)
         csd = csd * scale
     asd, asd_hard = np.sqrt(psd) * root, np.sqrt(psd_hard) * root
-    cum = spectra.cumulative_rms(grid, psd.T).T * root
-    bb = spectra.band_rms(grid, psd.T, band) * root
-    bb_hard = spectra.band_rms(grid, psd_hard.T, band) * root
+    cum = statistics.cumulative_rms(grid, psd.T).T * root
+    bb = statistics.band_rms(grid, psd.T, band) * root
+    bb_hard = statistics.band_rms(grid, psd_hard.T, band) * root
     for values in (asd, asd_hard, cum, bb, bb_hard):
         _finite(values, broadband, "transmitted ASD and band RMS")
     waterfalls, tonals, env, env_hard, in_band = _lines(
         model, sources, grid, band, modes, outputs, groups, hard_matrix, resonance_speeds,
         progress, details)
     # the powers (squares) over an exact scale, so that lines of 1e300 N do not overflow
-    c = np.sqrt(spectra.power_scale([bb.max(initial=0.0), bb_hard.max(initial=0.0)]
-                                    + [x.max(initial=0.0) for a, h, _ in in_band
-                                       for x in (a, h)]))
+    c = np.sqrt(statistics.power_scale([bb.max(initial=0.0), bb_hard.max(initial=0.0)]
+                                       + [x.max(initial=0.0) for a, h, _ in in_band
+                                          for x in (a, h)]))
     line_power = np.zeros(n_out)
     line_power_hard = np.zeros(6)
     for amp, hard, wheel in in_band:
@@ -353,14 +353,14 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
     for values in (total, total_hard):
         _finite(values, sources, "band RMS")
     base = slice(0, len(OUTPUTS))  # the hard-mounted reference exists for the base only
-    il_band = spectra.insertion_loss_db(total_hard, total[base])
+    il_band = statistics.insertion_loss_db(total_hard, total[base])
 
     def per_axis(values, names=outputs):
         return {axis: float(values[k]) for k, axis in enumerate(names)}
 
     def asd_at(f):  # the transmitted ASD anywhere (the peak locator's)
         S = sum(s.csd(f) for s in broadband) / scale
-        p = np.real(np.einsum("fii->fi", spectra.output_csd(model.transfer_matrix(f).H, S)))
+        p = np.real(np.einsum("fii->fi", statistics.output_csd(model.transfer_matrix(f).H, S)))
         return np.sqrt(np.clip(p, 0.0, None)) * root
 
     margins, verdict = {}, None
@@ -378,7 +378,7 @@ def _analyse(model, sources, grid, band_hz, requirement, label, bc, resonance_sp
         label=label, bc=bc, band_hz=band, frequency_hz=np.asarray(grid),
         natural_frequencies_hz=np.sort(modes.frequencies_hz), asd=asd, asd_hard=asd_hard,
         csd=csd, cumulative_rms=cum,
-        insertion_loss_db=spectra.insertion_loss_db(asd_hard, asd[:, base]),
+        insertion_loss_db=statistics.insertion_loss_db(asd_hard, asd[:, base]),
         envelope=env, envelope_hard=env_hard, band_rms=per_axis(total),
         band_rms_hard=per_axis(total_hard, OUTPUTS), band_rms_broadband=per_axis(bb),
         band_rms_lines=per_axis(line_rms),
@@ -440,9 +440,9 @@ def _lines(model, sources, grid, band, modes, outputs, groups, hard_matrix, reso
         elif isinstance(s, TonalSource):
             f = s.line_frequencies_hz()
             w = s.line_wrenches()
-            amp = spectra.drop_roundoff(
+            amp = statistics.drop_roundoff(
                 np.abs(spectra.line_response(spectra.transfer_on(model, f), w)), groups=groups)
-            hard = spectra.drop_roundoff(np.abs(w @ hard_matrix.T))
+            hard = statistics.drop_roundoff(np.abs(w @ hard_matrix.T))
             for values in (amp, hard):
                 _finite(values, s, "transmitted line amplitudes")
             inside = ((f >= band[0]) & (f <= band[1]))[:, None]
@@ -458,11 +458,11 @@ def _lines(model, sources, grid, band, modes, outputs, groups, hard_matrix, reso
         if isinstance(s, WheelSource):
             if not details:  # what the margins read of the lines is their points
                 continue
-            env = np.maximum(env, spectra.sweep_envelope(f, amp, grid))
-            env_hard = np.maximum(env_hard, spectra.sweep_envelope(f, hard, grid))
+            env = np.maximum(env, statistics.sweep_envelope(f, amp, grid))
+            env_hard = np.maximum(env_hard, statistics.sweep_envelope(f, hard, grid))
         else:
-            env = np.maximum(env, spectra.envelope(f, amp, grid))
-            env_hard = np.maximum(env_hard, spectra.envelope(f, hard, grid))
+            env = np.maximum(env, statistics.envelope(f, amp, grid))
+            env_hard = np.maximum(env_hard, statistics.envelope(f, hard, grid))
     return waterfalls, tonals, env, env_hard, in_band
 
 
@@ -542,7 +542,7 @@ def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str =
     >>> b = budget("hexapod2", example_path("wheel_sources.toml"), bc="both")
     >>> print(b.summary())  # doctest: +SKIP
     """
-    band = spectra.check_band(band_hz, "band_hz")
+    band = statistics.check_band(band_hz, "band_hz")
     grid = frequency_grid(band, points)
     srcs = _sources(sources)
     structure = None

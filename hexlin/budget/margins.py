@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..conventions import OUTPUTS, refine_peaks
-from . import spectra
+from . import statistics
 
 
 def judge(requirement, grid, band, asd, env, total, waterfalls, tonals, sources,
@@ -62,7 +62,7 @@ def judge(requirement, grid, band, asd, env, total, waterfalls, tonals, sources,
             mask_grid = mask.level(grid)
             item = {"kind": mask.kind, "frequency_hz": grid.tolist(),
                     "level": level_grid.tolist(), "mask": mask_grid.tolist(),
-                    "margin_db": spectra.margin_db(mask_grid, level_grid).tolist()}
+                    "margin_db": statistics.margin_db(mask_grid, level_grid).tolist()}
             if mask.kind == "asd":
                 item["applicable"] = has_broadband
                 m = np.array(item["margin_db"])
@@ -84,7 +84,7 @@ def judge(requirement, grid, band, asd, env, total, waterfalls, tonals, sources,
                     if not np.any(inside):
                         continue
                     m = np.full(f.shape, np.inf)
-                    m[inside] = spectra.margin_db(mask.level(f[inside]), a[inside])
+                    m[inside] = statistics.margin_db(mask.level(f[inside]), a[inside])
                     s, i = np.unravel_index(int(np.argmin(m)), m.shape)
                     if worst is None or m[s, i] < worst["margin_db"]:
                         line = by_name[name].lines[i]
@@ -104,7 +104,7 @@ def judge(requirement, grid, band, asd, env, total, waterfalls, tonals, sources,
         limit = requirement.band_rms.get(axis)
         if limit is not None:
             entry["band_rms"] = {"limit": limit, "rms": float(total[k]),
-                                 "margin_db": float(spectra.margin_db(limit, total[k]))}
+                                 "margin_db": float(statistics.margin_db(limit, total[k]))}
         if not entry:
             continue
         values = []
@@ -138,7 +138,7 @@ def _line_worst(waterfall, k, mask, band, worst, refine_lines):
         if not (band[0] <= f <= band[1]) or not level > 0:
             continue
         limit = float(mask.level(np.array([f]))[0])
-        margin = float(spectra.margin_db(limit, level))
+        margin = float(statistics.margin_db(limit, level))
         if worst is None or margin < worst["margin_db"]:
             worst = {"frequency_hz": f, "level": level, "mask": limit, "margin_db": margin,
                      "source": waterfall.source, "harmonic": line["harmonic"],
@@ -159,7 +159,7 @@ def _refined_worst(asd_at, mask, grid, level, mask_grid, k, worst) -> dict:
     where, _ = refine_peaks(magnitude, grid, ratio[:, None])
     f = float(where[0])
     lvl, msk = float(asd_at(np.array([f]))[0, k]), float(mask.level(np.array([f]))[0])
-    margin = float(spectra.margin_db(msk, lvl))
+    margin = float(statistics.margin_db(msk, lvl))
     if margin >= worst["margin_db"]:
         return worst
     return {"frequency_hz": f, "level": lvl, "mask": msk, "margin_db": margin}

@@ -31,7 +31,7 @@ from ..errors import ModelError
 from ..io.toml import read_toml
 from ..conventions import OUTPUTS
 
-from .spectra import MASK_KINDS
+from .statistics import MASK_KINDS
 
 
 
@@ -61,7 +61,7 @@ class Mask:
         ----------
         frequency_hz : array_like
         """
-        from .spectra import mask_level
+        from .statistics import mask_level
         return mask_level(self.points, frequency_hz, where=f"requirement.masks.{self.axis}")
 
 
