@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import io as _stringio
 
 import numpy as np
@@ -35,23 +36,24 @@ def _axis_verdict(result, axis) -> str:
     return "" if ok is None else ("pass" if ok else "fail")
 
 
-def _writer():
-    buffer = _stringio.StringIO()
-    return buffer, csv.writer(buffer, lineterminator="\n")
+def _table(file_name: str):
+    """The one CSV writer of the tables: a generator of ``file_name``'s rows (from a list
+    of results) becomes the function that returns its text."""
+    def decorate(rows):
+        @functools.wraps(rows)
+        def text(results) -> str:
+            buffer = _stringio.StringIO()
+            csv.writer(buffer, lineterminator="\n").writerows(rows(results))
+            return buffer.getvalue()
+        text.__doc__ = (f"The text of ``{file_name}``.\n\n"
+                        "Parameters\n----------\nresults : list of BudgetResult\n\n"
+                        "Returns\n-------\nstr\n")
+        return text
+    return decorate
 
 
-def spectra_csv(results) -> str:
-    """The text of ``budget_spectra.csv``.
-
-    Parameters
-    ----------
-    results : list of BudgetResult
-
-    Returns
-    -------
-    str
-    """
-    buffer, writer = _writer()
+@_table("budget_spectra.csv")
+def spectra_csv(results):
     prefix = len(results) > 1
     header, columns, cells = ["frequency_hz"], [], []
     for r in results:
@@ -73,63 +75,40 @@ def spectra_csv(results) -> str:
                 columns.append(array[:, k])
                 cells.append(_db_cell if quantity.startswith("insertion_loss")
                              else lambda x: repr(float(x)))
-    writer.writerow(header)
+    yield header
     for i, f in enumerate(results[0].frequency_hz):
-        writer.writerow([repr(float(f))] + [cell(c[i]) for c, cell in zip(columns, cells)])
-    return buffer.getvalue()
+        yield [repr(float(f))] + [cell(c[i]) for c, cell in zip(columns, cells)]
 
 
-def lines_csv(results) -> str:
-    """The text of ``budget_lines.csv``.
-
-    Parameters
-    ----------
-    results : list of BudgetResult
-
-    Returns
-    -------
-    str
-    """
-    buffer, writer = _writer()
+@_table("budget_lines.csv")
+def lines_csv(results):
     outputs = results[0].outputs if results else OUTPUTS
-    writer.writerow(["result", "source", "speed_rpm", "harmonic", "component", "frequency_hz"]
-                    + list(outputs) + [f"{a}_hard" for a in OUTPUTS])
+    yield (["result", "source", "speed_rpm", "harmonic", "component", "frequency_hz"]
+           + list(outputs) + [f"{a}_hard" for a in OUTPUTS])
     for r in results:
         for w in r.waterfalls:
             for k, speed in enumerate(w.speeds_rpm):
                 for i, h in enumerate(w.harmonics):
-                    writer.writerow([r.label, w.source, repr(float(speed)), repr(float(h)),
-                                     w.components[i], repr(float(w.frequency_hz[k, i]))]
-                                    + [repr(float(x)) for x in w.amplitude[k, i]]
-                                    + [repr(float(x)) for x in w.hard[k, i]])
+                    yield ([r.label, w.source, repr(float(speed)), repr(float(h)),
+                            w.components[i], repr(float(w.frequency_hz[k, i]))]
+                           + [repr(float(x)) for x in w.amplitude[k, i]]
+                           + [repr(float(x)) for x in w.hard[k, i]])
         for t in r.tonals:
             for i, h in enumerate(t.harmonics):
-                writer.writerow([r.label, t.source, "", repr(float(h)), "tonal",
-                                 repr(float(t.frequency_hz[i]))]
-                                + [repr(float(x)) for x in t.amplitude[i]]
-                                + [repr(float(x)) for x in t.hard[i]])
-    return buffer.getvalue()
+                yield ([r.label, t.source, "", repr(float(h)), "tonal",
+                        repr(float(t.frequency_hz[i]))]
+                       + [repr(float(x)) for x in t.amplitude[i]]
+                       + [repr(float(x)) for x in t.hard[i]])
 
 
-def summary_csv(results) -> str:
-    """The text of ``budget_summary.csv``.
-
-    Parameters
-    ----------
-    results : list of BudgetResult
-
-    Returns
-    -------
-    str
-    """
-    buffer, writer = _writer()
+@_table("budget_summary.csv")
+def summary_csv(results):
     coupled = any(r.rigid_base is not None for r in results)
-    writer.writerow(["result", "bc", "axis", "band_rms", "band_rms_hard", "band_rms_broadband",
-                     "band_rms_lines", IL_ON_STRUCTURE if coupled else "insertion_loss_band_db",
-                     "worst_margin_db",
-                     "axis_verdict", "verdict"]
-                    + (["band_rms_rigid_base", "change_db", "axis_verdict_rigid_base",
-                        "verdict_rigid_base"] if coupled else []))
+    yield (["result", "bc", "axis", "band_rms", "band_rms_hard", "band_rms_broadband",
+            "band_rms_lines", IL_ON_STRUCTURE if coupled else "insertion_loss_band_db",
+            "worst_margin_db", "axis_verdict", "verdict"]
+           + (["band_rms_rigid_base", "change_db", "axis_verdict_rigid_base",
+               "verdict_rigid_base"] if coupled else []))
     for r in results:
         for axis in r.outputs:
             m = r.margins.get(axis, {}).get("worst_margin_db")
@@ -144,23 +123,12 @@ def summary_csv(results) -> str:
                 row += ([repr(rigid.band_rms[axis]), _db_cell(r.change_db[axis]),
                          _axis_verdict(rigid, axis), rigid.verdict or ""]
                         if rigid is not None and base else ["", "", "", ""])
-            writer.writerow(row)
-    return buffer.getvalue()
+            yield row
 
 
-def margins_csv(results) -> str:
-    """The text of ``budget_margins.csv``.
-
-    Parameters
-    ----------
-    results : list of BudgetResult
-
-    Returns
-    -------
-    str
-    """
-    buffer, writer = _writer()
-    writer.writerow(["result", "axis", "kind", "frequency_hz", "level", "mask", "margin_db"])
+@_table("budget_margins.csv")
+def margins_csv(results):
+    yield ["result", "axis", "kind", "frequency_hz", "level", "mask", "margin_db"]
     for r in results:
         for axis, entry in r.margins.items():
             m = entry.get("mask")
@@ -168,6 +136,5 @@ def margins_csv(results) -> str:
                 continue
             for f, level, mask, margin in zip(m["frequency_hz"], m["level"], m["mask"],
                                               m["margin_db"]):
-                writer.writerow([r.label, axis, m["kind"], repr(f), repr(level), repr(mask),
-                                 _db_cell(margin)])
-    return buffer.getvalue()
+                yield [r.label, axis, m["kind"], repr(f), repr(level), repr(mask),
+                       _db_cell(margin)]

@@ -29,7 +29,7 @@ _LAZY = {
 }
 
 #: Submodules reachable as attributes (``hexlin.correlate.modal``), loaded on first use.
-_SUBMODULES = ("measured", "modal", "report", "updating")
+_SUBMODULES = ("measured", "modal", "prediction", "report", "updating")
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .measured import load_measured, used_points

@@ -46,18 +46,16 @@ import warnings
 
 import numpy as np
 
-from ..conventions import group_signals, magnitude_db
+from ..conventions import magnitude_db
 from ..description.model import Manipulator
-from ..design.batch import (DesignBase, assemble_valid, batch_first_order, batch_response,
-                            batchable, build, check_parameter_names, design_base,
-                            link_parameter)
+from ..design.batch import build, check_parameter_names
 from ..engines import linearize
-from ..engines.model import LinearModel
-from ..engines.linalg import first_order
 from ..errors import ModelError, ModelWarning, shown
 from .measured import (DEFAULT_MIN_COHERENCE, DEFAULT_NOISE_FLOOR, entry_floor, load_measured,
                        used_points)
 from .modal import identify_modes, model_modes, pair_modes
+# the model's side, re-exported (``hexlin.correlate.updating.predict`` stays importable)
+from .prediction import as_base, model_poles, parameter_value, predict
 
 #: Relative step of the central differences in the scaled parameters.
 STEP = 1e-4
@@ -73,156 +71,9 @@ DEFAULT_FREQUENCY_STD = 1e-3
 #: one of the two it splits into pairs at about 0.5).
 MODE_MIN_MAC = 0.9
 
-_PAYLOAD_INPUTS = group_signals("payload_wrench", 0, "input")
-_BASE_OUTPUTS = group_signals("base_wrench", 0)
-_MOTION_OUTPUTS = group_signals("payload_motion", 0)
-
-
-def as_base(model) -> DesignBase:
-    """The :class:`~hexlin.design.batch.DesignBase` of a preset, file, Manipulator or model.
-
-    Parameters
-    ----------
-    model : str, path-like, Manipulator, LinearModel or DesignBase
-
-    Returns
-    -------
-    DesignBase
-    """
-    if isinstance(model, LinearModel):
-        model = model.manipulator
-    return design_base(model)
-
-
-def parameter_value(base: DesignBase, name: str) -> float:
-    """The starting model's value of a design parameter (``strut.k``, ``link3.c``, ...).
-
-    Parameters
-    ----------
-    base : DesignBase
-    name : str
-
-    Returns
-    -------
-    float
-    """
-    m = base.manipulator
-    check_parameter_names(base, [name])
-    link = link_parameter(name)
-    if link is not None:
-        return float(getattr(m.links[link[0]].strut, link[1]))
-    group, _, key = name.partition(".")
-    if group == "strut":
-        values = [getattr(link.strut, key) for link in m.links]
-        if max(values) != min(values):
-            raise ModelError(f"parameters.{name}: the links' values differ "
-                             f"({min(values):g}-{max(values):g}); name them per link "
-                             f"(link1.{key}, ...)")
-        return float(values[0])
-    if name == "payload.mass":
-        return float(m.payload.mass)
-    if name in ("payload.Ixx", "payload.Iyy", "payload.Izz"):
-        i = ("Ixx", "Iyy", "Izz").index(key)
-        return float(m.payload.inertia[i, i])
-    if name == "payload.cm_offset":
-        return 0.0
-    if group == "hexapod" and key in base.hexapod:
-        return float(base.hexapod[key])
-    if group == "joint" and base.joint and key in base.joint:
-        return float(base.joint[key])
-    raise ModelError(f"parameters.{name}: not a number the update can vary (give its "
-                     "starting value in x0)")
-
-
-def _fast(base: DesignBase, names, tests) -> bool:
-    """Whether the batched engine computes every measured entry."""
-    if not batchable(base, names):
-        return False
-    return all(set(t.inputs) <= set(_PAYLOAD_INPUTS)
-               and set(t.outputs) <= set(_BASE_OUTPUTS) | set(_MOTION_OUTPUTS) for t in tests)
-
-
-def predict(base: DesignBase, names, X, tests) -> list:
-    """The model's FRFs of designs ``X`` at the measured sets' frequencies and entries.
-
-    Parameters
-    ----------
-    base : DesignBase
-        The starting model.
-    names : sequence of str
-        Parameter names (columns of ``X``).
-    X : array_like, shape (N, p)
-        Parameter values of N designs.
-    tests : sequence of FrequencyResponse
-        The measured sets (their frequencies, inputs and outputs are used).
-
-    Returns
-    -------
-    list of ndarray, shape (N, n_f, n_out, n_in), complex
-        One per test.
-    """
-    X = np.atleast_2d(np.asarray(X, float))
-    names = list(names)
-    if names and _fast(base, names, tests):
-        arrays = assemble_valid(base, names, X)
-        coords = list(arrays["coordinates"])
-        solved = {}  # tests on one grid share the solve and the base wrench
-        out = []
-        for t in tests:
-            key = (np.asarray(t.frequency_hz).tobytes(), t.inputs)
-            if key not in solved:
-                solved[key] = batch_response(arrays, t.frequency_hz,
-                                             [_PAYLOAD_INPUTS.index(i) for i in t.inputs])
-            Q, base_wrench = solved[key]
-            Y = np.zeros(Q.shape[:2] + (len(t.outputs), len(t.inputs)), complex)
-            for r, name in enumerate(t.outputs):
-                if name in _BASE_OUTPUTS:
-                    Y[:, :, r] = base_wrench[:, :, _BASE_OUTPUTS.index(name)]
-                elif name[len("payload_"):] in coords:
-                    Y[:, :, r] = Q[:, :, coords.index(name[len("payload_"):])]
-            out.append(Y)
-        return out
-    out = [np.empty((len(X), len(t.frequency_hz), len(t.outputs), len(t.inputs)), complex)
-           for t in tests]
-    for n, x in enumerate(X):
-        model = linearize(build(base, dict(zip(names, x))))
-        for Y, t in zip(out, tests):
-            Y[n] = model.transfer_matrix(t.frequency_hz, inputs=list(t.inputs),
-                                         outputs=list(t.outputs)).H
-    return out
-
-
-def model_poles(base: DesignBase, names, X) -> np.ndarray:
-    """``|pole| / 2 pi`` (Hz) of the designs ``X``, upper half plane, sorted.
-
-    Through the batched engine (one :func:`~hexlin.design.batch.assemble`, batched
-    eigenvalues of the first-order form) for ideal joints and no ``joint.*``
-    parameter, otherwise one exact model per design.
-
-    Parameters
-    ----------
-    base : DesignBase
-    names : sequence of str
-    X : array_like, shape (N, p)
-
-    Returns
-    -------
-    ndarray, shape (N, n_poles)
-    """
-    X = np.atleast_2d(np.asarray(X, float))
-    names = list(names)
-    if names and batchable(base, names):
-        poles = np.linalg.eigvals(batch_first_order(assemble_valid(base, names, X))[0])
-    else:
-        poles = np.array([np.linalg.eigvals(first_order(
-            m.M, m.C, m.K, m.B, m.Wq, m.Wv, m.Wa)[0]) for m in (
-            linearize(build(base, dict(zip(names, x)))) for x in X)])
-    hz = np.sort(np.where(poles.imag > 0, np.abs(poles), np.inf), axis=1) / (2 * np.pi)
-    return hz[:, :int(np.isfinite(hz[0]).sum())]
-
-
 def _mode_pairs(base, names, start, tests):
-    """Per paired mode: (indices of its poles in :func:`model_poles`, its dict)."""
+    """Per paired mode: (indices of its poles in
+    :func:`~hexlin.correlate.prediction.model_poles`, its dict)."""
     start_model = linearize(build(base, dict(zip(names, start))))
     hz0 = model_poles(base, names, start[None])[0]
     out = []
@@ -401,6 +252,149 @@ def _check_bounds(names, x0, bounds):
     return lo, hi
 
 
+def _check_update(base, parameters, x0, modes, frf):
+    """The parameter names, their starting values and the modes' relative std, checked."""
+    names = list(parameters) if not isinstance(parameters, str) else [parameters]
+    if not names:
+        raise ModelError("parameters: name at least one parameter to update")
+    if len(set(names)) != len(names):
+        raise ModelError("parameters: a name is given twice")
+    check_parameter_names(base, names)
+    if "bc" in names:
+        raise ModelError("parameters.bc: the boundary condition is not a number; it cannot "
+                         "be updated")
+    frequency_std = _frequency_std(modes)
+    if not isinstance(frf, bool):
+        raise ModelError(f"frf: must be True or False, got {shown(frf)}")
+    if not frf and frequency_std is None:
+        raise ModelError("frf: False fits the paired modes alone; give modes=True (or the "
+                         "frequencies' relative std)")
+    x0 = dict(x0 or {})
+    for n in x0:
+        if n not in names:
+            raise ModelError(f"x0.{n}: not one of the parameters ({', '.join(names)})")
+    start = np.array([float(x0[n]) if n in x0 else parameter_value(base, n) for n in names])
+    if not np.all(np.isfinite(start)):
+        raise ModelError("x0: starting values must be finite")
+    return names, start, frequency_std
+
+
+class _Fit:
+    """The weighted residuals of an update in scaled parameters ``theta = x / scale``.
+
+    The FRF residuals are divided by their scale ``sigma`` (1 without modes: the optimum
+    does not depend on it), the mode residuals are in units of their std; ``null`` rows
+    are the directions the tests do not determine at the start, held there by a penalty
+    of weight ``weight``.
+    """
+
+    def __init__(self, base, names, start, tests, masks, pairs, frequency_std, frf):
+        self.base, self.names, self.tests, self.masks = base, names, tests, masks
+        self.pairs, self.frequency_std, self.frf = pairs, frequency_std, frf
+        self.measured_hz = np.array([p["measured_hz"] for _, p in pairs])
+        self.scale = np.where(start != 0, np.abs(start), 1.0)
+        self.theta0 = start / self.scale
+        self.p = len(names)
+        self.sigma = 1.0
+        self.weight = 1.0
+        self.null = np.zeros((0, self.p))
+
+    def frf_residuals(self, T):
+        return _residuals(self.tests, self.masks,
+                          predict(self.base, self.names, T * self.scale, self.tests))
+
+    def mode_hz(self, T):
+        hz = model_poles(self.base, self.names, T * self.scale)
+        return np.array([hz[:, index].mean(axis=1) for index, _ in self.pairs]).T
+
+    def residual_batch(self, T):
+        parts = [self.frf_residuals(T) / self.sigma] if self.frf else []
+        if self.pairs:
+            parts.append((self.mode_hz(T) / self.measured_hz - 1) / self.frequency_std)
+        return np.concatenate(parts, axis=1)
+
+    def jacobian(self, theta):
+        p = self.p
+        h = STEP * np.maximum(np.abs(theta), 1.0)
+        T = np.vstack([theta + np.diag(h), theta - np.diag(h)])
+        R = self.residual_batch(T)
+        return ((R[:p] - R[p:]) / (2 * h[:, None])).T
+
+    def frf_scale(self, theta, dof):
+        r = self.frf_residuals(theta[None])[0]
+        return math.sqrt(float(r @ r) / max(dof, 1))
+
+    def fun(self, theta):
+        r = self.residual_batch(theta[None])[0]
+        return np.concatenate([r, self.weight * (self.null @ (theta - self.theta0))])
+
+    def jac(self, theta):
+        return np.vstack([self.jacobian(theta), self.weight * self.null])
+
+    def penalise(self):
+        """The penalty's weight from the Jacobian at the start."""
+        if self.null.shape[0]:
+            self.weight = 1e3 * np.linalg.norm(self.jacobian(self.theta0), 2)
+
+
+def _solve(fit, lo, hi, m_used, rcond, max_nfev):
+    """The least-squares solution (scaled) and the residual evaluations it took."""
+    from scipy.optimize import least_squares
+
+    p = fit.p
+    theta0 = fit.theta0
+    if fit.pairs and fit.frf:
+        fit.sigma = fit.frf_scale(theta0, m_used - p)
+    fit.null = _null_directions(fit.jacobian(theta0), rcond)[0]
+    fit.penalise()
+    # the penalty on null directions keeps them at the start; bounds in scaled units
+    bounds = (lo / fit.scale, hi / fit.scale)
+    solution = least_squares(fit.fun, theta0, jac=fit.jac, bounds=bounds,
+                             x_scale=1.0, max_nfev=max_nfev, method="trf")
+    nfev = int(solution.nfev)
+    if fit.pairs and fit.frf:  # the FRF scale at the solution, and the fit once more with it
+        s_new = fit.frf_scale(solution.x, m_used - p)
+        if abs(s_new / fit.sigma - 1) > 0.05:
+            fit.sigma = s_new
+            fit.penalise()
+            solution = least_squares(fit.fun, solution.x, jac=fit.jac, bounds=bounds,
+                                     x_scale=1.0, max_nfev=max_nfev, method="trf")
+            nfev += int(solution.nfev)
+    return solution.x, nfev
+
+
+def _covariance(fit, theta, m_used, rcond):
+    """The covariance of the parameters at ``theta`` over the determined directions.
+
+    Returns the covariance (unscaled), the residual scale, the undetermined directions
+    (orthonormal rows, scaled parameters) and which parameters they involve.
+    """
+    p = fit.p
+    J = fit.jacobian(theta)
+    r = fit.residual_batch(theta[None])[0]
+    null2 = _null_directions(J, rcond)[0]
+    null_all = np.vstack([fit.null, null2])
+    if null_all.shape[0]:  # an orthonormal basis of the undetermined directions
+        U, sv, _ = np.linalg.svd(null_all.T, full_matrices=False)
+        null_all = U[:, sv > 0.3].T  # nearly the same direction twice counts once
+    _, sv, Vt = np.linalg.svd(np.eye(p) - null_all.T @ null_all)
+    keep = Vt[sv > 0.5]
+    if fit.frf and not fit.pairs:  # one scale for all residuals, estimated from them
+        dof = max(m_used - keep.shape[0], 1)
+        s2 = float(r @ r) / dof
+        residual_scale = math.sqrt(s2)
+    elif fit.frf:  # whitened residuals: the FRF scale is in J already
+        s2 = 1.0
+        residual_scale = fit.frf_scale(theta, m_used - keep.shape[0])
+    else:  # the modes alone, their std taken as known
+        s2 = 1.0
+        residual_scale = math.sqrt(float(r @ r) / max(len(fit.pairs) - keep.shape[0], 1))
+    JK = J @ keep.T
+    cov_theta = keep.T @ np.linalg.inv(JK.T @ JK) @ keep * s2 if keep.shape[0] else \
+        np.zeros((p, p))
+    return cov_theta * np.outer(fit.scale, fit.scale), residual_scale, null_all
+
+
 def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
            noise_floor: float = DEFAULT_NOISE_FLOOR,
            min_coherence: float = DEFAULT_MIN_COHERENCE, rcond: float = RCOND,
@@ -444,31 +438,8 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
     ModelWarning
         Naming the parameters and the combination the tests do not determine.
     """
-    from scipy.optimize import least_squares
-
     base = as_base(model)
-    names = list(parameters) if not isinstance(parameters, str) else [parameters]
-    if not names:
-        raise ModelError("parameters: name at least one parameter to update")
-    if len(set(names)) != len(names):
-        raise ModelError("parameters: a name is given twice")
-    check_parameter_names(base, names)
-    if "bc" in names:
-        raise ModelError("parameters.bc: the boundary condition is not a number; it cannot "
-                         "be updated")
-    frequency_std = _frequency_std(modes)
-    if not isinstance(frf, bool):
-        raise ModelError(f"frf: must be True or False, got {shown(frf)}")
-    if not frf and frequency_std is None:
-        raise ModelError("frf: False fits the paired modes alone; give modes=True (or the "
-                         "frequencies' relative std)")
-    x0 = dict(x0 or {})
-    for n in x0:
-        if n not in names:
-            raise ModelError(f"x0.{n}: not one of the parameters ({', '.join(names)})")
-    start = np.array([float(x0[n]) if n in x0 else parameter_value(base, n) for n in names])
-    if not np.all(np.isfinite(start)):
-        raise ModelError("x0: starting values must be finite")
+    names, start, frequency_std = _check_update(base, parameters, x0, modes, frf)
     lo, hi = _check_bounds(names, start, bounds)
     tests = load_measured(measured, len(base.manipulator.links), band_hz)
     masks = [used_points(t, noise_floor, min_coherence) for t in tests]
@@ -477,91 +448,11 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
         raise ModelError(f"measured: only {m_used // 2} usable points for {len(names)} "
                          "parameters (check the noise floor, coherence and band)")
     pairs = [] if frequency_std is None else _mode_pairs(base, names, start, tests)
-    measured_hz = np.array([p["measured_hz"] for _, p in pairs])
-    scale = np.where(start != 0, np.abs(start), 1.0)
-    p = len(names)
-    # the FRF residuals' scale s: the mode residuals are in units of their std, the FRF
-    # ones are divided by s (1 without modes: the optimum does not depend on it)
-    sigma = [1.0]
-
-    def frf_residuals(T):
-        return _residuals(tests, masks, predict(base, names, T * scale, tests))
-
-    def mode_hz(T):
-        hz = model_poles(base, names, T * scale)
-        return np.array([hz[:, index].mean(axis=1) for index, _ in pairs]).T
-
-    def residual_batch(T):
-        parts = [frf_residuals(T) / sigma[0]] if frf else []
-        if pairs:
-            parts.append((mode_hz(T) / measured_hz - 1) / frequency_std)
-        return np.concatenate(parts, axis=1)
-
-    def jacobian(theta):
-        h = STEP * np.maximum(np.abs(theta), 1.0)
-        T = np.vstack([theta + np.diag(h), theta - np.diag(h)])
-        R = residual_batch(T)
-        return ((R[:p] - R[p:]) / (2 * h[:, None])).T
-
-    def frf_scale(theta, dof):
-        r = frf_residuals(theta[None])[0]
-        return math.sqrt(float(r @ r) / max(dof, 1))
-
-    theta0 = start / scale
-    if pairs and frf:
-        sigma[0] = frf_scale(theta0, m_used - p)
-    null = _null_directions(jacobian(theta0), rcond)[0]
-    weight = [1.0]
-
-    def fun(theta):
-        r = residual_batch(theta[None])[0]
-        return np.concatenate([r, weight[0] * (null @ (theta - theta0))])
-
-    def jac(theta):
-        return np.vstack([jacobian(theta), weight[0] * null])
-
-    if null.shape[0]:
-        weight[0] = 1e3 * np.linalg.norm(jacobian(theta0), 2)
-    # the penalty on null directions keeps them at the start; bounds in scaled units
-    solution = least_squares(fun, theta0, jac=jac, bounds=(lo / scale, hi / scale),
-                             x_scale=1.0, max_nfev=max_nfev, method="trf")
-    nfev = int(solution.nfev)
-    if pairs and frf:  # the FRF scale at the solution, and the fit once more with it
-        s_new = frf_scale(solution.x, m_used - p)
-        if abs(s_new / sigma[0] - 1) > 0.05:
-            sigma[0] = s_new
-            if null.shape[0]:
-                weight[0] = 1e3 * np.linalg.norm(jacobian(theta0), 2)
-            solution = least_squares(fun, solution.x, jac=jac,
-                                     bounds=(lo / scale, hi / scale), x_scale=1.0,
-                                     max_nfev=max_nfev, method="trf")
-            nfev += int(solution.nfev)
-    theta = solution.x
-    J = jacobian(theta)
-    r = residual_batch(theta[None])[0]
-    null2 = _null_directions(J, rcond)[0]
-    null_all = np.vstack([null, null2])
-    if null_all.shape[0]:  # an orthonormal basis of the undetermined directions
-        U, sv, _ = np.linalg.svd(null_all.T, full_matrices=False)
-        null_all = U[:, sv > 0.3].T  # nearly the same direction twice counts once
-    _, sv, Vt = np.linalg.svd(np.eye(p) - null_all.T @ null_all)
-    keep = Vt[sv > 0.5]
-    if frf and not pairs:  # one scale for all residuals, estimated from them
-        dof = max(m_used - keep.shape[0], 1)
-        s2 = float(r @ r) / dof
-        residual_scale = math.sqrt(s2)
-    elif frf:  # whitened residuals: the FRF scale is in J already
-        s2 = 1.0
-        residual_scale = frf_scale(theta, m_used - keep.shape[0])
-    else:  # the modes alone, their std taken as known
-        s2 = 1.0
-        residual_scale = math.sqrt(float(r @ r) / max(len(pairs) - keep.shape[0], 1))
-    JK = J @ keep.T
-    cov_theta = keep.T @ np.linalg.inv(JK.T @ JK) @ keep * s2 if keep.shape[0] else \
-        np.zeros((p, p))
-    cov = cov_theta * np.outer(scale, scale)
+    fit = _Fit(base, names, start, tests, masks, pairs, frequency_std, frf)
+    theta, nfev = _solve(fit, lo, hi, m_used, rcond, max_nfev)
+    cov, residual_scale, null_all = _covariance(fit, theta, m_used, rcond)
     std = np.sqrt(np.clip(np.diag(cov), 0, None))
-    weak = np.zeros(p, bool)
+    weak = np.zeros(fit.p, bool)
     combinations = []
     for v in null_all:
         weak |= np.abs(v) >= 0.05 * np.abs(v).max()
@@ -573,11 +464,11 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
             "parameters: the tests do not determine " + "; ".join(
                 f"the combination {c}" for c in combinations) + " (relative changes); "
             f"reported without a std: {', '.join(unidentifiable)}"), stacklevel=2)
-    updated = theta * scale
+    updated = theta * fit.scale
     before = frf_error_db(tests, masks, predict(base, names, start[None], tests), noise_floor)
     after = frf_error_db(tests, masks, predict(base, names, updated[None], tests),
                          noise_floor)
-    updated_hz = mode_hz(theta[None])[0] if pairs else ()
+    updated_hz = fit.mode_hz(theta[None])[0] if pairs else ()
     mode_residuals = tuple(
         {"test": pair["test"], "model_hz": pair["model_hz"],
          "measured_hz": pair["measured_hz"], "mac": pair["mac"],
@@ -592,5 +483,5 @@ def update(model, measured, parameters, *, x0=None, bounds=None, band_hz=None,
         masks=tuple(masks), nfev=nfev, mode_residuals=mode_residuals)
 
 
-__all__ = ["DEFAULT_FREQUENCY_STD", "MODE_MIN_MAC", "RCOND", "STEP", "UpdateResult", "as_base",
-           "frf_error_db", "model_poles", "parameter_value", "predict", "update"]
+__all__ = ["DEFAULT_FREQUENCY_STD", "MODE_MIN_MAC", "RCOND", "STEP", "UpdateResult",
+           "frf_error_db", "update"]
