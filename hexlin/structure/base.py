@@ -113,7 +113,6 @@ class Structure(abc.ABC):
         ndarray, shape (6 n_joints, n)
         """
 
-    @abc.abstractmethod
     def output_names(self) -> tuple:
         """Names of the ``structure_motion`` signals, in order.
 
@@ -121,8 +120,8 @@ class Structure(abc.ABC):
         -------
         tuple of str
         """
+        return tuple(f"structure_{k}" for k in self.output_dofs)
 
-    @abc.abstractmethod
     def output_map(self) -> np.ndarray:
         """Rows picking the ``structure_motion`` signals from ``x``.
 
@@ -130,6 +129,13 @@ class Structure(abc.ABC):
         -------
         ndarray, shape (n_out, n)
         """
+        S = np.zeros((len(self.output_dofs), self.n))
+        S[np.arange(len(self.output_dofs)), self._output_columns()] = 1.0
+        return S
+
+    def _output_columns(self):
+        """The columns of ``x`` of the ``structure_motion`` signals (their DOFs)."""
+        return list(self.output_dofs.values())
 
     @property
     @abc.abstractmethod

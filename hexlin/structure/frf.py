@@ -139,21 +139,9 @@ class FRFStructure(Structure):
             T[6 * i + np.arange(width), start[i] + np.arange(width)] = 1.0
         return T
 
-    def output_names(self) -> tuple:
-        """Names of the ``structure_motion`` signals, in order."""
-        return tuple(f"structure_{k}" for k in self.output_dofs)
-
-    def output_map(self) -> np.ndarray:
-        """Rows picking the output DOFs.
-
-        Returns
-        -------
-        ndarray, shape (n_out, n)
-        """
-        S = np.zeros((len(self.output_dofs), self.n))
-        S[np.arange(len(self.output_dofs)),
-          self.n_interface + np.array(list(self.output_dofs.values()), int)] = 1.0
-        return S
+    def _output_columns(self):
+        """The output DOFs follow the interface's in ``x``."""
+        return self.n_interface + np.array(list(self.output_dofs.values()), int)
 
     def at(self, frequency_hz) -> np.ndarray:
         """The receptance on ``frequency_hz`` (linear between grid points, exact on them).

@@ -313,27 +313,6 @@ class MatrixStructure(Structure):
             T[6 * i + np.arange(len(dofs)), list(dofs)] = 1.0
         return T
 
-    def output_names(self) -> tuple:
-        """Names of the ``structure_motion`` signals, in order.
-
-        Returns
-        -------
-        tuple of str
-        """
-        return tuple(f"structure_{k}" for k in self.output_dofs)
-
-    def output_map(self) -> np.ndarray:
-        """Rows picking the ``structure_motion`` signals from ``x``.
-
-        Returns
-        -------
-        ndarray, shape (n_out, n)
-        """
-        S = np.zeros((len(self.output_dofs), self.n))
-        S[np.arange(len(self.output_dofs)), list(self.output_dofs.values())] = 1.0
-        return S
-
-
     def dof_receptance(self, frequency_hz, columns) -> np.ndarray:
         """``(K - omega^2 M + i omega C)^-1 columns`` at each frequency (a sparse
         structure: one sparse LU factorisation a frequency).
