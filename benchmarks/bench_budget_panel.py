@@ -9,8 +9,10 @@ through the command line's code (``hexlin.cli.budget.run`` with ``--no-plot``):
 - the run's time, and the time of the lines alone (``spectra.waterfall``: the line
   wrenches projected on the modes of the coupled state space, batched over speeds and
   lines) against the baseline of the same lines through one coupled
-  ``transfer_matrix`` call on every line frequency and ``einsum`` (its own modal form,
-  or with a residual the batched solve, which the waterfall then takes too);
+  ``transfer_matrix`` call on every line frequency and ``einsum`` (its own modal form
+  where that passes the probes against the solve, else the batched solve; with a
+  residual the waterfall takes the same path), with the path taken and the modal
+  form's measured error (before the condensed form of a residual: 1.9e-8, solved);
 - the size of the compact ``budget.json`` (default) and of ``budget.npz`` beside it,
   against ``--full`` (every array inline).
 """
@@ -35,6 +37,7 @@ from hexlin.budget.sources import load_sources  # noqa: E402
 from hexlin.cli.budget import run  # noqa: E402
 from hexlin.description.geometry import preset  # noqa: E402
 from hexlin.engines import linearize  # noqa: E402
+from hexlin.engines.coupled import MODAL_ACCURACY_RTOL  # noqa: E402
 from hexlin.structure.examples import write_panel  # noqa: E402
 
 REQUIREMENT = ('[masks.structure_instrument_z_acceleration]\nkind = "amplitude"\n'
@@ -71,7 +74,9 @@ def case(folder, label, structure):
           f"({full / size:.0f}x smaller)")
     print(f"  lines ({len(speeds)} speeds x {len(wheel.lines)} lines): spectra.waterfall "
           f"{t_lines:.3f} s, coupled transfer_matrix on every line frequency {t_exact:.2f} s "
-          f"({t_exact / t_lines:.1f}x; max relative difference {err:.1e})")
+          f"({t_exact / t_lines:.1f}x; max relative difference {err:.1e}); the coupled "
+          f"H took the {plant.last_method} path (modal form against the solve at the "
+          f"probes: {plant.modal_error:.1e}, accepted below {MODAL_ACCURACY_RTOL:.0e})")
 
 
 def main():

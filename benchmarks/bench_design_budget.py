@@ -8,7 +8,9 @@ example panel with the shipped wheel sources and a mask at the instrument, 10-10
 the whole evaluation (``hexlin.design.evaluate`` with ``budget=``, on a process pool),
 then, on a sample of ``--check`` designs, ``hexlin.budget.budget`` run on each design
 alone (the baseline: what a user's loop over designs would do): its time per design and
-the largest difference of ``margin_db``.
+the largest difference of ``margin_db``; and, on ``--solve`` designs, the coupled H at
+each design's line frequencies by the interface-size solve batched over frequency against
+its modal form (why the study does not batch designs through the solve).
 """
 
 from __future__ import annotations
@@ -53,6 +55,8 @@ def main():
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--check", type=int, default=40)
     parser.add_argument("--chunk", type=int, default=100)
+    parser.add_argument("--solve", type=int, default=3,
+                        help="designs timed through the interface-size solve")
     args = parser.parse_args()
     structure = panel_modal(60)
     sources = example_path("wheel_sources.toml")
@@ -92,6 +96,42 @@ def main():
           f"that way: {per * args.designs:.0f} s serial; the study: "
           f"{per * args.designs / study:.1f}x faster with {args.workers} workers")
     print(f"largest |margin_db - budget() margin| over {len(rows)} designs: {worst:.2e} dB")
+    interface_solve(base, params, rows[:args.solve], structure, sources)
+
+
+def interface_solve(base, params, rows, structure, sources):
+    """What a batch over designs by one interface-size solve per frequency would cost
+    at least: each design's coupled H at its own in-band line frequencies (its sweep and
+    its resonance crossings, which the margins must see to equal ``budget()``) by the
+    batched solve over frequency at the interface and output rows (``method="solve"``),
+    against the modal form the per-design path takes (``method="auto"``), CPU per
+    design. The structure's receptance at the rows is a small part of the solve (the
+    share that designs on one grid could have in common)."""
+    from hexlin.budget import core
+    from hexlin.budget.sources import load_sources
+
+    wheel = load_sources(sources)[0]
+    solve = modal = 0.0
+    n_f = 0
+    for i in rows:
+        row = {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in params.items()}
+        plant = core.on_structure(linearize(build(base, row)), structure)
+        f = np.unique(wheel.line_frequencies_hz(core.crossing_speeds(
+            wheel, core.plant_modes(plant).frequencies_hz)))
+        f = f[(f >= BAND[0]) & (f <= BAND[1])]
+        n_f += len(f)
+        t0 = time.process_time()
+        plant.transfer_matrix(f)
+        t1 = time.process_time()
+        plant.transfer_matrix(f, method="solve")
+        t2 = time.process_time()
+        modal += t1 - t0
+        solve += t2 - t1
+    n = max(len(rows), 1)
+    print(f"coupled H at each design's {n_f / n:.0f} in-band line frequencies, CPU per design "
+          f"over {len(rows)} designs: interface-size solve batched over frequency "
+          f"{solve / n * 1e3:.0f} ms, modal form {modal / n * 1e3:.1f} ms "
+          f"({solve / max(modal, 1e-12):.0f}x)")
 
 
 if __name__ == "__main__":

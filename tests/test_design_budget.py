@@ -10,6 +10,7 @@ pytest.importorskip("pyarrow")
 from hexlin.budget import budget, example_path  # noqa: E402
 from hexlin.cli.design import main  # noqa: E402
 from hexlin.design import evaluate  # noqa: E402
+from hexlin.description.geometry import preset  # noqa: E402
 from hexlin.design.batch import build, design_base  # noqa: E402
 from hexlin.design.budget_metrics import budget_options  # noqa: E402
 from hexlin.design.study import load_study, read_results, run_study  # noqa: E402
@@ -308,3 +309,32 @@ def test_response_figure_marks_the_worst_margin(folder):
     with pytest.raises(ModelError, match="no mask"):
         plot_response(r, "Mz", load_requirement(folder / "requirement.toml",
                                                 outputs=r.outputs))
+
+
+@pytest.mark.slow
+def test_budget_lines_on_the_default_panel_file_take_its_modal_form(tmp_path):
+    """write_panel's default modal file (43 modes with the residual flexibility): the
+    coupled plant of the budget passes the probes against the solve (its modal form, a
+    regular state space with the residual's massless directions condensed out) on the
+    wheel's line frequencies over 10-1000 Hz, agrees with the solve between the probes
+    to 1e-8 of each output row, and its poles are the descriptor pencil's, one to one."""
+    from hexlin.budget import core
+    from hexlin.budget.sources import load_sources
+    from hexlin.structure import load_structure
+
+    structure = load_structure(write_panel(tmp_path)["modal"])
+    assert structure.residual is not None
+    plant = core.on_structure(linearize(preset("hexapod2")), structure)
+    wheel = load_sources(example_path("wheel_sources.toml"))[0]
+    speeds = core.crossing_speeds(wheel, core.plant_modes(plant).frequencies_hz)
+    f = np.unique(wheel.line_frequencies_hz(speeds))
+    f = f[(f >= 10.0) & (f <= 1000.0)]
+    H = plant.transfer_matrix(f).H
+    assert plant.last_method == "modal" and plant.modal_error < 1e-9
+    between = np.unique(np.linspace(0, len(f) - 1, 150).round().astype(int))
+    exact = plant.transfer_matrix(f[between], method="solve").H
+    assert (np.abs(H[between] - exact) / np.abs(exact).max(axis=2, keepdims=True)).max() < 1e-8
+    lam, poles = plant._modal[0], plant.poles()
+    distance = np.abs(lam[:, None] - poles[None, :])
+    assert len(lam) == len(poles) and len(set(distance.argmin(axis=1))) == len(lam)
+    assert (distance.min(axis=1) / np.abs(lam)).max() < 1e-6

@@ -121,16 +121,25 @@ def test_a_residual_flexibility_is_evaluated_in_the_modal_form():
     assert (distance.min(axis=1) / np.abs(lam)).max() < 1e-4
 
 
-def test_improper_entries_of_a_residual_fall_back_to_the_solve():
-    """Base wrench per structure force through a residual's massless springs and the
-    struts' mass at the base has no proper partial fractions: the probes see it (their
-    error is far above the limit), auto solves."""
+def test_base_wrench_per_structure_force_through_a_residual_is_proper(monkeypatch):
+    """Base wrench per structure force through a residual's springs and the struts' mass
+    at the base: the mass makes the springs' coordinates light, not massless, so the
+    entries are proper (their s^2 feedthrough through the massless directions that are
+    condensed out is 0 to 1e-22) and the condensed state space's modal form passes the
+    probes (the descriptor pencil's partial fractions missed them by more than 1e-6);
+    where the probes fail (here an acceptance no form meets), auto solves."""
     system = couple(isolator(), panel_modal(43, residual=True))
     spec = {"inputs": "structure_force", "outputs": "base_wrench"}
     H = system.transfer_matrix(F, **spec).H
-    assert system.last_method == "solve"
-    assert system.modal_error > 100 * coupling.MODAL_ACCURACY_RTOL
-    assert np.array_equal(H, system.transfer_matrix(F, method="solve", **spec).H)
+    assert system.last_method == "modal"
+    exact = system.transfer_matrix(F, method="solve", **spec).H
+    assert row_error(H, exact) < 1e-8
+    fresh = couple(isolator(), panel_modal(43, residual=True))
+    monkeypatch.setattr("hexlin.engines.coupled_modal.MODAL_ACCURACY_RTOL", 1e-17)
+    H = fresh.transfer_matrix(F, **spec).H
+    assert fresh.last_method == "solve"
+    assert fresh.modal_error > 1e-17
+    assert np.array_equal(H, exact)
 
 
 def test_frequency_blocks_give_the_same_H(monkeypatch):

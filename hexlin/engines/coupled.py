@@ -308,8 +308,9 @@ class CoupledSystem(_Realisation, _ModalForm, LinearSystem):
             ``solve``: the coupled dynamic stiffness solved on the whole grid (batched;
             a modal structure as its receptance over the interface and output rows, a
             solve of their size whatever the number of modes); ``modal``: the partial
-            fractions of the coupled state space, or of its descriptor pencil with a
-            residual flexibility (one eigendecomposition, cached: fast on long grids);
+            fractions of the coupled state space, or with a residual flexibility of the
+            state space with its massless coordinates condensed out (per joint) or of its
+            descriptor pencil (one eigendecomposition, cached: fast on long grids);
             ``auto``: modal on a long grid (> 50 points) when it agrees with the solve
             to :data:`MODAL_ACCURACY_RTOL` at :data:`MODAL_PROBES` frequencies of the
             grid (measured, cached), else solve; :attr:`last_method` says which was

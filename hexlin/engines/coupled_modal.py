@@ -199,7 +199,11 @@ class _ModalForm:
             return None  # double poles at zero: defective, and no static part
         if self.residual_rank:
             return self._descriptor_modal()
-        A, B, C, D, _ = self._realisation
+        return self._state_space_form(*self._realisation[:4])
+
+    def _state_space_form(self, A, B, C, D):
+        """The modal form of a regular state space ``(A, B, C, D)`` (see :attr:`_modal`),
+        or None (a pole at zero, or no eigenvector solve)."""
         lam, V = np.linalg.eig(A)
         if np.abs(lam).min() == 0:
             return None
@@ -230,6 +234,14 @@ class _ModalForm:
     def _descriptor_modal(self):
         """The modal form of the descriptor system of a structure with a residual.
 
+        Per joint, first that of the regular state space with the residual's massless,
+        undamped directions condensed out exactly
+        (:meth:`~hexlin.engines.coupled_pencil._Realisation._condensed_joint_state_space`):
+        it has a feedthrough, so both sums of :meth:`_modal_H` exist, and it is two to
+        three decades more accurate than the pencil's partial fractions (which lose up to
+        2e-7 of the base wrench at 1 kHz on the example panel's default modal file). Else
+        (interface at G, or a massless direction with damping) the pencil's:
+
         The finite eigenvalues of the pencil ``(E, A)`` (:meth:`_finite_count` of them)
         with their right and left eigenvectors ``v_k``, ``w_k`` give
         ``(s E - A)^-1 = sum_k v_k w_k^H / (w_k^H E v_k (s - lambda_k))`` plus a
@@ -241,6 +253,11 @@ class _ModalForm:
         residual) fail the probes and are solved."""
         import scipy.linalg
 
+        if self.per_joint:
+            condensed = self._condensed_joint_state_space()
+            form = None if condensed is None else self._state_space_form(*condensed)
+            if form is not None:
+                return form
         E, A = self._pencil
         B, blocks = self._joint_descriptor_io() if self.per_joint else self._descriptor_io()
         C = np.nan_to_num(np.vstack([b[0] for b in blocks]))  # blank rows never used

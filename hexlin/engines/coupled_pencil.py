@@ -14,6 +14,7 @@ import functools
 import numpy as np
 
 from ..errors import ModelError
+from .linalg import balance
 
 
 class _Realisation:
@@ -207,6 +208,75 @@ class _Realisation:
                 tuple(self.Wsum @ P for P in Ploads),
                 (Sx, zero(Sx.shape), zero(Sx.shape)),
                 (zero(Sx.shape), zero(Sx.shape), Sx)]
+
+    def _condensed_joint_state_space(self):
+        """The per-joint coupling with a residual as a regular state space ``(A, B, C, D)``
+        (balanced), its massless, undamped directions condensed out exactly; None where
+        they are not (a massless direction with damping, or a singular remainder).
+
+        The directions ``N_r`` with ``M2 N_r = C2 N_r = 0`` (and ``N_l`` on the left, as
+        many) carry only stiffness, so ``y_n = K_nn^-1 (N_l^T B u - K_nr y)`` holds at
+        every frequency, ``K_nn = N_l^T K2 N_r``, ``K_nr = N_l^T K2 Q_r``: what is left,
+        ``M_e y'' + C_e y' + K_e y = B_e u``, has a regular mass (the struts' base mass
+        seen through the residual's attachment coordinates makes some of it light, not
+        zero) and the finite poles of the descriptor pencil. ``y`` are the coordinates
+        but as many as there are such directions (``Q_r``, ``P_r`` the identity's other
+        columns; those taken out by a pivoted QR of ``N_r^T``, ``N_l^T``): the light
+        directions stay where they were, so that balancing the state space still scales
+        them (an orthonormal complement mixes every coordinate's scale: 1.7e-9 against
+        the solve on the example panel, this 2.8e-10). The state space has a true
+        feedthrough ``D``, so the modal form's second sum (exact at high frequency,
+        :meth:`_ModalForm._modal_H`) exists: the descriptor pencil's partial fractions
+        lost 1e-8 to 2e-7 of the base wrench at 1 kHz on the example panel's default
+        modal file (43 modes with the residual). The outputs' ``s`` and ``s^2`` terms in
+        ``u`` through ``y_n`` (a massless spring's velocity or acceleration) are left
+        out: the entries that have them are improper, fail the probes and are solved."""
+        import scipy.linalg
+
+        K2, C2, M2 = (a + b for a, b in zip(self._isolator_blocks(), self._structure_blocks()))
+        B, blocks = self._joint_descriptor_io()
+        N = len(K2)
+        Bu = B[2 * N:]
+        Pq, Pv, Pa = (np.vstack([b[0][:, k * N:(k + 1) * N] for b in blocks]) for k in range(3))
+
+        def null(X):
+            """An orthonormal basis of the null space of the rows of X."""
+            _, sigma, Vt = np.linalg.svd(X)
+            rank = int(np.sum(sigma > 1e-12 * max(sigma.max(initial=0.0), 1e-300)))
+            return Vt[rank:].T
+
+        Nr, Nl = null(np.vstack([M2, C2])), null(np.hstack([M2, C2]).T)
+        d = Nr.shape[1]
+        if d != Nl.shape[1] or not d:
+            return None
+
+        def kept(basis):
+            """The coordinates left when ``d`` are taken out along ``basis``."""
+            pivots = scipy.linalg.qr(basis.T, pivoting=True, mode="r")[1]
+            return np.setdiff1d(np.arange(N), pivots[:d])
+        ck, rk = kept(Nr), kept(Nl)
+        try:
+            X = np.linalg.solve(Nl.T @ K2 @ Nr, np.hstack([Nl.T @ K2[:, ck], Nl.T @ Bu]))
+        except np.linalg.LinAlgError:
+            return None
+        m = len(ck)
+        F, G = X[:, :m], X[:, m:]
+        Krn = K2[rk] @ Nr
+        Ke, Ce, Me = K2[np.ix_(rk, ck)] - Krn @ F, C2[np.ix_(rk, ck)], M2[np.ix_(rk, ck)]
+        Be = Bu[rk] - Krn @ G
+        sigma = np.linalg.svd(Me, compute_uv=False)
+        if sigma.min() <= 1e-12 * sigma.max():
+            return None  # a massless but damped direction: first order, no regular mass
+        X = np.linalg.solve(Me, np.hstack([Ke, Ce, Be]))
+        MK, MC, MB = X[:, :m], X[:, m:2 * m], X[:, 2 * m:]
+        A = np.block([[np.zeros((m, m)), np.eye(m)], [-MK, -MC]])
+        Bs = np.vstack([np.zeros((m, Bu.shape[1])), MB])
+        Y = -Nr @ F  # [q, x] from y
+        Y[ck, np.arange(m)] += 1.0
+        Cq, Cv, Ca = Pq @ Y, Pv @ Y, Pa @ Y
+        C = np.hstack([Cq - Ca @ MK, Cv - Ca @ MC])
+        D = Ca @ MB + Pq @ Nr @ G
+        return (*balance(A, Bs, C), D)
 
     def _joint_descriptor(self, K2, C2, M2):
         """The per-joint coupling with massless attachment coordinates (a residual): the
