@@ -49,9 +49,9 @@ def case(folder, label, structure):
     args = ["hexapod2", "--sources", str(sources), "--requirement",
             str(folder / "req.toml"), "--base", str(structure), "--band", "10", "1000",
             "--no-plot", "--out"]
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     run(args + [str(folder / f"{label}-compact")])
-    elapsed = time.perf_counter() - start
+    elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
     run(args + [str(folder / f"{label}-full"), "--full"])
     size = (folder / f"{label}-compact" / "budget.json").stat().st_size
     npz = (folder / f"{label}-compact" / "budget.npz").stat().st_size
@@ -69,7 +69,8 @@ def case(folder, label, structure):
     t_exact = time.perf_counter() - t0
     amp = spectra.waterfall(plant, wheel, speeds)[1]
     err = np.max(np.abs(amp - exact)) / np.max(exact)
-    print(f"{label}: budget (CLI, --no-plot) {elapsed:.2f} s; budget.json {size / 1e6:.3f} MB "
+    print(f"{label}: budget (CLI, --no-plot) {elapsed:.2f} s ({cpu:.2f} s CPU: the machine is "
+          f"shared); budget.json {size / 1e6:.3f} MB "
           f"(+ budget.npz {npz / 1e6:.2f} MB) against --full {full / 1e6:.1f} MB "
           f"({full / size:.0f}x smaller)")
     print(f"  lines ({len(speeds)} speeds x {len(wheel.lines)} lines): spectra.waterfall "
