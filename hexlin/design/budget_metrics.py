@@ -21,6 +21,17 @@ margins are computed by the budget's own code (:func:`hexlin.budget.core.analyse
 the two agree to round-off. What is shared across the designs of a chunk is everything
 that does not depend on the isolator: the sources, the requirement and the structure
 (read and checked once), its modal data coupled to each design as it is.
+
+The designs are not batched through one interface-size solve per frequency: the
+frequencies a design's margins need are its own (its wheel sweep and the crossings of its
+own coupled modes, and the grid points about them, which ``budget()`` on that design
+alone takes), and on them the coupled modal form of each design (one eigendecomposition,
+then the lines projected on its poles) is far cheaper than any solve per frequency.
+Measured on the 60-mode example panel (per-joint interface, 36 rows plus 3 outputs):
+each design's coupled H at its 15,700 in-band line frequencies costs 6.9 s CPU by the
+solve batched over frequency at the interface and output rows, 0.2 s by its modal form
+(34x; ``benchmarks/bench_design_budget.py``). Designs on one grid could share only the
+structure's receptance at the rows, about a tenth of the solve's time.
 """
 
 from __future__ import annotations
