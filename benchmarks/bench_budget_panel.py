@@ -80,6 +80,35 @@ def case(folder, label, structure):
           f"probes: {plant.modal_error:.1e}, accepted below {MODAL_ACCURACY_RTOL:.0e})")
 
 
+def against_the_pencil(folder, structure):
+    """``budget()`` on the residual file with its condensed modal form against the same
+    run with the descriptor pencil's form (the path before it: its partial fractions fail
+    the probes, the lines are solved), CPU time and the largest difference of the margins
+    and band RMS values."""
+    from hexlin.budget import budget
+    from hexlin.engines.coupled_pencil import _Realisation
+
+    def run():
+        start = time.process_time()
+        b = budget("hexapod2", example_path("wheel_sources.toml"),
+                   requirement=folder / "req.toml", band_hz=(10, 1000), base=structure)
+        r = b.results[0]
+        return (time.process_time() - start,
+                {k: v["worst_margin_db"] for k, v in r.margins.items()}, r.band_rms)
+    condensed = run()
+    kept = _Realisation._condensed_joint_state_space
+    _Realisation._condensed_joint_state_space = lambda self: None
+    try:
+        pencil = run()
+    finally:
+        _Realisation._condensed_joint_state_space = kept
+    margin = max(abs(condensed[1][k] - pencil[1][k]) for k in condensed[1])
+    rms = max(abs(condensed[2][k] / pencil[2][k] - 1) for k in condensed[2])
+    print(f"  budget() CPU: condensed modal form {condensed[0]:.2f} s, descriptor pencil's form "
+          f"(solved) {pencil[0]:.2f} s ({pencil[0] / condensed[0]:.1f}x); margins differ by "
+          f"{margin:.1e} dB, band RMS by {rms:.1e} relative")
+
+
 def main():
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -88,6 +117,7 @@ def main():
         default = write_panel(folder / "default")["modal"]
         case(folder, "60-mode panel", sixty)
         case(folder, "default panel file (43 modes + residual)", default)
+        against_the_pencil(folder, default)
 
 
 if __name__ == "__main__":
