@@ -28,10 +28,11 @@ own coupled modes, and the grid points about them, which ``budget()`` on that de
 alone takes), and on them the coupled modal form of each design (one eigendecomposition,
 then the lines projected on its poles) is far cheaper than any solve per frequency.
 Measured on the 60-mode example panel (per-joint interface, 36 rows plus 3 outputs):
-each design's coupled H at its 15,700 in-band line frequencies costs 6.9 s CPU by the
-solve batched over frequency at the interface and output rows, 0.2 s by its modal form
-(34x; ``benchmarks/bench_design_budget.py``). Designs on one grid could share only the
-structure's receptance at the rows, about a tenth of the solve's time.
+each design's coupled H at its 15,600 in-band line frequencies costs 5.7-6.9 s CPU by
+the solve batched over frequency at the interface and output rows, 0.2 s by its modal
+form (25-34x in two runs; ``benchmarks/bench_design_budget.py``). Designs on one grid
+could share only the structure's receptance at the rows, about a tenth of the solve's
+time.
 """
 
 from __future__ import annotations
