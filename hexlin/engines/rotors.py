@@ -247,18 +247,131 @@ def gyroscopic_matrix(model, speeds_rpm=None, rotor=None) -> np.ndarray:
 #: is decoupled from the speed: its frequency and shape are those at rest.
 DECOUPLED_RTOL = 1e-13
 
+#: Two frequencies of one speed closer than this (relative) leave the mode vector of
+#: either undetermined by its frequency: that speed's vectors come from the Hermitian
+#: eigensolver instead of the null vector of the quadratic problem.
+CLUSTER_RTOL = 1e-8
+
+
+def _skew_tridiagonal(S: np.ndarray) -> np.ndarray:
+    """Subdiagonal ``t`` of a tridiagonal matrix orthogonally similar to each real
+    skew-symmetric ``S`` (Householder reflections, the whole batch at once).
+
+    Parameters
+    ----------
+    S : ndarray, shape (b, m, m)
+
+    Returns
+    -------
+    ndarray, shape (b, m - 1)
+        ``T[i + 1, i] = t[i] = -T[i, i + 1]``, every other entry of ``T`` zero.
+    """
+    A = np.array(S, dtype=float)
+    b, m = A.shape[:2]
+    t = np.empty((b, max(m - 1, 0)))
+    for k in range(m - 2):
+        x = A[:, k + 1:, k]
+        norm = np.sqrt(np.einsum("bi,bi->b", x, x))
+        alpha = np.copysign(norm, -x[:, 0])
+        v = x.copy()
+        v[:, 0] -= alpha
+        # H = I - beta v v^T maps x to alpha e_1; for skew B, H B H = B + beta (v u^T - u v^T)
+        # with u = B v (v^T B v = 0)
+        denominator = norm * (norm + np.abs(x[:, 0]))
+        beta = np.divide(1.0, denominator, out=np.zeros_like(norm), where=denominator > 0)
+        B = A[:, k + 1:, k + 1:]
+        u = np.einsum("bij,bj->bi", B, v)
+        v *= beta[:, None]
+        B += v[:, :, None] * u[:, None, :] - u[:, :, None] * v[:, None, :]
+        t[:, k] = alpha
+    if m > 1:
+        t[:, m - 2] = A[:, m - 1, m - 2]
+    return t
+
+
+def skew_frequencies(S: np.ndarray) -> np.ndarray:
+    """The moduli ``sigma`` of the eigenvalues ``+- i sigma`` of real skew-symmetric ``S``.
+
+    ``S`` is reduced to a skew tridiagonal ``T`` (:func:`_skew_tridiagonal`); reordered
+    odd/even, ``T = [[0, -X^T], [X, 0]]`` with ``X`` upper bidiagonal (diagonal ``t_0, t_2,
+    ...``, superdiagonal ``-t_1, -t_3, ...``), so the ``sigma`` are the singular values
+    of the half-size ``X``. Backward stable like a Hermitian eigensolver of ``i S``
+    (absolute error of the order of round-off times ``|S|``), at the cost of a real
+    eigenproblem of half the size.
+
+    Parameters
+    ----------
+    S : ndarray, shape (b, 2 c, 2 c)
+        Real skew-symmetric, even size.
+
+    Returns
+    -------
+    ndarray, shape (b, c)
+        Ascending.
+    """
+    b, m = S.shape[:2]
+    c = m // 2
+    if c == 0:
+        return np.zeros((b, 0))
+    t = _skew_tridiagonal(S)
+    X = np.zeros((b, c, c))
+    j = np.arange(c)
+    X[:, j, j] = t[:, 0::2]
+    X[:, j[:-1], j[1:]] = -t[:, 1::2]
+    return np.sort(np.linalg.svd(X, compute_uv=False), axis=1)
+
+
+def _null_vectors(W: np.ndarray, g: np.ndarray, omega: np.ndarray):
+    """Modal vectors ``eta`` of ``(W^2 - omega^2 + i omega g) eta = 0`` at known ``omega``.
+
+    One step of inverse iteration at the eigenvalue itself (a solve of the singular
+    Hermitian matrix: its solution is the null vector to round-off over the gap to the
+    next eigenvalue), normalised to unit energy ``|W eta|^2 + omega^2 |eta|^2 = 1``.
+
+    Parameters
+    ----------
+    W : ndarray, shape (c,)
+    g : ndarray, shape (b, c, c)
+    omega : ndarray, shape (b, c)
+
+    Returns
+    -------
+    eta : ndarray, shape (b, c, c), complex
+        Column ``k`` is the vector of ``omega[:, k]``.
+    residual : ndarray, shape (b,)
+        Largest ``|Q eta| / (|Q| |eta|)`` of each case; None when a solve failed.
+    """
+    c = len(W)
+    Q = ((W ** 2)[None, None, :, None] - (omega ** 2)[:, :, None, None]) * np.eye(c) \
+        + 1j * omega[:, :, None, None] * g[:, None]                       # (b, k, c, c)
+    # a fixed start with no symmetry of its own (a null vector is never orthogonal to it)
+    start = np.exp(1j * np.arange(1, c + 1)) * (1.0 + np.arange(c) / c)
+    try:
+        y = np.linalg.solve(Q, np.broadcast_to(start, Q.shape[:-1])[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return None, None
+    energy = np.sum(np.abs(W * y) ** 2, axis=-1) + omega ** 2 * np.sum(np.abs(y) ** 2, axis=-1)
+    y /= np.sqrt(energy)[..., None]
+    residual = (np.linalg.norm(np.einsum("bkij,bkj->bki", Q, y), axis=-1)
+                / (np.abs(Q).max(axis=(-2, -1)) * np.linalg.norm(y, axis=-1)))
+    return np.swapaxes(y, 1, 2), residual.max(axis=1)
+
 
 def gyroscopic_modes(M, K, G, vectors: bool = False):
     """Undamped natural frequencies of ``M q'' + G q' + K q = 0`` for a batch of ``G``.
 
     In the modes at rest (``Phi^T M Phi = I``, ``Phi^T K Phi = W^2``, one generalised
     eigenproblem) and ``z = [W eta, eta']`` with ``q = Phi eta`` the first-order matrix
-    is real skew-symmetric, ``S = [[0, W], [-W, -Phi^T G Phi]]``: ``i S`` is Hermitian, so
-    its eigenvalues (``+- omega``) are real by construction and one batched ``eigh``
-    gives every speed. Modes at rest that no ``G`` of the batch couples (rows of
-    ``Phi^T G Phi`` below :data:`DECOUPLED_RTOL` of its largest entry: the axial and
-    torsion modes about the spin axis of a symmetric isolator) keep their frequency and
-    shape at every speed and are left out of the eigenproblem, which is then smaller.
+    is real skew-symmetric, ``S = [[0, W], [-W, -Phi^T G Phi]]``: its eigenvalues are
+    ``+- i omega`` by construction, and the ``omega`` of every speed come from one
+    batched reduction (:func:`skew_frequencies`). Modes at rest that no ``G`` of the
+    batch couples (rows of ``Phi^T G Phi`` below :data:`DECOUPLED_RTOL` of its largest
+    entry: the axial and torsion modes about the spin axis of a symmetric isolator) keep
+    their frequency and shape at every speed and are left out of the eigenproblem, which
+    is then smaller. A mode vector is the null vector of the Hermitian quadratic problem
+    ``(W^2 - omega^2 + i omega g) eta = 0`` at its frequency (:func:`_null_vectors`);
+    at a speed where two frequencies nearly coincide (:data:`CLUSTER_RTOL`, e.g. the
+    rocking pairs at rest), the vectors come from the Hermitian eigensolver of ``i S``.
 
     Parameters
     ----------
@@ -275,7 +388,7 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
         ``omega / 2 pi`` (Hz), ascending.
     shapes : ndarray, shape (n_s, n, n), complex
         Only with ``vectors``: column ``k`` is the mode of ``frequencies[:, k]`` (unit
-        energy norm, ``|W eta|^2 + |omega eta|^2 = 1`` for a decoupled mode).
+        energy norm, ``|W eta|^2 + |omega eta|^2 = 1``).
     """
     import scipy.linalg
 
@@ -295,24 +408,30 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
     live = (np.flatnonzero(size > DECOUPLED_RTOL * size.max()) if size.max() > 0
             else np.zeros(0, dtype=int))
     rest = np.setdiff1d(np.arange(n), live)
-    c = len(live)
-    S = np.zeros((len(G), 2 * c, 2 * c))
+    c, b = len(live), len(G)
+    gl = g[:, live][:, :, live]
+    S = np.zeros((b, 2 * c, 2 * c))
     S[:, :c, c:] = np.diag(W[live])
     S[:, c:, :c] = -np.diag(W[live])
-    S[:, c:, c:] = -g[:, live][:, :, live]
-    # eigenvalue mu of i S is lambda = -i mu of S: the c negative ones are +i omega
+    S[:, c:, c:] = -gl
+    omega_live = skew_frequencies(S)
+    omega = np.concatenate([omega_live, np.broadcast_to(W[rest], (b, len(rest)))], axis=1)
     if not vectors:
-        mu = np.linalg.eigvalsh(1j * S) if c else np.zeros((len(G), 0))
-        omega = np.concatenate([-mu[:, :c], np.broadcast_to(W[rest], (len(G), len(rest)))],
-                               axis=1)
         return np.sort(omega, axis=1) / (2 * np.pi)
-    mu, Z = np.linalg.eigh(1j * S) if c else (np.zeros((len(G), 0)),
-                                              np.zeros((len(G), 0, 0)))
-    omega = np.concatenate([-mu[:, :c], np.broadcast_to(W[rest], (len(G), len(rest)))],
-                           axis=1)
-    eta = np.zeros((len(G), n, n), dtype=complex)
+    eta = np.zeros((b, n, n), dtype=complex)
     if c:
-        eta[:, live[:, None], np.arange(c)] = Z[:, :c, :c] / W[live][None, :, None]
+        Z, residual = _null_vectors(W[live], gl, omega_live)
+        close = np.any(np.diff(omega_live, axis=1) <= CLUSTER_RTOL * omega_live[:, 1:], axis=1)
+        again = (np.ones(b, dtype=bool) if Z is None
+                 else close | ~(residual <= 1e3 * np.finfo(float).eps * c))
+        if Z is None:
+            Z = np.zeros((b, c, c), dtype=complex)
+        if again.any():
+            # eigenvalue mu of i S is lambda = -i mu of S: the c negative ones are +i omega,
+            # ascending omega = descending mu
+            Z[again] = (np.linalg.eigh(1j * S[again])[1][:, :c, c - 1::-1]
+                        / W[live][None, :, None])
+        eta[:, live[:, None], np.arange(c)] = Z
     eta[:, rest, c + np.arange(len(rest))] = 1.0 / (np.sqrt(2.0) * W[rest])
     order = np.argsort(omega, axis=1, kind="stable")
     omega = np.take_along_axis(omega, order, axis=1)
@@ -374,32 +493,27 @@ def whirl_axis(model):
     return h / norm if norm > 1e-12 * sum(r.polar_inertia for r in rotors) else None
 
 
-def whirl_labels(model, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
-    """``forward``, ``backward`` or ``none`` for each mode at each speed.
+def whirl_form(model):
+    """The Hermitian matrix ``F`` whose form ``q^H F q`` is a mode's whirl about the spin.
 
-    The sense of a mode is the sense in which its transverse motions (the payload's
-    translation and rotation, a rotor's CM and rocking) turn about the spin axis ``a``
-    during a period: for ``v(t) = Re(v e^{i omega t})``, ``-Im(a . (conj(v) x v)) / 2``,
-    weighted by the payload's mass and transverse inertia (and the rotors'), against the
-    mode's kinetic norm ``q^H M q``. Forward: the same sense as the spin; below
-    :data:`WHIRL_THRESHOLD` (axial modes, torsion about the axis, no speed): ``none``.
+    For ``v(t) = Re(v e^{i omega t})`` the sense in which ``v`` turns about the unit axis
+    ``a`` during a period is ``-Im(a . (conj(v) x v)) / 2 = v^H (-i [a x] / 2) v``; ``F``
+    sums it over the transverse motions (the payload's translation and rotation, a
+    rotor's CM and rocking), weighted by the payload's mass and transverse inertia (and
+    the rotors').
 
     Parameters
     ----------
     model : LinearModel
-    shapes : ndarray, shape (n_s, n, n), complex
-        Mode vectors (:func:`gyroscopic_modes`).
-    speeds_rpm : array_like, shape (n_s,)
 
     Returns
     -------
-    ndarray of str, shape (n_s, n)
+    ndarray, shape (n, n), complex, or None
+        None without rotors (:func:`whirl_axis`).
     """
-    speeds = np.atleast_1d(np.asarray(speeds_rpm, float))
-    labels = np.full(shapes.shape[::2], "none", dtype=object)
     a = whirl_axis(model)
     if a is None:
-        return labels
+        return None
     man = model.manipulator
     S = model._selection()
     inertia = man.payload.inertia_space
@@ -415,18 +529,44 @@ def whirl_labels(model, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
             P = np.zeros((3, model.n))
             P[:, index[3:]] = E
             parts.append((P, rotor.transverse_inertia))
-    score = np.zeros(shapes.shape[::2])
-    for P, weight in parts:
-        v = P @ shapes
-        score += weight * -np.imag(np.einsum("i,sik->sk", a, np.cross(v.conj(), v, axis=1))) / 2
-    norm = np.real(np.sum(shapes.conj() * (model.M @ shapes), axis=1))
+    turn = -0.5j * skew(a)
+    return sum(weight * P.T @ turn @ P for P, weight in parts)
+
+
+def whirl_labels(model, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
+    """``forward``, ``backward`` or ``none`` for each mode at each speed.
+
+    The sense of a mode is the sense in which its transverse motions turn about the spin
+    axis during a period (:func:`whirl_form`), against the mode's kinetic norm
+    ``q^H M q``. Forward: the same sense as the spin; below :data:`WHIRL_THRESHOLD`
+    (axial modes, torsion about the axis, no speed): ``none``.
+
+    Parameters
+    ----------
+    model : LinearModel
+    shapes : ndarray, shape (n_s, n, n), complex
+        Mode vectors (:func:`gyroscopic_modes`).
+    speeds_rpm : array_like, shape (n_s,)
+
+    Returns
+    -------
+    ndarray of str, shape (n_s, n)
+    """
+    speeds = np.atleast_1d(np.asarray(speeds_rpm, float))
+    labels = np.full(shapes.shape[::2], "none", dtype=object)
+    F = whirl_form(model)
+    if F is None:
+        return labels
+    conj = shapes.conj()
+    score = np.real(np.sum(conj * (F @ shapes), axis=1))
+    norm = np.real(np.sum(conj * (model.M @ shapes), axis=1))
     ratio = np.sign(speeds)[:, None] * score / norm
     labels[ratio > WHIRL_THRESHOLD] = "forward"
     labels[ratio < -WHIRL_THRESHOLD] = "backward"
     return labels
 
 
-__all__ = ["DECOUPLED_RTOL", "ROTOR_COORDINATES", "WHIRL_THRESHOLD", "add_rotors", "at_speed",
-           "gyroscopic_matrix", "gyroscopic_modes", "rotor_coordinates", "spinning_modes",
-           "whirl_axis",
-           "whirl_labels"]
+__all__ = ["CLUSTER_RTOL", "DECOUPLED_RTOL", "ROTOR_COORDINATES", "WHIRL_THRESHOLD",
+           "add_rotors", "at_speed", "gyroscopic_matrix", "gyroscopic_modes",
+           "rotor_coordinates", "skew_frequencies", "spinning_modes", "whirl_axis",
+           "whirl_form", "whirl_labels"]
