@@ -173,13 +173,75 @@ def _harmonics(harmonics) -> tuple:
     return tuple(float(h) for h in values)
 
 
+def _nearer(speeds, i, root):
+    """The sample nearer to ``root`` of ``i`` and ``i + 1``."""
+    return i if i + 1 >= len(speeds) or abs(root - speeds[i]) <= abs(
+        root - speeds[i + 1]) else i + 1
+
+
+def _closed_form(model, speeds, f, harmonics, rotor):
+    """``(harmonic, mode index, speed)`` of every crossing in the sweep's range from
+    :func:`~hexlin.engines.rotors.harmonic_speeds`, or None when it does not apply.
+
+    A root alone between two samples where one mode's gap to the line changes sign is
+    that mode's; any other root (a repeated mode, two crossings between the same
+    samples, a line that meets a mode twice between samples) takes the mode nearest to
+    the line's frequency at the root itself.
+    """
+    from ..engines.rotors import harmonic_speeds, spinning_modes
+
+    found = harmonic_speeds(model, harmonics, rotor)
+    if found is None:
+        return None
+    lo, hi = speeds[0], speeds[-1]
+    roots = [(h, r) for h, positive in zip(harmonics, found)
+             for r in np.concatenate([-positive[::-1], positive]) if lo <= r <= hi]
+    if not roots:
+        return []
+    bracket = [min(max(int(np.searchsorted(speeds, r, side="right")) - 1, 0),
+                   max(len(speeds) - 2, 0)) for _, r in roots]
+    count = {}
+    for (h, _), i in zip(roots, bracket):
+        count[h, i] = count.get((h, i), 0) + 1
+    mode = [None] * len(roots)
+    if len(speeds) > 1:
+        for n, ((h, r), i) in enumerate(zip(roots, bracket)):
+            gap = f[i:i + 2] - h * np.abs(speeds[i:i + 2])[:, None] / 60.0
+            sign = np.flatnonzero((gap[0] * gap[1] < 0) | (gap == 0).any(axis=0))
+            if count[h, i] == 1 and len(sign) == 1:
+                mode[n] = int(sign[0])
+    result, taken = [], []   # taken: (harmonic, speed, modes) of the roots so far
+    rest = [n for n, k in enumerate(mode) if k is None]
+    at_root = dict(zip(rest, spinning_modes(model, [roots[n][1] for n in rest], rotor=rotor)
+                       if rest else []))
+    for n, (h, r) in enumerate(roots):
+        if mode[n] is not None:
+            result.append((h, mode[n], r))
+            continue
+        # the mode at the line's frequency; a root found twice (a repeated mode) takes the
+        # next nearest mode, at the first root's speed (a repeated mode meets the line once)
+        first = next((t for t in taken if t[0] == h and abs(t[1] - r) <= 1e-9 * abs(r)),
+                     None)
+        if first is None:
+            first = (h, r, set())
+            taken.append(first)
+        order = np.argsort(np.abs(at_root[n] - h * abs(r) / 60.0), kind="stable")
+        k = next(int(m) for m in order if int(m) not in first[2])
+        first[2].add(k)
+        result.append((h, k, first[1]))
+    return result
+
+
 def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None, rotor=None) -> list:
     """Where each harmonic line ``h |speed| / 60`` meets each natural frequency.
 
-    Between consecutive samples where ``f_k(speed) - h |speed| / 60`` changes sign the
-    speed is found by root finding on the model's frequency at any speed (the Illinois
-    variant of regula falsi, every bracket at once, one batched eigenproblem per step):
-    the crossing does not depend on the sampling.
+    When the gyroscopic term is proportional to the swept speed (every rotor swept, or
+    the others at rest) the crossings come in closed form, one small Hermitian
+    eigenproblem per harmonic (:func:`hexlin.engines.rotors.harmonic_speeds`): every
+    crossing within the sweep's range, whatever its sampling. Otherwise, between
+    consecutive samples where ``f_k(speed) - h |speed| / 60`` changes sign the speed is
+    found by root finding on the model's frequency at any speed (the Illinois variant of
+    regula falsi, every bracket at once, one batched eigenproblem per step).
 
     Parameters
     ----------
@@ -200,56 +262,66 @@ def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None, rotor=No
         ``{"harmonic", "mode", "speed_rpm", "frequency_hz", "whirl"}``, by harmonic, then
         speed.
     """
-    from ..engines.rotors import spinning_modes
-
     speeds = np.asarray(speeds_rpm, float)
     f = np.asarray(frequencies_hz, float)
-    brackets = []  # (harmonic, mode, sample i): a sign change between samples i and i + 1
-    exact = []     # (harmonic, mode, sample i): the line passes through sample i
-    for h in harmonics:
-        gap = f - h * np.abs(speeds)[:, None] / 60.0
-        for i, k in zip(*np.nonzero(gap == 0.0)):
-            exact.append((h, k, i))
-        for i, k in zip(*np.nonzero(gap[:-1] * gap[1:] < 0)):
-            brackets.append((h, k, i))
-    roots = np.array([speeds[i] for _, _, i in exact], float)
-    if brackets:
-        h = np.array([b[0] for b in brackets])
-        k = np.array([b[1] for b in brackets])
-        i = np.array([b[2] for b in brackets])
-        a, b = speeds[i], speeds[i + 1]
-        ga = f[i, k] - h * np.abs(a) / 60.0
-        gb = f[i + 1, k] - h * np.abs(b) / 60.0
-        tol = 1e-12 * np.maximum(np.abs(speeds).max(), 1.0)
-        index = np.arange(len(brackets))
-        for _ in range(100):
-            live = np.abs(b - a) > tol
-            if not live.any():
-                break
-            with np.errstate(divide="ignore", invalid="ignore"):
-                secant = b - gb * (b - a) / (gb - ga)
-            c = np.where(live & np.isfinite(secant), secant, np.where(live, (a + b) / 2, b))
-            c = np.clip(c, np.minimum(a, b), np.maximum(a, b))
-            gc = spinning_modes(model, c, rotor=rotor)[index, k] - h * np.abs(c) / 60.0
-            same = np.sign(gc) == np.sign(gb)
-            # Illinois: halve the kept end's value when the same end is kept twice
-            ga = np.where(same, ga / 2, gb)
-            a = np.where(same, a, b)
-            b, gb = c, gc
-            done = gc == 0
-            a, ga = np.where(done, c, a), np.where(done, gc, ga)
-        roots = np.concatenate([roots, (a + b) / 2])
-        exact += brackets
+    exact = _closed_form(model, speeds, f, harmonics, rotor)
+    if exact is not None:
+        roots = np.array([r for _, _, r in exact], float)
+        exact = [(h, k, max(int(np.searchsorted(speeds, r, side="right")) - 1, 0))
+                 for h, k, r in exact]
+    else:
+        brackets = []  # (harmonic, mode, sample i): a sign change between samples i, i + 1
+        exact = []     # (harmonic, mode, sample i): the line passes through sample i
+        for h in harmonics:
+            gap = f - h * np.abs(speeds)[:, None] / 60.0
+            for i, k in zip(*np.nonzero(gap == 0.0)):
+                exact.append((h, k, i))
+            for i, k in zip(*np.nonzero(gap[:-1] * gap[1:] < 0)):
+                brackets.append((h, k, i))
+        roots = np.array([speeds[i] for _, _, i in exact], float)
+        if brackets:
+            roots = np.concatenate([roots, _regula_falsi(model, speeds, f, brackets, rotor)])
+            exact += brackets
     found = []
     for (h, k, i), root in zip(exact, roots):
-        near = i if i + 1 >= len(speeds) or abs(root - speeds[i]) <= abs(
-            root - speeds[i + 1]) else i + 1
+        near = _nearer(speeds, i, root)
         found.append({"harmonic": float(h), "mode": int(k) + 1, "speed_rpm": float(root),
                       "frequency_hz": float(h * abs(root) / 60.0),
                       "whirl": "none" if whirl is None else str(whirl[near, k])})
     return sorted(found, key=lambda c: (c["harmonic"] not in harmonics
                                         or list(harmonics).index(c["harmonic"]),
                                         c["speed_rpm"], c["mode"]))
+
+
+def _regula_falsi(model, speeds, f, brackets, rotor):
+    """The root in each bracket ``(harmonic, mode, sample i)`` (Illinois, all at once)."""
+    from ..engines.rotors import spinning_modes
+
+    h = np.array([b[0] for b in brackets])
+    k = np.array([b[1] for b in brackets])
+    i = np.array([b[2] for b in brackets])
+    a, b = speeds[i], speeds[i + 1]
+    ga = f[i, k] - h * np.abs(a) / 60.0
+    gb = f[i + 1, k] - h * np.abs(b) / 60.0
+    tol = 1e-12 * np.maximum(np.abs(speeds).max(), 1.0)
+    index = np.arange(len(brackets))
+    for _ in range(100):
+        live = np.abs(b - a) > tol
+        if not live.any():
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            secant = b - gb * (b - a) / (gb - ga)
+        c = np.where(live & np.isfinite(secant), secant, np.where(live, (a + b) / 2, b))
+        c = np.clip(c, np.minimum(a, b), np.maximum(a, b))
+        gc = spinning_modes(model, c, rotor=rotor)[index, k] - h * np.abs(c) / 60.0
+        same = np.sign(gc) == np.sign(gb)
+        # Illinois: halve the kept end's value when the same end is kept twice
+        ga = np.where(same, ga / 2, gb)
+        a = np.where(same, a, b)
+        b, gb = c, gc
+        done = gc == 0
+        a, ga = np.where(done, c, a), np.where(done, gc, ga)
+    return (a + b) / 2
 
 
 def campbell(model, speeds_rpm, harmonics=(1,)) -> CampbellDiagram:
@@ -283,7 +355,7 @@ def campbell(model, speeds_rpm, harmonics=(1,)) -> CampbellDiagram:
     whirl = whirl_labels(model, shapes, speeds)
     found = crossings(model, speeds, frequencies, orders, whirl)
     return CampbellDiagram(speed_rpm=speeds, natural_frequencies_hz=frequencies,
-                           whirl=whirl.astype(str), harmonics=orders, crossings=found,
+                           whirl=whirl, harmonics=orders, crossings=found,
                            label=model.manipulator.name)
 
 

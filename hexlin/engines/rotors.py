@@ -247,6 +247,10 @@ def gyroscopic_matrix(model, speeds_rpm=None, rotor=None) -> np.ndarray:
 #: is decoupled from the speed: its frequency and shape are those at rest.
 DECOUPLED_RTOL = 1e-13
 
+#: Batches of fewer speeds take the frequencies from a Hermitian eigensolver per speed
+#: (:func:`gyroscopic_modes`), larger ones from the batched :func:`skew_frequencies`.
+SMALL_BATCH = 32
+
 #: Two frequencies of one speed closer than this (relative) leave the mode vector of
 #: either undetermined by its frequency: that speed's vectors come from the Hermitian
 #: eigensolver instead of the null vector of the quadratic problem.
@@ -339,21 +343,29 @@ def _null_vectors(W: np.ndarray, g: np.ndarray, omega: np.ndarray):
     eta : ndarray, shape (b, c, c), complex
         Column ``k`` is the vector of ``omega[:, k]``.
     residual : ndarray, shape (b,)
-        Largest ``|Q eta| / (|Q| |eta|)`` of each case; None when a solve failed.
+        Largest ``|Q eta| / (|Q| |eta|)`` of each case (``|Q|`` bounded by the sum of its
+        terms' largest entries); None when a solve failed.
     """
     c = len(W)
-    Q = ((W ** 2)[None, None, :, None] - (omega ** 2)[:, :, None, None]) * np.eye(c) \
-        + 1j * omega[:, :, None, None] * g[:, None]                       # (b, k, c, c)
-    # a fixed start with no symmetry of its own (a null vector is never orthogonal to it)
-    start = np.exp(1j * np.arange(1, c + 1)) * (1.0 + np.arange(c) / c)
+    diagonal = np.arange(c)
+    Q = (1j * omega)[:, :, None, None] * g[:, None]                       # (b, k, c, c)
+    Q[..., diagonal, diagonal] += W ** 2 - (omega ** 2)[:, :, None]
+    # a fixed start with no symmetry of its own (a null vector is never orthogonal to it),
+    # and the shift moved by round-off so that the matrix solved is not exactly singular
+    start = np.exp(1j * np.arange(1, c + 1)) * (1.0 + diagonal / c)
+    shifted = Q.copy()
+    shifted[..., diagonal, diagonal] -= 4 * np.finfo(float).eps * (W ** 2).max()
     try:
-        y = np.linalg.solve(Q, np.broadcast_to(start, Q.shape[:-1])[..., None])[..., 0]
+        y = np.linalg.solve(shifted, np.broadcast_to(start[:, None], (*Q.shape[:-1], 1)))[..., 0]
     except np.linalg.LinAlgError:
         return None, None
-    energy = np.sum(np.abs(W * y) ** 2, axis=-1) + omega ** 2 * np.sum(np.abs(y) ** 2, axis=-1)
+    size = np.sum(y.real ** 2 + y.imag ** 2, axis=-1)
+    energy = np.sum(W ** 2 * (y.real ** 2 + y.imag ** 2), axis=-1) + omega ** 2 * size
     y /= np.sqrt(energy)[..., None]
-    residual = (np.linalg.norm(np.einsum("bkij,bkj->bki", Q, y), axis=-1)
-                / (np.abs(Q).max(axis=(-2, -1)) * np.linalg.norm(y, axis=-1)))
+    r = np.matmul(Q, y[..., None])[..., 0]
+    residual = np.sqrt(np.sum(r.real ** 2 + r.imag ** 2, axis=-1) * energy / size) / (
+        (W ** 2).max() + (omega ** 2)[..., None].max(axis=-1) + np.abs(omega) * np.abs(g).max(
+            axis=(-2, -1))[:, None])
     return np.swapaxes(y, 1, 2), residual.max(axis=1)
 
 
@@ -364,7 +376,8 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
     eigenproblem) and ``z = [W eta, eta']`` with ``q = Phi eta`` the first-order matrix
     is real skew-symmetric, ``S = [[0, W], [-W, -Phi^T G Phi]]``: its eigenvalues are
     ``+- i omega`` by construction, and the ``omega`` of every speed come from one
-    batched reduction (:func:`skew_frequencies`). Modes at rest that no ``G`` of the
+    batched reduction (:func:`skew_frequencies`; fewer than :data:`SMALL_BATCH` speeds:
+    the Hermitian eigensolver of ``i S`` at each). Modes at rest that no ``G`` of the
     batch couples (rows of ``Phi^T G Phi`` below :data:`DECOUPLED_RTOL` of its largest
     entry: the axial and torsion modes about the spin axis of a symmetric isolator) keep
     their frequency and shape at every speed and are left out of the eigenproblem, which
@@ -414,21 +427,29 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
     S[:, :c, c:] = np.diag(W[live])
     S[:, c:, :c] = -np.diag(W[live])
     S[:, c:, c:] = -gl
-    omega_live = skew_frequencies(S)
+    if b < SMALL_BATCH:
+        # a few speeds: one Hermitian eigensolve of i S each costs less than the batched
+        # reduction's fixed cost; its eigenvalue mu is lambda = -i mu of S, and the c
+        # negative ones are +i omega (ascending omega = descending mu)
+        omega_live = (-np.linalg.eigvalsh(1j * S)[:, c - 1::-1] if c
+                      else np.zeros((b, 0)))
+    else:
+        omega_live = skew_frequencies(S)
     omega = np.concatenate([omega_live, np.broadcast_to(W[rest], (b, len(rest)))], axis=1)
     if not vectors:
         return np.sort(omega, axis=1) / (2 * np.pi)
     eta = np.zeros((b, n, n), dtype=complex)
     if c:
-        Z, residual = _null_vectors(W[live], gl, omega_live)
-        close = np.any(np.diff(omega_live, axis=1) <= CLUSTER_RTOL * omega_live[:, 1:], axis=1)
-        again = (np.ones(b, dtype=bool) if Z is None
-                 else close | ~(residual <= 1e3 * np.finfo(float).eps * c))
-        if Z is None:
-            Z = np.zeros((b, c, c), dtype=complex)
+        again = np.any(np.diff(omega_live, axis=1) <= CLUSTER_RTOL * omega_live[:, 1:], axis=1)
+        Z = np.zeros((b, c, c), dtype=complex)
+        if not again.all():
+            found, residual = _null_vectors(W[live], gl[~again], omega_live[~again])
+            if found is None:
+                again[:] = True
+            else:
+                Z[~again] = found
+                again[np.flatnonzero(~again)[~(residual <= 1e3 * np.finfo(float).eps * c)]] = True
         if again.any():
-            # eigenvalue mu of i S is lambda = -i mu of S: the c negative ones are +i omega,
-            # ascending omega = descending mu
             Z[again] = (np.linalg.eigh(1j * S[again])[1][:, :c, c - 1::-1]
                         / W[live][None, :, None])
         eta[:, live[:, None], np.arange(c)] = Z
@@ -466,6 +487,56 @@ def spinning_modes(model, speeds_rpm=None, vectors: bool = False, rotor=None):
     if not vectors:
         return result
     return result[0], d[None, :, None] * result[1]
+
+
+def harmonic_speeds(model, harmonics, rotor=None):
+    """The speeds at which each harmonic line meets a natural frequency, in closed form.
+
+    When the gyroscopic term is proportional to the swept speed (every rotor swept, or
+    ``rotor`` swept and the others at rest), ``G = Omega G_1``, the line
+    ``omega = h |Omega|`` meets a mode where ``(W^2 - h^2 Omega^2 + i h Omega^2 g_1) eta
+    = 0`` (modes at rest, ``Omega > 0``): ``1 / Omega^2`` is an eigenvalue of the Hermitian
+    ``W^-1 (h^2 - i h g_1) W^-1``, one small eigenproblem per harmonic and no root
+    finding. At ``-Omega`` the matrix is the complex conjugate, with the same eigenvalues:
+    the crossings are symmetric in the speed.
+
+    Parameters
+    ----------
+    model : LinearModel
+    harmonics : sequence of float
+        Orders ``h`` of the lines ``f = h |speed| / 60``.
+    rotor : str, optional
+        The rotor swept (the others keep the model's speeds); default every rotor.
+
+    Returns
+    -------
+    list of ndarray, or None
+        Per harmonic the positive speeds (rpm, ascending) at which its line meets a
+        natural frequency; None when a rotor that is not swept turns (the gyroscopic
+        term is then not proportional to the swept speed).
+    """
+    G = gyroscopic_matrix(model, [0.0, 30.0 / np.pi], rotor)              # Omega = 0, 1 rad/s
+    if np.any(G[0] != 0):
+        return None
+    w = model._working
+    d = np.ones(model.n) if w is model else model._d
+    import scipy.linalg
+
+    w2, Phi = scipy.linalg.eigh(w.K, w.M)
+    W = np.sqrt(w2)
+    ig = 1j * (Phi.T @ (d[:, None] * G[1] * d[None, :]) @ Phi)
+    found = []
+    for h in harmonics:
+        nu, xi = np.linalg.eigh((h * h * np.eye(model.n) - h * ig) / np.outer(W, W))
+        # Omega^2 as the Rayleigh quotient of the unscaled pencil (W^2, h^2 - i h g_1) at
+        # eta = W^-1 xi: exact to the square of the vector's error, where 1 / nu loses
+        # the ratio of the largest to this nu
+        eta = xi[:, nu > 0] / W[:, None]
+        quotient = (h * h * np.sum(np.abs(eta) ** 2, axis=0)
+                    - h * np.real(np.sum(eta.conj() * (ig @ eta), axis=0)))
+        inverse = np.where(quotient > 0, quotient, nu[nu > 0])
+        found.append(np.sort(1.0 / np.sqrt(inverse)) * 30.0 / np.pi)
+    return found
 
 
 #: Share of a mode's (kinetic) norm that must whirl for it to be labelled forward/backward.
@@ -553,20 +624,20 @@ def whirl_labels(model, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
     ndarray of str, shape (n_s, n)
     """
     speeds = np.atleast_1d(np.asarray(speeds_rpm, float))
-    labels = np.full(shapes.shape[::2], "none", dtype=object)
     F = whirl_form(model)
     if F is None:
-        return labels
+        return np.full(shapes.shape[::2], "none")
     conj = shapes.conj()
     score = np.real(np.sum(conj * (F @ shapes), axis=1))
     norm = np.real(np.sum(conj * (model.M @ shapes), axis=1))
     ratio = np.sign(speeds)[:, None] * score / norm
-    labels[ratio > WHIRL_THRESHOLD] = "forward"
-    labels[ratio < -WHIRL_THRESHOLD] = "backward"
-    return labels
+    return np.where(ratio > WHIRL_THRESHOLD, "forward",
+                    np.where(ratio < -WHIRL_THRESHOLD, "backward", "none"))
 
 
-__all__ = ["CLUSTER_RTOL", "DECOUPLED_RTOL", "ROTOR_COORDINATES", "WHIRL_THRESHOLD",
+__all__ = ["CLUSTER_RTOL", "DECOUPLED_RTOL", "ROTOR_COORDINATES", "SMALL_BATCH",
+           "WHIRL_THRESHOLD",
            "add_rotors", "at_speed", "gyroscopic_matrix", "gyroscopic_modes",
+           "harmonic_speeds",
            "rotor_coordinates", "skew_frequencies", "spinning_modes", "whirl_axis",
            "whirl_form", "whirl_labels"]
