@@ -251,28 +251,34 @@ DECOUPLED_RTOL = 1e-13
 #: (:func:`gyroscopic_modes`), larger ones from the batched :func:`skew_frequencies`.
 SMALL_BATCH = 32
 
-#: Two frequencies of one speed closer than this (relative) leave the mode vector of
-#: either undetermined by its frequency: that speed's vectors come from the Hermitian
-#: eigensolver instead of the null vector of the quadratic problem.
+#: Two frequencies of one speed closer than this (relative) leave the mode vectors of
+#: either poorly determined by the half-size problem of :func:`skew_modes`: that speed's
+#: vectors come from the Hermitian eigensolver of ``i S``.
 CLUSTER_RTOL = 1e-8
 
 
-def _skew_tridiagonal(S: np.ndarray) -> np.ndarray:
-    """Subdiagonal ``t`` of a tridiagonal matrix orthogonally similar to each real
-    skew-symmetric ``S`` (Householder reflections, the whole batch at once).
+def _skew_tridiagonal(S: np.ndarray, reflectors: bool = False):
+    """Subdiagonal ``t`` of a tridiagonal matrix ``T = P^T S P`` orthogonally similar to
+    each real skew-symmetric ``S`` (Householder reflections, the whole batch at once).
 
     Parameters
     ----------
     S : ndarray, shape (b, m, m)
+    reflectors : bool
+        Also return the reflections ``H_k = I - beta_k v_k v_k^T`` (on rows ``k + 1:``),
+        ``P = H_0 H_1 ... H_{m-3}``.
 
     Returns
     -------
-    ndarray, shape (b, m - 1)
+    t : ndarray, shape (b, m - 1)
         ``T[i + 1, i] = t[i] = -T[i, i + 1]``, every other entry of ``T`` zero.
+    steps : list of (v, beta)
+        Only with ``reflectors``: ``v`` shape (b, m - k - 1), ``beta`` shape (b,).
     """
     A = np.array(S, dtype=float)
     b, m = A.shape[:2]
     t = np.empty((b, max(m - 1, 0)))
+    steps = []
     for k in range(m - 2):
         x = A[:, k + 1:, k]
         norm = np.sqrt(np.einsum("bi,bi->b", x, x))
@@ -283,6 +289,8 @@ def _skew_tridiagonal(S: np.ndarray) -> np.ndarray:
         # with u = B v (v^T B v = 0)
         denominator = norm * (norm + np.abs(x[:, 0]))
         beta = np.divide(1.0, denominator, out=np.zeros_like(norm), where=denominator > 0)
+        if reflectors:
+            steps.append((v.copy(), beta))
         B = A[:, k + 1:, k + 1:]
         u = np.einsum("bij,bj->bi", B, v)
         v *= beta[:, None]
@@ -290,18 +298,28 @@ def _skew_tridiagonal(S: np.ndarray) -> np.ndarray:
         t[:, k] = alpha
     if m > 1:
         t[:, m - 2] = A[:, m - 1, m - 2]
-    return t
+    return (t, steps) if reflectors else t
+
+
+def _bidiagonal(t: np.ndarray) -> np.ndarray:
+    """``X = T[odd, even]`` of the skew tridiagonal ``T`` with subdiagonal ``t``: upper
+    bidiagonal, diagonal ``t_0, t_2, ...``, superdiagonal ``-t_1, -t_3, ...``."""
+    b, c = len(t), (t.shape[1] + 1) // 2
+    X = np.zeros((b, c, c))
+    j = np.arange(c)
+    X[:, j, j] = t[:, 0::2]
+    X[:, j[:-1], j[1:]] = -t[:, 1::2]
+    return X
 
 
 def skew_frequencies(S: np.ndarray) -> np.ndarray:
     """The moduli ``sigma`` of the eigenvalues ``+- i sigma`` of real skew-symmetric ``S``.
 
     ``S`` is reduced to a skew tridiagonal ``T`` (:func:`_skew_tridiagonal`); reordered
-    odd/even, ``T = [[0, -X^T], [X, 0]]`` with ``X`` upper bidiagonal (diagonal ``t_0, t_2,
-    ...``, superdiagonal ``-t_1, -t_3, ...``), so the ``sigma`` are the singular values
-    of the half-size ``X``. Backward stable like a Hermitian eigensolver of ``i S``
-    (absolute error of the order of round-off times ``|S|``), at the cost of a real
-    eigenproblem of half the size.
+    even/odd, ``T = [[0, -X^T], [X, 0]]`` with ``X`` upper bidiagonal (:func:`_bidiagonal`),
+    so the ``sigma`` are the singular values of the half-size ``X``. Backward stable like
+    a Hermitian eigensolver of ``i S`` (absolute error of the order of round-off times
+    ``|S|``), at the cost of a real problem of half the size.
 
     Parameters
     ----------
@@ -314,59 +332,65 @@ def skew_frequencies(S: np.ndarray) -> np.ndarray:
         Ascending.
     """
     b, m = S.shape[:2]
-    c = m // 2
-    if c == 0:
+    if m == 0:
         return np.zeros((b, 0))
-    t = _skew_tridiagonal(S)
-    X = np.zeros((b, c, c))
-    j = np.arange(c)
-    X[:, j, j] = t[:, 0::2]
-    X[:, j[:-1], j[1:]] = -t[:, 1::2]
+    X = _bidiagonal(_skew_tridiagonal(S))
     return np.sort(np.linalg.svd(X, compute_uv=False), axis=1)
 
 
-def _null_vectors(W: np.ndarray, g: np.ndarray, omega: np.ndarray):
-    """Modal vectors ``eta`` of ``(W^2 - omega^2 + i omega g) eta = 0`` at known ``omega``.
+def skew_modes(S: np.ndarray):
+    """``sigma`` and eigenvectors ``z`` (``S z = i sigma z``) of real skew-symmetric ``S``.
 
-    One step of inverse iteration at the eigenvalue itself (a solve of the singular
-    Hermitian matrix: its solution is the null vector to round-off over the gap to the
-    next eigenvalue), normalised to unit energy ``|W eta|^2 + omega^2 |eta|^2 = 1``.
+    With ``T = P^T S P = [[0, -X^T], [X, 0]]`` (even/odd order, :func:`skew_frequencies`)
+    and ``X^T X p = sigma^2 p`` (a real symmetric problem of half the size), ``u = X p /
+    sigma`` and ``sigma = |X p|`` (accurate to the square of ``p``'s error, where
+    ``sigma^2`` alone would lose small ``sigma`` to round-off of the largest), the
+    eigenvector of ``T`` is ``p`` on the even and ``-i u`` on the odd rows, and that of
+    ``S`` is ``P`` times it.
 
     Parameters
     ----------
-    W : ndarray, shape (c,)
-    g : ndarray, shape (b, c, c)
-    omega : ndarray, shape (b, c)
+    S : ndarray, shape (b, 2 c, 2 c)
+        Real skew-symmetric, even size.
 
     Returns
     -------
-    eta : ndarray, shape (b, c, c), complex
-        Column ``k`` is the vector of ``omega[:, k]``.
+    sigma : ndarray, shape (b, c)
+        Ascending.
+    z : ndarray, shape (b, 2 c, c), complex
+        Column ``k`` of unit norm belongs to ``sigma[:, k]``.
     residual : ndarray, shape (b,)
-        Largest ``|Q eta| / (|Q| |eta|)`` of each case (``|Q|`` bounded by the sum of its
-        terms' largest entries); None when a solve failed.
+        Largest ``|S z - i sigma z| / |S|`` of each case (``|S|`` its largest entry).
     """
-    c = len(W)
-    diagonal = np.arange(c)
-    Q = (1j * omega)[:, :, None, None] * g[:, None]                       # (b, k, c, c)
-    Q[..., diagonal, diagonal] += W ** 2 - (omega ** 2)[:, :, None]
-    # a fixed start with no symmetry of its own (a null vector is never orthogonal to it),
-    # and the shift moved by round-off so that the matrix solved is not exactly singular
-    start = np.exp(1j * np.arange(1, c + 1)) * (1.0 + diagonal / c)
-    shifted = Q.copy()
-    shifted[..., diagonal, diagonal] -= 4 * np.finfo(float).eps * (W ** 2).max()
-    try:
-        y = np.linalg.solve(shifted, np.broadcast_to(start[:, None], (*Q.shape[:-1], 1)))[..., 0]
-    except np.linalg.LinAlgError:
-        return None, None
-    size = np.sum(y.real ** 2 + y.imag ** 2, axis=-1)
-    energy = np.sum(W ** 2 * (y.real ** 2 + y.imag ** 2), axis=-1) + omega ** 2 * size
-    y /= np.sqrt(energy)[..., None]
-    r = np.matmul(Q, y[..., None])[..., 0]
-    residual = np.sqrt(np.sum(r.real ** 2 + r.imag ** 2, axis=-1) * energy / size) / (
-        (W ** 2).max() + (omega ** 2)[..., None].max(axis=-1) + np.abs(omega) * np.abs(g).max(
-            axis=(-2, -1))[:, None])
-    return np.swapaxes(y, 1, 2), residual.max(axis=1)
+    b, m = S.shape[:2]
+    c = m // 2
+    t, steps = _skew_tridiagonal(S, reflectors=True)
+    X = _bidiagonal(t)
+    p = np.linalg.eigh(np.swapaxes(X, 1, 2) @ X)[1]
+    Xp = X @ p
+    sigma = np.sqrt(np.sum(Xp ** 2, axis=1))
+    order = np.argsort(sigma, axis=1)
+    sigma = np.take_along_axis(sigma, order, axis=1)
+    p = np.take_along_axis(p, order[:, None, :], axis=2)
+    Xp = np.take_along_axis(Xp, order[:, None, :], axis=2)
+    # z = P (a - i b): a = p on the even rows, b = u on the odd ones, both real
+    Y = np.zeros((b, m, 2 * c))
+    Y[:, 0::2, :c] = p
+    Y[:, 1::2, c:] = Xp / np.where(sigma > 0, sigma, 1.0)[:, None, :]
+    for k in reversed(range(len(steps))):
+        v, beta = steps[k]
+        block = Y[:, k + 1:]
+        block -= (beta[:, None] * v)[:, :, None] * np.einsum("bi,bik->bk", v, block)[:, None, :]
+    Y /= np.sqrt(2.0)
+    # S z - i sigma z = (S a - sigma b) - i (S b + sigma a)
+    SY = S @ Y
+    a, bb = Y[:, :, :c], Y[:, :, c:]
+    r2 = (np.sum((SY[:, :, :c] - sigma[:, None, :] * bb) ** 2, axis=1)
+          + np.sum((SY[:, :, c:] + sigma[:, None, :] * a) ** 2, axis=1))
+    residual = (np.sqrt(r2.max(axis=1))
+                / np.maximum(np.abs(S).max(axis=(1, 2)), np.finfo(float).tiny))
+    z = a - 1j * bb
+    return sigma, z, residual
 
 
 def gyroscopic_modes(M, K, G, vectors: bool = False):
@@ -381,10 +405,9 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
     batch couples (rows of ``Phi^T G Phi`` below :data:`DECOUPLED_RTOL` of its largest
     entry: the axial and torsion modes about the spin axis of a symmetric isolator) keep
     their frequency and shape at every speed and are left out of the eigenproblem, which
-    is then smaller. A mode vector is the null vector of the Hermitian quadratic problem
-    ``(W^2 - omega^2 + i omega g) eta = 0`` at its frequency (:func:`_null_vectors`);
+    is then smaller. The mode vectors come from the same reduction (:func:`skew_modes`);
     at a speed where two frequencies nearly coincide (:data:`CLUSTER_RTOL`, e.g. the
-    rocking pairs at rest), the vectors come from the Hermitian eigensolver of ``i S``.
+    rocking pairs at rest), from the Hermitian eigensolver of ``i S``.
 
     Parameters
     ----------
@@ -427,12 +450,27 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
     S[:, :c, c:] = np.diag(W[live])
     S[:, c:, :c] = -np.diag(W[live])
     S[:, c:, c:] = -gl
-    if b < SMALL_BATCH:
+    small = b < SMALL_BATCH
+    if not c:
+        omega_live = np.zeros((b, 0))
+    elif small:
         # a few speeds: one Hermitian eigensolve of i S each costs less than the batched
         # reduction's fixed cost; its eigenvalue mu is lambda = -i mu of S, and the c
         # negative ones are +i omega (ascending omega = descending mu)
-        omega_live = (-np.linalg.eigvalsh(1j * S)[:, c - 1::-1] if c
-                      else np.zeros((b, 0)))
+        if vectors:
+            mu, Z = np.linalg.eigh(1j * S)
+            Z = Z[:, :, c - 1::-1]
+        else:
+            mu = np.linalg.eigvalsh(1j * S)
+        omega_live = -mu[:, c - 1::-1]
+    elif vectors:
+        omega_live, Z, residual = skew_modes(S)
+        again = (np.any(np.diff(omega_live, axis=1) <= CLUSTER_RTOL * omega_live[:, 1:], axis=1)
+                 | ~(residual <= 1e3 * np.finfo(float).eps * c))
+        if again.any():
+            mu, vectors_again = np.linalg.eigh(1j * S[again])
+            Z[again] = vectors_again[:, :, c - 1::-1]
+            omega_live[again] = -mu[:, c - 1::-1]
     else:
         omega_live = skew_frequencies(S)
     omega = np.concatenate([omega_live, np.broadcast_to(W[rest], (b, len(rest)))], axis=1)
@@ -440,19 +478,8 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
         return np.sort(omega, axis=1) / (2 * np.pi)
     eta = np.zeros((b, n, n), dtype=complex)
     if c:
-        again = np.any(np.diff(omega_live, axis=1) <= CLUSTER_RTOL * omega_live[:, 1:], axis=1)
-        Z = np.zeros((b, c, c), dtype=complex)
-        if not again.all():
-            found, residual = _null_vectors(W[live], gl[~again], omega_live[~again])
-            if found is None:
-                again[:] = True
-            else:
-                Z[~again] = found
-                again[np.flatnonzero(~again)[~(residual <= 1e3 * np.finfo(float).eps * c)]] = True
-        if again.any():
-            Z[again] = (np.linalg.eigh(1j * S[again])[1][:, :c, c - 1::-1]
-                        / W[live][None, :, None])
-        eta[:, live[:, None], np.arange(c)] = Z
+        # z = [W eta, eta'] of unit norm: unit energy
+        eta[:, live[:, None], np.arange(c)] = Z[:, :c] / W[live][None, :, None]
     eta[:, rest, c + np.arange(len(rest))] = 1.0 / (np.sqrt(2.0) * W[rest])
     order = np.argsort(omega, axis=1, kind="stable")
     omega = np.take_along_axis(omega, order, axis=1)
@@ -639,5 +666,5 @@ __all__ = ["CLUSTER_RTOL", "DECOUPLED_RTOL", "ROTOR_COORDINATES", "SMALL_BATCH",
            "WHIRL_THRESHOLD",
            "add_rotors", "at_speed", "gyroscopic_matrix", "gyroscopic_modes",
            "harmonic_speeds",
-           "rotor_coordinates", "skew_frequencies", "spinning_modes", "whirl_axis",
+           "rotor_coordinates", "skew_frequencies", "skew_modes", "spinning_modes", "whirl_axis",
            "whirl_form", "whirl_labels"]
