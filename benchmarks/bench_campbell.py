@@ -1,9 +1,11 @@
 """Benchmark: spinning rotors (issue 23) on Hexapod 2, measured in the same run.
 
 - a Campbell diagram of 500 speeds (one rigid rotor, harmonics 1 and 2: frequencies,
-  whirl labels from the mode vectors, crossings by root finding) against one H of 1000
+  whirl labels from the mode vectors, crossings in closed form) against one H of 1000
   frequencies of the same linear model (a fresh copy, so that H pays its own modal
-  decomposition as a Campbell diagram does; the cached H is printed too);
+  decomposition as a Campbell diagram does; the cached H is printed too), in wall time
+  and in CPU time (on a loaded machine the longer call is preempted more often, which
+  the wall-time ratio counts against it);
 - a wheel waterfall of 500 speeds x 20 harmonics with the plant at each speed (one batched
   solve of the dynamic stiffness) against the same waterfall without rotors
   (``spectra.waterfall``, modal form once), and the whole at-speed line analysis of the
@@ -17,6 +19,7 @@ Run with ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_campbell.py``.
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 from timing import best_of
@@ -31,6 +34,17 @@ from hexlin.description.rotors import Rotor
 from hexlin.engines import linearize
 
 N_SPEEDS, N_HARMONICS, N_FREQUENCIES = 500, 20, 1000
+
+
+def cpu_best_of(function, repeat=15):
+    """The least CPU time (s) of ``repeat`` calls: what the call costs, without the time
+    the scheduler gives other processes in the middle of it."""
+    times = []
+    for _ in range(repeat):
+        start = time.process_time()
+        function()
+        times.append(time.process_time() - start)
+    return min(times)
 
 
 def wheel(points, rotor):
@@ -61,6 +75,10 @@ def main():
           f"   ratio {t_campbell / t_h_fresh:5.2f} (target <= 3)")
     print(f"one H, {N_FREQUENCIES} frequencies (cached):{1e3 * t_h:8.2f} ms"
           f"   ratio {t_campbell / t_h:5.2f}")
+    c_campbell = cpu_best_of(lambda: campbell(model, speeds, harmonics=[1, 2]))
+    c_h_fresh = cpu_best_of(lambda: dataclasses.replace(model).transfer_matrix(f))
+    print(f"CPU time: Campbell {1e3 * c_campbell:.2f} ms, one H (fresh) {1e3 * c_h_fresh:.2f}"
+          f" ms   ratio {c_campbell / c_h_fresh:5.2f}")
 
     source, rest = wheel(N_SPEEDS, True), wheel(N_SPEEDS, False)
     t_rest = best_of(lambda: spectra.waterfall(plain, rest))

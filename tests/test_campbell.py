@@ -142,3 +142,25 @@ def test_bode_speed_needs_rotors(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("hexlin.bode: --speed-rpm:") or "--speed-rpm" in err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("other_rpm", [0.0, 700.0])
+def test_each_crossing_is_where_the_line_meets_the_model_at_that_speed(other_rpm):
+    """RW1 swept with RW2 at rest (the crossings in closed form) or turning (root finding
+    between samples): at every crossing speed the model's own natural frequency of the
+    named mode is the line's frequency, 1e-9 relative."""
+    from hexlin.campbell import crossings
+    from hexlin.engines.rotors import spinning_modes
+
+    man = dataclasses.replace(preset("hexapod2"), rotors=(
+        Rotor(name="RW1", polar_inertia=0.05, axis=[0.0, 0.0, 1.0]),
+        Rotor(name="RW2", polar_inertia=0.02, axis=[1.0, 0.0, 0.0], speed_rpm=other_rpm)))
+    model = linearize(man)
+    speeds = np.linspace(-4000.0, 4000.0, 81)
+    found = crossings(model, speeds, spinning_modes(model, speeds, rotor="RW1"), [1, 2],
+                      rotor="RW1")
+    assert len(found) > 10
+    for c in found:
+        at = model.at_speed({"RW1": c["speed_rpm"]}).natural_frequencies()[c["mode"] - 1]
+        assert abs(at - c["frequency_hz"]) <= 1e-9 * c["frequency_hz"]
+        assert c["frequency_hz"] == pytest.approx(c["harmonic"] * abs(c["speed_rpm"]) / 60)

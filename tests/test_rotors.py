@@ -534,3 +534,96 @@ def test_nonlinear_rotor_on_bearings_linearises_to_the_linear_model(speed):
     for x in expected:
         assert np.abs(found - x).min() <= 1e-8 * abs(x)
 
+
+
+@pytest.mark.slow
+def test_linear_model_at_speed_agrees_with_the_nonlinear_one_for_a_rotor_on_bearings():
+    """A payload torque about x at 10 Hz with the rotor on its bearings at 3000 rpm: the
+    nonlinear equations (numpy back end), started on the linear steady state and fitted
+    over 3 periods after 2 more, give the linear model's H44 and its gyroscopic cross term
+    H54 to 0.05 dB; the model at rest is 0.7 dB off on H44 and has no H54. The start maps
+    the linear coordinates to the time domain's states (the rotor's CM, its axis turned by
+    its rocking); the derivatives agree there to second order in the small amplitude, so
+    only a second-order transient is left to decay."""
+    from hexlin.engines.linalg import dynamic_solve
+    from hexlin.timedomain.nonlinear import NonlinearModel
+    from hexlin.timedomain.run import automatic_amplitude, integrate
+    from hexlin.timedomain.signals import steady_state
+
+    man = with_rotor("pin-slider", "bearings", speed_rpm=3000.0)
+    rotor = man.rotors[0]
+    linear, nonlinear = linearize(man), NonlinearModel(man, backend="numpy")
+    f, j, settle, fit, per_period = 10.0, 3, 2, 3, 32
+    w = 2 * math.pi * f
+    amplitude = automatic_amplitude(linear, f, j)
+    X = dynamic_solve(linear.M, linear.C, linear.K, linear.B[:, j:j + 1], 1j * w)[0, :, 0]
+    X = X * amplitude
+    E = man.payload.rotation @ rotor.transverse_axes().T
+    a0 = man.payload.rotation @ np.asarray(rotor.axis, float)
+
+    def state(q, rate):  # linear [q, q'] -> time-domain state, to first order
+        y = np.zeros(nonlinear.n_states)
+        y[:12] = np.linalg.solve(nonlinear.linear_map(), np.concatenate([q[:6], rate[:6]]))
+        y[12:15], y[15:18] = q[6:9], rate[6:9]
+        y[18:21], y[21:24] = np.cross(E @ q[9:11], a0), np.cross(E @ rate[9:11], a0)
+        return y
+    q, rate = X.imag, w * X.real                     # q(t) = Im(X e^{i w t}) at t = 0
+    y0 = state(q, rate)
+    acceleration = np.linalg.solve(linear.M, -linear.C @ rate - linear.K @ q)
+    mapped = state(rate, acceleration)               # the same map of [q', q'']
+    derivative = nonlinear.derivative(y0[:, None], np.zeros((6, 1)))[:, 0]
+    assert np.abs(derivative - mapped).max() < 1e-3 * np.abs(mapped).max()
+
+    unit = np.zeros(6)
+    unit[j] = amplitude
+    trans = max(np.abs(X[:3]).max(), np.abs(X[3:6]).max() * nonlinear.length)
+    scales = nonlinear.state_scales(trans, trans / nonlinear.length, w)
+    duration = (settle + fit) / f
+    t = duration - fit / f + np.arange(fit * per_period) / (per_period * f)
+    y, _, message = integrate(lambda s, x: nonlinear.rhs(s, x, lambda s: unit * math.sin(w * s)),
+                              y0, duration, t, "LSODA", 1e-9, 1e-9 * scales, 1 / (10 * f))
+    assert message is None
+    out = nonlinear.outputs(y, unit[:, None] * np.sin(w * t)[None, :])
+    H = steady_state(t, out, f, detrend=2)[0] / amplitude
+    expected = linear.transfer_matrix([f]).H[0][:, j]
+    difference = 20 * np.log10(np.abs(H) / np.abs(expected))
+    assert abs(difference[3]) < 0.05 and abs(difference[4]) < 0.05
+    rest = linear.at_speed(0.0).transfer_matrix([f]).H[0][:, j]
+    assert abs(20 * np.log10(abs(H[3]) / abs(rest[3]))) > 0.5
+    assert abs(rest[4]) < 1e-6 * abs(H[4])
+
+
+@pytest.mark.parametrize("case", ["rigid", "tilted", "bearings"])
+def test_batched_gyroscopic_modes_are_those_of_the_hermitian_eigensolver(case):
+    """A sweep of many speeds goes through the batched skew reduction (half-size real
+    problems), a few speeds through the Hermitian eigensolver of i S at each: the same
+    frequencies (1e-12 of the largest), each shape solving the quadratic problem, and
+    the same whirl labels; the frequencies are the first-order eigenvalues as well."""
+    from hexlin.engines.rotors import SMALL_BATCH
+
+    axis = [0.3, -0.2, 0.9] if case == "tilted" else [0.0, 0.0, 1.0]
+    man = with_rotor("pin-slider", "bearings" if case == "bearings" else "rigid")
+    man = dataclasses.replace(man, rotors=(dataclasses.replace(man.rotors[0], axis=axis),))
+    model = linearize(man)
+    speeds = np.linspace(-9000.0, 9000.0, 4 * SMALL_BATCH + 1)
+    f, q = spinning_modes(model, speeds, vectors=True)
+    chunks = [spinning_modes(model, part, vectors=True)
+              for part in np.array_split(speeds, len(speeds) // (SMALL_BATCH - 1) + 1)]
+    f_each = np.concatenate([c[0] for c in chunks])
+    q_each = np.concatenate([c[1] for c in chunks])
+    assert all(len(part) < SMALL_BATCH for part, _ in chunks)
+    assert np.abs(f - f_each).max() <= 1e-12 * f.max()
+    np.testing.assert_array_equal(whirl_labels(model, q, speeds),
+                                  whirl_labels(model, q_each, speeds))
+    G = sum(model.gyroscopic)
+    w = 2 * math.pi * f
+    Gs = (speeds * math.pi / 30)[:, None, None] * G[None]
+    residual = (model.K[None, None] - (w ** 2)[:, :, None, None] * model.M[None, None]
+                + 1j * w[:, :, None, None] * Gs[:, None]) @ np.swapaxes(q, 1, 2)[..., None]
+    assert np.abs(residual).max() <= 1e-9 * np.abs(model.K).max() * np.abs(q).max()
+    for k in (0, len(speeds) // 3, len(speeds) - 1):
+        n = model.n
+        A = np.block([[np.zeros((n, n)), np.eye(n)],
+                      [-np.linalg.solve(model.M, model.K), -np.linalg.solve(model.M, Gs[k])]])
+        expected = np.sort(np.abs(scipy.linalg.eigvals(A).imag))[1::2] / (2 * math.pi)
+        assert np.abs(f[k] - expected).max() <= 1e-10 * expected.max()

@@ -7,8 +7,9 @@ linear in it, ``C(Omega) = C_0 + Omega G``, so the whole waterfall is one batche
 the dynamic stiffness ``s^2 M + s C(Omega) + K`` over (speed, line) points: no
 linearisation per speed. The resonance speeds added to the sweep are where each line
 crosses a natural frequency of the plant at that speed (:func:`hexlin.campbell.crossings`,
-found by root finding), and the worst level of each line and output over the sweep is
-located between the samples (:func:`worst_lines`), not taken at the worst sample.
+in closed form or by root finding, never sampled), and the worst level of each line and
+output over the sweep is located between the samples (:func:`worst_lines`), not taken at
+the worst sample.
 
 The lines act on the payload (the wheel's housing) as in :func:`hexlin.budget.spectra.waterfall`,
 or with ``acts_on = "rotor"`` on the rotor body of a rotor on its bearings (its static

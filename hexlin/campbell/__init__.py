@@ -5,11 +5,15 @@ A rotor's angular momentum splits each rocking pair of the payload into a forwar
 a backward whirl (falling towards zero). :func:`campbell` follows every undamped
 gyroscopic natural frequency over a sweep of speeds (every rotor at the same speed), labels
 each ``forward``, ``backward`` or ``none`` (:func:`hexlin.engines.rotors.whirl_labels`)
-and finds where each harmonic line ``f = h |speed| / 60`` crosses each mode by root
-finding between the samples (not the nearest sample).
+and finds where each harmonic line ``f = h |speed| / 60`` crosses each mode: in closed
+form, one small Hermitian eigenproblem per harmonic
+(:func:`hexlin.engines.rotors.harmonic_speeds`), or by root finding between the samples
+when a rotor that is not swept turns (never the nearest sample).
 
-The whole sweep is one batched Hermitian eigenproblem: the gyroscopic term is linear in
-the speed, so nothing is linearised again per speed.
+The gyroscopic term is linear in the speed, so nothing is linearised again per speed:
+the whole sweep is one batched reduction of a real skew-symmetric matrix in the modes at
+rest (:func:`hexlin.engines.rotors.gyroscopic_modes`), its frequencies and mode vectors
+from real problems of half its size.
 
 Examples
 --------
