@@ -183,57 +183,18 @@ def _nearer(speeds, i, root):
         root - speeds[i + 1]) else i + 1
 
 
-def _closed_form(model, speeds, f, harmonics, rotor):
+def _closed_form(model, speeds, harmonics, rotor):
     """``(harmonic, mode index, speed)`` of every crossing in the sweep's range from
-    :func:`~hexlin.engines.rotors.harmonic_speeds`, or None when it does not apply.
-
-    A root alone between two samples where one mode's gap to the line changes sign is
-    that mode's; any other root (a repeated mode, two crossings between the same
-    samples, a line that meets a mode twice between samples) takes the mode nearest to
-    the line's frequency at the root itself.
-    """
-    from ..engines.rotors import harmonic_speeds, spinning_modes
+    :func:`~hexlin.engines.rotors.harmonic_speeds`, or None when it does not apply."""
+    from ..engines.rotors import harmonic_speeds
 
     found = harmonic_speeds(model, harmonics, rotor)
     if found is None:
         return None
     lo, hi = speeds[0], speeds[-1]
-    roots = [(h, r) for h, positive in zip(harmonics, found)
-             for r in np.concatenate([-positive[::-1], positive]) if lo <= r <= hi]
-    if not roots:
-        return []
-    bracket = [min(max(int(np.searchsorted(speeds, r, side="right")) - 1, 0),
-                   max(len(speeds) - 2, 0)) for _, r in roots]
-    count = {}
-    for (h, _), i in zip(roots, bracket):
-        count[h, i] = count.get((h, i), 0) + 1
-    mode = [None] * len(roots)
-    if len(speeds) > 1:
-        for n, ((h, r), i) in enumerate(zip(roots, bracket)):
-            gap = f[i:i + 2] - h * np.abs(speeds[i:i + 2])[:, None] / 60.0
-            sign = np.flatnonzero((gap[0] * gap[1] < 0) | (gap == 0).any(axis=0))
-            if count[h, i] == 1 and len(sign) == 1:
-                mode[n] = int(sign[0])
-    result, taken = [], []   # taken: (harmonic, speed, modes) of the roots so far
-    rest = [n for n, k in enumerate(mode) if k is None]
-    at_root = dict(zip(rest, spinning_modes(model, [roots[n][1] for n in rest], rotor=rotor)
-                       if rest else []))
-    for n, (h, r) in enumerate(roots):
-        if mode[n] is not None:
-            result.append((h, mode[n], r))
-            continue
-        # the mode at the line's frequency; a root found twice (a repeated mode) takes the
-        # next nearest mode, at the first root's speed (a repeated mode meets the line once)
-        first = next((t for t in taken if t[0] == h and abs(t[1] - r) <= 1e-9 * abs(r)),
-                     None)
-        if first is None:
-            first = (h, r, set())
-            taken.append(first)
-        order = np.argsort(np.abs(at_root[n] - h * abs(r) / 60.0), kind="stable")
-        k = next(int(m) for m in order if int(m) not in first[2])
-        first[2].add(k)
-        result.append((h, k, first[1]))
-    return result
+    return [(h, int(k), r) for h, (positive, modes) in zip(harmonics, found)
+            for r, k in zip(np.concatenate([-positive[::-1], positive]),
+                            np.concatenate([modes[::-1], modes])) if lo <= r <= hi]
 
 
 def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None, rotor=None) -> list:
@@ -268,7 +229,7 @@ def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None, rotor=No
     """
     speeds = np.asarray(speeds_rpm, float)
     f = np.asarray(frequencies_hz, float)
-    exact = _closed_form(model, speeds, f, harmonics, rotor)
+    exact = _closed_form(model, speeds, harmonics, rotor)
     if exact is not None:
         roots = np.array([r for _, _, r in exact], float)
         exact = [(h, k, max(int(np.searchsorted(speeds, r, side="right")) - 1, 0))

@@ -516,6 +516,11 @@ def spinning_modes(model, speeds_rpm=None, vectors: bool = False, rotor=None):
     return result[0], d[None, :, None] * result[1]
 
 
+#: Roots of one harmonic closer than this (relative) are one crossing of a repeated mode
+#: (:func:`harmonic_speeds`).
+REPEATED_RTOL = 1e-9
+
+
 def harmonic_speeds(model, harmonics, rotor=None):
     """The speeds at which each harmonic line meets a natural frequency, in closed form.
 
@@ -527,6 +532,15 @@ def harmonic_speeds(model, harmonics, rotor=None):
     finding. At ``-Omega`` the matrix is the complex conjugate, with the same eigenvalues:
     the crossings are symmetric in the speed.
 
+    Which mode the line meets follows from the inertia of ``Q(omega) = W^2 - omega^2 +
+    i omega Omega g_1`` at the crossing: ``y^H Q(omega) y`` falls through zero once for
+    every ``y`` (a gyroscopic system's Rayleigh functional is defined everywhere), so
+    ``omega`` is the ``k``-th natural frequency exactly when zero is the ``k``-th smallest
+    eigenvalue of ``Q(omega)`` (the minmax principle of Hermitian nonlinear
+    eigenproblems, Voss and Werner): ``k`` is the rank of its eigenvalue nearest zero.
+    Roots closer than :data:`REPEATED_RTOL` are one crossing of a repeated mode: each
+    takes the next of the eigenvalues nearest zero, at the first one's speed.
+
     Parameters
     ----------
     model : LinearModel
@@ -537,10 +551,11 @@ def harmonic_speeds(model, harmonics, rotor=None):
 
     Returns
     -------
-    list of ndarray, or None
+    list of (ndarray, ndarray), or None
         Per harmonic the positive speeds (rpm, ascending) at which its line meets a
-        natural frequency; None when a rotor that is not swept turns (the gyroscopic
-        term is then not proportional to the swept speed).
+        natural frequency and the 0-based index of that frequency (ascending at that
+        speed, the same at minus the speed); None when a rotor that is not swept turns
+        (the gyroscopic term is then not proportional to the swept speed).
     """
     G = gyroscopic_matrix(model, [0.0, 30.0 / np.pi], rotor)              # Omega = 0, 1 rad/s
     if np.any(G[0] != 0):
@@ -561,8 +576,23 @@ def harmonic_speeds(model, harmonics, rotor=None):
         eta = xi[:, nu > 0] / W[:, None]
         quotient = (h * h * np.sum(np.abs(eta) ** 2, axis=0)
                     - h * np.real(np.sum(eta.conj() * (ig @ eta), axis=0)))
-        inverse = np.where(quotient > 0, quotient, nu[nu > 0])
-        found.append(np.sort(1.0 / np.sqrt(inverse)) * 30.0 / np.pi)
+        omega = np.sort(1.0 / np.sqrt(np.where(quotient > 0, quotient, nu[nu > 0])))
+        # Q(h Omega) at each root: W^2 - (h Omega)^2 + i h Omega^2 g_1
+        Q = (np.diag(w2)[None] - ((h * omega) ** 2)[:, None, None] * np.eye(model.n)
+             + (h * omega ** 2)[:, None, None] * ig[None])
+        lam = np.linalg.eigvalsh(Q)
+        nearest = np.argsort(np.abs(lam), axis=1, kind="stable")
+        modes = np.empty(len(omega), dtype=int)
+        start = 0
+        while start < len(omega):
+            stop = start + 1
+            while stop < len(omega) and omega[stop] - omega[start] <= REPEATED_RTOL * omega[
+                    start]:
+                stop += 1
+            modes[start:stop] = np.sort(nearest[start, :stop - start])
+            omega[start:stop] = omega[start]
+            start = stop
+        found.append((omega * 30.0 / np.pi, modes))
     return found
 
 
@@ -662,7 +692,8 @@ def whirl_labels(model, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
                     np.where(ratio < -WHIRL_THRESHOLD, "backward", "none"))
 
 
-__all__ = ["CLUSTER_RTOL", "DECOUPLED_RTOL", "ROTOR_COORDINATES", "SMALL_BATCH",
+__all__ = ["CLUSTER_RTOL", "DECOUPLED_RTOL", "REPEATED_RTOL", "ROTOR_COORDINATES",
+           "SMALL_BATCH",
            "WHIRL_THRESHOLD",
            "add_rotors", "at_speed", "gyroscopic_matrix", "gyroscopic_modes",
            "harmonic_speeds",
