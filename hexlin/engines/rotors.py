@@ -356,7 +356,8 @@ def skew_modes(S: np.ndarray):
     Returns
     -------
     sigma : ndarray, shape (b, c)
-        Ascending.
+        In the order of ``sigma^2`` from the half-size problem: ascending but for
+        round-off between frequencies that nearly coincide.
     z : ndarray, shape (b, 2 c, c), complex
         Column ``k`` of unit norm belongs to ``sigma[:, k]``.
     residual : ndarray, shape (b,)
@@ -366,13 +367,9 @@ def skew_modes(S: np.ndarray):
     c = m // 2
     t, steps = _skew_tridiagonal(S, reflectors=True)
     X = _bidiagonal(t)
-    p = np.linalg.eigh(np.swapaxes(X, 1, 2) @ X)[1]
+    p = np.linalg.eigh(np.swapaxes(X, 1, 2) @ X)[1]      # ascending sigma^2
     Xp = X @ p
     sigma = np.sqrt(np.sum(Xp ** 2, axis=1))
-    order = np.argsort(sigma, axis=1)
-    sigma = np.take_along_axis(sigma, order, axis=1)
-    p = np.take_along_axis(p, order[:, None, :], axis=2)
-    Xp = np.take_along_axis(Xp, order[:, None, :], axis=2)
     # z = P (a - i b): a = p on the even rows, b = u on the odd ones, both real
     Y = np.zeros((b, m, 2 * c))
     Y[:, 0::2, :c] = p
@@ -465,6 +462,7 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
         omega_live = -mu[:, c - 1::-1]
     elif vectors:
         omega_live, Z, residual = skew_modes(S)
+        # a cluster (or two frequencies out of order by round-off), or a poor vector
         again = (np.any(np.diff(omega_live, axis=1) <= CLUSTER_RTOL * omega_live[:, 1:], axis=1)
                  | ~(residual <= 1e3 * np.finfo(float).eps * c))
         if again.any():
