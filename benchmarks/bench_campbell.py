@@ -36,15 +36,17 @@ from hexlin.engines import linearize
 N_SPEEDS, N_HARMONICS, N_FREQUENCIES = 500, 20, 1000
 
 
-def cpu_best_of(function, repeat=15):
-    """The least CPU time (s) of ``repeat`` calls: what the call costs, without the time
-    the scheduler gives other processes in the middle of it."""
-    times = []
-    for _ in range(repeat):
+def cpu_best_of(function):
+    """The least CPU time (s) of :func:`best_of`'s calls: what the call costs, without the
+    time the scheduler gives other processes in the middle of it."""
+    spent = []
+
+    def timed():
         start = time.process_time()
         function()
-        times.append(time.process_time() - start)
-    return min(times)
+        spent.append(time.process_time() - start)
+    best_of(timed, repeat=15)
+    return min(spent)
 
 
 def wheel(points, rotor):
