@@ -553,7 +553,8 @@ def harmonic_speeds(model, harmonics, rotor=None):
         Per harmonic the positive speeds (rpm, ascending) at which its line meets a
         natural frequency and the 0-based index of that frequency (ascending at that
         speed, the same at minus the speed); None when a rotor that is not swept turns
-        (the gyroscopic term is then not proportional to the swept speed).
+        (the gyroscopic term is then not proportional to the swept speed) or the
+        stiffness leaves a free motion.
     """
     G = gyroscopic_matrix(model, [0.0, 30.0 / np.pi], rotor)              # Omega = 0, 1 rad/s
     if np.any(G[0] != 0):
@@ -563,6 +564,8 @@ def harmonic_speeds(model, harmonics, rotor=None):
     import scipy.linalg
 
     w2, Phi = scipy.linalg.eigh(w.K, w.M)
+    if not np.all(w2 > 0):  # a free motion: no closed form (gyroscopic_modes refuses it)
+        return None
     W = np.sqrt(w2)
     ig = 1j * (Phi.T @ (d[:, None] * G[1] * d[None, :]) @ Phi)
     found = []
