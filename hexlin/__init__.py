@@ -26,10 +26,10 @@ The layers, in the order data flows (each imports only those before it):
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
 
-from .errors import ModelError, shown
+from .errors import ModelError
+from .lazy import lazy_attributes
 
 __version__ = "0.1.0"
 
@@ -67,16 +67,4 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .engines.feedback import closed_loop
     from .timedomain.sweep import validate
 
-
-def __getattr__(name):
-    if name in _SUBPACKAGES:
-        return importlib.import_module(f".{name}", __name__)
-    if name in _LAZY:
-        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'hexlin' has no attribute {shown(name)}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_attributes(globals(), _LAZY, _SUBPACKAGES)

@@ -290,7 +290,7 @@ def test_design_geometry_has_one_scale_equal_aspect_and_its_legend_outside(tmp_p
                                                                            monkeypatch):
     from types import SimpleNamespace
 
-    from hexlin.design import study as design_study
+    from hexlin.design import outputs as design_study
 
     monkeypatch.setattr(design_study, "figure_writer", lambda make, dpi=100: make)
     models = [hexlin.preset("hexapod1"), hexlin.preset("hexapod2")]

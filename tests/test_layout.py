@@ -24,7 +24,7 @@ import hexlin
 
 PACKAGE = pathlib.Path(hexlin.__file__).parent
 LAYERS = [("errors", "conventions", "kinematics", "files", "io", "progress", "plot",
-           "validation"),
+           "validation", "lazy"),
           ("description", "results"), ("symbolic",), ("engines",),
           ("mobility", "timedomain", "studies", "design", "budget", "structure", "correlate",
            "campbell"),

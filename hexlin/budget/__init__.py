@@ -20,11 +20,11 @@ Command line: ``python -m hexlin.budget MODEL --sources SOURCES.toml [--base STR
 
 from __future__ import annotations
 
-import importlib
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import ModelError, shown
+from ..lazy import lazy_attributes
 from .defaults import DEFAULT_BAND_HZ, DEFAULT_POINTS
 
 #: Public name -> module that defines it, loaded on first use (``import hexlin.budget``
@@ -98,16 +98,4 @@ __all__ = ["DEFAULT_BAND_HZ", "DEFAULT_POINTS", "BroadbandSource", "Budget", "Bu
            "example_names", "example_path", "frequency_grid", "load_requirement", "load_sources",
            "on_structure", "read_budget_json", "requirement_from_dict", "sources_from_dict"]
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    if name in _SUBMODULES:
-        return importlib.import_module(f".{name}", __name__)
-    raise AttributeError(f"module 'hexlin.budget' has no attribute {shown(name)}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__) | set(_SUBMODULES))
+__getattr__, __dir__ = lazy_attributes(globals(), _LAZY, _SUBMODULES)

@@ -13,10 +13,9 @@ budget's ``--uncertainty`` (:mod:`hexlin.budget.uncertainty`) samples the result
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
 
-from ..errors import shown
+from ..lazy import lazy_attributes
 
 #: Public name -> module that defines it, loaded on first use (``import hexlin.correlate``
 #: loads no SciPy, SymPy or Matplotlib).
@@ -41,16 +40,4 @@ __all__ = ["Correlation", "ModalSet", "UpdateResult", "correlate", "identify_mod
            "load_measured", "mac_matrix", "model_modes", "pair_modes", "predict", "update",
            "used_points"]
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    if name in _SUBMODULES:
-        return importlib.import_module(f".{name}", __name__)
-    raise AttributeError(f"module 'hexlin.correlate' has no attribute {shown(name)}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__) | set(_SUBMODULES))
+__getattr__, __dir__ = lazy_attributes(globals(), _LAZY, _SUBMODULES)

@@ -14,8 +14,9 @@ Parquet output, NSGA-II and pandas need the ``design`` extra
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from ..lazy import lazy_attributes
 
 #: Public name -> module that defines it, loaded on first use (``import hexlin.design``
 #: and the command line's ``--help`` load no SciPy).
@@ -23,7 +24,8 @@ _LAZY = {"PARAMETERS": "batch", "evaluate": "core", "METRICS": "metrics", "Batch
          "DesignTable": "results", "budget_options": "budget_metrics"}
 
 #: Submodules reachable as attributes (``hexlin.design.metrics``), loaded on first use.
-_SUBMODULES = ("batch", "budget_metrics", "core", "figures", "metrics", "results", "study")
+_SUBMODULES = ("batch", "budget_metrics", "chunks", "core", "figures", "metrics", "outputs",
+               "pareto", "results", "search", "study", "study_file")
 
 __all__ = ["PARAMETERS", "METRICS", "Batch", "DesignTable", "budget_options", "evaluate"]
 
@@ -34,18 +36,4 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .metrics import METRICS, Batch
     from .results import DesignTable
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    if name in _SUBMODULES:
-        return importlib.import_module(f".{name}", __name__)
-    from ..errors import shown
-
-    raise AttributeError(f"module 'hexlin.design' has no attribute {shown(name)}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__) | set(_SUBMODULES))
+__getattr__, __dir__ = lazy_attributes(globals(), _LAZY, _SUBMODULES)
