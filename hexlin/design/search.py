@@ -80,8 +80,20 @@ class Evaluator:
         """Evaluate chunks of parameters (one chunk key each, in order), streaming.
 
         Stored chunks are reused; the others go to the executor as the iterator
-        yields them, with a bounded number in flight. Returns ``[(params, columns)]``
-        in order when ``keep``, else an empty list (sampling studies).
+        yields them, with a bounded number in flight.
+
+        Parameters
+        ----------
+        chunks : iterable of dict
+            Parameter arrays of each chunk.
+        keep : bool
+            Return the chunks' columns (an optimiser's generation); False for a sampling
+            study, whose chunks are only stored.
+
+        Returns
+        -------
+        list of (dict, dict)
+            ``(params, columns)`` in order when ``keep``, else empty.
         """
         results = {}
 
@@ -108,7 +120,18 @@ class Evaluator:
         return [results[k] for k in sorted(results)]
 
     def evaluate(self, params: dict) -> dict:
-        """All columns of a set of designs, split into chunks of ``chunk_size``."""
+        """All columns of a set of designs, split into chunks of ``chunk_size``.
+
+        Parameters
+        ----------
+        params : dict
+            Parameter name -> array, one entry per design.
+
+        Returns
+        -------
+        dict
+            The parameters and every metric column.
+        """
         n = len(next(iter(params.values())))
         parts = self.run([{k: v[s:e] for k, v in params.items()}
                           for s, e in chunk_bounds(n, self.study.chunk_size)])
