@@ -36,9 +36,11 @@ CHANGED = {"designs": "the study's parameters, search or objectives changed",
            "model": "the study's base model changed",
            "metrics": "the metric options changed"}
 
+
 def _path(path) -> str:
     """A path in a message, whole (its end names the file)."""
     return shown(os.fspath(path), SHOWN_PATH_LIMIT)
+
 
 def storage_estimate(study: Study) -> int:
     """Bytes a study's outputs take on disk, estimated before it runs.
@@ -86,6 +88,7 @@ def check_storage(study: Study, out) -> None:
                          f"{need / 1e9:.3g} GB for chunks/ and results.parquet in "
                          f"{str(out)!r}, but only {free / 1e9:.3g} GB are free there; lower "
                          "search.budget or choose another --out")
+
 
 def read_record(path, field: str):
     """A JSON record hexlin wrote (``chunks/study.json``, ``.hexlin-design.json``).
@@ -410,6 +413,7 @@ class ChunkStore:
     def keys(self) -> list:
         """Indices of the stored chunks, sorted."""
         return sorted(self._files())
+
 
 __all__ = ["CHUNK_NAME", "LOCK", "MANIFEST", "MAX_RECORD_BYTES", "OUTPUT_NAME", "RECORD",
            "RECORD_FORMAT", "ChunkStore", "check_storage", "read_record", "storage_estimate"]

@@ -20,6 +20,7 @@ from .pareto import choose_best, feasible, objective_matrix, pareto_mask
 from .results import DesignTable, require
 from .study_file import Study
 
+
 def _row(columns: dict, study: Study, i: int) -> dict:
     row = {p.name: columns[p.name][i] for p in study.parameters}
     if study.bc is not None:
@@ -156,6 +157,7 @@ def _csv_text(columns: dict, rows, labels) -> str:
             out.append(repr(float(v)) if isinstance(v, (float, np.floating)) else str(v))
         writer.writerow(out)
     return buffer.getvalue()
+
 
 def output_writers(pq, study: Study, store, keys, out, figures: bool = True):
     """The ``(path, writer)`` pairs of a finished run's outputs, from its chunk files.

@@ -8,6 +8,7 @@ import numpy as np
 
 from .study_file import Study
 
+
 def _violation(table_cols: dict, constraints) -> np.ndarray:
     """Sum of constraint violations (0 where all hold); NaN metrics count as violated."""
     total = None
@@ -122,6 +123,8 @@ def hypervolume_2d(F: np.ndarray, reference) -> float:
     F = F[np.argsort(F[:, 0])]
     xs = np.append(F[1:, 0], reference[0])
     return float(np.sum((xs - F[:, 0]) * (reference[1] - F[:, 1])))
+
+
 def choose_best(columns: dict, study: Study, mask: np.ndarray) -> list:
     """Row indices of the designs written as model files.
 
@@ -161,5 +164,6 @@ def choose_best(columns: dict, study: Study, mask: np.ndarray) -> list:
         if i not in unique:
             unique.append(i)
     return unique[:study.best]
+
 
 __all__ = ["choose_best", "feasible", "hypervolume_2d", "objective_matrix", "pareto_mask"]

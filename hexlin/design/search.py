@@ -59,6 +59,8 @@ def sample_chunks(study: Study):
     u_all = qmc.LatinHypercube(d, rng=study.seed).random(study.budget)
     for k, (s, e) in enumerate(bounds):
         yield k, {p.name: p.from_unit(u_all[s:e, j]) for j, p in enumerate(study.parameters)}
+
+
 class Evaluator:
     """Evaluates parameter chunks for a study, through the chunk store and progress.
 
@@ -222,6 +224,7 @@ def _run_nsga2(study, evaluator):
             G.append(np.where(valid, g, 1.0))
         pop.set("F", F, "G", np.column_stack(G))
         algorithm.tell(infills=pop)
+
 
 def run_search(study: Study, evaluator: Evaluator) -> None:
     """Run a study's search, every design through ``evaluator``.

@@ -11,6 +11,12 @@ A run holds a lock on ``OUT`` from start to end (``OUT/.hexlin-design.lock``), r
 what its chunks were made from and which chunk files it wrote in ``OUT/chunks/study.json``
 and the outputs it wrote in ``OUT/.hexlin-design.json``: only files recorded there are
 ever replaced or removed.
+
+The parts, one module each: the study file (:mod:`hexlin.design.study_file`:
+:func:`load_study`, :class:`Study`), the chunk store and records
+(:mod:`hexlin.design.chunks`), the search methods (:mod:`hexlin.design.search`), the
+Pareto set and the best designs (:mod:`hexlin.design.pareto`) and the outputs
+(:mod:`hexlin.design.outputs`); their public names are importable from here too.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from .results import require
 from .search import Evaluator, run_search, sample_chunks
 from .study_file import (MAX_BEST, MAX_CHUNK_SIZE, MAX_DESIGNS, MAX_GRID_POINTS,
                          MAX_POPULATION, SEARCHES, Parameter, Study, grid_size, load_study)
+
 
 def run_study(study: Study, out, executor=None, resume: bool = False, stream=None,
               figures: bool = True) -> dict:

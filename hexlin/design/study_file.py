@@ -196,6 +196,7 @@ class Study:
         """SHA-256 of :meth:`fingerprint` (identifies the chunks for ``--resume``)."""
         return _sha256(self.fingerprint())
 
+
 def _canonical(value):
     """Plain JSON data with every number a float (``5000`` and ``5000.0`` alike)."""
     if isinstance(value, dict):
@@ -214,6 +215,7 @@ def _canonical(value):
 def _sha256(data) -> str:
     text = json.dumps(_canonical(data), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
+
 
 def _integer(value, field, minimum=1, maximum=None):
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
@@ -269,6 +271,7 @@ def _metric_name(name, field, budget_columns=()):
                                  "[budget] table)")
         raise ModelError(f"{field}: unknown metric {shown(name)}; valid: {valid}")
     return name
+
 
 def load_study(path) -> Study:
     """Read and validate a study file.
