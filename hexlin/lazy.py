@@ -2,8 +2,10 @@
 defines it on first use (PEP 562), so that ``import hexlin`` or ``import hexlin.design``
 loads no SymPy, SciPy or Matplotlib.
 
->>> __getattr__, __dir__ = lazy_attributes(globals(), {"evaluate": "core"}, ("metrics",))
-... # doctest: +SKIP
+In a package's ``__init__.py`` (``hexlin.design``'s, in short)::
+
+    _LAZY = {"evaluate": "core", "DesignTable": "results"}
+    __getattr__, __dir__ = lazy_attributes(globals(), _LAZY, ("metrics", "study"))
 """
 
 from __future__ import annotations
