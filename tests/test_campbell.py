@@ -150,7 +150,7 @@ def test_each_crossing_is_where_the_line_meets_the_model_at_that_speed(other_rpm
     between samples): at every crossing speed the model's own natural frequency of the
     named mode is the line's frequency, 1e-9 relative."""
     from hexlin.campbell import crossings
-    from hexlin.engines.rotors import spinning_modes
+    from hexlin.engines.spinning import spinning_modes
 
     man = dataclasses.replace(preset("hexapod2"), rotors=(
         Rotor(name="RW1", polar_inertia=0.05, axis=[0.0, 0.0, 1.0]),

@@ -21,7 +21,7 @@ from hexlin.description.geometry import preset
 from hexlin.description.rotors import Rotor
 from hexlin.description.toml import load_model, model_toml
 from hexlin.engines import linearize
-from hexlin.engines.rotors import spinning_modes, whirl_labels
+from hexlin.engines.spinning import spinning_modes, whirl_labels
 from hexlin.errors import ModelError
 from hexlin.studies.planar_joint import table5_joint
 
@@ -377,7 +377,7 @@ def test_gyroscopic_modes_are_the_first_order_eigenvalues(case):
     rotor on bearings and no speed at all; each shape solves the quadratic problem."""
     import scipy.linalg
 
-    from hexlin.engines.rotors import DECOUPLED_RTOL
+    from hexlin.engines.spinning import DECOUPLED_RTOL
 
     axis = [0.3, -0.2, 0.9] if case == "tilted" else [0.0, 0.0, 1.0]
     man = with_rotor("pin-slider", "bearings" if case == "bearings" else "rigid")
@@ -599,7 +599,7 @@ def test_batched_gyroscopic_modes_are_those_of_the_hermitian_eigensolver(case):
     problems), a few speeds through the Hermitian eigensolver of i S at each: the same
     frequencies (1e-12 of the largest), each shape solving the quadratic problem, and
     the same whirl labels; the frequencies are the first-order eigenvalues as well."""
-    from hexlin.engines.rotors import SMALL_BATCH
+    from hexlin.engines.spinning import SMALL_BATCH
 
     axis = [0.3, -0.2, 0.9] if case == "tilted" else [0.0, 0.0, 1.0]
     man = with_rotor("pin-slider", "bearings" if case == "bearings" else "rigid")

@@ -425,7 +425,7 @@ def resonance_speeds(model, source) -> np.ndarray:
         Sorted unique speeds (rpm) within the sweep's range.
     """
     from ..campbell import crossings
-    from ..engines.rotors import spinning_modes
+    from ..engines.spinning import spinning_modes
 
     sweep = np.unique(np.asarray(source.speeds_rpm, dtype=float))
     if len(sweep) < 2:

@@ -4,15 +4,15 @@ A rotor's angular momentum splits each rocking pair of the payload into a forwar
 (turning with the spin, rising with speed towards the nutation frequency ``h / I_t``) and
 a backward whirl (falling towards zero). :func:`campbell` follows every undamped
 gyroscopic natural frequency over a sweep of speeds (every rotor at the same speed), labels
-each ``forward``, ``backward`` or ``none`` (:func:`hexlin.engines.rotors.whirl_labels`)
+each ``forward``, ``backward`` or ``none`` (:func:`hexlin.engines.spinning.whirl_labels`)
 and finds where each harmonic line ``f = h |speed| / 60`` crosses each mode: in closed
 form, one small Hermitian eigenproblem per harmonic
-(:func:`hexlin.engines.rotors.harmonic_speeds`), or by root finding between the samples
+(:func:`hexlin.engines.spinning.harmonic_speeds`), or by root finding between the samples
 when a rotor that is not swept turns (never the nearest sample).
 
 The gyroscopic term is linear in the speed, so nothing is linearised again per speed:
 the whole sweep is one batched reduction of a real skew-symmetric matrix in the modes at
-rest (:func:`hexlin.engines.rotors.gyroscopic_modes`), its frequencies and mode vectors
+rest (:func:`hexlin.engines.spinning.gyroscopic_modes`), its frequencies and mode vectors
 from real problems of half its size.
 
 Examples
@@ -185,8 +185,8 @@ def _nearer(speeds, i, root):
 
 def _closed_form(model, speeds, harmonics, rotor):
     """``(harmonic, mode index, speed)`` of every crossing in the sweep's range from
-    :func:`~hexlin.engines.rotors.harmonic_speeds`, or None when it does not apply."""
-    from ..engines.rotors import harmonic_speeds
+    :func:`~hexlin.engines.spinning.harmonic_speeds`, or None when it does not apply."""
+    from ..engines.spinning import harmonic_speeds
 
     found = harmonic_speeds(model, harmonics, rotor)
     if found is None:
@@ -202,7 +202,7 @@ def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None, rotor=No
 
     When the gyroscopic term is proportional to the swept speed (every rotor swept, or
     the others at rest) the crossings come in closed form, one small Hermitian
-    eigenproblem per harmonic (:func:`hexlin.engines.rotors.harmonic_speeds`): every
+    eigenproblem per harmonic (:func:`hexlin.engines.spinning.harmonic_speeds`): every
     crossing within the sweep's range, whatever its sampling. Otherwise, between
     consecutive samples where ``f_k(speed) - h |speed| / 60`` changes sign the speed is
     found by root finding on the model's frequency at any speed (the Illinois variant of
@@ -260,7 +260,7 @@ def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None, rotor=No
 
 def _regula_falsi(model, speeds, f, brackets, rotor):
     """The root in each bracket ``(harmonic, mode, sample i)`` (Illinois, all at once)."""
-    from ..engines.rotors import spinning_modes
+    from ..engines.spinning import spinning_modes
 
     h = np.array([b[0] for b in brackets])
     k = np.array([b[1] for b in brackets])
@@ -308,7 +308,7 @@ def campbell(model, speeds_rpm, harmonics=(1,)) -> CampbellDiagram:
     """
     from ..engines import linearize
     from ..engines.model import LinearModel
-    from ..engines.rotors import spinning_modes, whirl_labels
+    from ..engines.spinning import spinning_modes, whirl_labels
 
     if isinstance(model, Manipulator):
         model = linearize(model)

@@ -474,7 +474,7 @@ class LinearModel(PlantAssembly, Evaluation, LinearSystem):
         depend on it (the pole moduli :meth:`poles` and :meth:`damping_ratios` give the
         damped ones). With a rotor turning, the undamped gyroscopic ones: the moduli of
         the imaginary parts of the eigenvalues of ``M q'' + Omega G q' + K q = 0``
-        (:func:`hexlin.engines.rotors.spinning_modes`, the damping left out again);
+        (:func:`hexlin.engines.spinning.spinning_modes`, the damping left out again);
         :meth:`modes` stays the non-spinning eigenproblem (K, M).
 
         Returns
@@ -482,7 +482,7 @@ class LinearModel(PlantAssembly, Evaluation, LinearSystem):
         ndarray, shape (n,)
         """
         if self.spinning:
-            from .rotors import spinning_modes
+            from .spinning import spinning_modes
 
             return spinning_modes(self)[0]
         return self.modes().frequencies_hz
