@@ -1,19 +1,15 @@
 """``python -m hexlin.budget MODEL --sources SOURCES.toml --out DIR``: microvibration budget.
 
 Writes ``budget.json``, CSV tables and figures to the output folder, all or nothing,
-and prints the band-RMS / margin summary. See ``--help`` and the README.
+and prints the band-RMS / margin summary. See ``--help`` and the guide page
+docs/guide/budget.md.
 """
 
 from __future__ import annotations
 
-import math
-from pathlib import Path
-
 from ..budget.defaults import BC_CHOICES, DEFAULT_BAND_HZ, DEFAULT_POINTS
 from ..description import PRESETS
-from ..errors import ModelError, shown
-from ..io.files import (atomic_write_all, figure_writer, json_writer, npz_writer, output_folder,
-                     text_writer)
+from ..io.files import figure_writer, json_writer, npz_writer, text_writer
 from . import common
 
 
@@ -35,7 +31,8 @@ def build_parser() -> common.Parser:
                         help=f"a preset ({', '.join(PRESETS)}) or a .toml model file; several "
                              "are analysed side by side")
     parser.add_argument("--sources", required=True, type=common.input_file, metavar="FILE",
-                        help="sources TOML file ([[sources]] tables, see the README); "
+                        help="sources TOML file ([[sources]] tables, see "
+                             "docs/guide/budget.md 'Sources file'); "
                              "example:NAME for a shipped example file, e.g. "
                              "example:wheel_sources.toml (--list-examples lists them)")
     parser.add_argument("--requirement", type=common.input_file, default=None, metavar="FILE",
@@ -51,16 +48,11 @@ def build_parser() -> common.Parser:
     parser.add_argument("--points", type=common.number_type(integer=True),
                         default=DEFAULT_POINTS,
                         help=f"log-spaced grid points over the band (default {DEFAULT_POINTS}); "
-                             "with --base, points within +-3 damping ratios of each "
-                             "coupled mode in the band are added")
-    parser.add_argument("--base", default=None, type=common.input_file, metavar="FILE",
-                        help="a structure file (.toml, README 'The isolator on a structure') "
-                             "the base stands on instead of rigid ground: base Fx ... Mz are "
-                             "then the coupled base wrench, the structure's accelerations "
-                             "(structure_<name>_acceleration) are outputs too, and the "
-                             "rigid-base budget is reported beside it")
-    parser.add_argument("--out", default=Path("hexlin-output"), type=output_folder,
-                        help="output folder (default ./hexlin-output)")
+                             + common.BASE_POINTS_HELP)
+    common.add_base(parser, ": base Fx ... Mz are then the coupled base wrench, the "
+                    "structure's accelerations (structure_<name>_acceleration) are outputs "
+                    "too, and the rigid-base budget is reported beside it")
+    common.add_out(parser, "hexlin-output", "output folder (default ./hexlin-output)")
     parser.add_argument("--full", action="store_true",
                         help="write every array (spectra on the grid, the waterfalls' "
                              "[speed][line] amplitudes, the masks on the grid) inline in "
@@ -72,33 +64,17 @@ def build_parser() -> common.Parser:
                              "updated parameters (one MODEL) and report percentiles")
     parser.add_argument("--samples", type=common.number_type(integer=True), default=100,
                         help="samples with --uncertainty (default 100)")
-    parser.add_argument("--no-plot", action="store_true",
-                        help="write the tables and budget.json only, no PNG figures (most "
-                             "of a run's time is drawing them); figures of an earlier run "
-                             "in --out are left as they are")
+    common.add_no_plot(parser, "write the tables and budget.json only, no PNG figures (most "
+                       "of a run's time is drawing them); figures of an earlier run in --out "
+                       "are left as they are")
     return parser
 
 
-def run(argv=None) -> int:
-    """Parse ``argv``, compute the budget, write the outputs; return the exit status.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Default ``sys.argv[1:]``.
-
-    Returns
-    -------
-    int
-    """
-    args = build_parser().parse_args(argv)
-    lo, hi = args.band
-    if not (math.isfinite(lo) and lo > 0 and math.isfinite(hi) and hi > lo):
-        raise ModelError(f"--band: must be FMIN FMAX with 0 < FMIN < FMAX (Hz), got {shown(lo)} "
-                         f"{shown(hi)}")
+def _budget(args) -> int:
+    """Compute the budget, write the outputs; return the exit status."""
+    lo, hi = common.check_band(args.band)
     out = args.out
-    if out.exists() and not out.is_dir():
-        raise ModelError(f"--out: {shown(str(out))} exists and is not a folder")
+    common.check_folder(out)
     from ..budget.core import budget
 
     result = budget(args.models, args.sources, requirement=args.requirement,
@@ -117,9 +93,9 @@ def run(argv=None) -> int:
     if args.uncertainty is not None:
         from ..budget.uncertainty import uncertainty_writers
         writers += uncertainty_writers(args, result, out)
-    atomic_write_all(writers)
+    common.write_outputs(writers, deferred=False)  # Ctrl-C stops the figures' drawing
     print(result.summary())
-    print(f"Wrote {', '.join(str(p.name) for p, _ in writers)} to {out}")
+    print(common.wrote(writers, out))
     return 0
 
 
@@ -148,17 +124,4 @@ def _figure_writers(result, out) -> list:
     return writers
 
 
-def main(argv=None) -> int:
-    """Entry point: errors become one line on stderr and exit status 2.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Command-line arguments (default ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        The exit status.
-    """
-    return common.main("hexlin.budget", run, argv)
+run, main = common.entry_points("hexlin.budget", build_parser, _budget)

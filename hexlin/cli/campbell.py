@@ -12,7 +12,7 @@ import numpy as np
 
 from ..description import PRESETS, load_model
 from ..errors import ModelError, shown
-from ..io.files import atomic_write_all, figure_writer, json_writer, output_folder
+from ..io.files import figure_writer, json_writer
 from . import common
 
 #: Default number of speeds of the sweep.
@@ -44,26 +44,13 @@ def build_parser() -> common.Parser:
     parser.add_argument("--harmonics", nargs="+", type=common.number_type(), default=[1.0],
                         metavar="H", help="orders of the harmonic lines f = H x speed / 60 "
                                           "(default 1)")
-    parser.add_argument("--no-plot", action="store_true",
-                        help="write campbell.json only, no campbell.png")
-    parser.add_argument("--out", default="hexlin-output", type=output_folder,
-                        help="output folder (default ./hexlin-output)")
+    common.add_no_plot(parser, "write campbell.json only, no campbell.png")
+    common.add_out(parser, "hexlin-output", "output folder (default ./hexlin-output)")
     return parser
 
 
-def run(argv=None) -> int:
-    """Parse ``argv``, compute the diagram, write the outputs; return the exit status.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Default ``sys.argv[1:]``.
-
-    Returns
-    -------
-    int
-    """
-    args = build_parser().parse_args(argv)
+def _campbell(args) -> int:
+    """Compute the diagram, write the outputs; return the exit status."""
     lo, hi = args.speed_rpm
     if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
         raise ModelError(f"--speed-rpm: must be FROM TO with FROM < TO (rpm), got {shown(lo)} "
@@ -75,8 +62,7 @@ def run(argv=None) -> int:
         if not (math.isfinite(h) and h > 0):
             raise ModelError(f"--harmonics: must be positive numbers, got {shown(h)}")
     out = args.out
-    if out.exists() and not out.is_dir():
-        raise ModelError(f"--out: {shown(str(out))} exists and is not a folder")
+    common.check_folder(out)
     manipulator = load_model(args.model)
     if not manipulator.rotors:
         raise ModelError(f"MODEL: {shown(manipulator.name)} has no rotors; add [[rotors]] "
@@ -86,24 +72,10 @@ def run(argv=None) -> int:
     diagram = campbell(manipulator, np.linspace(lo, hi, args.points), args.harmonics)
     writers = [] if args.no_plot else [(out / "campbell.png", figure_writer(diagram.plot))]
     writers.append((out / "campbell.json", json_writer(diagram.to_dict())))
-    with common.deferred_interrupts():
-        atomic_write_all(writers)
+    common.write_outputs(writers)
     print(diagram.summary())
-    print(f"Wrote {', '.join(str(p.name) for p, _ in writers)} to {out}")
+    print(common.wrote(writers, out))
     return 0
 
 
-def main(argv=None) -> int:
-    """Entry point: errors become one line on stderr and exit status 2.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Command-line arguments (default ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        The exit status.
-    """
-    return common.main("hexlin.campbell", run, argv)
+run, main = common.entry_points("hexlin.campbell", build_parser, _campbell)

@@ -6,12 +6,18 @@ Every parser has ``--version`` (``hexlin X.Y.Z``) and ``--list-examples`` (the e
 files shipped with hexlin), both answered before the required arguments are checked;
 a file argument read through :func:`input_file` takes ``example:NAME`` for one of those
 files. Help text is plain: the RST markup of the docstrings it comes from is removed.
+
+Each command line states only what is its own -- its parser and the work on the parsed
+arguments -- and takes its ``run`` and ``main`` from :func:`entry_points`; the options
+several share (``--out``, ``--no-plot``, ``--base``, a band) and the final writes come
+from here.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import re
 import signal
@@ -21,6 +27,7 @@ import warnings
 
 from .. import __version__
 from ..errors import ModelError, shown
+from ..io.files import atomic_write_all, output_folder
 from ..progress import derivation_notice
 
 #: Exit status of a bad input or an output that cannot be written.
@@ -303,3 +310,200 @@ def main(prog: str, run, argv=None) -> int:
     finally:
         if in_main:
             signal.signal(signal.SIGTERM, previous)
+
+
+_RUN_DOC = """{summary}
+
+Parameters
+----------
+argv : list of str, optional
+    Command-line arguments without the program name (default ``sys.argv[1:]``).
+
+Returns
+-------
+int
+    The exit status (0 on success).
+
+Raises
+------
+ModelError
+    For any invalid input (:func:`main` turns it into one line and status 2).
+"""
+
+_MAIN_DOC = """Entry point of ``python -m {prog}``: errors become one line on stderr and
+exit status 2 (:func:`hexlin.cli.common.main`).
+
+Parameters
+----------
+argv : list of str, optional
+    Command-line arguments (default ``sys.argv[1:]``).
+
+Returns
+-------
+int
+    The exit status.
+"""
+
+
+def entry_points(prog: str, parser, body):
+    """The ``run(argv)`` and ``main(argv)`` of one command line.
+
+    ``run`` parses ``argv`` with ``parser()`` and hands the arguments to ``body``;
+    ``main`` is ``run`` under :func:`main`'s conventions (one error line, exit statuses).
+    Both belong to ``body``'s module (its documentation lists them there).
+
+    Parameters
+    ----------
+    prog : str
+        Name in messages, e.g. ``"hexlin.bode"``.
+    parser : callable
+        ``parser() -> Parser``: the command line.
+    body : callable
+        ``body(args) -> int``: the work on the parsed arguments, returning the exit
+        status; raises ModelError for bad input. The first line of its docstring is
+        ``run``'s summary.
+
+    Returns
+    -------
+    run, main : callable
+        ``run(argv=None) -> int`` and ``main(argv=None) -> int``.
+    """
+    def run(argv=None) -> int:
+        return body(parser().parse_args(argv))
+
+    def entry(argv=None) -> int:
+        return main(prog, run, argv)
+
+    summary = (body.__doc__ or "").strip().splitlines()[0]
+    for function, name, doc in ((run, "run", _RUN_DOC.format(summary=summary)),
+                                (entry, "main", _MAIN_DOC.format(prog=prog))):
+        function.__name__ = function.__qualname__ = name
+        function.__module__ = body.__module__
+        function.__doc__ = doc
+    return run, entry
+
+
+def add_out(parser, default: str, help: str) -> None:
+    """``--out FOLDER``, the output folder (:func:`hexlin.io.files.output_folder`).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    default : str
+        The folder without the option.
+    help : str
+        Its help text.
+    """
+    parser.add_argument("--out", default=default, type=output_folder, help=help)
+
+
+def add_no_plot(parser, help: str) -> None:
+    """``--no-plot``: write no figure.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    help : str
+        Its help text (what is written instead).
+    """
+    parser.add_argument("--no-plot", action="store_true", help=help)
+
+
+#: What ``--base`` takes, the start of its help text.
+BASE_HELP = ("a structure file (.toml, docs/guide/structure.md 'The isolator on a "
+             "structure') the base stands on instead of rigid ground")
+
+#: How ``--points`` grows with ``--base``, the end of its help text.
+BASE_POINTS_HELP = ("with --base, points within +-3 damping ratios of each coupled mode in "
+                    "the band are added")
+
+
+def add_base(parser, help: str) -> None:
+    """``--base FILE``: the structure the isolator stands on (``example:NAME`` accepted).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    help : str
+        What the option changes, after :data:`BASE_HELP` and a semicolon or colon.
+    """
+    parser.add_argument("--base", default=None, metavar="FILE", type=input_file,
+                        help=f"{BASE_HELP}{help}")
+
+
+def check_band(band, option: str = "--band"):
+    """A band ``FMIN FMAX`` (Hz) with ``0 < FMIN < FMAX``.
+
+    Parameters
+    ----------
+    band : sequence of float
+        The option's two values.
+    option : str
+        Name in the message.
+
+    Returns
+    -------
+    tuple of float
+        ``(FMIN, FMAX)``.
+
+    Raises
+    ------
+    ModelError
+        ``--band: must be FMIN FMAX with 0 < FMIN < FMAX (Hz), got 5.0 1.0``.
+    """
+    lo, hi = band
+    if not (math.isfinite(lo) and lo > 0 and math.isfinite(hi) and hi > lo):
+        raise ModelError(f"{option}: must be FMIN FMAX with 0 < FMIN < FMAX (Hz), got "
+                         f"{shown(lo)} {shown(hi)}")
+    return lo, hi
+
+
+def check_folder(out, option: str = "--out") -> None:
+    """Refuse an output folder that exists as something else (a file).
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The folder.
+    option : str
+        Name in the message.
+
+    Raises
+    ------
+    ModelError
+        ``--out: 'x.toml' exists and is not a folder``.
+    """
+    if out.exists() and not out.is_dir():
+        raise ModelError(f"{option}: {shown(str(out))} exists and is not a folder")
+
+
+def write_outputs(writers, deferred: bool = True) -> None:
+    """Write every output or none (:func:`hexlin.io.files.atomic_write_all`).
+
+    Parameters
+    ----------
+    writers : list of (path, callable)
+        The outputs and their writers.
+    deferred : bool
+        Finish the writes before reacting to Ctrl-C or SIGTERM
+        (:func:`deferred_interrupts`), so that computed results are written whole.
+    """
+    with deferred_interrupts() if deferred else contextlib.nullcontext():
+        atomic_write_all(writers)
+
+
+def wrote(writers, out) -> str:
+    """The last line of a run: ``Wrote a.json, b.png to DIR``.
+
+    Parameters
+    ----------
+    writers : list of (path, callable)
+        What was written.
+    out : pathlib.Path
+        The output folder.
+
+    Returns
+    -------
+    str
+    """
+    return f"Wrote {', '.join(str(p.name) for p, _ in writers)} to {out}"

@@ -12,11 +12,9 @@ input prints one line ``hexlin.correlate: error: <field>: <what>`` and exits wit
 from __future__ import annotations
 
 import json
-import math
-from pathlib import Path
 
 from ..errors import ModelError, shown
-from ..io.files import atomic_write_all, figure_writer, json_writer, output_folder, text_writer
+from ..io.files import figure_writer, json_writer, text_writer
 from . import common
 
 
@@ -44,35 +42,16 @@ def parser() -> common.Parser:
                    help="also fit the paired modes' natural frequencies (relative error, "
                    "MAC >= 0.9 pairs); STD is the identified frequencies' relative "
                    "standard deviation (default 1e-3)")
-    p.add_argument("--out", type=output_folder, default=Path("hexlin-correlate"),
-                   help="output folder (default hexlin-correlate)")
-    p.add_argument("--no-plot", action="store_true", help="write the JSON and TOML only")
+    common.add_out(p, "hexlin-correlate", "output folder (default hexlin-correlate)")
+    common.add_no_plot(p, "write the JSON and TOML only")
     return p
 
 
-def run(argv=None) -> int:
-    """Parse the arguments, correlate, update and write the outputs.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-
-    Returns
-    -------
-    int
-        Exit status.
-    """
-    args = parser().parse_args(argv)
-    band = None
-    if args.band is not None:
-        lo, hi = args.band
-        if not (math.isfinite(lo) and lo > 0 and math.isfinite(hi) and hi > lo):
-            raise ModelError(f"--band: must be FMIN FMAX with 0 < FMIN < FMAX (Hz), got "
-                             f"{shown(lo)} {shown(hi)}")
-        band = (lo, hi)
+def _correlate(args) -> int:
+    """Correlate, update and write the outputs; return the exit status."""
+    band = None if args.band is None else common.check_band(args.band)
     out = args.out
-    if out.exists() and not out.is_dir():
-        raise ModelError(f"--out: {shown(str(out))} exists and is not a folder")
+    common.check_folder(out)
     from ..correlate import correlate
     from ..description.toml import model_toml
 
@@ -103,7 +82,7 @@ def run(argv=None) -> int:
             name = "correlation.png" if k == 0 else f"correlation_{k + 1}.png"
             writers.append((out / name, figure_writer(lambda k=k: result.plot(k))))
         writers.append((out / "mac.png", figure_writer(result.plot_mac)))
-    atomic_write_all(writers)
+    common.write_outputs(writers, deferred=False)
     for name, p in data["parameters"].items():
         std = "undetermined" if p["std"] is None else f"+- {p['std']:.4g}"
         print(f"{name}: {p['initial']:.6g} -> {p['updated']:.6g} {std}")
@@ -115,21 +94,8 @@ def run(argv=None) -> int:
     for m in data["mode_residuals"]:
         print(f"mode residual: {m['updated_hz']:.4f} Hz (updated) / {m['measured_hz']:.4f} "
               f"Hz (test {m['test']}), std {100 * m['frequency_std']:.2g} %")
-    print(f"Wrote {', '.join(p.name for p, _ in writers)} to {out}")
+    print(common.wrote(writers, out))
     return 0
 
 
-def main(argv=None) -> int:
-    """Entry point: errors become one line on stderr and exit status 2.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Command-line arguments (default ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        The exit status.
-    """
-    return common.main("hexlin.correlate", run, argv)
+run, main = common.entry_points("hexlin.correlate", parser, _correlate)

@@ -1,9 +1,10 @@
 """``python -m hexlin.design STUDY.toml --out DIR [--workers N | --scheduler ADDRESS] [--resume]``.
 
-Runs a design study (see the README) and writes ``results.parquet``, ``pareto.csv``,
-``best_<k>.toml`` model files and figures into DIR. Progress (designs/s, ETA) goes to
-stderr. Ctrl-C keeps every finished chunk in ``DIR/chunks/``; ``--resume`` continues (a
-run without it refuses an interrupted run's chunks). One run at a time writes DIR.
+Runs a design study (see the guide page docs/guide/design.md) and writes
+``results.parquet``, ``pareto.csv``, ``best_<k>.toml`` model files and figures into DIR.
+Progress (designs/s, ETA) goes to stderr. Ctrl-C keeps every finished chunk in
+``DIR/chunks/``; ``--resume`` continues (a run without it refuses an interrupted run's
+chunks). One run at a time writes DIR.
 Bad input prints one line ``hexlin.design: error: <field>: <what>`` and exits with 2.
 """
 
@@ -14,7 +15,6 @@ from concurrent.futures import BrokenExecutor
 from pathlib import Path
 
 from ..errors import ModelError
-from ..io.files import output_folder
 from . import common
 
 
@@ -27,8 +27,7 @@ def parser() -> common.Parser:
     """
     p = common.Parser(prog="python -m hexlin.design", description=__doc__.split("\n\n")[1])
     p.add_argument("study", type=common.input_file, help="study file (TOML)")
-    p.add_argument("--out", type=output_folder, default=Path("hexlin-design"),
-                   help="output folder (default hexlin-design)")
+    common.add_out(p, "hexlin-design", "output folder (default hexlin-design)")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--workers", type=common.number_type(integer=True), default=None,
                        help="evaluate chunks on a local process pool of N workers")
@@ -36,24 +35,12 @@ def parser() -> common.Parser:
                        help="address of a dask.distributed scheduler (tcp://host:port)")
     p.add_argument("--resume", action="store_true",
                    help="reuse the finished chunks of an interrupted run in --out")
-    p.add_argument("--no-plot", action="store_true",
-                   help="write the tables and model files only, no PNG figures")
+    common.add_no_plot(p, "write the tables and model files only, no PNG figures")
     return p
 
 
-def run(argv=None) -> int:
-    """Parse the arguments, run the study and print where the outputs are.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-
-    Returns
-    -------
-    int
-        Exit status.
-    """
-    args = parser().parse_args(argv)
+def _design(args) -> int:
+    """Run the study and print where the outputs are; return the exit status."""
     from ..design.core import check_workers, connect_scheduler, ignore_sigint
     from ..design.results import require
     from ..design.study import check_storage, load_study, run_study
@@ -65,8 +52,7 @@ def run(argv=None) -> int:
     require("pyarrow")
     if study.method == "nsga2":
         require("pymoo")
-    if args.out.exists() and not args.out.is_dir():
-        raise ModelError(f"--out: {str(args.out)!r} exists and is not a folder")
+    common.check_folder(args.out)
     if args.resume and not (args.out / "chunks" / "study.json").exists():
         raise ModelError(f"--resume: {str(args.out)!r} holds no chunks of a study; "
                          "run without --resume")
@@ -101,16 +87,4 @@ def run(argv=None) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    """Entry point: errors become one line on stderr and exit status 2.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Command-line arguments (default ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-    """
-    return common.main("hexlin.design", run, argv)
+run, main = common.entry_points("hexlin.design", parser, _design)
