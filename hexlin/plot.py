@@ -238,103 +238,37 @@ def plot_transfer_matrix(responses, entries=None, labels=None, markers=None, tit
     >>> fig = plot_transfer_matrix([H], entries=[(3, 3)], frequency_limits_hz=(1, 100))
     ... # doctest: +SKIP
     """
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import MultipleLocator
-
     entries = list(entries or DIAGONAL)
     labels = list(labels or [r.label for r in responses])
     styles = list(styles) if styles is not None else [{} for _ in responses]
     if len(styles) != len(responses):
         raise ModelError(f"styles: {len(styles)} given for {len(responses)} responses")
     phase = len(entries) <= PHASE_ENTRIES if phase is None else bool(phase)
-    if frequency_limits_hz is not None:
-        lo, hi = (float(x) for x in frequency_limits_hz)
-        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
-            raise ModelError("frequency_limits_hz: must be (fmin, fmax) with 0 < fmin < fmax "
-                             f"(Hz), got {frequency_limits_hz!r}")
-    else:
-        lo = min(float(np.min(r.frequency_hz)) for r in responses)
-        hi = max(float(np.max(r.frequency_hz)) for r in responses)
+    lo, hi = _frequency_limits(responses, frequency_limits_hz)
     nrows, ncols, places = _grid(entries)
     small = nrows * ncols > 12
     if ax is None:
-        size = (2.6, 1.9) if small else (4.2, 2.9)
-        heights = [2.0, 1.1] * nrows if phase else [1.0] * nrows
-        fig, grid = plt.subplots(len(heights), ncols, squeeze=False, sharex=True,
-                                 figsize=(size[0] * ncols,
-                                          size[1] * nrows * (1.55 if phase else 1.0) + 0.5),
-                                 gridspec_kw={"height_ratios": heights},
-                                 layout="constrained")
-        step = 2 if phase else 1
-        panels = [(grid[step * row][col], grid[step * row + 1][col] if phase else None)
-                  for row, col in places]
-        used = {(step * row + k, col) for row, col in places for k in range(step)}
-        for r in range(len(heights)):
-            for c in range(ncols):
-                if (r, c) not in used:
-                    grid[r][c].set_visible(False)
+        fig, panels = _new_panels(nrows, ncols, places, phase, small)
     else:
         panels = _axes_for(ax, len(entries), phase)
         fig = panels[0][0].figure
     levels = {e: [r.magnitude_db()[:, e[0] - 1, e[1] - 1] for r in responses] for e in entries}
     top = max(float(np.nanmax(c)) for curves in levels.values() for c in curves)
-    fontsize = 8 if small else 9
     for (i, j), (row, col), (mag, ph) in zip(entries, places, panels):
         zero = all(float(np.nanmax(c)) < top - ROUND_OFF_DB for c in levels[(i, j)])
-        unit = _entry_unit(responses[0], i, j)
         for a in (mag, ph):
-            if a is None:
-                continue
-            a.set_xscale("log")
-            a.grid(True, which="both", alpha=0.3)
-            if zero:
-                a.text(0.5, 0.5, "zero (symmetry)", transform=a.transAxes, ha="center",
-                       va="center", color="0.5", fontsize=8)
-                a.set_yticks([])
+            if a is not None:
+                _log_panel(a, zero)
         if not zero:
-            for response, curve, label, style in zip(responses, levels[(i, j)], labels,
-                                                     styles):
-                line_style = {k: v for k, v in style.items() if k != "marker"}
-                (line,) = mag.semilogx(response.frequency_hz, curve, label=plain_text(label),
-                                       **line_style)
-                if ph is not None:
-                    H = response.H[:, i - 1, j - 1]
-                    ph.semilogx(response.frequency_hz, np.degrees(np.unwrap(np.angle(H))),
-                                color=line.get_color(), linestyle=line.get_linestyle())
-            for marker in markers or []:
-                if tuple(marker["entry"]) != (i, j):
-                    continue
-                k = marker.get("response", 0 if len(responses) == 1 else None)
-                color = (styles[k].get("color") or mag.get_lines()[k].get_color()
-                         if k is not None else "k")
-                look = dict(linestyle="none", marker=marker.get("marker", "o"), mfc="none",
-                            color=color, clip_on=False)  # points at the limits stay whole
-                mag.semilogx(marker["frequency_hz"], marker["db"],
-                             label=plain_text(marker.get("label", "time domain")), **look)
-                if ph is not None and marker.get("phase_deg") is not None:
-                    # the curves are unwrapped: each point goes to the turn of its curve
-                    fm = np.asarray(marker["frequency_hz"], float)
-                    near = ph.get_lines()[k if k is not None else 0]
-                    ref = np.interp(np.log(fm), np.log(near.get_xdata()), near.get_ydata())
-                    p = np.asarray(marker["phase_deg"], float)
-                    ph.semilogx(fm, p + 360.0 * np.round((ref - p) / 360.0), **look)
+            _draw_curves(mag, ph, responses, levels[(i, j)], labels, styles, (i, j))
+            _draw_markers(mag, ph, markers, responses, styles, (i, j))
             if ph is not None:
-                span = np.ptp(np.concatenate([line.get_ydata() for line in ph.get_lines()]))
-                if span <= 1080:
-                    ph.yaxis.set_major_locator(MultipleLocator(90 if span <= 540 else 180))
-        mag.set_title(_signal_label(responses[0], i, j), fontsize=fontsize)
-        mag.set_xlim(lo, hi)
-        if not zero:
-            mag.set_ylabel(f"|H| (dB re 1 {unit})" if unit else "Magnitude (dB)",
-                           fontsize=7 if small else None)
-            if ph is not None:
-                ph.set_ylabel("Phase (deg)", fontsize=7 if small else None)
+                _phase_ticks(ph)
+        _label_panel(mag, ph, responses[0], (i, j), zero, small, (lo, hi))
         bottom = ph if ph is not None else mag
         if ax is not None or row == nrows - 1 or (row + 1, col) not in places:
             bottom.set_xlabel("Frequency (Hz)")
             bottom.tick_params(labelbottom=True)
-        if ph is not None:
-            ph.set_xlim(lo, hi)
     if legend:
         if ax is None:
             figure_legend(fig, [m for m, _ in panels])
@@ -346,6 +280,109 @@ def plot_transfer_matrix(responses, entries=None, labels=None, markers=None, tit
     if title:
         fig.suptitle(plain_text(title))
     return fig
+
+
+def _frequency_limits(responses, frequency_limits_hz):
+    """The frequency axis (Hz): the given limits, checked, or the responses' range."""
+    if frequency_limits_hz is not None:
+        lo, hi = (float(x) for x in frequency_limits_hz)
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+            raise ModelError("frequency_limits_hz: must be (fmin, fmax) with 0 < fmin < fmax "
+                             f"(Hz), got {frequency_limits_hz!r}")
+        return lo, hi
+    return (min(float(np.min(r.frequency_hz)) for r in responses),
+            max(float(np.max(r.frequency_hz)) for r in responses))
+
+
+def _new_panels(nrows: int, ncols: int, places, phase: bool, small: bool):
+    """A new figure and its ``(magnitude, phase or None)`` axes, one pair a place of
+    :func:`_grid`; the unused cells hidden."""
+    import matplotlib.pyplot as plt
+
+    size = (2.6, 1.9) if small else (4.2, 2.9)
+    heights = [2.0, 1.1] * nrows if phase else [1.0] * nrows
+    fig, grid = plt.subplots(len(heights), ncols, squeeze=False, sharex=True,
+                             figsize=(size[0] * ncols,
+                                      size[1] * nrows * (1.55 if phase else 1.0) + 0.5),
+                             gridspec_kw={"height_ratios": heights},
+                             layout="constrained")
+    step = 2 if phase else 1
+    panels = [(grid[step * row][col], grid[step * row + 1][col] if phase else None)
+              for row, col in places]
+    used = {(step * row + k, col) for row, col in places for k in range(step)}
+    for r in range(len(heights)):
+        for c in range(ncols):
+            if (r, c) not in used:
+                grid[r][c].set_visible(False)
+    return fig, panels
+
+
+def _log_panel(a, zero: bool) -> None:
+    """A log frequency axis with its grid; an entry zero by symmetry is marked so."""
+    a.set_xscale("log")
+    a.grid(True, which="both", alpha=0.3)
+    if zero:
+        a.text(0.5, 0.5, "zero (symmetry)", transform=a.transAxes, ha="center",
+               va="center", color="0.5", fontsize=8)
+        a.set_yticks([])
+
+
+def _draw_curves(mag, ph, responses, curves, labels, styles, entry) -> None:
+    """One entry's magnitude (and unwrapped phase) of every response."""
+    i, j = entry
+    for response, curve, label, style in zip(responses, curves, labels, styles):
+        line_style = {k: v for k, v in style.items() if k != "marker"}
+        (line,) = mag.semilogx(response.frequency_hz, curve, label=plain_text(label),
+                               **line_style)
+        if ph is not None:
+            H = response.H[:, i - 1, j - 1]
+            ph.semilogx(response.frequency_hz, np.degrees(np.unwrap(np.angle(H))),
+                        color=line.get_color(), linestyle=line.get_linestyle())
+
+
+def _draw_markers(mag, ph, markers, responses, styles, entry) -> None:
+    """The extra points of ``markers`` that belong to ``entry``, in their curve's colour."""
+    for marker in markers or []:
+        if tuple(marker["entry"]) != entry:
+            continue
+        k = marker.get("response", 0 if len(responses) == 1 else None)
+        color = (styles[k].get("color") or mag.get_lines()[k].get_color()
+                 if k is not None else "k")
+        look = dict(linestyle="none", marker=marker.get("marker", "o"), mfc="none",
+                    color=color, clip_on=False)  # points at the limits stay whole
+        mag.semilogx(marker["frequency_hz"], marker["db"],
+                     label=plain_text(marker.get("label", "time domain")), **look)
+        if ph is not None and marker.get("phase_deg") is not None:
+            # the curves are unwrapped: each point goes to the turn of its curve
+            fm = np.asarray(marker["frequency_hz"], float)
+            near = ph.get_lines()[k if k is not None else 0]
+            ref = np.interp(np.log(fm), np.log(near.get_xdata()), near.get_ydata())
+            p = np.asarray(marker["phase_deg"], float)
+            ph.semilogx(fm, p + 360.0 * np.round((ref - p) / 360.0), **look)
+
+
+def _phase_ticks(ph) -> None:
+    """Phase ticks every 90 or 180 degrees when the curves span up to three turns."""
+    from matplotlib.ticker import MultipleLocator
+
+    span = np.ptp(np.concatenate([line.get_ydata() for line in ph.get_lines()]))
+    if span <= 1080:
+        ph.yaxis.set_major_locator(MultipleLocator(90 if span <= 540 else 180))
+
+
+def _label_panel(mag, ph, response, entry, zero: bool, small: bool, limits) -> None:
+    """Title, axis labels (the entry's unit) and frequency limits of one entry's panels."""
+    i, j = entry
+    unit = _entry_unit(response, i, j)
+    mag.set_title(_signal_label(response, i, j), fontsize=8 if small else 9)
+    mag.set_xlim(*limits)
+    if not zero:
+        mag.set_ylabel(f"|H| (dB re 1 {unit})" if unit else "Magnitude (dB)",
+                       fontsize=7 if small else None)
+        if ph is not None:
+            ph.set_ylabel("Phase (deg)", fontsize=7 if small else None)
+    if ph is not None:
+        ph.set_xlim(*limits)
 
 
 def plot_modes(modes, ax=None):

@@ -188,7 +188,7 @@ def test_5_long_and_multiline_names_are_refused(tmp_path, capsys):
 
 
 def test_5_report_formats_escape_the_name():
-    from hexlin.cli.plateau import _latex_comment, _markdown_text
+    from hexlin.cli.plateau_report import _latex_comment, _markdown_text
     assert "\n" not in _latex_comment("a\nb")
     assert _markdown_text("a_b*c") == "a\\_b\\*c"
 

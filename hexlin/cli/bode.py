@@ -20,7 +20,7 @@ from ..conventions import (BOUNDARY_CONDITIONS, DIAGONAL, INPUT_GROUPS, INPUTS, 
                            resonance_grid)
 from ..description import PRESETS, load_model
 from ..errors import ModelError, shown
-from ..files import atomic_write_all, figure_writer, json_writer, output_folder, text_writer
+from ..files import atomic_write_all, figure_writer, json_writer, text_writer
 from ..plot import curve_styles, plot_transfer_matrix
 from . import common
 
@@ -60,8 +60,7 @@ def build_parser() -> common.Parser:
                         help="highest frequency, Hz (default 1000)")
     parser.add_argument("--points", type=common.number_type(integer=True), default=400,
                         help="number of log-spaced frequencies from fmin to fmax, both "
-                             "included (default 400); with --base, points within +-3 "
-                             "damping ratios of each coupled mode in the band are added")
+                             "included (default 400); " + common.BASE_POINTS_HELP)
     parser.add_argument(
         "--inputs", default="payload_wrench", metavar="GROUP[,GROUP]",
         help="input signal groups or single signals (default payload_wrench); groups: "
@@ -87,13 +86,10 @@ def build_parser() -> common.Parser:
              "log-spaced frequencies from fmin to fmax for every plotted entry; the points "
              "are drawn as markers, added to bode.json under 'validation' and written to "
              "bode_validation.csv (Ctrl-C keeps the points already computed)")
-    parser.add_argument(
-        "--base", default=None, metavar="FILE", type=common.input_file,
-        help="a structure file (.toml, README 'The isolator on a structure') the base "
-             "stands on instead of rigid ground; then --inputs takes payload_wrench, "
-             "structure_force and --outputs base_wrench, structure_acceleration, "
-             "structure_motion, payload_motion, payload_acceleration; example:NAME for a "
-             "shipped example file (--list-examples)")
+    common.add_base(parser, "; then --inputs takes payload_wrench, structure_force and "
+                    "--outputs base_wrench, structure_acceleration, structure_motion, "
+                    "payload_motion, payload_acceleration; example:NAME for a shipped example "
+                    "file (--list-examples)")
     parser.add_argument(
         "--phase", action=argparse.BooleanOptionalAction, default=None,
         help="draw (--phase) or leave out (--no-phase) the phase panels below the "
@@ -101,13 +97,11 @@ def build_parser() -> common.Parser:
     parser.add_argument("--geometry", action="store_true",
                         help="also draw the model in 3D (geometry.png): payload CM, pins, base "
                              "joints, struts; struts pointing away from the base in red")
-    parser.add_argument("--no-plot", action="store_true",
-                        help="write bode.json and bode.csv only, no bode.png (most of a "
-                             "run's time is drawing it); a bode.png of an earlier run in "
-                             "--out is left as it is")
-    parser.add_argument("--out", default="hexlin-output", type=output_folder,
-                        help="output folder (default ./hexlin-output); bode.json, bode.csv "
-                             "and bode.png are written there")
+    common.add_no_plot(parser, "write bode.json and bode.csv only, no bode.png (most of a "
+                       "run's time is drawing it); a bode.png of an earlier run in --out is "
+                       "left as it is")
+    common.add_out(parser, "hexlin-output", "output folder (default ./hexlin-output); "
+                   "bode.json, bode.csv and bode.png are written there")
     return parser
 
 
@@ -305,29 +299,70 @@ def _public(run: dict) -> dict:
     return {k: v for k, v in run.items() if not k.startswith("_")}
 
 
-def run(argv=None) -> int:
-    """Parse ``argv``, analyse, write outputs; return the exit status.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Command-line arguments without the program name (default ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        The exit status (0 on success); bad input raises ModelError, which
-        :func:`main` turns into one line and status 2.
-    """
-    args = build_parser().parse_args(argv)
+def _bode(args) -> int:
+    """Analyse, write the outputs; return the exit status."""
     if args.no_plot and args.geometry:
         raise ModelError("--geometry: draws geometry.png, and --no-plot draws no figure; "
                          "leave out one of them")
     grid = frequency_grid(args.fmin, args.fmax, args.points)  # the contract on rigid ground
     if args.validate < 0:
         raise ModelError(f"--validate: must be an integer >= 0, got {shown(args.validate)}")
+    manipulator = _load(args)
+    variants = manipulator.bc_variants(args.bc or ("both" if args.model is None else "model"),
+                                       "--bc")
+    joint_moments = args.moments == "physical"
+    if args.base is not None:
+        runs, structure, truncation = _on_structure(args, variants)
+    else:
+        runs = [analyse(m, grid, joint_moments, inputs=args.inputs, outputs=args.outputs)
+                for m in variants]
+        structure = truncation = None
+    default = args.inputs == "payload_wrench" and args.outputs == "base_wrench"
+    entries = (parse_entries(args.entries) if default else
+               parse_entries(args.entries, runs[0]["outputs"], runs[0]["inputs"]))
+    if args.validate and not default:
+        raise ModelError("--validate: the time-domain check covers the default plant only "
+                         "(payload_wrench to base_wrench); leave out --inputs/--outputs")
+    markers, validation, interrupted = _time_domain(args, variants, runs, entries,
+                                                    joint_moments)
+    document = _document(args, runs, default, truncation, validation)
+    on = f" on {structure.name}" if structure is not None else ""
+    labels = [f"{manipulator.name}{on}, {r['bc']}, {runs[0]['struts']} struts" for r in runs]
+
+    def figure():
+        return plot_transfer_matrix([r["_response"] for r in runs], entries=entries,
+                                    labels=labels, markers=markers, phase=args.phase,
+                                    styles=curve_styles([manipulator.name] * len(runs),
+                                                        [r["bc"] for r in runs]),
+                                    title=f"{manipulator.name}{on}: |H| ({args.moments} "
+                                    "moments about G)" if default else f"{manipulator.name}"
+                                    f"{on}: {args.outputs} per {args.inputs}")
+
+    out = args.out
+    common.check_folder(out)
+    writers = [] if args.no_plot else [(out / "bode.png", figure_writer(figure))]
+    writers.append((out / "bode.csv", text_writer(_csv_text(runs))))
+    if args.geometry:
+        writers.append((out / "geometry.png", figure_writer(variants[0].plot)))
+    if args.validate:
+        writers.append((out / "bode_validation.csv", text_writer(_validation_csv(validation))))
+    writers.append((out / "bode.json", json_writer(document)))
+    with common.deferred_interrupts():  # the computed points are written whole
+        atomic_write_all(writers)
+        stale = out / "bode_validation.csv"
+        if not args.validate and stale.exists():  # from an earlier --validate run
+            stale.unlink()
+    _print_summary(args, manipulator.name + on, runs, labels)
+    if interrupted:
+        print("hexlin.bode: interrupted: the time-domain points computed so far were written",
+              file=sys.stderr)
+        return 130
+    return 0
+
+
+def _load(args):
+    """The model of the command line: massless struts, rotors at ``--speed-rpm``."""
     manipulator = load_model(args.model or DEFAULT_MODEL)
-    bc = args.bc or ("both" if args.model is None else "model")
     if args.massless:
         manipulator = manipulator.massless()
     if args.speed_rpm is not None:
@@ -341,54 +376,58 @@ def run(argv=None) -> int:
             raise ModelError("--validate: the time-domain check does not carry rotors yet; "
                              "leave out --validate with --speed-rpm")
         manipulator = manipulator.at_speed(args.speed_rpm)
-    variants = manipulator.bc_variants(bc, "--bc")
-    joint_moments = args.moments == "physical"
-    plant = dict(inputs=args.inputs, outputs=args.outputs)
-    if args.base is not None:
-        from ..structure import load_structure
+    return manipulator
 
-        if not joint_moments:
-            raise ModelError("--moments: a structure is loaded by the physical base moment; "
-                             "leave out --moments axial with --base")
-        if args.validate:
-            raise ModelError("--validate: the time-domain check covers the rigid base only; "
-                             "leave it out with --base")
-        from ..engines import linearize
-        from ..structure import check_modes, couple
 
-        structure = load_structure(args.base)
-        truncation = check_modes(structure, (args.fmin, args.fmax))
-        systems = [couple(linearize(m), structure) for m in variants]
-        grid = coupled_grid(systems, args.fmin, args.fmax, args.points)
-        runs = [analyse(m, grid, joint_moments, inputs=args.inputs, outputs=args.outputs,
-                        base=system) for m, system in zip(variants, systems)]
-        plant["base"] = structure
-    else:
-        runs = [analyse(m, grid, joint_moments, **plant) for m in variants]
-    default = args.inputs == "payload_wrench" and args.outputs == "base_wrench"
-    entries = (parse_entries(args.entries) if default else
-               parse_entries(args.entries, runs[0]["outputs"], runs[0]["inputs"]))
-    if args.validate and not default:
-        raise ModelError("--validate: the time-domain check covers the default plant only "
-                         "(payload_wrench to base_wrench); leave out --inputs/--outputs")
+def _on_structure(args, variants):
+    """``--base``: the runs of every variant coupled to the structure, on the grid of
+    :func:`coupled_grid`; returns (runs, structure, truncation)."""
+    from ..structure import load_structure
+
+    if args.moments != "physical":
+        raise ModelError("--moments: a structure is loaded by the physical base moment; "
+                         "leave out --moments axial with --base")
+    if args.validate:
+        raise ModelError("--validate: the time-domain check covers the rigid base only; "
+                         "leave it out with --base")
+    from ..engines import linearize
+    from ..structure import check_modes, couple
+
+    structure = load_structure(args.base)
+    truncation = check_modes(structure, (args.fmin, args.fmax))
+    systems = [couple(linearize(m), structure) for m in variants]
+    grid = coupled_grid(systems, args.fmin, args.fmax, args.points)
+    runs = [analyse(m, grid, True, inputs=args.inputs, outputs=args.outputs, base=system)
+            for m, system in zip(variants, systems)]
+    return runs, structure, truncation
+
+
+def _time_domain(args, variants, runs, entries, joint_moments):
+    """``--validate``: the plot's markers, the records of bode.json and whether every
+    point was computed (Ctrl-C keeps those done)."""
     interrupted = False
     markers, validation = [], []
-    if args.validate:
-        points = (frequency_grid(args.fmin, args.fmax, args.validate) if args.validate > 1
-                  else np.array([math.sqrt(args.fmin * args.fmax)]))
-        for k, (m, r) in enumerate(zip(variants, runs)):
-            records, complete = _validate(m, points, entries, joint_moments)
-            interrupted = interrupted or not complete
-            for record in records:
-                record["bc"] = r["bc"]
-            validation += records
-            for i, j in entries:
-                mine = [x for x in records if x["entry"] == f"H{i}{j}"]
-                markers.append({"entry": (i, j), "frequency_hz": [x["frequency_hz"] for x in mine],
-                                "db": [x["time_db"] for x in mine],
-                                "label": f"time domain, {r['bc']}", "response": k,
-                                "marker": curve_styles([""], [r["bc"]])[0]["marker"]})
+    if not args.validate:
+        return markers, validation, interrupted
+    points = (frequency_grid(args.fmin, args.fmax, args.validate) if args.validate > 1
+              else np.array([math.sqrt(args.fmin * args.fmax)]))
+    for k, (m, r) in enumerate(zip(variants, runs)):
+        records, complete = _validate(m, points, entries, joint_moments)
+        interrupted = interrupted or not complete
+        for record in records:
+            record["bc"] = r["bc"]
+        validation += records
+        for i, j in entries:
+            mine = [x for x in records if x["entry"] == f"H{i}{j}"]
+            markers.append({"entry": (i, j), "frequency_hz": [x["frequency_hz"] for x in mine],
+                            "db": [x["time_db"] for x in mine],
+                            "label": f"time domain, {r['bc']}", "response": k,
+                            "marker": curve_styles([""], [r["bc"]])[0]["marker"]})
+    return markers, validation, interrupted
 
+
+def _document(args, runs, default: bool, truncation, validation) -> dict:
+    """The contents of bode.json."""
     document = _public(runs[0])
     document.update({
         "rows": ([f"base {o}" for o in OUTPUTS] if default else runs[0]["outputs"]),
@@ -405,36 +444,13 @@ def run(argv=None) -> int:
         document["alternatives"] = {r["bc"]: {k: r[k] for k in keys} for r in runs[1:]}
     if args.validate:
         document["validation"] = validation
-    struts = runs[0]["struts"]
-    on = f" on {plant['base'].name}" if args.base is not None else ""
-    labels = [f"{manipulator.name}{on}, {r['bc']}, {struts} struts" for r in runs]
+    return document
 
-    def figure():
-        return plot_transfer_matrix([r["_response"] for r in runs], entries=entries,
-                                    labels=labels, markers=markers, phase=args.phase,
-                                    styles=curve_styles([manipulator.name] * len(runs),
-                                                        [r["bc"] for r in runs]),
-                                    title=f"{manipulator.name}{on}: |H| ({args.moments} "
-                                    "moments about G)" if default else f"{manipulator.name}"
-                                    f"{on}: {args.outputs} per {args.inputs}")
 
+def _print_summary(args, name: str, runs, labels) -> None:
+    """The natural-frequency tables and where the outputs are."""
     out = args.out
-    if out.exists() and not out.is_dir():
-        raise ModelError(f"--out: {shown(str(out))} exists and is not a folder")
-    writers = [] if args.no_plot else [(out / "bode.png", figure_writer(figure))]
-    writers.append((out / "bode.csv", text_writer(_csv_text(runs))))
-    if args.geometry:
-        writers.append((out / "geometry.png", figure_writer(variants[0].plot)))
-    if args.validate:
-        writers.append((out / "bode_validation.csv", text_writer(_validation_csv(validation))))
-    writers.append((out / "bode.json", json_writer(document)))
-    with common.deferred_interrupts():  # the computed points are written whole
-        atomic_write_all(writers)
-        stale = out / "bode_validation.csv"
-        if not args.validate and stale.exists():  # from an earlier --validate run
-            stale.unlink()
-
-    print(f"Analysed {manipulator.name}{on}: {', '.join(r['bc'] for r in runs)} "
+    print(f"Analysed {name}: {', '.join(r['bc'] for r in runs)} "
           f"({runs[0]['struts']} struts, {args.moments} moments)")
     for r, label in zip(runs, labels):
         print(f"Natural frequencies: {label}")
@@ -450,11 +466,6 @@ def run(argv=None) -> int:
                 f"{f:.4f}" for f in r["rigid_base_natural_frequencies_hz"]) + " Hz)")
     print(f"Wrote {out / 'bode.json'}, {out / 'bode.csv'}"
           + ("" if args.no_plot else f" and {out / 'bode.png'}"))
-    if interrupted:
-        print("hexlin.bode: interrupted: the time-domain points computed so far were written",
-              file=sys.stderr)
-        return 130
-    return 0
 
 
 def _validate(manipulator, frequency_hz, entries, joint_moments):
@@ -476,17 +487,4 @@ def _validation_csv(records) -> str:
     return buffer.getvalue()
 
 
-def main(argv=None) -> int:
-    """Entry point: errors become one line on stderr and exit status 2.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Command-line arguments (default ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        The exit status.
-    """
-    return common.main("hexlin.bode", run, argv)
+run, main = common.entry_points("hexlin.bode", build_parser, _bode)
