@@ -49,6 +49,7 @@ from .plateau_report import FORMATS, format_report
 # them, after the arguments are parsed: --help, --version and argument errors answer
 # without loading them.
 
+
 def _parser() -> common.Parser:
     parser = common.Parser(
         prog="python -m hexlin.plateau", allow_abbrev=False,
