@@ -20,7 +20,7 @@ from ..conventions import (BOUNDARY_CONDITIONS, DIAGONAL, INPUT_GROUPS, INPUTS, 
                            resonance_grid)
 from ..description import PRESETS, load_model
 from ..errors import ModelError, shown
-from ..files import atomic_write_all, figure_writer, json_writer, text_writer
+from ..io.files import atomic_write_all, figure_writer, json_writer, text_writer
 from ..plot import curve_styles, plot_transfer_matrix
 from . import common
 
