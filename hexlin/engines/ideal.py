@@ -187,9 +187,10 @@ def _pin_level(directions, strut, bcs):
     return pin_level.reshape(9, 3, 3, nl, N)
 
 
-# 3x3 blocks are arrays (3, 3, nl, N) and vectors (3, nl, N): every product with a skew
-# matrix is written out as a cross product (two products per entry, exact zeros never
-# multiplied), whole-array operations over designs and links, links summed along axis 2.
+# 3x3 blocks are arrays (..., 3, 3, nl, N) and vectors (3, nl, N): every product with a
+# skew matrix is written out as a cross product (two products per entry, exact zeros never
+# multiplied), whole-array operations over designs and links (and over a leading stack of
+# matrices: M0, C0, K0 at once), links summed along axis -2.
 
 #: The index pairs of a cross product's components: ``(v x w)_r = v_a w_b - v_b w_a``.
 _CYCLIC = ((1, 2), (2, 0), (0, 1))
@@ -198,15 +199,16 @@ _CYCLIC = ((1, 2), (2, 0), (0, 1))
 def _pieces(X, n):
     """Indices of an axis of length ``n`` to work through: one at a time for large arrays
     (the temporaries stay (nl, N), in cache), all at once for small ones (fewer calls)."""
-    return range(n) if X[0, 0].size > 4096 else (slice(None),)
+    return range(n) if X.shape[-1] * X.shape[-2] > 4096 else (slice(None),)
 
 
 def _skew_times(v, X, out=None):
-    """``[v x] X`` (X has 3 rows): each column of X crossed with v on the left."""
+    """``[v x] X`` (X has 3 rows, axis -4): each column of X crossed with v on the left."""
     out = np.empty_like(X) if out is None else out
     for r, (a, b) in enumerate(_CYCLIC):
         for k in _pieces(X, 3):
-            np.subtract(v[a] * X[b, k], v[b] * X[a, k], out=out[r, k])
+            np.subtract(v[a] * X[..., b, k, :, :], v[b] * X[..., a, k, :, :],
+                        out=out[..., r, k, :, :])
     return out
 
 
@@ -214,19 +216,25 @@ def _times_skew(X, v):
     """``X [v x]`` (X has any number of rows): each row x of X becomes ``x x v``."""
     out = np.empty_like(X)
     for c, (a, b) in enumerate(_CYCLIC):
-        for i in _pieces(X, X.shape[0]):
-            np.subtract(v[b] * X[i, a], v[a] * X[i, b], out=out[i, c])
+        for i in _pieces(X, X.shape[-4]):
+            np.subtract(v[b] * X[..., i, a, :, :], v[a] * X[..., i, b, :, :],
+                        out=out[..., i, c, :, :])
     return out
 
 
 def _block(out, rows, cols, A, sign=1.0):
-    """Sum of ``sign A`` over links into ``out[:, rows:, cols:cols+3]`` (N, ., .)."""
-    out[:, rows:rows + A.shape[0], cols:cols + 3] = np.moveaxis(sign * A.sum(axis=2), -1, 0)
+    """Sum of ``sign A`` over links into ``out[..., rows:, cols:cols+3]`` (..., N, ., .)."""
+    total = sign * A.sum(axis=-2)                                # (..., r, 3, N)
+    lead = tuple(range(total.ndim - 3))
+    out[..., rows:rows + A.shape[-4], cols:cols + 3] = total.transpose(
+        lead + (total.ndim - 1, total.ndim - 3, total.ndim - 2))
 
 
 def _link_block(out, rows, cols, A, sign=1.0):
-    """``sign A`` per link into ``out[:, :, rows:, cols:cols+3]`` (N, nl, ., .)."""
-    out[:, :, rows:rows + A.shape[0], cols:cols + 3] = np.transpose(sign * A, (3, 2, 0, 1))
+    """``sign A`` per link into ``out[..., rows:, cols:cols+3]`` (..., N, nl, ., .)."""
+    k = A.ndim
+    out[..., rows:rows + A.shape[-4], cols:cols + 3] = (sign * A).transpose(
+        tuple(range(k - 4)) + (k - 1, k - 2, k - 4, k - 3))
 
 
 def _times_jacobian(out, rows, X, d, block=_block):
@@ -286,31 +294,36 @@ def assemble(directions, pins, reference, strut, bcs, mass, inertia, rotation, f
 
     d = vectors(pins)  # J = [E, -[d x]], J^T = [E; [d x]]
     arm = vectors(pins + strut["L"][:, :, None] * directions - reference[:, None, :])
-    M, C, K = (np.empty((N, 6, 6)) for _ in range(3))
-    for target, b in zip((M, C, K), range(3)):  # J^T X J = [X; [d x] X] J
-        _times_jacobian(target, 0, pin_level[b], d)
-        _times_jacobian(target, 3, _skew_times(d, pin_level[b]), d)
-    W, link_W = [], []
-    for i in range(3):  # rows: base force F, joint couple Cp, moment [(B0 - G) x] F
-        F, Cp = pin_level[3 + i], pin_level[6 + i]
+    # M0, C0, K0 (and the u, v, a maps) stacked into one array operation when small (few
+    # calls), one at a time when large (temporaries in cache)
+    groups = [slice(0, 3)] if nl * N <= 4096 else [slice(i, i + 1) for i in range(3)]
+    MCK = np.empty((3, N, 6, 6))
+    for g in groups:  # J^T X J = [X; [d x] X] J
+        _times_jacobian(MCK[g], 0, pin_level[0:3][g], d)
+        _times_jacobian(MCK[g], 3, _skew_times(d, pin_level[0:3][g]), d)
+    M, C, K = MCK
+    # rows: base force F, joint couple Cp, moment [(B0 - G) x] F
+    out = np.empty((3, N, nl, 9, 6) if per_link else (3, N, 6, 6))
+    for g in groups:
+        F, Cp = pin_level[3:6][g], pin_level[6:9][g]
         if per_link:  # the link's 9 rows at once; the totals are their sums
-            Y = np.empty((9,) + F.shape[1:])
-            Y[:3], Y[3:6] = F, Cp
-            _skew_times(arm, F, out=Y[6:])
-            out = np.empty((N, nl, 9, 6))
-            _times_jacobian(out, 0, Y, d, _link_block)
-            link_W.append(out[..., free])
-            total = out.sum(axis=1)
-            moments = total[:, 6:9] + total[:, 3:6] if joint_moments else total[:, 6:9]
-            W.append(np.concatenate([total[:, 0:3], moments], axis=1)[:, :, free])
+            Y = np.empty(F.shape[:1] + (9,) + F.shape[2:])
+            Y[:, :3], Y[:, 3:6] = F, Cp
+            _skew_times(arm, F, out=Y[:, 6:])
+            _times_jacobian(out[g], 0, Y, d, _link_block)
             continue
         moment = _skew_times(arm, F)
         if joint_moments:
             moment += Cp
-        out = np.empty((N, 6, 6))
-        _times_jacobian(out, 0, F, d)
-        _times_jacobian(out, 3, moment, d)
-        W.append(out[:, :, free])
+        _times_jacobian(out[g], 0, F, d)
+        _times_jacobian(out[g], 3, moment, d)
+    if per_link:
+        link_W = [out[i][..., free] for i in range(3)]
+        total = out.sum(axis=2)
+        moments = total[:, :, 6:9] + total[:, :, 3:6] if joint_moments else total[:, :, 6:9]
+        W = np.concatenate([total[:, :, 0:3], moments], axis=2)[..., free]
+    else:
+        W = out[..., free]
     M[:, :3, :3] += mass[:, None, None] * np.eye(3)
     M[:, 3:, 3:] += rotation @ inertia @ rotation.T
     B = np.zeros((6, 6))
