@@ -12,9 +12,10 @@ O(n^2)-a-frequency solve on the QZ form, against the batched dense solve, with i
 agreement to the modal form.
 
 Issue 25 item 3: ``linearize`` of Hexapod 2 against the code at the end of the first
-wave (commit fe2d2ce, checked out into a temporary worktree and imported in its own
-process), both timed in turns in one run; and the time and peak memory of
-``linearize`` of 6000 links (in a fresh process).
+wave (commit fe2d2ce) and before the batched assembly (380f966^1), each exported by
+``git archive`` into a temporary directory and imported in its own process, all timed in
+turns in one run; and the time and peak memory of ``linearize`` of 6000 links (in a fresh
+process).
 
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_linear.py`` (``--issue25`` for
 those two alone)
@@ -23,6 +24,7 @@ those two alone)
 import contextlib
 import os
 import pathlib
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -34,6 +36,9 @@ from timing import best_of
 
 #: The end of the first wave, the baseline of ``linearize``'s speed (issue 25 item 3).
 FIRST_WAVE = "fe2d2ce"
+#: The last commit before the batched ideal assembly (issue 21's merge 380f966), where one
+#: ``linearize`` took 1.7 ms of CPU (issue 25 item 3's figure).
+BEFORE_BATCH = "380f966^1"
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 #: A timing server run with one version of hexlin on PYTHONPATH: each line read from stdin
@@ -79,17 +84,17 @@ print(best, peak, grown * 1024)
 
 
 @contextlib.contextmanager
-def first_wave_tree():
-    """A temporary detached worktree of :data:`FIRST_WAVE` (removed afterwards)."""
-    path = pathlib.Path(tempfile.mkdtemp(prefix="hexlin-first-wave-")) / "tree"
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path),
-                    FIRST_WAVE], check=True, capture_output=True)
+def package_at(commit):
+    """The ``hexlin`` package as it was at ``commit``, exported into a temporary directory
+    (``git archive``: no checkout, no worktree; removed afterwards)."""
+    path = pathlib.Path(tempfile.mkdtemp(prefix="hexlin-at-"))
     try:
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "hexlin"],
+                                 check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(path)], input=archive, check=True)
         yield path
     finally:
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(path)],
-                       check=True, capture_output=True)
-        os.rmdir(path.parent)
+        shutil.rmtree(path, ignore_errors=True)
 
 
 def _server(tree):
@@ -107,9 +112,11 @@ def _ask(process, calls):
 
 
 def against_first_wave(rounds=7, calls=100):
-    """``linearize(preset("hexapod2"))`` now and at :data:`FIRST_WAVE`, timed in turns."""
-    with first_wave_tree() as old_tree:
-        servers = {"now": _server(ROOT), FIRST_WAVE: _server(old_tree)}
+    """``linearize(preset("hexapod2"))`` now, at :data:`FIRST_WAVE` and at
+    :data:`BEFORE_BATCH`, timed in turns."""
+    with package_at(FIRST_WAVE) as first, package_at(BEFORE_BATCH) as before:
+        servers = {"now": _server(ROOT), FIRST_WAVE: _server(first),
+                   BEFORE_BATCH: _server(before)}
         try:
             best = {key: float("inf") for key in servers}
             for _ in range(rounds):
@@ -119,10 +126,12 @@ def against_first_wave(rounds=7, calls=100):
             for process in servers.values():
                 process.stdin.close()
                 process.wait()
-    now, old = best["now"], best[FIRST_WAVE]
-    print(f"linearize(hexapod2): now {now * 1e3:.3f} ms, at {FIRST_WAVE} {old * 1e3:.3f} ms "
-          f"(best of {rounds} interleaved rounds of {calls} calls): {old / now:.2f}x "
-          f"the first wave's speed")
+    now = best["now"]
+    print(f"linearize(hexapod2) (best of {rounds} interleaved rounds of {calls} calls): now "
+          f"{now * 1e3:.3f} ms; at {FIRST_WAVE} {best[FIRST_WAVE] * 1e3:.3f} ms "
+          f"({best[FIRST_WAVE] / now:.2f}x the first wave's speed); before the batched "
+          f"assembly ({BEFORE_BATCH}) {best[BEFORE_BATCH] * 1e3:.3f} ms "
+          f"({best[BEFORE_BATCH] / now:.2f}x)")
 
 
 def many_links(count=6000):
