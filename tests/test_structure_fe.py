@@ -209,6 +209,15 @@ def test_the_lanczos_reduction_agrees_with_the_dense_eigenproblem(monkeypatch):
     assert row_error(a, b) < 1e-8
 
 
+def test_spectrum_slices_find_every_mode_up_to_the_last(monkeypatch):
+    """More modes than one Lanczos slice: the slices meet without a gap or a double (the
+    dense eigenvalues, one by one)."""
+    structure, M, K = sparse_chain(monkeypatch, modal_damping=0.01)
+    reduced = reduce(structure, n_modes=230)
+    w2 = scipy.linalg.eigh(K.toarray(), M.toarray(), eigvals_only=True, subset_by_index=[0, 229])
+    assert np.allclose(np.diag(reduced.K), w2, rtol=1e-10, atol=0)
+
+
 def test_a_band_needs_the_modes_counted_by_the_inertia(monkeypatch):
     structure, M, K = sparse_chain(monkeypatch, modal_damping=0.02)
     w2 = scipy.linalg.eigh(K.toarray(), M.toarray(), eigvals_only=True)
