@@ -194,13 +194,12 @@ def response_to_lines(model, frequency_hz, unit_wrenches, scale=None, modal=None
     n_s, n_l = f.shape
     direct = w @ D.T
     first, second, single = _conjugate_pairs(poles)
-    y = np.empty((n_s, n_l, CV.shape[0]), dtype=complex)
-    if len(first):  # the oscillatory poles two at a time, in real arithmetic
-        y[...] = _paired_lines(f, poles[first], CV[:, first] * participation[:, None, first],
-                               CV[:, second] * participation[:, None, second],
-                               None if single.size else progress, where)
+    if len(first):  # the oscillatory poles two at a time, in real arithmetic (a new array)
+        y = _paired_lines(f, poles[first], CV[:, first] * participation[:, None, first],
+                          CV[:, second] * participation[:, None, second],
+                          None if single.size else progress, where)
     else:
-        y[...] = 0.0
+        y = np.zeros((n_s, n_l, CV.shape[0]), dtype=complex)
         if not single.size and progress is not None:
             progress(f.size)
     if single.size:  # real (or unpaired) poles: one complex division each
