@@ -115,6 +115,31 @@ def entry_name(i: int, j: int) -> str:
     return f"H{i}{j}"
 
 
+def entry_signals(entry) -> tuple:
+    """The signal names ``(output, input)`` of an H entry in the paper's notation.
+
+    The one translation of the command line's ``--entries`` (and of ``bode.json``'s
+    ``entry``) into the Python API, which names entries by their signals
+    (``FrequencyResponse[output, input]``, ``FrequencyResponse.response``).
+
+    Parameters
+    ----------
+    entry : str or tuple
+        ``"H15"``, ``"15"`` or ``(1, 5)`` (see :func:`parse_entry`).
+
+    Returns
+    -------
+    tuple of str
+
+    Examples
+    --------
+    >>> entry_signals("H15")
+    ('base_Fx', 'payload_Tz')
+    """
+    i, j = parse_entry(entry)
+    return OUTPUT_GROUPS["base_wrench"][0][i - 1], INPUT_GROUPS["payload_wrench"][0][j - 1]
+
+
 #: Highest frequency accepted anywhere (Hz): s = 2 j pi f and s^2 stay finite in
 #: double precision far beyond it.
 MAX_FREQUENCY_HZ = 1e150

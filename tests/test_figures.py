@@ -175,7 +175,7 @@ def test_validation_plot_markers_take_the_line_colour(responses):
     result = ValidationResult(frequency_hz=f, inputs=[0], outputs=[0], H_time=H,
                               H_linear=H, computed=np.ones((2, 6), bool), complete=True,
                               label="check", linear=lin)
-    fig = result.plot(entries=["H11"])
+    fig = result.plot(entries=[("base_Fx", "payload_Fx")])
     mag, ph = fig.axes[0], fig.axes[1]
     (line, point) = mag.get_lines()
     assert matplotlib.colors.same_color(point.get_color(), line.get_color())

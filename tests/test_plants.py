@@ -399,7 +399,7 @@ def test_defaults_are_unchanged_and_names_index_the_response():
     fr = model.transfer_matrix(F)
     assert fr.H.shape == (len(F), 6, 6)
     assert fr.outputs[2] == "base_Fz" and fr.inputs[2] == "payload_Fz"
-    np.testing.assert_array_equal(fr["base_Fz", "payload_Fz"], fr.entry("H33"))
+    np.testing.assert_array_equal(fr.response("base_Fz", "payload_Fz"), fr.H[:, 2, 2])
     solve = model.transfer_matrix(F, method="solve").H
     assert np.abs(fr.H - solve).max() < 1e-11 * np.abs(solve).max()
     sys = model.state_space(links=True)

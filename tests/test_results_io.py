@@ -197,10 +197,10 @@ def test_indexing_by_names_equals_slicing_H_by_their_positions():
     j = [fr.inputs.index(c) for c in columns]
     np.testing.assert_array_equal(sub.H, fr.H[:, i][:, :, j])
     assert sub.outputs == tuple(rows) and sub.inputs == tuple(columns)
-    np.testing.assert_array_equal(fr["base_Fz", "payload_Fz"], fr.H[:, 2, 2])  # one entry
-    one = fr[["base_Fz"], ["payload_Fz"]]
-    assert one.H.shape == (len(F), 1, 1) and one.outputs == ("base_Fz",)
-    np.testing.assert_array_equal(one.H[:, 0, 0], fr.H[:, 2, 2])
+    np.testing.assert_array_equal(fr.response("base_Fz", "payload_Fz"), fr.H[:, 2, 2])
+    for one in (fr["base_Fz", "payload_Fz"], fr[["base_Fz"], ["payload_Fz"]]):  # a response
+        assert one.H.shape == (len(F), 1, 1) and one.outputs == ("base_Fz",)
+        np.testing.assert_array_equal(one.H[:, 0, 0], fr.H[:, 2, 2])
     np.testing.assert_array_equal(fr["base_Fz", 2:4].H, fr.H[:, 2:3, 2:4])
     np.testing.assert_array_equal(fr[:, [0, -1]].H, fr.H[:, :, [0, len(fr.inputs) - 1]])
     np.testing.assert_array_equal(fr[["base_Fz"], :].to_dict()["H_db"],

@@ -450,7 +450,7 @@ def test_ctrl_c_keeps_finished_points(capsys):
                       executor=_InterruptingExecutor(after=1), progress=True)
     assert not result.complete
     assert result.computed[:, 2].sum() == 1
-    records = result.records(["H33"])
+    records = result.records([("base_Fz", "payload_Fz")])
     assert len(records) == 1 and set(records[0]) == {"entry", "frequency_hz", "time_db",
                                                       "linear_db", "noise_floor"}
     err = capsys.readouterr().err
@@ -458,15 +458,17 @@ def test_ctrl_c_keeps_finished_points(capsys):
 
 
 def test_records_and_plot(reference_sweep):
-    records = validation_records(reference_sweep, entries=["H11", "H66", "H61"])
+    records = validation_records(reference_sweep, entries=[
+        ("base_Fx", "payload_Fx"), ("base_Mz", "payload_Tz"), ("base_Mz", "payload_Fx")])
     assert [r["entry"] for r in records] == ["H11", "H11", "H66", "H66", "H61", "H61"]
     for r in records[:4]:
         assert abs(r["time_db"] - r["linear_db"]) < 0.01
-    fig = reference_sweep.plot(entries=["H11", "H66"])
+    diagonal = [("base_Fx", "payload_Fx"), ("base_Mz", "payload_Tz")]
+    fig = reference_sweep.plot(entries=diagonal)
     axes = [ax for ax in fig.axes if ax.get_visible()]
     assert len(axes) == 4  # magnitude and phase of each entry (issue 26 item 6)
     assert [ax.get_ylabel() for ax in axes].count("Phase (deg)") == 2
-    assert len([ax for ax in reference_sweep.plot(entries=["H11", "H66"], phase=False).axes
+    assert len([ax for ax in reference_sweep.plot(entries=diagonal, phase=False).axes
                 if ax.get_visible()]) == 2
     assert fig.axes[0].get_xscale() == "log"
 
@@ -482,6 +484,8 @@ def test_bad_input_is_a_model_error():
     with pytest.raises(ModelError, match="amplitude"):
         validate(model, [10.0], "Fx", amplitude=-1.0, executor="serial")
     with pytest.raises(ModelError, match="entries"):
-        validation_records(model, [1.0], entries=["H17"])
+        validation_records(model, [1.0], entries=["H11"])  # names, not the paper's H_ij
+    with pytest.raises(ModelError, match="input: 'payload_Tw' is not one of"):
+        validation_records(model, [1.0], entries=[("base_Fx", "payload_Tw")])
     with pytest.raises(ModelError, match="ramp_time"):
         simulate(model, 10.0, "Fx", ramp_time=-1.0)

@@ -459,11 +459,12 @@ def run(argv=None) -> int:
 
 def _validate(manipulator, frequency_hz, entries, joint_moments):
     """Time-domain points of ``entries``; returns (records, complete)."""
+    from ..conventions import entry_signals
     from ..timedomain import validate
 
     result = validate(manipulator, frequency_hz, sorted({j for _, j in entries}),
                       outputs=sorted({i for i, _ in entries}), joint_moments=joint_moments)
-    return result.records([f"H{i}{j}" for i, j in entries]), result.complete
+    return result.records([entry_signals((i, j)) for i, j in entries]), result.complete
 
 
 def _validation_csv(records) -> str:

@@ -362,7 +362,7 @@ class LinearModel(PlantAssembly, Evaluation, LinearSystem):
         >>> import hexlin, numpy as np
         >>> model = hexlin.linearize(hexlin.preset("hexapod2"))
         >>> T = model.transfer_matrix([0.01], inputs="base_motion", outputs="payload_motion")
-        >>> bool(abs(T["payload_z", "base_z"][0] - 1) < 1e-3)
+        >>> bool(abs(T.response("payload_z", "base_z")[0] - 1) < 1e-3)
         True
         """
         f = check_frequencies(frequency_hz)

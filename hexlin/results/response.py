@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..conventions import INPUTS, OUTPUTS, magnitude_db, parse_entry
+from ..conventions import INPUTS, OUTPUTS, magnitude_db
 from ..errors import ModelError, shown
 
 
@@ -66,15 +66,17 @@ class FrequencyResponse:
                                  outputs=self.outputs)
 
     def __getitem__(self, key):
-        """Entries by signal names: one entry over frequency, or a smaller response.
+        """A smaller response: the entries of the named outputs and inputs.
 
-        ``fr["base_Fz", "payload_Fz"]`` (one output and one input, names or 0-based
-        indices) is that entry over frequency, an array (as it has always been);
-        ``fr[["base_Fx", "base_Fz"], "payload_Fz"]``, ``fr["base_Fz", :]`` and any other
-        key with a list or a slice is a smaller :class:`FrequencyResponse` (as
-        python-control's ``FrequencyResponseData[...]``): a list or a slice keeps its
-        axis, so ``H`` is ``self.H[:, rows][:, :, columns]``, with ``links`` and
-        ``coherence`` cut the same way.
+        Indexing always gives a :class:`FrequencyResponse` (as python-control's
+        ``FrequencyResponseData[...]`` and scikit-rf's subnetworks do), with ``links`` and
+        ``coherence`` cut the same way: ``fr["base_Fz", "payload_Fz"]`` is the response
+        of one entry (``H`` of shape ``(n_f, 1, 1)``), ``fr[["base_Fx", "base_Fz"], :]``
+        two rows. The complex values of one entry over frequency are
+        ``fr.response(output, input)``. Entries are named by their signals
+        everywhere in the Python API; the paper's ``H15`` notation is the command line's
+        (``--entries``, translated by :func:`hexlin.conventions.entry_signals`) and
+        ``bode.json``'s.
 
         Parameters
         ----------
@@ -83,14 +85,12 @@ class FrequencyResponse:
 
         Returns
         -------
-        ndarray, shape (n_f,), or FrequencyResponse
+        FrequencyResponse
         """
         if not (isinstance(key, tuple) and len(key) == 2):
             raise ModelError(f"index: must be (outputs, inputs), got {shown(key)}")
         rows = self._positions(key[0], self.outputs, "output")
         columns = self._positions(key[1], self.inputs, "input")
-        if all(isinstance(k, (str, int, np.integer)) for k in key):
-            return self.H[:, rows[0], columns[0]]
 
         def cut(a):
             return None if a is None else a[:, rows][:, :, columns]
@@ -100,6 +100,22 @@ class FrequencyResponse:
             links=None if self.links is None else self.links[..., columns],
             inputs=tuple(self.inputs[j] for j in columns),
             outputs=tuple(self.outputs[i] for i in rows), coherence=cut(self.coherence))
+
+    def response(self, output, input) -> np.ndarray:
+        """The complex values of one entry over frequency: ``output`` per unit ``input``.
+
+        Parameters
+        ----------
+        output, input : str or int
+            Signal names (``"base_Fz"``, ``"payload_Fz"``) or 0-based indices.
+
+        Returns
+        -------
+        ndarray, complex, shape (n_f,)
+        """
+        i = self._position(output, self.outputs, "output")
+        j = self._position(input, self.inputs, "input")
+        return self.H[:, i, j]
 
     @classmethod
     def _positions(cls, key, names, what) -> list:
@@ -406,30 +422,15 @@ class FrequencyResponse:
         """Phase of H in degrees, in (-180, 180]."""
         return np.degrees(np.angle(self.H))
 
-    def entry(self, i, j=None) -> np.ndarray:
-        """The paper's H_ij as a complex array over frequency.
-
-        Parameters
-        ----------
-        i : int, str or tuple
-            1-based row (output) index, or a whole entry (``"H15"``, ``(1, 5)``).
-        j : int, optional
-            1-based column (input) index when ``i`` is a row.
-
-        Returns
-        -------
-        ndarray
-        """
-        i, j = parse_entry((i, j) if j is not None else i)
-        return self.H[:, i - 1, j - 1]
-
     def plot(self, entries=None, **kwargs):
         """Bode magnitude (dB) against frequency (Hz, log axis); see :mod:`hexlin.plot`.
 
         Parameters
         ----------
-        entries : sequence of (int, int), optional
-            1-based (row, column) pairs; default the diagonal.
+        entries : sequence of (str, str), optional
+            ``(output, input)`` signal names, e.g. ``[("base_Fz", "payload_Fz")]``;
+            default the diagonal of this response (``fr[outputs, inputs].plot()``: of
+            a selection).
         **kwargs
             Passed to :func:`hexlin.plot.plot_transfer_matrix`.
 
@@ -438,6 +439,37 @@ class FrequencyResponse:
         matplotlib.figure.Figure
         """
         from ..plot import plot_transfer_matrix
-        return plot_transfer_matrix([self], entries=entries, **kwargs)
+        positions = entry_positions(entries, self.outputs, self.inputs)
+        if positions is None:  # the diagonal of this response
+            positions = [(k, k) for k in range(1, min(len(self.outputs), len(self.inputs)) + 1)]
+        return plot_transfer_matrix([self], entries=positions, **kwargs)
 
 
+def entry_positions(entries, outputs, inputs) -> list | None:
+    """1-based ``(row, column)`` positions of ``(output, input)`` signal-name pairs.
+
+    The grid positions :func:`hexlin.plot.plot_transfer_matrix` takes (the figure's
+    layout), from the names the Python API addresses entries by.
+
+    Parameters
+    ----------
+    entries : sequence of (str, str) or None
+        Signal-name pairs; None gives None (the plot's default, the diagonal).
+    outputs, inputs : sequence of str
+        The response's signal names (rows and columns).
+
+    Returns
+    -------
+    list of (int, int) or None
+    """
+    if entries is None:
+        return None
+    pairs = []
+    for entry in entries:
+        if not (isinstance(entry, (tuple, list)) and len(entry) == 2
+                and all(isinstance(name, str) for name in entry)):
+            raise ModelError(f"entries: {shown(entry)} is not an (output, input) pair of "
+                             "signal names such as ('base_Fz', 'payload_Fz')")
+        pairs.append((FrequencyResponse._position(entry[0], tuple(outputs), "output") + 1,
+                      FrequencyResponse._position(entry[1], tuple(inputs), "input") + 1))
+    return pairs

@@ -41,7 +41,7 @@ import warnings
 
 from ..errors import CacheWarning
 
-_SOURCES = ("links.py", "codegen.py", "_kernels.py", "cache.py")
+_SOURCES = ("links.py", "codegen.py", "_kernels.py", "_kernels_compliant.py", "cache.py")
 
 #: Messages already warned about in this process (each is given once).
 _WARNED: set = set()

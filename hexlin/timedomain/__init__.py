@@ -7,6 +7,8 @@ after the transient. The parts, in the order data flows through them:
 
 - :mod:`.nonlinear`: the nonlinear Newton-Euler model (same symbolic source as the
   linear engines), :mod:`.compliant` the one of compliant joints;
+- :mod:`.rotor_bodies`: rotors in those equations (gyrostats, rotors on bearings);
+- :mod:`.backends`: the compiled and numpy back ends of the right-hand sides;
 - :mod:`.signals`: the ramped sine and the steady-state fit;
 - :mod:`.planning`: ramp time, run length and fitting window from the linear model;
 - :mod:`.run`: one run (:func:`simulate`, :class:`RunOptions`);

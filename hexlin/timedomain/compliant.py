@@ -55,7 +55,9 @@ from ..description.model import Manipulator
 from ..errors import ModelError
 from ..kinematics import euler_basis, joint_frame, skew
 from ..symbolic import codegen
-from .nonlinear import _ROTATIONS, _TRANSLATIONS, _backend, rotor_momentum
+from .backends import choose_backend
+from .nonlinear import _ROTATIONS, _TRANSLATIONS
+from .rotor_bodies import rotor_momentum
 
 #: Code of the strut compression among the link coordinates (0-5: top joint components).
 COMPRESSION = 6
@@ -149,7 +151,7 @@ class CompliantNonlinearModel:
         if np.any(rotor_momentum(manipulator) != 0):
             raise ModelError("rotors: the compliant-joint time-domain model does not carry "
                              "spinning rotors; check the ideal-joint model at speed")
-        self.backend = _backend(backend)
+        self.backend = choose_backend(backend)
         self._kernel = codegen.compiled(self.backend == "compiled").module.compliant_eval
         y0 = np.zeros(self.n_states)
         if not self._call(y0, np.zeros(6), 0)[0]:
@@ -253,12 +255,13 @@ class CompliantNonlinearModel:
     def state_scales(self, trans: float, rot: float, w: float) -> np.ndarray:
         """Expected amplitude of each state (for the integrator's absolute tolerances).
 
+        A link coordinate moves as much as the payload does along its kind (translation
+        or rotation).
+
         Parameters
         ----------
-        trans, rot : float
-            Payload translation (m) and rotation (rad) amplitudes.
-        w : float
-            Angular frequency (rad/s).
+        trans, rot, w : float
+            As :meth:`NonlinearModel.state_scales`.
 
         Returns
         -------

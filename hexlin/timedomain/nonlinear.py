@@ -3,8 +3,9 @@
 Time-domain validation: the nonlinear Newton-Euler model, ramped sines, steady state.
 
 Rotors (issue 23): a rigid rotor adds its momentum to the payload's Euler equation (a
-gyrostat, :func:`rotor_momentum`); a rotor on its bearings is a body of its own with
-twelve more states (:class:`_BearingRotor`), numpy back end.
+gyrostat); a rotor on its bearings is a body of its own with twelve more states, numpy
+back end (:mod:`.rotor_bodies`). The back ends and the compiled kernels' data are in
+:mod:`.backends`.
 
 The linear transfer matrix of :mod:`hexlin.engines` is checked here the way the paper
 does it (Sec. 5.1): the full nonlinear equations of motion are integrated under a
@@ -72,148 +73,13 @@ from ..description.rotors import carried_inertia
 from ..engines.ideal import link_parameters
 from ..errors import ModelError, shown
 from ..kinematics import angle_rates, cross, euler_basis, rotation_321_change, skew
-from ..symbolic import codegen
+from .backends import LinkGroup, choose_backend, ideal_kernel
+from .rotor_bodies import BearingRotor, rotor_momentum
 
-BACKENDS = ("auto", "compiled", "numpy")
-
-
-def rotor_momentum(manipulator: Manipulator, bearings: bool = False) -> np.ndarray:
-    """Angular momentum ``h`` of the rigid rotors relative to the payload (body frame).
-
-    Each rotor turns at constant speed relative to the payload (its speed loop), so ``h``
-    is constant in the body frame and Euler's equation of the payload (whose inertia
-    includes the rotors) becomes ``I w' = tau - w x (I w + h)``: a gyrostat, whose
-    ``R (I w + h)`` and ``w . I w / 2`` a free payload conserves.
-
-    Parameters
-    ----------
-    manipulator : Manipulator
-    bearings : bool
-        Leave out the rotors on their bearings (bodies of their own,
-        :class:`NonlinearModel`); otherwise they are refused.
-
-    Returns
-    -------
-    ndarray, shape (3,)
-
-    Raises
-    ------
-    ModelError
-        For a rotor on its bearings, unless ``bearings``.
-    """
-    h = np.zeros(3)
-    for rotor in manipulator.rotors:
-        if rotor.on_bearings and bearings:
-            continue
-        if rotor.on_bearings:
-            raise ModelError(f"rotors.{rotor.name}.bearing: the time-domain model carries "
-                             "rigid rotors only (no mass/bearing); a rotor on its bearings "
-                             "is checked in the linear model")
-        h = h + rotor.angular_momentum
-    return h
-
-
-def _backend(backend: str) -> str:
-    """The back end to use: ``compiled`` or ``numpy`` (see :class:`NonlinearModel`)."""
-    if backend not in BACKENDS:
-        raise ModelError(f"backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    if backend == "auto":
-        return "compiled" if codegen.numba_available() else "numpy"
-    if backend == "compiled" and not codegen.numba_available():
-        raise ModelError("backend: 'compiled' needs numba (pip install \"hexlin[fast]\") "
-                         "and HEXLIN_NUMBA unset or 1; use backend='numpy'")
-    return backend
 
 _E = np.eye(3)
 _TRANSLATIONS = ("x", "y", "z")
 _ROTATIONS = ("rx", "ry", "rz")
-
-
-class _LinkGroup:
-    """The links of one boundary condition: parameters and fast strut functions."""
-
-    def __init__(self, bc: str, idx: np.ndarray, params: list):
-        self.bc, self.idx = bc, idx
-        self.params = [np.asarray(x, dtype=float) for x in params]
-        self.params_column = [x[:, None] for x in self.params]
-        self.numeric = codegen.numeric_nonlinear(bc)
-        pre, self._main, constant, self._varying = codegen.pin_dynamics_code(bc)
-        n = len(idx)
-        self._pre = [np.broadcast_to(np.asarray(x, dtype=float), (n,)).copy()
-                     for x in pre(*self.params)]
-        self._template = np.repeat(constant[:, None], n, axis=1)
-
-    def pin_dynamics(self, u: np.ndarray, v: np.ndarray):
-        """``M_s`` (n, 3, 3) and ``h`` (n, 3) for pin motions u, v of shape (3, n)."""
-        out = self._template.copy()
-        values = self._main(*self.params, *self._pre, u[0], u[1], u[2], v[0], v[1], v[2])
-        for k, value in zip(self._varying, values):
-            out[k] = value
-        return out[:9].T.reshape(-1, 3, 3), out[9:].T
-
-
-class _BearingRotor:
-    """A rotor on its bearings in the nonlinear equations: its CM ``r`` and spin axis
-    ``a`` (space frame), at constant speed ``Omega`` relative to the housing.
-
-    States (12, after the payload's): CM displacement from rest, its rate, the change of
-    the axis from rest ``a - a0`` and its rate. The bearing deforms by
-    ``delta = R^T (r - x_p - R p)`` (housing frame) and tilts by ``beta = a_b x R^T a``;
-    its springs and dashpots act on the deformation and its rate seen in the housing
-    (radial, axial; rocking). A symmetric rotor's transverse Euler equation
-    ``I_t a x a'' + J_p s a' = T_perp`` (``s = a . omega_p + Omega``: the speed loop) gives
-    ``a''``; its axial one gives the motor torque ``tau = J_p s' - T . a``, whose reaction
-    ``-tau a`` loads the housing (its ``J_p b b^T omega_p'`` part joins the payload's mass).
-    With ``free_spin`` there is no motor: the bearing passes no torque about the axis, the
-    absolute spin rate stays ``s = Omega`` and the housing carries ``-T_perp`` alone.
-    """
-
-    def __init__(self, rotor, R0):
-        self.mass, self.transverse, self.polar = (rotor.mass, rotor.transverse_inertia,
-                                                  rotor.polar_inertia)
-        self.speed = rotor.speed_rad_s
-        self.free_spin = rotor.free_spin
-        self.p = np.asarray(rotor.position, float)                       # body frame
-        self.axis = np.asarray(rotor.axis, float)                        # body frame
-        self.rest_cm = R0 @ self.p                                       # from the CM
-        self.a0 = R0 @ self.axis
-        a = self.axis
-        kr, ka, self.kt = rotor.bearing
-        cr, ca, self.ct = rotor.bearing_damping
-        across = np.eye(3) - np.outer(a, a)
-        self.K = kr * across + ka * np.outer(a, a)
-        self.C = cr * across + ca * np.outer(a, a)
-
-    def terms(self, y, j, R):
-        """The wrench on the payload (space force, body torque; (6, ns)), the spin axis in
-        the body frame (3, ns) and the rotor's ``[r'', a'']`` (6, ns)."""
-        d, dv, w = y[0:3], y[6:9], y[9:12]
-        rv, a, av = y[j + 3:j + 6], self.a0[:, None] + y[j + 6:j + 9], y[j + 9:j + 12]
-        ws = np.einsum("ijs,js->is", R, w)                                 # space
-        ps = np.einsum("ijs,j->is", R, self.p)
-        delta = y[j:j + 3] + self.rest_cm[:, None] - d - ps
-        delta_v = rv - dv - cross(ws, ps)
-        dh = np.einsum("jis,js->is", R, delta)                              # housing frame
-        dh_v = np.einsum("jis,js->is", R, delta_v) - cross(w, dh)
-        force = -np.einsum("ijs,js->is", R, self.K @ dh + self.C @ dh_v)   # on the rotor
-        ah = np.einsum("jis,js->is", R, a)
-        ah_v = np.einsum("jis,js->is", R, av) - cross(w, ah)
-        beta, beta_v = cross(self.axis[:, None], ah), cross(self.axis[:, None], ah_v)
-        torque = -np.einsum("ijs,js->is", R, self.kt * beta + self.ct * beta_v)
-        along = np.sum(torque * a, 0)
-        s = self.speed if self.free_spin else np.sum(a * ws, 0) + self.speed
-        X = (torque - along * a - self.polar * s * av) / self.transverse   # a x a''
-        a_dd = cross(X, a) - np.sum(av * av, 0) * a
-        if self.free_spin:  # no speed loop: the bearing passes no torque about the axis
-            reaction = -cross(ps, force) - (torque - along * a)
-            body = np.einsum("jis,js->is", R, reaction)
-            return np.concatenate([-force, body]), ah, np.concatenate([force / self.mass, a_dd])
-        # the housing: -force at R p, -torque, and the speed loop's -tau a with
-        # tau = J_p (a' . omega_p + b . omega_p') - T . a (the omega_p' part: mass)
-        reaction = -cross(ps, force) - torque
-        tau_known = self.polar * np.sum(av * ws, 0) - along
-        body = np.einsum("jis,js->is", R, reaction) - tau_known * ah
-        return np.concatenate([-force, body]), ah, np.concatenate([force / self.mass, a_dd])
 
 
 class NonlinearModel:
@@ -254,7 +120,7 @@ class NonlinearModel:
         self.mass = payload.mass
         self.inertia = carried_inertia(manipulator.rotors, payload.inertia)
         self.rotor_momentum = rotor_momentum(manipulator, bearings=True)
-        self.bearing_rotors = [_BearingRotor(r, payload.rotation)
+        self.bearing_rotors = [BearingRotor(r, payload.rotation)
                                for r in manipulator.rotors if r.on_bearings]
         spinning = bool(np.any(self.rotor_momentum != 0)) or bool(self.bearing_rotors)
         if spinning and backend == "compiled":
@@ -276,7 +142,7 @@ class NonlinearModel:
         # (E - n n^T) for sliding base joints, 0 for fixed ones (pin-pin)
         n = self.directions
         self.base_follow = slider * (np.eye(3)[:, :, None] - n[:, None, :] * n[None, :, :])
-        self.groups = [_LinkGroup(bc, idx, params)
+        self.groups = [LinkGroup(bc, idx, params)
                        for bc, (idx, params) in link_parameters(manipulator).items()]
         self.skew_u_links = np.moveaxis(self.skew_u, -1, 0)               # (nl, 3, 3)
         self._mass = np.zeros((6, 6))
@@ -292,48 +158,24 @@ class NonlinearModel:
             raise ModelError("locked: a rotor on its bearings is carried in the time domain "
                              "with every payload motion free; unlock the motions")
         self.n_states = 12 + 12 * len(self.bearing_rotors)
-        self.backend = _backend(backend)
+        self.backend = choose_backend(backend)
         if self.backend == "compiled":
             self._setup_compiled()
-            self.rhs = self.rhs_compiled
         else:
             self.rhs = self.rhs_numpy
 
     def _setup_compiled(self, jit: bool = True):
-        module = codegen.compiled(jit).module
-        n = self.n_links
-        params = np.empty((n, module.N_PARAMETERS))
-        kinds = np.empty(n, dtype=np.int64)
-        for bc, (idx, values) in link_parameters(self.manipulator).items():
-            params[idx] = np.array(values).T
-            kinds[idx] = 0 if bc == "pin-slider" else 1
-        n_pre = max(module.N_PRE_PIN_SLIDER, module.N_PRE_PIN_PIN)
-        pre = np.zeros((n, max(n_pre, 1)))
-        for i in range(n):
-            fill = module.strut_pre_pin_slider if kinds[i] == 0 else module.strut_pre_pin_pin
-            fill(params[i], pre[i])
-        free = np.array([1.0 if i in self.free_translations else 0.0 for i in range(3)]
-                        + [1.0 if j in self.free_rotations else 0.0 for j in range(3)])
-        kernel = module.ideal_rhs
-        data = (np.ascontiguousarray(self.pins), np.ascontiguousarray(self.u_body),
-                np.ascontiguousarray(self.R0, dtype=float), not self._R0_identity,
-                float(self.mass), np.ascontiguousarray(self.inertia), kinds, params, pre,
-                free)
+        kernel = ideal_kernel(self, jit)
+        rhs, data = kernel.rhs, kernel.data
 
         def rhs_compiled(t, y, forcing):
             out = np.empty(12)
-            if not kernel(y, np.asarray(forcing(t), dtype=float), out, *data):
+            if not rhs(y, np.asarray(forcing(t), dtype=float), out, *data):
                 raise ModelError("model: the mass matrix is not positive definite")
             return out
 
-        self._compiled_kernel = kernel
-        self._compiled_data = data
-        self.rhs_compiled = rhs_compiled
-        self._ramped_kernel = module.ideal_rhs_ramped
-        self._packed = np.concatenate([
-            [n, pre.shape[1]], kinds, data[2].ravel(), [data[4]], data[5].ravel(), free,
-            [float(data[3])], data[0].ravel(), data[1].ravel(), params.ravel(),
-            pre.ravel()]).astype(float)
+        self.rhs = self.rhs_compiled = rhs_compiled
+        self._ramped_kernel, self._packed = kernel.ramped, kernel.packed
 
     def ramped_rhs(self, amplitudes, omega: float, ramp_time: float):
         """The compiled right-hand side ``f(t, y)`` under the ramped sine, or None.
@@ -503,12 +345,8 @@ class NonlinearModel:
 
         Parameters
         ----------
-        t : float
-            Time (s).
-        y : ndarray, shape (12,)
-            State.
-        forcing : callable
-            ``forcing(t)`` -> body-frame wrench, shape (6,).
+        t, y, forcing
+            As :meth:`rhs`.
 
         Returns
         -------

@@ -81,7 +81,7 @@ from ..errors import ModelError, shown
 from ..kinematics import cross
 from ..validation import number
 from .models import _cached
-from .nonlinear import BACKENDS
+from .backends import BACKENDS
 from .planning import RunPlan, plan_run
 from .signals import ramped_sine, steady_state
 

@@ -12,12 +12,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..conventions import INPUTS, OUTPUTS, check_frequencies, magnitude_db, parse_entry
+from ..conventions import (INPUT_GROUPS, INPUTS, OUTPUT_GROUPS, OUTPUTS, check_frequencies,
+                           entry_name, magnitude_db)
 from ..description.model import Manipulator
 from ..engines import linearize
 from ..engines.model import LinearModel
 from ..errors import ModelError
 from ..progress import Progress
+from ..results.response import entry_positions
 from .planning import reference_amplitudes
 from .run import RunOptions, _parse_channels, _run_task
 
@@ -26,6 +28,10 @@ from .run import RunOptions, _parse_channels, _run_task
 #: output's reference amplitude (:meth:`ValidationResult.error_bound`). Measured on Hexapod 1
 #: (1 and 31.6 Hz, Fx and Fz columns) against runs at rtol 1e-12: at most 2.1 rtol.
 INTEGRATION_ERROR_FACTOR = 100.0
+
+#: The signal names of the validated matrix's rows and columns.
+_OUTPUT_NAMES = OUTPUT_GROUPS["base_wrench"][0]
+_INPUT_NAMES = INPUT_GROUPS["payload_wrench"][0]
 
 
 @dataclass
@@ -65,8 +71,19 @@ class ValidationResult:
     options: RunOptions | None = None
 
     def entries(self) -> list:
-        """The paper's H_ij names of the reported entries (``"H11"``...)."""
-        return [f"H{i + 1}{j + 1}" for j in self.inputs for i in self.outputs]
+        """The reported entries as ``(output, input)`` signal names, column by column.
+
+        Returns
+        -------
+        list of (str, str)
+            E.g. ``("base_Fx", "payload_Fx")``.
+        """
+        return [(_OUTPUT_NAMES[i], _INPUT_NAMES[j]) for j in self.inputs for i in self.outputs]
+
+    def _pairs(self, entries) -> list:
+        """0-based ``(row, column)`` of ``(output, input)`` names (default: :meth:`entries`)."""
+        names = self.entries() if entries is None else list(entries)
+        return [(i - 1, j - 1) for i, j in entry_positions(names, _OUTPUT_NAMES, _INPUT_NAMES)]
 
     def noise_floor(self) -> np.ndarray:
         """Entries whose linear value is exactly zero (symmetric zeros), shape (n_f, 6, 6):
@@ -114,21 +131,26 @@ class ValidationResult:
     def records(self, entries=None) -> list:
         """``[{entry, frequency_hz, time_db, linear_db, noise_floor}]`` of the finished points.
 
-        ``noise_floor`` is true where the linear entry is exactly zero.
+        ``noise_floor`` is true where the linear entry is exactly zero; ``entry`` is the
+        paper's name of the entry (``"H11"``): these are ``bode.json``'s ``validation``
+        records.
 
         Parameters
         ----------
-        entries : sequence of str, optional
-            ``"H11"``-style names (default: every reported entry).
+        entries : sequence of (str, str), optional
+            ``(output, input)`` signal names, e.g. ``("base_Fz", "payload_Fz")``
+            (default: every reported entry).
+
+        Returns
+        -------
+        list of dict
         """
-        names = self.entries() if entries is None else list(entries)
         out = []
-        for name in names:
-            i, j = _parse_entry(name)
+        for i, j in self._pairs(entries):
             for k, f in enumerate(self.frequency_hz):
                 if not self.computed[k, j]:
                     continue
-                out.append({"entry": f"H{i + 1}{j + 1}", "frequency_hz": float(f),
+                out.append({"entry": entry_name(i + 1, j + 1), "frequency_hz": float(f),
                             "time_db": float(magnitude_db(self.H_time[k, i, j])),
                             "linear_db": float(magnitude_db(self.H_linear[k, i, j])),
                             "noise_floor": bool(self.H_linear[k, i, j] == 0)})
@@ -142,8 +164,8 @@ class ValidationResult:
 
         Parameters
         ----------
-        entries : sequence of str, optional
-            ``"H11"``-style names (default: every reported entry).
+        entries : sequence of (str, str), optional
+            ``(output, input)`` signal names (default: every reported entry).
         n_points : int
             Points of each linear curve.
         **kwargs
@@ -156,8 +178,7 @@ class ValidationResult:
         """
         from ..plot import plot_transfer_matrix
 
-        names = self.entries() if entries is None else list(entries)
-        pairs = [_parse_entry(name) for name in names]
+        pairs = self._pairs(entries)
         f = self.frequency_hz
         curves = self.linear.transfer_matrix(np.geomspace(f.min() / 2, f.max() * 2, n_points))
         markers = [{"entry": (i + 1, j + 1), "frequency_hz": f[self.computed[:, j]],
@@ -169,12 +190,6 @@ class ValidationResult:
             [curves], entries=[(i + 1, j + 1) for i, j in pairs], labels=["linear"],
             markers=markers, title=self.label + ("" if self.complete else " (incomplete)"),
             **kwargs)
-
-
-def _parse_entry(name) -> tuple:
-    """An H entry in any notation (:func:`hexlin.conventions.parse_entry`), 0-based."""
-    i, j = parse_entry(name)
-    return i - 1, j - 1
 
 
 def _worker_signals():
@@ -198,6 +213,65 @@ def _interrupts_held():
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _execute(tasks, executor, max_workers, cost, collect, computed, bar) -> bool:
+    """Run the sweep's ``tasks`` where :func:`validate` says, passing each result to
+    ``collect``; False if interrupted (Ctrl-C or SIGTERM: the finished runs are kept)."""
+    finished = False
+    own_pool = None
+    if executor is None:
+        own_pool = concurrent.futures.ProcessPoolExecutor(
+            max_workers=max_workers or os.cpu_count() or 1, initializer=_worker_signals)
+        executor = own_pool
+    elif hasattr(executor, "get_executor") and hasattr(executor, "scheduler_info"):
+        executor = executor.get_executor()  # a dask.distributed Client
+    futures = []
+    try:
+        if executor == "serial":
+            for task in tasks:
+                collect(_run_task(task))
+        else:
+            # submit the expensive runs first so the pool ends evenly
+            order = sorted(tasks, key=lambda t: -cost[t["key"]])
+            futures = [executor.submit(_run_task, task) for task in order]
+            pending = list(futures)
+            while pending:
+                if all(isinstance(x, concurrent.futures.Future) for x in pending):
+                    done, _ = concurrent.futures.wait(
+                        pending, timeout=0.5, return_when=concurrent.futures.FIRST_COMPLETED)
+                else:
+                    time.sleep(0.05)
+                    done = [x for x in pending if x.done()]
+                for x in done:
+                    collect(x.result())
+                pending = [x for x in pending if x not in done]
+        finished = True
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: keep what has finished
+        with _interrupts_held():
+            for x in futures:
+                if x.done() and not x.cancelled():
+                    try:
+                        result = x.result()
+                    except BaseException:  # a worker hit by the same signal
+                        continue
+                    if not computed[result["key"]]:
+                        collect(result)
+                elif own_pool is None:
+                    x.cancel()  # another executor: drop what has not started
+            bar.show("(interrupted)")
+    finally:
+        if own_pool is not None:
+            with _interrupts_held():
+                if finished:
+                    own_pool.shutdown(wait=True)
+                else:
+                    # stop the workers first: the pool then fails its futures itself (no
+                    # cancelled future for its manager thread to trip over)
+                    for process in list((getattr(own_pool, "_processes", None) or {}).values()):
+                        process.terminate()
+                    own_pool.shutdown(wait=True)
+    return finished
 
 
 def validate(model: Manipulator, frequencies_hz, inputs, outputs=None, executor=None,
@@ -269,60 +343,7 @@ def validate(model: Manipulator, frequencies_hz, inputs, outputs=None, executor=
                         ("ramp_time", "duration", "transient_bound", "nfev", "wall_time")}
         bar.update(1, work=cost[(k, j)])
 
-    finished = False
-    own_pool = None
-    if executor is None:
-        own_pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=max_workers or os.cpu_count() or 1, initializer=_worker_signals)
-        executor = own_pool
-    elif hasattr(executor, "get_executor") and hasattr(executor, "scheduler_info"):
-        executor = executor.get_executor()  # a dask.distributed Client
-    futures = []
-    try:
-        if executor == "serial":
-            for task in tasks:
-                collect(_run_task(task))
-        else:
-            # submit the expensive runs first so the pool ends evenly
-            order = sorted(tasks, key=lambda t: -cost[t["key"]])
-            futures = [executor.submit(_run_task, task) for task in order]
-            pending = list(futures)
-            while pending:
-                if all(isinstance(x, concurrent.futures.Future) for x in pending):
-                    done, _ = concurrent.futures.wait(
-                        pending, timeout=0.5, return_when=concurrent.futures.FIRST_COMPLETED)
-                else:
-                    time.sleep(0.05)
-                    done = [x for x in pending if x.done()]
-                for x in done:
-                    collect(x.result())
-                pending = [x for x in pending if x not in done]
-        finished = True
-    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: keep what has finished
-        with _interrupts_held():
-            for x in futures:
-                if x.done() and not x.cancelled():
-                    try:
-                        result = x.result()
-                    except BaseException:  # a worker hit by the same signal
-                        continue
-                    if not computed[result["key"]]:
-                        collect(result)
-                elif own_pool is None:
-                    x.cancel()  # another executor: drop what has not started
-            bar.show("(interrupted)")
-    finally:
-        if own_pool is not None:
-            with _interrupts_held():
-                if finished:
-                    own_pool.shutdown(wait=True)
-                else:
-                    # stop the workers first: the pool then fails its futures itself (no
-                    # cancelled future for its manager thread to trip over)
-                    for process in list((getattr(own_pool, "_processes", None) or {}).values()):
-                        process.terminate()
-                    own_pool.shutdown(wait=True)
-    complete = finished
+    complete = _execute(tasks, executor, max_workers, cost, collect, computed, bar)
     H_linear = linear.transfer_matrix(f).H
     return ValidationResult(frequency_hz=f, inputs=cols, outputs=rows, H_time=H_time,
                             H_linear=H_linear, computed=computed, complete=complete,
@@ -338,9 +359,9 @@ def validation_records(model_or_result, frequencies_hz=None, entries=None, **kwa
         A finished (possibly interrupted) result, or a model to validate now.
     frequencies_hz : array_like, optional
         Frequencies (Hz) when a model is given (e.g. ``np.geomspace(1, 1000, N)``).
-    entries : sequence of str, optional
-        ``"H11"``-style names; with a model, the runs cover their input columns
-        (default: the diagonal).
+    entries : sequence of (str, str), optional
+        ``(output, input)`` signal names, e.g. ``("base_Fz", "payload_Fz")``; with a
+        model, the runs cover their input columns (default: the diagonal).
     **kwargs
         Passed to :func:`validate` (executor, progress, ...).
 
@@ -353,8 +374,8 @@ def validation_records(model_or_result, frequencies_hz=None, entries=None, **kwa
         return model_or_result.records(entries)
     if frequencies_hz is None:
         raise ModelError("frequencies_hz: required when a model is given")
-    names = entries if entries is not None else [f"H{i}{i}" for i in range(1, 7)]
-    pairs = [_parse_entry(e) for e in names]
-    result = validate(model_or_result, frequencies_hz, sorted({j + 1 for _, j in pairs}),
-                      outputs=sorted({i + 1 for i, _ in pairs}), **kwargs)
-    return result.records([f"H{i + 1}{j + 1}" for i, j in pairs])
+    names = list(entries) if entries is not None else list(zip(_OUTPUT_NAMES, _INPUT_NAMES))
+    pairs = entry_positions(names, _OUTPUT_NAMES, _INPUT_NAMES)
+    result = validate(model_or_result, frequencies_hz, sorted({j for _, j in pairs}),
+                      outputs=sorted({i for i, _ in pairs}), **kwargs)
+    return result.records(names)
