@@ -213,6 +213,20 @@ def test_indexing_by_names_equals_slicing_H_by_their_positions():
         fr["base_Fz"]
 
 
+def test_the_papers_H_ij_of_the_command_line_are_the_entries_of_those_signals():
+    from hexlin.conventions import entry_signals
+    from hexlin.results.response import entry_positions
+
+    fr = hexlin.linearize(hexlin.preset("hexapod3")).transfer_matrix(F[:3])
+    for i in range(1, 7):
+        for j in range(1, 7):
+            output, input = entry_signals(f"H{i}{j}")
+            np.testing.assert_array_equal(fr.response(output, input), fr.H[:, i - 1, j - 1])
+            assert entry_positions([(output, input)], fr.outputs, fr.inputs) == [(i, j)]
+    with pytest.raises(ModelError, match=r"^entries: \(1, 1\) is not an \(output, input\)"):
+        fr.plot(entries=[(1, 1)])  # positions are the command line's, not the API's
+
+
 def test_links_follow_the_selected_inputs():
     model = hexlin.linearize(hexlin.preset("hexapod2"))
     fr = model.transfer_matrix(F[:3], links=True)
