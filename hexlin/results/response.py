@@ -18,6 +18,10 @@ class FrequencyResponse:
     ``H[k, i, j]`` is output ``i`` per unit input ``j`` at ``frequency_hz[k]``, shape
     ``[n_f, n_out, n_in]``; JSON nests it as ``[n_out][n_in][n_f]``.
 
+    Entries are addressed by their signals' names, output then input:
+    ``fr["base_Fz", "payload_Fz"]`` is a smaller response (indexing always gives one),
+    ``fr.response("base_Fz", "payload_Fz")`` that entry's complex values over frequency.
+
     Attributes
     ----------
     frequency_hz : ndarray, shape (n_f,)

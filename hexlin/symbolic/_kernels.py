@@ -29,15 +29,8 @@ def mm(A, B):
 
 
 def tmm(A, B):
-    """``A^T B`` by loops."""
-    out = np.zeros((A.shape[1], B.shape[1]))
-    for k in range(A.shape[0]):
-        for i in range(A.shape[1]):
-            a = A[k, i]
-            if a != 0.0:
-                for j in range(B.shape[1]):
-                    out[i, j] += a * B[k, j]
-    return out
+    """``A^T B`` by loops (the same sums, in the same order, as :func:`mm` of the view)."""
+    return mm(A.T, B)
 
 
 def mv(A, x):
@@ -52,12 +45,8 @@ def mv(A, x):
 
 
 def tmv(A, x):
-    """``A^T x`` by loops."""
-    out = np.zeros(A.shape[1])
-    for k in range(A.shape[0]):
-        for i in range(A.shape[1]):
-            out[i] += A[k, i] * x[k]
-    return out
+    """``A^T x`` by loops (as :func:`mv` of the transposed view)."""
+    return mv(A.T, x)
 
 
 def dot(a, b):

@@ -130,16 +130,17 @@ def parameters_from_strut(strut, m_p: float) -> dict:
 
 
 def parameter_list(values: Mapping) -> list:
-    """The values of every :data:`PARAMETERS` entry, checked, in that order.
+    """The positional arguments of the lambdified closed forms, checked.
 
     Parameters
     ----------
     values : mapping
-        All :data:`PARAMETERS` (SI units).
+        Parameter name -> number, every one of :data:`PARAMETERS`.
 
     Returns
     -------
     list of float
+        The values in :data:`PARAMETERS` order.
     """
     values = check_parameters(values)
     return [values[name] for name in PARAMETERS]
