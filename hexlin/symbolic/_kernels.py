@@ -100,6 +100,15 @@ def angle_rates(alpha, w, out, offset):
     out[offset + 2] = w[0] + math.sin(alpha[1]) * psi_dot
 
 
+def back_substitute(U, B, n, c):
+    """Solve ``U x = B[:, c]`` in place for an upper-triangular U (n x n)."""
+    for i in range(n - 1, -1, -1):
+        s = B[i, c]
+        for k in range(i + 1, n):
+            s -= U[i, k] * B[k, c]
+        B[i, c] = s / U[i, i]
+
+
 def cholesky_solve(A, B, n, m):
     """Solve ``A X = B`` in place (A: n x n SPD, overwritten; B: n x m -> X). False if singular
     (a pivot not above 1e-14 of the largest diagonal entry: a coordinate without mass leaves
@@ -126,11 +135,7 @@ def cholesky_solve(A, B, n, m):
             for k in range(i):
                 s -= A[i, k] * B[k, c]
             B[i, c] = s / A[i, i]
-        for i in range(n - 1, -1, -1):
-            s = B[i, c]
-            for k in range(i + 1, n):
-                s -= A[k, i] * B[k, c]
-            B[i, c] = s / A[i, i]
+        back_substitute(A.T, B, n, c)
     return True
 
 
@@ -164,11 +169,7 @@ def lu_solve(A, B, n, m):
                 for j in range(m):
                     B[i, j] -= f * B[k, j]
     for c in range(m):
-        for i in range(n - 1, -1, -1):
-            s = B[i, c]
-            for j in range(i + 1, n):
-                s -= A[i, j] * B[j, c]
-            B[i, c] = s / A[i, i]
+        back_substitute(A, B, n, c)
     return True
 
 

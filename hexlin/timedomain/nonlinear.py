@@ -1,16 +1,10 @@
 """The nonlinear Newton-Euler equations of a manipulator (Sec. 4.1-4.2), any BC.
 
-Time-domain validation: the nonlinear Newton-Euler model, ramped sines, steady state.
-
-Rotors (issue 23): a rigid rotor adds its momentum to the payload's Euler equation (a
-gyrostat); a rotor on its bearings is a body of its own with twelve more states, numpy
-back end (:mod:`.rotor_bodies`). The back ends and the compiled kernels' data are in
-:mod:`.backends`.
-
-The linear transfer matrix of :mod:`hexlin.engines` is checked here the way the paper
-does it (Sec. 5.1): the full nonlinear equations of motion are integrated under a
-smoothly ramped sinusoidal payload force or torque, and the steady-state amplitude and
-phase of every base output are extracted after the transient.
+The model the time domain integrates to check the linear transfer matrix (Sec. 5.1, see
+:mod:`hexlin.timedomain`). Rotors (issue 23): a rigid rotor adds its momentum to the
+payload's Euler equation (a gyrostat); a rotor on its bearings is a body of its own with
+twelve more states, numpy back end (:mod:`.rotor_bodies`). The back ends and the
+compiled kernels' data are in :mod:`.backends`.
 
 Equations of motion (Sec. 4.1-4.2, for any boundary condition)
 ---------------------------------------------------------------
