@@ -17,6 +17,12 @@ import numpy as np
 from ._kernels import (angle_rates, cholesky_solve, dot, lu_solve, mm, mv, payload_solve,
                        rotation_321, tmm, tmv)
 
+#: The stages of :func:`compliant_eval`, which numba inlines into it (a call each, with a
+#: dozen array arguments and a tuple back, would cost a fifth of the evaluation).
+INLINE = ("_payload_terms", "_top_chain", "_top_springs", "_strut_pieces", "_pieces_kinetic",
+          "_base_springs", "_constraint_rows", "_link_solve", "_condense", "_keep_link",
+          "_rigid_reactions", "_rates")
+
 
 # -- the chain's pieces -----------------------------------------------------------
 

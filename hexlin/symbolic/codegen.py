@@ -390,9 +390,12 @@ def _load_module(source: str, jit: bool, name: str | None = None):
         exec(compile(source, f"<{name}>", "exec"), vars(module))  # noqa: S102 (our own code)
     if jit:
         import numba
+        inline = set(getattr(module, "INLINE", ()))
         for key, value in list(vars(module).items()):
             if inspect.isfunction(value) and value.__module__ == name:
-                dispatcher = numba.njit(cache=cached, fastmath=False)(value)
+                # a kernel's stages are inlined into it (numba IR: the same operations)
+                options = {"inline": "always"} if key in inline else {}
+                dispatcher = numba.njit(cache=cached, fastmath=False, **options)(value)
                 if cached:
                     _MissOnFailure.install(dispatcher)
                 setattr(module, key, dispatcher)
