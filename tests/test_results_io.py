@@ -197,10 +197,10 @@ def test_indexing_by_names_equals_slicing_H_by_their_positions():
     j = [fr.inputs.index(c) for c in columns]
     np.testing.assert_array_equal(sub.H, fr.H[:, i][:, :, j])
     assert sub.outputs == tuple(rows) and sub.inputs == tuple(columns)
-    np.testing.assert_array_equal(fr["base_Fz", "payload_Fz"], fr.H[:, 2, 2])  # one entry
-    one = fr[["base_Fz"], ["payload_Fz"]]
-    assert one.H.shape == (len(F), 1, 1) and one.outputs == ("base_Fz",)
-    np.testing.assert_array_equal(one.H[:, 0, 0], fr.H[:, 2, 2])
+    np.testing.assert_array_equal(fr.response("base_Fz", "payload_Fz"), fr.H[:, 2, 2])
+    for one in (fr["base_Fz", "payload_Fz"], fr[["base_Fz"], ["payload_Fz"]]):  # a response
+        assert one.H.shape == (len(F), 1, 1) and one.outputs == ("base_Fz",)
+        np.testing.assert_array_equal(one.H[:, 0, 0], fr.H[:, 2, 2])
     np.testing.assert_array_equal(fr["base_Fz", 2:4].H, fr.H[:, 2:3, 2:4])
     np.testing.assert_array_equal(fr[:, [0, -1]].H, fr.H[:, :, [0, len(fr.inputs) - 1]])
     np.testing.assert_array_equal(fr[["base_Fz"], :].to_dict()["H_db"],
@@ -211,6 +211,20 @@ def test_indexing_by_names_equals_slicing_H_by_their_positions():
         fr[99, 0]
     with pytest.raises(ModelError, match=r"^index: must be \(outputs, inputs\)"):
         fr["base_Fz"]
+
+
+def test_the_papers_H_ij_of_the_command_line_are_the_entries_of_those_signals():
+    from hexlin.conventions import entry_signals
+    from hexlin.results.response import entry_positions
+
+    fr = hexlin.linearize(hexlin.preset("hexapod3")).transfer_matrix(F[:3])
+    for i in range(1, 7):
+        for j in range(1, 7):
+            output, input = entry_signals(f"H{i}{j}")
+            np.testing.assert_array_equal(fr.response(output, input), fr.H[:, i - 1, j - 1])
+            assert entry_positions([(output, input)], fr.outputs, fr.inputs) == [(i, j)]
+    with pytest.raises(ModelError, match=r"^entries: \(1, 1\) is not an \(output, input\)"):
+        fr.plot(entries=[(1, 1)])  # positions are the command line's, not the API's
 
 
 def test_links_follow_the_selected_inputs():

@@ -1,14 +1,14 @@
 """Loop kernels of the time-domain right-hand sides, written for numba (and plain Python).
 
 This file is not imported as a module of its own: :func:`hexlin.symbolic.codegen.compiled`
-appends its text to the scalar strut functions generated from the SymPy link equations
-(``strut_pin_slider``, ``strut_pin_pin``) and compiles the whole with numba, or runs it
-as plain Python when numba is unavailable. Nothing here repeats the strut physics;
-it is the payload's Newton-Euler assembly of :class:`hexlin.timedomain.NonlinearModel`
-(explicit 3x3 products and a small Cholesky solve, one state at a time) and the
-Newton-Euler equations of the compliant-joint chains of
-:class:`hexlin.timedomain.CompliantNonlinearModel` (see its docstring for the model).
-Only ``math`` and numpy arrays are used, so numba compiles everything in nopython mode.
+appends its text (and that of :mod:`hexlin.symbolic._kernels_compliant`) to the scalar
+strut functions generated from the SymPy link equations (``strut_pin_slider``,
+``strut_pin_pin``) and compiles the whole with numba, or runs it as plain Python when
+numba is unavailable. Nothing here repeats the strut physics; it is the loop algebra
+(explicit small products, Cholesky and LU solves) and the payload's Newton-Euler assembly
+of :class:`hexlin.timedomain.NonlinearModel`, one state at a time; the compliant-joint
+chains are in :mod:`hexlin.symbolic._kernels_compliant`. Only ``math`` and numpy arrays
+are used, so numba compiles everything in nopython mode.
 """
 
 import math
@@ -29,15 +29,8 @@ def mm(A, B):
 
 
 def tmm(A, B):
-    """``A^T B`` by loops."""
-    out = np.zeros((A.shape[1], B.shape[1]))
-    for k in range(A.shape[0]):
-        for i in range(A.shape[1]):
-            a = A[k, i]
-            if a != 0.0:
-                for j in range(B.shape[1]):
-                    out[i, j] += a * B[k, j]
-    return out
+    """``A^T B`` by loops (the same sums, in the same order, as :func:`mm` of the view)."""
+    return mm(A.T, B)
 
 
 def mv(A, x):
@@ -52,12 +45,8 @@ def mv(A, x):
 
 
 def tmv(A, x):
-    """``A^T x`` by loops."""
-    out = np.zeros(A.shape[1])
-    for k in range(A.shape[0]):
-        for i in range(A.shape[1]):
-            out[i] += A[k, i] * x[k]
-    return out
+    """``A^T x`` by loops (as :func:`mv` of the transposed view)."""
+    return mv(A.T, x)
 
 
 def dot(a, b):
@@ -111,6 +100,15 @@ def angle_rates(alpha, w, out, offset):
     out[offset + 2] = w[0] + math.sin(alpha[1]) * psi_dot
 
 
+def back_substitute(U, B, n, c):
+    """Solve ``U x = B[:, c]`` in place for an upper-triangular U (n x n)."""
+    for i in range(n - 1, -1, -1):
+        s = B[i, c]
+        for k in range(i + 1, n):
+            s -= U[i, k] * B[k, c]
+        B[i, c] = s / U[i, i]
+
+
 def cholesky_solve(A, B, n, m):
     """Solve ``A X = B`` in place (A: n x n SPD, overwritten; B: n x m -> X). False if singular
     (a pivot not above 1e-14 of the largest diagonal entry: a coordinate without mass leaves
@@ -137,11 +135,7 @@ def cholesky_solve(A, B, n, m):
             for k in range(i):
                 s -= A[i, k] * B[k, c]
             B[i, c] = s / A[i, i]
-        for i in range(n - 1, -1, -1):
-            s = B[i, c]
-            for k in range(i + 1, n):
-                s -= A[k, i] * B[k, c]
-            B[i, c] = s / A[i, i]
+        back_substitute(A.T, B, n, c)
     return True
 
 
@@ -175,11 +169,7 @@ def lu_solve(A, B, n, m):
                 for j in range(m):
                     B[i, j] -= f * B[k, j]
     for c in range(m):
-        for i in range(n - 1, -1, -1):
-            s = B[i, c]
-            for j in range(i + 1, n):
-                s -= A[i, j] * B[j, c]
-            B[i, c] = s / A[i, i]
+        back_substitute(A, B, n, c)
     return True
 
 
@@ -327,364 +317,6 @@ def ideal_rhs(y, wrench, out, pins, u_body, R0, rotated, mass_p, inertia, kinds,
     angle_rates(y[3:6], w, out, 3)
     for i in range(6):
         out[6 + i] = z[i]
-    return True
-
-
-# -- compliant joints ----------------------------------------------------------------
-
-def _rotate_local(Rf, axis, angle):
-    """``Rf @ Rot(local axis, angle)`` (axis 0, 1, 2 = the frame's n, a, b)."""
-    c, s = math.cos(angle), math.sin(angle)
-    i, j = (axis + 1) % 3, (axis + 2) % 3
-    out = Rf.copy()
-    for r in range(3):
-        out[r, i] = c * Rf[r, i] + s * Rf[r, j]
-        out[r, j] = -s * Rf[r, i] + c * Rf[r, j]
-    return out
-
-
-def _cross(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
-
-
-def _skew_times(r, J):
-    """``[r x] J`` for a 3 x m matrix J."""
-    out = np.empty_like(J)
-    for c in range(J.shape[1]):
-        out[0, c] = r[1] * J[2, c] - r[2] * J[1, c]
-        out[1, c] = r[2] * J[0, c] - r[0] * J[2, c]
-        out[2, c] = r[0] * J[1, c] - r[1] * J[0, c]
-    return out
-
-
-def _prismatic(Og, JvO, aO, Jw, w, ab, e, s, sd, k):
-    """Move the chain origin by ``s e`` (e fixed in the current frame); k < 0: no rate.
-
-    Updates ``Og`` (position), ``JvO`` (its velocity Jacobian) and ``aO`` (its
-    velocity-product acceleration) in place.
-    """
-    st0, st1, st2 = s * e[0], s * e[1], s * e[2]
-    for c in range(JvO.shape[1]):
-        JvO[0, c] -= st1 * Jw[2, c] - st2 * Jw[1, c]
-        JvO[1, c] -= st2 * Jw[0, c] - st0 * Jw[2, c]
-        JvO[2, c] -= st0 * Jw[1, c] - st1 * Jw[0, c]
-    step = np.array([st0, st1, st2])
-    extra = _cross(ab, step) + _cross(w, _cross(w, step))
-    for i in range(3):
-        Og[i] += step[i]
-        aO[i] += extra[i]
-    if k >= 0:
-        we = _cross(w, e)
-        for i in range(3):
-            JvO[i, k] += e[i]
-            aO[i] += 2.0 * sd * we[i]
-
-
-def _body(m, inertia_t, n, JvO, aO, Jw, w, ab, r, M, bias):
-    """Add a strut piece (CM at ``O + r``, inertia ``I (E - n n^T)``) to M and bias.
-
-    Returns the Jacobian of the CM velocity.
-    """
-    nm = JvO.shape[1]
-    Jv = JvO.copy()
-    for c in range(nm):
-        Jv[0, c] -= r[1] * Jw[2, c] - r[2] * Jw[1, c]
-        Jv[1, c] -= r[2] * Jw[0, c] - r[0] * Jw[2, c]
-        Jv[2, c] -= r[0] * Jw[1, c] - r[1] * Jw[0, c]
-    a = aO + _cross(ab, r) + _cross(w, _cross(w, r))
-    # I (E - n n^T) J_w, column by column
-    IJ = np.empty((3, nm))
-    for c in range(nm):
-        nj = n[0] * Jw[0, c] + n[1] * Jw[1, c] + n[2] * Jw[2, c]
-        for i in range(3):
-            IJ[i, c] = inertia_t * (Jw[i, c] - n[i] * nj)
-    for i in range(nm):
-        for j in range(i, nm):
-            v = m * (Jv[0, i] * Jv[0, j] + Jv[1, i] * Jv[1, j] + Jv[2, i] * Jv[2, j]) \
-                + Jw[0, i] * IJ[0, j] + Jw[1, i] * IJ[1, j] + Jw[2, i] * IJ[2, j]
-            M[i, j] += v
-            if j != i:
-                M[j, i] += v
-    nw = n[0] * w[0] + n[1] * w[1] + n[2] * w[2]
-    na = n[0] * ab[0] + n[1] * ab[1] + n[2] * ab[2]
-    Iw = np.empty(3)
-    Ia = np.empty(3)
-    for i in range(3):
-        Iw[i] = inertia_t * (w[i] - n[i] * nw)
-        Ia[i] = inertia_t * (ab[i] - n[i] * na)
-    tq = Ia + _cross(w, Iw)
-    for c in range(nm):
-        bias[c] += m * (Jv[0, c] * a[0] + Jv[1, c] * a[1] + Jv[2, c] * a[2]) \
-            + Jw[0, c] * tq[0] + Jw[1, c] * tq[1] + Jw[2, c] * tq[2]
-    return Jv
-
-
-def compliant_eval(y, wrench, out, outputs, energy, mode, mass_p, inertia, R0, free, u_body,
-                   Qb, Q, X0, strut, top_k, top_c, top_rigid, base_k, base_c, codes,
-                   offsets, G, joint_moments, base_rigid, baumgarte):
-    """Right-hand side, base outputs and energy of the compliant-joint chains, one state.
-
-    State ``[d (3), alpha (3), q (nc), d' (3), omega^b (3), q' (nc)]``; ``codes[j]`` is
-    the joint component of link coordinate j (0-5 the top joint's ``COMPONENTS``, 6
-    the strut compression), ``offsets[li]:offsets[li + 1]`` link l's coordinates.
-    ``mode`` 0: ``out`` = y'; 1: also ``outputs`` (6) = base force and moment about G;
-    2: only ``outputs`` and ``energy[0]`` (no solve; without the reactions of rigid base
-    components). Rigid base components (``base_rigid``) are loop-closure constraints,
-    imposed on the accelerations with Baumgarte stabilisation (rate ``baumgarte``,
-    rad/s, critically damped); their multipliers are reactions on the ground. Returns
-    False if a (constrained) mass matrix is singular.
-    """
-    nc = codes.shape[0]
-    nl = u_body.shape[0]
-    alpha = y[3:6]
-    q = y[6:6 + nc]
-    dv = y[6 + nc:9 + nc]
-    wb = y[9 + nc:12 + nc]
-    qd = y[12 + nc:12 + 2 * nc]
-    Rrel = np.empty((3, 3))
-    rotation_321(alpha, Rrel)
-    Rp = mm(R0, Rrel)
-    w0 = mv(Rp, wb)
-    Mpp = np.zeros((6, 6))
-    gp = np.zeros(6)
-    for i in range(3):
-        Mpp[i, i] = mass_p
-        for j in range(3):
-            Mpp[3 + i, 3 + j] = inertia[i, j]
-    Iw = mv(inertia, wb)
-    gp[0:3] = mv(Rp, wrench[0:3])
-    gp[3:6] = wrench[3:6] - _cross(wb, Iw)
-    kinetic = 0.5 * mass_p * dot(dv, dv) + 0.5 * dot(wb, Iw)
-    potential = 0.0
-    base_force = np.zeros(3)
-    base_moment = np.zeros(3)
-    couples = np.zeros(3)
-    link_X1 = np.zeros((nc, 6))
-    link_X2 = np.zeros(nc)
-    lam_X1 = np.zeros((nl, 6, 6))
-    lam_X2 = np.zeros((nl, 6))
-    lam_O = np.zeros((nl, 3))
-    lam_G = np.zeros((nl, 3, 3))
-    for li in range(nl):
-        o0, o1 = offsets[li], offsets[li + 1]
-        ncl = o1 - o0
-        m_loc = 6 + ncl
-        L, kk, cc, eta_t, m_t, I_t, eta_b, m_b, I_b = (
-            strut[li, 0], strut[li, 1], strut[li, 2], strut[li, 3], strut[li, 4], strut[li, 5],
-            strut[li, 6], strut[li, 7], strut[li, 8])
-        Fgen = np.zeros(m_loc)
-        # the chain starts at the pin, fixed in the payload
-        rp = mv(Rp, u_body[li])
-        Og = y[0:3] + rp
-        Jw = np.zeros((3, m_loc))
-        JvO = np.zeros((3, m_loc))
-        for i in range(3):
-            JvO[i, i] = 1.0
-            for j in range(3):
-                Jw[i, 3 + j] = Rp[i, j]
-        JvO[:, 3:6] = -_skew_times(rp, Rp)
-        w = w0.copy()
-        ab = np.zeros(3)
-        aO = _cross(w, _cross(w, rp))
-        Rf = mm(Rp, Qb[li])
-        # top joint: translations along the payload-fixed joint frame, then rotations
-        # about a, b and n (elementary, in that order)
-        for j in range(ncl):
-            c = codes[o0 + j]
-            if c < 3:
-                e = Rf[:, c].copy()
-                _prismatic(Og, JvO, aO, Jw, w, ab, e, q[o0 + j], qd[o0 + j], 6 + j)
-        for c_rot in (3, 4, 5):
-            for j in range(ncl):
-                if codes[o0 + j] == c_rot:
-                    # bending_a -> a (1), bending_b -> b (2), torsion -> n (0)
-                    axis = (c_rot - 2) % 3
-                    e = Rf[:, axis].copy()
-                    rate = qd[o0 + j]
-                    ab = ab + rate * _cross(w, e)
-                    w = w + rate * e
-                    for i in range(3):
-                        Jw[i, 6 + j] += e[i]
-                    Rf = _rotate_local(Rf, axis, q[o0 + j])
-        for j in range(ncl):
-            c = codes[o0 + j]
-            if c < 6:
-                Fgen[6 + j] -= top_k[li, c] * q[o0 + j] + top_c[li, c] * qd[o0 + j]
-                potential += 0.5 * top_k[li, c] * q[o0 + j] ** 2
-        n = Rf[:, 0].copy()
-        M = np.zeros((m_loc, m_loc))
-        bias = np.zeros(m_loc)
-        u_loc = np.zeros(m_loc)
-        u_loc[0:3] = dv
-        u_loc[3:6] = wb
-        for j in range(ncl):
-            u_loc[6 + j] = qd[o0 + j]
-        Jv_t = _body(m_t, I_t, n, JvO, aO, Jw, w, ab, (1.0 - eta_t) * L * n, M, bias)
-        # to the base end of the top piece, then back by the compression s
-        _prismatic(Og, JvO, aO, Jw, w, ab, n, L, 0.0, -1)
-        ks = -1
-        for j in range(ncl):
-            if codes[o0 + j] == 6:
-                ks = j
-        s, sd = q[o0 + ks], qd[o0 + ks]
-        _prismatic(Og, JvO, aO, Jw, w, ab, -n, s, sd, 6 + ks)
-        Fgen[6 + ks] -= kk * s + cc * sd
-        potential += 0.5 * kk * s * s
-        Jv_b = _body(m_b, I_b, n, JvO, aO, Jw, w, ab, -eta_b * L * n, M, bias)
-        if mode == 2:
-            v_t = mv(Jv_t, u_loc)
-            v_b = mv(Jv_b, u_loc)
-            wl = mv(Jw, u_loc)
-            kinetic += 0.5 * (m_t * dot(v_t, v_t) + m_b * dot(v_b, v_b)
-                              + (I_t + I_b) * (dot(wl, wl) - dot(n, wl) ** 2))
-        # base joint: springs and dashpots of the bottom piece against the ground
-        Ql = Q[li]
-        t = tmv(Ql, Og - X0[li])
-        td = tmv(Ql, mv(JvO, u_loc))
-        S = tmm(Ql, Rf)
-        r = 0.5 * np.array([S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]])
-        Gm = 0.5 * ((S[0, 0] + S[1, 1] + S[2, 2]) * np.eye(3) - S)
-        rd = mv(Gm, tmv(Ql, mv(Jw, u_loc)))
-        ft = np.empty(3)
-        fr = np.empty(3)
-        for i in range(3):
-            ft[i] = base_k[li, i] * t[i] + base_c[li, i] * td[i]
-            potential += 0.5 * base_k[li, i] * t[i] ** 2
-        # rotation components in (n, a, b) order: torsion, bending_a, bending_b
-        kr = (base_k[li, 5], base_k[li, 3], base_k[li, 4])
-        cr = (base_c[li, 5], base_c[li, 3], base_c[li, 4])
-        for i in range(3):
-            fr[i] = kr[i] * r[i] + cr[i] * rd[i]
-            potential += 0.5 * kr[i] * r[i] ** 2
-        f_ground = mv(Ql, ft)
-        tau_ground = mv(Ql, tmv(Gm, fr))
-        Fgen -= tmv(JvO, f_ground) + tmv(Jw, tau_ground)
-        base_force += f_ground
-        base_moment += _cross(Og - G, f_ground)
-        couples += tau_ground
-        if mode < 2:
-            # Schur complement: the link's rows (and its loop-closure constraints) solved
-            # for given payload accelerations
-            nr = 0
-            for c in range(6):
-                nr += base_rigid[li, c]
-            nk = ncl + nr
-            g_loc = Fgen - bias
-            K = np.zeros((nk, nk))
-            rhs = np.zeros((nk, 7))
-            for i in range(ncl):
-                for j in range(ncl):
-                    K[i, j] = M[6 + i, 6 + j]
-                for j in range(6):
-                    rhs[i, j] = M[6 + i, j]
-                rhs[i, 6] = g_loc[6 + i]
-            A = np.zeros((nr, m_loc))
-            if nr > 0:
-                QJv = tmm(Ql, JvO)
-                GQJw = mm(Gm, tmm(Ql, Jw))
-                wq = tmv(Ql, w)
-                Sd = np.empty((3, 3))
-                for j in range(3):
-                    col = _cross(wq, S[:, j].copy())
-                    for i in range(3):
-                        Sd[i, j] = col[i]
-                Gd = 0.5 * ((Sd[0, 0] + Sd[1, 1] + Sd[2, 2]) * np.eye(3) - Sd)
-                bias_t = tmv(Ql, aO)
-                bias_r = mv(Gm, tmv(Ql, ab)) + mv(Gd, wq)
-                row = 0
-                for c in range(6):
-                    if base_rigid[li, c] == 0:
-                        continue
-                    if c < 3:
-                        for j in range(m_loc):
-                            A[row, j] = QJv[c, j]
-                        cv, cdot, b = t[c], td[c], bias_t[c]
-                    else:
-                        k = (c - 2) % 3
-                        for j in range(m_loc):
-                            A[row, j] = GQJw[k, j]
-                        cv, cdot, b = r[k], rd[k], bias_r[k]
-                    gamma = -b - 2.0 * baumgarte * cdot - baumgarte * baumgarte * cv
-                    for j in range(ncl):
-                        K[ncl + row, j] = A[row, 6 + j]
-                        K[j, ncl + row] = A[row, 6 + j]
-                    for j in range(6):
-                        rhs[ncl + row, j] = A[row, j]
-                    rhs[ncl + row, 6] = gamma
-                    row += 1
-                if not lu_solve(K, rhs, nk, 7):
-                    return False
-            elif not cholesky_solve(K, rhs, ncl, 7):
-                return False
-            # payload rows: M_pp z + M_pl q'' + A_p^T lambda = g_p
-            for i in range(6):
-                gp[i] += g_loc[i]
-                for j in range(6):
-                    Mpp[i, j] += M[i, j]
-                for k in range(ncl):
-                    gp[i] -= M[i, 6 + k] * rhs[k, 6]
-                    for j in range(6):
-                        Mpp[i, j] -= M[i, 6 + k] * rhs[k, j]
-                for k in range(nr):
-                    gp[i] -= A[k, i] * rhs[ncl + k, 6]
-                    for j in range(6):
-                        Mpp[i, j] -= A[k, i] * rhs[ncl + k, j]
-            for k in range(ncl):
-                link_X2[o0 + k] = rhs[k, 6]
-                for j in range(6):
-                    link_X1[o0 + k, j] = rhs[k, j]
-            for k in range(nr):
-                lam_X2[li, k] = rhs[ncl + k, 6]
-                for j in range(6):
-                    lam_X1[li, k, j] = rhs[ncl + k, j]
-            for i in range(3):
-                lam_O[li, i] = Og[i]
-                for j in range(3):
-                    lam_G[li, i, j] = Gm[i, j]
-    energy[0] = kinetic + potential
-    z = np.empty(6)
-    if mode < 2:
-        if not payload_solve(Mpp, gp, Rp, free, z):
-            return False
-        # reactions of the rigid base components (lambda, in the joint frame)
-        for li in range(nl):
-            row = 0
-            ft = np.zeros(3)
-            fr = np.zeros(3)
-            for c in range(6):
-                if base_rigid[li, c] == 0:
-                    continue
-                lam = lam_X2[li, row]
-                for j in range(6):
-                    lam -= lam_X1[li, row, j] * z[j]
-                if c < 3:
-                    ft[c] = lam
-                else:
-                    fr[(c - 2) % 3] = lam
-                row += 1
-            if row > 0:
-                Ql = Q[li]
-                f_ground = mv(Ql, ft)
-                tau_ground = mv(Ql, tmv(lam_G[li], fr))
-                base_force += f_ground
-                base_moment += _cross(lam_O[li] - G, f_ground)
-                couples += tau_ground
-    for i in range(3):
-        outputs[i] = base_force[i]
-        outputs[3 + i] = base_moment[i] + (couples[i] if joint_moments else 0.0)
-    if mode == 2:
-        return True
-    out[0:3] = dv
-    angle_rates(alpha, wb, out, 3)
-    for j in range(nc):
-        out[6 + j] = qd[j]
-    out[6 + nc:12 + nc] = z
-    for j in range(nc):
-        s = link_X2[j]
-        for i in range(6):
-            s -= link_X1[j, i] * z[i]
-        out[12 + nc + j] = s
     return True
 
 
