@@ -476,6 +476,20 @@ def _finite(values, source, what) -> None:
                      "their size and units)")
 
 
+def _check_line_range(sources, manipulators) -> None:
+    """A wheel whose line frequencies or hard-mounted line wrenches are beyond double
+    precision is refused before the sweep (they need no transfer matrix), so the error
+    comes before any slow work; :func:`_lines` checks the transmitted amplitudes too."""
+    hard = [spectra.hard_mount_matrix(m) for m in manipulators]
+    for s in sources:
+        if isinstance(s, WheelSource):
+            with np.errstate(all="ignore"):
+                values = [s.line_frequencies_hz()] + [np.abs(s.line_wrenches() @ h.T)
+                                                      for h in hard]
+            for v in values:
+                _finite(v, s, "line frequencies and transmitted amplitudes")
+
+
 #: A budget run shows its progress (with ``progress=True``) once it has taken this long (s).
 PROGRESS_DELAY_S = 2.0
 
@@ -551,6 +565,7 @@ def budget(models, sources, requirement=None, band_hz=DEFAULT_BAND_HZ, bc: str =
 
         structure = load_structure(base)
     variants = _variants(models, bc)
+    _check_line_range(srcs, [lm.manipulator for _, _, lm in variants])
     plants = [None] * len(variants)
     outputs = OUTPUTS
     if structure is not None:
