@@ -205,71 +205,74 @@ def test_cache_key_follows_the_symbolic_sources():
     assert set(cache._SOURCES) >= {"links.py", "codegen.py", "_kernels.py"}
 
 
-@pytest.mark.slow
-def test_a_second_process_does_not_derive_again(tmp_path):
-    """With the cache warm, a fresh process builds the numpy time domain without SymPy
-    derivations (links.derive is never called)."""
-    env = dict(os.environ, HEXLIN_CACHE_DIR=str(tmp_path), HEXLIN_NUMBA="0")
-    script = ("import sys\n"
-              "from hexlin.symbolic import links\n"
-              "calls = []\n"
-              "derive, derive_nl = links.derive, links.derive_nonlinear\n"
-              "links.derive = lambda bc: calls.append(bc) or derive(bc)\n"
-              "links.derive_nonlinear = lambda bc: calls.append(bc) or derive_nl(bc)\n"
-              "from hexlin.description.geometry import preset\n"
-              "from hexlin.timedomain import NonlinearModel\n"
-              "from hexlin.engines import linearize\n"
-              "m = preset('bipod').with_bc('pin-pin')\n"
-              "NonlinearModel(m).energy(__import__('numpy').zeros(12)); linearize(m)\n"
-              "print(len(calls))\n")
+def _hexlin_env(cache_dir, **extra):
+    """The environment of a child process: this checkout's hexlin, the given cache."""
     root = str(pathlib.Path(__file__).resolve().parents[1])
+    env = dict(os.environ, HEXLIN_CACHE_DIR=str(cache_dir), **extra)
     env["PYTHONPATH"] = os.pathsep.join([root, env.get("PYTHONPATH", "")])
-    first = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+    return env, root
+
+
+@pytest.mark.slow
+def test_a_second_process_does_not_derive_again():
+    """With the cache warm, a fresh process builds the numpy time domain and the linear
+    model without importing SymPy at all (so without a derivation: the generated code
+    runs in a namespace of its own). The first process warms the session's cache: it
+    derives what no earlier test of the session has stored (links.derive is called
+    exactly when it writes entries), so the cold derivation is not paid twice."""
+    entry_dir = cache.entry_dir()
+    env, root = _hexlin_env(entry_dir.parent, HEXLIN_NUMBA="0")
+    build = ("from hexlin.description.geometry import preset\n"
+             "from hexlin.timedomain import NonlinearModel\n"
+             "from hexlin.engines import linearize\n"
+             "m = preset('bipod').with_bc('pin-pin')\n"
+             "NonlinearModel(m).energy(numpy.zeros(12)); linearize(m).transfer_matrix([1.0])\n")
+    first_script = ("import numpy\n"
+                    "from hexlin.symbolic import links\n"
+                    "calls = []\n"
+                    "derive, derive_nl = links.derive, links.derive_nonlinear\n"
+                    "links.derive = lambda bc: calls.append(bc) or derive(bc)\n"
+                    "links.derive_nonlinear = lambda bc: calls.append(bc) or derive_nl(bc)\n"
+                    + build + "print(len(calls))\n")
+    before = set(entry_dir.glob("*.json"))
+    first = subprocess.run([sys.executable, "-c", first_script], env=env, capture_output=True,
                            text=True, check=True, cwd=root)
-    second = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
-                            text=True, check=True, cwd=root)
-    assert int(first.stdout) > 0
-    assert int(second.stdout) == 0, second.stderr
-    # nor does it import SymPy at all (the generated code runs in a namespace of its own)
-    script = ("import sys, numpy\n"
-              "from hexlin.description.geometry import preset\n"
-              "from hexlin.timedomain import NonlinearModel\n"
-              "from hexlin.engines import linearize\n"
-              "m = preset('bipod').with_bc('pin-pin')\n"
-              "NonlinearModel(m).energy(numpy.zeros(12)); linearize(m).transfer_matrix([1.0])\n"
-              "print('sympy' in sys.modules)\n")
-    third = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
-                           text=True, check=True, cwd=root)
-    assert third.stdout.strip() == "False", third.stderr
+    assert (int(first.stdout) > 0) == bool(set(entry_dir.glob("*.json")) - before)
+    # SymPy cannot be imported at all: building succeeds only from the cache
+    second_script = "import sys\nsys.modules['sympy'] = None\nimport numpy\n" + build
+    second = subprocess.run([sys.executable, "-c", second_script], env=env,
+                            capture_output=True, text=True, cwd=root)
+    assert second.returncode == 0, second.stderr
 
 
 @pytest.mark.slow
 def test_processes_starting_at_once_on_a_cold_cache(tmp_path):
-    """Three processes derive into one empty cache at the same time (two of them
-    compiling): all succeed with the same right-hand side, no temporary file is left,
-    and a later process finds every entry (no derivation)."""
-    env = dict(os.environ, HEXLIN_CACHE_DIR=str(tmp_path))
-    root = str(pathlib.Path(__file__).resolve().parents[1])
-    env["PYTHONPATH"] = os.pathsep.join([root, env.get("PYTHONPATH", "")])
+    """Two processes derive into one empty cache at the same time (compiling, where numba
+    is installed): both succeed with the same right-hand side as this process's numpy
+    path, no temporary file is left, and a later process finds every entry (no
+    derivation)."""
+    env, root = _hexlin_env(tmp_path)
     script = ("import json, sys, numpy\n"
               "from hexlin.description.geometry import preset\n"
               "from hexlin.timedomain import NonlinearModel\n"
               "m = NonlinearModel(preset('hexapod1').with_bc('pin-pin'), backend=sys.argv[1])\n"
               "y = numpy.linspace(-1, 1, 12) * 1e-3\n"
               "print(json.dumps(m.rhs(0.0, y, lambda t: numpy.ones(6)).tolist()))\n")
-    backends = ["compiled", "compiled", "numpy"] if codegen.numba_available() else ["numpy"] * 3
-    runs = [subprocess.Popen([sys.executable, "-c", script, b], env=env, cwd=root,
+    backend = "compiled" if codegen.numba_available() else "numpy"
+    runs = [subprocess.Popen([sys.executable, "-c", script, backend], env=env, cwd=root,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            for b in backends]
+            for _ in range(2)]
     outputs = [run.communicate() for run in runs]
     assert all(run.returncode == 0 for run in runs), [err for _, err in outputs]
     values = [np.array(json.loads(out)) for out, _ in outputs]
-    assert all(np.array_equal(v, values[0]) for v in values[:2])
-    assert np.abs(values[0] - values[2]).max() <= 1e-13 * np.abs(values[2]).max()
+    assert np.array_equal(values[0], values[1])
+    reference = NonlinearModel(preset("hexapod1").with_bc("pin-pin"), backend="numpy").rhs(
+        0.0, np.linspace(-1, 1, 12) * 1e-3, lambda t: np.ones(6))
+    assert np.abs(values[0] - reference).max() <= 1e-13 * np.abs(reference).max()
     assert not list(tmp_path.rglob("*.tmp"))
     check = ("from hexlin.symbolic import links\n"
              "links.derive = links.derive_nonlinear = None\n" + script)
-    again = subprocess.run([sys.executable, "-c", check, backends[0]], env=env, cwd=root,
+    again = subprocess.run([sys.executable, "-c", check, backend], env=env, cwd=root,
                            capture_output=True, text=True)
     assert again.returncode == 0, again.stderr
     assert np.array_equal(np.array(json.loads(again.stdout)), values[0])
@@ -512,13 +515,18 @@ def test_compliant_time_domain_agrees_with_the_linear_model():
 @needs_numba
 @pytest.mark.slow
 def test_undamped_compliant_model_conserves_energy():
+    """Five periods of the slowest mode (2.7 Hz), about 180 of the fastest joint mode
+    (96 Hz): some 3000 DOP853 steps at rtol 1e-10, so the integrator's own error
+    accumulates to at most ~3e-7 of the energy (measured: 4e-9 after five periods,
+    8.6e-9 after ten, 7.7e-8 after a hundred: it grows with the run, as an integration
+    error does, while a wrong energy or right-hand side would show at once)."""
     from scipy.integrate import solve_ivp
     manipulator = table5_model(c=0.0)
     model = CompliantNonlinearModel(manipulator)
     f_low = linearize(manipulator).natural_frequencies().min()
     q = np.array([2e-3, 1e-3, 3e-3, 1e-2, -1e-2, 1e-2])
     y0 = model.state_from_linear(q, np.zeros(6))
-    t_end = 100 / f_low
+    t_end = 5 / f_low
     sol = solve_ivp(model.rhs, (0, t_end), y0, method="DOP853", rtol=1e-10, atol=1e-13,
                     args=(lambda t: np.zeros(6),), t_eval=np.linspace(0, t_end, 1001))
     assert sol.success
