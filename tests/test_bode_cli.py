@@ -102,12 +102,13 @@ def test_help_explains_every_option():
 
 @pytest.mark.slow
 def test_validate_adds_time_domain_points(tmp_path):
-    result = run_cli("bipod", "--entries", "11", "--validate", "2", "--fmin", "1",
+    # 10 Hz, not 1 Hz: the bipod's run there is a quarter as long (3 s against 11 s)
+    result = run_cli("bipod", "--entries", "11", "--validate", "2", "--fmin", "10",
                      "--fmax", "100", "--points", "20", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr
     doc = json.loads((tmp_path / "bode.json").read_text())
     records = doc["validation"]
-    assert [r["frequency_hz"] for r in records] == [1.0, 100.0]
+    assert [r["frequency_hz"] for r in records] == [10.0, 100.0]
     for r in records:
         assert r["entry"] == "H11" and r["bc"] == "pin-pin"
         assert abs(r["time_db"] - r["linear_db"]) < 0.1
@@ -201,7 +202,9 @@ def test_compliant_models_validate_in_the_time_domain(tmp_path):
         "[joint]\nkind = \"planar\"\nshear = 500.0\n"
         "[hexapod]\nr_t = 0.245\nbeta = 1.5707963267948966\ngamma = 1.5707963267948966\n")
     out = tmp_path / "o"
-    assert main([str(model), "--points", "3", "--validate", "1", "--out", str(out)]) == 0
+    # two entries of the diagonal (a force and a moment) at one point, 100 Hz
+    assert main([str(model), "--points", "3", "--fmin", "10", "--fmax", "1000",
+                 "--entries", "11,66", "--validate", "1", "--out", str(out)]) == 0
     with open(out / "bode_validation.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert rows
