@@ -47,6 +47,7 @@ def test_compliant_model_unchanged():
     _check(hexlin.linearize(make_golden.compliant_case()), "compliant/table5")
 
 
+@pytest.mark.slow  # the compiled time-domain kernels (COMMON rule); CI's stage 2 runs it
 def test_time_domain_unchanged():
     """The recorded run and this one each lie within their own error bound of the exact
     steady state (the transient left in the window plus the integration error), so the

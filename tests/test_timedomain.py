@@ -138,7 +138,11 @@ def test_undamped_unforced_model_conserves_energy(which, bc, backend):
     q = np.array([2e-3, 1e-3, 3e-3, 1e-2, -1e-2, 1e-2])
     q[[MOTIONS.index(m) for m in manipulator.locked]] = 0.0
     y0 = model.state_from_linear(q, np.zeros(6))
-    t_end = 100 / f_low
+    # a hundred periods of the slowest mode compiled; ten on the numpy path, whose
+    # right-hand side is the compiled one to 1e-13 (test_compiled.py) and many times
+    # slower (the drift, an integration error, grows with the run: ten periods hold
+    # it to the same bound more tightly)
+    t_end = (100 if backend == "compiled" else 10) / f_low
     sol = solve_ivp(model.rhs, (0, t_end), y0, method="DOP853", rtol=1e-10, atol=1e-13,
                     args=(lambda t: np.zeros(6),), t_eval=np.linspace(0, t_end, 2001))
     assert sol.success
@@ -310,6 +314,7 @@ def test_time_domain_agrees_with_linear_model(agreement_results):
     assert worst_diag < 1e-2  # in fact far better than the 0.1 dB asked for
 
 
+@pytest.mark.slow  # the fixture's 18 runs use the compiled kernels
 def test_entries_zero_by_symmetry_vanish(agreement_results):
     checked = 0
     for (name, bc, f, j), run in agreement_results.items():
