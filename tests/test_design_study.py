@@ -184,12 +184,12 @@ def test_serial_pool_and_dask_give_identical_tables(tmp_path):
 
 @pytest.mark.slow
 def test_interrupted_study_resumes_to_the_same_table(tmp_path, monkeypatch, capsys):
-    for method, budget in (("lhs", 400), ("nsga2", 240)):
-        study = write(tmp_path, SMALL.format(method=method, budget=budget, chunk=50)
-                      + "[output]\nbest = 2\n" + ("" if method != "nsga2" else ""),
-                      f"{method}.toml")
+    # eight chunks of each: three before the interrupt, two deleted later
+    for method, budget in (("lhs", 200), ("nsga2", 160)):
+        study = write(tmp_path, SMALL.format(method=method, budget=budget, chunk=budget // 8)
+                      + "[output]\nbest = 2\n", f"{method}.toml")
         if method == "nsga2":
-            study.write_text(study.read_text().replace("seed = 2", "seed = 2\npopulation = 40"))
+            study.write_text(study.read_text().replace("seed = 2", "seed = 2\npopulation = 20"))
         whole = tmp_path / f"whole-{method}"
         assert main([str(study), "--out", str(whole)]) == 0
         out = tmp_path / f"cut-{method}"
@@ -323,7 +323,8 @@ def test_sigint_keeps_finished_chunks_and_resume_completes(tmp_path):
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    study = write(tmp_path, SMALL.format(method="sobol", budget=40000, chunk=1000))
+    # forty chunks: the signal comes after two, long before the last
+    study = write(tmp_path, SMALL.format(method="sobol", budget=10000, chunk=250))
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(root), OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
     proc = subprocess.Popen([sys.executable, "-m", "hexlin.design", str(study), "--out",
