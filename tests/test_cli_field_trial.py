@@ -130,8 +130,8 @@ def test_11_example_files_on_the_command_line(tmp_path, capsys):
 
     out = tmp_path / "budget"
     assert budget_main(["hexapod2", "--sources", "example:wheel_sources.toml", "--requirement",
-                        "example:wheel_requirement.toml", "--points", "50",
-                        "--out", str(out)]) == 0, capsys.readouterr().err
+                        "example:wheel_requirement.toml", "--points", "50", "--no-plot",
+                        "--out", str(out)]) == 0, capsys.readouterr().err  # figures: elsewhere
     assert (out / "budget.json").exists()
 
 
