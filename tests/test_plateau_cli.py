@@ -56,10 +56,11 @@ GOOD_CASES = [
     ("help", ["--help"]),
 ]
 
-#: Cases run as real subprocesses; the others go through ``main()`` in-process (the
-#: same code path) to keep the suite fast.
+#: Cases run as real subprocesses (every output format, the figure, --help, and one bad
+#: value and one bad option: the exit status and the one stderr line of a real process);
+#: the others go through ``main()`` in-process (the same code path) to keep the suite fast.
 SUBPROCESS = {"text", "json", "markdown", "latex", "json_zero", "png", "help", "neg_k",
-              "word_k", "zero_m_t", "option", "three", "bad_png_path"}
+              "option"}
 
 BAD_CASES = [
     ("neg_k", ["--k", "-5"], r"k: must be a finite number > 0, got -5\.0"),
