@@ -40,7 +40,11 @@ def test_docs_build_without_warnings(tmp_path):
         [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]),
         MPLBACKEND="Agg", HEXLIN_DOCS_EXECUTE=EXECUTED)
     result = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-E", "-q", "-b", "html",
+        # -j auto: the pages are read and written on every core (the build is the only
+        # thing running while this test waits for it); measured 653 s -> 460 s on the
+        # loaded two-core machine, the same -W result
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-E", "-q", "-j", "auto",
+         "-b", "html",
          "-d", str(tmp_path / "doctrees"), str(DOCS), str(tmp_path / "html")],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=BUILD_TIMEOUT_S)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-6000:]
