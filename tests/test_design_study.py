@@ -323,8 +323,7 @@ def test_sigint_keeps_finished_chunks_and_resume_completes(tmp_path):
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    # forty chunks: the signal comes after two, long before the last
-    study = write(tmp_path, SMALL.format(method="sobol", budget=10000, chunk=250))
+    study = write(tmp_path, SMALL.format(method="sobol", budget=40000, chunk=1000))
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(root), OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
     proc = subprocess.Popen([sys.executable, "-m", "hexlin.design", str(study), "--out",
