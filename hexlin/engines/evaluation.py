@@ -68,13 +68,23 @@ class Evaluation:
         if modal is None:
             return w._evaluate_form(s, inputs, outputs, True, modal)
         low = np.abs(s) < self._crossover
-        k = int(low.sum())
+        k = int(np.count_nonzero(low))
         if k == len(s) or k == 0:
             return w._evaluate_form(s, inputs, outputs, k > 0, modal)
         Y = np.empty((len(s), len(outputs), len(inputs)), complex)
         if low[:k].all():  # ascending grid: each form written into its rows, no copies
-            w._evaluate_form(s[:k], inputs, outputs, True, modal, out=Y[:k])
-            w._evaluate_form(s[k:], inputs, outputs, False, modal, out=Y[k:])
+            shared = _shared_group(w._prepared(inputs, outputs, True, modal)[0],
+                                   w._prepared(inputs, outputs, False, modal)[0], len(inputs))
+            if shared is None:
+                w._evaluate_form(s[:k], inputs, outputs, True, modal, out=Y[:k])
+                w._evaluate_form(s[k:], inputs, outputs, False, modal, out=Y[k:])
+                return Y
+            # one basis for the grid, one product per form on its rows (and columns)
+            shift, powers, relative, absolute = shared
+            basis = _basis(s, modal[0], shift, powers)
+            flat = Y.reshape(len(s), -1)
+            np.matmul(basis[:k, :len(relative)], relative, out=flat[:k])
+            np.matmul(basis[k:, :len(absolute)], absolute, out=flat[k:])
             return Y
         for index, relative in ((low, True), (~low, False)):
             Y[index] = w._evaluate_form(s[index], inputs, outputs, relative, modal)
@@ -239,19 +249,44 @@ class Evaluation:
             for power, block in terms.items():
                 Y = Y + ss ** power * block
             return Y * ss ** q
-        poles = modal[0]
         Y = np.empty((len(s), p, m), complex) if out is None else out
         for cols, qq, powers, coefs in groups:
-            basis = np.empty((len(s), len(poles) + len(powers)), complex)
-            fractions = basis[:, :len(poles)]
-            np.subtract(s[:, None], poles[None, :], out=fractions)
-            np.divide(1.0, fractions, out=fractions)
-            if qq:
-                basis[:, :len(poles)] *= s[:, None] ** qq
-            for k, power in enumerate(powers):
-                basis[:, len(poles) + k] = s ** (power + qq)
+            basis = _basis(s, modal[0], qq, powers)
             if len(cols) == m and Y.flags.c_contiguous:  # one product, written in place
                 np.matmul(basis, coefs, out=Y.reshape(len(s), p * m))
             else:
                 Y[:, :, cols] = (basis @ coefs).reshape(len(s), p, len(cols))
         return Y
+
+
+def _basis(s, poles, shift, powers):
+    """The modal basis ``[s^shift / (s - poles), s^(power + shift) for power in powers]``
+    at every ``s``, shape (n_s, n_poles + n_powers), complex (the rows of
+    :meth:`Evaluation._prepared`'s coefficients)."""
+    n = len(poles)
+    basis = np.empty((len(s), n + len(powers)), complex)
+    fractions = basis[:, :n]
+    np.subtract(s[:, None], poles[None, :], out=fractions)
+    np.divide(1.0, fractions, out=fractions)
+    if shift:
+        fractions *= s[:, None] ** shift
+    for k, power in enumerate(powers):
+        basis[:, n + k] = s ** (power + shift)
+    return basis
+
+
+def _shared_group(relative, absolute, m):
+    """``(shift, powers, relative coefficients, absolute coefficients)`` when both forms
+    of a plant are one group over all ``m`` columns on one basis: the same shift, and
+    one form's powers the first of the other's (``powers``, the longer list). The basis
+    then serves the whole grid, each form's product its rows and its leading columns;
+    else None."""
+    if len(relative) != 1 or len(absolute) != 1:
+        return None
+    (cols_r, shift_r, powers_r, coefs_r), (cols_a, shift_a, powers_a, coefs_a) = (
+        relative[0], absolute[0])
+    powers = max(powers_r, powers_a, key=len)
+    if (len(cols_r) != m or len(cols_a) != m or shift_r != shift_a
+            or powers[:len(powers_r)] != powers_r or powers[:len(powers_a)] != powers_a):
+        return None
+    return shift_r, powers, coefs_r, coefs_a
