@@ -368,11 +368,7 @@ class LinearModel(PlantAssembly, Evaluation, LinearSystem):
         f = check_frequencies(frequency_hz)
         if method not in ("auto", "modal", "solve"):
             raise ModelError(f"method: must be auto, modal or solve, got {shown(method)}")
-        inputs, outputs = self._resolve(inputs, outputs)
-        if links:
-            outputs = outputs + [(g, 3 * i + c, "") for i in range(self.n_links)
-                                 for g in ("link_base_force", "link_joint_couple")
-                                 for c in range(3)]
+        inputs, outputs, p, input_names, output_names = self._selected(inputs, outputs, links)
         if method == "modal" and self._modal is None:
             raise ModelError("method: the modal form is ill-conditioned for this model; "
                              "use method='solve'")
@@ -381,13 +377,11 @@ class LinearModel(PlantAssembly, Evaluation, LinearSystem):
                 or _all_finite(Y)):
             raise ModelError("H: non-finite values: the model's values overflow double "
                              "precision at these frequencies; check it for extreme values")
-        p = len(outputs) - (6 * self.n_links if links else 0)
         per_link = (Y[:, p:].reshape(len(f), self.n_links, 6, len(inputs)) if links
                     else None)
         return FrequencyResponse(frequency_hz=f, H=Y[:, :p], links=per_link,
                                  label=self.manipulator.name,
-                                 inputs=tuple(x[2] for x in inputs),
-                                 outputs=tuple(x[2] for x in outputs[:p]))
+                                 inputs=input_names, outputs=output_names)
 
     def transmissibility(self, frequency_hz) -> FrequencyResponse:
         """Base motion to payload motion: ``transfer_matrix(inputs="base_motion",

@@ -312,6 +312,32 @@ class PlantAssembly:
                                   self.n_links, "output")
         return inputs, outputs
 
+    def _selected(self, inputs, outputs, links=False):
+        """``(inputs, outputs, p, input_names, output_names)`` of a plant: its resolved
+        signals as tuples (under ``links``, the per-link base force and joint couple rows
+        appended to the outputs), ``p`` the number of its own output rows and the names
+        of its columns and of those rows; cached per selection, so a plant evaluated
+        again is not resolved again."""
+        try:
+            key = (_spec_key(inputs), _spec_key(outputs), bool(links))
+            hash(key)
+        except TypeError:  # unhashable entries: resolved (and reported) uncached
+            key = None
+        cache = self.__dict__.setdefault("_selection_cache", {})
+        selected = cache.get(key) if key is not None else None
+        if selected is None:
+            inputs, outputs = self._resolve(inputs, outputs)
+            p = len(outputs)
+            if links:
+                outputs = outputs + [(g, 3 * i + c, "") for i in range(self.n_links)
+                                     for g in ("link_base_force", "link_joint_couple")
+                                     for c in range(3)]
+            selected = (tuple(inputs), tuple(outputs), p, tuple(x[2] for x in inputs),
+                        tuple(x[2] for x in outputs[:p]))
+            if key is not None:
+                cache[key] = selected
+        return selected
+
     def _state_space(self, links, inputs, outputs):
         """``A, B, C, D, states, inputs, outputs`` (resolved signals) of a plant."""
         if links and outputs is None:
@@ -372,3 +398,8 @@ class PlantAssembly:
         if base:
             states += [f"base_{c}" for c in MOTIONS] + [f"base_{c}_dot" for c in MOTIONS]
         return A, B, C, D, states
+
+
+def _spec_key(spec):
+    """A signal selection as a dictionary key: None, a string or a tuple of its entries."""
+    return spec if spec is None or isinstance(spec, str) else tuple(spec)
