@@ -167,8 +167,8 @@ def check_frequencies(frequency_hz, field: str = "frequency_hz") -> np.ndarray:
         f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
     except (TypeError, ValueError, OverflowError):
         raise ModelError(f"{field}: must be frequencies in Hz (numbers)") from None
-    if (f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)) or not np.all(f > 0)
-            or not np.all(f <= MAX_FREQUENCY_HZ)):
+    # the extremes decide (a NaN is both, an infinity beyond the limit): two reductions
+    if f.ndim != 1 or f.size == 0 or not (f.min() > 0 and f.max() <= MAX_FREQUENCY_HZ):
         raise ModelError(f"{field}: must be finite frequencies > 0 and <= "
                          f"{MAX_FREQUENCY_HZ:g} Hz")
     return f

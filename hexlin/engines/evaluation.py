@@ -60,35 +60,53 @@ class Evaluation:
         """
         w = self._working
         modal = self._modal if method != "solve" else None
-        base = any(g in ("base_motion", "base_acceleration") for g, _, _ in inputs)
-        if not base:
-            return w._evaluate_form(s, inputs, outputs, True, modal)
-        if not w._rigid[1]:
-            return w._evaluate_form(s, inputs, outputs, False, modal)
-        if modal is None:
-            return w._evaluate_form(s, inputs, outputs, True, modal)
+        form, shared = w._route(inputs, outputs, modal)
+        if form is not None:
+            return w._evaluate_form(s, inputs, outputs, form, modal)
         low = np.abs(s) < self._crossover
         k = int(np.count_nonzero(low))
         if k == len(s) or k == 0:
             return w._evaluate_form(s, inputs, outputs, k > 0, modal)
         Y = np.empty((len(s), len(outputs), len(inputs)), complex)
-        if low[:k].all():  # ascending grid: each form written into its rows, no copies
-            shared = _shared_group(w._prepared(inputs, outputs, True, modal)[0],
-                                   w._prepared(inputs, outputs, False, modal)[0], len(inputs))
-            if shared is None:
-                w._evaluate_form(s[:k], inputs, outputs, True, modal, out=Y[:k])
-                w._evaluate_form(s[k:], inputs, outputs, False, modal, out=Y[k:])
-                return Y
-            # one basis for the grid, one product per form on its rows (and columns)
+        if not low[:k].all():
+            for index, relative in ((low, True), (~low, False)):
+                Y[index] = w._evaluate_form(s[index], inputs, outputs, relative, modal)
+        elif shared is None:  # ascending grid: each form written into its rows, no copies
+            w._evaluate_form(s[:k], inputs, outputs, True, modal, out=Y[:k])
+            w._evaluate_form(s[k:], inputs, outputs, False, modal, out=Y[k:])
+        else:  # one basis for the grid, one product per form on its rows (and columns)
             shift, powers, relative, absolute = shared
             basis = _basis(s, modal[0], shift, powers)
             flat = Y.reshape(len(s), -1)
             np.matmul(basis[:k, :len(relative)], relative, out=flat[:k])
             np.matmul(basis[k:, :len(absolute)], absolute, out=flat[k:])
-            return Y
-        for index, relative in ((low, True), (~low, False)):
-            Y[index] = w._evaluate_form(s[index], inputs, outputs, relative, modal)
         return Y
+
+    def _route(self, inputs, outputs, modal):
+        """``(form, shared)``: how :meth:`_evaluate` takes a plant, cached per plant.
+
+        ``form`` True or False: the relative or the absolute form at every frequency (no
+        base-motion columns, dampers that load under rigid motion, or no modal form);
+        None: each frequency the better one, and ``shared`` the one basis of both forms
+        (:func:`_shared_group`) or None.
+        """
+        cache = self.__dict__.setdefault("_route_cache", {})
+        key = (tuple(inputs), tuple(outputs), modal is not None)
+        route = cache.get(key)
+        if route is None:
+            base = any(g in ("base_motion", "base_acceleration") for g, _, _ in inputs)
+            if not base:
+                route = (True, None)
+            elif not self._rigid[1]:
+                route = (False, None)
+            elif modal is None:
+                route = (True, None)
+            else:
+                route = (None, _shared_group(self._prepared(inputs, outputs, True, modal)[0],
+                                             self._prepared(inputs, outputs, False, modal)[0],
+                                             len(inputs)))
+            cache[key] = route
+        return route
 
     def _modal_bound(self, inputs, outputs, method, f) -> float:
         """An upper bound on ``|Y|`` over the grid ``f`` (Hz) where ``Y`` comes from the
