@@ -11,6 +11,7 @@ interleaved rounds.
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_plants.py``
 """
 
+import time
 
 import numpy as np
 
@@ -59,27 +60,41 @@ def main():
 def plant_against_kernel(label, model, f):
     """The 12 x 12 plant against the least any modal evaluation of it does: the basis
     ``1 / (s - poles), 1, s, s^2`` at every frequency and one product with a
-    (poles + 3) x 144 coefficient matrix."""
+    (poles + 3) x 144 coefficient matrix. The basis is built as the plant builds its own
+    (the fractions in place, one power of s a column), so the kernel does no work the
+    plant does not."""
     twelve = dict(inputs=["payload_wrench", "base_motion"],
                   outputs=["base_wrench", "payload_motion"])
     poles = np.linalg.eigvals(model.state_space_matrices()[0])
+    n = len(poles)
     s = 2j * np.pi * f
-    coefs = np.random.default_rng(0).standard_normal((len(poles) + 3, 144)) + 0j
+    coefs = np.random.default_rng(0).standard_normal((n + 3, 144)) + 0j
 
     def kernel():
-        basis = np.empty((len(s), len(poles) + 3), complex)
-        basis[:, :len(poles)] = 1.0 / (s[:, None] - poles)
-        basis[:, len(poles):] = s[:, None] ** np.arange(3)
+        basis = np.empty((len(s), n + 3), complex)
+        fractions = basis[:, :n]
+        np.subtract(s[:, None], poles, out=fractions)
+        np.divide(1.0, fractions, out=fractions)
+        for k in range(3):
+            basis[:, n + k] = s ** k
         return basis @ coefs
 
-    model.transfer_matrix(f, **twelve)
-    wrapper = kernel_time = np.inf
+    def plant():
+        return model.transfer_matrix(f, **twelve)
+
+    plant()
+    best = {(name, clock): np.inf for name in ("plant", "kernel")
+            for clock in (time.perf_counter, time.process_time)}
     for _ in range(10):  # interleaved rounds: the machine's load hits both alike
-        wrapper = min(wrapper, best_of(lambda: model.transfer_matrix(f, **twelve), 5))
-        kernel_time = min(kernel_time, best_of(kernel, 5))
-    print(f"{label}: 12 x 12 plant at {len(f)} frequencies {wrapper * 1e3:.2f} ms, its kernel "
-          f"(basis and one product) {kernel_time * 1e3:.2f} ms: ratio "
-          f"{wrapper / kernel_time:.2f} (target <= 1.2)")
+        for name, function in (("plant", plant), ("kernel", kernel)):
+            for clock in (time.perf_counter, time.process_time):
+                best[name, clock] = min(best[name, clock], best_of(function, 5, clock))
+    wall, cpu = ([best[name, clock] for name in ("plant", "kernel")]
+                 for clock in (time.perf_counter, time.process_time))
+    print(f"{label}: 12 x 12 plant at {len(f)} frequencies {wall[0] * 1e3:.2f} ms, its kernel "
+          f"(basis and one product) {wall[1] * 1e3:.2f} ms: ratio {wall[0] / wall[1]:.2f} "
+          f"(CPU time {cpu[0] * 1e3:.2f} and {cpu[1] * 1e3:.2f} ms: ratio "
+          f"{cpu[0] / cpu[1]:.2f}; target <= 1.2)")
 
 
 if __name__ == "__main__":

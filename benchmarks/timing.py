@@ -3,7 +3,7 @@
 import time
 
 
-def best_of(function, repeat=7):
+def best_of(function, repeat=7, clock=time.perf_counter):
     """The shortest of ``repeat`` timed calls of ``function()`` (s): the least disturbed one
     on a shared machine.
 
@@ -13,6 +13,9 @@ def best_of(function, repeat=7):
         Called with no arguments.
     repeat : int
         Number of calls.
+    clock : callable
+        The clock (default wall time; ``time.process_time``: this process's CPU time,
+        the fairer measure under load).
 
     Returns
     -------
@@ -20,7 +23,7 @@ def best_of(function, repeat=7):
     """
     times = []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start = clock()
         function()
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return min(times)
