@@ -655,7 +655,8 @@ def test_twelve_by_twelve_plant_in_one_product_equals_the_solve(key):
     motion), its column groups merged into one product per form and each form written
     into its rows of H, against the dense solve on an ascending grid across the
     crossover; on the same grid shuffled (each form on a masked subset) it is the same
-    H; the bound that spares the scan for non-finite values holds."""
+    H, and so it is with each form on a basis of its own rows: both forms share one
+    basis over the grid; the bound that spares the scan for non-finite values holds."""
     from conftest import assert_transfer_close
     model = linearize(MODELS[key]())
     f = np.logspace(-1, 3, 60)
@@ -664,6 +665,42 @@ def test_twelve_by_twelve_plant_in_one_product_equals_the_solve(key):
     order = np.random.default_rng(0).permutation(len(f))
     assert_transfer_close(model.transfer_matrix(f[order], **TWELVE).H, H[order], 1e-12)
     inputs, outputs = model._resolve(TWELVE["inputs"], TWELVE["outputs"])
+    w, s = model._working, 2j * np.pi * f
+    form, shared = w._route(inputs, outputs, model._modal)
+    assert form is None and shared is not None  # split at the crossover, one basis
+    k = int(np.count_nonzero(np.abs(s) < model._crossover))
+    assert 0 < k < len(f)
+    own = np.concatenate([w._evaluate_form(s[:k], inputs, outputs, True, model._modal),
+                          w._evaluate_form(s[k:], inputs, outputs, False, model._modal)])
+    assert_transfer_close(H, own, 1e-12)
     bound = model._modal_bound(inputs, outputs, "auto", f)
     assert np.abs(H).max() <= bound < 1e300
     assert model._modal_bound(inputs, outputs, "solve", f) == math.inf
+
+
+def test_a_plant_is_the_same_however_its_signals_are_named():
+    """The resolved signals of a plant are cached per selection: the same plant named
+    by a list, a tuple or a comma-separated string is the same H with the same signal
+    names; with the per-link rows asked for, and as a sub-plant of another selection,
+    it is the same H to round-off (each entry the same sum), the per-link rows those
+    of the per-link plant: a different selection is not taken for it."""
+    from conftest import assert_transfer_close
+    model = linearize(preset("hexapod2"))
+    f = np.logspace(-1, 3, 30)
+    T = model.transfer_matrix(f, **TWELVE)
+    for inputs, outputs in ((tuple(TWELVE["inputs"]), "base_wrench, payload_motion"),
+                            ("payload_wrench,base_motion", tuple(TWELVE["outputs"]))):
+        again = model.transfer_matrix(f, inputs=inputs, outputs=outputs)
+        np.testing.assert_array_equal(again.H, T.H)
+        assert (again.inputs, again.outputs) == (T.inputs, T.outputs)
+    with_links = model.transfer_matrix(f, links=True, **TWELVE)
+    assert_transfer_close(with_links.H, T.H, 1e-12)
+    assert with_links.links.shape == (len(f), 6, 6, 12) and T.links is None
+    assert (with_links.inputs, with_links.outputs) == (T.inputs, T.outputs)
+    per_link = model.transfer_matrix(f, inputs=TWELVE["inputs"],
+                                     outputs=["link_base_force", "link_joint_couple"])
+    rows = [18 * g + 3 * link + c for link in range(6) for g in (0, 1) for c in range(3)]
+    assert_transfer_close(with_links.links.reshape(len(f), 36, 12), per_link.H[:, rows],
+                          1e-12)
+    other = model.transfer_matrix(f, inputs="base_motion", outputs="payload_motion")
+    assert_transfer_close(other.H, T.H[:, 6:, 6:], 1e-12)
