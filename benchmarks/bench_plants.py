@@ -83,18 +83,20 @@ def plant_against_kernel(label, model, f):
         return model.transfer_matrix(f, **twelve)
 
     plant()
-    best = {(name, clock): np.inf for name in ("plant", "kernel")
-            for clock in (time.perf_counter, time.process_time)}
+    clocks = {"wall": time.perf_counter, "CPU": time.process_time}
+    rounds = {(name, clock): [] for name in ("plant", "kernel") for clock in clocks}
     for _ in range(10):  # interleaved rounds: the machine's load hits both alike
-        for name, function in (("plant", plant), ("kernel", kernel)):
-            for clock in (time.perf_counter, time.process_time):
-                best[name, clock] = min(best[name, clock], best_of(function, 5, clock))
-    wall, cpu = ([best[name, clock] for name in ("plant", "kernel")]
-                 for clock in (time.perf_counter, time.process_time))
-    print(f"{label}: 12 x 12 plant at {len(f)} frequencies {wall[0] * 1e3:.2f} ms, its kernel "
-          f"(basis and one product) {wall[1] * 1e3:.2f} ms: ratio {wall[0] / wall[1]:.2f} "
-          f"(CPU time {cpu[0] * 1e3:.2f} and {cpu[1] * 1e3:.2f} ms: ratio "
-          f"{cpu[0] / cpu[1]:.2f}; target <= 1.2)")
+        for clock, timer in clocks.items():
+            for name, function in (("plant", plant), ("kernel", kernel)):
+                rounds[name, clock].append(best_of(function, 5, timer))
+    figures = []
+    for clock in clocks:
+        plant_t, kernel_t = (np.array(rounds[name, clock]) for name in ("plant", "kernel"))
+        figures.append(f"{clock} time {plant_t.min() * 1e3:.2f} ms against "
+                       f"{kernel_t.min() * 1e3:.2f} ms: ratio {plant_t.min() / kernel_t.min():.2f}"
+                       f" (median of the rounds' ratios {np.median(plant_t / kernel_t):.2f})")
+    print(f"{label}: 12 x 12 plant at {len(f)} frequencies against its kernel (basis and one "
+          f"product), target <= 1.2: " + "; ".join(figures))
 
 
 if __name__ == "__main__":
