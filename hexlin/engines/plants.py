@@ -318,8 +318,9 @@ class PlantAssembly:
         appended to the outputs), ``p`` the number of its own output rows and the names
         of its columns and of those rows; cached per selection, so a plant evaluated
         again is not resolved again."""
+        inputs, outputs = _spec_key(inputs), _spec_key(outputs)
+        key = (inputs, outputs, bool(links))
         try:
-            key = (_spec_key(inputs), _spec_key(outputs), bool(links))
             hash(key)
         except TypeError:  # unhashable entries: resolved (and reported) uncached
             key = None
@@ -401,5 +402,11 @@ class PlantAssembly:
 
 
 def _spec_key(spec):
-    """A signal selection as a dictionary key: None, a string or a tuple of its entries."""
-    return spec if spec is None or isinstance(spec, str) else tuple(spec)
+    """A signal selection as a dictionary key: None, a string or a tuple of its entries
+    (anything else as it is, for :func:`hexlin.conventions.resolve_signals` to report)."""
+    if spec is None or isinstance(spec, str):
+        return spec
+    try:
+        return tuple(spec)
+    except TypeError:
+        return spec
