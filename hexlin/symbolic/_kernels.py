@@ -222,13 +222,15 @@ def payload_solve(mass, g, R, free, z):
 
 
 def ideal_rhs(y, wrench, out, pins, u_body, R0, rotated, mass_p, inertia, kinds, params,
-              pre, free):
+              pre, free, h):
     """``y'`` (12) of the ideal-joint model for one state ``y`` (NonlinearModel.rhs).
 
     ``kinds[li]`` is 0 for a pin-slider link and 1 for pin-pin; ``params[li]`` its
     :data:`hexlin.symbolic.links.PARAMETERS`, ``pre[li]`` the parameter-only
-    subexpressions of its boundary condition (``strut_pre_*``). Returns False if the
-    mass matrix is not positive definite.
+    subexpressions of its boundary condition (``strut_pre_*``); ``h`` (3) the rigid
+    rotors' angular momentum relative to the payload (body frame): Euler's equation of a
+    gyrostat, ``I w' = tau - w x (I w + h)`` (``h = 0``: the same operations' results as
+    without it). Returns False if the mass matrix is not positive definite.
     """
     nl = pins.shape[1]
     change = np.empty((3, 3))
@@ -301,9 +303,10 @@ def ideal_rhs(y, wrench, out, pins, u_body, R0, rotated, mass_p, inertia, kinds,
         for j in range(3):
             mass[3 + i, j] = mass[j, 3 + i]
             mass[3 + i, 3 + j] += inertia[i, j]
-    Iw0 = inertia[0, 0] * w[0] + inertia[0, 1] * w[1] + inertia[0, 2] * w[2]
-    Iw1 = inertia[1, 0] * w[0] + inertia[1, 1] * w[1] + inertia[1, 2] * w[2]
-    Iw2 = inertia[2, 0] * w[0] + inertia[2, 1] * w[1] + inertia[2, 2] * w[2]
+    # I w + h (x + 0.0 is x: without rotors the numbers are those of I w)
+    Iw0 = inertia[0, 0] * w[0] + inertia[0, 1] * w[1] + inertia[0, 2] * w[2] + h[0]
+    Iw1 = inertia[1, 0] * w[0] + inertia[1, 1] * w[1] + inertia[1, 2] * w[2] + h[1]
+    Iw2 = inertia[2, 0] * w[0] + inertia[2, 1] * w[1] + inertia[2, 2] * w[2] + h[2]
     for i in range(3):
         g[i] += R[i, 0] * wrench[0] + R[i, 1] * wrench[1] + R[i, 2] * wrench[2]
     g[3] += wrench[3] - (w[1] * Iw2 - w[2] * Iw1)
@@ -326,7 +329,7 @@ def ideal_rhs_ramped(t, y, data):
     One call from the integrator with three arguments (numba's dispatch cost grows with
     the number of array arguments). ``data = [amplitudes (6), w, t_r, n_links, n_pre,
     kinds (n_links), R0 (9), m, I (9), free (6), rotated, pins (3 n), u_body (3 n),
-    params (18 n), pre (n_pre n)]`` (packed by ``NonlinearModel.ramped_rhs``). The
+    params (18 n), pre (n_pre n), h (3)]`` (packed by ``NonlinearModel.ramped_rhs``). The
     wrench is ``amplitudes * sin^2(pi t / (2 t_r)) sin(w t)`` for ``t < t_r``, then
     ``amplitudes * sin(w t)`` (``t_r = 0``: no ramp).
     """
@@ -347,6 +350,8 @@ def ideal_rhs_ramped(t, y, data):
     params = data[o:o + 18 * nl].reshape((nl, 18))
     o += 18 * nl
     pre = data[o:o + npre * nl].reshape((nl, npre))
+    o += npre * nl
+    h = data[o:o + 3]
     if t < tr and tr > 0.0:
         scale = math.sin(math.pi * t / (2.0 * tr)) ** 2 * math.sin(w * t)
     else:
@@ -356,6 +361,6 @@ def ideal_rhs_ramped(t, y, data):
         wrench[i] = data[i] * scale
     out = np.empty(12)
     if not ideal_rhs(y, wrench, out, pins, u_body, R0, rotated, mass_p, inertia, kinds,
-                     params, pre, free):
+                     params, pre, free, h):
         out[:] = np.nan
     return out

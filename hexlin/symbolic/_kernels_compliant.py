@@ -117,9 +117,10 @@ def _body(m, inertia_t, n, JvO, aO, Jw, w, ab, r, M, bias):
 
 # -- the stages of one evaluation ----------------------------------------------------
 
-def _payload_terms(y, wrench, mass_p, inertia, R0, nc):
+def _payload_terms(y, wrench, mass_p, inertia, R0, nc, h):
     """The payload's attitude ``Rp``, space angular velocity ``w0``, own mass rows ``Mpp``
-    and forces ``gp`` (6) and kinetic energy."""
+    and forces ``gp`` (6) and kinetic energy; ``h`` (3, body frame) is the rigid rotors'
+    angular momentum relative to the payload (a gyrostat: ``-w x (I w + h)``)."""
     alpha = y[3:6]
     dv = y[6 + nc:9 + nc]
     wb = y[9 + nc:12 + nc]
@@ -135,7 +136,7 @@ def _payload_terms(y, wrench, mass_p, inertia, R0, nc):
             Mpp[3 + i, 3 + j] = inertia[i, j]
     Iw = mv(inertia, wb)
     gp[0:3] = mv(Rp, wrench[0:3])
-    gp[3:6] = wrench[3:6] - _cross(wb, Iw)
+    gp[3:6] = wrench[3:6] - _cross(wb, Iw + h)  # (h = 0: the numbers of I w)
     kinetic = 0.5 * mass_p * dot(dv, dv) + 0.5 * dot(wb, Iw)
     return Rp, w0, Mpp, gp, kinetic
 
@@ -402,7 +403,7 @@ def _rates(y, z, nc, link_X1, link_X2, out):
 
 def compliant_eval(y, wrench, out, outputs, energy, mode, mass_p, inertia, R0, free, u_body,
                    Qb, Q, X0, strut, top_k, top_c, top_rigid, base_k, base_c, codes,
-                   offsets, G, joint_moments, base_rigid, baumgarte):
+                   offsets, G, joint_moments, base_rigid, baumgarte, h):
     """Right-hand side, base outputs and energy of the compliant-joint chains, one state.
 
     State ``[d (3), alpha (3), q (nc), d' (3), omega^b (3), q' (nc)]``; ``codes[j]`` is
@@ -412,14 +413,17 @@ def compliant_eval(y, wrench, out, outputs, energy, mode, mass_p, inertia, R0, f
     2: only ``outputs`` and ``energy[0]`` (no solve; without the reactions of rigid base
     components). Rigid base components (``base_rigid``) are loop-closure constraints,
     imposed on the accelerations with Baumgarte stabilisation (rate ``baumgarte``,
-    rad/s, critically damped); their multipliers are reactions on the ground. Returns
-    False if a (constrained) mass matrix is singular.
+    rad/s, critically damped); their multipliers are reactions on the ground. ``h`` (3):
+    the rigid rotors' angular momentum relative to the payload (body frame, the gyrostat
+    term of its Euler equation; the kinetic energy is the relative one, ``w . I w / 2``,
+    which a free gyrostat conserves). Returns False if a (constrained) mass matrix is
+    singular.
     """
     nc = codes.shape[0]
     nl = u_body.shape[0]
     q = y[6:6 + nc]
     qd = y[12 + nc:12 + 2 * nc]
-    Rp, w0, Mpp, gp, kinetic = _payload_terms(y, wrench, mass_p, inertia, R0, nc)
+    Rp, w0, Mpp, gp, kinetic = _payload_terms(y, wrench, mass_p, inertia, R0, nc, h)
     potential = 0.0
     base_force = np.zeros(3)
     base_moment = np.zeros(3)

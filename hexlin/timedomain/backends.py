@@ -50,7 +50,7 @@ def ideal_kernel(model, jit: bool = True) -> SimpleNamespace:
     Parameters
     ----------
     model : hexlin.timedomain.NonlinearModel
-        The model (its links, payload and locks).
+        The model (its links, payload, locks and rigid rotors' momentum).
     jit : bool
         Compile with numba (``False``: the same kernels as plain Python).
 
@@ -78,11 +78,12 @@ def ideal_kernel(model, jit: bool = True) -> SimpleNamespace:
     rotated = not bool(np.array_equal(model.R0, np.eye(3)))
     data = (np.ascontiguousarray(model.pins), np.ascontiguousarray(model.u_body),
             np.ascontiguousarray(model.R0, dtype=float), rotated, float(model.mass),
-            np.ascontiguousarray(model.inertia), kinds, params, pre, free)
+            np.ascontiguousarray(model.inertia), kinds, params, pre, free,
+            np.array(model.rotor_momentum, dtype=float))
     packed = np.concatenate([
         [n, pre.shape[1]], kinds, data[2].ravel(), [data[4]], data[5].ravel(), free,
         [float(data[3])], data[0].ravel(), data[1].ravel(), params.ravel(),
-        pre.ravel()]).astype(float)
+        pre.ravel(), data[10]]).astype(float)
     return SimpleNamespace(rhs=module.ideal_rhs, data=data, ramped=module.ideal_rhs_ramped,
                            packed=packed)
 

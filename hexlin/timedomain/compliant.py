@@ -37,7 +37,9 @@ energy (kinetic plus springs) is conserved exactly without dampers.
 Limits: massless coordinates (a strut spin restrained by springs only, or massless
 strut pieces) are not covered; a :class:`ModelError` says so. Ideal-joint models use
 :class:`hexlin.timedomain.NonlinearModel` (the ideal joints written as rigid
-components here give the same H, a test checks it).
+components here give the same H, a test checks it). Rigid rotors (issue 23) add their
+angular momentum to the payload's Euler equation (a gyrostat, as in
+:class:`~hexlin.timedomain.NonlinearModel`); a rotor on its bearings is refused.
 
 The right-hand side is one loop kernel (:mod:`hexlin.symbolic._kernels`), compiled by
 numba when available and otherwise run as plain Python (the ``numpy`` back end, slow).
@@ -52,6 +54,7 @@ import numpy as np
 from ..description.joints import COMPONENTS as _COMPONENT_NAMES
 from ..description.joints import IDEAL_LINKS
 from ..description.model import Manipulator
+from ..description.rotors import carried_inertia
 from ..errors import ModelError
 from ..kinematics import euler_basis, joint_frame, skew
 from ..symbolic import codegen
@@ -99,7 +102,10 @@ class CompliantNonlinearModel:
         nl = len(links)
         self.n_links = nl
         self.mass = float(payload.mass)
-        self.inertia = np.ascontiguousarray(payload.inertia, dtype=float)
+        self.inertia = np.ascontiguousarray(carried_inertia(manipulator.rotors,
+                                                            payload.inertia))
+        # rigid rotors: a gyrostat (a rotor on its bearings is refused here)
+        self.rotor_momentum = rotor_momentum(manipulator)
         self.R0 = np.ascontiguousarray(payload.rotation, dtype=float)
         self.length = manipulator.pin_radius
         free_t = [i for i, m in enumerate(_TRANSLATIONS) if m not in manipulator.locked]
@@ -146,11 +152,9 @@ class CompliantNonlinearModel:
                       np.array(top_k), np.array(top_c), np.array(top_rigid),
                       np.array(base_k), np.array(base_c), np.array(codes, dtype=np.int64),
                       np.array(offsets, dtype=np.int64), self.reference_point,
-                      self.joint_moments, np.array(base_rigid), float(baumgarte))
+                      self.joint_moments, np.array(base_rigid), float(baumgarte),
+                      self.rotor_momentum)
         self.constrained = bool(np.array(base_rigid).any())
-        if np.any(rotor_momentum(manipulator) != 0):
-            raise ModelError("rotors: the compliant-joint time-domain model does not carry "
-                             "spinning rotors; check the ideal-joint model at speed")
         self.backend = choose_backend(backend)
         self._kernel = codegen.compiled(self.backend == "compiled").module.compliant_eval
         y0 = np.zeros(self.n_states)
