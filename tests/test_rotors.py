@@ -338,6 +338,7 @@ def test_linear_model_at_speed_agrees_with_the_nonlinear_one():
 
 
 def test_time_domain_refuses_what_it_does_not_carry():
+    from hexlin.symbolic.codegen import numba_available
     from hexlin.timedomain.nonlinear import NonlinearModel
 
     from hexlin.timedomain.nonlinear import rotor_momentum
@@ -347,9 +348,107 @@ def test_time_domain_refuses_what_it_does_not_carry():
     on_bearings = NonlinearModel(with_rotor("pin-slider", "bearings"))
     assert on_bearings.backend == "numpy" and on_bearings.n_states == 24
     with pytest.raises(ModelError, match=r"^backend: the compiled right-hand side"):
-        NonlinearModel(with_rotor("pin-slider", "rigid", speed_rpm=100.0),
-                       backend="compiled")
-    assert NonlinearModel(with_rotor("pin-slider", "rigid", speed_rpm=100.0)).backend == "numpy"
+        NonlinearModel(with_rotor("pin-slider", "bearings"), backend="compiled")
+    rigid = NonlinearModel(with_rotor("pin-slider", "rigid", speed_rpm=100.0))
+    assert rigid.backend == ("compiled" if numba_available() else "numpy")
+
+
+def _compiled(man):
+    """The compiled time-domain model of ``man`` (the compliant one for compliant joints),
+    or a skip without numba."""
+    from hexlin.symbolic.codegen import numba_available
+    from hexlin.timedomain import nonlinear_model
+
+    if not numba_available():
+        pytest.skip("numba not installed")
+    return nonlinear_model(man, backend="compiled")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("base", ["pin-slider", "pin-pin", "compliant"])
+def test_without_speed_the_compiled_kernels_give_the_numbers_without_rotors(base):
+    """A rigid rotor at 0 rpm adds h = 0 to the kernels' Euler equation: the right-hand
+    sides (and the ramped kernel's) are those of the model without rotors, bit for bit."""
+    plain, at_rest = _compiled(BASES[base]()), _compiled(with_rotor(base, "rigid"))
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        y, w = rng.normal(size=plain.n_states) * 0.05, rng.normal(size=6)
+        np.testing.assert_array_equal(at_rest.rhs(0.0, y, lambda t: w),
+                                      plain.rhs(0.0, y, lambda t: w))
+    if base != "compliant":
+        ramped = [m.ramped_rhs(w, 20.0, 0.1) for m in (at_rest, plain)]
+        for t in (0.02, 0.3):
+            np.testing.assert_array_equal(ramped[0](t, y), ramped[1](t, y))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("base", ["pin-slider", "pin-pin"])
+def test_compiled_rhs_at_speed_is_the_numpy_one(base):
+    """A tilted rigid wheel at 3000 rpm (its h is several times the payload's I w at these
+    rates): the compiled right-hand side and the ramped kernel equal the numpy one at
+    random states to round-off (1e-12 of the largest entry), and the gyroscopic term is
+    in both (the same states without the rotor differ by far more)."""
+    wheel = rigid_wheel(speed_rpm=3000.0)
+    wheel = dataclasses.replace(wheel, axis=np.array([0.0, 0.6, 0.8]))
+    man = dataclasses.replace(BASES[base](), rotors=(wheel,))
+    from hexlin.timedomain.nonlinear import NonlinearModel
+
+    compiled, reference = _compiled(man), NonlinearModel(man, backend="numpy")
+    still = _compiled(BASES[base]())
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        y, w = rng.normal(size=12) * 0.05, rng.normal(size=6)
+        a, b = compiled.rhs(0.0, y, lambda t: w), reference.rhs(0.0, y, lambda t: w)
+        assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
+        assert np.abs(still.rhs(0.0, y, lambda t: w) - b).max() > 1e-3 * np.abs(b).max()
+        ramped = compiled.ramped_rhs(w, 20.0, 0.0)(0.01, y)
+        c = reference.rhs(0.0, y, lambda t: w * math.sin(20.0 * 0.01))
+        assert np.abs(ramped - c).max() <= 1e-12 * np.abs(c).max()
+
+
+@pytest.mark.slow
+def test_linearised_compliant_time_domain_at_speed_is_the_linear_model_at_speed():
+    """The compliant-joint time domain with a rigid wheel at 3000 rpm: the Jacobian of its
+    right-hand side and outputs about rest (central differences) gives the compliant
+    linear model's H at speed to 1e-6 (a finite-difference derivation apart from the
+    engine's), and the cross term H54 the rotor couples is there."""
+    from hexlin.timedomain import nonlinear_model
+
+    man = with_rotor("compliant", "rigid", speed_rpm=3000.0)
+    model, linear = nonlinear_model(man), linearize(man)
+    n, step, zero = model.n_states, 1e-7, np.zeros(6)
+    A, C = np.zeros((n, n)), np.zeros((6, n))
+    for k in range(n):
+        e = np.zeros(n)
+        e[k] = step
+        A[:, k] = (model.rhs(0, e, lambda t: zero) - model.rhs(0, -e, lambda t: zero)) / (2 * step)
+        C[:, k] = (model.outputs(e[:, None], zero[:, None])[:, 0]
+                   - model.outputs(-e[:, None], zero[:, None])[:, 0]) / (2 * step)
+    B = np.array([model.rhs(0, np.zeros(n), lambda t, w=w: w) for w in np.eye(6)]).T
+    D = np.array([model.outputs(np.zeros((n, 1)), w[:, None])[:, 0] for w in np.eye(6)]).T
+    rest = linearize(man).at_speed(0.0).transfer_matrix([2.0]).H[0]
+    for f in (0.7, 2.0, 10.0, 100.0):
+        H = C @ np.linalg.solve(2j * np.pi * f * np.eye(n) - A, B) + D
+        H_lin = linear.transfer_matrix([f]).H[0]
+        assert np.abs(H - H_lin).max() <= 1e-6 * np.abs(H_lin).max(), f
+        if f == 2.0:
+            assert abs(H[4, 3]) > 3 * abs(rest[4, 3])
+
+
+@pytest.mark.slow
+def test_compliant_time_domain_at_speed_agrees_with_the_linear_model_at_speed():
+    """Hexapod 2 on the Table 5 base joint with a rigid wheel at 3000 rpm, a payload
+    torque about x at 2 Hz (near the rocking modes the rotor splits): the compliant time
+    domain gives the compliant linear model's H44 and its gyroscopic cross term H54 to
+    0.05 dB; at rest H54 would be some 20 dB lower."""
+    from hexlin.timedomain import validate
+
+    man = with_rotor("compliant", "rigid", speed_rpm=3000.0)
+    result = validate(man, [2.0], ["Tx"], executor="serial", progress=False, start="steady")
+    difference = result.difference_db()[0]
+    assert abs(difference[3, 3]) < 0.05 and abs(difference[4, 3]) < 0.05
+    at_rest = linearize(man).at_speed(0.0).transfer_matrix([2.0]).H[0]
+    assert abs(result.H_linear[0][4, 3]) > 3 * abs(at_rest[4, 3])
 
 
 def test_on_a_structure_the_rotor_enters_the_coupled_plant():
