@@ -635,59 +635,53 @@ def test_nonlinear_rotor_on_bearings_linearises_to_the_linear_model(speed):
 
 
 
+def test_steady_start_maps_a_rotor_on_its_bearings_to_first_order():
+    """The linear steady state at 10 Hz under a payload torque, rotor on its bearings at
+    3000 rpm: the state ``state_from_linear`` builds (the rotor's CM, its axis turned by
+    its rocking) and the same map of the linear ``[q', q'']`` are the nonlinear
+    equations' state and derivative to second order in the small amplitude (1e-3 of the
+    largest rate; a wrong sign or axis would be off by the whole rocking rate)."""
+    from hexlin.engines.linalg import dynamic_solve
+    from hexlin.timedomain.nonlinear import NonlinearModel
+    from hexlin.timedomain.run import automatic_amplitude
+
+    man = with_rotor("pin-slider", "bearings", speed_rpm=3000.0)
+    linear, nonlinear = linearize(man), NonlinearModel(man, backend="numpy")
+    f, j = 10.0, 3
+    w = 2 * math.pi * f
+    X = dynamic_solve(linear.M, linear.C, linear.K, linear.B[:, j:j + 1], 1j * w)[0, :, 0]
+    X = X * automatic_amplitude(linear, f, j)
+    q, rate = X.imag, w * X.real                     # q(t) = Im(X e^{i w t}) at t = 0
+    acceleration = np.linalg.solve(linear.M, -linear.C @ rate - linear.K @ q)
+
+    def state(q, rate):
+        return nonlinear.state_from_linear(q[:6], rate[:6], q[6:], rate[6:])
+    y0 = state(q, rate)
+    mapped = state(rate, acceleration)
+    derivative = nonlinear.derivative(y0[:, None], np.zeros((6, 1)))[:, 0]
+    assert np.abs(derivative - mapped).max() < 1e-3 * np.abs(mapped).max()
+    assert np.abs(mapped[18:24]).max() > 0.1 * np.abs(mapped).max()  # the rocking is there
+    with pytest.raises(ModelError, match=r"^start: the model has 1 rotors on their bearings"):
+        nonlinear.state_from_linear(q[:6], rate[:6])
+
+
 @pytest.mark.slow
 def test_linear_model_at_speed_agrees_with_the_nonlinear_one_for_a_rotor_on_bearings():
     """A payload torque about x at 10 Hz with the rotor on its bearings at 3000 rpm: the
-    nonlinear equations (numpy back end), started on the linear steady state and fitted
-    over 3 periods after 2 more, give the linear model's H44 and its gyroscopic cross term
-    H54 to 0.05 dB; the model at rest is 0.7 dB off on H44 and has no H54. The start maps
-    the linear coordinates to the time domain's states (the rotor's CM, its axis turned by
-    its rocking); the derivatives agree there to second order in the small amplitude, so
-    only a second-order transient is left to decay."""
-    from hexlin.engines.linalg import dynamic_solve
-    from hexlin.timedomain.nonlinear import NonlinearModel
-    from hexlin.timedomain.run import automatic_amplitude, integrate
-    from hexlin.timedomain.signals import steady_state
+    nonlinear equations (numpy back end), started on the linear steady state
+    (``start="steady"``) and fitted over 3 periods after 2 more, give the linear model's
+    H44 and its gyroscopic cross term H54 to 0.05 dB; the model at rest is 0.7 dB off on
+    H44 and has no H54."""
+    from hexlin.timedomain import validate
 
     man = with_rotor("pin-slider", "bearings", speed_rpm=3000.0)
-    rotor = man.rotors[0]
-    linear, nonlinear = linearize(man), NonlinearModel(man, backend="numpy")
-    f, j, settle, fit, per_period = 10.0, 3, 2, 3, 32
-    w = 2 * math.pi * f
-    amplitude = automatic_amplitude(linear, f, j)
-    X = dynamic_solve(linear.M, linear.C, linear.K, linear.B[:, j:j + 1], 1j * w)[0, :, 0]
-    X = X * amplitude
-    E = man.payload.rotation @ rotor.transverse_axes().T
-    a0 = man.payload.rotation @ np.asarray(rotor.axis, float)
-
-    def state(q, rate):  # linear [q, q'] -> time-domain state, to first order
-        y = np.zeros(nonlinear.n_states)
-        y[:12] = np.linalg.solve(nonlinear.linear_map(), np.concatenate([q[:6], rate[:6]]))
-        y[12:15], y[15:18] = q[6:9], rate[6:9]
-        y[18:21], y[21:24] = np.cross(E @ q[9:11], a0), np.cross(E @ rate[9:11], a0)
-        return y
-    q, rate = X.imag, w * X.real                     # q(t) = Im(X e^{i w t}) at t = 0
-    y0 = state(q, rate)
-    acceleration = np.linalg.solve(linear.M, -linear.C @ rate - linear.K @ q)
-    mapped = state(rate, acceleration)               # the same map of [q', q'']
-    derivative = nonlinear.derivative(y0[:, None], np.zeros((6, 1)))[:, 0]
-    assert np.abs(derivative - mapped).max() < 1e-3 * np.abs(mapped).max()
-
-    unit = np.zeros(6)
-    unit[j] = amplitude
-    trans = max(np.abs(X[:3]).max(), np.abs(X[3:6]).max() * nonlinear.length)
-    scales = nonlinear.state_scales(trans, trans / nonlinear.length, w)
-    duration = (settle + fit) / f
-    t = duration - fit / f + np.arange(fit * per_period) / (per_period * f)
-    y, _, message = integrate(lambda s, x: nonlinear.rhs(s, x, lambda s: unit * math.sin(w * s)),
-                              y0, duration, t, "LSODA", 1e-9, 1e-9 * scales, 1 / (10 * f))
-    assert message is None
-    out = nonlinear.outputs(y, unit[:, None] * np.sin(w * t)[None, :])
-    H = steady_state(t, out, f, detrend=2)[0] / amplitude
-    expected = linear.transfer_matrix([f]).H[0][:, j]
-    difference = 20 * np.log10(np.abs(H) / np.abs(expected))
-    assert abs(difference[3]) < 0.05 and abs(difference[4]) < 0.05
-    rest = linear.at_speed(0.0).transfer_matrix([f]).H[0][:, j]
+    f = 10.0
+    result = validate(man, [f], ["Tx"], executor="serial", progress=False, start="steady",
+                      settle_periods=2, fit_periods=3)
+    difference = result.difference_db()[0]
+    assert abs(difference[3, 3]) < 0.05 and abs(difference[4, 3]) < 0.05
+    H = result.H_time[0][:, 3]
+    rest = linearize(man).at_speed(0.0).transfer_matrix([f]).H[0][:, 3]
     assert abs(20 * np.log10(abs(H[3]) / abs(rest[3]))) > 0.5
     assert abs(rest[4]) < 1e-6 * abs(H[4])
 

@@ -493,19 +493,31 @@ class NonlinearModel:
         return np.concatenate([own] + [np.repeat([trans, rot, w * trans, w * rot], 3)
                                        for _ in self.bearing_rotors])
 
-    def state_from_linear(self, q6, qdot6) -> np.ndarray:
-        """A state ``y`` whose first-order coordinates are ``q6, qdot6`` (all 6 motions).
+    def state_from_linear(self, q6, qdot6, q_rotors=None, qdot_rotors=None) -> np.ndarray:
+        """A state ``y`` whose first-order coordinates are the linear model's.
 
         Parameters
         ----------
         q6, qdot6 : ndarray, shape (6,)
             Small motions ``x, y, z, rx, ry, rz`` (space frame) and their rates.
+        q_rotors, qdot_rotors : ndarray, shape (5 n,), optional
+            The linear coordinates of the ``n`` rotors on their bearings and their rates,
+            in the linear model's order (:func:`hexlin.engines.rotors.rotor_coordinates`
+            of each; :meth:`BearingRotor.state_from_linear`); none for none.
 
         Returns
         -------
-        ndarray, shape (12,)
+        ndarray, shape (n_states,)
         """
-        if self.bearing_rotors:
-            raise ModelError("start: the steady start is for the payload's six motions; "
-                             "with a rotor on its bearings use start='ramp'")
-        return np.linalg.solve(self.linear_map(), np.concatenate([q6, qdot6]))
+        q_rotors = np.zeros(0) if q_rotors is None else np.asarray(q_rotors, dtype=float)
+        qdot_rotors = (np.zeros(0) if qdot_rotors is None
+                       else np.asarray(qdot_rotors, dtype=float))
+        n = 5 * len(self.bearing_rotors)
+        if q_rotors.shape != (n,) or qdot_rotors.shape != (n,):
+            raise ModelError(f"start: the model has {len(self.bearing_rotors)} rotors on "
+                             f"their bearings, so q_rotors and qdot_rotors need {n} entries "
+                             f"each, got {q_rotors.size} and {qdot_rotors.size}")
+        payload = np.linalg.solve(self.linear_map(), np.concatenate([q6, qdot6]))
+        return np.concatenate([payload] + [
+            rotor.state_from_linear(q_rotors[5 * i:5 * i + 5], qdot_rotors[5 * i:5 * i + 5])
+            for i, rotor in enumerate(self.bearing_rotors)])

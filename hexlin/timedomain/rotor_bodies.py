@@ -83,12 +83,34 @@ class BearingRotor:
         self.axis = np.asarray(rotor.axis, float)                        # body frame
         self.rest_cm = R0 @ self.p                                       # from the CM
         self.a0 = R0 @ self.axis
+        self.across = R0 @ rotor.transverse_axes().T   # space-frame e1, e2 (rocking axes)
         a = self.axis
         kr, ka, self.kt = rotor.bearing
         cr, ca, self.ct = rotor.bearing_damping
         across = np.eye(3) - np.outer(a, a)
         self.K = kr * across + ka * np.outer(a, a)
         self.C = cr * across + ca * np.outer(a, a)
+
+    def state_from_linear(self, q, qdot) -> np.ndarray:
+        """The rotor's twelve states whose first-order motions are the linear model's.
+
+        The linear coordinates (:data:`hexlin.engines.rotors.ROTOR_COORDINATES`) are the
+        CM's translation (space frame) and the small rotations about the transverse axes
+        ``e1, e2``; a rotation ``theta = E q_rocking`` turns the axis by ``theta x a0``.
+
+        Parameters
+        ----------
+        q, qdot : ndarray, shape (5,)
+            The rotor's linear coordinates and their rates.
+
+        Returns
+        -------
+        ndarray, shape (12,)
+            CM displacement, its rate, the change of the axis and its rate.
+        """
+        q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
+        return np.concatenate([q[:3], qdot[:3], np.cross(self.across @ q[3:5], self.a0),
+                               np.cross(self.across @ qdot[3:5], self.a0)])
 
     def terms(self, y, j, R):
         """The wrench on the payload, the spin axis and the rotor's accelerations.

@@ -375,10 +375,12 @@ def steady_start(nonlinear, linear: LinearModel, frequency_hz: float, input_inde
     q, qdot = X.imag, w * X.real
     if hasattr(nonlinear, "state_from_compliant"):
         return nonlinear.state_from_compliant(linear, q, qdot)
-    q6, qdot6 = np.zeros(6), np.zeros(6)
-    free = [MOTIONS.index(c) for c in linear.coordinates]
-    q6[free], qdot6[free] = q, qdot
-    return nonlinear.state_from_linear(q6, qdot6)
+    # the payload's free motions first, then the coordinates of rotors on their bearings
+    payload = [c for c in linear.coordinates if c in MOTIONS]
+    q6, qdot6, n = np.zeros(6), np.zeros(6), len(payload)
+    free = [MOTIONS.index(c) for c in payload]
+    q6[free], qdot6[free] = q[:n], qdot[:n]
+    return nonlinear.state_from_linear(q6, qdot6, q[n:], qdot[n:])
 
 
 def _lsoda_internals(solver):
