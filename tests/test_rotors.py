@@ -31,7 +31,7 @@ INPUTS = ["payload_wrench", "strut_force", "base_motion"]
 
 
 def rigid_wheel(**kw):
-    return Rotor(name="RW1", polar_inertia=0.05, axis=[0.0, 0.0, 1.0], **kw)
+    return Rotor(**{"name": "RW1", "polar_inertia": 0.05, "axis": [0.0, 0.0, 1.0], **kw})
 
 
 def bearing_wheel(**kw):
@@ -345,12 +345,13 @@ def test_time_domain_refuses_what_it_does_not_carry():
 
     with pytest.raises(ModelError, match=r"^rotors.RW1.bearing: the time-domain model"):
         rotor_momentum(with_rotor("pin-slider", "bearings"))  # (the compliant engine's)
-    on_bearings = NonlinearModel(with_rotor("pin-slider", "bearings"))
-    assert on_bearings.backend == "numpy" and on_bearings.n_states == 24
-    with pytest.raises(ModelError, match=r"^backend: the compiled right-hand side"):
-        NonlinearModel(with_rotor("pin-slider", "bearings"), backend="compiled")
-    rigid = NonlinearModel(with_rotor("pin-slider", "rigid", speed_rpm=100.0))
-    assert rigid.backend == ("compiled" if numba_available() else "numpy")
+    with pytest.raises(ModelError, match=r"^locked: a rotor on its bearings"):
+        NonlinearModel(dataclasses.replace(with_rotor("pin-slider", "bearings"),
+                                           locked=("x",)))
+    for wheel in WHEELS:  # auto: compiled for every rotor
+        model = NonlinearModel(with_rotor("pin-slider", wheel, speed_rpm=100.0))
+        assert model.backend == ("compiled" if numba_available() else "numpy")
+        assert model.n_states == {"rigid": 12, "bearings": 24}[wheel]
 
 
 def _compiled(man):
@@ -382,28 +383,36 @@ def test_without_speed_the_compiled_kernels_give_the_numbers_without_rotors(base
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("base", ["pin-slider", "pin-pin"])
-def test_compiled_rhs_at_speed_is_the_numpy_one(base):
-    """A tilted rigid wheel at 3000 rpm (its h is several times the payload's I w at these
-    rates): the compiled right-hand side and the ramped kernel equal the numpy one at
-    random states to round-off (1e-12 of the largest entry), and the gyroscopic term is
-    in both (the same states without the rotor differ by far more)."""
-    wheel = rigid_wheel(speed_rpm=3000.0)
-    wheel = dataclasses.replace(wheel, axis=np.array([0.0, 0.6, 0.8]))
-    man = dataclasses.replace(BASES[base](), rotors=(wheel,))
+@pytest.mark.parametrize("base, wheel", [("pin-slider", "rigid"), ("pin-pin", "rigid"),
+                                         ("pin-slider", "bearings"), ("pin-pin", "bearings")])
+def test_compiled_rhs_at_speed_is_the_numpy_one(base, wheel):
+    """A tilted wheel at 3000 rpm (rigid: its h is several times the payload's I w at these
+    rates; on its bearings: beside a second one, free-spinning, at -2000 rpm): the compiled
+    right-hand side and the ramped kernel equal the numpy one at random states to
+    round-off (1e-12 of the largest entry of the payload's and of each rotor's rates),
+    and the rotors are in both (the same states without them differ by far more)."""
     from hexlin.timedomain.nonlinear import NonlinearModel
 
+    tilted = WHEELS[wheel](speed_rpm=3000.0, axis=np.array([0.0, 0.6, 0.8]))
+    rotors = (tilted,) if wheel == "rigid" else (tilted, bearing_wheel(
+        name="RW2", polar_inertia=0.02, transverse_inertia=0.012, mass=1.0,
+        axis=[1.0, 0.0, 0.0], position=[0.05, 0.0, -0.02], speed_rpm=-2000.0,
+        free_spin=True))
+    man = dataclasses.replace(BASES[base](), rotors=rotors)
     compiled, reference = _compiled(man), NonlinearModel(man, backend="numpy")
     still = _compiled(BASES[base]())
+    blocks = [slice(0, 12)] + [slice(j, j + 12) for j in range(12, compiled.n_states, 12)]
     rng = np.random.default_rng(7)
     for _ in range(5):
-        y, w = rng.normal(size=12) * 0.05, rng.normal(size=6)
+        y, w = rng.normal(size=compiled.n_states) * 0.05, rng.normal(size=6)
         a, b = compiled.rhs(0.0, y, lambda t: w), reference.rhs(0.0, y, lambda t: w)
-        assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
-        assert np.abs(still.rhs(0.0, y, lambda t: w) - b).max() > 1e-3 * np.abs(b).max()
         ramped = compiled.ramped_rhs(w, 20.0, 0.0)(0.01, y)
         c = reference.rhs(0.0, y, lambda t: w * math.sin(20.0 * 0.01))
-        assert np.abs(ramped - c).max() <= 1e-12 * np.abs(c).max()
+        for k in blocks:
+            assert np.abs(a[k] - b[k]).max() <= 1e-12 * np.abs(b[k]).max()
+            assert np.abs(ramped[k] - c[k]).max() <= 1e-12 * np.abs(c[k]).max()
+        alone = still.rhs(0.0, y[:12], lambda t: w)
+        assert np.abs(alone - b[:12]).max() > 1e-3 * np.abs(b[:12]).max()
 
 
 @pytest.mark.slow
@@ -668,7 +677,7 @@ def test_steady_start_maps_a_rotor_on_its_bearings_to_first_order():
 @pytest.mark.slow
 def test_linear_model_at_speed_agrees_with_the_nonlinear_one_for_a_rotor_on_bearings():
     """A payload torque about x at 10 Hz with the rotor on its bearings at 3000 rpm: the
-    nonlinear equations (numpy back end), started on the linear steady state
+    nonlinear equations (compiled when numba is there), started on the linear steady state
     (``start="steady"``) and fitted over 3 periods after 2 more, give the linear model's
     H44 and its gyroscopic cross term H54 to 0.05 dB; the model at rest is 0.7 dB off on
     H44 and has no H54."""

@@ -57,6 +57,12 @@ def dot(a, b):
     return s
 
 
+def cross(a, b):
+    """``a x b`` of two 3-vectors."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def rotation_321(alpha, R):
     """3-2-1 Tait-Bryan rotation ``Rz(psi) Ry(theta) Rx(phi)`` into R."""
     cA, cB, cC = math.cos(alpha[0]), math.cos(alpha[1]), math.cos(alpha[2])
@@ -221,8 +227,64 @@ def payload_solve(mass, g, R, free, z):
     return True
 
 
+#: Entries of one rotor on its bearings in :func:`bearing_rotor`'s ``rotor`` row.
+ROTOR_ENTRIES = 37
+
+
+def bearing_rotor(y, j, R, rotor, g, mass, out):
+    """A rotor on its bearings, one state (``BearingRotor.terms`` of
+    :mod:`hexlin.timedomain.rotor_bodies`, whose docstring has the equations).
+
+    Adds its wrench on the housing to the payload's ``g`` (space force, body torque) and,
+    with its speed loop, ``J_p b b^T`` to the payload's ``mass``; writes the rotor's
+    twelve rates to ``out[j:j + 12]`` (states ``y[j:j + 12]``: CM displacement, its rate,
+    the change of the axis, its rate; ``R`` the payload's attitude). ``rotor`` is
+    ``[m, I_t, J_p, Omega, free_spin, p (3, body), axis (3, body), rest CM (3, space),
+    a0 (3, space), K (9, body), C (9, body), k_rocking, c_rocking]``.
+    """
+    m_r, inertia_t, polar, speed = rotor[0], rotor[1], rotor[2], rotor[3]
+    free_spin = rotor[4] > 0.5
+    p, axis, rest, a0 = rotor[5:8], rotor[8:11], rotor[11:14], rotor[14:17]
+    K, C = rotor[17:26].reshape((3, 3)), rotor[26:35].reshape((3, 3))
+    kt, ct = rotor[35], rotor[36]
+    w = y[9:12]
+    ws = mv(R, w)
+    ps = mv(R, p)
+    w_x_p = cross(ws, ps)
+    delta, delta_v, a = np.empty(3), np.empty(3), np.empty(3)
+    for i in range(3):
+        delta[i] = y[j + i] + rest[i] - y[i] - ps[i]
+        delta_v[i] = y[j + 3 + i] - y[6 + i] - w_x_p[i]
+        a[i] = a0[i] + y[j + 6 + i]
+    av = y[j + 9:j + 12]
+    dh = tmv(R, delta)                                     # the bearing in the housing frame
+    dh_v = tmv(R, delta_v) - cross(w, dh)
+    force = -mv(R, mv(K, dh) + mv(C, dh_v))                # on the rotor, space frame
+    ah = tmv(R, a)
+    ah_v = tmv(R, av) - cross(w, ah)
+    torque = -mv(R, kt * cross(axis, ah) + ct * cross(axis, ah_v))
+    along = dot(torque, a)
+    s = speed if free_spin else dot(a, ws) + speed
+    X = (torque - along * a - polar * s * av) / inertia_t  # a x a''
+    a_dd = cross(X, a) - dot(av, av) * a
+    if free_spin:  # no speed loop: the bearing passes no torque about the axis
+        body = tmv(R, -cross(ps, force) - (torque - along * a))
+    else:  # the speed loop's -tau a, its omega_p' part in the mass
+        body = tmv(R, -cross(ps, force) - torque) - (polar * dot(av, ws) - along) * ah
+        for i in range(3):
+            for k in range(3):
+                mass[3 + i, 3 + k] += polar * ah[i] * ah[k]
+    for i in range(3):
+        g[i] -= force[i]
+        g[3 + i] += body[i]
+        out[j + i] = y[j + 3 + i]
+        out[j + 3 + i] = force[i] / m_r
+        out[j + 6 + i] = av[i]
+        out[j + 9 + i] = a_dd[i]
+
+
 def ideal_rhs(y, wrench, out, pins, u_body, R0, rotated, mass_p, inertia, kinds, params,
-              pre, free, h):
+              pre, free, h, rotors):
     """``y'`` (12) of the ideal-joint model for one state ``y`` (NonlinearModel.rhs).
 
     ``kinds[li]`` is 0 for a pin-slider link and 1 for pin-pin; ``params[li]`` its
@@ -230,7 +292,9 @@ def ideal_rhs(y, wrench, out, pins, u_body, R0, rotated, mass_p, inertia, kinds,
     subexpressions of its boundary condition (``strut_pre_*``); ``h`` (3) the rigid
     rotors' angular momentum relative to the payload (body frame): Euler's equation of a
     gyrostat, ``I w' = tau - w x (I w + h)`` (``h = 0``: the same operations' results as
-    without it). Returns False if the mass matrix is not positive definite.
+    without it); ``rotors`` (n_r, :data:`ROTOR_ENTRIES`) the rotors on their bearings
+    (:func:`bearing_rotor`, twelve more states and rates each). Returns False if the mass
+    matrix is not positive definite.
     """
     nl = pins.shape[1]
     change = np.empty((3, 3))
@@ -312,6 +376,8 @@ def ideal_rhs(y, wrench, out, pins, u_body, R0, rotated, mass_p, inertia, kinds,
     g[3] += wrench[3] - (w[1] * Iw2 - w[2] * Iw1)
     g[4] += wrench[4] - (w[2] * Iw0 - w[0] * Iw2)
     g[5] += wrench[5] - (w[0] * Iw1 - w[1] * Iw0)
+    for ri in range(rotors.shape[0]):
+        bearing_rotor(y, 12 + 12 * ri, R, rotors[ri], g, mass, out)
     z = np.empty(6)
     if not payload_solve(mass, g, R, free, z):
         return False
@@ -329,7 +395,8 @@ def ideal_rhs_ramped(t, y, data):
     One call from the integrator with three arguments (numba's dispatch cost grows with
     the number of array arguments). ``data = [amplitudes (6), w, t_r, n_links, n_pre,
     kinds (n_links), R0 (9), m, I (9), free (6), rotated, pins (3 n), u_body (3 n),
-    params (18 n), pre (n_pre n), h (3)]`` (packed by ``NonlinearModel.ramped_rhs``). The
+    params (18 n), pre (n_pre n), h (3), n_r, rotors (ROTOR_ENTRIES n_r)]`` (packed by
+    ``NonlinearModel.ramped_rhs``). The
     wrench is ``amplitudes * sin^2(pi t / (2 t_r)) sin(w t)`` for ``t < t_r``, then
     ``amplitudes * sin(w t)`` (``t_r = 0``: no ramp).
     """
@@ -352,6 +419,8 @@ def ideal_rhs_ramped(t, y, data):
     pre = data[o:o + npre * nl].reshape((nl, npre))
     o += npre * nl
     h = data[o:o + 3]
+    nr = int(data[o + 3])
+    rotors = data[o + 4:o + 4 + ROTOR_ENTRIES * nr].reshape((nr, ROTOR_ENTRIES))
     if t < tr and tr > 0.0:
         scale = math.sin(math.pi * t / (2.0 * tr)) ** 2 * math.sin(w * t)
     else:
@@ -359,8 +428,8 @@ def ideal_rhs_ramped(t, y, data):
     wrench = np.empty(6)
     for i in range(6):
         wrench[i] = data[i] * scale
-    out = np.empty(12)
+    out = np.empty(12 + 12 * nr)
     if not ideal_rhs(y, wrench, out, pins, u_body, R0, rotated, mass_p, inertia, kinds,
-                     params, pre, free, h):
+                     params, pre, free, h, rotors):
         out[:] = np.nan
     return out

@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from ._kernels import (angle_rates, cholesky_solve, dot, lu_solve, mm, mv, payload_solve,
-                       rotation_321, tmm, tmv)
+from ._kernels import (angle_rates, cholesky_solve, cross, dot, lu_solve, mm, mv,
+                       payload_solve, rotation_321, tmm, tmv)
 
 #: The stages of :func:`compliant_eval`, which numba inlines into it (a call each, with a
 #: dozen array arguments and a tuple back, would cost a fifth of the evaluation).
@@ -35,11 +35,6 @@ def _rotate_local(Rf, axis, angle):
         out[r, i] = c * Rf[r, i] + s * Rf[r, j]
         out[r, j] = -s * Rf[r, i] + c * Rf[r, j]
     return out
-
-
-def _cross(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
 
 
 def _skew_times(r, J):
@@ -64,12 +59,12 @@ def _prismatic(Og, JvO, aO, Jw, w, ab, e, s, sd, k):
         JvO[1, c] -= st2 * Jw[0, c] - st0 * Jw[2, c]
         JvO[2, c] -= st0 * Jw[1, c] - st1 * Jw[0, c]
     step = np.array([st0, st1, st2])
-    extra = _cross(ab, step) + _cross(w, _cross(w, step))
+    extra = cross(ab, step) + cross(w, cross(w, step))
     for i in range(3):
         Og[i] += step[i]
         aO[i] += extra[i]
     if k >= 0:
-        we = _cross(w, e)
+        we = cross(w, e)
         for i in range(3):
             JvO[i, k] += e[i]
             aO[i] += 2.0 * sd * we[i]
@@ -86,7 +81,7 @@ def _body(m, inertia_t, n, JvO, aO, Jw, w, ab, r, M, bias):
         Jv[0, c] -= r[1] * Jw[2, c] - r[2] * Jw[1, c]
         Jv[1, c] -= r[2] * Jw[0, c] - r[0] * Jw[2, c]
         Jv[2, c] -= r[0] * Jw[1, c] - r[1] * Jw[0, c]
-    a = aO + _cross(ab, r) + _cross(w, _cross(w, r))
+    a = aO + cross(ab, r) + cross(w, cross(w, r))
     # I (E - n n^T) J_w, column by column
     IJ = np.empty((3, nm))
     for c in range(nm):
@@ -107,7 +102,7 @@ def _body(m, inertia_t, n, JvO, aO, Jw, w, ab, r, M, bias):
     for i in range(3):
         Iw[i] = inertia_t * (w[i] - n[i] * nw)
         Ia[i] = inertia_t * (ab[i] - n[i] * na)
-    tq = Ia + _cross(w, Iw)
+    tq = Ia + cross(w, Iw)
     for c in range(nm):
         bias[c] += m * (Jv[0, c] * a[0] + Jv[1, c] * a[1] + Jv[2, c] * a[2]) \
             + Jw[0, c] * tq[0] + Jw[1, c] * tq[1] + Jw[2, c] * tq[2]
@@ -136,7 +131,7 @@ def _payload_terms(y, wrench, mass_p, inertia, R0, nc, h):
             Mpp[3 + i, 3 + j] = inertia[i, j]
     Iw = mv(inertia, wb)
     gp[0:3] = mv(Rp, wrench[0:3])
-    gp[3:6] = wrench[3:6] - _cross(wb, Iw + h)  # (h = 0: the numbers of I w)
+    gp[3:6] = wrench[3:6] - cross(wb, Iw + h)  # (h = 0: the numbers of I w)
     kinetic = 0.5 * mass_p * dot(dv, dv) + 0.5 * dot(wb, Iw)
     return Rp, w0, Mpp, gp, kinetic
 
@@ -162,7 +157,7 @@ def _top_chain(y, q, qd, o0, ncl, codes, Rp, w0, u_pin, Qb_l):
     JvO[:, 3:6] = -_skew_times(rp, Rp)
     w = w0.copy()
     ab = np.zeros(3)
-    aO = _cross(w, _cross(w, rp))
+    aO = cross(w, cross(w, rp))
     Rf = mm(Rp, Qb_l)
     for j in range(ncl):
         c = codes[o0 + j]
@@ -176,7 +171,7 @@ def _top_chain(y, q, qd, o0, ncl, codes, Rp, w0, u_pin, Qb_l):
                 axis = (c_rot - 2) % 3
                 e = Rf[:, axis].copy()
                 rate = qd[o0 + j]
-                ab = ab + rate * _cross(w, e)
+                ab = ab + rate * cross(w, e)
                 w = w + rate * e
                 for i in range(3):
                     Jw[i, 6 + j] += e[i]
@@ -267,7 +262,7 @@ def _constraint_rows(A, K, rhs, ncl, m_loc, rigid_l, Ql, JvO, Jw, w, aO, ab, S, 
     wq = tmv(Ql, w)
     Sd = np.empty((3, 3))
     for j in range(3):
-        col = _cross(wq, S[:, j].copy())
+        col = cross(wq, S[:, j].copy())
         for i in range(3):
             Sd[i, j] = col[i]
     Gd = 0.5 * ((Sd[0, 0] + Sd[1, 1] + Sd[2, 2]) * np.eye(3) - Sd)
@@ -383,7 +378,7 @@ def _rigid_reactions(z, Q, G, base_rigid, lam_X1, lam_X2, lam_O, lam_G, base_for
             f_ground = mv(Ql, ft)
             tau_ground = mv(Ql, tmv(lam_G[li], fr))
             base_force += f_ground
-            base_moment += _cross(lam_O[li] - G, f_ground)
+            base_moment += cross(lam_O[li] - G, f_ground)
             couples += tau_ground
 
 
@@ -457,7 +452,7 @@ def compliant_eval(y, wrench, out, outputs, energy, mode, mass_p, inertia, R0, f
         t, td, S, r, Gm, rd, f_ground, tau_ground, potential = _base_springs(
             Og, JvO, Jw, Rf, u_loc, Q[li], X0[li], base_k[li], base_c[li], Fgen, potential)
         base_force += f_ground
-        base_moment += _cross(Og - G, f_ground)
+        base_moment += cross(Og - G, f_ground)
         couples += tau_ground
         if mode < 2:
             ok, g_loc, rhs, A, nr = _link_solve(M, Fgen, bias, ncl, m_loc, base_rigid[li],

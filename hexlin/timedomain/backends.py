@@ -50,7 +50,8 @@ def ideal_kernel(model, jit: bool = True) -> SimpleNamespace:
     Parameters
     ----------
     model : hexlin.timedomain.NonlinearModel
-        The model (its links, payload, locks and rigid rotors' momentum).
+        The model (its links, payload, locks, rigid rotors' momentum and rotors on their
+        bearings).
     jit : bool
         Compile with numba (``False``: the same kernels as plain Python).
 
@@ -76,16 +77,37 @@ def ideal_kernel(model, jit: bool = True) -> SimpleNamespace:
     free = np.array([1.0 if i in model.free_translations else 0.0 for i in range(3)]
                     + [1.0 if j in model.free_rotations else 0.0 for j in range(3)])
     rotated = not bool(np.array_equal(model.R0, np.eye(3)))
+    rotors = np.array([bearing_rotor_row(rotor) for rotor in model.bearing_rotors],
+                      dtype=float).reshape(-1, module.ROTOR_ENTRIES)
     data = (np.ascontiguousarray(model.pins), np.ascontiguousarray(model.u_body),
             np.ascontiguousarray(model.R0, dtype=float), rotated, float(model.mass),
             np.ascontiguousarray(model.inertia), kinds, params, pre, free,
-            np.array(model.rotor_momentum, dtype=float))
+            np.array(model.rotor_momentum, dtype=float), rotors)
     packed = np.concatenate([
         [n, pre.shape[1]], kinds, data[2].ravel(), [data[4]], data[5].ravel(), free,
         [float(data[3])], data[0].ravel(), data[1].ravel(), params.ravel(),
-        pre.ravel(), data[10]]).astype(float)
+        pre.ravel(), data[10], [len(rotors)], rotors.ravel()]).astype(float)
     return SimpleNamespace(rhs=module.ideal_rhs, data=data, ramped=module.ideal_rhs_ramped,
                            packed=packed)
+
+
+def bearing_rotor_row(rotor) -> np.ndarray:
+    """A rotor on its bearings as the compiled kernels' row (``bearing_rotor``).
+
+    Parameters
+    ----------
+    rotor : hexlin.timedomain.rotor_bodies.BearingRotor
+
+    Returns
+    -------
+    ndarray, shape (37,)
+        ``[m, I_t, J_p, Omega, free_spin, p, axis, rest CM, a0, K, C, k_rocking,
+        c_rocking]``.
+    """
+    return np.concatenate([
+        [rotor.mass, rotor.transverse, rotor.polar, rotor.speed, float(rotor.free_spin)],
+        rotor.p, rotor.axis, rotor.rest_cm, rotor.a0, rotor.K.ravel(), rotor.C.ravel(),
+        [rotor.kt, rotor.ct]])
 
 
 class LinkGroup:

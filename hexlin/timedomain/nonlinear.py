@@ -2,9 +2,9 @@
 
 The model the time domain integrates to check the linear transfer matrix (Sec. 5.1, see
 :mod:`hexlin.timedomain`). Rotors (issue 23): a rigid rotor adds its momentum to the
-payload's Euler equation (a gyrostat, in both back ends); a rotor on its bearings is a
-body of its own with twelve more states, numpy back end (:mod:`.rotor_bodies`). The
-back ends and the compiled kernels' data are in :mod:`.backends`.
+payload's Euler equation (a gyrostat); a rotor on its bearings is a body of its own with
+twelve more states (:mod:`.rotor_bodies`), in both back ends. The back ends and the
+compiled kernels' data are in :mod:`.backends`.
 
 Equations of motion (Sec. 4.1-4.2, for any boundary condition)
 ---------------------------------------------------------------
@@ -116,11 +116,6 @@ class NonlinearModel:
         self.rotor_momentum = rotor_momentum(manipulator, bearings=True)
         self.bearing_rotors = [BearingRotor(r, payload.rotation)
                                for r in manipulator.rotors if r.on_bearings]
-        if self.bearing_rotors and backend == "compiled":
-            raise ModelError("backend: the compiled right-hand side does not carry rotors on "
-                             "their bearings; use backend='numpy' (or 'auto', which picks it)")
-        if self.bearing_rotors and backend == "auto":
-            backend = "numpy"
         self.R0 = payload.rotation
         self._R0_identity = bool(np.array_equal(self.R0, np.eye(3)))
         links = manipulator.links
@@ -161,8 +156,10 @@ class NonlinearModel:
         kernel = ideal_kernel(self, jit)
         rhs, data = kernel.rhs, kernel.data
 
+        n_states = self.n_states
+
         def rhs_compiled(t, y, forcing):
-            out = np.empty(12)
+            out = np.empty(n_states)
             if not rhs(y, np.asarray(forcing(t), dtype=float), out, *data):
                 raise ModelError("model: the mass matrix is not positive definite")
             return out

@@ -2,8 +2,9 @@
 
 A rigid rotor adds its momentum to the payload's Euler equation (a gyrostat,
 :func:`rotor_momentum`); a rotor on its bearings is a body of its own with twelve more
-states (:class:`BearingRotor`), carried by :class:`~hexlin.timedomain.NonlinearModel`'s
-numpy back end.
+states (:class:`BearingRotor`), carried by :class:`~hexlin.timedomain.NonlinearModel`
+in both back ends (the compiled one: ``bearing_rotor`` of :mod:`hexlin.symbolic._kernels`,
+the same equations one state at a time).
 """
 
 from __future__ import annotations
