@@ -338,7 +338,6 @@ def test_linear_model_at_speed_agrees_with_the_nonlinear_one():
 
 
 def test_time_domain_refuses_what_it_does_not_carry():
-    from hexlin.symbolic.codegen import numba_available
     from hexlin.timedomain.nonlinear import NonlinearModel
 
     from hexlin.timedomain.nonlinear import rotor_momentum
@@ -348,9 +347,9 @@ def test_time_domain_refuses_what_it_does_not_carry():
     with pytest.raises(ModelError, match=r"^locked: a rotor on its bearings"):
         NonlinearModel(dataclasses.replace(with_rotor("pin-slider", "bearings"),
                                            locked=("x",)))
-    for wheel in WHEELS:  # auto: compiled for every rotor
-        model = NonlinearModel(with_rotor("pin-slider", wheel, speed_rpm=100.0))
-        assert model.backend == ("compiled" if numba_available() else "numpy")
+    for wheel in WHEELS:
+        model = NonlinearModel(with_rotor("pin-slider", wheel, speed_rpm=100.0),
+                               backend="numpy")
         assert model.n_states == {"rigid": 12, "bearings": 24}[wheel]
 
 
@@ -400,6 +399,7 @@ def test_compiled_rhs_at_speed_is_the_numpy_one(base, wheel):
         free_spin=True))
     man = dataclasses.replace(BASES[base](), rotors=rotors)
     compiled, reference = _compiled(man), NonlinearModel(man, backend="numpy")
+    assert NonlinearModel(man).backend == "compiled"  # auto: compiled for every rotor
     still = _compiled(BASES[base]())
     blocks = [slice(0, 12)] + [slice(j, j + 12) for j in range(12, compiled.n_states, 12)]
     rng = np.random.default_rng(7)
