@@ -24,6 +24,7 @@ import hexlin
 from conftest import random_manipulators
 from hexlin.description.geometry import preset
 from hexlin.description.joints import PLANAR, SPHERICAL, JointStiffness
+from hexlin.description.rotors import Rotor
 from hexlin.engines import linearize
 from hexlin.errors import CacheWarning, ModelError
 from hexlin.studies.planar_joint import table5_joint
@@ -454,16 +455,20 @@ def _linearised(model):
 
 
 @pytest.mark.parametrize("which", ["table5", "random-top", "locked", "planar-shear", "mixed",
-                                   "spherical"])
+                                   "spherical", "spinning"])
 @pytest.mark.slow
 def test_linearisation_of_the_compliant_rhs_is_the_constrained_engine(which):
     """The Jacobian at rest gives the constrained engine's dynamics: the same undamped
     natural frequencies (from the c = 0 model) and the same H (coordinate-free checks,
     since the two models use different joint coordinates). Base joints with rigid
     components (loop closure: a planar joint with compliant shear, a mixed joint, the
-    ideal spherical joint) included."""
+    ideal spherical joint) included, and a tilted rigid wheel at 3000 rpm (the gyrostat
+    term against the engine's gyroscopic matrix)."""
     if which == "table5":
         manipulator = table5_model()
+    elif which == "spinning":
+        manipulator = dataclasses.replace(table5_model(), rotors=(Rotor(
+            name="RW1", polar_inertia=0.05, axis=[0.0, 0.6, 0.8], speed_rpm=3000.0),))
     elif which == "planar-shear":
         manipulator = _with_joints(preset("hexapod2"), JointStiffness(
             axial=None, shear=500.0, bending=None, torsion=0.0), None)

@@ -416,35 +416,6 @@ def test_compiled_rhs_at_speed_is_the_numpy_one(base, wheel):
 
 
 @pytest.mark.slow
-def test_linearised_compliant_time_domain_at_speed_is_the_linear_model_at_speed():
-    """The compliant-joint time domain with a rigid wheel at 3000 rpm: the Jacobian of its
-    right-hand side and outputs about rest (central differences) gives the compliant
-    linear model's H at speed to 1e-6 (a finite-difference derivation apart from the
-    engine's), and the cross term H54 the rotor couples is there."""
-    from hexlin.timedomain import nonlinear_model
-
-    man = with_rotor("compliant", "rigid", speed_rpm=3000.0)
-    model, linear = nonlinear_model(man), linearize(man)
-    n, step, zero = model.n_states, 1e-7, np.zeros(6)
-    A, C = np.zeros((n, n)), np.zeros((6, n))
-    for k in range(n):
-        e = np.zeros(n)
-        e[k] = step
-        A[:, k] = (model.rhs(0, e, lambda t: zero) - model.rhs(0, -e, lambda t: zero)) / (2 * step)
-        C[:, k] = (model.outputs(e[:, None], zero[:, None])[:, 0]
-                   - model.outputs(-e[:, None], zero[:, None])[:, 0]) / (2 * step)
-    B = np.array([model.rhs(0, np.zeros(n), lambda t, w=w: w) for w in np.eye(6)]).T
-    D = np.array([model.outputs(np.zeros((n, 1)), w[:, None])[:, 0] for w in np.eye(6)]).T
-    rest = linearize(man).at_speed(0.0).transfer_matrix([2.0]).H[0]
-    for f in (0.7, 2.0, 10.0, 100.0):
-        H = C @ np.linalg.solve(2j * np.pi * f * np.eye(n) - A, B) + D
-        H_lin = linear.transfer_matrix([f]).H[0]
-        assert np.abs(H - H_lin).max() <= 1e-6 * np.abs(H_lin).max(), f
-        if f == 2.0:
-            assert abs(H[4, 3]) > 3 * abs(rest[4, 3])
-
-
-@pytest.mark.slow
 def test_compliant_time_domain_at_speed_agrees_with_the_linear_model_at_speed():
     """Hexapod 2 on the Table 5 base joint with a rigid wheel at 3000 rpm, a payload
     torque about x at 2 Hz (near the rocking modes the rotor splits): the compliant time
