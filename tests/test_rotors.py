@@ -31,7 +31,7 @@ INPUTS = ["payload_wrench", "strut_force", "base_motion"]
 
 
 def rigid_wheel(**kw):
-    return Rotor(name="RW1", polar_inertia=0.05, axis=[0.0, 0.0, 1.0], **kw)
+    return Rotor(**{"name": "RW1", "polar_inertia": 0.05, "axis": [0.0, 0.0, 1.0], **kw})
 
 
 def bearing_wheel(**kw):
@@ -344,12 +344,91 @@ def test_time_domain_refuses_what_it_does_not_carry():
 
     with pytest.raises(ModelError, match=r"^rotors.RW1.bearing: the time-domain model"):
         rotor_momentum(with_rotor("pin-slider", "bearings"))  # (the compliant engine's)
-    on_bearings = NonlinearModel(with_rotor("pin-slider", "bearings"))
-    assert on_bearings.backend == "numpy" and on_bearings.n_states == 24
-    with pytest.raises(ModelError, match=r"^backend: the compiled right-hand side"):
-        NonlinearModel(with_rotor("pin-slider", "rigid", speed_rpm=100.0),
-                       backend="compiled")
-    assert NonlinearModel(with_rotor("pin-slider", "rigid", speed_rpm=100.0)).backend == "numpy"
+    with pytest.raises(ModelError, match=r"^locked: a rotor on its bearings"):
+        NonlinearModel(dataclasses.replace(with_rotor("pin-slider", "bearings"),
+                                           locked=("x",)))
+    for wheel in WHEELS:
+        model = NonlinearModel(with_rotor("pin-slider", wheel, speed_rpm=100.0),
+                               backend="numpy")
+        assert model.n_states == {"rigid": 12, "bearings": 24}[wheel]
+
+
+def _compiled(man):
+    """The compiled time-domain model of ``man`` (the compliant one for compliant joints),
+    or a skip without numba."""
+    from hexlin.symbolic.codegen import numba_available
+    from hexlin.timedomain import nonlinear_model
+
+    if not numba_available():
+        pytest.skip("numba not installed")
+    return nonlinear_model(man, backend="compiled")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("base", ["pin-slider", "pin-pin", "compliant"])
+def test_without_speed_the_compiled_kernels_give_the_numbers_without_rotors(base):
+    """A rigid rotor at 0 rpm adds h = 0 to the kernels' Euler equation: the right-hand
+    sides (and the ramped kernel's) are those of the model without rotors, bit for bit."""
+    plain, at_rest = _compiled(BASES[base]()), _compiled(with_rotor(base, "rigid"))
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        y, w = rng.normal(size=plain.n_states) * 0.05, rng.normal(size=6)
+        np.testing.assert_array_equal(at_rest.rhs(0.0, y, lambda t: w),
+                                      plain.rhs(0.0, y, lambda t: w))
+    if base != "compliant":
+        ramped = [m.ramped_rhs(w, 20.0, 0.1) for m in (at_rest, plain)]
+        for t in (0.02, 0.3):
+            np.testing.assert_array_equal(ramped[0](t, y), ramped[1](t, y))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("base, wheel", [("pin-slider", "rigid"), ("pin-pin", "rigid"),
+                                         ("pin-slider", "bearings"), ("pin-pin", "bearings")])
+def test_compiled_rhs_at_speed_is_the_numpy_one(base, wheel):
+    """A tilted wheel at 3000 rpm (rigid: its h is several times the payload's I w at these
+    rates; on its bearings: beside a second one, free-spinning, at -2000 rpm): the compiled
+    right-hand side and the ramped kernel equal the numpy one at random states to
+    round-off (1e-12 of the largest entry of the payload's and of each rotor's rates),
+    and the rotors are in both (the same states without them differ by far more)."""
+    from hexlin.timedomain.nonlinear import NonlinearModel
+
+    tilted = WHEELS[wheel](speed_rpm=3000.0, axis=np.array([0.0, 0.6, 0.8]))
+    rotors = (tilted,) if wheel == "rigid" else (tilted, bearing_wheel(
+        name="RW2", polar_inertia=0.02, transverse_inertia=0.012, mass=1.0,
+        axis=[1.0, 0.0, 0.0], position=[0.05, 0.0, -0.02], speed_rpm=-2000.0,
+        free_spin=True))
+    man = dataclasses.replace(BASES[base](), rotors=rotors)
+    compiled, reference = _compiled(man), NonlinearModel(man, backend="numpy")
+    assert NonlinearModel(man).backend == "compiled"  # auto: compiled for every rotor
+    still = _compiled(BASES[base]())
+    blocks = [slice(0, 12)] + [slice(j, j + 12) for j in range(12, compiled.n_states, 12)]
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        y, w = rng.normal(size=compiled.n_states) * 0.05, rng.normal(size=6)
+        a, b = compiled.rhs(0.0, y, lambda t: w), reference.rhs(0.0, y, lambda t: w)
+        ramped = compiled.ramped_rhs(w, 20.0, 0.0)(0.01, y)
+        c = reference.rhs(0.0, y, lambda t: w * math.sin(20.0 * 0.01))
+        for k in blocks:
+            assert np.abs(a[k] - b[k]).max() <= 1e-12 * np.abs(b[k]).max()
+            assert np.abs(ramped[k] - c[k]).max() <= 1e-12 * np.abs(c[k]).max()
+        alone = still.rhs(0.0, y[:12], lambda t: w)
+        assert np.abs(alone - b[:12]).max() > 1e-3 * np.abs(b[:12]).max()
+
+
+@pytest.mark.slow
+def test_compliant_time_domain_at_speed_agrees_with_the_linear_model_at_speed():
+    """Hexapod 2 on the Table 5 base joint with a rigid wheel at 3000 rpm, a payload
+    torque about x at 2 Hz (near the rocking modes the rotor splits): the compliant time
+    domain gives the compliant linear model's H44 and its gyroscopic cross term H54 to
+    0.05 dB; at rest H54 would be some 20 dB lower."""
+    from hexlin.timedomain import validate
+
+    man = with_rotor("compliant", "rigid", speed_rpm=3000.0)
+    result = validate(man, [2.0], ["Tx"], executor="serial", progress=False, start="steady")
+    difference = result.difference_db()[0]
+    assert abs(difference[3, 3]) < 0.05 and abs(difference[4, 3]) < 0.05
+    at_rest = linearize(man).at_speed(0.0).transfer_matrix([2.0]).H[0]
+    assert abs(result.H_linear[0][4, 3]) > 3 * abs(at_rest[4, 3])
 
 
 def test_on_a_structure_the_rotor_enters_the_coupled_plant():
@@ -536,59 +615,53 @@ def test_nonlinear_rotor_on_bearings_linearises_to_the_linear_model(speed):
 
 
 
+def test_steady_start_maps_a_rotor_on_its_bearings_to_first_order():
+    """The linear steady state at 10 Hz under a payload torque, rotor on its bearings at
+    3000 rpm: the state ``state_from_linear`` builds (the rotor's CM, its axis turned by
+    its rocking) and the same map of the linear ``[q', q'']`` are the nonlinear
+    equations' state and derivative to second order in the small amplitude (1e-3 of the
+    largest rate; a wrong sign or axis would be off by the whole rocking rate)."""
+    from hexlin.engines.linalg import dynamic_solve
+    from hexlin.timedomain.nonlinear import NonlinearModel
+    from hexlin.timedomain.run import automatic_amplitude
+
+    man = with_rotor("pin-slider", "bearings", speed_rpm=3000.0)
+    linear, nonlinear = linearize(man), NonlinearModel(man, backend="numpy")
+    f, j = 10.0, 3
+    w = 2 * math.pi * f
+    X = dynamic_solve(linear.M, linear.C, linear.K, linear.B[:, j:j + 1], 1j * w)[0, :, 0]
+    X = X * automatic_amplitude(linear, f, j)
+    q, rate = X.imag, w * X.real                     # q(t) = Im(X e^{i w t}) at t = 0
+    acceleration = np.linalg.solve(linear.M, -linear.C @ rate - linear.K @ q)
+
+    def state(q, rate):
+        return nonlinear.state_from_linear(q[:6], rate[:6], q[6:], rate[6:])
+    y0 = state(q, rate)
+    mapped = state(rate, acceleration)
+    derivative = nonlinear.derivative(y0[:, None], np.zeros((6, 1)))[:, 0]
+    assert np.abs(derivative - mapped).max() < 1e-3 * np.abs(mapped).max()
+    assert np.abs(mapped[18:24]).max() > 0.1 * np.abs(mapped).max()  # the rocking is there
+    with pytest.raises(ModelError, match=r"^start: the model has 1 rotors on their bearings"):
+        nonlinear.state_from_linear(q[:6], rate[:6])
+
+
 @pytest.mark.slow
 def test_linear_model_at_speed_agrees_with_the_nonlinear_one_for_a_rotor_on_bearings():
     """A payload torque about x at 10 Hz with the rotor on its bearings at 3000 rpm: the
-    nonlinear equations (numpy back end), started on the linear steady state and fitted
-    over 3 periods after 2 more, give the linear model's H44 and its gyroscopic cross term
-    H54 to 0.05 dB; the model at rest is 0.7 dB off on H44 and has no H54. The start maps
-    the linear coordinates to the time domain's states (the rotor's CM, its axis turned by
-    its rocking); the derivatives agree there to second order in the small amplitude, so
-    only a second-order transient is left to decay."""
-    from hexlin.engines.linalg import dynamic_solve
-    from hexlin.timedomain.nonlinear import NonlinearModel
-    from hexlin.timedomain.run import automatic_amplitude, integrate
-    from hexlin.timedomain.signals import steady_state
+    nonlinear equations (compiled when numba is there), started on the linear steady state
+    (``start="steady"``) and fitted over 3 periods after 2 more, give the linear model's
+    H44 and its gyroscopic cross term H54 to 0.05 dB; the model at rest is 0.7 dB off on
+    H44 and has no H54."""
+    from hexlin.timedomain import validate
 
     man = with_rotor("pin-slider", "bearings", speed_rpm=3000.0)
-    rotor = man.rotors[0]
-    linear, nonlinear = linearize(man), NonlinearModel(man, backend="numpy")
-    f, j, settle, fit, per_period = 10.0, 3, 2, 3, 32
-    w = 2 * math.pi * f
-    amplitude = automatic_amplitude(linear, f, j)
-    X = dynamic_solve(linear.M, linear.C, linear.K, linear.B[:, j:j + 1], 1j * w)[0, :, 0]
-    X = X * amplitude
-    E = man.payload.rotation @ rotor.transverse_axes().T
-    a0 = man.payload.rotation @ np.asarray(rotor.axis, float)
-
-    def state(q, rate):  # linear [q, q'] -> time-domain state, to first order
-        y = np.zeros(nonlinear.n_states)
-        y[:12] = np.linalg.solve(nonlinear.linear_map(), np.concatenate([q[:6], rate[:6]]))
-        y[12:15], y[15:18] = q[6:9], rate[6:9]
-        y[18:21], y[21:24] = np.cross(E @ q[9:11], a0), np.cross(E @ rate[9:11], a0)
-        return y
-    q, rate = X.imag, w * X.real                     # q(t) = Im(X e^{i w t}) at t = 0
-    y0 = state(q, rate)
-    acceleration = np.linalg.solve(linear.M, -linear.C @ rate - linear.K @ q)
-    mapped = state(rate, acceleration)               # the same map of [q', q'']
-    derivative = nonlinear.derivative(y0[:, None], np.zeros((6, 1)))[:, 0]
-    assert np.abs(derivative - mapped).max() < 1e-3 * np.abs(mapped).max()
-
-    unit = np.zeros(6)
-    unit[j] = amplitude
-    trans = max(np.abs(X[:3]).max(), np.abs(X[3:6]).max() * nonlinear.length)
-    scales = nonlinear.state_scales(trans, trans / nonlinear.length, w)
-    duration = (settle + fit) / f
-    t = duration - fit / f + np.arange(fit * per_period) / (per_period * f)
-    y, _, message = integrate(lambda s, x: nonlinear.rhs(s, x, lambda s: unit * math.sin(w * s)),
-                              y0, duration, t, "LSODA", 1e-9, 1e-9 * scales, 1 / (10 * f))
-    assert message is None
-    out = nonlinear.outputs(y, unit[:, None] * np.sin(w * t)[None, :])
-    H = steady_state(t, out, f, detrend=2)[0] / amplitude
-    expected = linear.transfer_matrix([f]).H[0][:, j]
-    difference = 20 * np.log10(np.abs(H) / np.abs(expected))
-    assert abs(difference[3]) < 0.05 and abs(difference[4]) < 0.05
-    rest = linear.at_speed(0.0).transfer_matrix([f]).H[0][:, j]
+    f = 10.0
+    result = validate(man, [f], ["Tx"], executor="serial", progress=False, start="steady",
+                      settle_periods=2, fit_periods=3)
+    difference = result.difference_db()[0]
+    assert abs(difference[3, 3]) < 0.05 and abs(difference[4, 3]) < 0.05
+    H = result.H_time[0][:, 3]
+    rest = linearize(man).at_speed(0.0).transfer_matrix([f]).H[0][:, 3]
     assert abs(20 * np.log10(abs(H[3]) / abs(rest[3]))) > 0.5
     assert abs(rest[4]) < 1e-6 * abs(H[4])
 

@@ -3,7 +3,7 @@
 The model the time domain integrates to check the linear transfer matrix (Sec. 5.1, see
 :mod:`hexlin.timedomain`). Rotors (issue 23): a rigid rotor adds its momentum to the
 payload's Euler equation (a gyrostat); a rotor on its bearings is a body of its own with
-twelve more states, numpy back end (:mod:`.rotor_bodies`). The back ends and the
+twelve more states (:mod:`.rotor_bodies`), in both back ends. The back ends and the
 compiled kernels' data are in :mod:`.backends`.
 
 Equations of motion (Sec. 4.1-4.2, for any boundary condition)
@@ -116,12 +116,6 @@ class NonlinearModel:
         self.rotor_momentum = rotor_momentum(manipulator, bearings=True)
         self.bearing_rotors = [BearingRotor(r, payload.rotation)
                                for r in manipulator.rotors if r.on_bearings]
-        spinning = bool(np.any(self.rotor_momentum != 0)) or bool(self.bearing_rotors)
-        if spinning and backend == "compiled":
-            raise ModelError("backend: the compiled right-hand side does not carry spinning "
-                             "rotors; use backend='numpy' (or 'auto', which picks it)")
-        if spinning and backend == "auto":
-            backend = "numpy"
         self.R0 = payload.rotation
         self._R0_identity = bool(np.array_equal(self.R0, np.eye(3)))
         links = manipulator.links
@@ -162,8 +156,10 @@ class NonlinearModel:
         kernel = ideal_kernel(self, jit)
         rhs, data = kernel.rhs, kernel.data
 
+        n_states = self.n_states
+
         def rhs_compiled(t, y, forcing):
-            out = np.empty(12)
+            out = np.empty(n_states)
             if not rhs(y, np.asarray(forcing(t), dtype=float), out, *data):
                 raise ModelError("model: the mass matrix is not positive definite")
             return out
@@ -494,19 +490,31 @@ class NonlinearModel:
         return np.concatenate([own] + [np.repeat([trans, rot, w * trans, w * rot], 3)
                                        for _ in self.bearing_rotors])
 
-    def state_from_linear(self, q6, qdot6) -> np.ndarray:
-        """A state ``y`` whose first-order coordinates are ``q6, qdot6`` (all 6 motions).
+    def state_from_linear(self, q6, qdot6, q_rotors=None, qdot_rotors=None) -> np.ndarray:
+        """A state ``y`` whose first-order coordinates are the linear model's.
 
         Parameters
         ----------
         q6, qdot6 : ndarray, shape (6,)
             Small motions ``x, y, z, rx, ry, rz`` (space frame) and their rates.
+        q_rotors, qdot_rotors : ndarray, shape (5 n,), optional
+            The linear coordinates of the ``n`` rotors on their bearings and their rates,
+            in the linear model's order (:func:`hexlin.engines.rotors.rotor_coordinates`
+            of each; :meth:`BearingRotor.state_from_linear`); none for none.
 
         Returns
         -------
-        ndarray, shape (12,)
+        ndarray, shape (n_states,)
         """
-        if self.bearing_rotors:
-            raise ModelError("start: the steady start is for the payload's six motions; "
-                             "with a rotor on its bearings use start='ramp'")
-        return np.linalg.solve(self.linear_map(), np.concatenate([q6, qdot6]))
+        q_rotors = np.zeros(0) if q_rotors is None else np.asarray(q_rotors, dtype=float)
+        qdot_rotors = (np.zeros(0) if qdot_rotors is None
+                       else np.asarray(qdot_rotors, dtype=float))
+        n = 5 * len(self.bearing_rotors)
+        if q_rotors.shape != (n,) or qdot_rotors.shape != (n,):
+            raise ModelError(f"start: the model has {len(self.bearing_rotors)} rotors on "
+                             f"their bearings, so q_rotors and qdot_rotors need {n} entries "
+                             f"each, got {q_rotors.size} and {qdot_rotors.size}")
+        payload = np.linalg.solve(self.linear_map(), np.concatenate([q6, qdot6]))
+        return np.concatenate([payload] + [
+            rotor.state_from_linear(q_rotors[5 * i:5 * i + 5], qdot_rotors[5 * i:5 * i + 5])
+            for i, rotor in enumerate(self.bearing_rotors)])
