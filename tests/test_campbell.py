@@ -5,6 +5,7 @@ spring (the harmonic line meets a whirl branch where both equations hold, solvab
 hand), and for independence from the sampling; the CLIs against the library.
 """
 
+import csv
 import dataclasses
 import json
 import math
@@ -135,6 +136,22 @@ def test_bode_at_speed_writes_rotor_speed_and_gyroscopic_frequencies(tmp_path):
     H = model.transfer_matrix(data["frequency_hz"]).magnitude_db()
     np.testing.assert_allclose(np.moveaxis(H, 0, -1), data["H_db"], atol=1e-9)
     assert data["model"]["rotors"][0]["speed_rpm"] == 3000.0
+
+
+@pytest.mark.slow
+def test_bode_validates_the_model_at_speed(tmp_path):
+    """--validate with --speed-rpm: the time-domain points of the wheel spinning at
+    3000 rpm agree with the linear model at that speed on the rocking diagonal."""
+    path = tmp_path / "wheel.toml"
+    path.write_text(model_toml(wheel_model()))
+    out = tmp_path / "out"
+    assert bode_main([str(path), "--speed-rpm", "3000", "--no-plot", "--points", "3",
+                      "--fmin", "1", "--fmax", "4", "--entries", "44", "--validate", "1",
+                      "--out", str(out)]) == 0
+    with open(out / "bode_validation.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows and all(abs(float(r["time_db"]) - float(r["linear_db"])) < 0.05
+                        for r in rows)
 
 
 def test_bode_speed_needs_rotors(tmp_path, capsys):

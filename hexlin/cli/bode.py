@@ -372,9 +372,6 @@ def _load(args):
         if not manipulator.rotors:
             raise ModelError(f"--speed-rpm: the model {shown(manipulator.name)} has no rotors "
                              "([[rotors]] tables)")
-        if args.validate:
-            raise ModelError("--validate: the time-domain check does not carry rotors yet; "
-                             "leave out --validate with --speed-rpm")
         manipulator = manipulator.at_speed(args.speed_rpm)
     return manipulator
 
