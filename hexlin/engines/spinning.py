@@ -12,6 +12,8 @@ size), :func:`gyroscopic_modes` and :func:`spinning_modes` build it from a model
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import ModelError
@@ -166,6 +168,76 @@ def skew_modes(S: np.ndarray):
     return sigma, z, residual
 
 
+def _rest_modes(M, K):
+    """``W`` (rad/s, ascending) and ``Phi`` (``Phi^T M Phi = I``, ``Phi^T K Phi = W^2``).
+
+    Raises
+    ------
+    ModelError
+        Unless ``M`` and ``K`` are positive definite.
+    """
+    import scipy.linalg
+
+    message = ("K: the gyroscopic modes need a positive definite mass and stiffness (a "
+               "free rigid-body motion has no natural frequency)")
+    try:
+        np.linalg.cholesky(K)
+        w2, Phi = scipy.linalg.eigh(K, M)
+    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
+        raise ModelError(message) from None
+    if not np.all(w2 > 0):
+        raise ModelError(message)
+    return np.sqrt(w2), Phi
+
+
+def _coupled(size: np.ndarray):
+    """The modes at rest a gyroscopic term couples (``live``) and the others (``rest``),
+    from the largest ``|Phi^T G Phi|`` of each column (:data:`DECOUPLED_RTOL`)."""
+    n = len(size)
+    live = (np.flatnonzero(size > DECOUPLED_RTOL * size.max()) if n and size.max() > 0
+            else np.zeros(0, dtype=int))
+    return live, np.setdiff1d(np.arange(n), live)
+
+
+def _skew_system(W, g):
+    """``S = [[0, W], [-W, -g]]`` for each ``g`` of a batch, shape (b, 2 c, 2 c)."""
+    b, c = g.shape[:2]
+    S = np.zeros((b, 2 * c, 2 * c))
+    S[:, :c, c:] = np.diag(W)
+    S[:, c:, :c] = -np.diag(W)
+    S[:, c:, c:] = -g
+    return S
+
+
+def _hermitian_modes(S, vectors: bool):
+    """``omega`` (ascending) and the vectors ``z`` of ``S z = i omega z`` from the
+    Hermitian eigensolver of ``i S``: its eigenvalue ``mu`` is ``lambda = -i mu`` of ``S``,
+    and the ``c`` negative ones are ``+i omega`` (ascending omega = descending mu)."""
+    c = S.shape[1] // 2
+    if not vectors:
+        return -np.linalg.eigvalsh(1j * S)[:, c - 1::-1]
+    mu, Z = np.linalg.eigh(1j * S)
+    return -mu[:, c - 1::-1], Z[:, :, c - 1::-1]
+
+
+def _with_decoupled(omega_live, eta_live, W, Phi, live, rest, vectors: bool):
+    """The frequencies (Hz, ascending) of the coupled modes and of the decoupled ones (at
+    rest), and the shapes ``Phi eta`` of both in the same order (unit energy norm)."""
+    b, n = len(omega_live), len(W)
+    omega = np.concatenate([omega_live, np.broadcast_to(W[rest], (b, len(rest)))], axis=1)
+    if not vectors:
+        return np.sort(omega, axis=1) / (2 * np.pi)
+    c = len(live)
+    eta = np.zeros((b, n, n), dtype=complex)
+    if c:
+        eta[:, live[:, None], np.arange(c)] = eta_live
+    eta[:, rest, c + np.arange(len(rest))] = 1.0 / (np.sqrt(2.0) * W[rest])
+    order = np.argsort(omega, axis=1, kind="stable")
+    omega = np.take_along_axis(omega, order, axis=1)
+    shapes = np.take_along_axis(Phi @ eta, order[:, None, :], axis=2)
+    return omega / (2 * np.pi), shapes
+
+
 def gyroscopic_modes(M, K, G, vectors: bool = False):
     """Undamped natural frequencies of ``M q'' + G q' + K q = 0`` for a batch of ``G``.
 
@@ -180,7 +252,8 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
     their frequency and shape at every speed and are left out of the eigenproblem, which
     is then smaller. The mode vectors come from the same reduction (:func:`skew_modes`);
     at a speed where two frequencies nearly coincide (:data:`CLUSTER_RTOL`, e.g. the
-    rocking pairs at rest), from the Hermitian eigensolver of ``i S``.
+    rocking pairs at rest), from the Hermitian eigensolver of ``i S``. A sweep in which
+    ``G`` is proportional to the speed has a closed form (:func:`proportional_modes`).
 
     Parameters
     ----------
@@ -199,70 +272,336 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
         Only with ``vectors``: column ``k`` is the mode of ``frequencies[:, k]`` (unit
         energy norm, ``|W eta|^2 + |omega eta|^2 = 1``).
     """
-    import scipy.linalg
+    W, Phi = _rest_modes(M, K)
+    return _modal_gyroscopic_modes(W, Phi, Phi.T @ G @ Phi, vectors)
 
-    n = M.shape[0]
-    message = ("K: the gyroscopic modes need a positive definite mass and stiffness (a "
-               "free rigid-body motion has no natural frequency)")
-    try:
-        np.linalg.cholesky(K)
-        w2, Phi = scipy.linalg.eigh(K, M)
-    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
-        raise ModelError(message) from None
-    if not np.all(w2 > 0):
-        raise ModelError(message)
-    W = np.sqrt(w2)
-    g = Phi.T @ G @ Phi                                                    # (n_s, n, n)
-    size = np.abs(g).max(axis=(0, 1)) if len(g) else np.zeros(n)
-    live = (np.flatnonzero(size > DECOUPLED_RTOL * size.max()) if size.max() > 0
-            else np.zeros(0, dtype=int))
-    rest = np.setdiff1d(np.arange(n), live)
-    c, b = len(live), len(G)
-    gl = g[:, live][:, :, live]
-    S = np.zeros((b, 2 * c, 2 * c))
-    S[:, :c, c:] = np.diag(W[live])
-    S[:, c:, :c] = -np.diag(W[live])
-    S[:, c:, c:] = -gl
-    small = b < SMALL_BATCH
+
+def _modal_gyroscopic_modes(W, Phi, g, vectors: bool):
+    """:func:`gyroscopic_modes` in the modes at rest (``g = Phi^T G Phi``)."""
+    live, rest = _coupled(np.abs(g).max(axis=(0, 1)) if len(g) else np.zeros(len(W)))
+    c, b = len(live), len(g)
+    S = _skew_system(W[live], g[:, live][:, :, live])
+    Z = None
     if not c:
         omega_live = np.zeros((b, 0))
-    elif small:
+    elif b < SMALL_BATCH:
         # a few speeds: one Hermitian eigensolve of i S each costs less than the batched
-        # reduction's fixed cost; its eigenvalue mu is lambda = -i mu of S, and the c
-        # negative ones are +i omega (ascending omega = descending mu)
+        # reduction's fixed cost
+        omega_live = _hermitian_modes(S, vectors)
         if vectors:
-            mu, Z = np.linalg.eigh(1j * S)
-            Z = Z[:, :, c - 1::-1]
-        else:
-            mu = np.linalg.eigvalsh(1j * S)
-        omega_live = -mu[:, c - 1::-1]
+            omega_live, Z = omega_live
     elif vectors:
         omega_live, Z, residual = skew_modes(S)
         # a cluster (or two frequencies out of order by round-off), or a poor vector
-        again = (np.any(np.diff(omega_live, axis=1) <= CLUSTER_RTOL * omega_live[:, 1:], axis=1)
-                 | ~(residual <= 1e3 * np.finfo(float).eps * c))
+        again = (_clustered(omega_live) | ~(residual <= 1e3 * np.finfo(float).eps * c))
         if again.any():
-            mu, vectors_again = np.linalg.eigh(1j * S[again])
-            Z[again] = vectors_again[:, :, c - 1::-1]
-            omega_live[again] = -mu[:, c - 1::-1]
+            omega_live[again], Z[again] = _hermitian_modes(S[again], True)
     else:
         omega_live = skew_frequencies(S)
-    omega = np.concatenate([omega_live, np.broadcast_to(W[rest], (b, len(rest)))], axis=1)
+    # z = [W eta, eta'] of unit norm: unit energy
+    eta_live = None if Z is None else Z[:, :c] / W[live][None, :, None]
+    return _with_decoupled(omega_live, eta_live, W, Phi, live, rest, vectors)
+
+
+def _clustered(omega):
+    """Speeds (rows) with two frequencies closer than :data:`CLUSTER_RTOL` (or out of
+    order by round-off)."""
+    return np.any(np.diff(omega, axis=1) <= CLUSTER_RTOL * omega[:, 1:], axis=1)
+
+
+#: A gyroscopic matrix (in the modes at rest it couples) within this fraction of its
+#: largest entry of a matrix of rank two takes the closed form of :func:`proportional_modes`
+#: (one rotor, or any number of rigid rotors in the payload: their momenta add up to one
+#: ``h``, and ``[h x]`` has rank two).
+RANK_TWO_RTOL = 1e-13
+
+
+def _rank_two(g: np.ndarray):
+    """``(a, b)`` with ``g = a b^T - b a^T`` for real skew ``g`` of rank two (to
+    :data:`RANK_TWO_RTOL` of its largest entry), else None."""
+    if len(g) < 2:
+        return None
+    U = np.linalg.eigh(g.T @ g)[1][:, -2:]          # the range of g: its top pair
+    beta = U[:, 0] @ g @ U[:, 1]                    # g = beta (u0 u1^T - u1 u0^T)
+    scale = math.sqrt(abs(beta))
+    a, b = math.copysign(scale, beta) * U[:, 0], scale * U[:, 1]
+    if np.abs(g - np.outer(a, b) + np.outer(b, a)).max() > RANK_TWO_RTOL * np.abs(g).max():
+        return None
+    return a, b
+
+
+def _secular(W2, g2, ab2, x, s2, derivatives: bool = True):
+    """``f = 1 - x Omega^2 u(x)``, ``u = x sum_{k<l} g_kl^2 q_k q_l`` (``q = 1 / (W^2 -
+    x)``), the number of natural frequencies below ``sqrt(x)`` and (with
+    ``derivatives``) the logarithmic derivatives ``G = p'/p``, ``H = -G'`` of ``p(x) =
+    det(W^2 - x) f`` (:func:`_rank_two_frequencies`), for flat ``x`` (squared
+    frequencies) and ``s2`` (squared speeds)."""
+    q = 1.0 / (W2[:, None] - x[None, :])                                 # (c, len(x))
+    gq = g2 @ q
+    R = 0.5 * np.sum(gq * q, axis=0)
+    f = 1.0 - x * s2 * R
+    count = np.sum(q < 0, axis=0) + np.where(f >= 0, 0, np.where(ab2 @ q > 0, 1, -1))
+    if not derivatives:
+        return f, count
+    qq = q * q
+    R1 = np.sum(gq * qq, axis=0)                                         # R'
+    R2 = 2 * np.sum(gq * qq * q, axis=0) + np.sum((g2 @ qq) * qq, axis=0)  # R''
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Gf = -s2 * (R + x * R1) / f                                     # f'/f
+        G = Gf - np.sum(q, axis=0)
+        H = Gf * Gf + s2 * (2 * R1 + x * R2) / f + np.sum(qq, axis=0)
+    return f, count, G, H
+
+
+def _bounds(W2, g, omega):
+    """Squared frequencies below and above every natural frequency at each speed: ``Q(x)``
+    is definite there (``|x Omega y^H i g y| <= x |Omega| |g|_2 |y|^2``)."""
+    half = 0.5 * np.abs(omega) * np.linalg.norm(g, 2)
+    bottom = (W2[0] / (half + np.sqrt(half ** 2 + W2[0])) * (1 - 1e-12)) ** 2
+    top = ((half + np.sqrt(half ** 2 + W2[-1])) * (1 + 1e-12)) ** 2
+    return bottom, top
+
+
+def _tabled_starts(W2, g2, omega, bottom, top):
+    """Starting points from a table of ``u`` (:func:`_secular`, independent of the
+    speed): the roots of ``u(x) = 1 / Omega^2`` in each cell of a grid between the poles
+    ``W^2`` (log-spaced, and dense towards each pole), by linear interpolation. Returns
+    ``(speed, x)`` of every root found, by speed and then ``x``."""
+    poles = np.unique(W2)
+    near = np.concatenate([1 - np.geomspace(0.3, 1e-12, 40), 1 + np.geomspace(1e-12, 0.3, 40)])
+    grid = np.concatenate([np.geomspace(bottom.min(), top.max(), 600),
+                           (poles[:, None] * near[None, :]).ravel()])
+    grid = np.unique(grid[(grid >= bottom.min()) & (grid <= top.max())])
+    q = 1.0 / (W2[:, None] - grid[None, :])
+    u = 0.5 * grid * np.sum((g2 @ q) * q, axis=0)
+    side = np.searchsorted(poles, grid)
+    cell = np.flatnonzero((side[1:] == side[:-1]) & np.isfinite(u[1:]) & np.isfinite(u[:-1]))
+    ua, ub = u[cell], u[cell + 1]
+    t = 1.0 / (omega * omega)
+    order = np.argsort(t)
+    start = np.searchsorted(t[order], np.minimum(ua, ub), side="left")
+    stop = np.searchsorted(t[order], np.maximum(ua, ub), side="left")
+    counts = stop - start
+    which = np.repeat(np.arange(len(cell)), counts)
+    speed = order[np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+                  + np.repeat(start, counts)]
+    i = cell[which]
+    x = grid[i] + (t[speed] - u[i]) * (grid[i + 1] - grid[i]) / (u[i + 1] - u[i])
+    by = np.lexsort((x, speed))
+    return speed[by], x[by]
+
+
+def _bracketed_starts(W2, g2, ab2, W, omega, bottom, top):
+    """Starting points of known side for every mode of each speed: the count at the
+    bounds and between the frequencies at rest, then bisection by the count."""
+    c, n_s = len(W), len(omega)
+    distinct = np.flatnonzero(W[1:] - W[:-1] > 1e-8 * W[1:])
+    between = W[distinct] * W[distinct + 1]                  # (W_k W_k+1)^2 in lambda
+    points = np.column_stack([bottom, np.broadcast_to(between, (n_s, len(between))), top])
+    s2 = np.broadcast_to((omega * omega)[:, None], points.shape).ravel()
+    counted = _secular(W2, g2, ab2, points.ravel(), s2, False)[1].reshape(points.shape)
+    counted[:, 0], counted[:, -1] = 0, c
+    # per mode j: the highest point with at most j below, the lowest with more than j
+    j = np.arange(c)
+    below = np.sum(counted[:, None, :] <= j[None, :, None], axis=2) - 1   # (n_s, c)
+    lo = np.take_along_axis(points, below, axis=1)
+    hi = np.take_along_axis(points, below + 1, axis=1)
+    n_lo = np.take_along_axis(counted, below, axis=1)
+    n_hi = np.take_along_axis(counted, below + 1, axis=1)
+    sense = np.where(n_lo == j, 1, np.where(n_hi == j + 1, -1, 0)).ravel()
+    x = np.where(n_lo == j, lo, np.where(n_hi == j + 1, hi, 0.5 * (lo + hi))).ravel()
+    lo, hi, index = lo.ravel(), hi.ravel(), np.tile(j, n_s)
+    s2 = np.repeat(omega * omega, c)
+    live = np.flatnonzero(sense == 0)
+    for _ in range(200):
+        if not len(live):
+            break
+        lol, hil, jl = lo[live], hi[live], index[live]
+        xl = np.where(hil > 4 * lol, np.sqrt(lol * hil), 0.5 * (lol + hil))
+        count = _secular(W2, g2, ab2, xl, s2[live], False)[1]
+        above = count > jl
+        lo[live], hi[live] = np.where(above, lol, xl), np.where(above, xl, hil)
+        side = np.where(count == jl, 1, np.where(count == jl + 1, -1, 0))
+        x[live], sense[live] = xl, side
+        live = live[(side == 0) & (hil - lol > 4 * np.finfo(float).eps * xl)]
+    return x, sense
+
+
+def _laguerre(W2, g2, ab2, x, sense, s2):
+    """Laguerre's iteration from ``x`` up (``sense`` 1) or down (-1) to the nearest root
+    of the polynomial ``p`` (:func:`_secular`), all entries at once; ``x`` is updated."""
+    c = len(W2)
+    tol = 4 * np.finfo(float).eps
+    live = np.flatnonzero(sense != 0)
+    last = np.full(len(x), np.inf)
+    for _ in range(100):
+        xl = x[live]
+        f, _, G, H = _secular(W2, g2, ab2, xl, s2[live])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            root = np.sqrt(np.maximum((c - 1) * (c * H - G * G), 0.0))
+            step = c / (G - sense[live] * root)
+        size = np.abs(step)
+        # converged, or in round-off: a step that no longer shrinks has passed the root
+        rounding = (size >= last[live]) & (size <= 1e-8 * xl)
+        go = np.isfinite(step) & (f != 0) & ~rounding
+        x[live] = np.where(go, xl - np.where(go, step, 0.0), xl)
+        last[live] = size
+        live = live[go & (size > 1e-14 * xl)]
+        if not len(live):
+            break
+    return x
+
+
+def _rank_two_frequencies(W, a, b, omega):
+    """The natural frequencies (rad/s, ascending) of ``W^2 - x^2 + i x Omega (a b^T -
+    b a^T)`` for every ``Omega`` (all nonzero): counted, and found by Laguerre's method.
+
+    With ``D = W^2 - x^2``, ``A = [a b]``, ``J = [[0, 1], [-1, 0]]`` and the 2 x 2 ``P =
+    A^T D^-1 A``, Haynsworth's inertia additivity on the bordered matrix ``[[D, A], [A^T,
+    i J / (x Omega)]]`` counts the natural frequencies below ``x``: the negative
+    eigenvalues of the Hermitian ``Q(x) = D + i x Omega A J A^T`` (:func:`harmonic_speeds`'
+    minmax principle), ``#{W_k < x} + neg(-P - i J / (x Omega)) - 1``. The 2 x 2 has the
+    determinant ``-f / (x Omega)^2``, ``f = 1 - (x Omega)^2 sum_{k<l} g_kl^2 / (d_k d_l)``
+    (Cauchy-Binet, no cancellation; ``g = a b^T - b a^T``), and the trace ``-(p_aa +
+    p_bb)``. The squared frequencies are the roots of the polynomial ``p(x^2) = det(D) f``
+    of degree ``n``, all real: from a point with ``j`` (or ``j + 1``) frequencies below
+    it, Laguerre's iteration climbs (descends) monotonically and cubically to the
+    ``j``-th (0-based). The starting points come from a table of ``f``'s speed-free part
+    (:func:`_tabled_starts`), their side from the count; a speed the table does not
+    resolve (two roots in one cell) starts from the count at the bounds and between the
+    frequencies at rest, and bisection. Every mode of every speed at once.
+    """
+    g = np.outer(a, b) - np.outer(b, a)
+    g2, ab2, W2 = g * g, a * a + b * b, W * W
+    c, n_s = len(W), len(omega)
+    bottom, top = _bounds(W2, g, omega)
+    x, sense = np.zeros(n_s * c), np.zeros(n_s * c, dtype=int)
+    speed, guess = _tabled_starts(W2, g2, omega, bottom, top)
+    found = np.bincount(speed, minlength=n_s)
+    ok = found[speed] == c
+    entry = speed[ok] * c + np.tile(np.arange(c), int(ok.sum()) // c)
+    x[entry] = guess[ok]
+    count = _secular(W2, g2, ab2, x[entry], omega[speed[ok]] ** 2, False)[1]
+    j = entry % c
+    sense[entry] = np.where(count == j, 1, np.where(count == j + 1, -1, 0))
+    bad = np.flatnonzero(np.any(sense.reshape(n_s, c) == 0, axis=1))
+    if len(bad):
+        xb, sb = _bracketed_starts(W2, g2, ab2, W, omega[bad], bottom[bad], top[bad])
+        rows = (bad[:, None] * c + np.arange(c)).ravel()
+        x[rows], sense[rows] = xb, sb
+    _laguerre(W2, g2, ab2, x, sense, np.repeat(omega * omega, c))
+    return np.sqrt(x).reshape(n_s, c)
+
+
+def _rank_two_vectors(W, a, b, omega, x):
+    """Mode vectors ``eta`` (unit energy) of ``(W^2 - x^2 + i x Omega (a b^T - b a^T))
+    eta = 0`` at the frequencies ``x`` (n_s, c) of :func:`_rank_two_frequencies`, and the
+    largest residual of each speed relative to ``max(W^2, x^2) |eta|``.
+
+    ``eta = D^-1 A v`` with ``v`` the null vector of the 2 x 2 ``I + i x Omega J P``
+    (:func:`_rank_two_frequencies`): taken against the larger of its rows.
+    """
+    d = (W * W)[None, :, None] - (x * x)[:, None, :]                        # (n_s, c, c)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = 1.0 / d
+        p_aa, p_bb, p_ab = ((a * a) @ q, (b * b) @ q, (a * b) @ q)           # (n_s, c)
+    t = 1j * x * omega[:, None]
+    first = np.abs(1 + t * p_ab) ** 2 + np.abs(t * p_bb) ** 2
+    second = np.abs(t * p_aa) ** 2 + np.abs(1 - t * p_ab) ** 2
+    pick = first >= second
+    va = np.where(pick, -t * p_bb, 1 - t * p_ab)
+    vb = np.where(pick, 1 + t * p_ab, t * p_aa)
+    eta = q * (a[None, :, None] * va[:, None, :] + b[None, :, None] * vb[:, None, :])
+    e2 = eta.real ** 2 + eta.imag ** 2
+    energy = np.einsum("k,skj->sj", W * W, e2) + x * x * np.sum(e2, axis=1)
+    eta /= np.sqrt(energy)[:, None, :]
+    # D eta + i x Omega (a (b . eta) - b (a . eta))
+    r = d * eta + t[:, None, :] * (a[None, :, None] * (b @ eta)[:, None, :]
+                                   - b[None, :, None] * (a @ eta)[:, None, :])
+    scale = np.maximum(W[-1] ** 2, x * x) * np.abs(eta).max(axis=1)
+    residual = np.max(np.abs(r).max(axis=1) / scale, axis=1)
+    return eta, np.where(np.isfinite(residual), residual, np.inf)
+
+
+def proportional_modes(M, K, G1, omega, vectors: bool = False):
+    """Undamped natural frequencies of ``M q'' + Omega G_1 q' + K q = 0`` over speed.
+
+    The gyroscopic term of a sweep in which every rotor turns at the same speed (or the
+    swept one alone) is proportional to it. When ``G_1`` is of rank two in the modes at
+    rest (:data:`RANK_TWO_RTOL`: one rotor, on bearings or rigid, or any number of rigid
+    rotors in the payload, whose momenta add up to one ``h``, ``[h x]`` of rank two),
+    ``Phi^T G_1 Phi = a b^T - b a^T`` and the determinant of ``W^2 - omega^2 + i omega
+    Omega (a b^T - b a^T)`` is ``det(W^2 - omega^2)`` times a scalar function: the
+    frequencies are counted and found as roots, every mode of every speed at once
+    (:func:`_rank_two_frequencies`), and the mode vectors are in closed form
+    (:func:`_rank_two_vectors`). A speed where two frequencies nearly coincide
+    (:data:`CLUSTER_RTOL`) or a vector leaves a residual above round-off takes the
+    Hermitian eigensolver of ``i S`` (:func:`gyroscopic_modes`), as does every speed
+    when ``G_1`` is of higher rank (rotors on bearings at different places).
+
+    Parameters
+    ----------
+    M, K : ndarray, shape (n, n)
+        Symmetric positive definite mass and stiffness.
+    G1 : ndarray, shape (n, n)
+        Skew-symmetric gyroscopic matrix per unit speed (rad/s).
+    omega : array_like, shape (n_s,)
+        Speeds (rad/s).
+    vectors : bool
+        Also return the mode vectors ``q`` (complex; the motion is ``Re(q e^{i omega t})``).
+
+    Returns
+    -------
+    frequencies : ndarray, shape (n_s, n)
+        Hz, ascending at each speed.
+    shapes : ndarray, shape (n_s, n, n), complex
+        Only with ``vectors``: as :func:`gyroscopic_modes`'.
+    """
+    omega = np.atleast_1d(np.asarray(omega, float))
+    W, Phi = _rest_modes(M, K)
+    g1 = Phi.T @ G1 @ Phi
+    turning = omega != 0
+    live, rest = _coupled(np.abs(g1).max(axis=0) * float(turning.any()))
+    factors = _rank_two(g1[live][:, live])
+    if factors is None:
+        return _modal_gyroscopic_modes(W, Phi, omega[:, None, None] * g1[None], vectors)
+    a, b = factors
+    Wl = W[live]
+    omega_live = np.tile(Wl, (len(omega), 1))
+    omega_live[turning] = _rank_two_frequencies(Wl, a, b, omega[turning])
     if not vectors:
-        return np.sort(omega, axis=1) / (2 * np.pi)
-    eta = np.zeros((b, n, n), dtype=complex)
-    if c:
-        # z = [W eta, eta'] of unit norm: unit energy
-        eta[:, live[:, None], np.arange(c)] = Z[:, :c] / W[live][None, :, None]
-    eta[:, rest, c + np.arange(len(rest))] = 1.0 / (np.sqrt(2.0) * W[rest])
-    order = np.argsort(omega, axis=1, kind="stable")
-    omega = np.take_along_axis(omega, order, axis=1)
-    shapes = np.take_along_axis(Phi @ eta, order[:, None, :], axis=2)
-    return omega / (2 * np.pi), shapes
+        return _with_decoupled(omega_live, None, W, Phi, live, rest, False)
+    c = len(live)
+    eta_live = np.zeros((len(omega), c, c), dtype=complex)
+    eta_live[:, np.arange(c), np.arange(c)] = 1.0 / (np.sqrt(2.0) * Wl)
+    again = turning & _clustered(omega_live)
+    spun = turning & ~again
+    if spun.any():
+        eta_live[spun], residual = _rank_two_vectors(Wl, a, b, omega[spun], omega_live[spun])
+        again[np.flatnonzero(spun)[~(residual <= 1e3 * np.finfo(float).eps * c)]] = True
+    if again.any():
+        g = omega[again, None, None] * g1[live][:, live][None]
+        omega_live[again], Z = _hermitian_modes(_skew_system(Wl, g), True)
+        eta_live[again] = Z[:, :c] / Wl[None, :, None]
+    return _with_decoupled(omega_live, eta_live, W, Phi, live, rest, True)
+
+
+def _unit_speed(model, rotor=None):
+    """The gyroscopic matrix per rad/s of the swept rotors in the working coordinates, or
+    None when a rotor that is not swept turns (the term is then not proportional)."""
+    G = gyroscopic_matrix(model, [0.0, 30.0 / np.pi], rotor)              # Omega = 0, 1 rad/s
+    if np.any(G[0] != 0):
+        return None
+    d = np.ones(model.n) if model._working is model else model._d
+    return d[:, None] * G[1] * d[None, :]
 
 
 def spinning_modes(model, speeds_rpm=None, vectors: bool = False, rotor=None):
     """Undamped gyroscopic natural frequencies (and modes) of a model over speed.
+
+    When the gyroscopic term is proportional to the speed (every rotor swept, or the
+    swept one alone turning: :func:`proportional_modes`, closed form for a term of rank
+    two); otherwise :func:`gyroscopic_modes`.
 
     Parameters
     ----------
@@ -281,10 +620,18 @@ def spinning_modes(model, speeds_rpm=None, vectors: bool = False, rotor=None):
     shapes : ndarray, shape (n_s, n, n), complex
         Only with ``vectors``.
     """
-    G = gyroscopic_matrix(model, speeds_rpm, rotor)
     w = model._working
     d = np.ones(model.n) if w is model else model._d
-    result = gyroscopic_modes(w.M, w.K, d[None, :, None] * G * d[None, None, :], vectors)
+    if speeds_rpm is None:                       # the model's own speeds: Omega = 1 rad/s
+        G1, omega = d[:, None] * gyroscopic_matrix(model)[0] * d[None, :], np.ones(1)
+    else:
+        G1 = _unit_speed(model, rotor)
+        omega = np.atleast_1d(np.asarray(speeds_rpm, float)) * np.pi / 30.0
+    if G1 is not None:
+        result = proportional_modes(w.M, w.K, G1, omega, vectors)
+    else:
+        G = gyroscopic_matrix(model, speeds_rpm, rotor)
+        result = gyroscopic_modes(w.M, w.K, d[None, :, None] * G * d[None, None, :], vectors)
     if not vectors:
         return result
     return result[0], d[None, :, None] * result[1]
@@ -332,18 +679,17 @@ def harmonic_speeds(model, harmonics, rotor=None):
         (the gyroscopic term is then not proportional to the swept speed) or the
         stiffness leaves a free motion.
     """
-    G = gyroscopic_matrix(model, [0.0, 30.0 / np.pi], rotor)              # Omega = 0, 1 rad/s
-    if np.any(G[0] != 0):
+    G1 = _unit_speed(model, rotor)
+    if G1 is None:
         return None
     w = model._working
-    d = np.ones(model.n) if w is model else model._d
     import scipy.linalg
 
     w2, Phi = scipy.linalg.eigh(w.K, w.M)
     if not np.all(w2 > 0):  # a free motion: no closed form (gyroscopic_modes refuses it)
         return None
     W = np.sqrt(w2)
-    ig = 1j * (Phi.T @ (d[:, None] * G[1] * d[None, :]) @ Phi)
+    ig = 1j * (Phi.T @ G1 @ Phi)
     found = []
     for h in harmonics:
         nu, xi = np.linalg.eigh((h * h * np.eye(model.n) - h * ig) / np.outer(W, W))
