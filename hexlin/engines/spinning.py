@@ -233,8 +233,10 @@ def _with_decoupled(omega_live, eta_live, W, Phi, live, rest, vectors: bool):
         eta[:, live[:, None], np.arange(c)] = eta_live
     eta[:, rest, c + np.arange(len(rest))] = 1.0 / (np.sqrt(2.0) * W[rest])
     order = np.argsort(omega, axis=1, kind="stable")
-    omega = np.take_along_axis(omega, order, axis=1)
-    shapes = np.take_along_axis(Phi @ eta, order[:, None, :], axis=2)
+    shapes = Phi @ eta
+    if np.any(order != np.arange(n)):
+        omega = np.take_along_axis(omega, order, axis=1)
+        shapes = np.take_along_axis(shapes, order[:, None, :], axis=2)
     return omega / (2 * np.pi), shapes
 
 
@@ -331,26 +333,31 @@ def _rank_two(g: np.ndarray):
 
 
 def _secular(W2, g2, ab2, x, s2, derivatives: bool = True):
-    """``f = 1 - x Omega^2 u(x)``, ``u = x sum_{k<l} g_kl^2 q_k q_l`` (``q = 1 / (W^2 -
-    x)``), the number of natural frequencies below ``sqrt(x)`` and (with
-    ``derivatives``) the logarithmic derivatives ``G = p'/p``, ``H = -G'`` of ``p(x) =
-    det(W^2 - x) f`` (:func:`_rank_two_frequencies`), for flat ``x`` (squared
-    frequencies) and ``s2`` (squared speeds)."""
-    q = 1.0 / (W2[:, None] - x[None, :])                                 # (c, len(x))
-    gq = g2 @ q
-    R = 0.5 * np.sum(gq * q, axis=0)
-    f = 1.0 - x * s2 * R
-    count = np.sum(q < 0, axis=0) + np.where(f >= 0, 0, np.where(ab2 @ q > 0, 1, -1))
-    if not derivatives:
-        return f, count
-    qq = q * q
-    R1 = np.sum(gq * qq, axis=0)                                         # R'
-    R2 = 2 * np.sum(gq * qq * q, axis=0) + np.sum((g2 @ qq) * qq, axis=0)  # R''
-    with np.errstate(divide="ignore", invalid="ignore"):
+    """For flat ``x`` (squared frequencies) and ``s2`` (squared speeds): ``f = 1 - x
+    Omega^2 u(x)``, ``u = x sum_{k<l} g_kl^2 q_k q_l`` (``q = 1 / (W^2 - x)``), and either
+    the number of natural frequencies below ``sqrt(x)`` or (``derivatives``) the
+    logarithmic derivatives ``G = p'/p``, ``H = -G'`` of ``p(x) = det(W^2 - x) f``
+    (:func:`_rank_two_frequencies`)."""
+    add = np.add.reduce
+    with np.errstate(divide="ignore", invalid="ignore"):   # a root at a pole: nan, kept
+        q = 1.0 / (W2[:, None] - x)                                      # (c, len(x))
+        gq = g2 @ q
+        R = 0.5 * np.einsum("ij,ij->j", gq, q)
+        f = 1.0 - x * s2 * R
+        if not derivatives:
+            return f, add(q < 0, axis=0) + np.where(f >= 0, 0, np.where(ab2 @ q > 0, 1, -1))
+        qq = q * q
+        R1 = np.einsum("ij,ij->j", gq, qq)                               # R'
+        R2 = 2 * np.einsum("ij,ij,ij->j", gq, qq, q) + np.einsum("ij,ij->j", g2 @ qq, qq)
         Gf = -s2 * (R + x * R1) / f                                     # f'/f
-        G = Gf - np.sum(q, axis=0)
-        H = Gf * Gf + s2 * (2 * R1 + x * R2) / f + np.sum(qq, axis=0)
-    return f, count, G, H
+        G = Gf - add(q, axis=0)
+        H = Gf * Gf + s2 * (2 * R1 + x * R2) / f + add(qq, axis=0)
+    return f, G, H
+
+
+#: Relative distances from each frequency at rest of the table of
+#: :func:`_tabled_starts` (towards the pole, where ``u`` varies fastest).
+NEAR_POLE = np.geomspace(1e-12, 0.3, 40)
 
 
 def _bounds(W2, g, omega):
@@ -368,12 +375,14 @@ def _tabled_starts(W2, g2, omega, bottom, top):
     ``W^2`` (log-spaced, and dense towards each pole), by linear interpolation. Returns
     ``(speed, x)`` of every root found, by speed and then ``x``."""
     poles = np.unique(W2)
-    near = np.concatenate([1 - np.geomspace(0.3, 1e-12, 40), 1 + np.geomspace(1e-12, 0.3, 40)])
-    grid = np.concatenate([np.geomspace(bottom.min(), top.max(), 600),
-                           (poles[:, None] * near[None, :]).ravel()])
-    grid = np.unique(grid[(grid >= bottom.min()) & (grid <= top.max())])
-    q = 1.0 / (W2[:, None] - grid[None, :])
-    u = 0.5 * grid * np.sum((g2 @ q) * q, axis=0)
+    low, high = bottom.min(), top.max()
+    near = np.concatenate([(poles[:, None] * (1 - NEAR_POLE)).ravel(),
+                           (poles[:, None] * (1 + NEAR_POLE)).ravel()])
+    grid = np.sort(np.concatenate([np.exp(np.linspace(math.log(low), math.log(high), 600)),
+                                   [low, high], near[(near > low) & (near < high)]]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = 1.0 / (W2[:, None] - grid)
+        u = 0.5 * grid * np.einsum("ij,ij->j", g2 @ q, q)
     side = np.searchsorted(poles, grid)
     cell = np.flatnonzero((side[1:] == side[:-1]) & np.isfinite(u[1:]) & np.isfinite(u[:-1]))
     ua, ub = u[cell], u[cell + 1]
@@ -429,24 +438,26 @@ def _bracketed_starts(W2, g2, ab2, W, omega, bottom, top):
 
 def _laguerre(W2, g2, ab2, x, sense, s2):
     """Laguerre's iteration from ``x`` up (``sense`` 1) or down (-1) to the nearest root
-    of the polynomial ``p`` (:func:`_secular`), all entries at once; ``x`` is updated."""
+    of the polynomial ``p`` (:func:`_secular`), all entries at once; ``x`` is updated.
+
+    An entry stops after a step below ``1e-14`` of ``x``, or below ``1e-8`` and ``1e-4`` of
+    the step before (cubic convergence: the error left is of the order of ``1e-8 (1e-4)^2``
+    of ``x``), or when a step no longer shrinks at round-off (it has passed the root).
+    """
     c = len(W2)
-    tol = 4 * np.finfo(float).eps
     live = np.flatnonzero(sense != 0)
     last = np.full(len(x), np.inf)
     for _ in range(100):
         xl = x[live]
-        f, _, G, H = _secular(W2, g2, ab2, xl, s2[live])
+        f, G, H = _secular(W2, g2, ab2, xl, s2[live])
         with np.errstate(divide="ignore", invalid="ignore"):
             root = np.sqrt(np.maximum((c - 1) * (c * H - G * G), 0.0))
             step = c / (G - sense[live] * root)
-        size = np.abs(step)
-        # converged, or in round-off: a step that no longer shrinks has passed the root
-        rounding = (size >= last[live]) & (size <= 1e-8 * xl)
-        go = np.isfinite(step) & (f != 0) & ~rounding
+        size, before = np.abs(step), last[live]
+        go = np.isfinite(step) & (f != 0) & ~((size >= before) & (size <= 1e-8 * xl))
         x[live] = np.where(go, xl - np.where(go, step, 0.0), xl)
         last[live] = size
-        live = live[go & (size > 1e-14 * xl)]
+        live = live[go & (size > 1e-14 * xl) & ((size > 1e-8 * xl) | (size > 1e-4 * before))]
         if not len(live):
             break
     return x
@@ -498,28 +509,36 @@ def _rank_two_vectors(W, a, b, omega, x):
     eta = 0`` at the frequencies ``x`` (n_s, c) of :func:`_rank_two_frequencies`, and the
     largest residual of each speed relative to ``max(W^2, x^2) |eta|``.
 
-    ``eta = D^-1 A v`` with ``v`` the null vector of the 2 x 2 ``I + i x Omega J P``
-    (:func:`_rank_two_frequencies`): taken against the larger of its rows.
+    ``eta = D^-1 A v`` with ``v`` the null vector of the 2 x 2 ``I + i tau J P`` (``tau =
+    x Omega``, :func:`_rank_two_frequencies`) against the larger of its rows: ``v = (-i
+    tau p_bb, 1 + i tau p_ab)`` gives ``A v = b + i tau (p_ab b - p_bb a)``, ``v = (1 - i
+    tau p_ab, i tau p_aa)`` gives ``a + i tau (p_aa b - p_ab a)``; real arithmetic, the
+    modes at rest down axis 0.
     """
-    d = (W * W)[None, :, None] - (x * x)[:, None, :]                        # (n_s, c, c)
+    n_s, c = x.shape
+    W2, x2 = W * W, (x * x).ravel()
+    tau = (x * omega[:, None]).ravel()
     with np.errstate(divide="ignore", invalid="ignore"):
+        d = W2[:, None] - x2[None, :]                                      # (c, n_s c)
         q = 1.0 / d
-        p_aa, p_bb, p_ab = ((a * a) @ q, (b * b) @ q, (a * b) @ q)           # (n_s, c)
-    t = 1j * x * omega[:, None]
-    first = np.abs(1 + t * p_ab) ** 2 + np.abs(t * p_bb) ** 2
-    second = np.abs(t * p_aa) ** 2 + np.abs(1 - t * p_ab) ** 2
-    pick = first >= second
-    va = np.where(pick, -t * p_bb, 1 - t * p_ab)
-    vb = np.where(pick, 1 + t * p_ab, t * p_aa)
-    eta = q * (a[None, :, None] * va[:, None, :] + b[None, :, None] * vb[:, None, :])
-    e2 = eta.real ** 2 + eta.imag ** 2
-    energy = np.einsum("k,skj->sj", W * W, e2) + x * x * np.sum(e2, axis=1)
-    eta /= np.sqrt(energy)[:, None, :]
-    # D eta + i x Omega (a (b . eta) - b (a . eta))
-    r = d * eta + t[:, None, :] * (a[None, :, None] * (b @ eta)[:, None, :]
-                                   - b[None, :, None] * (a @ eta)[:, None, :])
-    scale = np.maximum(W[-1] ** 2, x * x) * np.abs(eta).max(axis=1)
-    residual = np.max(np.abs(r).max(axis=1) / scale, axis=1)
+        p_aa, p_bb, p_ab = (a * a) @ q, (b * b) @ q, (a * b) @ q
+        first = p_bb * p_bb >= p_aa * p_aa
+        real = np.where(first, b[:, None], a[:, None])
+        imag = tau * np.where(first, p_ab * b[:, None] - p_bb * a[:, None],
+                              p_aa * b[:, None] - p_ab * a[:, None])
+        er, ei = q * real, q * imag
+        energy = np.sum((W2[:, None] + x2) * (er * er + ei * ei), axis=0)
+        scale = 1.0 / np.sqrt(energy)
+        er *= scale
+        ei *= scale
+        g = np.outer(a, b) - np.outer(b, a)
+        # (D + i tau g)(er + i ei)
+        rr = d * er - tau * (g @ ei)
+        ri = d * ei + tau * (g @ er)
+        size = np.sqrt(rr * rr + ri * ri).max(axis=0) / (
+            np.maximum(W2[-1], x2) * np.sqrt(er * er + ei * ei).max(axis=0))
+    residual = size.reshape(n_s, c).max(axis=1)
+    eta = (er + 1j * ei).reshape(c, n_s, c).transpose(1, 0, 2)
     return eta, np.where(np.isfinite(residual), residual, np.inf)
 
 
@@ -807,9 +826,15 @@ def whirl_labels(model, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
     F = whirl_form(model)
     if F is None:
         return np.full(shapes.shape[::2], "none")
-    conj = shapes.conj()
-    score = np.real(np.sum(conj * (F @ shapes), axis=1))
-    norm = np.real(np.sum(conj * (model.M @ shapes), axis=1))
+    # Re(q^H F q) = [qr; qi]^T [[Fr, -Fi], [Fi, Fr]] [qr; qi] in real arithmetic, every
+    # mode of every speed a column
+    n = shapes.shape[1]
+    stacked = np.concatenate([shapes.real, shapes.imag], axis=1)           # (n_s, 2n, n)
+    columns = stacked.transpose(1, 0, 2).reshape(2 * n, -1)
+    form = np.block([[F.real, -F.imag], [F.imag, F.real]])
+    mass = np.kron(np.eye(2), model.M)
+    score = np.sum(columns * (form @ columns), axis=0).reshape(len(shapes), n)
+    norm = np.sum(columns * (mass @ columns), axis=0).reshape(len(shapes), n)
     ratio = np.sign(speeds)[:, None] * score / norm
     return np.where(ratio > WHIRL_THRESHOLD, "forward",
                     np.where(ratio < -WHIRL_THRESHOLD, "backward", "none"))
