@@ -228,12 +228,15 @@ def _with_decoupled(omega_live, eta_live, W, Phi, live, rest, vectors: bool):
     if not vectors:
         return np.sort(omega, axis=1) / (2 * np.pi)
     c = len(live)
-    eta = np.zeros((b, n, n), dtype=complex)
+    # Phi[:, live] eta_live as two real products, every mode of every speed a column
+    coupled = np.zeros((b, n, 0))
     if c:
-        eta[:, live[:, None], np.arange(c)] = eta_live
-    eta[:, rest, c + np.arange(len(rest))] = 1.0 / (np.sqrt(2.0) * W[rest])
+        E = eta_live.transpose(1, 0, 2).reshape(c, b * c)
+        P = Phi[:, live]
+        coupled = ((P @ E.real) + 1j * (P @ E.imag)).reshape(n, b, c).transpose(1, 0, 2)
+    decoupled = np.broadcast_to(Phi[:, rest] / (np.sqrt(2.0) * W[rest]), (b, n, len(rest)))
+    shapes = np.concatenate([coupled, decoupled], axis=2)
     order = np.argsort(omega, axis=1, kind="stable")
-    shapes = Phi @ eta
     if np.any(order != np.arange(n)):
         omega = np.take_along_axis(omega, order, axis=1)
         shapes = np.take_along_axis(shapes, order[:, None, :], axis=2)
@@ -363,7 +366,8 @@ NEAR_POLE = np.geomspace(1e-12, 0.3, 40)
 def _bounds(W2, g, omega):
     """Squared frequencies below and above every natural frequency at each speed: ``Q(x)``
     is definite there (``|x Omega y^H i g y| <= x |Omega| |g|_2 |y|^2``)."""
-    half = 0.5 * np.abs(omega) * np.linalg.norm(g, 2)
+    # |a b^T - b a^T|_2 = sqrt(|a|^2 |b|^2 - (a . b)^2), g = a b^T - b a^T
+    half = 0.5 * np.abs(omega) * math.sqrt(max(0.5 * np.sum(g * g), 0.0))
     bottom = (W2[0] / (half + np.sqrt(half ** 2 + W2[0])) * (1 - 1e-12)) ** 2
     top = ((half + np.sqrt(half ** 2 + W2[-1])) * (1 + 1e-12)) ** 2
     return bottom, top
@@ -373,7 +377,11 @@ def _tabled_starts(W2, g2, omega, bottom, top):
     """Starting points from a table of ``u`` (:func:`_secular`, independent of the
     speed): the roots of ``u(x) = 1 / Omega^2`` in each cell of a grid between the poles
     ``W^2`` (log-spaced, and dense towards each pole), by linear interpolation. Returns
-    ``(speed, x)`` of every root found, by speed and then ``x``."""
+    ``(speed, x, below)`` of every root found, by speed and then ``x``, with ``below`` the
+    sign of ``f`` at the cell's lower end: ``x`` is below the root where ``f(x)`` has it.
+    A speed with as many roots found as frequencies has each in a cell of its own (the
+    polynomial ``p`` has that many roots, all real; a cell without a pole in it has one
+    sign of ``det(W^2 - x)``)."""
     poles = np.unique(W2)
     low, high = bottom.min(), top.max()
     near = np.concatenate([(poles[:, None] * (1 - NEAR_POLE)).ravel(),
@@ -397,7 +405,7 @@ def _tabled_starts(W2, g2, omega, bottom, top):
     i = cell[which]
     x = grid[i] + (t[speed] - u[i]) * (grid[i + 1] - grid[i]) / (u[i + 1] - u[i])
     by = np.lexsort((x, speed))
-    return speed[by], x[by]
+    return speed[by], x[by], np.sign(t[speed] - u[i])[by]
 
 
 def _bracketed_starts(W2, g2, ab2, W, omega, bottom, top):
@@ -436,20 +444,28 @@ def _bracketed_starts(W2, g2, ab2, W, omega, bottom, top):
     return x, sense
 
 
-def _laguerre(W2, g2, ab2, x, sense, s2):
+def _laguerre(W2, g2, ab2, x, sense, s2, reference):
     """Laguerre's iteration from ``x`` up (``sense`` 1) or down (-1) to the nearest root
     of the polynomial ``p`` (:func:`_secular`), all entries at once; ``x`` is updated.
+    Where ``sense`` is 0 the first step takes it from ``f(x)``: up where its sign is
+    ``reference`` (that of the cell's lower end, :func:`_tabled_starts`), else down.
 
-    An entry stops after a step below ``1e-14`` of ``x``, or below ``1e-8`` and ``1e-4`` of
-    the step before (cubic convergence: the error left is of the order of ``1e-8 (1e-4)^2``
-    of ``x``), or when a step no longer shrinks at round-off (it has passed the root).
+    An entry stops after a step below ``1e-14`` of ``x``, or one (below ``1e-6``) whose
+    cubic convergence leaves an error below ``1e-16`` of ``x``: with ``s`` the step and
+    ``s_0`` the one before, the error left is ``s (s / s_0)^3``; or when a step no longer
+    shrinks at round-off (it has passed the root).
     """
     c = len(W2)
-    live = np.flatnonzero(sense != 0)
-    last = np.full(len(x), np.inf)
+    live = np.flatnonzero((sense != 0) | ~np.isnan(reference))
+    last = np.full(len(x), np.nan)
+    first = True
     for _ in range(100):
         xl = x[live]
         f, G, H = _secular(W2, g2, ab2, xl, s2[live])
+        if first:
+            sense[live] = np.where(sense[live] != 0, sense[live],
+                                   np.where(np.sign(f) == reference[live], 1, -1))
+            first = False
         with np.errstate(divide="ignore", invalid="ignore"):
             root = np.sqrt(np.maximum((c - 1) * (c * H - G * G), 0.0))
             step = c / (G - sense[live] * root)
@@ -457,7 +473,8 @@ def _laguerre(W2, g2, ab2, x, sense, s2):
         go = np.isfinite(step) & (f != 0) & ~((size >= before) & (size <= 1e-8 * xl))
         x[live] = np.where(go, xl - np.where(go, step, 0.0), xl)
         last[live] = size
-        live = live[go & (size > 1e-14 * xl) & ((size > 1e-8 * xl) | (size > 1e-4 * before))]
+        cubic = (size <= 1e-6 * xl) & (size ** 4 <= 1e-16 * xl * before ** 3)
+        live = live[go & (size > 1e-14 * xl) & ~cubic]
         if not len(live):
             break
     return x
@@ -487,20 +504,19 @@ def _rank_two_frequencies(W, a, b, omega):
     c, n_s = len(W), len(omega)
     bottom, top = _bounds(W2, g, omega)
     x, sense = np.zeros(n_s * c), np.zeros(n_s * c, dtype=int)
-    speed, guess = _tabled_starts(W2, g2, omega, bottom, top)
+    speed, guess, below = _tabled_starts(W2, g2, omega, bottom, top)
     found = np.bincount(speed, minlength=n_s)
     ok = found[speed] == c
     entry = speed[ok] * c + np.tile(np.arange(c), int(ok.sum()) // c)
-    x[entry] = guess[ok]
-    count = _secular(W2, g2, ab2, x[entry], omega[speed[ok]] ** 2, False)[1]
-    j = entry % c
-    sense[entry] = np.where(count == j, 1, np.where(count == j + 1, -1, 0))
-    bad = np.flatnonzero(np.any(sense.reshape(n_s, c) == 0, axis=1))
+    x[entry], reference = guess[ok], np.zeros(n_s * c)
+    reference[entry] = below[ok]
+    bad = np.flatnonzero(found != c)
     if len(bad):
         xb, sb = _bracketed_starts(W2, g2, ab2, W, omega[bad], bottom[bad], top[bad])
         rows = (bad[:, None] * c + np.arange(c)).ravel()
         x[rows], sense[rows] = xb, sb
-    _laguerre(W2, g2, ab2, x, sense, np.repeat(omega * omega, c))
+        reference[rows[sb == 0]] = np.nan                     # no start: left as it is
+    _laguerre(W2, g2, ab2, x, sense, np.repeat(omega * omega, c), reference)
     return np.sqrt(x).reshape(n_s, c)
 
 
@@ -576,9 +592,14 @@ def proportional_modes(M, K, G1, omega, vectors: bool = False):
     shapes : ndarray, shape (n_s, n, n), complex
         Only with ``vectors``: as :func:`gyroscopic_modes`'.
     """
-    omega = np.atleast_1d(np.asarray(omega, float))
     W, Phi = _rest_modes(M, K)
-    g1 = Phi.T @ G1 @ Phi
+    return _proportional_modes(W, Phi, Phi.T @ G1 @ Phi, omega, vectors)
+
+
+def _proportional_modes(W, Phi, g1, omega, vectors: bool):
+    """:func:`proportional_modes` in the modes at rest (``g1 = Phi^T G_1 Phi``); the
+    shapes are ``Phi eta`` (any ``Phi`` with the rows wanted)."""
+    omega = np.atleast_1d(np.asarray(omega, float))
     turning = omega != 0
     live, rest = _coupled(np.abs(g1).max(axis=0) * float(turning.any()))
     factors = _rank_two(g1[live][:, live])
@@ -647,10 +668,12 @@ def spinning_modes(model, speeds_rpm=None, vectors: bool = False, rotor=None):
         G1 = _unit_speed(model, rotor)
         omega = np.atleast_1d(np.asarray(speeds_rpm, float)) * np.pi / 30.0
     if G1 is not None:
-        result = proportional_modes(w.M, w.K, G1, omega, vectors)
-    else:
-        G = gyroscopic_matrix(model, speeds_rpm, rotor)
-        result = gyroscopic_modes(w.M, w.K, d[None, :, None] * G * d[None, None, :], vectors)
+        W, Phi = _rest_modes(w.M, w.K)
+        if vectors and np.any(d != 1):       # the shapes in the model's coordinates
+            return _proportional_modes(W, d[:, None] * Phi, Phi.T @ G1 @ Phi, omega, True)
+        return _proportional_modes(W, Phi, Phi.T @ G1 @ Phi, omega, vectors)
+    G = gyroscopic_matrix(model, speeds_rpm, rotor)
+    result = gyroscopic_modes(w.M, w.K, d[None, :, None] * G * d[None, None, :], vectors)
     if not vectors:
         return result
     return result[0], d[None, :, None] * result[1]
@@ -724,15 +747,17 @@ def harmonic_speeds(model, harmonics, rotor=None):
              + (h * omega ** 2)[:, None, None] * ig[None])
         lam = np.linalg.eigvalsh(Q)
         nearest = np.argsort(np.abs(lam), axis=1, kind="stable")
-        modes = np.empty(len(omega), dtype=int)
+        modes = nearest[:, 0].copy()
+        values = omega.tolist()
         start = 0
-        while start < len(omega):
+        while start < len(values):
             stop = start + 1
-            while stop < len(omega) and omega[stop] - omega[start] <= REPEATED_RTOL * omega[
+            while stop < len(values) and values[stop] - values[start] <= REPEATED_RTOL * values[
                     start]:
                 stop += 1
-            modes[start:stop] = np.sort(nearest[start, :stop - start])
-            omega[start:stop] = omega[start]
+            if stop > start + 1:
+                modes[start:stop] = np.sort(nearest[start, :stop - start])
+                omega[start:stop] = omega[start]
             start = stop
         found.append((omega * 30.0 / np.pi, modes))
     return found
