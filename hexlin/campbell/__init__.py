@@ -308,7 +308,7 @@ def campbell(model, speeds_rpm, harmonics=(1,)) -> CampbellDiagram:
     """
     from ..engines import linearize
     from ..engines.model import LinearModel
-    from ..engines.spinning import spinning_modes, whirl_labels
+    from ..engines.spinning import campbell_modes
 
     if isinstance(model, Manipulator):
         model = linearize(model)
@@ -316,8 +316,7 @@ def campbell(model, speeds_rpm, harmonics=(1,)) -> CampbellDiagram:
         raise ModelError(f"model: must be a Manipulator or a LinearModel, got {shown(model)}")
     speeds = _speeds(speeds_rpm)
     orders = _harmonics(harmonics)
-    frequencies, shapes = spinning_modes(model, speeds, vectors=True)
-    whirl = whirl_labels(model, shapes, speeds)
+    frequencies, whirl = campbell_modes(model, speeds)
     found = crossings(model, speeds, frequencies, orders, whirl)
     return CampbellDiagram(speed_rpm=speeds, natural_frequencies_hz=frequencies,
                            whirl=whirl, harmonics=orders, crossings=found,

@@ -193,10 +193,10 @@ def _rest_modes(M, K):
 def _coupled(size: np.ndarray):
     """The modes at rest a gyroscopic term couples (``live``) and the others (``rest``),
     from the largest ``|Phi^T G Phi|`` of each column (:data:`DECOUPLED_RTOL`)."""
-    n = len(size)
-    live = (np.flatnonzero(size > DECOUPLED_RTOL * size.max()) if n and size.max() > 0
-            else np.zeros(0, dtype=int))
-    return live, np.setdiff1d(np.arange(n), live)
+    coupled = size > DECOUPLED_RTOL * size.max() if len(size) else size > 0
+    if len(size) and not size.max() > 0:
+        coupled[:] = False
+    return np.flatnonzero(coupled), np.flatnonzero(~coupled)
 
 
 def _skew_system(W, g):
@@ -220,7 +220,7 @@ def _hermitian_modes(S, vectors: bool):
     return -mu[:, c - 1::-1], Z[:, :, c - 1::-1]
 
 
-def _with_decoupled(omega_live, eta_live, W, Phi, live, rest, vectors: bool):
+def _with_decoupled(omega_live, eta_live, live, rest, W, Phi, vectors: bool):
     """The frequencies (Hz, ascending) of the coupled modes and of the decoupled ones (at
     rest), and the shapes ``Phi eta`` of both in the same order (unit energy norm)."""
     b, n = len(omega_live), len(W)
@@ -283,6 +283,13 @@ def gyroscopic_modes(M, K, G, vectors: bool = False):
 
 def _modal_gyroscopic_modes(W, Phi, g, vectors: bool):
     """:func:`gyroscopic_modes` in the modes at rest (``g = Phi^T G Phi``)."""
+    return _with_decoupled(*_modal_solution(W, g, vectors), W, Phi, vectors)
+
+
+def _modal_solution(W, g, vectors: bool):
+    """``(omega_live, eta_live, live, rest)`` of :func:`gyroscopic_modes` in the modes at
+    rest: the frequencies (rad/s) and vectors of the coupled modes (``eta_live`` None
+    without ``vectors``), and which modes at rest are coupled."""
     live, rest = _coupled(np.abs(g).max(axis=(0, 1)) if len(g) else np.zeros(len(W)))
     c, b = len(live), len(g)
     S = _skew_system(W[live], g[:, live][:, :, live])
@@ -305,7 +312,7 @@ def _modal_gyroscopic_modes(W, Phi, g, vectors: bool):
         omega_live = skew_frequencies(S)
     # z = [W eta, eta'] of unit norm: unit energy
     eta_live = None if Z is None else Z[:, :c] / W[live][None, :, None]
-    return _with_decoupled(omega_live, eta_live, W, Phi, live, rest, vectors)
+    return omega_live, eta_live, live, rest
 
 
 def _clustered(omega):
@@ -599,18 +606,24 @@ def proportional_modes(M, K, G1, omega, vectors: bool = False):
 def _proportional_modes(W, Phi, g1, omega, vectors: bool):
     """:func:`proportional_modes` in the modes at rest (``g1 = Phi^T G_1 Phi``); the
     shapes are ``Phi eta`` (any ``Phi`` with the rows wanted)."""
+    return _with_decoupled(*_proportional_solution(W, g1, omega, vectors), W, Phi, vectors)
+
+
+def _proportional_solution(W, g1, omega, vectors: bool):
+    """``(omega_live, eta_live, live, rest)`` of :func:`proportional_modes` in the modes
+    at rest (:func:`_modal_solution`)."""
     omega = np.atleast_1d(np.asarray(omega, float))
     turning = omega != 0
     live, rest = _coupled(np.abs(g1).max(axis=0) * float(turning.any()))
     factors = _rank_two(g1[live][:, live])
     if factors is None:
-        return _modal_gyroscopic_modes(W, Phi, omega[:, None, None] * g1[None], vectors)
+        return _modal_solution(W, omega[:, None, None] * g1[None], vectors)
     a, b = factors
     Wl = W[live]
     omega_live = np.tile(Wl, (len(omega), 1))
     omega_live[turning] = _rank_two_frequencies(Wl, a, b, omega[turning])
     if not vectors:
-        return _with_decoupled(omega_live, None, W, Phi, live, rest, False)
+        return omega_live, None, live, rest
     c = len(live)
     eta_live = np.zeros((len(omega), c, c), dtype=complex)
     eta_live[:, np.arange(c), np.arange(c)] = 1.0 / (np.sqrt(2.0) * Wl)
@@ -623,7 +636,7 @@ def _proportional_modes(W, Phi, g1, omega, vectors: bool):
         g = omega[again, None, None] * g1[live][:, live][None]
         omega_live[again], Z = _hermitian_modes(_skew_system(Wl, g), True)
         eta_live[again] = Z[:, :c] / Wl[None, :, None]
-    return _with_decoupled(omega_live, eta_live, W, Phi, live, rest, True)
+    return omega_live, eta_live, live, rest
 
 
 def _unit_speed(model, rotor=None):
@@ -860,11 +873,62 @@ def whirl_labels(model, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
     mass = np.kron(np.eye(2), model.M)
     score = np.sum(columns * (form @ columns), axis=0).reshape(len(shapes), n)
     norm = np.sum(columns * (mass @ columns), axis=0).reshape(len(shapes), n)
-    ratio = np.sign(speeds)[:, None] * score / norm
+    return _whirl(np.sign(speeds)[:, None] * score / norm)
+
+
+def _whirl(ratio: np.ndarray) -> np.ndarray:
+    """The label of each whirl ratio (signed with the speed, :func:`whirl_labels`)."""
     return np.where(ratio > WHIRL_THRESHOLD, "forward",
                     np.where(ratio < -WHIRL_THRESHOLD, "backward", "none"))
 
 
-__all__ = ["CLUSTER_RTOL", "DECOUPLED_RTOL", "REPEATED_RTOL", "SMALL_BATCH", "WHIRL_THRESHOLD",
-           "gyroscopic_modes", "harmonic_speeds", "skew_frequencies", "skew_modes",
-           "spinning_modes", "whirl_axis", "whirl_form", "whirl_labels"]
+def campbell_modes(model, speeds_rpm):
+    """Natural frequencies and whirl of a model with every rotor at each speed of a sweep.
+
+    What :func:`spinning_modes` (with vectors) and :func:`whirl_labels` give together,
+    with the whirl taken from the mode vectors in the modes at rest (``q = Phi eta``):
+    the forms ``Phi^T F Phi`` (:func:`whirl_form`) and ``Phi^T M Phi`` once, and no mode
+    vectors in the model's coordinates.
+
+    Parameters
+    ----------
+    model : LinearModel
+    speeds_rpm : array_like, shape (n_s,)
+        Speed of every rotor (rpm).
+
+    Returns
+    -------
+    frequencies : ndarray, shape (n_s, n)
+        Hz, ascending at each speed.
+    whirl : ndarray of str, shape (n_s, n)
+        ``forward``, ``backward`` or ``none`` (:func:`whirl_labels`).
+    """
+    speeds = np.atleast_1d(np.asarray(speeds_rpm, float))
+    w = model._working
+    d = np.ones(model.n) if w is model else model._d
+    W, Phi = _rest_modes(w.M, w.K)
+    G1 = _unit_speed(model)                  # every rotor swept: proportional to the speed
+    omega_live, eta_live, live, rest = _proportional_solution(
+        W, Phi.T @ G1 @ Phi, speeds * np.pi / 30.0, True)
+    b, c = len(speeds), len(live)
+    omega = np.concatenate([omega_live, np.broadcast_to(W[rest], (b, len(rest)))], axis=1)
+    order = np.argsort(omega, axis=1, kind="stable")
+    frequencies = np.take_along_axis(omega, order, axis=1) / (2 * np.pi)
+    F = whirl_form(model)
+    if F is None:
+        return frequencies, np.full(omega.shape, "none")
+    P = d[:, None] * Phi                                     # q = P eta
+    form, mass = P.T @ F @ P, P.T @ model.M @ P
+    E = eta_live.transpose(1, 0, 2).reshape(c, b * c)       # every mode a column
+    score = np.real(np.sum(E.conj() * (form[np.ix_(live, live)] @ E), axis=0))
+    norm = np.real(np.sum(E.conj() * (mass[np.ix_(live, live)] @ E), axis=0))
+    ratio = np.concatenate([(score / norm).reshape(b, c), np.broadcast_to(
+        np.real(np.diag(form))[rest] / np.diag(mass)[rest], (b, len(rest)))], axis=1)
+    ratio = np.take_along_axis(ratio, order, axis=1)
+    return frequencies, _whirl(np.sign(speeds)[:, None] * ratio)
+
+
+__all__ = ["CLUSTER_RTOL", "DECOUPLED_RTOL", "RANK_TWO_RTOL", "REPEATED_RTOL", "SMALL_BATCH",
+           "WHIRL_THRESHOLD", "campbell_modes", "gyroscopic_modes", "harmonic_speeds",
+           "proportional_modes", "skew_frequencies", "skew_modes", "spinning_modes",
+           "whirl_axis", "whirl_form", "whirl_labels"]
