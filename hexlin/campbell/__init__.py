@@ -177,12 +177,6 @@ def _harmonics(harmonics) -> tuple:
     return tuple(float(h) for h in values)
 
 
-def _nearer(speeds, i, root):
-    """The sample nearer to ``root`` of ``i`` and ``i + 1``."""
-    return i if i + 1 >= len(speeds) or abs(root - speeds[i]) <= abs(
-        root - speeds[i + 1]) else i + 1
-
-
 def _closed_form(model, speeds, harmonics, rotor):
     """``(harmonic, mode index, speed)`` of every crossing in the sweep's range from
     :func:`~hexlin.engines.spinning.harmonic_speeds`, or None when it does not apply."""
@@ -232,8 +226,8 @@ def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None, rotor=No
     exact = _closed_form(model, speeds, harmonics, rotor)
     if exact is not None:
         roots = np.array([r for _, _, r in exact], float)
-        exact = [(h, k, max(int(np.searchsorted(speeds, r, side="right")) - 1, 0))
-                 for h, k, r in exact]
+        below = np.maximum(np.searchsorted(speeds, roots, side="right") - 1, 0)
+        exact = [(h, k, i) for (h, k, _), i in zip(exact, below.tolist())]
     else:
         brackets = []  # (harmonic, mode, sample i): a sign change between samples i, i + 1
         exact = []     # (harmonic, mode, sample i): the line passes through sample i
@@ -247,12 +241,17 @@ def crossings(model, speeds_rpm, frequencies_hz, harmonics, whirl=None, rotor=No
         if brackets:
             roots = np.concatenate([roots, _regula_falsi(model, speeds, f, brackets, rotor)])
             exact += brackets
-    found = []
-    for (h, k, i), root in zip(exact, roots):
-        near = _nearer(speeds, i, root)
-        found.append({"harmonic": float(h), "mode": int(k) + 1, "speed_rpm": float(root),
-                      "frequency_hz": float(h * abs(root) / 60.0),
-                      "whirl": "none" if whirl is None else str(whirl[near, k])})
+    h = np.array([e[0] for e in exact], float)
+    k = np.array([e[1] for e in exact], dtype=int)
+    i = np.array([e[2] for e in exact], dtype=int)
+    # a crossing takes the label of the nearer of the samples i, i + 1 around it
+    after = np.minimum(i + 1, len(speeds) - 1)
+    near = np.where((i + 1 >= len(speeds))
+                    | (np.abs(roots - speeds[i]) <= np.abs(roots - speeds[after])), i, after)
+    labels = ["none"] * len(exact) if whirl is None else whirl[near, k].tolist()
+    found = [{"harmonic": a, "mode": b + 1, "speed_rpm": c, "frequency_hz": d, "whirl": e}
+             for a, b, c, d, e in zip(h.tolist(), k.tolist(), roots.tolist(),
+                                      (h * np.abs(roots) / 60.0).tolist(), labels)]
     return sorted(found, key=lambda c: (c["harmonic"] not in harmonics
                                         or list(harmonics).index(c["harmonic"]),
                                         c["speed_rpm"], c["mode"]))

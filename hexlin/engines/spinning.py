@@ -745,21 +745,24 @@ def harmonic_speeds(model, harmonics, rotor=None):
         return None
     W = np.sqrt(w2)
     ig = 1j * (Phi.T @ G1 @ Phi)
+    n, h = model.n, np.asarray(harmonics, float)[:, None, None]
+    nu, xi = np.linalg.eigh((h * h * np.eye(n) - h * ig) / np.outer(W, W))   # every h at once
+    # Omega^2 as the Rayleigh quotient of the unscaled pencil (W^2, h^2 - i h g_1) at
+    # eta = W^-1 xi: exact to the square of the vector's error, where 1 / nu loses the
+    # ratio of the largest to this nu
+    eta = xi / W[:, None]
+    quotient = (h[:, 0] ** 2 * np.sum(np.abs(eta) ** 2, axis=1)
+                - h[:, 0] * np.real(np.sum(eta.conj() * (ig @ eta), axis=1)))
+    roots = [np.sort(1.0 / np.sqrt(np.where(q > 0, q, v)[v > 0])) for q, v in zip(quotient, nu)]
+    # Q(h Omega) at every root: W^2 - (h Omega)^2 + i h Omega^2 g_1
+    order = np.concatenate([np.full(len(r), k) for k, r in enumerate(roots)]).astype(int)
+    omega_all, h_all = np.concatenate(roots), h[order, 0, 0]
+    Q = (np.diag(w2)[None] - ((h_all * omega_all) ** 2)[:, None, None] * np.eye(n)
+         + (h_all * omega_all ** 2)[:, None, None] * ig[None])
+    nearest_all = np.argsort(np.abs(np.linalg.eigvalsh(Q)), axis=1, kind="stable")
     found = []
-    for h in harmonics:
-        nu, xi = np.linalg.eigh((h * h * np.eye(model.n) - h * ig) / np.outer(W, W))
-        # Omega^2 as the Rayleigh quotient of the unscaled pencil (W^2, h^2 - i h g_1) at
-        # eta = W^-1 xi: exact to the square of the vector's error, where 1 / nu loses
-        # the ratio of the largest to this nu
-        eta = xi[:, nu > 0] / W[:, None]
-        quotient = (h * h * np.sum(np.abs(eta) ** 2, axis=0)
-                    - h * np.real(np.sum(eta.conj() * (ig @ eta), axis=0)))
-        omega = np.sort(1.0 / np.sqrt(np.where(quotient > 0, quotient, nu[nu > 0])))
-        # Q(h Omega) at each root: W^2 - (h Omega)^2 + i h Omega^2 g_1
-        Q = (np.diag(w2)[None] - ((h * omega) ** 2)[:, None, None] * np.eye(model.n)
-             + (h * omega ** 2)[:, None, None] * ig[None])
-        lam = np.linalg.eigvalsh(Q)
-        nearest = np.argsort(np.abs(lam), axis=1, kind="stable")
+    for k, omega in enumerate(roots):
+        nearest = nearest_all[order == k]
         modes = nearest[:, 0].copy()
         values = omega.tolist()
         start = 0
