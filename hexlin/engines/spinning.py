@@ -463,27 +463,28 @@ def _laguerre(W2, g2, ab2, x, sense, s2, reference):
     shrinks at round-off (it has passed the root).
     """
     c = len(W2)
-    live = np.flatnonzero((sense != 0) | ~np.isnan(reference))
-    last = np.full(len(x), np.nan)
-    first = True
+    index = np.flatnonzero((sense != 0) | ~np.isnan(reference))
+    xl, s2l = x[index], s2[index]
+    f, G, H = _secular(W2, g2, ab2, xl, s2l)
+    sl = np.where(sense[index] != 0, sense[index], np.where(np.sign(f) == reference[index], 1, -1))
+    before = np.full(len(xl), np.nan)
     for _ in range(100):
-        xl = x[live]
-        f, G, H = _secular(W2, g2, ab2, xl, s2[live])
-        if first:
-            sense[live] = np.where(sense[live] != 0, sense[live],
-                                   np.where(np.sign(f) == reference[live], 1, -1))
-            first = False
         with np.errstate(divide="ignore", invalid="ignore"):
             root = np.sqrt(np.maximum((c - 1) * (c * H - G * G), 0.0))
-            step = c / (G - sense[live] * root)
-        size, before = np.abs(step), last[live]
-        go = np.isfinite(step) & (f != 0) & ~((size >= before) & (size <= 1e-8 * xl))
-        x[live] = np.where(go, xl - np.where(go, step, 0.0), xl)
-        last[live] = size
-        cubic = (size <= 1e-6 * xl) & (size ** 4 <= 1e-16 * xl * before ** 3)
-        live = live[go & (size > 1e-14 * xl) & ~cubic]
-        if not len(live):
-            break
+            step = c / (G - sl * root)
+            size = np.abs(step)
+            go = np.isfinite(step) & (f != 0) & ~((size >= before) & (size <= 1e-8 * xl))
+            xl = np.where(go, xl - step, xl)
+            cubic = (size <= 1e-6 * xl) & (size ** 4 <= 1e-16 * xl * before ** 3)
+        keep = go & (size > 1e-14 * xl) & ~cubic
+        if not keep.all():
+            x[index[~keep]] = xl[~keep]
+            index, xl, s2l, sl, size = index[keep], xl[keep], s2l[keep], sl[keep], size[keep]
+            if not len(index):
+                break
+        before = size
+        f, G, H = _secular(W2, g2, ab2, xl, s2l)
+    x[index] = xl
     return x
 
 
@@ -782,6 +783,9 @@ def harmonic_speeds(model, harmonics, rotor=None):
 #: Share of a mode's (kinetic) norm that must whirl for it to be labelled forward/backward.
 WHIRL_THRESHOLD = 1e-2
 
+#: The labels of a whirl ratio below, within and above +- :data:`WHIRL_THRESHOLD`.
+WHIRL = np.array(["backward", "none", "forward"])
+
 
 def whirl_axis(model):
     """Space-frame unit vector of the rotors' total angular momentum per unit speed.
@@ -881,8 +885,7 @@ def whirl_labels(model, shapes: np.ndarray, speeds_rpm) -> np.ndarray:
 
 def _whirl(ratio: np.ndarray) -> np.ndarray:
     """The label of each whirl ratio (signed with the speed, :func:`whirl_labels`)."""
-    return np.where(ratio > WHIRL_THRESHOLD, "forward",
-                    np.where(ratio < -WHIRL_THRESHOLD, "backward", "none"))
+    return WHIRL[(ratio > WHIRL_THRESHOLD).astype(int) - (ratio < -WHIRL_THRESHOLD) + 1]
 
 
 def campbell_modes(model, speeds_rpm):
