@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hexlin.campbell import campbell
 from hexlin.cli.bode import main as bode_main
@@ -164,3 +166,138 @@ def test_each_crossing_is_where_the_line_meets_the_model_at_that_speed(other_rpm
         at = model.at_speed({"RW1": c["speed_rpm"]}).natural_frequencies()[c["mode"] - 1]
         assert abs(at - c["frequency_hz"]) <= 1e-9 * c["frequency_hz"]
         assert c["frequency_hz"] == pytest.approx(c["harmonic"] * abs(c["speed_rpm"]) / 60)
+
+
+# --- the closed form of a gyroscopic term of rank two against the general eigensolver ---
+
+BEARING = {"radial": 5e6, "axial": 8e6, "rocking": 4e4}
+
+
+def rotor_cases():
+    """One rigid rotor (pin-slider, pin-pin, a tilted axis, free-spinning), two rigid
+    rotors on different axes (one momentum: rank two still), one rotor on bearings."""
+    z = dict(name="RW1", polar_inertia=0.05, axis=[0.0, 0.0, 1.0])
+    bearing = dict(z, mass=3.0, transverse_inertia=0.03, position=[0.0, 0.01, 0.05],
+                   bearing=BEARING, bearing_damping={"radial": 50.0, "axial": 80.0,
+                                                     "rocking": 2.0})
+    h2 = preset("hexapod2")
+    return {
+        "pin-slider": dataclasses.replace(h2, rotors=(Rotor(**z),)),
+        "pin-pin": dataclasses.replace(h2.with_bc("pin-pin"), rotors=(Rotor(**z),)),
+        "tilted": dataclasses.replace(h2, rotors=(Rotor(**dict(z, axis=[0.3, -0.2, 0.9])),)),
+        "free-spin": dataclasses.replace(h2, rotors=(
+            Rotor(**dict(z, axis=[0.0, 0.6, 0.8], free_spin=True)),)),
+        "two-axes": dataclasses.replace(h2, rotors=(
+            Rotor(**z), Rotor(name="RW2", polar_inertia=0.02, axis=[1.0, 0.0, 0.0]))),
+        "bearings": dataclasses.replace(h2, rotors=(Rotor(**bearing),)),
+    }
+
+
+def general_path(model, speeds):
+    """Frequencies and shapes of the batched skew reduction / Hermitian eigensolver."""
+    from hexlin.engines.spinning import gyroscopic_modes
+
+    G = (np.asarray(speeds) * math.pi / 30)[:, None, None] * sum(model.gyroscopic)[None]
+    return gyroscopic_modes(model.M, model.K, G, vectors=True)
+
+
+def assert_frequencies_close(actual, expected):
+    """1e-10 relative, with a floor of round-off of the largest (the general path's
+    absolute accuracy)."""
+    floor = 1e-13 * np.abs(expected).max(axis=-1, keepdims=True)
+    assert np.all(np.abs(actual - expected) <= 1e-10 * np.abs(expected) + floor)
+
+
+@pytest.mark.parametrize("case", list(rotor_cases()))
+def test_campbell_is_the_general_eigensolver_for_every_kind_of_rotor(case):
+    """The closed form (rank two: one momentum, or one rotor on bearings) gives the
+    general path's frequencies and, from its own mode vectors, the same whirl."""
+    from hexlin.engines.spinning import whirl_labels
+
+    model = linearize(rotor_cases()[case])
+    speeds = np.linspace(-7000.0, 7000.0, 2 * 61)  # not through 0: every speed turns
+    diagram = campbell(model, speeds)
+    f, shapes = general_path(model, speeds)
+    assert_frequencies_close(diagram.natural_frequencies_hz, f)
+    np.testing.assert_array_equal(diagram.whirl, whirl_labels(model, shapes, speeds))
+    assert {"forward", "backward"} <= set(diagram.whirl.ravel())
+
+
+@pytest.mark.parametrize("case", ["pin-slider", "tilted", "two-axes"])
+def test_rigid_rotor_whirl_is_the_sign_of_the_frequency_slope(case):
+    """Krein signature: for a rigid rotor ``d sigma / d Omega = sigma z^H i G_1 z / (sigma
+    z^H M z + z^H K z / sigma)`` (positive denominator), so a forward whirl rises with
+    the speed and a backward one falls; the slopes from central differences of the
+    general path's frequencies, the labels from the closed form's vectors."""
+    model = linearize(rotor_cases()[case])
+    speeds = np.linspace(150.0, 6000.0, 40)
+    labels = campbell(model, speeds).whirl
+    step = 1e-4 * speeds
+    slope = (general_path(model, speeds + step)[0] - general_path(model, speeds - step)[0])
+    assert np.all(slope[labels == "forward"] > 0)
+    assert np.all(slope[labels == "backward"] < 0)
+    assert (labels == "forward").sum() > 40 and (labels == "backward").sum() > 40
+
+
+def random_rank_two_system(seed, n, degenerate):
+    """Random positive definite M, K (rest frequencies in pairs when ``degenerate``) and
+    a skew G_1 = u v^T - v u^T."""
+    rng = np.random.default_rng(seed)
+    w = np.sort(rng.uniform(1.0, 30.0, n))
+    if degenerate:
+        w[1::2] = w[0::2][: n // 2]
+    T = rng.normal(size=(n, n)) + n * np.eye(n)             # q = T eta, eta modal
+    Ti = np.linalg.inv(T)
+    M = Ti.T @ Ti
+    K = Ti.T @ np.diag(np.sort(w) ** 2) @ Ti
+    u, v = rng.normal(size=n), rng.normal(size=n)
+    G1 = rng.uniform(0.05, 2.0) * (np.outer(u, v) - np.outer(v, u))
+    return (M + M.T) / 2, (K + K.T) / 2, G1
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), n=st.integers(2, 8), degenerate=st.booleans())
+def test_rank_two_closed_form_is_the_general_eigensolver(seed, n, degenerate):
+    """Random mass, stiffness (distinct or paired rest frequencies) and rank-two
+    gyroscopic term: the frequencies of the closed form are those of the batched skew
+    reduction (1e-10 relative), each vector solves the quadratic problem, has unit
+    energy, and is the general path's up to phase where the frequency is simple."""
+    from hexlin.engines.spinning import gyroscopic_modes, proportional_modes
+
+    M, K, G1 = random_rank_two_system(seed, n, degenerate)
+    omega = np.random.default_rng(seed).uniform(-60.0, 60.0, 40)
+    omega[3] = 0.0
+    f, q = proportional_modes(M, K, G1, omega, vectors=True)
+    f_ref, q_ref = gyroscopic_modes(M, K, omega[:, None, None] * G1[None], vectors=True)
+    assert_frequencies_close(f, f_ref)
+    assert_frequencies_close(proportional_modes(M, K, G1, omega), f_ref)
+    w = 2 * math.pi * f
+    Q = (K[None, None] - (w ** 2)[:, :, None, None] * M[None, None]
+         + 1j * (w * omega[:, None])[:, :, None, None] * G1[None, None])
+    residual = Q @ np.swapaxes(q, 1, 2)[..., None]
+    assert np.abs(residual).max() <= 1e-9 * np.abs(K).max() * np.abs(q).max()
+    Mq = M @ q
+    energy = (np.einsum("sik,sik->sk", q.conj(), K @ q)
+              + w ** 2 * np.einsum("sik,sik->sk", q.conj(), Mq)).real
+    np.testing.assert_allclose(energy, 1.0, rtol=1e-9)
+    overlap = np.abs(np.einsum("sik,sik->sk", q_ref.conj(), Mq)) / np.sqrt(
+        np.einsum("sik,sik->sk", q_ref.conj(), M @ q_ref).real
+        * np.einsum("sik,sik->sk", q.conj(), Mq).real)
+    gap = np.minimum(np.diff(f, axis=1, prepend=-np.inf), np.diff(f, axis=1, append=np.inf))
+    simple = gap > 1e-3 * f
+    np.testing.assert_allclose(overlap[simple], 1.0, atol=1e-8)
+
+
+def test_two_rotors_on_bearings_take_the_general_eigensolver():
+    """Two rotors on bearings (rank four): no closed form, the general path's numbers."""
+    from hexlin.engines.spinning import _unit_speed, proportional_modes
+
+    base = rotor_cases()["bearings"]
+    second = dataclasses.replace(base.rotors[0], name="RW2", position=[0.05, 0.0, -0.05],
+                                 axis=[1.0, 0.0, 0.0])
+    model = linearize(dataclasses.replace(base, rotors=(base.rotors[0], second)))
+    speeds = np.linspace(-3000.0, 3000.0, 40)
+    w = model._working
+    f = proportional_modes(w.M, w.K, _unit_speed(model), speeds * math.pi / 30)
+    f_ref, _ = general_path(model, speeds)
+    assert_frequencies_close(f, f_ref)

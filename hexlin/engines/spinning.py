@@ -347,7 +347,7 @@ def _secular(W2, g2, ab2, x, s2, derivatives: bool = True):
     Omega^2 u(x)``, ``u = x sum_{k<l} g_kl^2 q_k q_l`` (``q = 1 / (W^2 - x)``), and either
     the number of natural frequencies below ``sqrt(x)`` or (``derivatives``) the
     logarithmic derivatives ``G = p'/p``, ``H = -G'`` of ``p(x) = det(W^2 - x) f``
-    (:func:`_rank_two_frequencies`)."""
+    (:func:`_rank_two_frequencies`) and the sign of ``p``."""
     add = np.add.reduce
     with np.errstate(divide="ignore", invalid="ignore"):   # a root at a pole: nan, kept
         q = 1.0 / (W2[:, None] - x)                                      # (c, len(x))
@@ -362,7 +362,9 @@ def _secular(W2, g2, ab2, x, s2, derivatives: bool = True):
         Gf = -s2 * (R + x * R1) / f                                     # f'/f
         G = Gf - add(q, axis=0)
         H = Gf * Gf + s2 * (2 * R1 + x * R2) / f + add(qq, axis=0)
-    return f, G, H
+    # the sign of p = det(W^2 - x) f: one between two roots
+    side = np.sign(f) * (1 - 2 * (add(q < 0, axis=0) % 2))
+    return f, side, G, H
 
 
 #: Relative distances from each frequency at rest of the table of
@@ -465,25 +467,28 @@ def _laguerre(W2, g2, ab2, x, sense, s2, reference):
     c = len(W2)
     index = np.flatnonzero((sense != 0) | ~np.isnan(reference))
     xl, s2l = x[index], s2[index]
-    f, G, H = _secular(W2, g2, ab2, xl, s2l)
+    f, side, G, H = _secular(W2, g2, ab2, xl, s2l)
     sl = np.where(sense[index] != 0, sense[index], np.where(np.sign(f) == reference[index], 1, -1))
-    before = np.full(len(xl), np.nan)
+    start, before = side, np.full(len(xl), np.nan)
     for _ in range(100):
         with np.errstate(divide="ignore", invalid="ignore"):
             root = np.sqrt(np.maximum((c - 1) * (c * H - G * G), 0.0))
             step = c / (G - sl * root)
             size = np.abs(step)
-            go = np.isfinite(step) & (f != 0) & ~((size >= before) & (size <= 1e-8 * xl))
+            # p = 0 or of the other sign: at the root, or past it by round-off
+            go = (np.isfinite(step) & (side == start)
+                  & ~((size >= before) & (size <= 1e-8 * xl)))
             xl = np.where(go, xl - step, xl)
             cubic = (size <= 1e-6 * xl) & (size ** 4 <= 1e-16 * xl * before ** 3)
         keep = go & (size > 1e-14 * xl) & ~cubic
         if not keep.all():
             x[index[~keep]] = xl[~keep]
-            index, xl, s2l, sl, size = index[keep], xl[keep], s2l[keep], sl[keep], size[keep]
+            index, xl, s2l, sl, size, start = (index[keep], xl[keep], s2l[keep], sl[keep],
+                                               size[keep], start[keep])
             if not len(index):
                 break
         before = size
-        f, G, H = _secular(W2, g2, ab2, xl, s2l)
+        _, side, G, H = _secular(W2, g2, ab2, xl, s2l)
     x[index] = xl
     return x
 
