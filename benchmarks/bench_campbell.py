@@ -1,7 +1,8 @@
 """Benchmark: spinning rotors (issue 23) on Hexapod 2, measured in the same run.
 
-- a Campbell diagram of 500 speeds (one rigid rotor, harmonics 1 and 2: frequencies,
-  whirl labels from the mode vectors, crossings in closed form) against one H of 1000
+- a Campbell diagram of 500 speeds (one rigid rotor, harmonics 1 and 2: frequencies as
+  counted roots of the rank-two closed form, whirl labels from its mode vectors, crossings
+  in closed form) against one H of 1000
   frequencies of the same linear model (a fresh copy, so that H pays its own modal
   decomposition as a Campbell diagram does; the cached H is printed too), in wall time
   and in CPU time (on a loaded machine the longer call is preempted more often, which

@@ -11,9 +11,11 @@ form, one small Hermitian eigenproblem per harmonic
 when a rotor that is not swept turns (never the nearest sample).
 
 The gyroscopic term is linear in the speed, so nothing is linearised again per speed:
-the whole sweep is one batched reduction of a real skew-symmetric matrix in the modes at
-rest (:func:`hexlin.engines.spinning.gyroscopic_modes`), its frequencies and mode vectors
-from real problems of half its size.
+the whole sweep is solved in the modes at rest (:func:`hexlin.engines.spinning.campbell_modes`).
+A term of rank two (one rotor, or rigid rotors whose momenta add up to one) has the
+frequencies as counted roots of a scalar equation and the mode vectors in closed form
+(:func:`hexlin.engines.spinning.proportional_modes`); any other, one batched reduction of
+a real skew-symmetric matrix (:func:`hexlin.engines.spinning.gyroscopic_modes`).
 
 Examples
 --------

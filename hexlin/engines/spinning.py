@@ -8,6 +8,15 @@ modes at rest it becomes a real skew-symmetric matrix ``S`` per speed, whose eig
 size), :func:`gyroscopic_modes` and :func:`spinning_modes` build it from a model,
 :func:`harmonic_speeds` finds where a harmonic line ``h * speed`` meets a mode, and
 :func:`whirl_labels` tells forward from backward whirl.
+
+A sweep of every rotor's speed (or of one, the others at rest) has ``G = Omega G_1``; one
+rotor, or any number of rigid ones in the payload (their momenta add up to one ``h``),
+makes ``G_1`` of rank two, ``a b^T - b a^T`` in the modes at rest. The determinant of
+``W^2 - omega^2 + i omega Omega (a b^T - b a^T)`` is then ``det(W^2 - omega^2)`` times a
+scalar: :func:`proportional_modes` counts the frequencies below any ``omega`` from a 2 x 2
+matrix, finds each as a root by Laguerre's method (every mode of every speed at once,
+starting from a table of the speed-free part) and has the mode vectors in closed form;
+:func:`campbell_modes` takes the whirl from them without the model's coordinates.
 """
 
 from __future__ import annotations
