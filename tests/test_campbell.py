@@ -301,3 +301,12 @@ def test_two_rotors_on_bearings_take_the_general_eigensolver():
     f = proportional_modes(w.M, w.K, _unit_speed(model), speeds * math.pi / 30)
     f_ref, _ = general_path(model, speeds)
     assert_frequencies_close(f, f_ref)
+
+
+def test_at_rest_only_the_diagram_is_the_model_without_rotors():
+    """Every speed 0: no coupling at all (no closed form needed), the frequencies at rest
+    and no whirl."""
+    diagram = campbell(wheel_model(), [0.0], harmonics=[1])
+    np.testing.assert_allclose(diagram.natural_frequencies_hz[0],
+                               linearize(preset("hexapod2")).natural_frequencies(), rtol=1e-12)
+    assert set(diagram.whirl.ravel()) == {"none"}

@@ -470,8 +470,9 @@ def _laguerre(W2, g2, ab2, x, sense, s2, reference):
 
     An entry stops after a step below ``1e-14`` of ``x``, or one (below ``1e-6``) whose
     cubic convergence leaves an error below ``1e-16`` of ``x``: with ``s`` the step and
-    ``s_0`` the one before, the error left is ``s (s / s_0)^3``; or when a step no longer
-    shrinks at round-off (it has passed the root).
+    ``s_0`` the one before, the error left is ``s (s / s_0)^3``; or where ``p`` is zero or
+    has changed sign (the root, or past it by round-off: Laguerre's iterates do not pass
+    it), or a step no longer shrinks at round-off.
     """
     c = len(W2)
     index = np.flatnonzero((sense != 0) | ~np.isnan(reference))
@@ -517,9 +518,10 @@ def _rank_two_frequencies(W, a, b, omega):
     of degree ``n``, all real: from a point with ``j`` (or ``j + 1``) frequencies below
     it, Laguerre's iteration climbs (descends) monotonically and cubically to the
     ``j``-th (0-based). The starting points come from a table of ``f``'s speed-free part
-    (:func:`_tabled_starts`), their side from the count; a speed the table does not
-    resolve (two roots in one cell) starts from the count at the bounds and between the
-    frequencies at rest, and bisection. Every mode of every speed at once.
+    (:func:`_tabled_starts`: one root per cell, so the sign of ``f`` tells the side); a
+    speed the table does not resolve (two roots in one cell) starts from the count at the
+    bounds and between the frequencies at rest, and bisection. Every mode of every speed
+    at once.
     """
     g = np.outer(a, b) - np.outer(b, a)
     g2, ab2, W2 = g * g, a * a + b * b, W * W
@@ -939,10 +941,13 @@ def campbell_modes(model, speeds_rpm):
         return frequencies, np.full(omega.shape, "none")
     P = d[:, None] * Phi                                     # q = P eta
     form, mass = P.T @ F @ P, P.T @ model.M @ P
-    E = eta_live.transpose(1, 0, 2).reshape(c, b * c)       # every mode a column
-    score = np.real(np.sum(E.conj() * (form[np.ix_(live, live)] @ E), axis=0))
-    norm = np.real(np.sum(E.conj() * (mass[np.ix_(live, live)] @ E), axis=0))
-    ratio = np.concatenate([(score / norm).reshape(b, c), np.broadcast_to(
+    coupled = np.zeros((b, 0))
+    if c:
+        E = eta_live.transpose(1, 0, 2).reshape(c, b * c)   # every mode a column
+        score = np.real(np.sum(E.conj() * (form[np.ix_(live, live)] @ E), axis=0))
+        norm = np.real(np.sum(E.conj() * (mass[np.ix_(live, live)] @ E), axis=0))
+        coupled = (score / norm).reshape(b, c)
+    ratio = np.concatenate([coupled, np.broadcast_to(
         np.real(np.diag(form))[rest] / np.diag(mass)[rest], (b, len(rest)))], axis=1)
     ratio = np.take_along_axis(ratio, order, axis=1)
     return frequencies, _whirl(np.sign(speeds)[:, None] * ratio)
