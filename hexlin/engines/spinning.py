@@ -489,7 +489,8 @@ def _laguerre(W2, g2, ab2, x, sense, s2, reference):
             go = (np.isfinite(step) & (side == start)
                   & ~((size >= before) & (size <= 1e-8 * xl)))
             xl = np.where(go, xl - step, xl)
-            cubic = (size <= 1e-6 * xl) & (size ** 4 <= 1e-16 * xl * before ** 3)
+            ratio = size / before
+            cubic = (size <= 1e-6 * xl) & (size * ratio * ratio * ratio <= 1e-16 * xl)
         keep = go & (size > 1e-14 * xl) & ~cubic
         if not keep.all():
             x[index[~keep]] = xl[~keep]
