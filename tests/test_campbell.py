@@ -215,7 +215,7 @@ def test_campbell_is_the_general_eigensolver_for_every_kind_of_rotor(case):
     from hexlin.engines.spinning import whirl_labels
 
     model = linearize(rotor_cases()[case])
-    speeds = np.linspace(-7000.0, 7000.0, 2 * 61)  # not through 0: every speed turns
+    speeds = np.linspace(-7000.0, 7000.0, 2 * 71)  # not through 0: every speed turns
     diagram = campbell(model, speeds)
     f, shapes = general_path(model, speeds)
     assert_frequencies_close(diagram.natural_frequencies_hz, f)
@@ -230,13 +230,13 @@ def test_rigid_rotor_whirl_is_the_sign_of_the_frequency_slope(case):
     the speed and a backward one falls; the slopes from central differences of the
     general path's frequencies, the labels from the closed form's vectors."""
     model = linearize(rotor_cases()[case])
-    speeds = np.linspace(150.0, 6000.0, 40)
+    speeds = np.linspace(150.0, 6000.0, 130)          # the closed form (CLOSED_FORM_BATCH)
     labels = campbell(model, speeds).whirl
     step = 1e-4 * speeds
     slope = (general_path(model, speeds + step)[0] - general_path(model, speeds - step)[0])
     assert np.all(slope[labels == "forward"] > 0)
     assert np.all(slope[labels == "backward"] < 0)
-    assert (labels == "forward").sum() > 40 and (labels == "backward").sum() > 40
+    assert (labels == "forward").sum() > 100 and (labels == "backward").sum() > 100
 
 
 def random_rank_two_system(seed, n, degenerate):
@@ -262,10 +262,10 @@ def test_rank_two_closed_form_is_the_general_eigensolver(seed, n, degenerate):
     gyroscopic term: the frequencies of the closed form are those of the batched skew
     reduction (1e-10 relative), each vector solves the quadratic problem, has unit
     energy, and is the general path's up to phase where the frequency is simple."""
-    from hexlin.engines.spinning import gyroscopic_modes, proportional_modes
+    from hexlin.engines.spinning import CLOSED_FORM_BATCH, gyroscopic_modes, proportional_modes
 
     M, K, G1 = random_rank_two_system(seed, n, degenerate)
-    omega = np.random.default_rng(seed).uniform(-60.0, 60.0, 40)
+    omega = np.random.default_rng(seed).uniform(-60.0, 60.0, CLOSED_FORM_BATCH + 8)
     omega[3] = 0.0
     f, q = proportional_modes(M, K, G1, omega, vectors=True)
     f_ref, q_ref = gyroscopic_modes(M, K, omega[:, None, None] * G1[None], vectors=True)

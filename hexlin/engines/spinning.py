@@ -336,6 +336,11 @@ def _clustered(omega):
 #: ``h``, and ``[h x]`` has rank two).
 RANK_TWO_RTOL = 1e-13
 
+#: Sweeps of fewer turning speeds than this take the eigensolvers of
+#: :func:`gyroscopic_modes` even with a term of rank two: the closed form's fixed cost (its
+#: table, :func:`_tabled_starts`) is more than theirs on a few speeds.
+CLOSED_FORM_BATCH = 128
+
 
 def _rank_two(g: np.ndarray):
     """``(a, b)`` with ``g = a b^T - b a^T`` for real skew ``g`` of rank two (to
@@ -597,7 +602,8 @@ def proportional_modes(M, K, G1, omega, vectors: bool = False):
     (:func:`_rank_two_vectors`). A speed where two frequencies nearly coincide
     (:data:`CLUSTER_RTOL`) or a vector leaves a residual above round-off takes the
     Hermitian eigensolver of ``i S`` (:func:`gyroscopic_modes`), as does every speed
-    when ``G_1`` is of higher rank (rotors on bearings at different places).
+    when ``G_1`` is of higher rank (rotors on bearings at different places) or the sweep
+    has fewer than :data:`CLOSED_FORM_BATCH` turning speeds.
 
     Parameters
     ----------
@@ -633,7 +639,7 @@ def _proportional_solution(W, g1, omega, vectors: bool):
     omega = np.atleast_1d(np.asarray(omega, float))
     turning = omega != 0
     live, rest = _coupled(np.abs(g1).max(axis=0) * float(turning.any()))
-    factors = _rank_two(g1[live][:, live])
+    factors = _rank_two(g1[live][:, live]) if turning.sum() >= CLOSED_FORM_BATCH else None
     if factors is None:
         return _modal_solution(W, omega[:, None, None] * g1[None], vectors)
     a, b = factors
@@ -954,7 +960,7 @@ def campbell_modes(model, speeds_rpm):
     return frequencies, _whirl(np.sign(speeds)[:, None] * ratio)
 
 
-__all__ = ["CLUSTER_RTOL", "DECOUPLED_RTOL", "RANK_TWO_RTOL", "REPEATED_RTOL", "SMALL_BATCH",
+__all__ = ["CLOSED_FORM_BATCH", "CLUSTER_RTOL", "DECOUPLED_RTOL", "RANK_TWO_RTOL", "REPEATED_RTOL", "SMALL_BATCH",
            "WHIRL_THRESHOLD", "campbell_modes", "gyroscopic_modes", "harmonic_speeds",
            "proportional_modes", "skew_frequencies", "skew_modes", "spinning_modes",
            "whirl_axis", "whirl_form", "whirl_labels"]
