@@ -960,7 +960,7 @@ def campbell_modes(model, speeds_rpm):
     return frequencies, _whirl(np.sign(speeds)[:, None] * ratio)
 
 
-__all__ = ["CLOSED_FORM_BATCH", "CLUSTER_RTOL", "DECOUPLED_RTOL", "RANK_TWO_RTOL", "REPEATED_RTOL", "SMALL_BATCH",
-           "WHIRL_THRESHOLD", "campbell_modes", "gyroscopic_modes", "harmonic_speeds",
-           "proportional_modes", "skew_frequencies", "skew_modes", "spinning_modes",
-           "whirl_axis", "whirl_form", "whirl_labels"]
+__all__ = ["CLOSED_FORM_BATCH", "CLUSTER_RTOL", "DECOUPLED_RTOL", "RANK_TWO_RTOL",
+           "REPEATED_RTOL", "SMALL_BATCH", "WHIRL_THRESHOLD", "campbell_modes",
+           "gyroscopic_modes", "harmonic_speeds", "proportional_modes", "skew_frequencies",
+           "skew_modes", "spinning_modes", "whirl_axis", "whirl_form", "whirl_labels"]
