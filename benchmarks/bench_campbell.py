@@ -69,8 +69,10 @@ def main():
     speeds = np.linspace(0.0, 6000.0, N_SPEEDS)
     f = np.logspace(-1, 3, N_FREQUENCIES)
 
-    t_campbell = best_of(lambda: campbell(model, speeds, harmonics=[1, 2]))
-    t_h_fresh = best_of(lambda: dataclasses.replace(model).transfer_matrix(f))
+    # 15 calls each (as the CPU times): the least disturbed of a ~10 ms call on a loaded
+    # machine needs more tries than that of a ~3 ms one
+    t_campbell = best_of(lambda: campbell(model, speeds, harmonics=[1, 2]), repeat=15)
+    t_h_fresh = best_of(lambda: dataclasses.replace(model).transfer_matrix(f), repeat=15)
     model.transfer_matrix(f)
     t_h = best_of(lambda: model.transfer_matrix(f))
     print(f"Campbell diagram, {N_SPEEDS} speeds:      {1e3 * t_campbell:8.2f} ms")
