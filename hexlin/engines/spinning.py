@@ -427,7 +427,7 @@ def _tabled_starts(W2, g2, omega, bottom, top):
                   + np.repeat(start, counts)]
     i = cell[which]
     x = grid[i] + (t[speed] - u[i]) * (grid[i + 1] - grid[i]) / (u[i + 1] - u[i])
-    by = np.lexsort((x, speed))
+    by = np.argsort(speed, kind="stable")        # the cells, and so x, ascending already
     return speed[by], x[by], np.sign(t[speed] - u[i])[by]
 
 
