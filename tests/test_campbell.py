@@ -274,8 +274,11 @@ def test_rank_two_closed_form_is_the_general_eigensolver(seed, n, degenerate):
     w = 2 * math.pi * f
     Q = (K[None, None] - (w ** 2)[:, :, None, None] * M[None, None]
          + 1j * (w * omega[:, None])[:, :, None, None] * G1[None, None])
-    residual = Q @ np.swapaxes(q, 1, 2)[..., None]
-    assert np.abs(residual).max() <= 1e-9 * np.abs(K).max() * np.abs(q).max()
+    residual = np.abs(Q @ np.swapaxes(q, 1, 2)[..., None])[..., 0].max(axis=-1)
+    # against the size of the terms (a large gyroscopic term: nutation far above W)
+    size = (np.abs(K).max() + w ** 2 * np.abs(M).max()
+            + np.abs(w * omega[:, None]) * np.abs(G1).max())
+    assert np.all(residual <= 1e-9 * size * np.abs(q).max(axis=1))
     Mq = M @ q
     energy = (np.einsum("sik,sik->sk", q.conj(), K @ q)
               + w ** 2 * np.einsum("sik,sik->sk", q.conj(), Mq)).real
