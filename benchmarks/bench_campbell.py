@@ -1,7 +1,8 @@
 """Benchmark: spinning rotors (issue 23) on Hexapod 2, measured in the same run.
 
-- a Campbell diagram of 500 speeds (one rigid rotor, harmonics 1 and 2: frequencies,
-  whirl labels from the mode vectors, crossings in closed form) against one H of 1000
+- a Campbell diagram of 500 speeds (one rigid rotor, harmonics 1 and 2: frequencies as
+  counted roots of the rank-two closed form, whirl labels from its mode vectors, crossings
+  in closed form) against one H of 1000
   frequencies of the same linear model (a fresh copy, so that H pays its own modal
   decomposition as a Campbell diagram does; the cached H is printed too), in wall time
   and in CPU time (on a loaded machine the longer call is preempted more often, which
@@ -68,8 +69,10 @@ def main():
     speeds = np.linspace(0.0, 6000.0, N_SPEEDS)
     f = np.logspace(-1, 3, N_FREQUENCIES)
 
-    t_campbell = best_of(lambda: campbell(model, speeds, harmonics=[1, 2]))
-    t_h_fresh = best_of(lambda: dataclasses.replace(model).transfer_matrix(f))
+    # 15 calls each (as the CPU times): the least disturbed of a ~10 ms call on a loaded
+    # machine needs more tries than that of a ~3 ms one
+    t_campbell = best_of(lambda: campbell(model, speeds, harmonics=[1, 2]), repeat=15)
+    t_h_fresh = best_of(lambda: dataclasses.replace(model).transfer_matrix(f), repeat=15)
     model.transfer_matrix(f)
     t_h = best_of(lambda: model.transfer_matrix(f))
     print(f"Campbell diagram, {N_SPEEDS} speeds:      {1e3 * t_campbell:8.2f} ms")
