@@ -212,7 +212,7 @@ def rotor_cases():
 
 def general_path(model, speeds):
     """Frequencies and shapes of the batched skew reduction / Hermitian eigensolver."""
-    from hexlin.engines.spinning import gyroscopic_modes
+    from hexlin.engines.gyroscopic import gyroscopic_modes
 
     G = (np.asarray(speeds) * math.pi / 30)[:, None, None] * sum(model.gyroscopic)[None]
     return gyroscopic_modes(model.M, model.K, G, vectors=True)
@@ -279,7 +279,8 @@ def test_rank_two_closed_form_is_the_general_eigensolver(seed, n, degenerate):
     gyroscopic term: the frequencies of the closed form are those of the batched skew
     reduction (1e-10 relative), each vector solves the quadratic problem, has unit
     energy, and is the general path's up to phase where the frequency is simple."""
-    from hexlin.engines.spinning import CLOSED_FORM_BATCH, gyroscopic_modes, proportional_modes
+    from hexlin.engines.gyroscopic import gyroscopic_modes
+    from hexlin.engines.rank_two import CLOSED_FORM_BATCH, proportional_modes
 
     M, K, G1 = random_rank_two_system(seed, n, degenerate)
     omega = np.random.default_rng(seed).uniform(-60.0, 60.0, CLOSED_FORM_BATCH + 8)
@@ -310,7 +311,8 @@ def test_rank_two_closed_form_is_the_general_eigensolver(seed, n, degenerate):
 
 def test_two_rotors_on_bearings_take_the_general_eigensolver():
     """Two rotors on bearings (rank four): no closed form, the general path's numbers."""
-    from hexlin.engines.spinning import _unit_speed, proportional_modes
+    from hexlin.engines.rank_two import proportional_modes
+    from hexlin.engines.spinning import _unit_speed
 
     base = rotor_cases()["bearings"]
     second = dataclasses.replace(base.rotors[0], name="RW2", position=[0.05, 0.0, -0.05],

@@ -456,7 +456,7 @@ def test_gyroscopic_modes_are_the_first_order_eigenvalues(case):
     rotor on bearings and no speed at all; each shape solves the quadratic problem."""
     import scipy.linalg
 
-    from hexlin.engines.spinning import DECOUPLED_RTOL
+    from hexlin.engines.gyroscopic import DECOUPLED_RTOL
 
     axis = [0.3, -0.2, 0.9] if case == "tilted" else [0.0, 0.0, 1.0]
     man = with_rotor("pin-slider", "bearings" if case == "bearings" else "rigid")
@@ -672,7 +672,7 @@ def test_batched_gyroscopic_modes_are_those_of_the_hermitian_eigensolver(case):
     problems), a few speeds through the Hermitian eigensolver of i S at each: the same
     frequencies (1e-12 of the largest), each shape solving the quadratic problem, and
     the same whirl labels; the frequencies are the first-order eigenvalues as well."""
-    from hexlin.engines.spinning import SMALL_BATCH
+    from hexlin.engines.gyroscopic import SMALL_BATCH
 
     axis = [0.3, -0.2, 0.9] if case == "tilted" else [0.0, 0.0, 1.0]
     man = with_rotor("pin-slider", "bearings" if case == "bearings" else "rigid")

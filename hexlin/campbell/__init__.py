@@ -14,8 +14,8 @@ The gyroscopic term is linear in the speed, so nothing is linearised again per s
 the whole sweep is solved in the modes at rest (:func:`hexlin.engines.spinning.campbell_modes`).
 A term of rank two (one rotor, or rigid rotors whose momenta add up to one) has the
 frequencies as counted roots of a scalar equation and the mode vectors in closed form
-(:func:`hexlin.engines.spinning.proportional_modes`); any other, one batched reduction of
-a real skew-symmetric matrix (:func:`hexlin.engines.spinning.gyroscopic_modes`).
+(:func:`hexlin.engines.rank_two.proportional_modes`); any other, one batched reduction of
+a real skew-symmetric matrix (:func:`hexlin.engines.gyroscopic.gyroscopic_modes`).
 
 Examples
 --------
