@@ -1,16 +1,26 @@
 """The sparse numerics of a finite-element structure's reduction
 (:func:`hexlin.structure.reduce`): its lowest modes by shift-invert Lanczos
-(``scipy.sparse.linalg.eigsh``), in slices about rising shifts.
+(``scipy.sparse.linalg.eigsh``), in slices between shifts placed by inertia counts.
 
 The structure's ``M``, ``K`` (dense or ``scipy.sparse``, tens of thousands of DOFs) are
-factorised once, ``K - sigma M = L D L^T`` (SuperLU in symmetric mode, diagonal pivots):
-by Sylvester's law of inertia the negative pivots count the modes below ``sigma``, so a
+factorised as ``K - sigma M = L D L^T`` (SuperLU in symmetric mode, diagonal pivots): by
+Sylvester's law of inertia the negative pivots count the modes below ``sigma``, so a
 band's modes are counted before they are computed (and a negative pivot at a negative
 shift proves ``K`` indefinite), and the same factorisation is the shift-invert operator
-of the Lanczos iteration, which gives the lowest modes mass-normalised.
+of a Lanczos iteration, which gives the modes nearest ``sigma`` mass-normalised.
+
+Many modes are computed in slices: the lowest about a shift below them, then the
+spectrum above is cut at boundaries ``b_j`` placed from the modes' growth (a power law
+through the counts) and refined until each slice ``(b_{j-1}, b_j]`` holds at most
+:data:`SLICE_MODES` (times 1.5) modes by the exact count of its two factorisations. Each
+slice is then one Lanczos run about its middle, independent of the others (in parallel
+processes for a large structure: the ARPACK loop holds the GIL), and must find exactly its
+counted modes: none missed, none twice.
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 
@@ -18,13 +28,19 @@ from ..errors import ModelError, shown
 from ..validation import number
 from .convergence import MODE_MARGIN
 
-#: Modes a Lanczos run computes at most: more are found in slices about higher shifts
-#: (each run's cost grows with the square of its basis).
-SLICE_MODES = 200
+#: Modes a Lanczos run computes (about): more are found in slices between counted shifts
+#: (a run's cost grows with the square of its basis; slices of 100 cost the least per
+#: mode on the 20,000-DOF benchmark panel, and give the processes work to share).
+SLICE_MODES = 100
+#: Lanczos basis per wanted mode (ARPACK's ``ncv / k``; 1.5 cost less than 2 or 1.25).
+BASIS_FACTOR = 1.5
 #: Shift of the lowest-mode iteration, as a fraction of the mean ``K_ii / M_ii`` below
 #: zero: a free structure's singular K needs a shift, and a negative one keeps every
 #: mode above it (the lowest come first).
 SHIFT_FRACTION = 1e-6
+#: Size (DOFs x modes) from which the slices run in parallel processes (below it a
+#: process's start and the matrices' transfer cost more than they save).
+PARALLEL_WORK = 1_000_000
 
 
 def _sparse(a):
@@ -63,7 +79,8 @@ def factor(A, field: str = "structure.K"):
     return lu, int(np.sum(lu.U.diagonal() < 0)) if symmetric else None
 
 
-def lowest_modes(M, K, n_modes=None, band_top_hz=None, margin: float = MODE_MARGIN):
+def lowest_modes(M, K, n_modes=None, band_top_hz=None, margin: float = MODE_MARGIN,
+                 workers=None):
     """The lowest modes of ``K phi = omega^2 M phi``, mass-normalised, by shift-invert
     Lanczos.
 
@@ -79,6 +96,9 @@ def lowest_modes(M, K, n_modes=None, band_top_hz=None, margin: float = MODE_MARG
         counted by the inertia of ``K - (2 pi margin f)^2 M``.
     margin : float
         See ``band_top_hz``.
+    workers : int, optional
+        Processes that compute the slices (more than :data:`SLICE_MODES` modes); default
+        the CPUs available from :data:`PARALLEL_WORK` DOFs x modes on, else this process.
 
     Returns
     -------
@@ -114,19 +134,145 @@ def lowest_modes(M, K, n_modes=None, band_top_hz=None, margin: float = MODE_MARG
     if negative:
         raise ModelError(f"structure.K: must be positive semi-definite; {negative} "
                          f"eigenvalue(s) of (K, M) below {sigma:.3g} (rad/s)^2")
-    values, vectors = _nearest(K, M, sigma, lu, min(n_modes, SLICE_MODES))
-    while len(values) < n_modes:  # spectrum slicing: the next modes about a higher shift
-        values, vectors = _next_slice(K, M, values, vectors, n_modes)
-    order = np.argsort(values)[:n_modes]
+    if n_modes <= SLICE_MODES:
+        values, vectors = _nearest(K, M, sigma, lu, n_modes)
+        order = np.argsort(values)
+        return values[order], vectors[:, order]
+    # the lowest slice and one mode more: its boundary goes between the two highest
+    values, vectors = _nearest(K, M, sigma, lu, SLICE_MODES + 1)
+    order = np.argsort(values)
     values, vectors = values[order], vectors[:, order]
-    if len(values) > SLICE_MODES:  # none missed between the slices: Sylvester's count
-        top = values[-1] + 1e-9 * abs(values[-1])
-        _, below = factor(K - top * M)
-        if below is not None and below != len(values):
-            raise ModelError(f"reduce: the spectrum slices found {len(values)} modes up to "
-                             f"{np.sqrt(max(top, 0)) / (2 * np.pi):.6g} Hz, the inertia counts "
-                             f"{below}; give fewer modes or report the structure")
-    return values, vectors
+    first = (values[-2] + values[-1]) / 2
+    values, vectors = values[:-1], vectors[:, :-1]
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if n * n_modes >= PARALLEL_WORK else 1
+    with _Pool(workers) as pool:
+        bounds, counts = _boundaries(K, M, sigma, values, first, n_modes, pool)
+        if counts[0] != len(values):
+            raise _missed(sigma, first, len(values), counts[0])
+        slices = pool.map(_slice, [(K, M, bounds[j], bounds[j + 1],
+                                    counts[j + 1] - counts[j]) for j in range(len(bounds) - 1)])
+    for (lo, hi), (mu, phi, count) in zip(zip(bounds, bounds[1:]), slices):
+        if len(mu) != count:
+            raise _missed(lo, hi, len(mu), count)
+    values = np.concatenate([values] + [mu for mu, _, _ in slices])
+    vectors = np.hstack([vectors] + [phi for _, phi, _ in slices])
+    order = np.argsort(values)[:n_modes]
+    return values[order], vectors[:, order]
+
+
+def _hz(lam) -> float:
+    return float(np.sqrt(max(lam, 0.0)) / (2 * np.pi))
+
+
+def _missed(lo, hi, found, counted) -> ModelError:
+    """The refusal of a slice whose Lanczos run did not find its counted modes."""
+    return ModelError(f"reduce: the spectrum slice {_hz(lo):.6g}-{_hz(hi):.6g} Hz found "
+                      f"{found} modes, the inertia counts {counted}; give fewer modes or "
+                      "report the structure")
+
+
+class _Pool:
+    """``map`` over worker processes (``workers > 1``) or in this process."""
+
+    def __init__(self, workers: int):
+        self.workers, self.executor = int(workers), None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self.executor is not None:
+            self.executor.shutdown()
+
+    def map(self, fn, tasks: list) -> list:
+        if self.workers <= 1 or len(tasks) <= 1:
+            return [fn(*task) for task in tasks]
+        if self.executor is None:
+            import concurrent.futures
+
+            self.executor = concurrent.futures.ProcessPoolExecutor(self.workers)
+        return list(self.executor.map(fn, *zip(*tasks)))
+
+
+def _count(K, M, lam) -> tuple:
+    """``(shift, modes below it)`` by the inertia of ``K - shift M``, the shift moved up
+    by a millionth where the factorisation pivoted off its diagonal (no count)."""
+    for _ in range(4):
+        _, below = factor(K - lam * M)
+        if below is not None:
+            return lam, below
+        lam = lam + 1e-6 * max(abs(lam), 1e-300)
+    raise ModelError(f"reduce: the modes below {_hz(lam):.6g} Hz could not be counted (every "
+                     "factorisation pivoted off its diagonal); give fewer modes")
+
+
+def _boundaries(K, M, sigma, values, first, n_modes, pool) -> tuple:
+    """Slice boundaries above the lowest slice (which ends at ``first``) and the count of
+    modes below each: every slice holds 1 to 1.5 :data:`SLICE_MODES` modes, the last
+    boundary has ``n_modes`` or more below it.
+
+    A boundary is placed where the modes' count ``N(lambda - sigma) = a (lambda -
+    sigma)^p`` reaches its target, ``a`` and ``p`` through the two nearest counted points
+    (the lowest slice's modes at first); the proposals of a round are counted together.
+    """
+    half = len(values) // 2
+    points = [(values[half - 1], half)]  # the lowest slice's modes: the first fit
+    bounds, counts = [], []
+    proposals = [first]
+    for _ in range(30):
+        for lam, below in pool.map(_count, [(K, M, lam) for lam in proposals]):
+            at = np.searchsorted(bounds, lam)
+            bounds.insert(at, lam)
+            counts.insert(at, below)
+        proposals = []
+        if counts[-1] < n_modes:
+            targets = [min(counts[-1] + SLICE_MODES * i, n_modes + SLICE_MODES // 10)
+                       for i in range(1, -(-(n_modes - counts[-1]) // SLICE_MODES) + 1)]
+            low = (bounds[-2], counts[-2]) if len(bounds) > 1 else points[0]
+            proposals += _power_law(low, (bounds[-1], counts[-1]), sigma, targets)
+        for j in range(len(bounds) - 1):
+            inside = counts[j + 1] - counts[j]
+            if inside > 1.5 * SLICE_MODES and counts[j] < n_modes:
+                pieces = -(-inside // SLICE_MODES)
+                targets = [counts[j] + inside * i / pieces for i in range(1, pieces)]
+                proposals += _power_law((bounds[j], counts[j]), (bounds[j + 1], counts[j + 1]),
+                                        sigma, targets)
+        if not proposals:
+            break
+    else:
+        raise ModelError("reduce: the spectrum slices did not close (no boundaries met the "
+                         f"counts above {_hz(bounds[-1]):.6g} Hz); give fewer modes")
+    last = int(np.searchsorted(counts, n_modes)) + 1  # the first boundary with n_modes below
+    keep = [0] + [j for j in range(1, last) if counts[j] > counts[j - 1]]
+    return [bounds[j] for j in keep], [counts[j] for j in keep]
+
+
+def _power_law(low, high, sigma, targets) -> list:
+    """The shifts where ``N = a (lambda - sigma)^p`` through ``low`` and ``high``
+    (``(lambda, N)`` pairs) reaches each target count."""
+    (x0, n0), (x1, n1) = (low[0] - sigma, max(low[1], 1)), (high[0] - sigma, high[1])
+    p = np.log(max(n1, n0 + 1) / n0) / np.log(x1 / x0) if x1 > x0 > 0 else 1.0
+    p = float(np.clip(p, 0.25, 4.0))
+    return [sigma + x1 * (t / max(n1, 1)) ** (1 / p) for t in targets]
+
+
+def _slice(K, M, lo, hi, count) -> tuple:
+    """The modes in ``(lo, hi]`` (``count`` of them by the inertia): one Lanczos run
+    about the middle for the ``count`` nearest and a margin, rerun with twice the modes
+    while it found fewer. Returns ``(omega2, phi, count)``."""
+    n = K.shape[0]
+    middle = (lo + hi) / 2
+    lu, _ = factor(K - middle * M)
+    k = count + max(8, count // 8)
+    for _ in range(3):
+        k = min(k, n - 1)
+        mu, phi = _nearest(K, M, middle, lu, k)
+        inside = (mu > lo) & (mu <= hi)
+        if np.sum(inside) >= count or k == n - 1:
+            break
+        k *= 2
+    return mu[inside], phi[:, inside], count
 
 
 def _nearest(K, M, sigma, lu, k):
@@ -136,31 +282,8 @@ def _nearest(K, M, sigma, lu, k):
     n = K.shape[0]
     operator = scipy.sparse.linalg.LinearOperator((n, n), matvec=lu.solve, dtype=float)
     mu, phi = scipy.sparse.linalg.eigsh(K, k, M, sigma=sigma, which="LM", OPinv=operator,
-                                        ncv=min(n, max(2 * k + 1, 20)))
+                                        ncv=min(n, max(int(BASIS_FACTOR * k) + 1, 20)))
     return mu, phi
-
-
-def _next_slice(K, M, values, vectors, n_modes):
-    """The found modes and the next slice's above them: the shift a slice's width (from
-    the last one's spread) above the highest found, lowered until the slice reaches
-    down to it (no gap)."""
-    low = values.max()
-    spread = low - np.sort(values)[max(len(values) - SLICE_MODES, 0)]
-    k = min(SLICE_MODES, K.shape[0] - len(values))
-    step = max(spread, 1e-6 * abs(low)) * 0.5
-    for _ in range(20):
-        sigma = low + step
-        lu, _ = factor(K - sigma * M)
-        mu, phi = _nearest(K, M, sigma, lu, k)
-        if mu.min() <= low * (1 + 1e-9) or len(values) + np.sum(mu > low) >= K.shape[0]:
-            new = mu > low * (1 + 1e-9)
-            if not np.any(new):
-                step *= 2
-                continue
-            return np.concatenate([values, mu[new]]), np.hstack([vectors, phi[:, new]])
-        step /= 2
-    raise ModelError("reduce: the spectrum slices did not close (no shift reached the modes "
-                     f"above {np.sqrt(max(low, 0)) / (2 * np.pi):.6g} Hz)")
 
 
 __all__ = ["factor", "lowest_modes"]
