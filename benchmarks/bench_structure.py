@@ -17,12 +17,21 @@ the coupled H on 1000 frequencies (modal form, accepted by its measured accuracy
 against the rigid-base H and against the row-receptance solve, and 10^5 frequencies
 with their peak memory (tracemalloc and the process's maximum resident size).
 
+The reduction's wall and CPU time (this process's and its worker processes'), and with
+``--baseline TREE`` the same reduction by the hexlin of another checkout (say main's) in
+a subprocess just before, its eigenvalues compared.
+
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_structure.py`` (``--fe`` for the
-FE-size part only, ``--small`` for the 60-mode part only)
+FE-size part only, ``--small`` for the 60-mode part only, ``--baseline /path/to/tree``)
 """
 
+import json
+import os
+import pathlib
 import resource
+import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 
@@ -91,24 +100,70 @@ def main():
               f"{err(b):.1e})")
 
 
-def fe_size(divisions=(70, 48), n_modes=1000):
-    """The FE-size benchmark (see the module docstring)."""
-    import hexlin
-    from hexlin.structure import couple, matrices, reduce
+def cpu_seconds() -> float:
+    """CPU time of this process and of its finished (waited-for) child processes."""
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + children.ru_utime + children.ru_stime
+
+
+def timed_reduction(structure, n_modes):
+    """``(modes, wall s, CPU s)`` of :func:`hexlin.structure.reduce`."""
+    from hexlin.structure import reduce
+
+    start, cpu = time.perf_counter(), cpu_seconds()
+    modes = reduce(structure, n_modes=n_modes)
+    return modes, time.perf_counter() - start, cpu_seconds() - cpu
+
+
+def panel_structure(divisions):
+    """The FE-size panel as a sparse matrices structure, and its assembly's time."""
+    from hexlin.structure import matrices
     from hexlin.structure.examples import panel_matrices
 
     start = time.perf_counter()
     p = panel_matrices(divisions=divisions, sparse=True)
-    t_assemble = time.perf_counter() - start
     structure = matrices(p["M"], p["K"], modal_damping=0.01, joints=p["joints"],
                          outputs={f"instrument_{c}": d for c, d in zip("xyz", p["instrument"])})
-    start = time.perf_counter()
-    modes = reduce(structure, n_modes=n_modes)
-    t_reduce = time.perf_counter() - start
+    return structure, p["K"].nnz, time.perf_counter() - start
+
+
+def baseline_reduction(tree, divisions, n_modes):
+    """The same reduction by the hexlin in ``tree`` (a subprocess): its wall and CPU time
+    and its modes' frequencies."""
+    with tempfile.TemporaryDirectory() as folder:
+        out = pathlib.Path(folder) / "baseline.npy"
+        here = str(pathlib.Path(__file__).resolve().parent)
+        code = (f"import sys, json, numpy as np; sys.path.insert(0, {here!r}); "
+                "from bench_structure import panel_structure, timed_reduction; "
+                f"s, _, _ = panel_structure({tuple(divisions)!r}); "
+                f"m, wall, cpu = timed_reduction(s, {n_modes}); "
+                f"np.save({str(out)!r}, np.diag(m.K)); print(json.dumps([wall, cpu]))")
+        env = dict(os.environ, PYTHONPATH=str(tree))
+        result = subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                capture_output=True, text=True)
+        wall, cpu = json.loads(result.stdout.strip().splitlines()[-1])
+        return wall, cpu, np.load(out)
+
+
+def fe_size(divisions=(70, 48), n_modes=1000, baseline=None):
+    """The FE-size benchmark (see the module docstring)."""
+    import hexlin
+    from hexlin.structure import couple
+
+    structure, nnz, t_assemble = panel_structure(divisions)
+    if baseline is not None:
+        wall_0, cpu_0, w2_0 = baseline_reduction(baseline, divisions, n_modes)
+    modes, t_reduce, cpu = timed_reduction(structure, n_modes)
     band = np.sqrt(np.diag(modes.K)) / (2 * np.pi)
-    print(f"FE size: {structure.n} DOF sparse ({p['K'].nnz} stiffness entries, assembled in "
+    print(f"FE size: {structure.n} DOF sparse ({nnz} stiffness entries, assembled in "
           f"{t_assemble:.1f} s), reduced to {modes.n} modes ({band[0]:.1f}-{band[-1]:.0f} Hz) "
-          f"in {t_reduce:.1f} s (target < 60 s); 36 interface DOFs", flush=True)
+          f"in {t_reduce:.1f} s wall, {cpu:.1f} s CPU (target < 60 s); 36 interface DOFs",
+          flush=True)
+    if baseline is not None:
+        agree = np.abs(np.diag(modes.K) / w2_0 - 1).max()
+        print(f"  baseline {baseline} just before: {wall_0:.1f} s wall, {cpu_0:.1f} s CPU; "
+              f"ratios {t_reduce / wall_0:.2f} (wall), {cpu / cpu_0:.2f} (CPU); the "
+              f"eigenvalues agree to {agree:.1e} (relative)", flush=True)
     f = np.logspace(-1, 3, 1000)
     model = hexlin.linearize(hexlin.preset("hexapod2").with_bc("pin-pin"))
     model.transfer_matrix(f)
@@ -150,4 +205,5 @@ if __name__ == "__main__":
     if "--fe" not in sys.argv:
         main()
     if "--small" not in sys.argv:
-        fe_size()
+        tree = sys.argv[sys.argv.index("--baseline") + 1] if "--baseline" in sys.argv else None
+        fe_size(baseline=tree)

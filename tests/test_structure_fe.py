@@ -218,13 +218,66 @@ def test_the_lanczos_reduction_agrees_with_the_dense_eigenproblem(monkeypatch):
     assert row_error(a, b) < 1e-8
 
 
-def test_spectrum_slices_find_every_mode_up_to_the_last(monkeypatch):
-    """More modes than one Lanczos slice: the slices meet without a gap or a double (the
-    dense eigenvalues, one by one)."""
+@pytest.mark.parametrize("slice_modes", [None, 40])
+def test_spectrum_slices_find_every_mode_up_to_the_last(monkeypatch, slice_modes):
+    """More modes than one Lanczos slice (3 slices, or 6 of 40 modes): the slices meet
+    without a gap or a double (the dense eigenvalues, one by one)."""
+    from hexlin.structure import reduction
+
+    if slice_modes is not None:
+        monkeypatch.setattr(reduction, "SLICE_MODES", slice_modes)
     structure, M, K = sparse_chain(monkeypatch, modal_damping=0.01)
     reduced = reduce(structure, n_modes=230)
     w2 = scipy.linalg.eigh(K.toarray(), M.toarray(), eigvals_only=True, subset_by_index=[0, 229])
     assert np.allclose(np.diag(reduced.K), w2, rtol=1e-10, atol=0)
+
+
+def test_the_slice_boundaries_count_the_dense_eigenvalues(monkeypatch):
+    """Each boundary's inertia count is the number of dense eigenvalues below it, every
+    slice between two holds 1 to 1.5 slices' modes, the last has the modes wanted below."""
+    from hexlin.structure import reduction
+
+    monkeypatch.setattr(reduction, "SLICE_MODES", 30)
+    M, K = chain()
+    w2 = scipy.linalg.eigh(K.toarray(), M.toarray(), eigvals_only=True)
+    first = (w2[29] + w2[30]) / 2
+    bounds, counts = reduction._boundaries(K.tocsc(), M.tocsc(), -1.0, w2[:30], first, 200,
+                                           reduction._Pool(1))
+    assert bounds[0] == first and bounds == sorted(bounds)
+    assert counts == [int(np.sum(w2 < b)) for b in bounds]
+    assert all(1 <= b - a <= 45 for a, b in zip(counts, counts[1:]))
+    assert counts[-2] < 200 <= counts[-1]
+
+
+def test_the_slices_in_processes_are_the_slices_in_this_process(monkeypatch):
+    from hexlin.structure import reduction
+
+    monkeypatch.setattr(reduction, "SLICE_MODES", 40)
+    M, K = chain()
+    a = reduction.lowest_modes(M, K, n_modes=120, workers=1)
+    b = reduction.lowest_modes(M, K, n_modes=120, workers=2)
+    assert np.allclose(a[0], b[0], rtol=1e-10, atol=0)  # ARPACK starts at random
+    assert np.allclose(np.abs(a[1].T @ M @ b[1]), np.eye(120), atol=1e-8)
+
+
+def test_a_slice_that_misses_a_mode_is_refused(monkeypatch):
+    """A Lanczos run that loses the mode nearest its shift (rerun with more modes, lost
+    again): its slice found one mode fewer than the inertia counts, and says so."""
+    from hexlin.structure import reduction
+
+    nearest = reduction._nearest
+
+    def losing(K, M, sigma, lu, k):
+        mu, phi = nearest(K, M, sigma, lu, k)
+        keep = np.arange(len(mu)) != np.argmin(np.abs(mu - sigma))
+        return (mu[keep], phi[:, keep]) if sigma > 0 else (mu, phi)
+
+    monkeypatch.setattr(reduction, "_nearest", losing)
+    monkeypatch.setattr(reduction, "SLICE_MODES", 20)
+    M, K = chain()
+    with pytest.raises(ModelError, match=r"^reduce: the spectrum slice [0-9.]+-[0-9.]+ Hz "
+                                         r"found (\d+) modes, the inertia counts (?!\1)\d+;"):
+        reduction.lowest_modes(M, K, n_modes=50, workers=1)
 
 
 def test_a_band_needs_the_modes_counted_by_the_inertia(monkeypatch):
