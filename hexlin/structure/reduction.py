@@ -9,7 +9,7 @@ band's modes are counted before they are computed (and a negative pivot at a neg
 shift proves ``K`` indefinite), and the same factorisation is the shift-invert operator
 of a Lanczos iteration, which gives the modes nearest ``sigma`` mass-normalised.
 
-Many modes are computed in slices: the lowest about a shift below them, then the
+Many modes are computed in slices: the lowest few about a shift below them, then the
 spectrum above is cut at boundaries ``b_j`` placed from the modes' growth (a power law
 through the counts) and refined until each slice ``(b_{j-1}, b_j]`` holds at most
 :data:`SLICE_MODES` (times 1.5) modes by the exact count of its two factorisations. Each
@@ -138,14 +138,15 @@ def lowest_modes(M, K, n_modes=None, band_top_hz=None, margin: float = MODE_MARG
         values, vectors = _nearest(K, M, sigma, lu, n_modes)
         order = np.argsort(values)
         return values[order], vectors[:, order]
-    # the lowest slice and one mode more: its boundary goes between the two highest
-    values, vectors = _nearest(K, M, sigma, lu, SLICE_MODES + 1)
+    # the lowest modes (a quarter slice: the run the others wait for) and one more: their
+    # boundary goes between the two highest
+    values, vectors = _nearest(K, M, sigma, lu, max(SLICE_MODES // 4, 10) + 1)
     order = np.argsort(values)
     values, vectors = values[order], vectors[:, order]
     first = (values[-2] + values[-1]) / 2
     values, vectors = values[:-1], vectors[:, :-1]
     if workers is None:
-        workers = len(os.sched_getaffinity(0)) if n * n_modes >= PARALLEL_WORK else 1
+        workers = (os.cpu_count() or 1) if n * n_modes >= PARALLEL_WORK else 1
     with _Pool(workers) as pool:
         bounds, counts = _boundaries(K, M, sigma, values, first, n_modes, pool)
         if counts[0] != len(values):
