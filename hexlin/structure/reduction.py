@@ -260,12 +260,12 @@ def _power_law(low, high, sigma, targets) -> list:
 
 def _slice(K, M, lo, hi, count) -> tuple:
     """The modes in ``(lo, hi]`` (``count`` of them by the inertia): one Lanczos run
-    about the middle for the ``count`` nearest and a margin, rerun with twice the modes
+    about the middle for the ``count`` nearest and a few more, rerun with twice the modes
     while it found fewer. Returns ``(omega2, phi, count)``."""
     n = K.shape[0]
     middle = (lo + hi) / 2
     lu, _ = factor(K - middle * M)
-    k = count + max(8, count // 8)
+    k = count + max(3, count // 25)  # the middle balances them: the nearest are the slice's
     for _ in range(3):
         k = min(k, n - 1)
         mu, phi = _nearest(K, M, middle, lu, k)
