@@ -100,19 +100,20 @@ def main():
               f"{err(b):.1e})")
 
 
-def cpu_seconds() -> float:
+def cpu_seconds() -> tuple:
     """CPU time of this process and of its finished (waited-for) child processes."""
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return time.process_time() + children.ru_utime + children.ru_stime
+    return time.process_time(), children.ru_utime + children.ru_stime
 
 
 def timed_reduction(structure, n_modes):
-    """``(modes, wall s, CPU s)`` of :func:`hexlin.structure.reduce`."""
+    """``(modes, wall s, CPU s)`` of :func:`hexlin.structure.reduce`, the CPU time this
+    process's and its workers' (a pair)."""
     from hexlin.structure import reduce
 
     start, cpu = time.perf_counter(), cpu_seconds()
     modes = reduce(structure, n_modes=n_modes)
-    return modes, time.perf_counter() - start, cpu_seconds() - cpu
+    return modes, time.perf_counter() - start, np.subtract(cpu_seconds(), cpu).tolist()
 
 
 def panel_structure(divisions):
@@ -157,12 +158,15 @@ def fe_size(divisions=(70, 48), n_modes=1000, baseline=None):
     band = np.sqrt(np.diag(modes.K)) / (2 * np.pi)
     print(f"FE size: {structure.n} DOF sparse ({nnz} stiffness entries, assembled in "
           f"{t_assemble:.1f} s), reduced to {modes.n} modes ({band[0]:.1f}-{band[-1]:.0f} Hz) "
-          f"in {t_reduce:.1f} s wall, {cpu:.1f} s CPU (target < 60 s); 36 interface DOFs",
+          f"in {t_reduce:.1f} s wall, {sum(cpu):.1f} s CPU ({cpu[0]:.1f} s this process, "
+          f"{cpu[1]:.1f} s its workers: on {os.cpu_count()} free cores about "
+          f"{cpu[0] + cpu[1] / os.cpu_count():.1f} s) (target < 60 s); 36 interface DOFs",
           flush=True)
     if baseline is not None:
         agree = np.abs(np.diag(modes.K) / w2_0 - 1).max()
-        print(f"  baseline {baseline} just before: {wall_0:.1f} s wall, {cpu_0:.1f} s CPU; "
-              f"ratios {t_reduce / wall_0:.2f} (wall), {cpu / cpu_0:.2f} (CPU); the "
+        print(f"  baseline {baseline} just before: {wall_0:.1f} s wall, {sum(cpu_0):.1f} s CPU "
+              f"({cpu_0[0]:.1f} s this process, {cpu_0[1]:.1f} s workers); ratios "
+              f"{t_reduce / wall_0:.2f} (wall), {sum(cpu) / sum(cpu_0):.2f} (CPU); the "
               f"eigenvalues agree to {agree:.1e} (relative)", flush=True)
     f = np.logspace(-1, 3, 1000)
     model = hexlin.linearize(hexlin.preset("hexapod2").with_bc("pin-pin"))
