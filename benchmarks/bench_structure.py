@@ -22,7 +22,8 @@ The reduction's wall and CPU time (this process's and its worker processes'), an
 a subprocess just before, its eigenvalues compared.
 
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_structure.py`` (``--fe`` for the
-FE-size part only, ``--small`` for the 60-mode part only, ``--baseline /path/to/tree``)
+FE-size part only, ``--small`` for the 60-mode part only, ``--baseline /path/to/tree``,
+``--reduction-only`` to stop after the FE-size reduction)
 """
 
 import json
@@ -146,7 +147,7 @@ def baseline_reduction(tree, divisions, n_modes):
         return wall, cpu, np.load(out)
 
 
-def fe_size(divisions=(70, 48), n_modes=1000, baseline=None):
+def fe_size(divisions=(70, 48), n_modes=1000, baseline=None, reduction_only=False):
     """The FE-size benchmark (see the module docstring)."""
     import hexlin
     from hexlin.structure import couple
@@ -168,6 +169,8 @@ def fe_size(divisions=(70, 48), n_modes=1000, baseline=None):
               f"({cpu_0[0]:.1f} s this process, {cpu_0[1]:.1f} s workers); ratios "
               f"{t_reduce / wall_0:.2f} (wall), {sum(cpu) / sum(cpu_0):.2f} (CPU); the "
               f"eigenvalues agree to {agree:.1e} (relative)", flush=True)
+    if reduction_only:
+        return
     f = np.logspace(-1, 3, 1000)
     model = hexlin.linearize(hexlin.preset("hexapod2").with_bc("pin-pin"))
     model.transfer_matrix(f)
@@ -210,4 +213,4 @@ if __name__ == "__main__":
         main()
     if "--small" not in sys.argv:
         tree = sys.argv[sys.argv.index("--baseline") + 1] if "--baseline" in sys.argv else None
-        fe_size(baseline=tree)
+        fe_size(baseline=tree, reduction_only="--reduction-only" in sys.argv)
