@@ -137,13 +137,17 @@ def baseline_reduction(tree, divisions, n_modes):
         here = str(pathlib.Path(__file__).resolve().parent)
         code = (f"import sys, json, numpy as np; sys.path.insert(0, {here!r}); "
                 "from bench_structure import panel_structure, timed_reduction; "
+                "import hexlin; print(hexlin.__file__); "
                 f"s, _, _ = panel_structure({tuple(divisions)!r}); "
                 f"m, wall, cpu = timed_reduction(s, {n_modes}); "
                 f"np.save({str(out)!r}, np.diag(m.K)); print(json.dumps([wall, cpu]))")
         env = dict(os.environ, PYTHONPATH=str(tree))
-        result = subprocess.run([sys.executable, "-c", code], env=env, check=True,
-                                capture_output=True, text=True)
-        wall, cpu = json.loads(result.stdout.strip().splitlines()[-1])
+        result = subprocess.run([sys.executable, "-c", code], env=env, check=True, cwd=tree,
+                                capture_output=True, text=True)  # cwd: its hexlin first
+        lines = result.stdout.strip().splitlines()
+        if not lines[0].startswith(str(pathlib.Path(tree).resolve())):
+            raise RuntimeError(f"the baseline imported {lines[0]}, not the hexlin in {tree}")
+        wall, cpu = json.loads(lines[-1])
         return wall, cpu, np.load(out)
 
 
