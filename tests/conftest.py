@@ -19,9 +19,20 @@ if os.environ.get("CI"):
 
 @pytest.fixture(scope="session", autouse=True)
 def _private_derivation_cache(tmp_path_factory):
-    """Every test session derives into its own cache directory (never the user's)."""
+    """Every test run derives into its own cache directory (never the user's).
+
+    Under pytest-xdist the workers of one run share it (the folder above each worker's
+    own ``popen-gwN``, which is the run's): what one worker derives or compiles (SymPy
+    derivations, numba's machine code: up to a minute each) the other loads. The cache
+    writes every entry atomically (temporary file, then ``os.replace``: workers that
+    derive the same model at once write the same entry), so sharing it is safe.
+    """
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        folder = tmp_path_factory.getbasetemp().parent / "hexlin-cache"
+    else:
+        folder = tmp_path_factory.mktemp("hexlin-cache")
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("HEXLIN_CACHE_DIR", str(tmp_path_factory.mktemp("hexlin-cache")))
+        mp.setenv("HEXLIN_CACHE_DIR", str(folder))
         yield
 
 

@@ -214,13 +214,21 @@ def _hexlin_env(cache_dir, **extra):
 
 
 @pytest.mark.slow
-def test_a_second_process_does_not_derive_again():
+def test_a_second_process_does_not_derive_again(tmp_path):
     """With the cache warm, a fresh process builds the numpy time domain and the linear
     model without importing SymPy at all (so without a derivation: the generated code
-    runs in a namespace of its own). The first process warms the session's cache: it
-    derives what no earlier test of the session has stored (links.derive is called
-    exactly when it writes entries), so the cold derivation is not paid twice."""
-    entry_dir = cache.entry_dir()
+    runs in a namespace of its own). The first process starts from a copy of the
+    session's entries: it derives what no earlier test of the session has stored
+    (links.derive is called exactly when it writes entries), so the cold derivation is
+    not paid twice; a copy, because under pytest-xdist the other worker writes entries
+    into the session's cache while this test counts them. What it derived goes back to
+    the session's cache."""
+    session = cache.entry_dir()
+    entry_dir = tmp_path / "cache" / session.name
+    entry_dir.mkdir(parents=True, mode=0o700)
+    os.chmod(entry_dir.parent, 0o700)
+    for entry in session.glob("*.json"):  # whole entries only (written by os.replace)
+        (entry_dir / entry.name).write_bytes(entry.read_bytes())
     env, root = _hexlin_env(entry_dir.parent, HEXLIN_NUMBA="0")
     build = ("from hexlin.description.geometry import preset\n"
              "from hexlin.timedomain import NonlinearModel\n"
@@ -243,6 +251,9 @@ def test_a_second_process_does_not_derive_again():
     second = subprocess.run([sys.executable, "-c", second_script], env=env,
                             capture_output=True, text=True, cwd=root)
     assert second.returncode == 0, second.stderr
+    for entry in set(entry_dir.glob("*.json")) - before:
+        if not (session / entry.name).exists():
+            cache.write_text(session / entry.name, entry.read_text(encoding="utf-8"))
 
 
 @pytest.mark.slow

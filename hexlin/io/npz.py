@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from ..errors import ModelError, shown
+from ..errors import SHOWN_PATH_LIMIT, ModelError, shown
 
 
 def check_npz_sizes(path, field: str, limit: int) -> None:
@@ -39,7 +39,7 @@ def check_npz_sizes(path, field: str, limit: int) -> None:
     """
     import zipfile
 
-    text = shown(os.fspath(path))
+    text = shown(os.fspath(path), SHOWN_PATH_LIMIT)
     try:
         with zipfile.ZipFile(path) as archive:
             for info in archive.infolist():
