@@ -17,6 +17,17 @@ if os.environ.get("CI"):
     settings.load_profile("ci")
 
 
+def pytest_configure(config):
+    """Under pytest-xdist (``-n 2`` in pyproject's addopts) each worker is one process per
+    core, so each gets one BLAS thread: OpenBLAS's threads spin while they wait, and two
+    workers with a thread per core each would take turns on the two cores. Set in the
+    controller before the workers start (they inherit it before importing numpy); a value
+    the caller set is kept."""
+    if getattr(config.option, "numprocesses", None) and "PYTEST_XDIST_WORKER" not in os.environ:
+        for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(name, "1")
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _private_derivation_cache(tmp_path_factory):
     """Every test run derives into its own cache directory (never the user's).
