@@ -326,6 +326,7 @@ def test_entries_zero_by_symmetry_vanish(agreement_results):
     assert checked > 20
 
 
+@pytest.mark.slow  # 44-48 s: three compiled (numba) runs, the loop's first kernel
 def test_small_amplitude_is_linear_and_large_amplitude_is_not():
     """Torsion of Hexapod 1 about z: the pins swing on circles, so the struts shorten by
     ``r theta^2 / 2``: a quadratic nonlinearity that sends a vertical force at 2 f
