@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 #: Longest rendering of a bad value inside a message (a huge array is not echoed whole).
 SHOWN_LIMIT = 80
 #: Longest rendering of a file path in a message (cut at 80, one loses the file's name).
@@ -24,6 +26,22 @@ class ModelWarning(UserWarning):
 class CacheWarning(UserWarning):
     """The derivation cache on disk was not used as it stood: a damaged entry was
     rebuilt, or a cache folder others can write to was refused (the message says which)."""
+
+
+def shown_path(path) -> str:
+    """A file path for an error message, whole up to :data:`SHOWN_PATH_LIMIT` characters
+    (its end names the file).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The path.
+
+    Returns
+    -------
+    str
+    """
+    return shown(os.fspath(path), SHOWN_PATH_LIMIT)
 
 
 def shown(value, limit: int = SHOWN_LIMIT) -> str:

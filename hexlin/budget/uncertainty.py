@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ModelError, shown
+from ..errors import ModelError, shown, shown_path
 
 PERCENTILES = (5, 50, 95)
 
@@ -56,7 +56,7 @@ def read_correlation(correlation) -> tuple:
         try:
             data = json.loads(path.read_text())
         except (OSError, ValueError) as error:
-            raise ModelError(f"--uncertainty: cannot read {shown(str(path))} as JSON "
+            raise ModelError(f"--uncertainty: cannot read {shown_path(path)} as JSON "
                              f"({type(error).__name__})") from None
     where = "correlation"
     try:

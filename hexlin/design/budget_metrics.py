@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from ..conventions import OUTPUTS
-from ..errors import ModelError, shown
+from ..errors import ModelError, shown, shown_path
 
 #: Keys of a study's ``[budget]`` table.
 BUDGET_KEYS = ("sources", "requirement", "base", "band_hz", "points")
@@ -233,7 +233,7 @@ def budget_table(table, folder, model=None) -> BudgetOptions:
             continue
         path = Path(value) if os.path.isabs(value) else Path(folder) / value
         if not path.is_file():
-            raise ModelError(f"budget.{key}: no such file {shown(str(path))}")
+            raise ModelError(f"budget.{key}: no such file {shown_path(path)}")
         files[key] = path
     band = table.get("band_hz")
     if band is not None and not (isinstance(band, list) and len(band) == 2):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import SHOWN_PATH_LIMIT, ModelError, shown
+from ..errors import ModelError, shown, shown_path
 from ..description.toml import read_text
 
 from .results import DesignTable, require
@@ -35,11 +35,6 @@ CHUNK_NAME = re.compile(r"^chunk-([0-9]{6,})\.parquet$")
 CHANGED = {"designs": "the study's parameters, search or objectives changed",
            "model": "the study's base model changed",
            "metrics": "the metric options changed"}
-
-
-def _path(path) -> str:
-    """A path in a message, whole (its end names the file)."""
-    return shown(os.fspath(path), SHOWN_PATH_LIMIT)
 
 
 def storage_estimate(study: Study) -> int:
@@ -120,7 +115,7 @@ def read_record(path, field: str):
     text = read_text(path, field, MAX_RECORD_BYTES)
 
     def refuse(why):
-        return ModelError(f"{field}: {_path(path)} is not a hexlin record ({why}); "
+        return ModelError(f"{field}: {shown_path(path)} is not a hexlin record ({why}); "
                           "move it away or choose another --out")
 
     try:
@@ -142,7 +137,7 @@ def _chunk_record(data, path, field):
     if data.get("format") != RECORD_FORMAT:
         if isinstance(data.get("sha256"), str):  # hexlin before the chunk records
             return set(), None, True
-        raise ModelError(f"{field}: {_path(path)} is not a hexlin record (format "
+        raise ModelError(f"{field}: {shown_path(path)} is not a hexlin record (format "
                          f"{shown(data.get('format'))}, expected {RECORD_FORMAT}); move it "
                          "away or choose another --out")
     fingerprint, spans, complete = (data.get("fingerprint"), data.get("chunks"),
@@ -153,7 +148,7 @@ def _chunk_record(data, path, field):
                     and all(type(k) is int for k in span) and 0 <= span[0] < span[1]
                     for span in spans))
     if not good:
-        raise ModelError(f"{field}: {_path(path)} is not a hexlin record (bad "
+        raise ModelError(f"{field}: {shown_path(path)} is not a hexlin record (bad "
                          "fingerprint, chunks or complete); move it away or choose another "
                          "--out")
     keys = set()
@@ -221,7 +216,7 @@ class ChunkStore:
         field = "--resume" if resume else "--out"
         recorded, fingerprint, complete = _chunk_record(read_record(self.meta, field),
                                                         self.meta, field)
-        shown_folder = _path(self.folder)
+        shown_folder = shown_path(self.folder)
         if resume:
             if not os.path.lexists(self.meta):
                 raise ModelError(f"--resume: {shown_folder} holds no chunks of a study; "
@@ -234,8 +229,8 @@ class ChunkStore:
         on_disk = self._files()
         for key, path in sorted(on_disk.items()):
             if key not in recorded:
-                raise ModelError(f"--out: {_path(path)} is not a chunk file that "
-                                 f"{_path(self.meta)} records hexlin writing; move it "
+                raise ModelError(f"--out: {shown_path(path)} is not a chunk file that "
+                                 f"{shown_path(self.meta)} records hexlin writing; move it "
                                  "away or choose another --out")
         if not resume:
             left = sorted(set(on_disk) & recorded)
@@ -401,7 +396,7 @@ class ChunkStore:
         except Exception:  # missing, unreadable, other columns
             same = False
         if not same:
-            raise ModelError(f"--out: {_path(path)} no longer holds the designs this "
+            raise ModelError(f"--out: {shown_path(path)} no longer holds the designs this "
                              "run evaluated (did another run write into the folder?); "
                              "nothing was written, run again")
 

@@ -24,12 +24,12 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-from ..errors import ModelError, ModelWarning
+from ..errors import ModelError, ModelWarning, shown_path
 from ..description.toml import model_toml
 from ..files import atomic_write_all, json_writer, run_lock
 from ..progress import Progress
 
-from .chunks import (LOCK, MANIFEST, OUTPUT_NAME, ChunkStore, _path, check_storage, read_record,
+from .chunks import (LOCK, MANIFEST, OUTPUT_NAME, ChunkStore, check_storage, read_record,
                      storage_estimate)
 from .outputs import output_writers, read_results
 from .pareto import choose_best, feasible, hypervolume_2d, objective_matrix, pareto_mask
@@ -79,7 +79,7 @@ def run_study(study: Study, out, executor=None, resume: bool = False, stream=Non
     pq = require("pyarrow.parquet")
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise ModelError(f"--out: {_path(out)} exists and is not a folder")
+        raise ModelError(f"--out: {shown_path(out)} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     with run_lock(out / LOCK, "hexlin.design"):
         return _run_locked(pq, study, out, executor, resume, stream, figures)
@@ -93,7 +93,7 @@ def _recorded_outputs(out: Path) -> list:
         return []
     files = data.get("files")
     if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
-        raise ModelError(f"--out: {_path(path)} is not a hexlin record (files must be a "
+        raise ModelError(f"--out: {shown_path(path)} is not a hexlin record (files must be a "
                          "list of names); move it away or choose another --out")
     return [f for f in files if OUTPUT_NAME.match(f)]
 
@@ -125,7 +125,7 @@ def _run_locked(pq, study, out, executor, resume, stream, figures=True) -> dict:
         except FileNotFoundError:
             pass
         except OSError as error:
-            warnings.warn(f"--out: could not remove {_path(path)} of an earlier run: "
+            warnings.warn(f"--out: could not remove {shown_path(path)} of an earlier run: "
                           f"{error.strerror}", ModelWarning, stacklevel=2)
     return {**summary, "files": [str(p) for p in files], "reused_chunks": store.reused}
 

@@ -15,7 +15,7 @@ import csv
 import io
 from pathlib import Path
 
-from ..errors import ModelError, shown
+from ..errors import ModelError, shown_path
 from .files import read_text
 
 
@@ -51,7 +51,7 @@ def read_csv_table(path, field: str, limit: int, max_rows: int, required: str,
     rows = [row for row in csv.reader(io.StringIO(text, newline=""))
             if row and any(c.strip() for c in row)]
     if not rows:
-        raise ModelError(f"{field}: {shown(str(path))} is empty (need a header row)")
+        raise ModelError(f"{field}: {shown_path(path)} is empty (need a header row)")
     header = [c.strip() for c in rows[0]]
     if required not in header:
         raise ModelError(f"{field}: {path.name}: missing column {required!r} (the "

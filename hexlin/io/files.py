@@ -21,7 +21,7 @@ try:  # POSIX
     import fcntl
 except ImportError:  # pragma: no cover - Windows: renames are not locked
     fcntl = None
-from ..errors import SHOWN_PATH_LIMIT, ModelError, shown
+from ..errors import SHOWN_PATH_LIMIT, ModelError, shown, shown_path
 
 #: Environment variable that, set to 1, lets ``file =`` references leave the folder of
 #: the file that holds them (absolute paths, ``..``, symbolic links pointing elsewhere).
@@ -71,16 +71,16 @@ def referenced_file(value, folder, field: str, suffixes, what: str) -> Path:
         "1", "true", "yes", "on")
     if not inside and not allowed:
         raise ModelError(f"{field}: {shown(value)} resolves outside "
-                         f"{shown(os.fspath(base))}, the folder of the referring file (after "
+                         f"{shown_path(base)}, the folder of the referring file (after "
                          "following symbolic links); keep referenced files in that folder, or "
                          f"set {ALLOW_OUTSIDE_REFERENCES}=1 to allow references outside it")
     if resolved.suffix.lower() not in suffixes:
         raise ModelError(f"{field}: {shown(value)} is a link to a file that does not end in "
                          f"{kinds} ({what})")
     if not resolved.exists():
-        raise ModelError(f"{field}: {shown(os.fspath(path))} does not exist ({what})")
+        raise ModelError(f"{field}: {shown_path(path)} does not exist ({what})")
     if not resolved.is_file():
-        raise ModelError(f"{field}: {shown(os.fspath(path))} is not a regular file ({what})")
+        raise ModelError(f"{field}: {shown_path(path)} is not a regular file ({what})")
     return path
 
 
@@ -111,7 +111,7 @@ def read_bytes(path, field: str, limit: int = MAX_FILE_BYTES) -> bytes:
     bytes
     """
     text = os.fspath(path)
-    where = shown(text, SHOWN_PATH_LIMIT)
+    where = shown_path(text)
     try:
         info = os.stat(text)
     except FileNotFoundError:
@@ -152,7 +152,7 @@ def read_text(path, field: str, limit: int = MAX_FILE_BYTES) -> str:
     try:
         return read_bytes(path, field, limit).decode("utf-8")
     except UnicodeDecodeError:
-        raise ModelError(f"{field}: {shown(os.fspath(path), SHOWN_PATH_LIMIT)} is not UTF-8 "
+        raise ModelError(f"{field}: {shown_path(path)} is not UTF-8 "
                          "text") from None
 
 
@@ -276,7 +276,7 @@ def run_lock(path: str | os.PathLike, what: str):
         return
     text = os.fspath(path)
     folder = os.path.dirname(text) or "."
-    where = shown(text, SHOWN_PATH_LIMIT)
+    where = shown_path(text)
     flags = os.O_RDWR | os.O_CREAT | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0)
     try:
         handle = os.open(text, flags | getattr(os, "O_CLOEXEC", 0), 0o666)
@@ -339,7 +339,7 @@ def atomic_write_all(writers) -> list:
     targets = [Path(path) for path, _ in writers]
     for path in targets:
         if path.is_dir():
-            raise IsADirectoryError(f"{shown(os.fspath(path))} is a folder")
+            raise IsADirectoryError(f"{shown_path(path)} is a folder")
     staged = []
     try:
         for path, (_, write) in zip(targets, writers):

@@ -9,11 +9,10 @@ before anything is inflated.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
-from ..errors import SHOWN_PATH_LIMIT, ModelError, shown
+from ..errors import ModelError, shown, shown_path
 
 
 def check_npz_sizes(path, field: str, limit: int) -> None:
@@ -39,7 +38,7 @@ def check_npz_sizes(path, field: str, limit: int) -> None:
     """
     import zipfile
 
-    text = shown(os.fspath(path), SHOWN_PATH_LIMIT)
+    text = shown_path(path)
     try:
         with zipfile.ZipFile(path) as archive:
             for info in archive.infolist():
@@ -87,7 +86,7 @@ def read_npz(path, field: str, limit: int, keys=None) -> dict:
         with np.load(path, allow_pickle=False) as data:
             return {k: np.array(data[k]) for k in data.files if keys is None or k in keys}
     except (OSError, ValueError) as error:
-        raise ModelError(f"{field}: cannot read {shown(os.fspath(path))} as .npz "
+        raise ModelError(f"{field}: cannot read {shown_path(path)} as .npz "
                          f"(a numpy zip archive; {type(error).__name__})") from None
 
 

@@ -40,13 +40,12 @@ file is evaluated.
 
 from __future__ import annotations
 
-import os
 import re
 import struct
 
 import numpy as np
 
-from ..errors import SHOWN_PATH_LIMIT, ModelError, shown
+from ..errors import ModelError, shown, shown_path
 from .files import read_bytes
 
 #: Largest OP4 file read (bytes).
@@ -101,7 +100,7 @@ def read_op4(path, field: str = "op4", sparse: bool = False) -> dict:
                              interface=[0, 1, 2, 3, 4, 5])
     """
     data = read_bytes(path, field, MAX_OP4_BYTES)
-    where = f"{field}: {shown(os.fspath(path), SHOWN_PATH_LIMIT)}"
+    where = f"{field}: {shown_path(path)}"
     if not data or data.isspace():
         raise ModelError(f"{where} is empty, not an OP4 file")
     if len(data) >= 4 and any(int.from_bytes(data[:4], order, signed=True) in (24, 48)

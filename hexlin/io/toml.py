@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 
 import numpy as np
 
-from ..errors import ModelError, shown
+from ..errors import ModelError, shown_path
 from .files import read_text
 
 if sys.version_info >= (3, 11):
@@ -43,10 +42,10 @@ def parse_toml(text: str, path, field: str) -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
-        raise ModelError(f"{field}: {shown(os.fspath(path))} is not valid TOML: "
+        raise ModelError(f"{field}: {shown_path(path)} is not valid TOML: "
                          f"{str(error)[:200]}") from None
     except RecursionError:
-        raise ModelError(f"{field}: {shown(os.fspath(path))} is not valid TOML: nested too "
+        raise ModelError(f"{field}: {shown_path(path)} is not valid TOML: nested too "
                          "deeply") from None
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ModelError, shown
+from ..errors import ModelError, shown, shown_path
 from .files import atomic_write
 
 #: UFF 58 ordinate data types: displacement, velocity, acceleration (numerator).
@@ -152,10 +152,10 @@ def read_uff(path, field: str) -> list:
                          "pip install \"hexlin[budget]\"") from None
     path = Path(os.fspath(path))
     if not path.is_file():
-        raise ModelError(f"{field}: {shown(os.fspath(path))} does not exist")
+        raise ModelError(f"{field}: {shown_path(path)} does not exist")
     size = path.stat().st_size
     if size > MAX_UFF_BYTES:
-        raise ModelError(f"{field}: {shown(os.fspath(path))} has {size} bytes, more than the "
+        raise ModelError(f"{field}: {shown_path(path)} has {size} bytes, more than the "
                          f"{MAX_UFF_BYTES} accepted")
     try:
         records = pyuff.UFF(os.fspath(path)).read_sets()

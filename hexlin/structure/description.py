@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..description.validate import real_array
-from ..errors import ModelError, shown
+from ..errors import ModelError, shown, shown_path
 from ..io.files import referenced_file
 from ..io.npz import read_npz
 from ..io.op4 import read_op4
@@ -317,7 +317,7 @@ def load_structure(source) -> Structure:
         return source
     path = Path(os.fspath(source))
     if path.suffix.lower() != ".toml":
-        raise ModelError(f"structure: {shown(os.fspath(source))} is not a .toml structure file")
+        raise ModelError(f"structure: {shown_path(source)} is not a .toml structure file")
     return structure_from_dict(read_toml(path, "structure"), name=path.stem,
                                folder=path.parent)
 
