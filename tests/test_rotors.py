@@ -338,11 +338,10 @@ def test_linear_model_at_speed_agrees_with_the_nonlinear_one():
 
 
 def test_time_domain_refuses_what_it_does_not_carry():
-    from hexlin.timedomain.nonlinear import NonlinearModel
+    from hexlin.timedomain.nonlinear import NonlinearModel, rotor_momentum
 
-    from hexlin.timedomain.nonlinear import rotor_momentum
-
-    with pytest.raises(ModelError, match=r"^rotors.RW1.bearing: the time-domain model"):
+    with pytest.raises(ModelError,
+                       match=r"^rotors.RW1.bearing: the compliant-joint time domain carries"):
         rotor_momentum(with_rotor("pin-slider", "bearings"))  # (the compliant engine's)
     with pytest.raises(ModelError, match=r"^locked: a rotor on its bearings"):
         NonlinearModel(dataclasses.replace(with_rotor("pin-slider", "bearings"),

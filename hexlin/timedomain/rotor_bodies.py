@@ -45,9 +45,9 @@ def rotor_momentum(manipulator: Manipulator, bearings: bool = False) -> np.ndarr
         if rotor.on_bearings and bearings:
             continue
         if rotor.on_bearings:
-            raise ModelError(f"rotors.{rotor.name}.bearing: the time-domain model carries "
-                             "rigid rotors only (no mass/bearing); a rotor on its bearings "
-                             "is checked in the linear model")
+            raise ModelError(f"rotors.{rotor.name}.bearing: the compliant-joint time domain "
+                             "carries rigid rotors only (no mass/bearing); check a rotor on "
+                             "its bearings in the compliant linear model or with ideal joints")
         h = h + rotor.angular_momentum
     return h
 
