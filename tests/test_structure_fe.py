@@ -153,6 +153,32 @@ def test_frequency_blocks_give_the_same_H(monkeypatch):
         assert row_error(blocked, H) < (1e-10 if method == "modal" else 1e-13)
 
 
+def test_modal_blocks_are_long_where_few_poles_are_near():
+    """The modal form's blocks cover the grid in order, each within its work bound (its
+    frequencies times the poles it sums exactly) unless it is a single frequency; on a
+    sorted grid the low blocks, below most poles, are the long ones; and the blocks of a
+    shuffled grid give the same H, frequency by frequency."""
+    from hexlin.engines.coupled_modal import FAST_POLE_RATIO, FAST_POLE_TERMS, MODAL_BLOCK_WORK
+
+    system = couple(isolator(), panel_modal(200))
+    f = np.logspace(-1, 3, 2000)
+    H = system.transfer_matrix(f).H
+    assert system.last_method == "modal"
+    (terms,) = system._terms_cache.values()
+    blocks = system._modal_blocks(f, terms, 10 ** 6)
+    assert blocks[0].start == 0 and blocks[-1].stop == len(f)
+    assert all(a.stop == b.start for a, b in zip(blocks, blocks[1:]))
+    for block in blocks:
+        n = block.stop - block.start
+        near = np.sum(terms["speeds"] <= FAST_POLE_RATIO * 2 * np.pi * f[block].max())
+        assert n == 1 or n * (near + FAST_POLE_TERMS) <= MODAL_BLOCK_WORK
+    sizes = [b.stop - b.start for b in blocks]
+    assert sizes[0] > 2 * sizes[-1]
+    assert max(b.stop - b.start for b in system._modal_blocks(f, terms, 7)) <= 7  # memory
+    shuffle = np.random.default_rng(3).permutation(len(f))
+    assert row_error(system.transfer_matrix(f[shuffle]).H, H[shuffle]) < 1e-10
+
+
 def test_a_long_grid_is_evaluated_in_bounded_memory(monkeypatch):
     import tracemalloc
 

@@ -47,7 +47,7 @@ from ..conventions import MOTIONS, OUTPUTS, check_frequencies
 from ..errors import ModelError, shown
 from ..results import FrequencyResponse
 from .coupled_modal import (FAST_POLE_RATIO, FAST_POLE_TERMS, MODAL_ACCURACY_RTOL,  # noqa: F401
-                            MODAL_BLOCK, MODAL_BLOCK_WORK, MODAL_PROBES, _ModalForm)
+                            MODAL_BLOCK_WORK, MODAL_PROBES, _ModalForm)
 from .coupled_modes import ENERGY_GROUPS, CoupledModes, PoleModes, coupled_modes
 from .coupled_pencil import _Realisation
 from .linalg import balance
@@ -367,9 +367,9 @@ class CoupledSystem(_Realisation, _ModalForm, LinearSystem):
             if terms is None:  # a few selections kept: repeated calls pay them once
                 if len(self._terms_cache) >= 8:
                     self._terms_cache.pop(next(iter(self._terms_cache)))
-                terms = self._terms_cache[key] = self._modal_terms(pick_r, pick_c, series=True)
-            most = max(MODAL_BLOCK, int(MODAL_BLOCK_WORK // len(form[0])))
-            for block in self._blocks(len(f), width, most):
+                terms = self._terms_cache[key] = self._modal_terms(pick_r, pick_c)
+            most = max(1, int(BLOCK_BYTES // (16 * width)))  # the memory bound
+            for block in self._modal_blocks(f, terms, most):
                 H[block] = self._modal_H(2j * np.pi * f[block], pick_r, pick_c, terms, dual)
         else:
             for block in self._blocks(len(f), self._solve_width()):

@@ -27,44 +27,52 @@ MODAL_PROBES = 7
 FAST_POLE_RATIO = 4.0
 #: Terms of that series: ``(1 / FAST_POLE_RATIO)^(terms + 1) / (1 - 1 / ratio)`` < 1e-12.
 FAST_POLE_TERMS = 20
-#: Frequencies in a block of the modal form at most (sorted grids: the low blocks leave
-#: most poles to the series), or :data:`MODAL_BLOCK_WORK` over the number of poles where
-#: that is more (few poles: fewer blocks, less overhead).
-MODAL_BLOCK = 64
-#: See :data:`MODAL_BLOCK` (frequencies times poles of one block).
-MODAL_BLOCK_WORK = 100_000
+#: Work of one block of the modal form at most: its frequencies times the poles it sums
+#: exactly (those not in its series, plus :data:`FAST_POLE_TERMS`). On a sorted grid the
+#: blocks are short where many poles are near and long where few are (most of a
+#: thousand-mode structure's poles lie above a low block, in its series): the cost follows
+#: the poles near each frequency, with few blocks (each costs about thirty array
+#: operations whatever its size).
+MODAL_BLOCK_WORK = 16_000
+#: ``i^m``, m = 1 ... :data:`FAST_POLE_TERMS`: ``s^m = i^m omega^m`` on the imaginary axis.
+_PHASES = np.array([1j, -1.0, -1j, 1.0] * (FAST_POLE_TERMS // 4 + 1))[:FAST_POLE_TERMS]
 
 
 class _ModalForm:
     """The modal form's part of :class:`~hexlin.engines.coupled.CoupledSystem` (a mixin:
     it reads the system's realisation, pencil, rows and exact solve)."""
 
-    def _modal_terms(self, pick_r, pick_c, series: bool = False) -> dict:
-        """The picked entries' residues ``(poles, out x in)``, their sizes and the motion
-        row of each picked row (see :meth:`_modal_H`); with ``series``, the sums over
-        the poles from the fastest down that the series of :meth:`_modal_H` takes, so
-        that a block picks its fast poles' sums instead of forming them."""
-        lam, CV, W, _, twice, _ = self._modal
+    def _modal_terms(self, pick_r, pick_c) -> dict:
+        """What :meth:`_modal_H` needs of the picked entries, once per selection (an
+        acceleration row's residues are its motion row's): the poles from the fastest
+        down with their residues ``(poles, out x in)`` (a block takes its slow poles as
+        a slice); the sums over the fastest poles that the series takes and their
+        round-off bounds (a block picks them instead of forming them); the sizes the
+        bounds of the slow poles sum; the picked static part, feedthrough and
+        acceleration rows."""
+        lam, CV, W, H0, twice, D = self._modal
         r = np.array([twice.get(i, i) for i in pick_r], int)
-        residues = (CV[r].T[:, :, None] * W[:, None, pick_c]).reshape(len(lam), -1)
-        terms = {"rows": r, "residues": residues, "size": np.abs(residues)}
-        if series:
-            order = np.argsort(-np.abs(lam), kind="stable")
-            inverse = 1.0 / lam[order]
-            powers = np.cumprod(np.broadcast_to(inverse, (FAST_POLE_TERMS, len(lam))), axis=0)
-            res, size = residues[order], terms["size"][order]
-            # sums[j, m]: the fastest j poles' sum of r_k / lambda_k^m (m = 0: r_k)
-            parts = np.concatenate([res[None], powers[:, :, None] * res[None]], axis=0)
-            sums = np.zeros((len(lam) + 1, FAST_POLE_TERMS + 1, res.shape[1]), complex)
-            np.cumsum(parts.transpose(1, 0, 2), axis=0, out=sums[1:])
-            bounds = np.zeros((len(lam) + 1, 2, res.shape[1]))
-            np.cumsum(np.stack([size, size * np.abs(inverse)[:, None]], axis=1), axis=0,
-                      out=bounds[1:])
-            terms.update(order=order, speeds=np.abs(lam[order]), sums=sums, bounds=bounds)
-        return terms
+        order = np.argsort(-np.abs(lam), kind="stable")
+        res = (CV[r].T[:, :, None] * W[:, None, pick_c]).reshape(len(lam), -1)[order]
+        size, speeds, inverse = np.abs(res), np.abs(lam[order]), 1.0 / lam[order]
+        powers = np.cumprod(np.broadcast_to(inverse, (FAST_POLE_TERMS, len(lam))), axis=0)
+        # sums[j, m]: the fastest j poles' sum of r_k / lambda_k^m (m = 0: r_k)
+        parts = np.concatenate([res[None], powers[:, :, None] * res[None]], axis=0)
+        sums = np.zeros((len(lam) + 1, FAST_POLE_TERMS + 1, res.shape[1]), complex)
+        np.cumsum(parts.transpose(1, 0, 2), axis=0, out=sums[1:])
+        bounds = np.zeros((len(lam) + 1, 2, res.shape[1]))
+        np.cumsum(np.stack([size, size * np.abs(inverse)[:, None]], axis=1), axis=0,
+                  out=bounds[1:])
+        return {"poles": lam[order], "residues": res, "speeds": speeds,
+                "minus_speeds": -speeds, "sums": sums, "bounds": bounds,
+                "bound_sizes": np.hstack([size, speeds[:, None] * size]),
+                "static": H0[np.ix_(r, pick_c)].ravel(),
+                "feedthrough": None if D is None else D[np.ix_(r, pick_c)].ravel(),
+                "moved": np.array([i in twice for i in pick_r], bool)}
 
     def _modal_H(self, s, pick_r, pick_c, terms=None, dual=True) -> np.ndarray:
-        """The modal form's H on ``s`` (rad/s, imaginary) for the picked rows and columns.
+        """The modal form's H on ``s`` (rad/s, on the imaginary axis: ``i omega``) for the
+        picked rows and columns.
 
         Two sums of the same partial fractions, ``H(s) = H(0) + sum_k r_k s / (lambda_k (s
         - lambda_k))`` (the static part exact, mode acceleration: nothing lost to
@@ -82,41 +90,60 @@ class _ModalForm:
         terms, truncated below 1e-12 of each term): one polynomial for all of them, so
         the cost follows the poles near the block, not all of a thousand-mode
         structure's."""
-        lam, _, _, H0, twice, D = self._modal
         if terms is None:
-            terms = self._modal_terms(pick_r, pick_c, series=True)
-        r, residues, size = terms["rows"], terms["residues"], terms["size"]
-        shape = (len(s), len(r), len(pick_c))
-        n_fast = int(np.searchsorted(-terms["speeds"], -FAST_POLE_RATIO * np.abs(s).max(),
+            terms = self._modal_terms(pick_r, pick_c)
+        shape = (len(s), len(pick_r), len(pick_c))
+        n_fast = int(np.searchsorted(terms["minus_speeds"], -FAST_POLE_RATIO * np.abs(s).max(),
                                      side="left"))
-        slow = terms["order"][n_fast:]
+        lam = terms["poles"][n_fast:]
+        residues = terms["residues"][n_fast:]
         sums, bounds = terms["sums"][n_fast], terms["bounds"][n_fast]
-        gap = s[:, None] - lam[slow]
+        gap = s[:, None] - lam
         g = s[:, None] / gap  # s / (s - lambda): r_k / lambda_k are the residues here
-        dual = dual and D is not None
-        H = g @ residues[slow]
-        if dual:
-            bound_static = np.abs(g) @ size[slow]
-        grow = np.cumprod(np.broadcast_to(s[:, None], (len(s), FAST_POLE_TERMS)), axis=1)
-        if n_fast:
-            H -= grow @ sums[1:]
+        dual = dual and terms["feedthrough"] is not None
+        H = g @ residues
+        if dual:  # both bounds from |1 / (s - lambda_k)|: |s| and |lambda_k| times it
+            both = (1.0 / np.abs(gap)) @ terms["bound_sizes"][n_fast:]
+            bound_static = np.abs(s)[:, None] * both[:, :residues.shape[1]]
+            bound_feed = both[:, residues.shape[1]:]
+        if n_fast:  # s^m of the series: i^m omega^m (exact, as the products of s)
+            omega = np.cumprod(np.broadcast_to(s.imag, (FAST_POLE_TERMS, len(s))), axis=0)
+            series = (omega.T * _PHASES) @ sums[1:]
+            H -= series
             if dual:
                 bound_static += np.abs(s)[:, None] * bounds[1][None, :]
-        H = H.reshape(shape) + H0[np.ix_(r, pick_c)]
+        H += terms["static"]
         if dual:
-            g = lam[slow] / gap  # r_k / (s - lambda_k) with these residues
-            other = g @ residues[slow]
-            bound_feed = np.abs(g) @ size[slow]
+            other = (lam / gap) @ residues  # r_k / (s - lambda_k) with these residues
             if n_fast:
-                other -= sums[0][None, :] + grow @ sums[1:]
+                other -= sums[0][None, :] + series
                 bound_feed += bounds[0][None, :]
-            other = other.reshape(shape) + D[np.ix_(r, pick_c)]
-            better = (bound_feed < bound_static).reshape(shape)
-            H = np.where(better, other, H)
-        moved = np.array([i in twice for i in pick_r], bool)
+            other += terms["feedthrough"]
+            H = np.where(bound_feed < bound_static, other, H)
+        H = H.reshape(shape)
+        moved = terms["moved"]
         if moved.any():
             H[:, moved] *= (s ** 2)[:, None, None]
         return H
+
+    def _modal_blocks(self, f, terms, most) -> list:
+        """Slices of the grid ``f`` (Hz) for :meth:`_modal_H`: each as long as its work
+        (frequencies times the poles it sums exactly, those below
+        :data:`FAST_POLE_RATIO` times its highest frequency, plus the series' terms)
+        stays within :data:`MODAL_BLOCK_WORK`, and at most ``most`` frequencies (the
+        memory bound); at least one frequency."""
+        n_f, blocks, start = len(f), [], 0
+        omega = 2 * np.pi * np.abs(f)
+        while start < n_f:
+            top = np.maximum.accumulate(omega[start:start + most])
+            n_fast = np.searchsorted(terms["minus_speeds"], -FAST_POLE_RATIO * top,
+                                     side="left")
+            work = np.arange(1, len(top) + 1) * (len(terms["speeds"]) - n_fast
+                                                 + FAST_POLE_TERMS)
+            size = max(1, int(np.searchsorted(work, MODAL_BLOCK_WORK, side="right")))
+            blocks.append(slice(start, start + size))
+            start += size
+        return blocks
 
     def _modal_accurate(self, f, pick_r, pick_c):
         """Whether the modal form gives the picked entries of H on the grid ``f`` to
