@@ -168,6 +168,128 @@ def figure_legend(fig, axes, fontsize: float = 7, ncol=None):
                       fontsize=fontsize, frameon=False)
 
 
+#: A log axis spanning at least this many decades when :func:`lean_log_minor` is called
+#: has its minor ticks (and grid) drawn as line collections (a shorter one keeps
+#: matplotlib's minor ticks: they carry its labels).
+LEAN_DECADES = 1.5
+
+
+def log_grid(ax, **style) -> None:
+    """The major and minor grid of an axes, its log axes' minor ones drawn lean
+    (:func:`lean_log_minor`). Call it after the scales and the data are set.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    **style
+        Grid line properties (default ``alpha=0.3``), as ``ax.grid`` takes them.
+    """
+    style = style or {"alpha": 0.3}
+    ax.grid(True, which="both", **style)
+    lean_log_minor(ax, grid=style)
+
+
+def lean_log_minor(ax, grid=None) -> None:
+    """An axes's log axes with their minor ticks (and minor grid) as line collections.
+
+    Each minor tick of a log axis is a matplotlib ``Tick`` (three lines and two labels),
+    created and laid out again at every draw: in a figure of many log panels they are
+    most of its drawing time (the 6 x 6 Bode matrix has about 1700, the budget's six
+    panels about 600). Here a log axis spanning at least :data:`LEAN_DECADES` decades
+    drops them; its minor tick marks, and with ``grid`` its minor grid lines, are each
+    one line collection instead, at ``2 ... 9`` times each power of ten (matplotlib's
+    minor ticks; none beyond ten decades, as there), placed at each draw from the
+    axis's view and drawn as matplotlib draws them (the ``xtick.minor.*`` and ``grid.*``
+    settings). The figure looks the same. Call it after the scales and the data are set.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    grid : dict, optional
+        The minor grid's line properties (as ``ax.grid`` takes them); None: no grid.
+    """
+    from matplotlib.ticker import NullLocator
+
+    for name, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+        if axis.get_scale() != "log":
+            continue
+        ax.autoscale_view()
+        lo, hi = sorted(axis.get_view_interval())
+        if not (lo > 0 and math.log10(hi / lo) >= LEAN_DECADES):
+            continue
+        axis.set_minor_locator(NullLocator())
+        kind = _minor_lines_type()
+        ax.add_collection(kind(ax, name, None), autolim=False)
+        if grid is not None:
+            ax.add_collection(kind(ax, name, grid), autolim=False)
+
+
+def _minor_positions(lo: float, hi: float) -> np.ndarray:
+    """``m 10^d`` (m = 2 ... 9) within ``[lo, hi]``; none beyond ten decades."""
+    if not (lo > 0 and hi > lo) or math.log10(hi / lo) > 10:
+        return np.empty(0)
+    decades = 10.0 ** np.arange(math.floor(math.log10(lo)), math.ceil(math.log10(hi)) + 1)
+    v = (np.arange(2, 10)[None, :] * decades[:, None]).ravel()
+    return v[(v >= lo) & (v <= hi)]
+
+
+_MINOR_LINES: list = []
+
+
+def _minor_lines_type():
+    """The line collection of :func:`lean_log_minor` (defined on first use: matplotlib is
+    imported only when a figure is drawn)."""
+    if _MINOR_LINES:
+        return _MINOR_LINES[0]
+    import matplotlib as mpl
+    import matplotlib.transforms as mtransforms
+    from matplotlib.collections import LineCollection
+
+    class MinorLogLines(LineCollection):
+        """One log axis's minor tick marks (``grid`` None) or minor grid lines, placed
+        from its view at each draw."""
+
+        def __init__(self, ax, name, grid):
+            self._ax, self._name, self._grid = ax, name, grid
+            blend = mtransforms.blended_transform_factory
+            transform = (blend(ax.transData, ax.transAxes) if name == "x"
+                         else blend(ax.transAxes, ax.transData))
+            rc = mpl.rcParams
+            if grid is None:
+                props = {"color": rc[f"{name}tick.color"],
+                         "linewidth": rc[f"{name}tick.minor.width"], "linestyle": "-",
+                         "alpha": None}
+            else:
+                props = {"color": rc["grid.color"], "linewidth": rc["grid.linewidth"],
+                         "linestyle": rc["grid.linestyle"], "alpha": rc["grid.alpha"]}
+                aliases = {"c": "color", "lw": "linewidth", "ls": "linestyle"}
+                props.update({aliases.get(k, k): v for k, v in grid.items()})
+            super().__init__([], transform=transform, colors=props["color"],
+                             linewidths=props["linewidth"], linestyles=props["linestyle"],
+                             alpha=props["alpha"], zorder=1.4 if grid is not None else 2.4,
+                             clip_on=grid is not None, capstyle="butt")
+
+        def draw(self, renderer):
+            axis = self._ax.xaxis if self._name == "x" else self._ax.yaxis
+            v = (_minor_positions(*sorted(axis.get_view_interval()))
+                 if axis.get_scale() == "log" else np.empty(0))
+            if self._grid is not None:
+                ends = np.array([0.0, 1.0])
+            else:  # marks of the minor tick size across the lower or left spine
+                rc = mpl.rcParams
+                across = self._ax.bbox.height if self._name == "x" else self._ax.bbox.width
+                size = renderer.points_to_pixels(rc[f"{self._name}tick.minor.size"]) / across
+                direction = rc[f"{self._name}tick.direction"]
+                ends = {"in": np.array([0.0, size]), "inout": np.array([-size, size])}.get(
+                    direction, np.array([-size, 0.0]))
+            self.set_segments([np.column_stack([np.full(2, x), ends]) if self._name == "x"
+                               else np.column_stack([ends, np.full(2, x)]) for x in v])
+            super().draw(renderer)
+
+    _MINOR_LINES.append(MinorLogLines)
+    return MinorLogLines
+
+
 def _axes_for(ax, count: int, phase: bool):
     """The caller's axes as ``[(magnitude, phase or None)]`` per entry, or a ModelError."""
     flat = list(np.ravel(np.asarray(ax, dtype=object)))
@@ -265,6 +387,9 @@ def plot_transfer_matrix(responses, entries=None, labels=None, markers=None, tit
             if ph is not None:
                 _phase_ticks(ph)
         _label_panel(mag, ph, responses[0], (i, j), zero, small, (lo, hi))
+        for a in (mag, ph):
+            if a is not None:
+                log_grid(a)
         bottom = ph if ph is not None else mag
         if ax is not None or row == nrows - 1 or (row + 1, col) not in places:
             bottom.set_xlabel("Frequency (Hz)")
@@ -318,9 +443,9 @@ def _new_panels(nrows: int, ncols: int, places, phase: bool, small: bool):
 
 
 def _log_panel(a, zero: bool) -> None:
-    """A log frequency axis with its grid; an entry zero by symmetry is marked so."""
+    """A log frequency axis (its grid drawn once its limits are set, :func:`log_grid`); an
+    entry zero by symmetry is marked so."""
     a.set_xscale("log")
-    a.grid(True, which="both", alpha=0.3)
     if zero:
         a.text(0.5, 0.5, "zero (symmetry)", transform=a.transAxes, ha="center",
                va="center", color="0.5", fontsize=8)

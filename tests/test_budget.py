@@ -345,6 +345,29 @@ def test_line_evaluation_with_real_and_paired_poles_matches_transfer_matrix(c, p
     assert np.max(np.abs(got - expected)) <= 1e-11 * np.max(np.abs(expected))
 
 
+def test_pair_reciprocals_compiled_are_the_array_operations_bit_for_bit(monkeypatch):
+    """The compiled kernel, which a process takes once it has computed
+    COMPILED_PAIRS_WORK reciprocals by array operations, gives the very same bits (so
+    where a process switches never shows in a result); at a resonance and far off it."""
+    from hexlin.symbolic.codegen import numba_available
+
+    monkeypatch.setattr(spectra, "_KERNEL", [])
+    monkeypatch.setattr(spectra, "_PAIRS_DONE", [0])
+    assert spectra._reciprocal_kernel(10) is spectra._pair_reciprocals_numpy
+    assert spectra._reciprocal_kernel(spectra.COMPILED_PAIRS_WORK) is not None
+    compiled = spectra._KERNEL[0]
+    if numba_available():
+        assert compiled is not spectra._pair_reciprocals_numpy
+    rng = np.random.default_rng(7)
+    modulus = rng.uniform(1.0, 5e3, 9)
+    sigma = -rng.uniform(1e-3, 0.3, 9) * modulus
+    w = np.concatenate([modulus, rng.uniform(0.0, 1e4, 200)])
+    a, b = np.empty((len(w), 18)), np.empty((len(w), 18))
+    compiled(w, modulus, sigma, a)
+    spectra._pair_reciprocals_numpy(w, modulus, sigma, b)
+    assert np.array_equal(a, b)
+
+
 def test_waterfall_equals_its_definition_and_reuses_the_modal_form(hexapod2, monkeypatch):
     """The waterfall (modal form cached per model, round-off dropped without a pass per
     speed for the hard-mounted lines) against ``|H(f) w|`` with drop_roundoff of its own,

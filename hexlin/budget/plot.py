@@ -6,7 +6,7 @@ import numpy as np
 
 from ..conventions import OUTPUTS, magnitude_db
 from ..errors import ModelError, shown
-from ..plot import curve_styles, figure_legend, plain_text
+from ..plot import curve_styles, figure_legend, lean_log_minor, log_grid, plain_text
 
 _UNITS = {"Fx": "N", "Fy": "N", "Fz": "N", "Mx": "N m", "My": "N m", "Mz": "N m"}
 
@@ -166,7 +166,7 @@ def plot_results(results, kind: str = "spectra", requirement=None, title: str | 
             ax.text(0.5, 0.5, "nothing transmitted", transform=ax.transAxes, ha="center")
         ax.set_title(_title(axis), fontsize=9 if base else 8)
         ax.set_ylabel(unit)
-        ax.grid(True, which="both", alpha=0.3)
+        log_grid(ax)
     for ax in axes[-3:]:
         ax.set_xlabel("frequency (Hz)")
     figure_legend(fig, axes)
@@ -231,7 +231,7 @@ def plot_response(results, axis: str, requirement, title: str | None = None, ax=
     unit = _unit(axis) + (" amplitude" if mask.kind == "amplitude" else "/sqrt(Hz)")
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel(unit)
-    ax.grid(True, which="both", alpha=0.3)
+    log_grid(ax)
     ax.legend(fontsize=8)
     ax.set_title(title or f"{_title(axis)} against its mask"
                  + (" (line envelope over speed)" if mask.kind == "amplitude" else ""))
@@ -313,9 +313,17 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     colour = np.where(np.isnan(a), b, np.where(np.isnan(b), a, (a + b) / 2)).ravel()
     keep = np.isfinite(colour)
     draw = np.argsort(colour[keep], kind="stable")
-    lines = LineCollection(segments[keep][draw], array=colour[keep][draw], cmap=cmap,
-                           norm=norm, linewidths=1.0, capstyle="round")
-    ax.add_collection(lines)
+    # the segments in log10 of frequency with the log axis's affine part as transform:
+    # thousands of paths, each through the log transform in Python otherwise (most of the
+    # figure's time); positions as the axis's own log transform puts them (<= 0: -1000)
+    ax.set_yscale("log")
+    drawn = segments[keep][draw]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        drawn[..., 1] = np.where(drawn[..., 1] > 0, np.log10(drawn[..., 1]), -1000.0)
+    lines = LineCollection(drawn, array=colour[keep][draw], cmap=cmap, norm=norm,
+                           linewidths=1.0, capstyle="round",
+                           transform=ax.transLimits + ax.transAxes)
+    ax.add_collection(lines, autolim=False)
     bar = fig.colorbar(lines, ax=ax, extend="min")
     if mask is not None:
         bar.set_label((f"base {axis} " if axis in _UNITS else "") + "level re mask (dB; > 0 "
@@ -326,7 +334,6 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
                       + f"(dB re 1 {_unit(axis)})")
     if len(x):
         ax.set_xlim(x.min(), x.max() if x.max() > x.min() else x.min() + 1.0)
-    ax.set_yscale("log")
     positive = freq[freq > 0]
     if band_hz is not None:
         lo, hi = (float(v) for v in band_hz)
@@ -340,6 +347,7 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     ax.set_xlabel("wheel speed (rpm)")
     ax.set_ylabel("frequency (Hz)")
     ax.set_title(title or f"{result.source}: {_title(axis)}")
+    lean_log_minor(ax)
     return fig
 
 

@@ -248,22 +248,33 @@ def _pair_reciprocals_numpy(w, modulus, sigma, g):
     np.divide(-im, size, out=g[:, K:])
 
 
+#: Pair reciprocals (frequencies times pole pairs) a process computes by array operations
+#: before it takes the compiled kernel: importing numba and loading the kernel from its
+#: cache costs about 0.9 s, which one budget's few million reciprocals never pay back
+#: (the command line), a design study's thousands of budgets do.
+COMPILED_PAIRS_WORK = 50_000_000
 _KERNEL: list = []
+_PAIRS_DONE = [0]
 
 
-def _reciprocal_kernel():
-    """:func:`_pair_reciprocals` compiled by numba when available (one fused pass instead
-    of eight array passes), else its array form."""
-    if not _KERNEL:
-        from ..symbolic.codegen import numba_available
+def _reciprocal_kernel(work: int = 0):
+    """:func:`_pair_reciprocals` by array operations, and compiled by numba (one fused pass
+    instead of eight array passes: the same bits) when available once this process has
+    computed :data:`COMPILED_PAIRS_WORK` of them; ``work``: this call's."""
+    _PAIRS_DONE[0] += work
+    if _KERNEL:
+        return _KERNEL[0]
+    if _PAIRS_DONE[0] < COMPILED_PAIRS_WORK:
+        return _pair_reciprocals_numpy
+    from ..symbolic.codegen import numba_available
 
-        kernel = _pair_reciprocals_numpy
-        if numba_available():
-            import numba
+    kernel = _pair_reciprocals_numpy
+    if numba_available():
+        import numba
 
-            kernel = numba.njit(cache=True, error_model="numpy")(_pair_reciprocals)
-        _KERNEL.append(kernel)
-    return _KERNEL[0]
+        kernel = numba.njit(cache=True, error_model="numpy")(_pair_reciprocals)
+    _KERNEL.append(kernel)
+    return kernel
 
 
 def _conjugate_pairs(poles):
@@ -321,7 +332,7 @@ def _paired_lines(f, poles, R1, R2, progress=None, where=None):
         blocks[:, K:, col:col + n_out] = -Mt.imag
         blocks[:, K:, col + n_out:col + 2 * n_out] = Mt.real
     modulus, sigma = np.abs(poles), poles.real
-    reciprocals = _reciprocal_kernel()
+    reciprocals = _reciprocal_kernel(n_s * n_l * K)
     y = np.zeros((n_s, n_l, n_out), dtype=complex)
     buffer = np.empty((n_s, 2 * K))
     for i in range(n_l):

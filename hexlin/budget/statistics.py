@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import cumulative_trapezoid
 
 from ..conventions import magnitude_db
 from ..errors import ModelError, shown
@@ -123,8 +122,13 @@ def cumulative_rms(frequency_hz, psd) -> np.ndarray:
     """
     psd = np.asarray(psd)
     scale = power_scale(psd, axis=-1)  # exact: the integral of a PSD of 1e306 stays finite
-    return np.sqrt(np.clip(cumulative_trapezoid(psd / scale, frequency_hz, axis=-1,
-                                                initial=0.0), 0.0, None)) * np.sqrt(scale)
+    y = psd / scale
+    # the trapezoids' running sum from 0, as scipy.integrate.cumulative_trapezoid (which
+    # costs this module 0.7 s of import)
+    steps = np.diff(np.asarray(frequency_hz, float)) * (y[..., 1:] + y[..., :-1]) / 2.0
+    integral = np.concatenate([np.zeros(y.shape[:-1] + (1,)), np.cumsum(steps, axis=-1)],
+                              axis=-1)
+    return np.sqrt(np.clip(integral, 0.0, None)) * np.sqrt(scale)
 
 
 def band_rms(frequency_hz, psd, band_hz) -> np.ndarray:

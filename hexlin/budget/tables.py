@@ -55,7 +55,7 @@ def _table(file_name: str):
 @_table("budget_spectra.csv")
 def spectra_csv(results):
     prefix = len(results) > 1
-    header, columns, cells = ["frequency_hz"], [], []
+    header, columns = ["frequency_hz"], []
     for r in results:
         quantities = [("asd", r.asd, r.outputs), ("asd_hard", r.asd_hard, OUTPUTS),
                       ("cumulative_rms", r.cumulative_rms, r.outputs),
@@ -72,12 +72,24 @@ def spectra_csv(results):
             for k, axis in enumerate(names):
                 name = f"{axis}_{quantity}"
                 header.append(f"{r.label} {name}" if prefix else name)
-                columns.append(array[:, k])
-                cells.append(_db_cell if quantity.startswith("insertion_loss")
-                             else lambda x: repr(float(x)))
+                columns.append([_db_cell(x) for x in array[:, k].tolist()]
+                               if quantity.startswith("insertion_loss")
+                               else _texts(array[:, k]))
     yield header
-    for i, f in enumerate(results[0].frequency_hz):
-        yield [repr(float(f))] + [cell(c[i]) for c, cell in zip(columns, cells)]
+    for i, f in enumerate(_texts(results[0].frequency_hz)):
+        yield [f] + [c[i] for c in columns]
+
+
+def _texts(array) -> list:
+    """``repr`` of each float of ``array``, as nested lists of its shape: the tables'
+    text of a number, taken in bulk (Python floats, not one numpy scalar at a time)."""
+    a = np.asarray(array, float)
+    if a.ndim < 2:
+        return list(map(repr, a.ravel().tolist()))
+    texts = [list(map(repr, row)) for row in a.reshape(-1, a.shape[-1]).tolist()]
+    for n in reversed(a.shape[1:-1]):
+        texts = [texts[i:i + n] for i in range(0, len(texts), n)]
+    return texts
 
 
 @_table("budget_lines.csv")
@@ -87,18 +99,18 @@ def lines_csv(results):
            + list(outputs) + [f"{a}_hard" for a in OUTPUTS])
     for r in results:
         for w in r.waterfalls:
-            for k, speed in enumerate(w.speeds_rpm):
-                for i, h in enumerate(w.harmonics):
-                    yield ([r.label, w.source, repr(float(speed)), repr(float(h)),
-                            w.components[i], repr(float(w.frequency_hz[k, i]))]
-                           + [repr(float(x)) for x in w.amplitude[k, i]]
-                           + [repr(float(x)) for x in w.hard[k, i]])
+            harmonics, frequency = _texts(w.harmonics), _texts(w.frequency_hz)
+            amplitude, hard = _texts(w.amplitude), _texts(w.hard)
+            for k, speed in enumerate(_texts(w.speeds_rpm)):
+                for i, h in enumerate(harmonics):
+                    yield ([r.label, w.source, speed, h, w.components[i], frequency[k][i]]
+                           + amplitude[k][i] + hard[k][i])
         for t in r.tonals:
-            for i, h in enumerate(t.harmonics):
-                yield ([r.label, t.source, "", repr(float(h)), "tonal",
-                        repr(float(t.frequency_hz[i]))]
-                       + [repr(float(x)) for x in t.amplitude[i]]
-                       + [repr(float(x)) for x in t.hard[i]])
+            frequency, amplitude, hard = (_texts(t.frequency_hz), _texts(t.amplitude),
+                                          _texts(t.hard))
+            for i, h in enumerate(_texts(t.harmonics)):
+                yield ([r.label, t.source, "", h, "tonal", frequency[i]] + amplitude[i]
+                       + hard[i])
 
 
 @_table("budget_summary.csv")

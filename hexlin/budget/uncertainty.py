@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ModelError, shown, shown_path
+from ..plot import log_grid
 
 PERCENTILES = (5, 50, 95)
 
@@ -210,7 +211,7 @@ class UncertainBudget:
             ax.loglog(f, np.maximum(getattr(r0, field)[:, i], 1e-30), "k--", lw=0.8,
                       label="nominal")
             ax.set_title(r0.outputs[i], fontsize=9)
-            ax.grid(True, which="both", alpha=0.3)
+            log_grid(ax)
         for ax in axes[1]:
             ax.set_xlabel("Frequency (Hz)")
         axes[0, 0].set_ylabel("ASD (N or N m / sqrt(Hz))" if broadband else

@@ -27,7 +27,7 @@ from ..conventions import INPUTS, OUTPUTS, magnitude_db
 from ..description.model import STRUT_FIELDS, Manipulator
 from ..errors import ModelError, shown
 from ..io.files import atomic_write
-from ..plot import plain_text
+from ..plot import log_grid, plain_text
 
 #: Frequency grid of the Fig. 3 plot (Hz).
 FIG3_RANGE_HZ = (0.1, 1000.0)
@@ -287,7 +287,7 @@ def plot_fig3(values: dict, path=None, *, title: str | None = None, design: dict
                     label=r"$F_{in}-F_{total}$, $\lambda = 0$ design")
     ax.set(xlim=FIG3_RANGE_HZ, ylim=(-120, 60), xlabel="Frequency (Hz)",
            ylabel="Magnitude (dB)", title=None if title is None else plain_text(title))
-    ax.grid(True, which="both", lw=0.3)
+    log_grid(ax, lw=0.3)
     ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
     if path is not None:
