@@ -197,10 +197,11 @@ def lean_log_minor(ax, grid=None) -> None:
     most of its drawing time (the 6 x 6 Bode matrix has about 1700, the budget's six
     panels about 600). Here a log axis spanning at least :data:`LEAN_DECADES` decades
     drops them; its minor tick marks, and with ``grid`` its minor grid lines, are each
-    one line collection instead, at ``2 ... 9`` times each power of ten (matplotlib's
-    minor ticks; none beyond ten decades, as there), placed at each draw from the
-    axis's view and drawn as matplotlib draws them (the ``xtick.minor.*`` and ``grid.*``
-    settings). The figure looks the same. Call it after the scales and the data are set.
+    one line collection instead, placed at each draw where the axis's own minor locator
+    puts them in its view then, and drawn as matplotlib draws them (the
+    ``xtick.minor.*`` and ``grid.*`` settings): the figure looks the same. (Over more
+    than a decade matplotlib labels no minor tick.) Call it after the scales and the
+    data are set.
 
     Parameters
     ----------
@@ -217,20 +218,12 @@ def lean_log_minor(ax, grid=None) -> None:
         lo, hi = sorted(axis.get_view_interval())
         if not (lo > 0 and math.log10(hi / lo) >= LEAN_DECADES):
             continue
+        locator = axis.get_minor_locator()
         axis.set_minor_locator(NullLocator())
         kind = _minor_lines_type()
-        ax.add_collection(kind(ax, name, None), autolim=False)
+        ax.add_collection(kind(ax, name, locator, None), autolim=False)
         if grid is not None:
-            ax.add_collection(kind(ax, name, grid), autolim=False)
-
-
-def _minor_positions(lo: float, hi: float) -> np.ndarray:
-    """``m 10^d`` (m = 2 ... 9) within ``[lo, hi]``; none beyond ten decades."""
-    if not (lo > 0 and hi > lo) or math.log10(hi / lo) > 10:
-        return np.empty(0)
-    decades = 10.0 ** np.arange(math.floor(math.log10(lo)), math.ceil(math.log10(hi)) + 1)
-    v = (np.arange(2, 10)[None, :] * decades[:, None]).ravel()
-    return v[(v >= lo) & (v <= hi)]
+            ax.add_collection(kind(ax, name, locator, grid), autolim=False)
 
 
 _MINOR_LINES: list = []
@@ -249,8 +242,8 @@ def _minor_lines_type():
         """One log axis's minor tick marks (``grid`` None) or minor grid lines, placed
         from its view at each draw."""
 
-        def __init__(self, ax, name, grid):
-            self._ax, self._name, self._grid = ax, name, grid
+        def __init__(self, ax, name, locator, grid):
+            self._ax, self._name, self._locator, self._grid = ax, name, locator, grid
             blend = mtransforms.blended_transform_factory
             transform = (blend(ax.transData, ax.transAxes) if name == "x"
                          else blend(ax.transAxes, ax.transData))
@@ -271,8 +264,11 @@ def _minor_lines_type():
 
         def draw(self, renderer):
             axis = self._ax.xaxis if self._name == "x" else self._ax.yaxis
-            v = (_minor_positions(*sorted(axis.get_view_interval()))
-                 if axis.get_scale() == "log" else np.empty(0))
+            lo, hi = sorted(axis.get_view_interval())
+            v = np.empty(0)
+            if axis.get_scale() == "log" and lo > 0:
+                v = np.asarray(self._locator.tick_values(lo, hi), float)
+                v = v[(v >= lo * (1 - 1e-10)) & (v <= hi * (1 + 1e-10))]
             if self._grid is not None:
                 ends = np.array([0.0, 1.0])
             else:  # marks of the minor tick size across the lower or left spine
@@ -280,7 +276,7 @@ def _minor_lines_type():
                 across = self._ax.bbox.height if self._name == "x" else self._ax.bbox.width
                 size = renderer.points_to_pixels(rc[f"{self._name}tick.minor.size"]) / across
                 direction = rc[f"{self._name}tick.direction"]
-                ends = {"in": np.array([0.0, size]), "inout": np.array([-size, size])}.get(
+                ends = {"in": np.array([0.0, size]), "inout": np.array([-size, size]) / 2}.get(
                     direction, np.array([-size, 0.0]))
             self.set_segments([np.column_stack([np.full(2, x), ends]) if self._name == "x"
                                else np.column_stack([ends, np.full(2, x)]) for x in v])

@@ -270,6 +270,21 @@ def test_waterfall_lines_are_thin_curves_one_per_harmonic(wheel_budget):
     assert max(lines.get_linewidths()) <= 1.0
     n_s, n_l = w.frequency_hz.shape
     assert len(lines.get_segments()) <= (n_s - 1) * n_l
+    # the segments are held in log10 of frequency with an affine transform: on screen
+    # where the log axis puts the speeds and frequencies themselves
+    ax = fig.axes[0]
+    fig.canvas.draw()
+    assert lines.get_transform().is_affine
+    points = np.concatenate(lines.get_segments()[::97])
+    shown = lines.get_transform().transform(points)
+    where = ax.transData.transform(np.column_stack([points[:, 0], 10 ** points[:, 1]]))
+    np.testing.assert_allclose(shown, where, rtol=1e-9, atol=1e-6)
+    speeds = np.asarray(w.speeds_rpm, float)
+    assert {float(x) for x in points[:, 0]} <= set(speeds.tolist())
+    f = np.asarray(w.frequency_hz, float).ravel()
+    drawn = points[:, 1] > -1000.0  # a line at 0 Hz: where the log axis clips it
+    nearest = np.abs(10 ** points[drawn, 1][:, None] / f[None, f > 0] - 1).min(axis=1)
+    assert nearest.max() < 1e-12
 
 
 def test_waterfalls_draw_the_outputs_asked_for(wheel_budget):
@@ -347,3 +362,46 @@ def test_notebook_03_fig6a_lists_no_curve_it_does_not_draw():
 def test_notebook_10_modal_force_bars_are_grouped_not_stacked_on_a_log_axis():
     (cell,) = [c for c in _code("10") if "from joint couples" in c]
     assert 'yscale="log"' in cell and "bottom=" not in cell
+
+
+@pytest.mark.parametrize("x_range, y_range", [((1.0, 1e3), (1e-8, 1e-1)),
+                                              ((0.1, 30.0), (1e-14, 1e-1)),
+                                              ((2.0, 900.0), (3e-3, 0.5))])
+def test_lean_minor_ticks_are_matplotlibs_and_look_the_same(x_range, y_range):
+    """The minor ticks and grid drawn as collections stand where matplotlib's own minor
+    locator puts them (none over ten decades), and the figure renders as with matplotlib's
+    minor ticks, pixel for pixel up to antialiasing."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from hexlin.plot import lean_log_minor
+
+    def figure(lean):
+        fig, ax = plt.subplots(figsize=(4, 3), dpi=100)
+        ax.loglog(x_range, y_range)
+        ax.set_xlim(*x_range)
+        ax.set_ylim(*y_range)
+        ax.grid(True, which="both", alpha=0.3)
+        if lean:
+            lean_log_minor(ax, grid={"alpha": 0.3})
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        return fig, ax, np.asarray(canvas.buffer_rgba(), float)
+
+    fig, ax, before = figure(False)
+    expected = {name: [v for v in axis.get_minorticklocs() if lo <= v <= hi]
+                for name, axis, (lo, hi) in (("x", ax.xaxis, x_range),
+                                             ("y", ax.yaxis, y_range))}
+    fig, ax, after = figure(True)
+    assert len(ax.xaxis.get_minorticklocs()) == len(ax.yaxis.get_minorticklocs()) == 0
+    drawn = {"x": [], "y": []}
+    for c in ax.collections:
+        if type(c).__name__ == "MinorLogLines":
+            k = 0 if c._name == "x" else 1
+            drawn[c._name].append(sorted(s[0, k] for s in c.get_segments()))
+    for name in "xy":
+        assert len(drawn[name]) == 2  # the marks and the grid lines
+        for positions in drawn[name]:
+            np.testing.assert_allclose(positions, expected[name], rtol=1e-12)
+    if not expected["y"]:
+        assert np.log10(y_range[1] / y_range[0]) > 10
+    assert np.abs(after - before).max() <= 8  # of 255 (without the grid lines: 42)
