@@ -250,7 +250,9 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     are drawn on top. With a band the frequency axis is clipped to it (widened by
     :data:`BAND_MARGIN`), the parts outside are shaded and its edges drawn. With an
     amplitude mask the colour is the level against the mask (dB, a diverging scale
-    centred on the mask: red exceeds it), with the mask marked on the colour bar.
+    centred on the mask: red exceeds it), with the mask marked on the colour bar. The
+    frequency axis is logarithmic; the segments are held in log10 of frequency (keep
+    that axis's scale log when changing the figure).
 
     Parameters
     ----------
