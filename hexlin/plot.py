@@ -8,6 +8,7 @@ sit in a row of their own below the panels (:func:`figure_legend`).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -226,14 +227,10 @@ def lean_log_minor(ax, grid=None) -> None:
             ax.add_collection(kind(ax, name, locator, grid), autolim=False)
 
 
-_MINOR_LINES: list = []
-
-
+@functools.cache
 def _minor_lines_type():
     """The line collection of :func:`lean_log_minor` (defined on first use: matplotlib is
     imported only when a figure is drawn)."""
-    if _MINOR_LINES:
-        return _MINOR_LINES[0]
     import matplotlib as mpl
     import matplotlib.transforms as mtransforms
     from matplotlib.collections import LineCollection
@@ -282,7 +279,6 @@ def _minor_lines_type():
                                else np.column_stack([ends, np.full(2, x)]) for x in v])
             super().draw(renderer)
 
-    _MINOR_LINES.append(MinorLogLines)
     return MinorLogLines
 
 
