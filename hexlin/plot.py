@@ -165,8 +165,68 @@ def figure_legend(fig, axes, fontsize: float = 7, ncol=None):
     if not handles:
         return None
     ncol = ncol or min(len(labels), 4 if max(len(t) for t in labels) < 40 else 2)
+    if fig.get_layout_engine() is None:  # placed by place_panels
+        return fig.legend(handles, labels, loc="lower center", ncol=ncol,
+                          fontsize=fontsize, frameon=False, borderaxespad=0.3)
     return fig.legend(handles, labels, loc="outside lower center", ncol=ncol,
                       fontsize=fontsize, frameon=False)
+
+
+#: Margins of a figure laid out by :func:`place_panels` (inches): the figure's edges to
+#: the panels' (``left``, ``right``, ``bottom``, ``top``), and the gaps between panels
+#: (``wspace``, ``hspace``). They hold what a panel carries around it: a y label and
+#: tick labels up to about 0.6 in wide on the left (a log axis of less than a decade
+#: labels its minor ticks, ``4 x 10^-3``), a title above, tick labels and an x label
+#: below.
+PANEL_MARGINS = {"left": 0.9, "right": 0.2, "bottom": 0.55, "top": 0.3, "wspace": 1.0,
+                 "hspace": 0.5}
+#: The height a figure title takes above the panels (inches; ``fig.suptitle``, placed
+#: 0.08 in below the figure's top edge).
+SUPTITLE_HEIGHT = 0.35
+
+
+def place_panels(fig, rows: int, cols: int, *, legend=None, title=None, **margins) -> None:
+    """Lay out a figure's grid of panels at margins fixed in inches (no layout engine).
+
+    Constrained layout measures every tick label of every panel twice, and makes the
+    figure be drawn once more before it is saved: in a budget's figures that is about
+    half their time. A grid of panels whose labels have known sizes is placed here by
+    arithmetic instead: its panels at :data:`PANEL_MARGINS` (or the given margins), the
+    legend of :func:`figure_legend` (measured: a few texts) in a row below them, the
+    figure title above them. Call it once the panels are drawn. (Panel titles set with
+    ``y=1.0`` are placed, not measured: matplotlib otherwise lays out an axes's tick
+    labels to see whether they reach above it.)
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        Without a layout engine; its panels from ``fig.subplots`` (colour bars made
+        from a panel with ``fig.colorbar`` move with it).
+    rows, cols : int
+        The grid.
+    legend : matplotlib.legend.Legend, optional
+        A figure legend at ``loc="lower center"``.
+    title : str, optional
+        The figure title (``fig.suptitle``, set here), shown as written (no mathtext).
+    **margins : float
+        Margins to change (inches; keys of :data:`PANEL_MARGINS`).
+    """
+    m = {**PANEL_MARGINS, **margins}
+    width, height = fig.get_size_inches()
+    if title:
+        fig.suptitle(plain_text(title), y=1 - 0.08 / height, va="top")
+    bottom, top = m["bottom"], m["top"] + (SUPTITLE_HEIGHT if title else 0.0)
+    if legend is not None:
+        box = legend.get_window_extent(fig.canvas.get_renderer())
+        bottom += box.height / fig.dpi
+    panel_w = (width - m["left"] - m["right"] - (cols - 1) * m["wspace"]) / cols
+    panel_h = (height - bottom - top - (rows - 1) * m["hspace"]) / rows
+    if panel_w <= 0 or panel_h <= 0:
+        raise ModelError(f"figure: {width:g} x {height:g} in is too small for {rows} x "
+                         f"{cols} panels and their margins")
+    fig.subplots_adjust(left=m["left"] / width, right=1 - m["right"] / width,
+                        bottom=bottom / height, top=1 - top / height,
+                        wspace=m["wspace"] / panel_w, hspace=m["hspace"] / panel_h)
 
 
 #: A log axis spanning at least this many decades when :func:`lean_log_minor` is called

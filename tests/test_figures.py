@@ -5,6 +5,8 @@ colour per model and one line style per boundary condition, markers take their l
 colour, Bode panels carry units and a phase row, waterfalls mark the band and the mask.
 """
 
+from collections import Counter
+
 import numpy as np
 import pytest
 
@@ -218,6 +220,72 @@ def test_budget_lines_legend_outside_colour_by_model_style_by_bc(wheel_budget):
     assert a.get_linestyle() == c.get_linestyle() != b.get_linestyle() == d.get_linestyle()
 
 
+def assert_laid_out(fig):
+    """A figure laid out at fixed margins (:func:`hexlin.plot.place_panels`): every text
+    (titles, axis and tick labels, legend, figure title) lies inside the figure, and
+    none covers another text or a panel it does not belong to."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    assert fig.get_layout_engine() is None
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    page = fig.bbox.padded(1.0)
+    boxes = []  # (owner, what, bbox)
+    for k, ax in enumerate(fig.axes):
+        if not ax.get_visible():
+            continue
+        texts = [ax.title, ax.xaxis.label, ax.yaxis.label]
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            texts += [t.label1 for t in axis.get_major_ticks()
+                      if t.label1.get_visible() and lo <= t.get_loc() <= hi]
+        boxes += [(k, t.get_text(), t.get_window_extent(renderer)) for t in texts
+                  if t.get_visible() and t.get_text()]
+    boxes += [(-1, "legend", lg.get_window_extent(renderer)) for lg in fig.legends]
+    if fig._suptitle is not None:
+        boxes.append((-2, "figure title", fig._suptitle.get_window_extent(renderer)))
+    for owner, what, box in boxes:
+        assert page.contains(box.x0, box.y0) and page.contains(box.x1, box.y1), \
+            f"{what!r} is cut off"
+    for i, (a, what_a, box_a) in enumerate(boxes):
+        for b, what_b, box_b in boxes[i + 1:]:
+            if a != b:
+                assert not box_a.overlaps(box_b), f"{what_a!r} covers {what_b!r}"
+        for k, ax in enumerate(fig.axes):
+            if k != a and ax.get_visible():
+                inner = ax.get_window_extent(renderer).padded(-1.0)
+                assert not box_a.overlaps(inner), f"{what_a!r} covers a panel"
+
+
+def test_budget_figures_are_laid_out_without_overlaps(wheel_budget):
+    from hexlin.budget.plot import plot_waterfall, plot_waterfalls
+
+    r = wheel_budget.results[0]
+    assert_laid_out(wheel_budget.plot("lines", title="line envelope over speed "
+                                      "(black dashed: hard-mounted)"))
+    assert_laid_out(plot_waterfalls(r, requirement=wheel_budget.requirement))
+    assert_laid_out(plot_waterfalls(r, outputs=["Fx", "My"]))
+    assert_laid_out(plot_waterfall(r.waterfalls[0], "Mz"))
+
+
+@pytest.mark.slow
+def test_budget_figures_on_a_structure_are_laid_out_without_overlaps(tmp_path):
+    """Nine panels (the structure's outputs below the base's), broadband and wheel
+    sources, a requirement: every figure of the budget's command line."""
+    from hexlin.budget import budget, example_path
+    from hexlin.budget.plot import plot_waterfalls
+    from hexlin.structure.examples import write_panel
+
+    write_panel(tmp_path)
+    b = budget(["hexapod2"], example_path("all_sources.toml"), points=150,
+               base=tmp_path / "panel_modes.toml",
+               requirement=example_path("wheel_requirement.toml"))
+    for kind in ("spectra", "cumulative", "lines"):
+        assert_laid_out(b.plot(kind, title=f"{kind} on example panel (pale: rigid base)"))
+    assert_laid_out(plot_waterfalls(b.results[0], requirement=b.requirement))
+
+
 def _bands(ax):
     return [p for p in ax.patches if p.get_facecolor()[:3] != (1.0, 1.0, 1.0)]
 
@@ -269,13 +337,16 @@ def test_waterfall_lines_are_thin_curves_one_per_harmonic(wheel_budget):
     assert type(lines).__name__ == "LineCollection"
     assert max(lines.get_linewidths()) <= 1.0
     n_s, n_l = w.frequency_hz.shape
-    assert len(lines.get_segments()) <= (n_s - 1) * n_l
+    # one polyline per colour, its two-point pieces apart by NaN rows
+    pieces = np.concatenate([p.vertices for p in lines.get_paths()]).reshape(-1, 3, 2)
+    assert np.isnan(pieces[:, 2]).all() and np.isfinite(pieces[:, :2]).all()
+    assert len(pieces) <= (n_s - 1) * n_l
     # the segments are held in log10 of frequency with an affine transform: on screen
     # where the log axis puts the speeds and frequencies themselves
     ax = fig.axes[0]
     fig.canvas.draw()
     assert lines.get_transform().is_affine
-    points = np.concatenate(lines.get_segments()[::97])
+    points = pieces[::97, :2].reshape(-1, 2)
     shown = lines.get_transform().transform(points)
     where = ax.transData.transform(np.column_stack([points[:, 0], 10 ** points[:, 1]]))
     np.testing.assert_allclose(shown, where, rtol=1e-9, atol=1e-6)
@@ -285,6 +356,41 @@ def test_waterfall_lines_are_thin_curves_one_per_harmonic(wheel_budget):
     drawn = points[:, 1] > -1000.0  # a line at 0 Hz: where the log axis clips it
     nearest = np.abs(10 ** points[drawn, 1][:, None] / f[None, f > 0] - 1).min(axis=1)
     assert nearest.max() < 1e-12
+
+
+def test_waterfall_polylines_are_its_segments_by_colour_quietest_first(wheel_budget):
+    """The polylines of a waterfall hold every segment between consecutive speeds of a
+    line exactly once, each in a polyline drawn in the colour of its own level (the mean
+    of its two points), and the colours go from the quietest to the loudest."""
+    from hexlin.budget.plot import plot_waterfall
+    from hexlin.conventions import magnitude_db
+
+    w = wheel_budget.results[0].waterfalls[0]
+    fig = plot_waterfall(w, "Fy", band_hz=(1.0, 1000.0))
+    (lines,) = [c for c in fig.axes[0].collections if c.get_array() is not None]
+    levels = np.asarray(lines.get_array(), float)
+    assert np.all(np.diff(levels) >= 0)
+    colours = lines.to_rgba(levels)
+    assert len({tuple(c) for c in np.round(colours, 12)}) == len(levels)
+    # the expected segments and their colours, from the waterfall itself
+    order = np.argsort(w.speeds_rpm, kind="stable")
+    x = np.asarray(w.speeds_rpm, float)[order]
+    y = np.asarray(w.frequency_hz, float)[order]
+    c = magnitude_db(w.amplitude[..., w.outputs.index("Fy")], zero=np.nan)[order]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.nanmean(np.stack([c[:-1], c[1:]]), axis=0)
+        f = np.where(y > 0, np.log10(y), -1000.0)
+    expected = Counter()
+    for s in range(len(x) - 1):
+        for i in range(y.shape[1]):
+            if np.isfinite(mean[s, i]):
+                expected[(x[s], round(f[s, i], 9), x[s + 1], round(f[s + 1, i], 9),
+                          tuple(lines.to_rgba(mean[s, i])))] += 1
+    drawn = Counter()
+    for k, path in enumerate(lines.get_paths()):
+        for (x0, f0), (x1, f1) in path.vertices.reshape(-1, 3, 2)[:, :2]:
+            drawn[(x0, round(f0, 9), x1, round(f1, 9), tuple(colours[k]))] += 1
+    assert drawn == expected
 
 
 def test_waterfalls_draw_the_outputs_asked_for(wheel_budget):

@@ -6,7 +6,8 @@ import numpy as np
 
 from ..conventions import OUTPUTS, magnitude_db
 from ..errors import ModelError, shown
-from ..plot import curve_styles, figure_legend, lean_log_minor, log_grid, plain_text
+from ..plot import (curve_styles, figure_legend, lean_log_minor, log_grid, place_panels,
+                    plain_text)
 
 _UNITS = {"Fx": "N", "Fy": "N", "Fz": "N", "Mx": "N m", "My": "N m", "Mz": "N m"}
 
@@ -74,7 +75,7 @@ def _grid(n: int = 6, figsize=None):
     import matplotlib.pyplot as plt
     rows = -(-n // 3)
     fig, axes = plt.subplots(rows, 3, figsize=figsize or (13, 3.5 * rows), sharex=True,
-                             constrained_layout=True, squeeze=False)
+                             squeeze=False)
     axes = axes.ravel()
     for ax in axes[n:]:
         ax.set_visible(False)
@@ -164,14 +165,12 @@ def plot_results(results, kind: str = "spectra", requirement=None, title: str | 
             ax.set_yscale("log")
         else:
             ax.text(0.5, 0.5, "nothing transmitted", transform=ax.transAxes, ha="center")
-        ax.set_title(_title(axis), fontsize=9 if base else 8)
+        ax.set_title(_title(axis), fontsize=9 if base else 8, y=1.0)
         ax.set_ylabel(unit)
         log_grid(ax)
     for ax in axes[-3:]:
         ax.set_xlabel("frequency (Hz)")
-    figure_legend(fig, axes)
-    if title:
-        fig.suptitle(title)
+    place_panels(fig, -(-len(outputs) // 3), 3, legend=figure_legend(fig, axes), title=title)
     return fig
 
 
@@ -240,6 +239,9 @@ def plot_response(results, axis: str, requirement, title: str | None = None, ax=
 
 #: Frequency axis of a waterfall: the band widened by this factor each side (log axis).
 BAND_MARGIN = 1.25
+#: Margins of a waterfall's panels (inches; :func:`hexlin.plot.place_panels`): right of
+#: each panel its colour bar, with tick labels and a label.
+WATERFALL_MARGINS = {"right": 0.9, "top": 0.35, "wspace": 1.45, "hspace": 0.95}
 
 
 def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
@@ -279,8 +281,9 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     if axis not in result.outputs:
         raise ValueError(f"axis: must be one of {', '.join(result.outputs)}, got {shown(axis)}")
     k = result.outputs.index(axis)
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(7, 5))
     else:
         fig = ax.figure
     amp = result.amplitude[..., k]
@@ -314,17 +317,16 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
     a, b = c[:-1], c[1:]
     colour = np.where(np.isnan(a), b, np.where(np.isnan(b), a, (a + b) / 2)).ravel()
     keep = np.isfinite(colour)
-    draw = np.argsort(colour[keep], kind="stable")
     # the segments in log10 of frequency with the log axis's affine part as transform:
-    # thousands of paths, each through the log transform in Python otherwise (most of the
-    # figure's time); positions as the axis's own log transform puts them (<= 0: -1000)
+    # thousands of paths, each through the log transform in Python otherwise; positions
+    # as the axis's own log transform puts them (<= 0: -1000)
     ax.set_yscale("log")
-    drawn = segments[keep][draw]
+    drawn, level = segments[keep], colour[keep]
     with np.errstate(divide="ignore", invalid="ignore"):
         drawn[..., 1] = np.where(drawn[..., 1] > 0, np.log10(drawn[..., 1]), -1000.0)
-    lines = LineCollection(drawn, array=colour[keep][draw], cmap=cmap, norm=norm,
-                           linewidths=1.0, capstyle="round",
-                           transform=ax.transLimits + ax.transAxes)
+    paths, levels = _paths_by_colour(drawn, level, norm, cmap)
+    lines = LineCollection(paths, array=levels, cmap=cmap, norm=norm, linewidths=1.0,
+                           capstyle="round", transform=ax.transLimits + ax.transAxes)
     ax.add_collection(lines, autolim=False)
     bar = fig.colorbar(lines, ax=ax, extend="min")
     if mask is not None:
@@ -348,9 +350,56 @@ def plot_waterfall(result, axis: str = "Fx", ax=None, title: str | None = None,
         ax.set_ylim(positive.min(), positive.max())
     ax.set_xlabel("wheel speed (rpm)")
     ax.set_ylabel("frequency (Hz)")
-    ax.set_title(title or f"{result.source}: {_title(axis)}")
+    ax.set_title(title or f"{result.source}: {_title(axis)}", y=1.0)
     lean_log_minor(ax)
+    if own:
+        place_panels(fig, 1, 1, **WATERFALL_MARGINS)
     return fig
+
+
+def _paths_by_colour(segments, level, norm, cmap):
+    """Segments gathered into one polyline per colour they are drawn in, quietest first.
+
+    A waterfall's tens of thousands of two-point segments take at most the colour map's
+    256 colours (and its under colour). Each colour's segments become one polyline broken
+    by NaN rows (one path, drawn as its pieces), so that the figure draws a few hundred
+    paths instead of one per segment and looks the same: each polyline takes the level of
+    its loudest segment, which the colour map shows in their common colour, and the
+    loudest are drawn on top.
+
+    Parameters
+    ----------
+    segments : ndarray, shape (n, 2, 2)
+        Each segment's two points.
+    level : ndarray, shape (n,)
+        Each segment's colour value (finite).
+    norm : matplotlib.colors.Normalize
+    cmap : str
+        The colour map's name.
+
+    Returns
+    -------
+    polylines : list of ndarray, shape (3 m, 2)
+        ``m`` segments each followed by a NaN row.
+    levels : ndarray
+        The value each polyline is coloured by.
+    """
+    import matplotlib
+
+    if not len(level):
+        return [], np.empty(0)
+    rgba = matplotlib.colormaps[cmap](norm(level), bytes=True)
+    colours, which = np.unique(np.ascontiguousarray(rgba).view(np.uint32).ravel(),
+                               return_inverse=True)
+    top = np.full(len(colours), -np.inf)
+    np.maximum.at(top, which, level)
+    rank = np.empty(len(colours), int)
+    rank[np.argsort(top, kind="stable")] = np.arange(len(colours))
+    order = np.argsort(rank[which], kind="stable")
+    pieces = np.concatenate([segments[order], np.full((len(order), 1, 2), np.nan)], axis=1)
+    ends = np.cumsum(np.bincount(rank[which], minlength=len(colours)))[:-1]
+    return ([p.reshape(-1, 2) for p in np.split(pieces, ends)],
+            np.sort(top))
 
 
 def plot_waterfalls(result, title: str | None = None, *, outputs=None, requirement=None,
@@ -388,12 +437,12 @@ def plot_waterfalls(result, title: str | None = None, *, outputs=None, requireme
     masks = getattr(requirement, "masks", None) or {}
     cols = min(len(outputs), 3)
     rows = -(-len(outputs) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.2 * rows),
-                             constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.2 * rows), squeeze=False)
     for ax in axes.ravel()[len(outputs):]:
         ax.set_visible(False)
     for ax, axis in zip(axes.ravel(), outputs):
         plot_waterfall(w, axis=axis, ax=ax, title=_title(axis), band_hz=band,
                        mask=masks.get(axis))
-    fig.suptitle(plain_text(title or f"{result.label}: {w.source}"))
+    place_panels(fig, rows, cols, title=title or f"{result.label}: {w.source}",
+                 **WATERFALL_MARGINS)
     return fig
