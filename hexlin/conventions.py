@@ -9,10 +9,15 @@ from __future__ import annotations
 
 import functools
 import math
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .errors import ModelError, shown
+
+if TYPE_CHECKING:
+    import numpy as np
+
+# NumPy is imported in the functions that use it: the names below are read by the command
+# lines' argument parsers, which answer --help without loading it.
 
 #: Names of the six payload motions (small displacements in the space frame).
 MOTIONS = ("x", "y", "z", "rx", "ry", "rz")
@@ -64,6 +69,8 @@ def magnitude_db(H, *, zero: float = ZERO_DB, bounded: bool = False) -> np.ndarr
     >>> magnitude_db([0.0, float("inf")], bounded=True).tolist()
     [-400.0, 400.0]
     """
+    import numpy as np
+
     mag = np.abs(np.asarray(H))
     out = np.zeros(mag.shape)
     np.log10(mag, out=out, where=mag > 0)
@@ -86,6 +93,8 @@ def parse_entry(entry) -> tuple:
     -------
     tuple of int
     """
+    import numpy as np
+
     text = entry.strip().upper() if isinstance(entry, str) else None
     if text is not None and text.startswith("H"):
         text = text[1:]
@@ -134,7 +143,7 @@ def entry_signals(entry) -> tuple:
     Examples
     --------
     >>> entry_signals("H15")
-    ('base_Fx', 'payload_Tz')
+    ('base_Fx', 'payload_Ty')
     """
     i, j = parse_entry(entry)
     return OUTPUT_GROUPS["base_wrench"][0][i - 1], INPUT_GROUPS["payload_wrench"][0][j - 1]
@@ -161,6 +170,8 @@ def check_frequencies(frequency_hz, field: str = "frequency_hz") -> np.ndarray:
     -------
     ndarray
     """
+    import numpy as np
+
     if np.iscomplexobj(frequency_hz):
         raise ModelError(f"{field}: must be real frequencies in Hz, got complex values")
     try:
@@ -191,6 +202,8 @@ def frequency_grid(fmin: float, fmax: float, points: int,
     -------
     ndarray
     """
+    import numpy as np
+
     lo, hi, count = fields
     if not (isinstance(fmin, (int, float)) and math.isfinite(fmin) and fmin > 0):
         raise ModelError(f"{lo}: must be a finite frequency > 0 Hz, got {shown(fmin)}")
@@ -249,10 +262,13 @@ def resonance_grid(fmin: float, fmax: float, points: int, frequencies_hz=(),
 
     Examples
     --------
+    >>> import numpy as np
     >>> f = resonance_grid(10.0, 1000.0, 400, [400.0], [0.002])
     >>> len(f) - 400, bool(np.any(f == 400.0))
     (15, True)
     """
+    import numpy as np
+
     grid = frequency_grid(fmin, fmax, points, fields)
     try:
         fn = np.atleast_1d(np.asarray(frequencies_hz, dtype=float)).ravel()
@@ -303,12 +319,15 @@ def refine_peaks(magnitude, frequency_hz, values, rtol: float = 1e-8):
 
     Examples
     --------
+    >>> import numpy as np
     >>> f = frequency_grid(10.0, 1000.0, 50)
     >>> mag = lambda x: np.abs(1 / (1 - (x / 400.0) ** 2 + 0.002j * x / 400.0))[:, None]
     >>> where, peak = refine_peaks(mag, f, mag(f))
     >>> bool(abs(where[0] / 400 - 1) < 1e-5), bool(abs(peak[0] * 0.002 - 1) < 1e-5)
     (True, True)
     """
+    import numpy as np
+
     f = np.asarray(frequency_hz, dtype=float)
     v = np.asarray(values, dtype=float).reshape(len(f), -1)
     n = v.shape[1]

@@ -7,9 +7,10 @@ import math
 import re
 from typing import Any
 
-import numpy as np
-
 from .errors import ModelError, shown
+
+# NumPy is imported in number(): parse_number is a command line's argument type, and the
+# parser answers --help without loading NumPy.
 
 
 def number(value: Any, name: str, *, minimum: float | None = 0.0, strict: bool = False,
@@ -54,6 +55,8 @@ def number(value: Any, name: str, *, minimum: float | None = 0.0, strict: bool =
     """
     if value is None and allow_none:
         return None
+    import numpy as np
+
     if isinstance(value, (complex, np.complexfloating)):
         raise ModelError(f"{name}: must be a (real) number, got {shown(value)}")
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):

@@ -1,8 +1,9 @@
 """Issue 25, item 2: command lines that answer at once.
 
 ``--help``, ``--version``, ``--list-examples`` and argument errors of every
-``python -m hexlin.X`` are answered before SciPy, SymPy or Matplotlib is imported
-(``-X importtime`` of the real entry point); ``hexlin.budget`` and ``hexlin.design``
+``python -m hexlin.X`` are answered before SciPy, SymPy or Matplotlib is imported, and
+but for ``hexlin.campbell`` before NumPy (``-X importtime`` of the real entry point);
+``hexlin.budget`` and ``hexlin.design``
 are lazy packages whose public names still resolve; ``--no-plot`` writes no figure; and
 a cold derivation cache is announced in one line, on a terminal only.
 """
@@ -19,7 +20,7 @@ import pytest
 from hexlin.symbolic import cache
 
 ROOT = Path(__file__).resolve().parents[1]
-PROGRAMS = ("bode", "plateau", "budget", "design", "correlate")
+PROGRAMS = ("bode", "plateau", "budget", "design", "correlate", "campbell")
 HEAVY = ("scipy", "sympy", "matplotlib")
 ANSWERS = (["--help"], ["--version"], ["--list-examples"], ["--no-such-option"])
 
@@ -35,6 +36,11 @@ def imported_modules(argv, cwd):
     return result.returncode, names
 
 
+#: The programs whose quick answers load no NumPy either (``hexlin.campbell`` is a
+#: callable module: its package, imported before its ``__main__``, is the analysis).
+LIGHT = PROGRAMS[:-1]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("argv", ANSWERS, ids=lambda a: a[0])
 @pytest.mark.parametrize("name", PROGRAMS)
@@ -42,7 +48,14 @@ def test_quick_answers_import_no_scipy_sympy_matplotlib(name, argv, tmp_path):
     code, names = imported_modules(["-m", f"hexlin.{name}", *argv], tmp_path)
     assert code == (2 if argv == ["--no-such-option"] else 0)
     assert "hexlin" in names  # the parse really ran through hexlin's parser
-    assert not names & set(HEAVY), f"hexlin.{name} {argv[0]} imported {names & set(HEAVY)}"
+    heavy = set(HEAVY) | ({"numpy"} if name in LIGHT else set())
+    assert not names & heavy, f"hexlin.{name} {argv[0]} imported {names & heavy}"
+
+
+def test_a_number_option_error_imports_no_numpy(tmp_path):
+    """A bad value of a numeric option is refused by its argparse type before NumPy."""
+    code, names = imported_modules(["-m", "hexlin.bode", "--fmin", "1_0"], tmp_path)
+    assert code == 2 and "hexlin" in names and "numpy" not in names
 
 
 def test_the_check_sees_a_heavy_import(tmp_path):

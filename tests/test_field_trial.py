@@ -482,7 +482,7 @@ def test_19_plateau_latex_carries_the_text_quantities(capsys):
 def test_19_plateau_png_shows_the_solved_design(tmp_path):
     import matplotlib
     matplotlib.use("Agg")
-    from hexlin.cli.plateau import bipod_parameters, plot_fig3
+    from hexlin.studies.plateau import bipod_parameters, plot_fig3
     values = bipod_parameters(hexlin.preset("bipod"))
     fig = plot_fig3(values, design=dict(values, I_t=0.0152))
     labels = [line.get_label() for line in fig.axes[0].lines]

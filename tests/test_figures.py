@@ -5,6 +5,7 @@ colour per model and one line style per boundary condition, markers take their l
 colour, Bode panels carry units and a phase row, waterfalls mark the band and the mask.
 """
 
+import importlib
 from collections import Counter
 
 import numpy as np
@@ -44,7 +45,8 @@ def assert_legends_outside(fig):
 
 
 def _capture(monkeypatch, module, name="plot_transfer_matrix"):
-    """Record the figures a CLI draws (they are written by figure_writer)."""
+    """Record the figures a CLI draws (they are written by figure_writer): ``module`` is
+    where the CLI finds ``name`` when it draws (it imports the figures then)."""
     figures = []
     original = getattr(module, name)
 
@@ -128,7 +130,7 @@ def test_bode_on_a_structure_has_its_legend_outside_and_units(tmp_path, monkeypa
     from hexlin.structure.examples import write_panel
 
     paths = write_panel(tmp_path / "panel", n_modes=8)
-    figures = _capture(monkeypatch, bode)
+    figures = _capture(monkeypatch, importlib.import_module("hexlin.plot"))
     assert bode.main(["hexapod2", "--base", str(paths["modal"]), "--outputs",
                       "structure_acceleration", "--points", "60",
                       "--out", str(tmp_path / "out")]) == 0
@@ -151,7 +153,7 @@ def test_bode_cli_colour_by_model_style_by_bc_markers_in_line_colour(tmp_path, m
                 for k, f in enumerate(frequency_hz)], True
 
     monkeypatch.setattr(bode, "_validate", fake_validate)
-    figures = _capture(monkeypatch, bode)
+    figures = _capture(monkeypatch, importlib.import_module("hexlin.plot"))
     assert bode.main(["--entries", "11,33", "--points", "40", "--fmin", "1", "--fmax", "100",
                       "--validate", "3", "--out", str(tmp_path)]) == 0
     (fig,) = figures

@@ -14,7 +14,8 @@ import sympy as sp
 
 from hexlin.errors import ModelError
 from hexlin.description.geometry import preset
-from hexlin.cli.plateau import bipod_parameters, main
+from hexlin.cli.plateau import main
+from hexlin.studies.plateau import bipod_parameters
 from hexlin.symbolic import bipod
 
 STRUT_TOML = """

@@ -11,21 +11,23 @@ import csv
 import io as _stringio
 import math
 import sys
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .. import __version__
 from ..conventions import (BOUNDARY_CONDITIONS, DIAGONAL, INPUT_GROUPS, INPUTS, OUTPUT_GROUPS,
                            OUTPUTS, frequency_grid, magnitude_db, parse_entry, refine_peaks,
                            resonance_grid)
-from ..description import PRESETS, load_model
+from ..description import PRESETS
 from ..errors import ModelError, shown
 from ..io.files import atomic_write_all, figure_writer, json_writer, text_writer
-from ..plot import curve_styles, plot_transfer_matrix
 from . import common
 
-# The engines (SciPy) are imported in analyse(), after the arguments are parsed: --help,
-# --version and argument errors answer without loading them.
+if TYPE_CHECKING:
+    import numpy as np
+
+# NumPy, the model files, the engines (SciPy) and the figures (Matplotlib) are imported in
+# the functions that use them, after the arguments are parsed: --help, --version and
+# argument errors answer without loading them.
 
 DEFAULT_MODEL = "hexapod2"
 
@@ -249,6 +251,8 @@ def coupled_grid(systems, fmin: float, fmax: float, points: int) -> np.ndarray:
     ndarray
         Sorted frequencies (Hz); the log grid alone for FRF structures (no poles).
     """
+    import numpy as np
+
     fn, zeta = [], []
     for system in systems:
         if system.structure.kind != "frf":
@@ -260,6 +264,8 @@ def coupled_grid(systems, fmin: float, fmax: float, points: int) -> np.ndarray:
 
 def _peaks(system, response, inputs, outputs) -> list:
     """Per entry its largest |H| in the band, located between the grid points."""
+    import numpy as np
+
     n_out, n_in = len(response.outputs), len(response.inputs)
 
     def magnitude(f):
@@ -330,6 +336,8 @@ def _bode(args) -> int:
     labels = [f"{manipulator.name}{on}, {r['bc']}, {runs[0]['struts']} struts" for r in runs]
 
     def figure():
+        from ..plot import curve_styles, plot_transfer_matrix
+
         return plot_transfer_matrix([r["_response"] for r in runs], entries=entries,
                                     labels=labels, markers=markers, phase=args.phase,
                                     styles=curve_styles([manipulator.name] * len(runs),
@@ -362,6 +370,8 @@ def _bode(args) -> int:
 
 def _load(args):
     """The model of the command line: massless struts, rotors at ``--speed-rpm``."""
+    from ..description import load_model
+
     manipulator = load_model(args.model or DEFAULT_MODEL)
     if args.massless:
         manipulator = manipulator.massless()
@@ -406,6 +416,10 @@ def _time_domain(args, variants, runs, entries, joint_moments):
     markers, validation = [], []
     if not args.validate:
         return markers, validation, interrupted
+    import numpy as np
+
+    from ..plot import curve_styles
+
     points = (frequency_grid(args.fmin, args.fmax, args.validate) if args.validate > 1
               else np.array([math.sqrt(args.fmin * args.fmax)]))
     for k, (m, r) in enumerate(zip(variants, runs)):

@@ -95,7 +95,7 @@ def input_file(text: str) -> str:
 def number_type(integer: bool = False):
     """An argparse ``type`` for a numeric option, read as ASCII decimal notation.
 
-    Through :func:`hexlin.description.validate.parse_number`: ``float()`` and ``int()``
+    Through :func:`hexlin.validation.parse_number`: ``float()`` and ``int()``
     would also take ``1_0``, ``nan``, ``inf`` or non-ASCII digits.
 
     Parameters
@@ -109,7 +109,7 @@ def number_type(integer: bool = False):
         ``convert(text) -> float or int``, raising ``argparse.ArgumentTypeError``
         (argparse puts "argument <option>:" in front).
     """
-    from ..description.validate import parse_number
+    from ..validation import parse_number
 
     def convert(text: str):
         try:

@@ -34,20 +34,16 @@ import math
 import sys
 
 from ..conventions import BOUNDARY_CONDITIONS
-from ..description import load_model
-from ..description.validate import parse_number
 from ..errors import ModelError, shown
 from ..io.files import atomic_write_all, figure_writer, output_file, text_writer
-from ..studies.plateau import (PARAMETER_DESCRIPTIONS, SHEAR_DOMINANCE_DEFINITION,
-                               bipod_parameters, bipod_report, check_finite, model_report,
-                               plot_fig3, with_bipod_parameters)
 from ..symbolic import bipod_names
+from ..validation import parse_number
 from . import common
 from .plateau_report import FORMATS, format_report
 
-# SymPy (the closed forms) and SciPy (the engines) are imported in the functions that use
-# them, after the arguments are parsed: --help, --version and argument errors answer
-# without loading them.
+# NumPy and the model files, SymPy (the closed forms) and SciPy (the engines) are imported
+# in the functions that use them, after the arguments are parsed: --help, --version and
+# argument errors answer without loading them.
 
 
 def _parser() -> common.Parser:
@@ -60,8 +56,8 @@ def _parser() -> common.Parser:
         "lambda = 0 design.",
         epilog="Bipod parameters are set one option each, named as in the paper, in SI "
         "units, for example --k 4e3 --m_t 0.5 --I_t 1.52e-2; they override the model's "
-        "values. Shear dominance frequency: " + SHEAR_DOMINANCE_DEFINITION + ". Errors: one "
-        "line on stderr, exit status 2.")
+        "values. Shear dominance frequency: " + bipod_names.SHEAR_DOMINANCE_DEFINITION
+        + ". Errors: one line on stderr, exit status 2.")
     parser.add_argument("model", nargs="?", default="bipod", type=common.input_file,
                         help="a preset name (default: bipod, the Table 2 bipod) or a TOML "
                         "file; the closed forms need exactly two pin-pin links, the same "
@@ -69,7 +65,8 @@ def _parser() -> common.Parser:
     group = parser.add_argument_group("bipod parameters (override the model's values)")
     for key in bipod_names.PARAMETERS:
         group.add_argument(f"--{key}", metavar="VALUE", default=None,
-                           help=f"{PARAMETER_DESCRIPTIONS[key]} ({bipod_names.UNITS[key]})")
+                           help=f"{bipod_names.PARAMETER_DESCRIPTIONS[key]} "
+                                f"({bipod_names.UNITS[key]})")
     parser.add_argument("--alpha", metavar="RAD", default=None,
                         help="bipod: input angle from strut 1 towards strut 2 for the "
                         "base-joint TF vectors (rad, default 0)")
@@ -103,6 +100,8 @@ def _number_option(option: str, text: str) -> float:
 
 def _plateau(args) -> int:
     """Build the report, write it (and the PNG); return the exit status."""
+    from ..description import load_model
+    from ..studies.plateau import bipod_parameters, model_report
     from ..symbolic import bipod
 
     manipulator = load_model(args.model)
@@ -144,6 +143,8 @@ def _plateau(args) -> int:
 
 def _bipod(args, manipulator, values: dict, joint_moments: bool):
     """The bipod's report text and its Fig. 3 (None without ``--png``)."""
+    from ..studies.plateau import (bipod_report, check_finite, model_report, plot_fig3,
+                                   with_bipod_parameters)
     from ..symbolic import bipod
 
     for key in bipod.PARAMETERS:

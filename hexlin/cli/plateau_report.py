@@ -9,11 +9,8 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
-
 from ..conventions import INPUTS, OUTPUTS, ZERO_DB
-from ..plot import ROUND_OFF_DB
-from ..studies.plateau import PARAMETER_DESCRIPTIONS
+from ..symbolic.bipod_names import PARAMETER_DESCRIPTIONS
 
 #: The report formats.
 FORMATS = ("text", "markdown", "latex", "json")
@@ -220,6 +217,10 @@ def _worst_lines(report: dict, bullet: str) -> list:
 
 def _limit_rows(report: dict):
     """Rows of dB text: ``zero`` for an exact zero, ``~0`` for round-off."""
+    import numpy as np
+
+    from ..plot import ROUND_OFF_DB
+
     db = np.array(report["high_frequency_limit_db"])
     floor = db.max() - ROUND_OFF_DB
     for i, row in enumerate(db):

@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 
 from ..errors import ModelError, ModelWarning, shown
+from . import PRESETS
 from .validate import number as _number
 from .model import Link, Manipulator, Payload, Strut
 
@@ -33,7 +34,6 @@ TABLE3 = {
     "hexapod3": dict(r_t=0.245, beta=2 * math.pi / 5, gamma=3 * math.pi / 5, phi_t=math.pi / 6),
 }
 
-PRESETS = ("hexapod1", "hexapod2", "hexapod3", "bipod")
 
 
 def layout(beta, gamma, phi_t):

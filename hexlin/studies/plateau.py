@@ -28,31 +28,10 @@ from ..description.model import STRUT_FIELDS, Manipulator
 from ..errors import ModelError, shown
 from ..io.files import atomic_write
 from ..plot import log_grid, plain_text
+from ..symbolic.bipod_names import SHEAR_DOMINANCE_DEFINITION
 
 #: Frequency grid of the Fig. 3 plot (Hz).
 FIG3_RANGE_HZ = (0.1, 1000.0)
-#: How the shear dominance frequency of :func:`bipod_report` is defined.
-SHEAR_DOMINANCE_DEFINITION = (
-    "largest frequency at which |TF_shear| = |TF_ideal|, TF_ideal being the massless-strut "
-    "1-DOF bipod with the same k and c; above it the shear reaction alone exceeds the whole "
-    "force an ideal bipod would transmit")
-
-
-#: What each bipod parameter is (:data:`hexlin.symbolic.bipod.PARAMETERS`).
-PARAMETER_DESCRIPTIONS = {
-    "L": "strut length, pin to base joint",
-    "k": "axial stiffness",
-    "c": "axial viscous damping",
-    "eta_t": "top-piece CM, fraction of L from the base joint",
-    "m_t": "top-piece mass",
-    "I_t": "top-piece transverse inertia about its CM",
-    "eta_b": "bottom-piece CM, fraction of L from the base joint",
-    "m_b": "bottom-piece mass",
-    "I_b": "bottom-piece transverse inertia about its CM",
-    "m_p": "payload mass",
-}
-
-
 def bipod_parameters(manipulator: Manipulator) -> dict:
     """The closed-form parameters of a bipod model, after checking it is one.
 
