@@ -11,6 +11,11 @@ from hexlin.description.model import Link, Manipulator, Payload, Strut
 
 PRESET_HEXAPODS = ("hexapod1", "hexapod2", "hexapod3")
 
+# The command lines draw their figures in the test's own process, where tests look at
+# them; the second process of hexlin.cli.common.figure_process is tested on its own
+# (tests/test_budget_cli.py), which unsets this.
+os.environ.setdefault("HEXLIN_FIGURE_PROCESS", "0")
+
 # CI runs the same examples every time (set CI=true); locally hypothesis explores freely.
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):

@@ -1,5 +1,6 @@
 """``python -m hexlin.budget`` and the source/requirement file formats (issue 13)."""
 
+import contextlib
 import csv
 import json
 import sys
@@ -77,6 +78,37 @@ def test_csv_is_interpolated_log_log_and_zero_outside(tmp_path):
 
 
 @pytest.mark.slow
+def test_cli_figures_drawn_by_a_second_process_are_those_drawn_here(tmp_path, monkeypatch):
+    """hexlin.cli.common.figure_process: the waterfalls drawn by the spawned process are
+    byte for byte those drawn in the command's own process, and so are the tables."""
+    from hexlin.cli import common
+
+    sources = write_sources(tmp_path, example_path("wheel_sources.toml").read_text()
+                            .replace("speed_points = 200", "speed_points = 20"))
+    argv = ["hexapod2", "--sources", str(sources), "--points", "200", "--out"]
+    monkeypatch.setenv(common.FIGURE_PROCESS_ENV, "0")
+    assert main(argv + [str(tmp_path / "here")]) == 0
+    monkeypatch.delenv(common.FIGURE_PROCESS_ENV)
+    pools = []
+    original = common.figure_process
+
+    @contextlib.contextmanager
+    def watched(wanted, modules=()):
+        with original(wanted, modules) as pool:
+            pools.append(pool)
+            yield pool
+
+    monkeypatch.setattr(common, "figure_process", watched)
+    assert main(argv + [str(tmp_path / "there")]) == 0
+    assert len(pools) == 1 and pools[0] is not None  # the process was started
+    here = sorted(p.name for p in (tmp_path / "here").iterdir())
+    assert here == sorted(p.name for p in (tmp_path / "there").iterdir())
+    assert "budget_waterfall_1.png" in here and "budget_lines.png" in here
+    for name in here:
+        assert (tmp_path / "here" / name).read_bytes() == \
+            (tmp_path / "there" / name).read_bytes(), name
+
+
 def test_cli_writes_budget_json_csv_and_figures(tmp_path):
     f, cols = asd_columns()
     write_csv(tmp_path / "asd.csv", f, cols)

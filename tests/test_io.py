@@ -245,3 +245,28 @@ def test_uff58_reads_back_what_it_wrote(tmp_path):
     np.testing.assert_array_equal(H2, H1)
     again = frf(f2, H2, interface=list(range(6)), outputs={"tip": 6})
     assert isinstance(again, Structure) and again.n == 7
+
+
+def test_atomic_write_all_waits_for_files_written_elsewhere(tmp_path):
+    """A writer that returns a future (another process writes its file) is done when the
+    future is: the other writers run meanwhile, and its error leaves no file behind."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from hexlin.io.files import atomic_write_all, text_writer
+
+    def slow(tmp, text):
+        with open(tmp, "w") as stream:
+            stream.write(text)
+
+    def fail(tmp):
+        raise ModelError("figure: failed elsewhere")
+
+    with ThreadPoolExecutor(1) as pool:
+        late = [(tmp_path / "a.txt", lambda tmp: pool.submit(slow, tmp, "a")),
+                (tmp_path / "b.txt", text_writer("b"))]
+        atomic_write_all(late)
+        assert [p.read_text() for p in (tmp_path / "a.txt", tmp_path / "b.txt")] == ["a", "b"]
+        with pytest.raises(ModelError, match="failed elsewhere"):
+            atomic_write_all([(tmp_path / "c.txt", lambda tmp: pool.submit(fail, tmp)),
+                              (tmp_path / "d.txt", text_writer("d"))])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]

@@ -73,8 +73,17 @@ def build_parser() -> common.Parser:
 def _budget(args) -> int:
     """Compute the budget, write the outputs; return the exit status."""
     lo, hi = common.check_band(args.band)
+    common.check_folder(args.out)
+    # the waterfalls are drawn by a second process, started now to import Matplotlib
+    # while the budget is computed
+    with common.figure_process(not args.no_plot, ("hexlin.budget.plot",)) as pool:
+        return _write_budget(args, lo, hi, pool)
+
+
+def _write_budget(args, lo: float, hi: float, pool) -> int:
+    """The budget of ``args`` in ``[lo, hi]`` Hz, written; the figures' process (or
+    None)."""
     out = args.out
-    common.check_folder(out)
     from ..budget.core import budget
 
     result = budget(args.models, args.sources, requirement=args.requirement,
@@ -82,7 +91,7 @@ def _budget(args) -> int:
                     progress=True)
     writers = [(out / name, text_writer(text)) for name, text in result.csv_tables().items()]
     if not args.no_plot:
-        writers += _figure_writers(result, out)
+        writers += _figure_writers(result, out, pool)
     document = result.to_dict()
     if not args.full:
         from ..budget.results import ARRAYS_FILE, split_arrays
@@ -99,8 +108,11 @@ def _budget(args) -> int:
     return 0
 
 
-def _figure_writers(result, out) -> list:
-    """``(path, writer)`` of the PNG figures of ``result``, each drawn once, when written."""
+def _figure_writers(result, out, pool=None) -> list:
+    """``(path, writer)`` of the PNG figures of ``result``, each drawn once, when written;
+    the waterfalls (the longest to draw) by ``pool`` when there is one."""
+    import functools
+
     from ..budget import plot
     from ..budget.sources import BroadbandSource
 
@@ -117,11 +129,10 @@ def _figure_writers(result, out) -> list:
     if any(not isinstance(s, BroadbandSource) for s in result.sources):
         writers.append((out / "budget_lines.png", figure_writer(
             lambda: result.plot("lines", title=f"line envelope over speed{on} ({hard})"))))
-    for k, r in enumerate(result.results):
-        if r.waterfalls:
-            writers.append((out / f"budget_waterfall_{k + 1}.png", figure_writer(
-                lambda r=r: plot.plot_waterfalls(r, requirement=result.requirement))))
-    return writers
+    waterfalls = [(out / f"budget_waterfall_{k + 1}.png", figure_writer(
+        functools.partial(plot.plot_waterfalls, r, requirement=result.requirement), pool=pool))
+        for k, r in enumerate(result.results) if r.waterfalls]
+    return waterfalls + writers  # handed to the pool first: drawn while this draws the rest
 
 
 run, main = common.entry_points("hexlin.budget", build_parser, _budget)

@@ -255,6 +255,67 @@ def deferred_interrupts():
         raise Terminated() if signal.SIGTERM in received else KeyboardInterrupt()
 
 
+#: Environment variable: ``0`` makes a command line draw all its figures itself
+#: (:func:`figure_process`).
+FIGURE_PROCESS_ENV = "HEXLIN_FIGURE_PROCESS"
+
+
+@contextlib.contextmanager
+def figure_process(wanted: bool, modules=()):
+    """A second process that draws figures while this one computes, or None.
+
+    It is started at once, as a fresh interpreter (spawned, not forked from a process
+    that may run threads), and imports Matplotlib and ``modules`` while the command
+    computes its results; then it draws the figures handed to it
+    (:func:`hexlin.io.files.figure_writer` with ``pool``) while this process draws the
+    others. On two cores the budget's figures take about half their time so. It ignores
+    Ctrl-C: this process stops, lets it finish the figure it draws, and removes the
+    files (:func:`hexlin.io.files.atomic_write_all`).
+
+    Parameters
+    ----------
+    wanted : bool
+        The command draws figures. None is yielded without it, on a machine of one
+        CPU, or when the environment variable :data:`FIGURE_PROCESS_ENV` is ``0``.
+    modules : sequence of str
+        Modules the figures are drawn by (``"hexlin.budget.plot"``).
+
+    Yields
+    ------
+    concurrent.futures.ProcessPoolExecutor or None
+    """
+    if not wanted or (os.cpu_count() or 1) < 2 or os.environ.get(FIGURE_PROCESS_ENV) == "0":
+        yield None
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    try:
+        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_figure_worker, initargs=(tuple(modules),))
+        pool.submit(int)  # start it now
+    except OSError:  # no process can be started here (semaphores, limits): draw here
+        yield None
+        return
+    try:
+        yield pool
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _figure_worker(modules) -> None:
+    """The start of :func:`figure_process`'s process: Ctrl-C ignored, Matplotlib (Agg)
+    and the figures' modules imported."""
+    import importlib
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import matplotlib
+    matplotlib.use("Agg")
+    importlib.import_module("matplotlib.pyplot")
+    for name in modules:
+        importlib.import_module(name)
+
+
 def main(prog: str, run, argv=None) -> int:
     """Run a command-line ``run(argv) -> status`` with hexlin's error conventions.
 

@@ -207,8 +207,9 @@ def clean_stale_partials(path) -> list:
     return removed
 
 
-def _stage(path: Path, write) -> Path:
-    """Write ``path``'s content to a new, uniquely named file beside it; return that name."""
+def _stage(path: Path, write):
+    """Write ``path``'s content to a new, uniquely named file beside it; return that name
+    and what ``write`` returned (a future when another process writes it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     clean_stale_partials(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=PARTIAL_SUFFIX,
@@ -218,12 +219,12 @@ def _stage(path: Path, write) -> Path:
     os.umask(umask)
     try:
         os.chmod(tmp, 0o666 & ~umask)
-        write(tmp)
+        done = write(tmp)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-    return Path(tmp)
+    return Path(tmp), done
 
 
 @contextlib.contextmanager
@@ -330,24 +331,36 @@ def atomic_write_all(writers) -> list:
     Parameters
     ----------
     writers : sequence of (path-like, callable)
-        Target path and ``write(temporary_path)``.
+        Target path and ``write(temporary_path)``. A ``write`` that hands its file to
+        another process returns a ``concurrent.futures.Future``: the file is done when
+        the future is (its error is raised here), and the next writers run meanwhile.
 
     Returns
     -------
     list of pathlib.Path
     """
+    from concurrent.futures import Future, wait
+
     targets = [Path(path) for path, _ in writers]
     for path in targets:
         if path.is_dir():
             raise IsADirectoryError(f"{shown_path(path)} is a folder")
-    staged = []
+    staged, pending = [], []
     try:
         for path, (_, write) in zip(targets, writers):
-            staged.append((_stage(path, write), path))
+            tmp, done = _stage(path, write)
+            staged.append((tmp, path))
+            if isinstance(done, Future):
+                pending.append(done)
+        for done in pending:
+            done.result()
         with _folders_locked(path.parent for path in targets):
             for tmp, path in staged:
                 os.replace(tmp, path)
     finally:
+        for done in pending:
+            done.cancel()
+        wait(pending)  # no other process writes a temporary file once it is removed
         for tmp, _ in staged:
             if tmp.exists():
                 tmp.unlink()
@@ -485,7 +498,7 @@ def text_writer(text: str):
     return write
 
 
-def figure_writer(make, dpi: int = 110):
+def figure_writer(make, dpi: int = 110, pool=None):
     """A ``write(path)`` callable that draws a figure and saves it as PNG (Agg backend).
 
     Parameters
@@ -494,21 +507,40 @@ def figure_writer(make, dpi: int = 110):
         ``make()`` -> matplotlib Figure; called only when the file is written.
     dpi : int
         Resolution.
+    pool : concurrent.futures.Executor, optional
+        A process that draws it (:func:`hexlin.cli.common.figure_process`): ``make`` is
+        then picklable (a module-level function, or a ``functools.partial`` of one), and
+        ``write`` returns the drawing's future (:func:`atomic_write_all`).
 
     Returns
     -------
     callable
     """
     def write(tmp):
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig = make()
-        try:
-            fig.savefig(tmp, dpi=dpi, format="png")
-        finally:
-            plt.close(fig)
+        if pool is not None:
+            return pool.submit(save_figure, make, tmp, dpi)
+        save_figure(make, tmp, dpi)
     return write
+
+
+def save_figure(make, path, dpi: int) -> None:
+    """Draw ``make()`` and save it as PNG at ``path`` (Agg backend), then close it.
+
+    Parameters
+    ----------
+    make : callable
+        ``make()`` -> matplotlib Figure.
+    path : path-like
+    dpi : int
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig = make()
+    try:
+        fig.savefig(path, dpi=dpi, format="png")
+    finally:
+        plt.close(fig)
 
 
 def write_plant(path, data: dict, names: dict, name: str) -> Path:
