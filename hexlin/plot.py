@@ -180,6 +180,9 @@ def figure_legend(fig, axes, fontsize: float = 7, ncol=None):
 #: below.
 PANEL_MARGINS = {"left": 0.9, "right": 0.2, "bottom": 0.55, "top": 0.3, "wspace": 1.0,
                  "hspace": 0.5}
+#: :data:`PANEL_MARGINS` of a matrix of small Bode panels (more than 12: their titles and
+#: y labels are smaller).
+SMALL_PANEL_MARGINS = {"left": 0.75, "wspace": 0.8, "hspace": 0.4}
 #: The height a figure title takes above the panels (inches; ``fig.suptitle``, placed
 #: 0.08 in below the figure's top edge).
 SUPTITLE_HEIGHT = 0.35
@@ -446,15 +449,16 @@ def plot_transfer_matrix(responses, entries=None, labels=None, markers=None, tit
         if ax is not None or row == nrows - 1 or (row + 1, col) not in places:
             bottom.set_xlabel("Frequency (Hz)")
             bottom.tick_params(labelbottom=True)
-    if legend:
-        if ax is None:
-            figure_legend(fig, [m for m, _ in panels])
-        else:
-            for m, _ in panels:
-                if m.get_legend_handles_labels()[0]:
-                    m.legend(fontsize=7, loc="best")
-                    break
-    if title:
+    below = figure_legend(fig, [m for m, _ in panels]) if legend and ax is None else None
+    if legend and ax is not None:
+        for m, _ in panels:
+            if m.get_legend_handles_labels()[0]:
+                m.legend(fontsize=7, loc="best")
+                break
+    if ax is None and not phase:
+        place_panels(fig, nrows, ncols, legend=below, title=title,
+                     **(SMALL_PANEL_MARGINS if small else {}))
+    elif title:
         fig.suptitle(plain_text(title))
     return fig
 
@@ -478,11 +482,13 @@ def _new_panels(nrows: int, ncols: int, places, phase: bool, small: bool):
 
     size = (2.6, 1.9) if small else (4.2, 2.9)
     heights = [2.0, 1.1] * nrows if phase else [1.0] * nrows
+    # magnitude panels alone are placed at fixed margins (place_panels); a magnitude and
+    # its phase below it are closer than two entries, which constrained layout keeps
     fig, grid = plt.subplots(len(heights), ncols, squeeze=False, sharex=True,
                              figsize=(size[0] * ncols,
                                       size[1] * nrows * (1.55 if phase else 1.0) + 0.5),
                              gridspec_kw={"height_ratios": heights},
-                             layout="constrained")
+                             layout="constrained" if phase else None)
     step = 2 if phase else 1
     panels = [(grid[step * row][col], grid[step * row + 1][col] if phase else None)
               for row, col in places]
@@ -551,7 +557,7 @@ def _label_panel(mag, ph, response, entry, zero: bool, small: bool, limits) -> N
     """Title, axis labels (the entry's unit) and frequency limits of one entry's panels."""
     i, j = entry
     unit = _entry_unit(response, i, j)
-    mag.set_title(_signal_label(response, i, j), fontsize=8 if small else 9)
+    mag.set_title(_signal_label(response, i, j), fontsize=8 if small else 9, y=1.0)
     mag.set_xlim(*limits)
     if not zero:
         mag.set_ylabel(f"|H| (dB re 1 {unit})" if unit else "Magnitude (dB)",

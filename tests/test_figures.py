@@ -85,6 +85,19 @@ def responses():
             for bc in ("pin-slider", "pin-pin")]
 
 
+def test_bode_magnitude_panels_are_laid_out_without_overlaps(responses):
+    """The Bode figures of magnitudes alone (the command line's diagonal, the whole 6x6
+    matrix with its panels zero by symmetry) are placed at fixed margins with nothing
+    cut off or covered (:func:`assert_laid_out`, defined with the budget's figures)."""
+    from hexlin.plot import plot_transfer_matrix
+
+    assert_laid_out(plot_transfer_matrix(responses, title="hexapod2: |H| (physical "
+                                         "moments about G)"))
+    assert_laid_out(plot_transfer_matrix(
+        responses, entries=[(i, j) for i in range(1, 7) for j in range(1, 7)],
+        labels=["pin-slider", "pin-pin"], title="the whole matrix"))
+
+
 def test_bode_has_units_phase_row_and_returns_its_figure(responses):
     from hexlin.plot import plot_transfer_matrix
 
