@@ -220,8 +220,7 @@ def place_panels(fig, rows: int, cols: int, *, legend=None, title=None, **margin
         fig.suptitle(plain_text(title), y=1 - 0.08 / height, va="top")
     bottom, top = m["bottom"], m["top"] + (SUPTITLE_HEIGHT if title else 0.0)
     if legend is not None:
-        box = legend.get_window_extent(fig.canvas.get_renderer())
-        bottom += box.height / fig.dpi
+        bottom += legend.get_window_extent().height / fig.dpi  # any backend's renderer
     panel_w = (width - m["left"] - m["right"] - (cols - 1) * m["wspace"]) / cols
     panel_h = (height - bottom - top - (rows - 1) * m["hspace"]) / rows
     if panel_w <= 0 or panel_h <= 0:

@@ -273,6 +273,27 @@ def assert_laid_out(fig):
                 assert not box_a.overlaps(inner), f"{what_a!r} covers a panel"
 
 
+def test_panels_are_placed_on_any_backend(tmp_path):
+    """place_panels measures the legend with the figure's own renderer: a PDF canvas
+    (no Agg renderer) lays out the same margins as Agg."""
+    from matplotlib.backends.backend_pdf import FigureCanvasPdf
+    from matplotlib.figure import Figure
+
+    from hexlin.plot import figure_legend, place_panels
+
+    positions = []
+    for canvas in (FigureCanvasPdf, None):
+        fig = Figure(figsize=(13, 7))
+        if canvas is not None:
+            canvas(fig)
+        axes = fig.subplots(2, 3)
+        axes[0, 0].plot([1, 2], label="a curve")
+        place_panels(fig, 2, 3, legend=figure_legend(fig, axes.ravel()), title="title")
+        positions.append([ax.get_position().bounds for ax in fig.axes])
+    np.testing.assert_allclose(positions[0], positions[1], atol=1e-3)
+    fig.savefig(tmp_path / "panels.pdf")
+
+
 def test_budget_figures_are_laid_out_without_overlaps(wheel_budget):
     from hexlin.budget.plot import plot_waterfall, plot_waterfalls
 
