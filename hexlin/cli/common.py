@@ -268,9 +268,11 @@ def figure_process(wanted: bool, modules=()):
     that may run threads), and imports Matplotlib and ``modules`` while the command
     computes its results; then it draws the figures handed to it
     (:func:`hexlin.io.files.figure_writer` with ``pool``) while this process draws the
-    others. On two cores the budget's figures take about half their time so. It ignores
-    Ctrl-C: this process stops, lets it finish the figure it draws, and removes the
-    files (:func:`hexlin.io.files.atomic_write_all`).
+    others, so that the longest figures no longer add to the run's time (the budget
+    command line: 4.3 s in one process, 3.9 s with this one, median of five, on two
+    CPUs that give 1.1-1.4x on two CPU-bound processes). It ignores Ctrl-C: this
+    process stops, lets it finish the figure it draws, and removes the files
+    (:func:`hexlin.io.files.atomic_write_all`).
 
     Parameters
     ----------
